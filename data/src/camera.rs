@@ -1,0 +1,133 @@
+//! The pinhole RGB-D camera: intrinsics, depth encoding, mounting, and the projection used by
+//! every stage (label rasterisation §III-C, BEV back-projection §III-G).
+
+use crate::pose::{Pose, TumPose};
+use nalgebra::{Point3, Quaternion, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Mounting of the camera's optical frame (x right, y down, z forward) on the robot's base frame
+/// (x forward, y left, z up), as `[camera.base_T_camera]` in `dataset.toml`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Mounting {
+    /// Position of the optical centre in the base frame (m).
+    pub translation: [f64; 3],
+    /// Orientation of the optical frame in the base frame, quaternion x y z w.
+    pub quaternion_xyzw: [f64; 4],
+}
+
+impl Mounting {
+    /// The seven TUM numbers of `base_T_camera`.
+    pub fn to_tum(&self) -> TumPose {
+        let [tx, ty, tz] = self.translation;
+        let [qx, qy, qz, qw] = self.quaternion_xyzw;
+        TumPose {
+            tx,
+            ty,
+            tz,
+            qx,
+            qy,
+            qz,
+            qw,
+        }
+    }
+
+    /// `base_T_camera` as a pose.
+    pub fn pose(&self) -> Pose {
+        self.to_tum().to_pose()
+    }
+
+    /// The mounting for a camera at `translation` on the base, looking along the base's x axis
+    /// and pitched down by `pitch_down_rad`.
+    pub fn looking_forward(translation: [f64; 3], pitch_down_rad: f64) -> Self {
+        let align = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix(
+            &nalgebra::Matrix3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0),
+        ));
+        let pitch = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), pitch_down_rad);
+        let q: Quaternion<f64> = (pitch * align).into_inner();
+        Mounting {
+            translation,
+            quaternion_xyzw: [q.i, q.j, q.k, q.w],
+        }
+    }
+}
+
+/// The camera of `dataset.toml`: pinhole intrinsics in pixels with the OpenCV convention
+/// (the centre of pixel column `u` is at x = u), 16-bit depth in units of `depth_scale` metres,
+/// its valid range, and its mounting on the base.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Camera {
+    /// Image width in pixels (RGB and depth are registered and of equal size).
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Focal length along x, pixels.
+    pub fx: f64,
+    /// Focal length along y, pixels.
+    pub fy: f64,
+    /// Principal point x, pixels.
+    pub cx: f64,
+    /// Principal point y, pixels.
+    pub cy: f64,
+    /// Metres per unit of the 16-bit depth PNG (0.001 for millimetres).
+    pub depth_scale: f64,
+    /// Nearest valid depth.
+    pub min_depth_m: f64,
+    /// Farthest valid depth (also the depth normalisation of the models).
+    pub max_depth_m: f64,
+    /// Mounting on the base frame.
+    #[serde(rename = "base_T_camera")]
+    pub base_t_camera: Mounting,
+}
+
+impl Camera {
+    /// The pixel (u, v) a point in the optical frame projects to, or `None` behind the camera.
+    pub fn project(&self, p_camera: &Point3<f64>) -> Option<(f64, f64)> {
+        if p_camera.z <= 1e-9 {
+            return None;
+        }
+        Some((
+            self.fx * p_camera.x / p_camera.z + self.cx,
+            self.fy * p_camera.y / p_camera.z + self.cy,
+        ))
+    }
+
+    /// The pixel a world point projects to, seen from `world_t_camera`, with its depth (optical z).
+    pub fn project_world(&self, world_t_camera: &Pose, p_world: &Point3<f64>) -> Option<(f64, f64, f64)> {
+        let p = world_t_camera.0.inverse_transform_point(p_world);
+        self.project(&p).map(|(u, v)| (u, v, p.z))
+    }
+
+    /// The optical-frame point at pixel (u, v) with depth `depth_m` (optical z, not ray length).
+    pub fn back_project(&self, u: f64, v: f64, depth_m: f64) -> Point3<f64> {
+        Point3::new(
+            (u - self.cx) / self.fx * depth_m,
+            (v - self.cy) / self.fy * depth_m,
+            depth_m,
+        )
+    }
+
+    /// The optical-frame ray through pixel (u, v), scaled so that its z is 1.
+    pub fn ray(&self, u: f64, v: f64) -> Vector3<f64> {
+        Vector3::new((u - self.cx) / self.fx, (v - self.cy) / self.fy, 1.0)
+    }
+
+    /// Whether a metric depth lies in the camera's valid range.
+    pub fn depth_in_range(&self, depth_m: f64) -> bool {
+        depth_m >= self.min_depth_m && depth_m <= self.max_depth_m
+    }
+
+    /// The depth in metres encoded by a 16-bit PNG value (0 = no return).
+    pub fn depth_m(&self, raw: u16) -> Option<f64> {
+        (raw != 0).then(|| raw as f64 * self.depth_scale)
+    }
+
+    /// The 16-bit PNG value encoding `depth_m`, 0 outside the valid range.
+    pub fn depth_raw(&self, depth_m: f64) -> u16 {
+        if !self.depth_in_range(depth_m) {
+            return 0;
+        }
+        (depth_m / self.depth_scale).round().clamp(1.0, u16::MAX as f64) as u16
+    }
+}

@@ -1,0 +1,97 @@
+//! Reading and writing the dataset's CSV tables (`keyframes.csv`, `trajectory.csv`, `power.csv`)
+//! with their header checked and every row tagged with its line number.
+
+use crate::error::{DataError, Result};
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::path::Path;
+
+/// A table row with the 1-based line of the file it came from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Line<T> {
+    /// 1-based line in the file (the header is line 1).
+    pub line: u64,
+    /// The parsed row.
+    pub value: T,
+}
+
+/// Reads a CSV table whose header must contain `required` (in any order; `optional` columns may
+/// also appear, nothing else may).
+pub fn read_table<T: DeserializeOwned>(
+    path: &Path,
+    required: &[&str],
+    optional: &[&str],
+) -> Result<Vec<Line<T>>> {
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .map_err(|e| csv_error(path, e))?;
+    let headers = reader.headers().map_err(|e| csv_error(path, e))?.clone();
+    let expected = required.join(",");
+    for column in required {
+        if !headers.iter().any(|h| h == *column) {
+            return Err(DataError::format(
+                path,
+                "line 1 (header)",
+                format!("missing column `{column}`; expected columns {expected}"),
+            ));
+        }
+    }
+    if let Some(extra) = headers
+        .iter()
+        .find(|h| !required.contains(h) && !optional.contains(h))
+    {
+        return Err(DataError::format(
+            path,
+            "line 1 (header)",
+            format!("unknown column `{extra}`; expected columns {expected}"),
+        ));
+    }
+    let mut rows = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(|e| csv_error(path, e))?;
+        let line = record.position().map(|p| p.line()).unwrap_or(0);
+        let value: T = record.deserialize(Some(&headers)).map_err(|e| {
+            let field = match e.kind() {
+                csv::ErrorKind::Deserialize { err, .. } => err
+                    .field()
+                    .and_then(|i| headers.get(i as usize))
+                    .map(|name| format!(", field `{name}`"))
+                    .unwrap_or_default(),
+                _ => String::new(),
+            };
+            let message = match e.kind() {
+                csv::ErrorKind::Deserialize { err, .. } => err.kind().to_string(),
+                other => format!("{other:?}"),
+            };
+            DataError::format(path, format!("line {line}{field}"), message)
+        })?;
+        rows.push(Line { line, value });
+    }
+    Ok(rows)
+}
+
+/// Writes `rows` as a CSV table with a header, atomically.
+pub fn write_table<T: Serialize>(path: &Path, rows: impl IntoIterator<Item = T>) -> Result<()> {
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    for row in rows {
+        writer
+            .serialize(row)
+            .map_err(|e| DataError::format(path, "serialisation", e.to_string()))?;
+    }
+    let bytes = writer
+        .into_inner()
+        .map_err(|e| DataError::format(path, "serialisation", e.to_string()))?;
+    crate::atomic::write_file_atomic(path, &bytes)
+}
+
+fn csv_error(path: &Path, e: csv::Error) -> DataError {
+    let at = e
+        .position()
+        .map(|p| format!("line {}", p.line()))
+        .unwrap_or_else(|| "file".into());
+    match e.into_kind() {
+        csv::ErrorKind::Io(io) => DataError::io(path, io),
+        other => DataError::format(path, at, format!("{other:?}")),
+    }
+}

@@ -1,0 +1,32 @@
+//! cotnav's data layer: dataset format v1 (DESIGN.md §Dataset directory), its readers, writers
+//! and validation, point-cloud fusion, and the synthetic world with a physical power model that
+//! stands in for a recorded drive (paper §III-B). No burn here: geometry and I/O only.
+
+pub mod atomic;
+pub mod camera;
+pub mod check;
+pub mod cloud;
+pub mod csv_table;
+pub mod dataset;
+pub mod error;
+pub mod fusion;
+pub mod images;
+pub mod keyframe;
+pub mod pose;
+pub mod power;
+pub mod spec;
+pub mod synth;
+pub mod trajectory;
+
+pub use camera::{Camera, Mounting};
+pub use cloud::PointCloud;
+pub use dataset::Dataset;
+pub use error::{DataError, Result};
+pub use keyframe::Keyframe;
+pub use pose::Pose;
+pub use power::PowerSample;
+pub use spec::{DatasetSpec, Robot};
+pub use trajectory::TrajectorySample;
+
+/// Standard gravity g in COT = P / (m g v) (m/s²).
+pub const GRAVITY_MPS2: f64 = 9.80665;

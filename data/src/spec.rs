@@ -1,0 +1,127 @@
+//! `dataset.toml`: the robot, the camera and the frame conventions of a dataset (DESIGN.md
+//! §Dataset directory, schema version 1).
+
+use crate::camera::Camera;
+use crate::error::{DataError, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The dataset format version this crate reads and writes.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// The robot's body, as the label generator needs it (paper §III-C: mass for COT = P / (m g v),
+/// width for the path ribbon, height for the non-traversable box).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Robot {
+    /// Total mass m in COT = P / (m g v).
+    pub mass_kg: f64,
+    /// Body width: the width of the path ribbon.
+    pub width_m: f64,
+    /// Body length along the driving direction.
+    pub length_m: f64,
+    /// Body height above its lowest point.
+    pub height_m: f64,
+    /// Height of the base frame above the ground the robot stands on.
+    pub base_height_m: f64,
+}
+
+impl Robot {
+    /// Mass times gravity, the denominator's m g of COT (N).
+    pub fn weight_n(&self) -> f64 {
+        self.mass_kg * crate::GRAVITY_MPS2
+    }
+}
+
+/// Everything `dataset.toml` holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DatasetSpec {
+    /// Dataset format version; must be [`FORMAT_VERSION`].
+    pub format_version: u32,
+    /// The robot's body.
+    pub robot: Robot,
+    /// The RGB-D camera: intrinsics, depth encoding and mounting on the base.
+    pub camera: Camera,
+}
+
+impl DatasetSpec {
+    /// Reads and validates `dataset.toml`.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| DataError::io(path, e))?;
+        let spec: DatasetSpec = toml::from_str(&text).map_err(|e| {
+            let at = match e.span() {
+                Some(span) => format!("line {}", text[..span.start].lines().count().max(1)),
+                None => "document".into(),
+            };
+            DataError::format(path, at, e.message().to_string())
+        })?;
+        if spec.format_version != FORMAT_VERSION {
+            return Err(DataError::format(
+                path,
+                "field format_version",
+                format!(
+                    "found {}, expected {FORMAT_VERSION}",
+                    spec.format_version
+                ),
+            ));
+        }
+        if let Some((field, expected)) = spec.first_invalid_field() {
+            return Err(DataError::format(path, format!("field {field}"), expected));
+        }
+        Ok(spec)
+    }
+
+    /// Writes `dataset.toml` atomically.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let text = toml::to_string(self)
+            .map_err(|e| DataError::format(path, "serialisation", e.to_string()))?;
+        crate::atomic::write_file_atomic(path, text.as_bytes())
+    }
+
+    /// The first field whose value cannot be right, with what was expected.
+    pub fn first_invalid_field(&self) -> Option<(&'static str, String)> {
+        let r = &self.robot;
+        let c = &self.camera;
+        let positive = [
+            ("robot.mass_kg", r.mass_kg),
+            ("robot.width_m", r.width_m),
+            ("robot.length_m", r.length_m),
+            ("robot.height_m", r.height_m),
+            ("camera.fx", c.fx),
+            ("camera.fy", c.fy),
+            ("camera.depth_scale", c.depth_scale),
+            ("camera.max_depth_m", c.max_depth_m),
+        ];
+        for (field, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Some((field, format!("found {value}, expected a positive number")));
+            }
+        }
+        if !(r.base_height_m.is_finite() && r.base_height_m >= 0.0) {
+            return Some((
+                "robot.base_height_m",
+                format!("found {}, expected a number >= 0", r.base_height_m),
+            ));
+        }
+        if c.width == 0 || c.height == 0 {
+            return Some(("camera.width", "expected a positive image size".into()));
+        }
+        if !(c.min_depth_m >= 0.0 && c.min_depth_m < c.max_depth_m) {
+            return Some((
+                "camera.min_depth_m",
+                format!(
+                    "found {}, expected 0 <= min_depth_m < max_depth_m ({})",
+                    c.min_depth_m, c.max_depth_m
+                ),
+            ));
+        }
+        if !c.base_t_camera.to_tum().is_valid() {
+            return Some((
+                "camera.base_T_camera.quaternion_xyzw",
+                "expected a unit quaternion".into(),
+            ));
+        }
+        None
+    }
+}

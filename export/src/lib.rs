@@ -1,0 +1,1 @@
+//! ONNX export of cotnav models for TensorRT, and its verification against an independent runtime.

@@ -1,0 +1,1 @@
+//! Neural networks of cotnav (paper §III-E/F): U-Net-ResNet, AsymFormer-like and the nested autoencoder.
