@@ -94,7 +94,11 @@ impl Camera {
     }
 
     /// The pixel a world point projects to, seen from `world_t_camera`, with its depth (optical z).
-    pub fn project_world(&self, world_t_camera: &Pose, p_world: &Point3<f64>) -> Option<(f64, f64, f64)> {
+    pub fn project_world(
+        &self,
+        world_t_camera: &Pose,
+        p_world: &Point3<f64>,
+    ) -> Option<(f64, f64, f64)> {
         let p = world_t_camera.0.inverse_transform_point(p_world);
         self.project(&p).map(|(u, v)| (u, v, p.z))
     }
@@ -128,6 +132,8 @@ impl Camera {
         if !self.depth_in_range(depth_m) {
             return 0;
         }
-        (depth_m / self.depth_scale).round().clamp(1.0, u16::MAX as f64) as u16
+        (depth_m / self.depth_scale)
+            .round()
+            .clamp(1.0, u16::MAX as f64) as u16
     }
 }

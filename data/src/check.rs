@@ -38,10 +38,14 @@ impl Problem {
 
     fn from_error(root: &Path, error: DataError) -> Self {
         match error {
-            DataError::Format { path, at, expected } => Problem::new(relative(root, &path), at, expected),
-            DataError::Io { path, source } => {
-                Problem::new(relative(root, &path), "file", format!("cannot be read: {source}"))
+            DataError::Format { path, at, expected } => {
+                Problem::new(relative(root, &path), at, expected)
             }
+            DataError::Io { path, source } => Problem::new(
+                relative(root, &path),
+                "file",
+                format!("cannot be read: {source}"),
+            ),
         }
     }
 }
@@ -71,17 +75,41 @@ pub fn table_problems(raw: &RawTables) -> Vec<Problem> {
     let tr = files::TRAJECTORY;
     let pw = files::POWER;
     if raw.keyframes.is_empty() {
-        problems.push(Problem::new(kf, "file", "no keyframe rows; expected at least one"));
+        problems.push(Problem::new(
+            kf,
+            "file",
+            "no keyframe rows; expected at least one",
+        ));
     }
     if raw.trajectory.len() < 2 {
-        problems.push(Problem::new(tr, "file", "fewer than 2 rows; expected a trajectory"));
+        problems.push(Problem::new(
+            tr,
+            "file",
+            "fewer than 2 rows; expected a trajectory",
+        ));
     }
     if raw.power.len() < 2 {
-        problems.push(Problem::new(pw, "file", "fewer than 2 rows; expected a battery log"));
+        problems.push(Problem::new(
+            pw,
+            "file",
+            "fewer than 2 rows; expected a battery log",
+        ));
     }
-    monotonic(kf, raw.keyframes.iter().map(|r| (r.line, r.value.timestamp)), &mut problems);
-    monotonic(tr, raw.trajectory.iter().map(|r| (r.line, r.value.timestamp)), &mut problems);
-    monotonic(pw, raw.power.iter().map(|r| (r.line, r.value.timestamp)), &mut problems);
+    monotonic(
+        kf,
+        raw.keyframes.iter().map(|r| (r.line, r.value.timestamp)),
+        &mut problems,
+    );
+    monotonic(
+        tr,
+        raw.trajectory.iter().map(|r| (r.line, r.value.timestamp)),
+        &mut problems,
+    );
+    monotonic(
+        pw,
+        raw.power.iter().map(|r| (r.line, r.value.timestamp)),
+        &mut problems,
+    );
     for row in &raw.keyframes {
         pose_problems(kf, row.line, &row.value.tum(), &mut problems);
     }
@@ -94,7 +122,10 @@ pub fn table_problems(raw: &RawTables) -> Vec<Problem> {
             problems.push(Problem::new(
                 kf,
                 format!("line {}, field id", row.line),
-                format!("id {} repeats line {first}; expected unique ids", row.value.id),
+                format!(
+                    "id {} repeats line {first}; expected unique ids",
+                    row.value.id
+                ),
             ));
         }
     }
@@ -216,7 +247,11 @@ pub fn image_problems(root: &Path, raw: &RawTables) -> Vec<Problem> {
                     found.push(Problem::new(
                         files::KEYFRAMES,
                         format!("line {}, field {field}", row.line),
-                        format!("{} does not exist; expected {}", rel.display(), kind.describe()),
+                        format!(
+                            "{} does not exist; expected {}",
+                            rel.display(),
+                            kind.describe()
+                        ),
                     ));
                     return;
                 }

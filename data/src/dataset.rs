@@ -87,7 +87,11 @@ impl Dataset {
         }
         Ok(Dataset {
             root: root.to_path_buf(),
-            keyframes: raw.keyframes.iter().map(|r| r.value.to_keyframe()).collect(),
+            keyframes: raw
+                .keyframes
+                .iter()
+                .map(|r| r.value.to_keyframe())
+                .collect(),
             trajectory: raw.trajectory.iter().map(|r| r.value.to_sample()).collect(),
             power: raw.power.iter().map(|r| r.value).collect(),
             spec: raw.spec,

@@ -35,7 +35,11 @@ impl DataError {
     }
 
     /// A [`DataError::Format`] error on `path` at `at`.
-    pub fn format(path: impl AsRef<Path>, at: impl Into<String>, expected: impl Into<String>) -> Self {
+    pub fn format(
+        path: impl AsRef<Path>,
+        at: impl Into<String>,
+        expected: impl Into<String>,
+    ) -> Self {
         DataError::Format {
             path: path.as_ref().to_path_buf(),
             at: at.into(),

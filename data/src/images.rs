@@ -58,9 +58,9 @@ pub fn read_rgb(path: &Path, expected: Option<(u32, u32)>) -> Result<RgbImage> {
     check_size(path, (image.width(), image.height()), expected)?;
     match image {
         DynamicImage::ImageRgb8(rgb) => Ok(rgb),
-        DynamicImage::ImageRgba8(_) | DynamicImage::ImageLuma8(_) | DynamicImage::ImageLumaA8(_) => {
-            Ok(image.to_rgb8())
-        }
+        DynamicImage::ImageRgba8(_)
+        | DynamicImage::ImageLuma8(_)
+        | DynamicImage::ImageLumaA8(_) => Ok(image.to_rgb8()),
         other => Err(DataError::format(
             path,
             "colour type",
@@ -107,16 +107,32 @@ fn encode(path: &Path, bytes: &[u8], width: u32, height: u32, color: ColorType) 
 
 /// Writes an 8-bit RGB PNG atomically.
 pub fn write_rgb(path: &Path, image: &RgbImage) -> Result<()> {
-    encode(path, image.as_raw(), image.width(), image.height(), ColorType::Rgb8)
+    encode(
+        path,
+        image.as_raw(),
+        image.width(),
+        image.height(),
+        ColorType::Rgb8,
+    )
 }
 
 /// Writes a 16-bit single-channel PNG atomically.
 pub fn write_gray16(path: &Path, image: &Gray16Image) -> Result<()> {
-    let bytes: Vec<u8> = image.as_raw().iter().flat_map(|v| v.to_ne_bytes()).collect();
+    let bytes: Vec<u8> = image
+        .as_raw()
+        .iter()
+        .flat_map(|v| v.to_ne_bytes())
+        .collect();
     encode(path, &bytes, image.width(), image.height(), ColorType::L16)
 }
 
 /// Writes an 8-bit single-channel PNG atomically.
 pub fn write_gray8(path: &Path, image: &Gray8Image) -> Result<()> {
-    encode(path, image.as_raw(), image.width(), image.height(), ColorType::L8)
+    encode(
+        path,
+        image.as_raw(),
+        image.width(),
+        image.height(),
+        ColorType::L8,
+    )
 }

@@ -6,7 +6,17 @@ use std::path::PathBuf;
 
 /// Columns of `keyframes.csv`, in order.
 pub const KEYFRAME_COLUMNS: [&str; 11] = [
-    "id", "timestamp", "rgb", "depth", "tx", "ty", "tz", "qx", "qy", "qz", "qw",
+    "id",
+    "timestamp",
+    "rgb",
+    "depth",
+    "tx",
+    "ty",
+    "tz",
+    "qx",
+    "qy",
+    "qz",
+    "qw",
 ];
 
 /// One keyframe: its images (paths relative to the dataset folder) and `world_T_camera`

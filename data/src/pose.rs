@@ -39,14 +39,17 @@ impl TumPose {
     /// Whether all seven numbers are finite and the quaternion is unit within
     /// [`UNIT_QUATERNION_TOLERANCE`].
     pub fn is_valid(&self) -> bool {
-        let values = [self.tx, self.ty, self.tz, self.qx, self.qy, self.qz, self.qw];
+        let values = [
+            self.tx, self.ty, self.tz, self.qx, self.qy, self.qz, self.qw,
+        ];
         values.iter().all(|v| v.is_finite())
             && (self.quaternion_norm() - 1.0).abs() <= UNIT_QUATERNION_TOLERANCE
     }
 
     /// The pose, with the quaternion renormalised.
     pub fn to_pose(&self) -> Pose {
-        let q = UnitQuaternion::from_quaternion(Quaternion::new(self.qw, self.qx, self.qy, self.qz));
+        let q =
+            UnitQuaternion::from_quaternion(Quaternion::new(self.qw, self.qx, self.qy, self.qz));
         Pose(Isometry3::from_parts(
             Translation3::new(self.tx, self.ty, self.tz),
             q,

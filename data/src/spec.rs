@@ -60,10 +60,7 @@ impl DatasetSpec {
             return Err(DataError::format(
                 path,
                 "field format_version",
-                format!(
-                    "found {}, expected {FORMAT_VERSION}",
-                    spec.format_version
-                ),
+                format!("found {}, expected {FORMAT_VERSION}", spec.format_version),
             ));
         }
         if let Some((field, expected)) = spec.first_invalid_field() {

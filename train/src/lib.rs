@@ -1,1 +1,1 @@
-//! tmp
+//! Training, evaluation and the `cotnav` command line (DESIGN.md §Training, §CLI).

@@ -1,0 +1,106 @@
+//! The surfaces of the synthetic world: six terrain classes with a true COT inside the paper's
+//! 0.5–2.0 colour scale (Fig. 2, Fig. 4), and the obstacle materials that are non-traversable.
+
+/// A surface of the synthetic world: what a pixel sees and, for terrain, what the robot drives on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Surface {
+    /// Asphalt road.
+    Asphalt,
+    /// Concrete footpath.
+    Concrete,
+    /// Packed dirt.
+    Dirt,
+    /// Loose gravel.
+    Gravel,
+    /// Mown grass.
+    ShortGrass,
+    /// Tall grass.
+    TallGrass,
+    /// Tree trunks.
+    Bark,
+    /// Tree crowns and bushes.
+    Foliage,
+    /// Rocks.
+    Rock,
+    /// Walls.
+    Wall,
+}
+
+impl Surface {
+    /// Every surface, in index order.
+    pub const ALL: [Surface; 10] = [
+        Surface::Asphalt,
+        Surface::Concrete,
+        Surface::Dirt,
+        Surface::Gravel,
+        Surface::ShortGrass,
+        Surface::TallGrass,
+        Surface::Bark,
+        Surface::Foliage,
+        Surface::Rock,
+        Surface::Wall,
+    ];
+
+    /// The terrain classes the robot can drive on.
+    pub const TERRAIN: [Surface; 6] = [
+        Surface::Asphalt,
+        Surface::Concrete,
+        Surface::Dirt,
+        Surface::Gravel,
+        Surface::ShortGrass,
+        Surface::TallGrass,
+    ];
+
+    /// Name used in files (`--textures DIR/<name>.png`, `world/map.json`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Surface::Asphalt => "asphalt",
+            Surface::Concrete => "concrete",
+            Surface::Dirt => "dirt",
+            Surface::Gravel => "gravel",
+            Surface::ShortGrass => "short_grass",
+            Surface::TallGrass => "tall_grass",
+            Surface::Bark => "bark",
+            Surface::Foliage => "foliage",
+            Surface::Rock => "rock",
+            Surface::Wall => "wall",
+        }
+    }
+
+    /// The surface called `name`.
+    pub fn from_name(name: &str) -> Option<Surface> {
+        Surface::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// Index in [`Surface::ALL`], the value of `gt/class/<id>.png` and `world/classes.npy`.
+    pub fn index(self) -> u8 {
+        Surface::ALL.iter().position(|s| *s == self).unwrap_or(0) as u8
+    }
+
+    /// The surface of an index.
+    pub fn from_index(index: u8) -> Option<Surface> {
+        Surface::ALL.get(index as usize).copied()
+    }
+
+    /// True cost of transport of driving on this terrain, `None` for obstacles.
+    pub fn terrain_cot(self) -> Option<f64> {
+        match self {
+            Surface::Asphalt => Some(0.55),
+            Surface::Concrete => Some(0.62),
+            Surface::Dirt => Some(0.85),
+            Surface::Gravel => Some(1.0),
+            Surface::ShortGrass => Some(1.2),
+            Surface::TallGrass => Some(1.6),
+            Surface::Bark | Surface::Foliage | Surface::Rock | Surface::Wall => None,
+        }
+    }
+
+    /// The COT a pixel of this surface carries in `gt/`: the terrain's COT, or
+    /// `non_traversable_cot` for obstacles.
+    pub fn cot(self, non_traversable_cot: f64) -> f64 {
+        self.terrain_cot().unwrap_or(non_traversable_cot)
+    }
+}
+
+/// Value marking "no surface" (sky, or beyond the depth range) in class images.
+pub const NO_SURFACE: u8 = 255;

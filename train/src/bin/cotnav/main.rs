@@ -1,0 +1,43 @@
+//! `cotnav`: the command line of cotnav (DESIGN.md §CLI). It parses arguments and calls the
+//! library crates; every command prints what it wrote and exits non-zero on bad input.
+
+mod bench;
+mod check;
+mod synth;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "cotnav",
+    version,
+    about = "Self-supervised cost-of-transport estimation and energy-optimal planning"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Generate a synthetic world as a dataset v1 folder with ground truth.
+    Synth(synth::Args),
+    /// Validate a dataset folder and list every problem.
+    Check(check::Args),
+    /// Measure the speed of a capability.
+    #[command(subcommand)]
+    Bench(bench::Bench),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Synth(args) => synth::run(args),
+        Command::Check(args) => check::run(args),
+        Command::Bench(bench) => bench::run(bench),
+    };
+    if let Err(error) = result {
+        eprintln!("error: {error:#}");
+        std::process::exit(1);
+    }
+}

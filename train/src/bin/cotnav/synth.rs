@@ -1,0 +1,77 @@
+//! `cotnav synth`: writes a synthetic world as dataset v1.
+
+use anyhow::Result;
+use cotnav_data::synth::{Preset, SynthConfig, SynthPlan, SynthSummary};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+
+/// Arguments of `cotnav synth`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Output dataset folder (written through a temporary folder, then renamed).
+    #[arg(long)]
+    out: PathBuf,
+    /// Size preset: tiny, demo or paper.
+    #[arg(long, default_value = "demo")]
+    preset: Preset,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Number of keyframes (default: the preset's).
+    #[arg(long)]
+    frames: Option<usize>,
+    /// Folder of PNG textures named after surfaces (asphalt.png, gravel.png, ...).
+    #[arg(long)]
+    textures: Option<PathBuf>,
+    /// Replace an existing output folder once the new one is complete.
+    #[arg(long)]
+    force: bool,
+}
+
+/// The config a preset, seed and optional frame count give.
+pub fn config(preset: Preset, seed: u64, frames: Option<usize>) -> SynthConfig {
+    let mut config = SynthConfig::preset(preset, seed);
+    if let Some(frames) = frames {
+        config.set_keyframes(frames);
+    }
+    config
+}
+
+/// Generates and writes a dataset with a progress bar.
+pub fn generate(
+    config: &SynthConfig,
+    out: &Path,
+    textures: Option<&Path>,
+    force: bool,
+) -> Result<SynthSummary> {
+    let plan = SynthPlan::new(config, textures)?;
+    let bar = ProgressBar::new(plan.keyframes.len() as u64).with_style(
+        ProgressStyle::with_template(
+            "{msg} [{bar:30}] {pos}/{len} keyframes, {per_sec}, ETA {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_message("rendering");
+    let summary = plan.write(out, force, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    Ok(summary)
+}
+
+/// Runs `cotnav synth`.
+pub fn run(args: Args) -> Result<()> {
+    let config = config(args.preset, args.seed, args.frames);
+    let summary = generate(&config, &args.out, args.textures.as_deref(), args.force)?;
+    println!(
+        "wrote {}: {} keyframes {}x{}, route {:.1} m, {} obstacles, cloud {} points, in {:.1} s",
+        summary.path.display(),
+        summary.keyframes,
+        config.width,
+        config.height,
+        summary.route_length_m,
+        summary.obstacles,
+        summary.cloud_points,
+        summary.total_seconds
+    );
+    Ok(())
+}
