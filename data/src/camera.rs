@@ -137,3 +137,78 @@ impl Camera {
             .clamp(1.0, u16::MAX as f64) as u16
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn camera(mounting: Mounting) -> Camera {
+        Camera {
+            width: 640,
+            height: 480,
+            fx: 500.0,
+            fy: 400.0,
+            cx: 320.0,
+            cy: 240.0,
+            depth_scale: 0.001,
+            min_depth_m: 0.3,
+            max_depth_m: 10.0,
+            base_t_camera: mounting,
+        }
+    }
+
+    #[test]
+    fn level_camera_projects_a_world_point_to_the_hand_computed_pixel() {
+        let cam = camera(Mounting::looking_forward([0.0, 0.0, 0.0], 0.0));
+        // Base at (1, 0, 0.5) facing +x: the optical frame is x = -y_world, y = -z_world, z = x_world.
+        let base = Pose::new(Vector3::new(1.0, 0.0, 0.5), UnitQuaternion::identity());
+        let world_t_camera = base.compose(&cam.base_t_camera.pose());
+        let (u, v, z) = cam
+            .project_world(&world_t_camera, &Point3::new(5.0, -1.0, 0.0))
+            .unwrap();
+        // relative (4, -1, -0.5): optical (1, 0.5, 4): u = 500 * 1/4 + 320, v = 400 * 0.5/4 + 240.
+        assert!((u - 445.0).abs() < 1e-9, "u = {u}");
+        assert!((v - 290.0).abs() < 1e-9, "v = {v}");
+        assert!((z - 4.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn pitched_camera_sees_the_ground_point_on_its_axis_at_the_principal_point() {
+        let pitch = 30f64.to_radians();
+        let cam = camera(Mounting::looking_forward([0.0, 0.0, 1.0], pitch));
+        let yaw = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 90f64.to_radians());
+        let base = Pose::new(Vector3::new(2.0, 3.0, 0.0), yaw);
+        let world_t_camera = base.compose(&cam.base_t_camera.pose());
+        // Facing +y, 1 m high, 30 degrees down: the axis meets the ground 1/tan(30) m ahead.
+        let ahead = 1.0 / pitch.tan();
+        let (u, v, z) = cam
+            .project_world(&world_t_camera, &Point3::new(2.0, 3.0 + ahead, 0.0))
+            .unwrap();
+        assert!(
+            (u - 320.0).abs() < 1e-9 && (v - 240.0).abs() < 1e-9,
+            "({u}, {v})"
+        );
+        assert!(
+            (z - 2.0).abs() < 1e-9,
+            "distance along the axis is 1/sin(30) = 2, got {z}"
+        );
+        let back = world_t_camera.transform_point(&cam.back_project(u, v, z));
+        assert!((back - Point3::new(2.0, 3.0 + ahead, 0.0)).norm() < 1e-9);
+    }
+
+    #[test]
+    fn points_behind_the_camera_do_not_project() {
+        let cam = camera(Mounting::looking_forward([0.0, 0.0, 0.0], 0.0));
+        assert_eq!(cam.project(&Point3::new(0.0, 0.0, -1.0)), None);
+    }
+
+    #[test]
+    fn depth_encoding_round_trips_and_zeroes_out_of_range() {
+        let cam = camera(Mounting::looking_forward([0.0, 0.0, 0.0], 0.0));
+        assert_eq!(cam.depth_raw(1.2345), 1235);
+        assert_eq!(cam.depth_m(1235), Some(1.235));
+        assert_eq!(cam.depth_raw(10.5), 0);
+        assert_eq!(cam.depth_raw(0.1), 0);
+        assert_eq!(cam.depth_m(0), None);
+    }
+}

@@ -19,8 +19,11 @@ struct VertexIn {
     x: f32,
     y: f32,
     z: f32,
+    #[serde(default)]
     red: Option<u8>,
+    #[serde(default)]
     green: Option<u8>,
+    #[serde(default)]
     blue: Option<u8>,
 }
 

@@ -46,10 +46,14 @@ impl TumPose {
             && (self.quaternion_norm() - 1.0).abs() <= UNIT_QUATERNION_TOLERANCE
     }
 
-    /// The pose, with the quaternion renormalised.
+    /// The pose; a quaternion off unit by more than rounding is renormalised.
     pub fn to_pose(&self) -> Pose {
-        let q =
-            UnitQuaternion::from_quaternion(Quaternion::new(self.qw, self.qx, self.qy, self.qz));
+        let raw = Quaternion::new(self.qw, self.qx, self.qy, self.qz);
+        let q = if (raw.norm() - 1.0).abs() < 1e-12 {
+            UnitQuaternion::new_unchecked(raw)
+        } else {
+            UnitQuaternion::from_quaternion(raw)
+        };
         Pose(Isometry3::from_parts(
             Translation3::new(self.tx, self.ty, self.tz),
             q,
