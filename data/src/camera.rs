@@ -124,7 +124,7 @@ impl Camera {
 
     /// The depth in metres encoded by a 16-bit PNG value (0 = no return).
     pub fn depth_m(&self, raw: u16) -> Option<f64> {
-        (raw != 0).then(|| raw as f64 * self.depth_scale)
+        (raw != 0).then_some(raw as f64 * self.depth_scale)
     }
 
     /// The 16-bit PNG value encoding `depth_m`, 0 outside the valid range.

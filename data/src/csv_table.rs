@@ -92,6 +92,16 @@ fn csv_error(path: &Path, e: csv::Error) -> DataError {
         .unwrap_or_else(|| "file".into());
     match e.into_kind() {
         csv::ErrorKind::Io(io) => DataError::io(path, io),
+        csv::ErrorKind::UnequalLengths {
+            expected_len, len, ..
+        } => DataError::format(
+            path,
+            at,
+            format!("found {len} fields, expected {expected_len} as in the header"),
+        ),
+        csv::ErrorKind::Utf8 { err, .. } => {
+            DataError::format(path, at, format!("expected UTF-8 text: {err}"))
+        }
         other => DataError::format(path, at, format!("{other:?}")),
     }
 }

@@ -18,7 +18,7 @@ pub const COT_SCALE: f64 = 1000.0;
 
 /// The 16-bit value encoding a COT (0 stays unknown; positive COTs never round to 0).
 pub fn encode_cot(cot: f64) -> u16 {
-    if !(cot > 0.0) {
+    if cot.is_nan() || cot <= 0.0 {
         return 0;
     }
     (cot * COT_SCALE).round().clamp(1.0, u16::MAX as f64) as u16

@@ -136,3 +136,97 @@ fn round_to(value: f64, decimals: i32) -> f64 {
     let scale = 10f64.powi(decimals);
     (value * scale).round() / scale
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::route::Route;
+    use crate::synth::surface::Surface;
+    use crate::synth::terrain::{Grid, Layout, Relief};
+    use rand::SeedableRng;
+
+    fn robot() -> Robot {
+        Robot {
+            mass_kg: 3.0,
+            width_m: 0.34,
+            length_m: 0.7,
+            height_m: 0.33,
+            base_height_m: 0.08,
+        }
+    }
+
+    /// COT = E / (m g d) of a straight 60 m drive on one terrain, from the logged V and I.
+    fn logged_cot(surface: Surface, seed: u64) -> f64 {
+        let terrain = Terrain::new(
+            Relief::flat(),
+            Layout::uniform(surface),
+            Grid::covering([-10.0, -10.0], [70.0, 10.0], 0.5),
+        );
+        let drive = Drive {
+            route: Route::from_polyline(vec![[0.0, 0.0], [60.0, 0.0]]),
+            speed_mps: 0.8,
+            accel_mps2: 0.8,
+            start_time: 100.0,
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let log = battery_log(
+            &mut rng,
+            &drive,
+            &terrain,
+            &robot(),
+            &PowerParams::default(),
+            2.0,
+        );
+        let energy_j: f64 = log
+            .windows(2)
+            .map(|w| w[0].power_w() * (w[1].timestamp - w[0].timestamp))
+            .sum();
+        energy_j / (robot().weight_n() * drive.route.length_m())
+    }
+
+    #[test]
+    fn the_power_log_reproduces_the_true_cot_of_a_straight_drive_within_5_percent() {
+        for (surface, seed) in [
+            (Surface::Asphalt, 1),
+            (Surface::Gravel, 2),
+            (Surface::TallGrass, 3),
+        ] {
+            let truth = surface.terrain_cot().unwrap();
+            let cot = logged_cot(surface, seed);
+            assert!(
+                ((cot - truth) / truth).abs() < 0.05,
+                "{surface:?}: logged COT {cot}, true {truth}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_log_is_50_hz_with_falling_voltage() {
+        let terrain = Terrain::new(
+            Relief::flat(),
+            Layout::uniform(Surface::Dirt),
+            Grid::covering([-5.0, -5.0], [25.0, 5.0], 0.5),
+        );
+        let drive = Drive {
+            route: Route::from_polyline(vec![[0.0, 0.0], [20.0, 0.0]]),
+            speed_mps: 0.8,
+            accel_mps2: 0.8,
+            start_time: 0.0,
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let log = battery_log(
+            &mut rng,
+            &drive,
+            &terrain,
+            &robot(),
+            &PowerParams::default(),
+            2.0,
+        );
+        assert!((log[1].timestamp - log[0].timestamp - 0.02).abs() < 1e-12);
+        assert_eq!(log.len(), (drive.duration_s() * 50.0) as usize + 1);
+        assert!(log.last().unwrap().voltage_v < log[0].voltage_v);
+        assert!(log
+            .iter()
+            .all(|s| s.current_a >= 0.0 && s.voltage_v.is_finite()));
+    }
+}

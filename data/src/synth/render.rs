@@ -340,3 +340,64 @@ fn bisect(above: &impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
     }
     0.5 * (lo + hi)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Mounting;
+    use crate::synth::terrain::{Grid, Layout, Relief, Terrain};
+    use crate::synth::texture::texture_set;
+    use nalgebra::UnitQuaternion;
+
+    #[test]
+    fn a_flat_world_is_seen_at_the_hand_computed_depth() {
+        let terrain = Terrain::new(
+            Relief::flat(),
+            Layout::uniform(Surface::Gravel),
+            Grid::covering([-20.0, -20.0], [20.0, 20.0], 0.1),
+        );
+        let world = World::new(terrain, Vec::new());
+        let textures = texture_set(1, None).unwrap();
+        let pitch = 25f64.to_radians();
+        let camera = Camera {
+            width: 41,
+            height: 31,
+            fx: 30.0,
+            fy: 30.0,
+            cx: 20.0,
+            cy: 15.0,
+            depth_scale: 0.001,
+            min_depth_m: 0.1,
+            max_depth_m: 10.0,
+            base_t_camera: Mounting::looking_forward([0.0, 0.0, 0.7], pitch),
+        };
+        let renderer = Renderer {
+            world: &world,
+            textures: &textures,
+            camera: &camera,
+            seed: 1,
+        };
+        let pose = Pose::new(nalgebra::Vector3::zeros(), UnitQuaternion::identity())
+            .compose(&camera.base_t_camera.pose());
+        let frame = renderer.render(&pose, &Lighting::at(1, 0.0));
+        // The optical axis meets flat ground 0.7 / sin(25 deg) along the axis.
+        let centre = frame.depth_m[15 * 41 + 20] as f64;
+        assert!(
+            (centre - 0.7 / pitch.sin()).abs() < 1e-3,
+            "centre depth {centre}"
+        );
+        // Row v looks down by pitch + atan((v - cy) / fy); its depth is 0.7 cos(a) / sin(pitch + a) ... along z.
+        for v in [20usize, 25, 30] {
+            let a = ((v as f64 - 15.0) / 30.0).atan();
+            let range = 0.7 / (pitch + a).sin();
+            let expected = range * a.cos();
+            let got = frame.depth_m[v * 41 + 20] as f64;
+            assert!(
+                (got - expected).abs() < 1e-3,
+                "row {v}: {got} vs {expected}"
+            );
+        }
+        assert!(frame.surface[15 * 41 + 20] == Surface::Gravel.index());
+        assert_eq!(frame.surface[0], NO_SURFACE, "the top row looks at the sky");
+    }
+}

@@ -1,9 +1,9 @@
 //! Sensor models turning a rendered [`Frame`] into what a D455-like camera records: RGB with
 //! noise, depth with range-dependent noise, edge and grazing dropouts and no return beyond range;
-//! and the ground truth `gt/` images (true COT, surface class).
+//! and the ground truth `gt/` images (true COT, surface class; [`super::surface::NO_SURFACE`] for sky).
 
 use super::render::Frame;
-use super::surface::{Surface, NO_SURFACE};
+use super::surface::Surface;
 use crate::camera::Camera;
 use crate::images::{encode_cot, Gray16Image, Gray8Image, RgbImage};
 use rand::Rng;
@@ -94,31 +94,27 @@ pub fn sense_depth(
 }
 
 /// The ground truth of a frame: true COT per pixel (terrain COT on the ground,
-/// `non_traversable_cot` on obstacles, 0 where the surface is outside the depth range) and the
-/// surface index per pixel ([`NO_SURFACE`] there).
+/// `non_traversable_cot` on obstacles, 0 where the surface is outside the depth range or sky) and
+/// the surface index per pixel wherever a surface is seen, at any range ([`super::surface::NO_SURFACE`] for sky).
 pub fn ground_truth(
     frame: &Frame,
     camera: &Camera,
     non_traversable_cot: f64,
 ) -> (Gray16Image, Gray8Image) {
-    let mut cot = Vec::with_capacity(frame.surface.len());
-    let mut class = Vec::with_capacity(frame.surface.len());
-    for (i, &s) in frame.surface.iter().enumerate() {
-        let z = frame.depth_m[i] as f64;
-        match Surface::from_index(s) {
-            Some(surface) if s != NO_SURFACE && camera.depth_in_range(z) => {
-                cot.push(encode_cot(surface.cot(non_traversable_cot)));
-                class.push(s);
+    let cot = frame
+        .surface
+        .iter()
+        .zip(&frame.depth_m)
+        .map(|(&s, &z)| match Surface::from_index(s) {
+            Some(surface) if camera.depth_in_range(z as f64) => {
+                encode_cot(surface.cot(non_traversable_cot))
             }
-            _ => {
-                cot.push(0);
-                class.push(NO_SURFACE);
-            }
-        }
-    }
+            _ => 0,
+        })
+        .collect();
     let (w, h) = (frame.width as u32, frame.height as u32);
     (
         Gray16Image::from_raw(w, h, cot).expect("buffer of frame size"),
-        Gray8Image::from_raw(w, h, class).expect("buffer of frame size"),
+        Gray8Image::from_raw(w, h, frame.surface.clone()).expect("buffer of frame size"),
     )
 }

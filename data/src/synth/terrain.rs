@@ -284,3 +284,38 @@ impl Terrain {
         self.relief.height(x, y)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn the_relief_slope_stays_under_its_bound() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let relief = Relief::random(&mut rng, 0.8, 0.08);
+        assert!(relief.max_slope() <= 0.08 + 1e-12);
+        for i in 0..2000 {
+            let (x, y) = ((i % 50) as f64 * 1.7 - 40.0, (i / 50) as f64 * 2.3 - 40.0);
+            let (gx, gy) = relief.gradient(x, y);
+            assert!(gx.hypot(gy) <= relief.max_slope() + 1e-12);
+            let numeric = (relief.height(x + 1e-5, y) - relief.height(x - 1e-5, y)) / 2e-5;
+            assert!((numeric - gx).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn a_band_covers_its_width() {
+        let band = Band {
+            origin: [0.0, 0.0],
+            direction: [1.0, 0.0],
+            width_m: 4.0,
+            surface: Surface::Asphalt,
+            wiggles: Vec::new(),
+            edge_noise_m: 0.0,
+            seed: 0,
+        };
+        assert!(band.contains(10.0, 1.9) && band.contains(-3.0, -1.9));
+        assert!(!band.contains(10.0, 2.1) && !band.contains(0.0, -2.1));
+    }
+}
