@@ -171,7 +171,8 @@ impl SynthConfig {
     /// Sets the number of keyframes and a route long enough for them.
     pub fn set_keyframes(&mut self, keyframes: usize) {
         self.keyframes = keyframes.max(1);
-        self.world.route_length_m = self.keyframes as f64 * self.keyframe_distance_m + 8.0;
+        // Frames come at the trajectory rate, so keyframes lie a little more than the distance apart.
+        self.world.route_length_m = self.keyframes as f64 * self.keyframe_distance_m * 1.15 + 8.0;
     }
 
     /// The D455-like camera scaled to the image size.

@@ -185,7 +185,7 @@ impl World {
 pub fn generate(rng: &mut impl Rng, params: &WorldParams) -> (World, Route) {
     let seed: u64 = rng.random();
     let relief = Relief::random(rng, params.relief_m, 0.08);
-    let patch_scale = rng.random_range(5.0..9.0);
+    let patch_scale = rng.random_range(8.0..14.0);
     let mut layout = Layout {
         base: Surface::ShortGrass,
         patches: [Surface::TallGrass, Surface::Dirt, Surface::Gravel]

@@ -37,13 +37,15 @@ pub fn config(preset: Preset, seed: u64, frames: Option<usize>) -> SynthConfig {
     config
 }
 
-/// Generates and writes a dataset with a progress bar.
+/// Generates and writes a dataset with a progress bar; the summary's `total_seconds` includes
+/// world generation.
 pub fn generate(
     config: &SynthConfig,
     out: &Path,
     textures: Option<&Path>,
     force: bool,
 ) -> Result<SynthSummary> {
+    let started = std::time::Instant::now();
     let plan = SynthPlan::new(config, textures)?;
     let bar = ProgressBar::new(plan.keyframes.len() as u64).with_style(
         ProgressStyle::with_template(
@@ -53,8 +55,9 @@ pub fn generate(
         .progress_chars("=> "),
     );
     bar.set_message("rendering");
-    let summary = plan.write(out, force, &|| bar.inc(1))?;
+    let mut summary = plan.write(out, force, &|| bar.inc(1))?;
     bar.finish_and_clear();
+    summary.total_seconds = started.elapsed().as_secs_f64();
     Ok(summary)
 }
 
