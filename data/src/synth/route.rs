@@ -152,7 +152,7 @@ pub fn terrain_seeking_waypoints(
         let mut best: Option<(f64, [f64; 2], f64, Surface)> = None;
         for _ in 0..12 {
             let turn = rng.random_range(-1.2..1.2);
-            let leg = rng.random_range(6.0..14.0);
+            let leg = rng.random_range(10.0..24.0);
             let h = heading + turn;
             let p = [here[0] + leg * h.cos(), here[1] + leg * h.sin()];
             let surface = layout.patch_surface_at(p[0], p[1]);

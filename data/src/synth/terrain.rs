@@ -96,7 +96,7 @@ pub struct Band {
     pub width_m: f64,
     /// Its surface.
     pub surface: Surface,
-    /// Lateral wiggles of the centre line: (amplitude m, wavenumber rad/m, phase).
+    /// Lateral wiggles of the centre line, zero at `origin`: (amplitude m, wavenumber rad/m, phase).
     pub wiggles: Vec<(f64, f64, f64)>,
     /// Amplitude of the edge's roughness.
     pub edge_noise_m: f64,
@@ -113,7 +113,7 @@ impl Band {
         let centre: f64 = self
             .wiggles
             .iter()
-            .map(|(a, k, p)| a * (k * s + p).sin())
+            .map(|(a, k, p)| a * ((k * s + p).sin() - p.sin()))
             .sum();
         let edge = self.edge_noise_m * value_noise(self.seed, s / 0.7, d.signum(), None);
         (d - centre).abs() < self.width_m / 2.0 + edge

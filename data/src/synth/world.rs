@@ -185,7 +185,7 @@ impl World {
 pub fn generate(rng: &mut impl Rng, params: &WorldParams) -> (World, Route) {
     let seed: u64 = rng.random();
     let relief = Relief::random(rng, params.relief_m, 0.08);
-    let patch_scale = rng.random_range(8.0..14.0);
+    let patch_scale = rng.random_range(12.0..22.0);
     let mut layout = Layout {
         base: Surface::ShortGrass,
         patches: [Surface::TallGrass, Surface::Dirt, Surface::Gravel]
@@ -213,12 +213,12 @@ pub fn generate(rng: &mut impl Rng, params: &WorldParams) -> (World, Route) {
         let along = rng.random_bool(0.4);
         let angle = route.heading(s)
             + if along {
-                rng.random_range(-0.15..0.15)
+                rng.random_range(-0.03..0.03)
             } else {
                 rng.random_range(0.5..PI - 0.5)
             };
         let lateral = if along {
-            rng.random_range(-1.0..1.0)
+            rng.random_range(-0.3..0.3)
         } else {
             0.0
         };
@@ -228,7 +228,7 @@ pub fn generate(rng: &mut impl Rng, params: &WorldParams) -> (World, Route) {
             width_m: if road {
                 rng.random_range(4.0..6.0)
             } else {
-                rng.random_range(1.6..2.6)
+                rng.random_range(2.0..3.0)
             },
             surface: if road {
                 Surface::Asphalt
@@ -238,7 +238,11 @@ pub fn generate(rng: &mut impl Rng, params: &WorldParams) -> (World, Route) {
             wiggles: (0..2)
                 .map(|_| {
                     (
-                        rng.random_range(0.3..2.0),
+                        if along {
+                            rng.random_range(0.05..0.3)
+                        } else {
+                            rng.random_range(0.3..2.0)
+                        },
                         TAU / rng.random_range(20.0..60.0),
                         rng.random_range(0.0..TAU),
                     )

@@ -3,6 +3,7 @@
 
 mod bench;
 mod check;
+mod label;
 mod synth;
 
 use clap::{Parser, Subcommand};
@@ -24,6 +25,8 @@ enum Command {
     Synth(synth::Args),
     /// Validate a dataset folder and list every problem.
     Check(check::Args),
+    /// Generate self-supervised COT labels (SL, SL-SAM, UN-SAM).
+    Label(label::Args),
     /// Measure the speed of a capability.
     #[command(subcommand)]
     Bench(bench::Bench),
@@ -34,6 +37,7 @@ fn main() {
     let result = match cli.command {
         Command::Synth(args) => synth::run(args),
         Command::Check(args) => check::run(args),
+        Command::Label(args) => label::run(args),
         Command::Bench(bench) => bench::run(bench),
     };
     if let Err(error) = result {

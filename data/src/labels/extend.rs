@@ -1,0 +1,118 @@
+//! Label extension over segmentation masks (paper §III-D, assumption 3: similar terrain, similar
+//! COT): SL-SAM, and UN-SAM that takes every still-unknown pixel as non-traversable.
+
+use crate::masks::MaskSet;
+
+/// What a label pixel says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LabelKind {
+    /// No label (COT 0 in the PNG).
+    Unknown,
+    /// Traversable, with a path COT.
+    Path,
+    /// Non-traversable (`non_traversable_cot`).
+    Obstacle,
+}
+
+/// A keyframe's labels: kind and COT per pixel (COT 0 where unknown).
+#[derive(Debug, Clone, PartialEq)]
+pub struct KeyframeLabels {
+    /// Image width.
+    pub width: usize,
+    /// Image height.
+    pub height: usize,
+    /// Kind per pixel.
+    pub kind: Vec<LabelKind>,
+    /// COT per pixel.
+    pub cot: Vec<f32>,
+}
+
+impl KeyframeLabels {
+    /// All unknown.
+    pub fn unknown(width: usize, height: usize) -> Self {
+        KeyframeLabels {
+            width,
+            height,
+            kind: vec![LabelKind::Unknown; width * height],
+            cot: vec![0.0; width * height],
+        }
+    }
+
+    /// Shares of labelled, traversable and non-traversable pixels.
+    pub fn shares(&self) -> (f64, f64, f64) {
+        let n = self.kind.len().max(1) as f64;
+        let path = self.kind.iter().filter(|k| **k == LabelKind::Path).count() as f64;
+        let wall = self
+            .kind
+            .iter()
+            .filter(|k| **k == LabelKind::Obstacle)
+            .count() as f64;
+        ((path + wall) / n, path / n, wall / n)
+    }
+}
+
+/// SL-SAM: for each mask, larger first so smaller ones refine, the path score (share of its
+/// pixels with a path label) and wall score (share non-traversable) of the original labels
+/// decide: path score above `min_mask_score` and the wall score gives the mask the mean path COT
+/// of the intersection, the reverse makes it non-traversable; originally labelled pixels keep
+/// their labels.
+pub fn extend_with_masks(
+    sl: &KeyframeLabels,
+    masks: &MaskSet,
+    min_mask_score: f64,
+    non_traversable_cot: f32,
+) -> KeyframeLabels {
+    let mut order: Vec<usize> = (0..masks.masks.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(masks.masks[i].area()));
+    let mut out = sl.clone();
+    for i in order {
+        let mask = &masks.masks[i];
+        if mask.pixels.is_empty() {
+            continue;
+        }
+        let (mut path, mut wall, mut cot_sum) = (0usize, 0usize, 0.0f64);
+        for &p in &mask.pixels {
+            match sl.kind[p as usize] {
+                LabelKind::Path => {
+                    path += 1;
+                    cot_sum += sl.cot[p as usize] as f64;
+                }
+                LabelKind::Obstacle => wall += 1,
+                LabelKind::Unknown => {}
+            }
+        }
+        let area = mask.area() as f64;
+        let (path_score, wall_score) = (path as f64 / area, wall as f64 / area);
+        let fill = if path_score > min_mask_score && path_score > wall_score {
+            Some((LabelKind::Path, (cot_sum / path as f64) as f32))
+        } else if wall_score > min_mask_score && wall_score > path_score {
+            Some((LabelKind::Obstacle, non_traversable_cot))
+        } else {
+            None
+        };
+        if let Some((kind, cot)) = fill {
+            for &p in &mask.pixels {
+                if sl.kind[p as usize] == LabelKind::Unknown {
+                    out.kind[p as usize] = kind;
+                    out.cot[p as usize] = cot;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// UN-SAM: SL-SAM with every unknown pixel non-traversable.
+pub fn unknown_as_non_traversable(
+    labels: &KeyframeLabels,
+    non_traversable_cot: f32,
+) -> KeyframeLabels {
+    let mut out = labels.clone();
+    for (k, c) in out.kind.iter_mut().zip(out.cot.iter_mut()) {
+        if *k == LabelKind::Unknown {
+            *k = LabelKind::Obstacle;
+            *c = non_traversable_cot;
+        }
+    }
+    out
+}

@@ -1,0 +1,356 @@
+//! Self-supervised COT labels (paper §III-C, §III-D): SL (path + non-traversable), SL-SAM (SL
+//! extended over segmentation masks) and UN-SAM (SL-SAM with unknown as non-traversable),
+//! written as `labels/<set>/<id>.png` (COT x 1000, 0 unknown) with `stats.json`.
+
+pub mod extend;
+pub mod obstacles;
+pub mod path_cot;
+pub mod preview;
+pub mod raster;
+pub mod ribbon;
+pub mod stats;
+
+use crate::dataset::{files, Dataset};
+use crate::error::{DataError, Result};
+use crate::images::{encode_cot, Gray16Image};
+use crate::keyframe::Keyframe;
+use crate::masks::felzenszwalb::{segment_keyframe, FelzenszwalbParams};
+use crate::masks::sam::{mask_source, read_masks};
+use crate::masks::MaskSet;
+use crate::pose::Pose;
+use extend::{extend_with_masks, unknown_as_non_traversable, KeyframeLabels, LabelKind};
+use obstacles::{project_obstacles, CloudIndex, ObstacleParams};
+use path_cot::{path_cot, PathCot, PathCotParams};
+use raster::ZBuffer;
+use rayon::prelude::*;
+use ribbon::{path_ribbon, project_ribbon, DepthTolerance, RibbonQuad};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::str::FromStr;
+
+/// The label sets of the paper's ablation (Table II) that need no trained model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LabelSet {
+    /// Path and non-traversable labels only.
+    Sl,
+    /// SL extended over segmentation masks.
+    SlSam,
+    /// SL-SAM with every unknown pixel non-traversable.
+    UnSam,
+}
+
+impl LabelSet {
+    /// The folder name under `labels/`.
+    pub fn name(self) -> &'static str {
+        match self {
+            LabelSet::Sl => "sl",
+            LabelSet::SlSam => "sl-sam",
+            LabelSet::UnSam => "un-sam",
+        }
+    }
+}
+
+impl FromStr for LabelSet {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        match s {
+            "sl" => Ok(LabelSet::Sl),
+            "sl-sam" => Ok(LabelSet::SlSam),
+            "un-sam" => Ok(LabelSet::UnSam),
+            other => Err(format!(
+                "unknown label set `{other}`; expected sl, sl-sam or un-sam"
+            )),
+        }
+    }
+}
+
+/// Where the extension's masks come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MaskSource {
+    /// segment-anything output in `masks/`.
+    Sam,
+    /// The built-in Felzenszwalb-Huttenlocher segmenter.
+    Builtin,
+}
+
+impl FromStr for MaskSource {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        match s {
+            "sam" => Ok(MaskSource::Sam),
+            "builtin" => Ok(MaskSource::Builtin),
+            other => Err(format!(
+                "unknown mask source `{other}`; expected sam or builtin"
+            )),
+        }
+    }
+}
+
+/// Every parameter of label generation, with the authors' defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LabelParams {
+    /// Path COT windows and speed filter.
+    pub path: PathCotParams,
+    /// Length of one ribbon quad.
+    pub quad_length_m: f64,
+    /// Lift of the ribbon above the ground against z-fighting.
+    pub lift_m: f64,
+    /// Path drawn behind the keyframe's position.
+    pub path_behind_m: f64,
+    /// Path drawn ahead of the keyframe's position (default: the camera's max depth).
+    pub path_ahead_m: Option<f64>,
+    /// Draw every part of the trajectory in view, not only the stretch around the keyframe.
+    pub all_visible_path: bool,
+    /// Agreement needed between a rendered label and the depth image.
+    pub depth_tolerance: DepthTolerance,
+    /// The non-traversable box.
+    pub obstacles: ObstacleParams,
+    /// Share of a mask's pixels a class needs to extend over it.
+    pub min_mask_score: f64,
+    /// COT of non-traversable labels (the top of the paper's colour scale).
+    pub non_traversable_cot: f64,
+    /// Built-in segmenter.
+    pub felzenszwalb: FelzenszwalbParams,
+}
+
+impl Default for LabelParams {
+    fn default() -> Self {
+        LabelParams {
+            path: PathCotParams::default(),
+            quad_length_m: 0.1,
+            lift_m: 0.01,
+            path_behind_m: 1.0,
+            path_ahead_m: None,
+            all_visible_path: false,
+            depth_tolerance: DepthTolerance {
+                base_m: 0.05,
+                quadratic_per_m: 0.005,
+            },
+            obstacles: ObstacleParams::default(),
+            min_mask_score: 0.1,
+            non_traversable_cot: 2.0,
+            felzenszwalb: FelzenszwalbParams::default(),
+        }
+    }
+}
+
+/// A dataset prepared for labelling: path COT, the ribbon and the indexed cloud.
+#[derive(Debug)]
+pub struct Labeller<'a> {
+    /// The dataset.
+    pub dataset: &'a Dataset,
+    /// Parameters.
+    pub params: LabelParams,
+    /// Path COT along the trajectory.
+    pub path: PathCot,
+    quads: Vec<RibbonQuad>,
+    cloud: CloudIndex,
+    base_t_camera: Pose,
+}
+
+impl<'a> Labeller<'a> {
+    /// Computes the path COT and the ribbon and indexes the cloud.
+    pub fn new(dataset: &'a Dataset, params: LabelParams) -> Result<Self> {
+        let path = path_cot(
+            &dataset.trajectory,
+            &dataset.power,
+            &dataset.spec.robot,
+            &params.path,
+            &dataset.root.join(files::POWER),
+        )?;
+        let quads = path_ribbon(
+            &dataset.trajectory,
+            &path,
+            &dataset.spec.robot,
+            params.quad_length_m,
+            params.lift_m,
+        );
+        let cloud = CloudIndex::new(&dataset.read_cloud()?, params.obstacles.ground_cell_m);
+        Ok(Labeller {
+            dataset,
+            base_t_camera: dataset.spec.camera.base_t_camera.pose(),
+            params,
+            path,
+            quads,
+            cloud,
+        })
+    }
+
+    /// The SL labels of a keyframe given its depth image; `buffer` is scratch space.
+    pub fn sl(
+        &self,
+        keyframe: &Keyframe,
+        depth: &Gray16Image,
+        buffer: &mut ZBuffer,
+    ) -> KeyframeLabels {
+        let camera = &self.dataset.spec.camera;
+        let p = &self.params;
+        let mut labels = KeyframeLabels::unknown(camera.width as usize, camera.height as usize);
+        let world_t_base = keyframe
+            .world_t_camera
+            .compose(&self.base_t_camera.inverse());
+        let points = self
+            .cloud
+            .obstacle_points(&world_t_base, camera.max_depth_m, &p.obstacles);
+        let nt = p.non_traversable_cot as f32;
+        for i in project_obstacles(
+            camera,
+            &keyframe.world_t_camera,
+            depth,
+            &points,
+            &p.obstacles,
+            p.depth_tolerance,
+        ) {
+            labels.kind[i] = LabelKind::Obstacle;
+            labels.cot[i] = nt;
+        }
+        let ahead = p.path_ahead_m.unwrap_or(camera.max_depth_m);
+        let quads: &[RibbonQuad] = if p.all_visible_path {
+            &self.quads
+        } else {
+            let s = self.path.arc_at(keyframe.timestamp);
+            let lo = self
+                .quads
+                .partition_point(|q| q.arc_m < s - p.path_behind_m);
+            let hi = self.quads.partition_point(|q| q.arc_m <= s + ahead);
+            &self.quads[lo..hi]
+        };
+        let max_cot = nt - 1.0 / crate::images::COT_SCALE as f32;
+        for (i, cot) in project_ribbon(
+            buffer,
+            camera,
+            &keyframe.world_t_camera,
+            depth,
+            quads.iter(),
+            p.depth_tolerance,
+            camera.max_depth_m,
+        ) {
+            labels.kind[i] = LabelKind::Path;
+            labels.cot[i] = cot.min(max_cot);
+        }
+        labels
+    }
+
+    /// The masks of a keyframe from `source`.
+    pub fn masks(
+        &self,
+        keyframe: &Keyframe,
+        source: MaskSource,
+        depth: &Gray16Image,
+    ) -> Result<MaskSet> {
+        let camera = &self.dataset.spec.camera;
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        match source {
+            MaskSource::Sam => {
+                let dir = self.dataset.root.join(files::MASKS);
+                let stem = keyframe.file_stem();
+                let path = mask_source(&dir, &stem).ok_or_else(|| {
+                    DataError::format(
+                        dir.join(format!("{stem}.json")),
+                        "file",
+                        "does not exist; expected segment-anything masks for every keyframe (or use the built-in segmenter)",
+                    )
+                })?;
+                read_masks(&path, w, h)
+            }
+            MaskSource::Builtin => {
+                let rgb = self.dataset.read_rgb(keyframe)?;
+                Ok(segment_keyframe(
+                    &rgb,
+                    depth,
+                    camera,
+                    &self.params.felzenszwalb,
+                ))
+            }
+        }
+    }
+
+    /// The labels of `set` for a keyframe.
+    pub fn label(
+        &self,
+        keyframe: &Keyframe,
+        set: LabelSet,
+        source: MaskSource,
+        buffer: &mut ZBuffer,
+    ) -> Result<KeyframeLabels> {
+        let depth = self.dataset.read_depth(keyframe)?;
+        let sl = self.sl(keyframe, &depth, buffer);
+        if set == LabelSet::Sl {
+            return Ok(sl);
+        }
+        let masks = self.masks(keyframe, source, &depth)?;
+        let nt = self.params.non_traversable_cot as f32;
+        let extended = extend_with_masks(&sl, &masks, self.params.min_mask_score, nt);
+        Ok(match set {
+            LabelSet::UnSam => unknown_as_non_traversable(&extended, nt),
+            _ => extended,
+        })
+    }
+
+    /// Labels every keyframe with `set`, writing `labels/<set>/<id>.png` (each atomically, so a
+    /// failure leaves labels of other keyframes intact), `stats.json`, and with `preview` the
+    /// overlays of `labels/<set>/preview/`. `tick` is called per keyframe.
+    pub fn write_set(
+        &self,
+        set: LabelSet,
+        source: MaskSource,
+        preview: bool,
+        tick: &(dyn Fn() + Sync),
+    ) -> Result<stats::LabelStats> {
+        let dir = self.dataset.root.join(files::LABELS).join(set.name());
+        let preview_dir = dir.join("preview");
+        let create = if preview { &preview_dir } else { &dir };
+        std::fs::create_dir_all(create).map_err(|e| DataError::io(create, e))?;
+        let camera = &self.dataset.spec.camera;
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        let per_keyframe: Vec<stats::KeyframeStats> = self
+            .dataset
+            .keyframes
+            .par_iter()
+            .map_init(
+                || ZBuffer::new(w, h),
+                |buffer, keyframe| {
+                    let labels = self.label(keyframe, set, source, buffer)?;
+                    let image = Gray16Image::from_raw(
+                        w as u32,
+                        h as u32,
+                        labels.cot.iter().map(|&c| encode_cot(c as f64)).collect(),
+                    )
+                    .expect("buffer of image size");
+                    let stem = keyframe.file_stem();
+                    crate::images::write_gray16(&dir.join(format!("{stem}.png")), &image)?;
+                    if preview {
+                        let rgb = self.dataset.read_rgb(keyframe)?;
+                        let overlay =
+                            preview::overlay(&rgb, &labels, self.params.non_traversable_cot);
+                        crate::images::write_rgb(
+                            &preview_dir.join(format!("{stem}.png")),
+                            &overlay,
+                        )?;
+                    }
+                    tick();
+                    Ok(stats::KeyframeStats::of(keyframe.id, &labels))
+                },
+            )
+            .collect::<Result<_>>()?;
+        let stats = stats::LabelStats::new(
+            set,
+            (set != LabelSet::Sl).then_some(source),
+            per_keyframe,
+            self.path.coverage(),
+            &self.params,
+        );
+        stats.write(&dir.join("stats.json"))?;
+        Ok(stats)
+    }
+
+    /// The folder of a label set.
+    pub fn set_dir(&self, set: LabelSet) -> PathBuf {
+        self.dataset.root.join(files::LABELS).join(set.name())
+    }
+}

@@ -1,0 +1,177 @@
+//! Path COT (paper §III-C, assumption 1): for each trajectory point, the energy drawn over a
+//! window of the path around it divided by m g times the distance covered,
+//! COT = ∫ V I dt / (m g Δs), leaving out samples slower than `min_speed_mps` (COT diverges as
+//! v → 0).
+
+use crate::error::{DataError, Result};
+use crate::power::PowerSample;
+use crate::spec::Robot;
+use crate::trajectory::TrajectorySample;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Parameters of the path COT.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PathCotParams {
+    /// Samples slower than this are left out of both energy and distance (the authors' 0.4).
+    pub min_speed_mps: f64,
+    /// Window length ahead of the point along the path.
+    pub window_ahead_m: f64,
+    /// Window length behind the point.
+    pub window_behind_m: f64,
+    /// Share of the window that valid samples must cover for a label.
+    pub min_window_coverage: f64,
+    /// Largest gap (s) allowed between the ends of the power log and of the trajectory.
+    pub max_power_gap_s: f64,
+}
+
+impl Default for PathCotParams {
+    fn default() -> Self {
+        PathCotParams {
+            min_speed_mps: 0.4,
+            window_ahead_m: 5.0,
+            window_behind_m: 1.0,
+            min_window_coverage: 0.5,
+            max_power_gap_s: 1.0,
+        }
+    }
+}
+
+/// The path's arc length and COT at every trajectory sample.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathCot {
+    /// Arc length of each trajectory sample from the start (m).
+    pub arc_m: Vec<f64>,
+    /// COT of each trajectory sample; `None` where the window has too few valid samples.
+    pub cot: Vec<Option<f64>>,
+    timestamps: Vec<f64>,
+}
+
+impl PathCot {
+    /// Arc length at time `t`, interpolated (clamped to the trajectory).
+    pub fn arc_at(&self, t: f64) -> f64 {
+        interpolate(&self.timestamps, &self.arc_m, t)
+    }
+
+    /// COT at arc length `s`: that of the nearest trajectory sample.
+    pub fn cot_at_arc(&self, s: f64) -> Option<f64> {
+        let i = self.arc_m.partition_point(|&a| a < s);
+        let i = match i {
+            0 => 0,
+            i if i >= self.arc_m.len() => self.arc_m.len() - 1,
+            i if s - self.arc_m[i - 1] < self.arc_m[i] - s => i - 1,
+            i => i,
+        };
+        self.cot.get(i).copied().flatten()
+    }
+
+    /// Share of trajectory samples with a COT.
+    pub fn coverage(&self) -> f64 {
+        self.cot.iter().filter(|c| c.is_some()).count() as f64 / self.cot.len().max(1) as f64
+    }
+}
+
+fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    let i = xs.partition_point(|&a| a <= x);
+    if i == 0 {
+        return ys[0];
+    }
+    if i >= xs.len() {
+        return ys[ys.len() - 1];
+    }
+    let f = (x - xs[i - 1]) / (xs[i] - xs[i - 1]);
+    ys[i - 1] + f * (ys[i] - ys[i - 1])
+}
+
+/// The path COT of a drive. `power_file` names the battery log in errors.
+pub fn path_cot(
+    trajectory: &[TrajectorySample],
+    power: &[PowerSample],
+    robot: &Robot,
+    params: &PathCotParams,
+    power_file: &Path,
+) -> Result<PathCot> {
+    let (Some(first), Some(last)) = (trajectory.first(), trajectory.last()) else {
+        return Err(DataError::format(
+            power_file,
+            "file",
+            "the trajectory is empty; expected a drive",
+        ));
+    };
+    let (p0, p1) = match (power.first(), power.last()) {
+        (Some(a), Some(b)) => (a.timestamp, b.timestamp),
+        _ => {
+            return Err(DataError::format(
+                power_file,
+                "file",
+                "no samples; expected a battery log covering the drive",
+            ))
+        }
+    };
+    if p0 > first.timestamp + params.max_power_gap_s || p1 < last.timestamp - params.max_power_gap_s
+    {
+        return Err(DataError::format(
+            power_file,
+            "timestamps",
+            format!(
+                "the log covers [{p0}, {p1}] s but the trajectory spans [{}, {}] s; expected the battery log to cover the drive (within {} s at each end)",
+                first.timestamp, last.timestamp, params.max_power_gap_s
+            ),
+        ));
+    }
+    let timestamps: Vec<f64> = trajectory.iter().map(|s| s.timestamp).collect();
+    let mut arc_m = Vec::with_capacity(trajectory.len());
+    let mut s = 0.0;
+    for (i, sample) in trajectory.iter().enumerate() {
+        if i > 0 {
+            s += (sample.world_t_base.translation() - trajectory[i - 1].world_t_base.translation())
+                .norm();
+        }
+        arc_m.push(s);
+    }
+    // Energy and distance of each valid power interval, keyed by the arc where it starts.
+    let mut starts = Vec::with_capacity(power.len());
+    let mut energy_cum = vec![0.0];
+    let mut distance_cum = vec![0.0];
+    for w in power.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        let dt = b.timestamp - a.timestamp;
+        let (sa, sb) = (
+            interpolate(&timestamps, &arc_m, a.timestamp),
+            interpolate(&timestamps, &arc_m, b.timestamp),
+        );
+        let inside = a.timestamp >= first.timestamp && b.timestamp <= last.timestamp;
+        let speed = a
+            .speed_mps
+            .unwrap_or(if dt > 0.0 { (sb - sa) / dt } else { 0.0 });
+        let valid = inside && dt > 0.0 && speed >= params.min_speed_mps && a.power_w().is_finite();
+        starts.push(sa);
+        let (e, d) = if valid {
+            (a.power_w() * dt, sb - sa)
+        } else {
+            (0.0, 0.0)
+        };
+        energy_cum.push(energy_cum.last().unwrap_or(&0.0) + e);
+        distance_cum.push(distance_cum.last().unwrap_or(&0.0) + d);
+    }
+    let weight = robot.weight_n();
+    let window = params.window_ahead_m + params.window_behind_m;
+    let cot = arc_m
+        .iter()
+        .map(|&s| {
+            let lo = starts.partition_point(|&a| a < s - params.window_behind_m);
+            let hi = starts.partition_point(|&a| a < s + params.window_ahead_m);
+            let energy = energy_cum[hi] - energy_cum[lo];
+            let distance = distance_cum[hi] - distance_cum[lo];
+            (distance > 0.0 && distance >= params.min_window_coverage * window)
+                .then(|| energy / (weight * distance))
+                .filter(|c| c.is_finite() && *c > 0.0)
+        })
+        .collect();
+    Ok(PathCot {
+        arc_m,
+        cot,
+        timestamps,
+    })
+}

@@ -1,0 +1,235 @@
+//! Felzenszwalb-Huttenlocher graph-based segmentation (IJCV 2004) with scikit-image's
+//! parameters (`scale`, `sigma`, `min_size`) and results: Gaussian smoothing with reflected
+//! borders, 8-connected edges weighted by the Euclidean colour distance, greedy merging while an
+//! edge is lighter than both components' internal difference plus `scale / size`, then merging of
+//! components under `min_size`.
+
+use super::MaskSet;
+use crate::camera::Camera;
+use crate::images::{Gray16Image, RgbImage};
+use serde::{Deserialize, Serialize};
+
+/// Parameters of the built-in segmenter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FelzenszwalbParams {
+    /// Observation scale (scikit-image's `scale`): higher gives larger segments.
+    pub scale: f64,
+    /// Standard deviation of the Gaussian pre-smoothing, pixels.
+    pub sigma: f64,
+    /// Smallest segment, as a share of the image's pixels (at least 20 pixels).
+    pub min_size_fraction: f64,
+    /// Weight of depth (metres / max depth) as a fourth channel beside RGB in [0, 1]; 0 for RGB only.
+    pub depth_weight: f64,
+}
+
+impl Default for FelzenszwalbParams {
+    fn default() -> Self {
+        FelzenszwalbParams {
+            scale: 200.0,
+            sigma: 0.8,
+            min_size_fraction: 0.002,
+            depth_weight: 2.0,
+        }
+    }
+}
+
+/// Segments an interleaved image of `channels` channels (row-major, values as scikit-image's
+/// `img_as_float`) and returns one label per pixel, numbered in raster order of first appearance.
+pub fn felzenszwalb(
+    image: &[f64],
+    width: usize,
+    height: usize,
+    channels: usize,
+    scale: f64,
+    sigma: f64,
+    min_size: usize,
+) -> Vec<u32> {
+    let n = width * height;
+    let smooth = gaussian_reflect(image, width, height, channels, sigma);
+    let scale = scale / 255.0;
+    let distance = |a: usize, b: usize| {
+        let mut s = 0.0;
+        for c in 0..channels {
+            let d = smooth[a * channels + c] - smooth[b * channels + c];
+            s += d * d;
+        }
+        s.sqrt()
+    };
+    // Edges in scikit-image's order: right, down, down-right, up-right; each (later, earlier).
+    let mut edges: Vec<(u32, u32)> = Vec::with_capacity(4 * n);
+    for y in 0..height {
+        for x in 1..width {
+            edges.push(((y * width + x) as u32, (y * width + x - 1) as u32));
+        }
+    }
+    for y in 1..height {
+        for x in 0..width {
+            edges.push(((y * width + x) as u32, ((y - 1) * width + x) as u32));
+        }
+    }
+    for y in 1..height {
+        for x in 1..width {
+            edges.push(((y * width + x) as u32, ((y - 1) * width + x - 1) as u32));
+        }
+    }
+    for y in 0..height.saturating_sub(1) {
+        for x in 1..width {
+            edges.push(((y * width + x) as u32, ((y + 1) * width + x - 1) as u32));
+        }
+    }
+    let costs: Vec<f64> = edges
+        .iter()
+        .map(|&(a, b)| distance(a as usize, b as usize))
+        .collect();
+    let mut order: Vec<u32> = (0..edges.len() as u32).collect();
+    order.sort_unstable_by_key(|&e| (costs[e as usize].to_bits(), e));
+    let mut forest = Forest::new(n);
+    let mut size = vec![1usize; n];
+    let mut internal = vec![0.0f64; n];
+    for &e in &order {
+        let (a, b) = edges[e as usize];
+        let (ra, rb) = (forest.root(a as usize), forest.root(b as usize));
+        if ra == rb {
+            continue;
+        }
+        let inner_a = (internal[ra] + scale / size[ra] as f64) as f32;
+        let inner_b = (internal[rb] + scale / size[rb] as f64) as f32;
+        let cost = costs[e as usize];
+        if cost < inner_a.min(inner_b) as f64 {
+            let root = forest.join(ra, rb);
+            size[root] = size[ra] + size[rb];
+            internal[root] = cost;
+        }
+    }
+    for &e in &order {
+        let (a, b) = edges[e as usize];
+        let (ra, rb) = (forest.root(a as usize), forest.root(b as usize));
+        if ra != rb && (size[ra] < min_size || size[rb] < min_size) {
+            let root = forest.join(ra, rb);
+            size[root] = size[ra] + size[rb];
+        }
+    }
+    let mut label_of_root = vec![u32::MAX; n];
+    let mut next = 0u32;
+    (0..n)
+        .map(|i| {
+            let r = forest.root(i);
+            if label_of_root[r] == u32::MAX {
+                label_of_root[r] = next;
+                next += 1;
+            }
+            label_of_root[r]
+        })
+        .collect()
+}
+
+/// Union-find whose root is the smallest index of its set (as scikit-image's `join_trees`).
+struct Forest {
+    parent: Vec<u32>,
+}
+
+impl Forest {
+    fn new(n: usize) -> Self {
+        Forest {
+            parent: (0..n as u32).collect(),
+        }
+    }
+
+    fn root(&mut self, mut i: usize) -> usize {
+        let mut r = i;
+        while self.parent[r] as usize != r {
+            r = self.parent[r] as usize;
+        }
+        while self.parent[i] as usize != r {
+            let next = self.parent[i] as usize;
+            self.parent[i] = r as u32;
+            i = next;
+        }
+        r
+    }
+
+    fn join(&mut self, a: usize, b: usize) -> usize {
+        let root = a.min(b);
+        self.parent[a.max(b)] = root as u32;
+        root
+    }
+}
+
+/// Gaussian smoothing along both image axes as `scipy.ndimage.gaussian_filter` with
+/// `mode='reflect'` and `truncate=4`.
+fn gaussian_reflect(
+    image: &[f64],
+    width: usize,
+    height: usize,
+    channels: usize,
+    sigma: f64,
+) -> Vec<f64> {
+    if sigma <= 0.0 {
+        return image.to_vec();
+    }
+    let radius = (4.0 * sigma + 0.5) as i64;
+    let mut weights: Vec<f64> = (-radius..=radius)
+        .map(|x| (-0.5 * (x * x) as f64 / (sigma * sigma)).exp())
+        .collect();
+    let sum: f64 = weights.iter().sum();
+    weights.iter_mut().for_each(|w| *w /= sum);
+    let reflect = |i: i64, n: i64| -> usize {
+        let period = 2 * n;
+        let m = i.rem_euclid(period);
+        (if m < n { m } else { period - 1 - m }) as usize
+    };
+    let mut rows = vec![0.0; image.len()];
+    for y in 0..height as i64 {
+        for x in 0..width {
+            for c in 0..channels {
+                let mut s = 0.0;
+                for (k, w) in weights.iter().enumerate() {
+                    let yy = reflect(y + k as i64 - radius, height as i64);
+                    s += w * image[(yy * width + x) * channels + c];
+                }
+                rows[(y as usize * width + x) * channels + c] = s;
+            }
+        }
+    }
+    let mut out = vec![0.0; image.len()];
+    for y in 0..height {
+        for x in 0..width as i64 {
+            for c in 0..channels {
+                let mut s = 0.0;
+                for (k, w) in weights.iter().enumerate() {
+                    let xx = reflect(x + k as i64 - radius, width as i64);
+                    s += w * rows[(y * width + xx) * channels + c];
+                }
+                out[(y * width + x as usize) * channels + c] = s;
+            }
+        }
+    }
+    out
+}
+
+/// The built-in segmentation of a keyframe on RGB, plus depth as a fourth channel when
+/// `depth_weight` > 0 (a missing return counts as the far end of the range, like the sky).
+pub fn segment_keyframe(
+    rgb: &RgbImage,
+    depth: &Gray16Image,
+    camera: &Camera,
+    params: &FelzenszwalbParams,
+) -> MaskSet {
+    let (w, h) = (rgb.width() as usize, rgb.height() as usize);
+    let channels = if params.depth_weight > 0.0 { 4 } else { 3 };
+    let mut image = Vec::with_capacity(w * h * channels);
+    let raw = depth.as_raw();
+    for (i, p) in rgb.pixels().enumerate() {
+        image.extend(p.0.iter().map(|&v| v as f64 / 255.0));
+        if channels == 4 {
+            let z = camera.depth_m(raw[i]).unwrap_or(camera.max_depth_m);
+            image.push(z.min(camera.max_depth_m) / camera.max_depth_m * params.depth_weight);
+        }
+    }
+    let min_size = ((w * h) as f64 * params.min_size_fraction)
+        .round()
+        .max(20.0) as usize;
+    let labels = felzenszwalb(&image, w, h, channels, params.scale, params.sigma, min_size);
+    MaskSet::from_labels(&labels, w, h)
+}

@@ -1,0 +1,150 @@
+//! Reading segment-anything's automatic mask generator output (`amg.py`): a JSON file per image
+//! with COCO run-length encodings (`--convert-to-rle`, decoded with hotcoco), or a folder per
+//! image with one binary PNG per mask and `metadata.csv`.
+
+use super::{Mask, MaskSet};
+use crate::error::{DataError, Result};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum Counts {
+    Compressed(String),
+    Runs(Vec<u32>),
+}
+
+#[derive(Deserialize)]
+struct Segmentation {
+    size: [u32; 2],
+    counts: Counts,
+}
+
+#[derive(Deserialize)]
+struct Record {
+    segmentation: Segmentation,
+}
+
+/// Where the SAM masks of the image with file stem `stem` live under `masks_dir`, if anywhere:
+/// `<stem>.json` or `<stem>/metadata.csv`.
+pub fn mask_source(masks_dir: &Path, stem: &str) -> Option<PathBuf> {
+    let json = masks_dir.join(format!("{stem}.json"));
+    if json.is_file() {
+        return Some(json);
+    }
+    let folder = masks_dir.join(stem);
+    folder.join("metadata.csv").is_file().then_some(folder)
+}
+
+/// Reads the masks of one image from a JSON file or a PNG folder, checking they are
+/// `width` x `height`.
+pub fn read_masks(path: &Path, width: usize, height: usize) -> Result<MaskSet> {
+    if path.is_dir() {
+        read_png_folder(path, width, height)
+    } else {
+        read_rle_json(path, width, height)
+    }
+}
+
+/// Reads a `--convert-to-rle` JSON file: a list of records with `segmentation.size` [h, w] and
+/// `segmentation.counts` (compressed string or run list).
+pub fn read_rle_json(path: &Path, width: usize, height: usize) -> Result<MaskSet> {
+    let text = std::fs::read(path).map_err(|e| DataError::io(path, e))?;
+    let records: Vec<Record> = serde_json::from_slice(&text).map_err(|e| {
+        DataError::format(
+            path,
+            format!("line {}", e.line()),
+            format!("expected segment-anything AMG JSON (a list of {{\"segmentation\": {{\"size\", \"counts\"}}}}): {e}"),
+        )
+    })?;
+    if records.is_empty() {
+        return Err(DataError::format(
+            path,
+            "file",
+            "no masks; expected at least one",
+        ));
+    }
+    let masks = records
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let [h, w] = r.segmentation.size;
+            if (w as usize, h as usize) != (width, height) {
+                return Err(DataError::format(
+                    path,
+                    format!("mask {i}, field segmentation.size"),
+                    format!("found [{h}, {w}] (height, width), expected [{height}, {width}] as the keyframe's images"),
+                ));
+            }
+            let rle = match &r.segmentation.counts {
+                Counts::Compressed(s) => hotcoco::mask::rle_from_string(s, h, w),
+                Counts::Runs(runs) => hotcoco::types::Rle::new(h, w, runs.clone()),
+            }
+            .map_err(|e| DataError::format(path, format!("mask {i}, field segmentation.counts"), format!("not a valid COCO RLE: {e}")))?;
+            Ok(column_major_to_mask(&hotcoco::mask::decode(&rle), width, height))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(MaskSet {
+        width,
+        height,
+        masks,
+    })
+}
+
+fn column_major_to_mask(bits: &[u8], width: usize, height: usize) -> Mask {
+    let mut pixels = Vec::new();
+    for y in 0..height {
+        for x in 0..width {
+            if bits[x * height + y] != 0 {
+                pixels.push((y * width + x) as u32);
+            }
+        }
+    }
+    Mask { pixels }
+}
+
+#[derive(Deserialize)]
+struct MetadataRow {
+    id: u32,
+}
+
+/// Reads an `amg.py` output folder: `metadata.csv` lists the mask ids, `<id>.png` are binary masks.
+pub fn read_png_folder(dir: &Path, width: usize, height: usize) -> Result<MaskSet> {
+    let metadata = dir.join("metadata.csv");
+    let mut reader = csv::ReaderBuilder::new()
+        .flexible(true)
+        .from_path(&metadata)
+        .map_err(|e| DataError::format(&metadata, "file", e.to_string()))?;
+    let mut masks = Vec::new();
+    for (row, record) in reader.deserialize::<MetadataRow>().enumerate() {
+        let record = record.map_err(|e| {
+            DataError::format(
+                &metadata,
+                format!("line {}", row + 2),
+                format!("expected an `id` column: {e}"),
+            )
+        })?;
+        let path = dir.join(format!("{}.png", record.id));
+        let image = crate::images::read_gray8(&path, Some((width as u32, height as u32)))?;
+        let pixels = image
+            .as_raw()
+            .iter()
+            .enumerate()
+            .filter(|(_, &v)| v != 0)
+            .map(|(i, _)| i as u32)
+            .collect();
+        masks.push(Mask { pixels });
+    }
+    if masks.is_empty() {
+        return Err(DataError::format(
+            &metadata,
+            "file",
+            "no masks listed; expected at least one",
+        ));
+    }
+    Ok(MaskSet {
+        width,
+        height,
+        masks,
+    })
+}
