@@ -233,3 +233,119 @@ pub fn segment_keyframe(
     let labels = felzenszwalb(&image, w, h, channels, params.scale, params.sigma, min_size);
     MaskSet::from_labels(&labels, w, h)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashMap;
+    use std::path::{Path, PathBuf};
+
+    fn fixtures() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/felzenszwalb")
+    }
+
+    /// Adjusted Rand index of two labellings (Hubert and Arabie).
+    fn adjusted_rand_index(a: &[u32], b: &[u32]) -> f64 {
+        let pairs = |n: f64| n * (n - 1.0) / 2.0;
+        let mut joint: HashMap<(u32, u32), f64> = HashMap::new();
+        let mut rows: HashMap<u32, f64> = HashMap::new();
+        let mut cols: HashMap<u32, f64> = HashMap::new();
+        for (&x, &y) in a.iter().zip(b) {
+            *joint.entry((x, y)).or_default() += 1.0;
+            *rows.entry(x).or_default() += 1.0;
+            *cols.entry(y).or_default() += 1.0;
+        }
+        let index: f64 = joint.values().map(|&n| pairs(n)).sum();
+        let sa: f64 = rows.values().map(|&n| pairs(n)).sum();
+        let sb: f64 = cols.values().map(|&n| pairs(n)).sum();
+        let expected = sa * sb / pairs(a.len() as f64);
+        let max = (sa + sb) / 2.0;
+        if max == expected {
+            return 1.0;
+        }
+        (index - expected) / (max - expected)
+    }
+
+    fn picture() -> (Vec<f64>, usize, usize) {
+        let image = crate::images::read_rgb(&fixtures().join("image.png"), None).unwrap();
+        let values = image.as_raw().iter().map(|&v| v as f64 / 255.0).collect();
+        (values, image.width() as usize, image.height() as usize)
+    }
+
+    fn reference(name: &str) -> Vec<u32> {
+        let labels =
+            crate::images::read_gray16(&fixtures().join(format!("{name}.png")), None).unwrap();
+        labels.as_raw().iter().map(|&v| v as u32).collect()
+    }
+
+    #[test]
+    fn segments_equal_scikit_image_felzenszwalb() {
+        let params: HashMap<String, (f64, f64, usize)> =
+            serde_json::from_slice(&std::fs::read(fixtures().join("params.json")).unwrap())
+                .unwrap();
+        let (rgb, w, h) = picture();
+        for name in ["default", "coarse", "large"] {
+            let (scale, sigma, min_size) = params[name];
+            let ours = felzenszwalb(&rgb, w, h, 3, scale, sigma, min_size);
+            let theirs = reference(name);
+            let ari = adjusted_rand_index(&ours, &theirs);
+            let count = |l: &[u32]| l.iter().max().unwrap() + 1;
+            assert!(
+                ari >= 0.99,
+                "{name}: ARI {ari}, {} segments vs scikit-image's {}",
+                count(&ours),
+                count(&theirs)
+            );
+        }
+    }
+
+    #[test]
+    fn four_channel_segments_equal_scikit_image() {
+        let (rgb, w, h) = picture();
+        let depth = crate::images::read_gray16(&fixtures().join("depth.png"), None).unwrap();
+        let mut rgbd = Vec::with_capacity(w * h * 4);
+        for (i, d) in depth.as_raw().iter().enumerate() {
+            rgbd.extend_from_slice(&rgb[i * 3..i * 3 + 3]);
+            rgbd.push(*d as f64 / 65535.0);
+        }
+        let ours = felzenszwalb(&rgbd, w, h, 4, 50.0, 0.8, 20);
+        let ari = adjusted_rand_index(&ours, &reference("rgbd"));
+        assert!(ari >= 0.99, "ARI {ari}");
+    }
+
+    #[test]
+    fn two_flat_halves_are_two_segments_numbered_in_raster_order() {
+        let (w, h) = (10, 6);
+        let image: Vec<f64> = (0..w * h)
+            .flat_map(|i| if i % w < 4 { [0.1; 3] } else { [0.9; 3] })
+            .collect();
+        let labels = felzenszwalb(&image, w, h, 3, 1.0, 0.0, 1);
+        for (i, &l) in labels.iter().enumerate() {
+            assert_eq!(l, u32::from(i % w >= 4), "pixel {i}");
+        }
+    }
+
+    #[test]
+    fn the_reflected_gaussian_keeps_constants_and_matches_a_hand_computed_edge() {
+        let flat = vec![0.5; 7 * 5];
+        assert!(gaussian_reflect(&flat, 7, 5, 1, 1.0)
+            .iter()
+            .all(|v| (v - 0.5).abs() < 1e-12));
+        // One row [1, 0, 0, 0, 0]: sigma 0.5 gives radius 2 and weights w0, w1, w2 (normalised
+        // exp(-2 x^2)); reflection at the left edge gives pixel 0 = w0 + w1 (its mirror).
+        let row: Vec<f64> = (0..5).map(|i| f64::from(i == 0)).collect();
+        let out = gaussian_reflect(&row, 5, 1, 1, 0.5);
+        let raw = [1.0, (-2.0f64).exp(), (-8.0f64).exp()];
+        let sum = raw[0] + 2.0 * raw[1] + 2.0 * raw[2];
+        assert!(
+            (out[0] - (raw[0] + raw[1]) / sum).abs() < 1e-12,
+            "{}",
+            out[0]
+        );
+        assert!(
+            (out[1] - (raw[1] + raw[2]) / sum).abs() < 1e-12,
+            "{}",
+            out[1]
+        );
+    }
+}

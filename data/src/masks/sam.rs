@@ -148,3 +148,84 @@ pub fn read_png_folder(dir: &Path, width: usize, height: usize) -> Result<MaskSe
         masks,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fixtures() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/sam")
+    }
+
+    #[derive(Deserialize)]
+    struct Reference {
+        area: u64,
+        bbox: [f64; 4],
+    }
+
+    /// pycocotools' area and bbox of each fixture mask, from its JSON.
+    fn references() -> Vec<Reference> {
+        serde_json::from_slice(&std::fs::read(fixtures().join("000001.json")).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn rle_decoding_equals_pycocotools() {
+        let json = read_masks(&fixtures().join("000001.json"), 53, 37).unwrap();
+        let plain = read_masks(&fixtures().join("000002.json"), 53, 37).unwrap();
+        let png = read_masks(&mask_source(&fixtures(), "000001").unwrap(), 53, 37).unwrap();
+        assert!(
+            fixtures().join("000001.json").is_file()
+                && mask_source(&fixtures(), "000001").unwrap().is_file()
+        );
+        let folder = read_masks(&fixtures().join("000001"), 53, 37).unwrap();
+        assert_eq!(json.masks.len(), 5);
+        assert_eq!(
+            json, folder,
+            "RLE decoding differs from pycocotools' decoded PNGs"
+        );
+        assert_eq!(json, plain, "compressed and uncompressed RLE differ");
+        assert_eq!(json, png);
+        for (mask, reference) in json.masks.iter().zip(references()) {
+            assert_eq!(mask.area() as u64, reference.area);
+            let [x, y, w, h] = mask.bbox(53).unwrap();
+            assert_eq!([x as f64, y as f64, w as f64, h as f64], reference.bbox);
+        }
+    }
+
+    #[test]
+    fn masks_of_the_wrong_size_name_the_file_and_mask() {
+        let err = read_masks(&fixtures().join("000001.json"), 80, 60)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("000001.json: mask 0, field segmentation.size: found [37, 53] (height, width), expected [60, 80]"), "{err}");
+        let err = read_masks(&fixtures().join("000001"), 80, 60)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("0.png: image size: found 53x37"), "{err}");
+    }
+
+    #[test]
+    fn a_corrupt_mask_file_names_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("000001.json");
+        std::fs::write(
+            &path,
+            r#"[{"segmentation": {"size": [37, 53], "counts": "))))"}}]"#,
+        )
+        .unwrap();
+        let err = read_masks(&path, 53, 37).unwrap_err().to_string();
+        assert!(
+            err.contains("000001.json: mask 0, field segmentation.counts: not a valid COCO RLE"),
+            "{err}"
+        );
+        std::fs::write(&path, "{ not json").unwrap();
+        let err = read_masks(&path, 53, 37).unwrap_err().to_string();
+        assert!(
+            err.contains("000001.json: line 1: expected segment-anything AMG JSON"),
+            "{err}"
+        );
+        std::fs::write(&path, "[]").unwrap();
+        let err = read_masks(&path, 53, 37).unwrap_err().to_string();
+        assert!(err.contains("no masks; expected at least one"), "{err}");
+    }
+}
