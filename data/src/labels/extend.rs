@@ -116,3 +116,77 @@ pub fn unknown_as_non_traversable(
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::masks::Mask;
+
+    #[test]
+    fn masks_extend_by_their_scores_larger_first_keeping_original_labels() {
+        // A 10 x 1 image: pixels 0-1 path (COT 1.0 and 1.4), pixel 9 non-traversable.
+        let mut sl = KeyframeLabels::unknown(10, 1);
+        sl.kind[0] = LabelKind::Path;
+        sl.cot[0] = 1.0;
+        sl.kind[1] = LabelKind::Path;
+        sl.cot[1] = 1.4;
+        sl.kind[9] = LabelKind::Obstacle;
+        sl.cot[9] = 2.0;
+        let masks = MaskSet {
+            width: 10,
+            height: 1,
+            masks: vec![
+                // Small, applied last: path score 1/3 beats nothing.
+                Mask {
+                    pixels: vec![1, 2, 3],
+                },
+                // Large: path 2/8 = 0.25, wall 1/8: takes the mean path COT 1.2.
+                Mask {
+                    pixels: vec![0, 1, 2, 3, 4, 5, 6, 9],
+                },
+                // Wall score 1/2 > 0.1 and > path 0: non-traversable.
+                Mask { pixels: vec![8, 9] },
+                // Only unknown pixels: stays unknown.
+                Mask { pixels: vec![7] },
+            ],
+        };
+        let out = extend_with_masks(&sl, &masks, 0.1, 2.0);
+        let kinds: Vec<LabelKind> = out.kind.clone();
+        use LabelKind::*;
+        assert_eq!(
+            kinds,
+            vec![Path, Path, Path, Path, Path, Path, Path, Unknown, Obstacle, Obstacle]
+        );
+        assert_eq!(out.cot[0], 1.0, "original labels stay");
+        assert_eq!(out.cot[1], 1.4);
+        assert!(
+            (out.cot[4] - 1.2).abs() < 1e-6,
+            "large mask: mean of 1.0 and 1.4"
+        );
+        assert!(
+            (out.cot[2] - 1.4).abs() < 1e-6,
+            "the smaller mask refines with its own mean (1.4)"
+        );
+        assert_eq!(out.cot[8], 2.0);
+        assert_eq!(out.cot[7], 0.0);
+        let un = unknown_as_non_traversable(&out, 2.0);
+        assert_eq!(un.kind[7], Obstacle);
+        assert_eq!(un.shares().0, 1.0);
+    }
+
+    #[test]
+    fn a_mask_under_the_minimum_score_stays_unknown() {
+        let mut sl = KeyframeLabels::unknown(20, 1);
+        sl.kind[0] = LabelKind::Path;
+        sl.cot[0] = 0.8;
+        let masks = MaskSet {
+            width: 20,
+            height: 1,
+            masks: vec![Mask {
+                pixels: (0..20).collect(),
+            }],
+        };
+        let out = extend_with_masks(&sl, &masks, 0.1, 2.0);
+        assert_eq!(out, sl, "path score 0.05 is under 0.1");
+    }
+}

@@ -39,14 +39,13 @@ impl Default for ObstacleParams {
     }
 }
 
-/// The cloud with a 2-D spatial index and a local-ground estimate, built once per dataset.
+/// The cloud points that stand between the box's heights above the local ground, indexed in
+/// 1 m cells, built once per dataset. The local ground of a point is the lowest cloud point within
+/// two `ground_cell_m` cells of it.
 #[derive(Debug, Clone)]
 pub struct CloudIndex {
-    points: Vec<[f32; 3]>,
     cell_m: f64,
-    cells: HashMap<(i32, i32), Vec<u32>>,
-    ground_cell_m: f64,
-    lowest: HashMap<(i32, i32), f32>,
+    cells: HashMap<(i32, i32), Vec<[f32; 3]>>,
 }
 
 fn key(x: f64, y: f64, cell: f64) -> (i32, i32) {
@@ -54,44 +53,54 @@ fn key(x: f64, y: f64, cell: f64) -> (i32, i32) {
 }
 
 impl CloudIndex {
-    /// Indexes `cloud` in 1 m cells, with the lowest point per `ground_cell_m` cell.
-    pub fn new(cloud: &PointCloud, ground_cell_m: f64) -> Self {
-        let cell_m = 1.0;
-        let mut cells: HashMap<(i32, i32), Vec<u32>> = HashMap::new();
+    /// Indexes the obstacle candidates of `cloud` under `params`.
+    pub fn new(cloud: &PointCloud, params: &ObstacleParams) -> Self {
+        let g = params.ground_cell_m;
         let mut lowest: HashMap<(i32, i32), f32> = HashMap::new();
-        for (i, p) in cloud.points.iter().enumerate() {
-            let (x, y) = (p[0] as f64, p[1] as f64);
-            cells.entry(key(x, y, cell_m)).or_default().push(i as u32);
-            let g = lowest
-                .entry(key(x, y, ground_cell_m))
+        for p in &cloud.points {
+            let z = lowest
+                .entry(key(p[0] as f64, p[1] as f64, g))
                 .or_insert(f32::INFINITY);
-            *g = g.min(p[2]);
+            *z = z.min(p[2]);
         }
-        CloudIndex {
-            points: cloud.points.clone(),
-            cell_m,
-            cells,
-            ground_cell_m,
-            lowest,
-        }
-    }
-
-    /// Local ground height at (x, y): the lowest cloud point within two ground cells.
-    pub fn ground_at(&self, x: f64, y: f64) -> Option<f64> {
-        let (cx, cy) = key(x, y, self.ground_cell_m);
-        let mut best = f32::INFINITY;
-        for dy in -2..=2 {
-            for dx in -2..=2 {
-                if let Some(&z) = self.lowest.get(&(cx + dx, cy + dy)) {
-                    best = best.min(z);
+        let ground: HashMap<(i32, i32), f32> = lowest
+            .keys()
+            .map(|&(cx, cy)| {
+                let mut best = f32::INFINITY;
+                for dy in -2..=2 {
+                    for dx in -2..=2 {
+                        if let Some(&z) = lowest.get(&(cx + dx, cy + dy)) {
+                            best = best.min(z);
+                        }
+                    }
                 }
+                ((cx, cy), best)
+            })
+            .collect();
+        let cell_m = 1.0;
+        let mut cells: HashMap<(i32, i32), Vec<[f32; 3]>> = HashMap::new();
+        for p in &cloud.points {
+            let (x, y) = (p[0] as f64, p[1] as f64);
+            let height = (p[2] - ground[&key(x, y, g)]) as f64;
+            if height >= params.obstacle_min_height_m && height <= params.obstacle_max_height_m {
+                cells.entry(key(x, y, cell_m)).or_default().push(*p);
             }
         }
-        best.is_finite().then_some(best as f64)
+        CloudIndex { cell_m, cells }
     }
 
-    /// Points inside the obstacle box of a base pose: ahead of the base up to `ahead_m`, within
-    /// the half-width, between the box's heights above the local ground.
+    /// Number of obstacle candidates.
+    pub fn len(&self) -> usize {
+        self.cells.values().map(Vec::len).sum()
+    }
+
+    /// Whether no point of the cloud is an obstacle candidate.
+    pub fn is_empty(&self) -> bool {
+        self.cells.is_empty()
+    }
+
+    /// Candidates inside the obstacle box of a base pose: ahead of the base up to `ahead_m` and
+    /// within the half-width.
     pub fn obstacle_points(
         &self,
         world_t_base: &Pose,
@@ -106,22 +115,13 @@ impl CloudIndex {
         let mut found = Vec::new();
         for cy in y0..=y1 {
             for cx in x0..=x1 {
-                let Some(indices) = self.cells.get(&(cx, cy)) else {
+                let Some(points) = self.cells.get(&(cx, cy)) else {
                     continue;
                 };
-                for &i in indices {
-                    let p = self.points[i as usize];
+                for p in points {
                     let world = Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
                     let local = base_t_world.transform_point(&world);
-                    if local.x < 0.0 || local.x > ahead_m || local.y.abs() > params.half_width_m {
-                        continue;
-                    }
-                    let Some(ground) = self.ground_at(world.x, world.y) else {
-                        continue;
-                    };
-                    let height = world.z - ground;
-                    if height >= params.obstacle_min_height_m
-                        && height <= params.obstacle_max_height_m
+                    if local.x >= 0.0 && local.x <= ahead_m && local.y.abs() <= params.half_width_m
                     {
                         found.push(world);
                     }

@@ -128,3 +128,172 @@ pub fn project_ribbon<'a>(
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Mounting;
+    use crate::labels::path_cot::{path_cot, PathCotParams};
+    use crate::power::PowerSample;
+    use nalgebra::UnitQuaternion;
+    use std::path::Path;
+
+    fn robot() -> Robot {
+        Robot {
+            mass_kg: 3.0,
+            width_m: 0.5,
+            length_m: 0.7,
+            height_m: 0.33,
+            base_height_m: 0.1,
+        }
+    }
+
+    fn camera() -> Camera {
+        Camera {
+            width: 200,
+            height: 150,
+            fx: 100.0,
+            fy: 100.0,
+            cx: 99.5,
+            cy: 74.5,
+            depth_scale: 0.001,
+            min_depth_m: 0.2,
+            max_depth_m: 10.0,
+            base_t_camera: Mounting::looking_forward([0.0, 0.0, 0.9], 20f64.to_radians()),
+        }
+    }
+
+    /// A straight 20 m drive along x on flat ground at z = 0, with constant power.
+    fn straight() -> (Vec<TrajectorySample>, PathCot) {
+        let trajectory: Vec<TrajectorySample> = (0..=750)
+            .map(|i| TrajectorySample {
+                timestamp: i as f64 / 30.0,
+                world_t_base: Pose::new(
+                    Vector3::new(i as f64 * 0.8 / 30.0, 0.0, 0.1),
+                    UnitQuaternion::identity(),
+                ),
+            })
+            .collect();
+        let power: Vec<PowerSample> = (0..=1250)
+            .map(|i| PowerSample {
+                timestamp: i as f64 / 50.0,
+                voltage_v: 16.0,
+                current_a: 1.5,
+                speed_mps: None,
+            })
+            .collect();
+        let path = path_cot(
+            &trajectory,
+            &power,
+            &robot(),
+            &PathCotParams::default(),
+            Path::new("power.csv"),
+        )
+        .unwrap();
+        (trajectory, path)
+    }
+
+    /// The depth image of flat ground at z = 0 seen from `world_t_camera` (0 above the horizon).
+    fn flat_depth(camera: &Camera, world_t_camera: &Pose) -> Gray16Image {
+        let r = world_t_camera.0.rotation;
+        let eye = world_t_camera.translation();
+        Gray16Image::from_fn(camera.width, camera.height, |u, v| {
+            let d = r * camera.ray(u as f64, v as f64);
+            if d.z >= -1e-9 {
+                return image::Luma([0]);
+            }
+            let scale = -eye.z / d.z;
+            image::Luma([camera.depth_raw(scale)])
+        })
+    }
+
+    const TOLERANCE: DepthTolerance = DepthTolerance {
+        base_m: 0.05,
+        quadratic_per_m: 0.005,
+    };
+
+    #[test]
+    fn a_straight_drive_gives_a_ribbon_of_the_expected_width_at_a_known_range() {
+        let (trajectory, path) = straight();
+        let quads = path_ribbon(&trajectory, &path, &robot(), 0.1, 0.0);
+        let cam = camera();
+        let world_t_camera = trajectory[0]
+            .world_t_base
+            .compose(&cam.base_t_camera.pose());
+        let depth = flat_depth(&cam, &world_t_camera);
+        let mut buffer = ZBuffer::new(200, 150);
+        let pixels = project_ribbon(
+            &mut buffer,
+            &cam,
+            &world_t_camera,
+            &depth,
+            quads.iter(),
+            TOLERANCE,
+            10.0,
+        );
+        assert!(!pixels.is_empty());
+        let expected_cot = 24.0 / (3.0 * crate::GRAVITY_MPS2 * 0.8);
+        assert!(pixels
+            .iter()
+            .all(|&(_, c)| (c as f64 - expected_cot).abs() < 0.02));
+        // Row 100 looks down by 20 deg + atan(25.5 / 100); the camera is 0.1 + 0.9 m up, so the
+        // ground there is at optical depth z = 1.0 cos(a) / sin(20 deg + a) = 1.719 m; a 0.5 m
+        // wide ribbon spans fx * 0.5 / z = 29.1 pixels.
+        let a = (25.5f64 / 100.0).atan();
+        let z = 1.0 * a.cos() / (20f64.to_radians() + a).sin();
+        assert!((buffer.depth[100 * 200 + 100] as f64 - z).abs() < 1e-4);
+        let expected = 100.0 * 0.5 / z;
+        let in_row: Vec<usize> = pixels
+            .iter()
+            .filter(|(i, _)| i / 200 == 100)
+            .map(|(i, _)| i % 200)
+            .collect();
+        assert!(
+            (in_row.len() as f64 - expected).abs() <= 1.5,
+            "{} pixels, expected {expected:.1}",
+            in_row.len()
+        );
+        let centre = in_row.iter().sum::<usize>() as f64 / in_row.len() as f64;
+        assert!(
+            (centre - 99.5).abs() < 1.0,
+            "ribbon centred at column {centre}"
+        );
+    }
+
+    #[test]
+    fn an_obstacle_between_camera_and_ribbon_hides_it() {
+        let (trajectory, path) = straight();
+        let quads = path_ribbon(&trajectory, &path, &robot(), 0.1, 0.0);
+        let cam = camera();
+        let world_t_camera = trajectory[0]
+            .world_t_base
+            .compose(&cam.base_t_camera.pose());
+        let mut depth = flat_depth(&cam, &world_t_camera);
+        // A box 1 m in front of the camera (the ribbon there is 1.45 m away or more) covering
+        // rows 60..110 of columns 80..120.
+        for v in 60..110 {
+            for u in 80..120 {
+                depth.put_pixel(u, v, image::Luma([1000]));
+            }
+        }
+        let mut buffer = ZBuffer::new(200, 150);
+        let pixels = project_ribbon(
+            &mut buffer,
+            &cam,
+            &world_t_camera,
+            &depth,
+            quads.iter(),
+            TOLERANCE,
+            10.0,
+        );
+        let hidden = |i: usize| (60..110).contains(&(i / 200)) && (80..120).contains(&(i % 200));
+        assert!(
+            pixels.iter().all(|(i, _)| !hidden(*i)),
+            "ribbon drawn through the obstacle"
+        );
+        assert!(
+            pixels.iter().any(|(i, _)| i / 200 >= 110),
+            "ribbon below the obstacle stays"
+        );
+    }
+}

@@ -1,7 +1,11 @@
 //! `cotnav bench`: prints the figure that matters for a capability.
 
 use anyhow::Result;
+use cotnav_data::labels::{LabelSet, Labeller, MaskSource};
 use cotnav_data::synth::Preset;
+use cotnav_data::Dataset;
+use std::path::PathBuf;
+use std::time::Instant;
 
 /// Benchmarks.
 #[derive(clap::Subcommand)]
@@ -17,6 +21,25 @@ pub enum Bench {
         /// World seed.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+    },
+    /// Keyframes/s of `cotnav label` on a dataset (default: a fresh synthetic paper world).
+    Label {
+        /// Label set to time.
+        #[arg(long, default_value = "sl")]
+        set: LabelSet,
+        /// Mask source for sl-sam and un-sam.
+        #[arg(long, default_value = "builtin")]
+        masks: MaskSource,
+        /// Dataset to label (its labels/<set>/ is overwritten); without it a synthetic world of
+        /// `--preset` is generated in a temporary folder first (not timed).
+        #[arg(long)]
+        dataset: Option<PathBuf>,
+        /// Preset of the generated world.
+        #[arg(long, default_value = "paper")]
+        preset: Preset,
+        /// Keyframes of the generated world (default: the preset's).
+        #[arg(long)]
+        frames: Option<usize>,
     },
 }
 
@@ -43,6 +66,48 @@ pub fn run(bench: Bench) -> Result<()> {
                 rayon::current_num_threads(),
                 summary.total_seconds
             );
+            Ok(())
+        }
+        Bench::Label {
+            set,
+            masks,
+            dataset,
+            preset,
+            frames,
+        } => {
+            let scratch =
+                std::env::temp_dir().join(format!("cotnav-bench-label-{}", std::process::id()));
+            let root = match dataset {
+                Some(root) => root,
+                None => {
+                    let config = crate::synth::config(preset, 1, frames);
+                    crate::synth::generate(&config, &scratch, None, true)?.path
+                }
+            };
+            let dataset = Dataset::open(&root)?;
+            let started = Instant::now();
+            let labeller = Labeller::new(&dataset, cotnav_data::labels::LabelParams::default())?;
+            let setup = started.elapsed().as_secs_f64();
+            let started = Instant::now();
+            let stats = labeller.write_set(set, masks, false, &|| {})?;
+            let seconds = started.elapsed().as_secs_f64();
+            let (w, h) = dataset.image_size();
+            println!(
+                "label {} {}x{}{}: {} keyframes in {:.2} s = {:.1} keyframes/s ({} threads; {:.2}% labelled); path COT, ribbon and cloud index {:.2} s once",
+                set.name(),
+                w,
+                h,
+                if set == LabelSet::Sl { String::new() } else { format!(" --masks {masks:?}").to_lowercase() },
+                stats.keyframes,
+                seconds,
+                stats.keyframes as f64 / seconds,
+                rayon::current_num_threads(),
+                stats.labelled_pct,
+                setup
+            );
+            if scratch.exists() {
+                std::fs::remove_dir_all(&scratch)?;
+            }
             Ok(())
         }
     }
