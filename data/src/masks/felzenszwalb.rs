@@ -82,28 +82,38 @@ pub fn felzenszwalb(
         .iter()
         .map(|&(a, b)| distance(a as usize, b as usize))
         .collect();
-    let mut order: Vec<u32> = (0..edges.len() as u32).collect();
-    order.sort_unstable_by_key(|&e| (costs[e as usize].to_bits(), e));
+    // Sort by cost (f32 bits order non-negative floats as numbers), ties by edge index, as one
+    // u64 key; merging still compares the f64 costs.
+    let mut keys: Vec<u64> = costs
+        .iter()
+        .enumerate()
+        .map(|(e, &c)| ((c as f32).to_bits() as u64) << 32 | e as u64)
+        .collect();
+    keys.sort_unstable();
+    let sorted: Vec<(u32, u32, f64)> = keys
+        .iter()
+        .map(|&k| {
+            let (a, b) = edges[k as u32 as usize];
+            (a, b, costs[k as u32 as usize])
+        })
+        .collect();
     let mut forest = Forest::new(n);
     let mut size = vec![1usize; n];
     let mut internal = vec![0.0f64; n];
-    for &e in &order {
-        let (a, b) = edges[e as usize];
+    for &(a, b, cost) in &sorted {
         let (ra, rb) = (forest.root(a as usize), forest.root(b as usize));
         if ra == rb {
             continue;
         }
         let inner_a = (internal[ra] + scale / size[ra] as f64) as f32;
         let inner_b = (internal[rb] + scale / size[rb] as f64) as f32;
-        let cost = costs[e as usize];
         if cost < inner_a.min(inner_b) as f64 {
             let root = forest.join(ra, rb);
             size[root] = size[ra] + size[rb];
             internal[root] = cost;
         }
     }
-    for &e in &order {
-        let (a, b) = edges[e as usize];
+    for &(a, b, _) in &sorted {
         let (ra, rb) = (forest.root(a as usize), forest.root(b as usize));
         if ra != rb && (size[ra] < min_size || size[rb] < min_size) {
             let root = forest.join(ra, rb);
@@ -174,34 +184,42 @@ fn gaussian_reflect(
         .collect();
     let sum: f64 = weights.iter().sum();
     weights.iter_mut().for_each(|w| *w /= sum);
-    let reflect = |i: i64, n: i64| -> usize {
-        let period = 2 * n;
-        let m = i.rem_euclid(period);
-        (if m < n { m } else { period - 1 - m }) as usize
+    // For each position along an axis of length n, the source index of each tap (reflected).
+    let taps = |n: usize| -> Vec<usize> {
+        let period = 2 * n as i64;
+        (0..n as i64)
+            .flat_map(|i| {
+                (-radius..=radius).map(move |k| {
+                    let m = (i + k).rem_euclid(period);
+                    (if m < n as i64 { m } else { period - 1 - m }) as usize
+                })
+            })
+            .collect()
     };
+    let k = weights.len();
+    let (down, across) = (taps(height), taps(width));
     let mut rows = vec![0.0; image.len()];
-    for y in 0..height as i64 {
-        for x in 0..width {
-            for c in 0..channels {
-                let mut s = 0.0;
-                for (k, w) in weights.iter().enumerate() {
-                    let yy = reflect(y + k as i64 - radius, height as i64);
-                    s += w * image[(yy * width + x) * channels + c];
-                }
-                rows[(y as usize * width + x) * channels + c] = s;
+    for y in 0..height {
+        let sources = &down[y * k..(y + 1) * k];
+        let out = &mut rows[y * width * channels..(y + 1) * width * channels];
+        for (w, &yy) in weights.iter().zip(sources) {
+            let src = &image[yy * width * channels..(yy + 1) * width * channels];
+            for (o, v) in out.iter_mut().zip(src) {
+                *o += w * v;
             }
         }
     }
     let mut out = vec![0.0; image.len()];
     for y in 0..height {
-        for x in 0..width as i64 {
+        let row = &rows[y * width * channels..(y + 1) * width * channels];
+        for x in 0..width {
+            let sources = &across[x * k..(x + 1) * k];
             for c in 0..channels {
                 let mut s = 0.0;
-                for (k, w) in weights.iter().enumerate() {
-                    let xx = reflect(x + k as i64 - radius, width as i64);
-                    s += w * rows[(y * width + xx) * channels + c];
+                for (w, &xx) in weights.iter().zip(sources) {
+                    s += w * row[xx * channels + c];
                 }
-                out[(y * width + x as usize) * channels + c] = s;
+                out[(y * width + x) * channels + c] = s;
             }
         }
     }
