@@ -4,6 +4,7 @@
 
 pub mod extend;
 pub mod obstacles;
+pub mod occlusion;
 pub mod path_cot;
 pub mod preview;
 pub mod raster;
@@ -20,6 +21,7 @@ use crate::masks::MaskSet;
 use crate::pose::Pose;
 use extend::{extend_with_masks, unknown_as_non_traversable, KeyframeLabels, LabelKind};
 use obstacles::{project_obstacles, CloudIndex, ObstacleParams};
+use occlusion::{unoccluded, CloudOccluder};
 use path_cot::{path_cot, PathCot, PathCotParams};
 use raster::ZBuffer;
 use rayon::prelude::*;
@@ -108,6 +110,8 @@ pub struct LabelParams {
     pub all_visible_path: bool,
     /// Agreement needed between a rendered label and the depth image.
     pub depth_tolerance: DepthTolerance,
+    /// Also drop ribbon pixels hidden behind a point of the cloud.
+    pub cloud_occlusion: bool,
     /// The non-traversable box.
     pub obstacles: ObstacleParams,
     /// Share of a mask's pixels a class needs to extend over it.
@@ -131,6 +135,7 @@ impl Default for LabelParams {
                 base_m: 0.05,
                 quadratic_per_m: 0.005,
             },
+            cloud_occlusion: false,
             obstacles: ObstacleParams::default(),
             min_mask_score: 0.1,
             non_traversable_cot: 2.0,
@@ -150,6 +155,7 @@ pub struct Labeller<'a> {
     pub path: PathCot,
     quads: Vec<RibbonQuad>,
     cloud: CloudIndex,
+    occluder: Option<CloudOccluder>,
     base_t_camera: Pose,
 }
 
@@ -170,9 +176,12 @@ impl<'a> Labeller<'a> {
             params.quad_length_m,
             params.lift_m,
         );
-        let cloud = CloudIndex::new(&dataset.read_cloud()?, &params.obstacles);
+        let points = dataset.read_cloud()?;
+        let cloud = CloudIndex::new(&points, &params.obstacles);
+        let occluder = params.cloud_occlusion.then(|| CloudOccluder::new(&points));
         Ok(Labeller {
             dataset,
+            occluder,
             base_t_camera: dataset.spec.camera.base_t_camera.pose(),
             params,
             path,
@@ -221,7 +230,7 @@ impl<'a> Labeller<'a> {
             &self.quads[lo..hi]
         };
         let max_cot = nt - 1.0 / crate::images::COT_SCALE as f32;
-        for (i, cot) in project_ribbon(
+        let mut ribbon = project_ribbon(
             buffer,
             camera,
             &keyframe.world_t_camera,
@@ -229,7 +238,19 @@ impl<'a> Labeller<'a> {
             quads.iter(),
             p.depth_tolerance,
             camera.max_depth_m,
-        ) {
+        );
+        if let Some(occluder) = &self.occluder {
+            let mut cloud_depth = vec![0.0; buffer.depth.len()];
+            occluder.depth_buffer(
+                camera,
+                &keyframe.world_t_camera,
+                p.obstacles.point_radius_m,
+                camera.max_depth_m,
+                &mut cloud_depth,
+            );
+            ribbon = unoccluded(ribbon, &buffer.depth, &cloud_depth, p.depth_tolerance);
+        }
+        for (i, cot) in ribbon {
             labels.kind[i] = LabelKind::Path;
             labels.cot[i] = cot.min(max_cot);
         }
@@ -308,7 +329,9 @@ impl<'a> Labeller<'a> {
         std::fs::create_dir_all(create).map_err(|e| DataError::io(create, e))?;
         let camera = &self.dataset.spec.camera;
         let (w, h) = (camera.width as usize, camera.height as usize);
-        let per_keyframe: Vec<stats::KeyframeStats> = self
+        let has_gt = self.dataset.root.join(files::GT).is_dir();
+        let nt = self.params.non_traversable_cot;
+        let results: Vec<(stats::KeyframeStats, stats::GtAgreement)> = self
             .dataset
             .keyframes
             .par_iter()
@@ -326,23 +349,34 @@ impl<'a> Labeller<'a> {
                     crate::images::write_gray16(&dir.join(format!("{stem}.png")), &image)?;
                     if preview {
                         let rgb = self.dataset.read_rgb(keyframe)?;
-                        let overlay =
-                            preview::overlay(&rgb, &labels, self.params.non_traversable_cot);
+                        let overlay = preview::overlay(&rgb, &labels, nt);
                         crate::images::write_rgb(
                             &preview_dir.join(format!("{stem}.png")),
                             &overlay,
                         )?;
                     }
+                    let mut agreement = stats::GtAgreement::default();
+                    if has_gt {
+                        agreement.add(&labels, self.dataset.read_gt(keyframe)?.as_raw(), nt);
+                    }
                     tick();
-                    Ok(stats::KeyframeStats::of(keyframe.id, &labels))
+                    Ok((stats::KeyframeStats::of(keyframe.id, &labels), agreement))
                 },
             )
             .collect::<Result<_>>()?;
+        let (per_keyframe, agreements): (Vec<_>, Vec<_>) = results.into_iter().unzip();
+        let ground_truth = has_gt.then(|| {
+            agreements
+                .into_iter()
+                .fold(stats::GtAgreement::default(), stats::GtAgreement::merge)
+                .summary()
+        });
         let stats = stats::LabelStats::new(
             set,
             (set != LabelSet::Sl).then_some(source),
             per_keyframe,
             self.path.coverage(),
+            ground_truth,
             &self.params,
         );
         stats.write(&dir.join("stats.json"))?;
@@ -426,6 +460,14 @@ mod tests {
             "{:.1}% of non-traversable labels on gt obstacles",
             100.0 * walls_right
         );
+        let reported = sl.ground_truth.as_ref().unwrap();
+        assert_eq!(
+            reported.path_pixels as usize,
+            errors.len(),
+            "stats.json counts the same pixels"
+        );
+        assert!((reported.path_median_abs_error.unwrap() - median).abs() < 1.5e-3);
+        assert!((reported.path_within_0_25_pct.unwrap() - 100.0 * within).abs() < 0.5);
         assert!(
             sl.labelled_pct > 1.0 && sl.labelled_pct < sl_sam.labelled_pct,
             "{} vs {}",

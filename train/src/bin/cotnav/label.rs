@@ -93,5 +93,15 @@ pub fn run(args: Args) -> Result<()> {
             None => "",
         }
     );
+    if let Some(gt) = &stats.ground_truth {
+        let pct = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.1}%"));
+        println!(
+            "against gt/: path median |error| {}, {} within 0.25 COT ({} pixels); non-traversable on gt obstacles {}",
+            gt.path_median_abs_error.map_or("-".into(), |v| format!("{v:.3}")),
+            pct(gt.path_within_0_25_pct),
+            gt.path_pixels,
+            pct(gt.non_traversable_on_obstacles_pct)
+        );
+    }
     Ok(())
 }
