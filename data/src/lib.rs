@@ -19,6 +19,8 @@ pub mod pose;
 pub mod power;
 pub mod spec;
 pub mod synth;
+#[cfg(test)]
+mod testing;
 pub mod trajectory;
 
 pub use camera::{Camera, Mounting};

@@ -179,54 +179,12 @@ pub fn path_cot(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pose::Pose;
-    use nalgebra::{UnitQuaternion, Vector3};
-
-    fn robot() -> Robot {
-        Robot {
-            mass_kg: 3.0,
-            width_m: 0.34,
-            length_m: 0.7,
-            height_m: 0.33,
-            base_height_m: 0.08,
-        }
-    }
-
-    /// A straight drive along x at `speed(t)`, trajectory at 30 Hz for `seconds`.
-    fn drive(seconds: f64, speed: impl Fn(f64) -> f64) -> Vec<TrajectorySample> {
-        let mut x = 0.0;
-        (0..=(seconds * 30.0) as usize)
-            .map(|i| {
-                let t = i as f64 / 30.0;
-                if i > 0 {
-                    x += speed(t) / 30.0;
-                }
-                TrajectorySample {
-                    timestamp: t,
-                    world_t_base: Pose::new(Vector3::new(x, 0.0, 0.08), UnitQuaternion::identity()),
-                }
-            })
-            .collect()
-    }
-
-    fn log(seconds: f64, power: impl Fn(f64) -> f64, speed: Option<f64>) -> Vec<PowerSample> {
-        (0..=(seconds * 50.0) as usize)
-            .map(|i| {
-                let t = i as f64 / 50.0;
-                PowerSample {
-                    timestamp: t,
-                    voltage_v: 16.0,
-                    current_a: power(t) / 16.0,
-                    speed_mps: speed,
-                }
-            })
-            .collect()
-    }
+    use crate::testing::{battery_log, robot, straight_drive};
 
     #[test]
     fn constant_power_at_constant_speed_gives_p_over_m_g_v() {
-        let trajectory = drive(20.0, |_| 0.8);
-        let power = log(20.0, |_| 30.0, None);
+        let trajectory = straight_drive(20.0, 0.08, |_| 0.8);
+        let power = battery_log(20.0, |_| 30.0, None);
         let path = path_cot(
             &trajectory,
             &power,
@@ -255,8 +213,8 @@ mod tests {
     fn slow_samples_are_left_out_and_windows_without_enough_give_no_label() {
         // 10 s at 0.8 m/s, 10 s standing with 5 W of electronics, 10 s at 0.8 m/s.
         let speed = |t: f64| if (10.0..20.0).contains(&t) { 0.0 } else { 0.8 };
-        let trajectory = drive(30.0, speed);
-        let power = log(
+        let trajectory = straight_drive(30.0, 0.08, speed);
+        let power = battery_log(
             30.0,
             |t| if (10.0..20.0).contains(&t) { 5.0 } else { 24.0 },
             None,
@@ -277,7 +235,7 @@ mod tests {
                 "the standing energy leaked in: {c} vs {moving}"
             );
         }
-        let with_speed_column = log(
+        let with_speed_column = battery_log(
             30.0,
             |t| if (10.0..20.0).contains(&t) { 5.0 } else { 24.0 },
             Some(0.1),
@@ -298,8 +256,8 @@ mod tests {
 
     #[test]
     fn a_power_log_not_covering_the_trajectory_is_an_error_naming_it() {
-        let trajectory = drive(20.0, |_| 0.8);
-        let power = log(12.0, |_| 30.0, None);
+        let trajectory = straight_drive(20.0, 0.08, |_| 0.8);
+        let power = battery_log(12.0, |_| 30.0, None);
         let err = path_cot(
             &trajectory,
             &power,

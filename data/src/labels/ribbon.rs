@@ -134,17 +134,14 @@ mod tests {
     use super::*;
     use crate::camera::Mounting;
     use crate::labels::path_cot::{path_cot, PathCotParams};
-    use crate::power::PowerSample;
-    use nalgebra::UnitQuaternion;
+    use crate::testing::{battery_log, straight_drive};
     use std::path::Path;
 
     fn robot() -> Robot {
         Robot {
-            mass_kg: 3.0,
             width_m: 0.5,
-            length_m: 0.7,
-            height_m: 0.33,
             base_height_m: 0.1,
+            ..crate::testing::robot()
         }
     }
 
@@ -165,23 +162,8 @@ mod tests {
 
     /// A straight 20 m drive along x on flat ground at z = 0, with constant power.
     fn straight() -> (Vec<TrajectorySample>, PathCot) {
-        let trajectory: Vec<TrajectorySample> = (0..=750)
-            .map(|i| TrajectorySample {
-                timestamp: i as f64 / 30.0,
-                world_t_base: Pose::new(
-                    Vector3::new(i as f64 * 0.8 / 30.0, 0.0, 0.1),
-                    UnitQuaternion::identity(),
-                ),
-            })
-            .collect();
-        let power: Vec<PowerSample> = (0..=1250)
-            .map(|i| PowerSample {
-                timestamp: i as f64 / 50.0,
-                voltage_v: 16.0,
-                current_a: 1.5,
-                speed_mps: None,
-            })
-            .collect();
+        let trajectory = straight_drive(25.0, 0.1, |_| 0.8);
+        let power = battery_log(25.0, |_| 24.0, None);
         let path = path_cot(
             &trajectory,
             &power,

@@ -143,17 +143,8 @@ mod tests {
     use crate::synth::route::Route;
     use crate::synth::surface::Surface;
     use crate::synth::terrain::{Grid, Layout, Relief};
+    use crate::testing::robot;
     use rand::SeedableRng;
-
-    fn robot() -> Robot {
-        Robot {
-            mass_kg: 3.0,
-            width_m: 0.34,
-            length_m: 0.7,
-            height_m: 0.33,
-            base_height_m: 0.08,
-        }
-    }
 
     /// COT = E / (m g d) of a straight 60 m drive on one terrain, from the logged V and I.
     fn logged_cot(surface: Surface, seed: u64) -> f64 {
