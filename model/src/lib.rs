@@ -1,1 +1,16 @@
-//! Neural networks of cotnav (paper §III-E/F): U-Net-ResNet, AsymFormer-like and the nested autoencoder.
+//! Neural networks of cotnav (paper §III-E/F): the U-Net-ResNet baseline with
+//! segmentation_models_pytorch's layer layout, and its parts. Models take `rgb [B,3,H,W]`
+//! (ImageNet-normalised) and `depth [B,1,H,W]` (metres / max depth) and return `cot [B,1,H,W]`
+//! through a final ReLU (COT is unbounded above and never negative).
+
+pub mod blocks;
+pub mod decoders;
+pub mod encoders;
+pub mod error;
+pub mod heads;
+pub mod params;
+pub mod unet_resnet;
+pub mod weights;
+
+pub use error::ModelError;
+pub use unet_resnet::{UNetResNet, UNetResNetConfig};

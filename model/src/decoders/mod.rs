@@ -1,0 +1,3 @@
+//! Decoders: turn an encoder's feature maps into a full-resolution feature map.
+
+pub mod unet;

@@ -1,0 +1,3 @@
+//! Encoders: backbones that report their output channels so any decoder fits them.
+
+pub mod resnet;
