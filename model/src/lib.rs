@@ -3,6 +3,7 @@
 //! (ImageNet-normalised) and `depth [B,1,H,W]` (metres / max depth) and return `cot [B,1,H,W]`
 //! through a final ReLU (COT is unbounded above and never negative).
 
+pub mod autoencoder;
 pub mod blocks;
 pub mod decoders;
 pub mod encoders;

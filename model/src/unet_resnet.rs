@@ -108,3 +108,54 @@ impl UNetResNet {
         burn::tensor::activation::relu(self.logits(Tensor::cat(vec![rgb, depth], 1)))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::Distribution;
+
+    fn input(h: usize, w: usize, device: &Device) -> (Tensor<4>, Tensor<4>) {
+        (
+            Tensor::random([2, 3, h, w], Distribution::Normal(0.0, 1.0), device),
+            Tensor::random([2, 1, h, w], Distribution::Uniform(0.0, 1.0), device),
+        )
+    }
+
+    #[test]
+    fn every_config_gives_one_non_negative_cot_channel_at_two_sizes() {
+        let device = Device::default();
+        for config in [
+            UNetResNetConfig::tiny(),
+            UNetResNetConfig::new(ResNetDepth::R34),
+            UNetResNetConfig::paper(),
+        ] {
+            let model = config.init(&device);
+            for (h, w) in [(64, 96), (96, 64)] {
+                let (rgb, depth) = input(h, w, &device);
+                let cot = model.forward(rgb, depth);
+                assert_eq!(cot.dims(), [2, 1, h, w], "{:?}", config.depth);
+                assert!(cot.min().into_scalar::<f32>() >= 0.0, "final ReLU");
+            }
+        }
+    }
+
+    #[test]
+    fn sizes_that_are_not_multiples_of_32_are_refused_clearly() {
+        let message = input_error(60, 80).unwrap().to_string();
+        assert_eq!(
+            message,
+            "input of 60x80 (height x width): expected both sides to be positive multiples of the encoder's output stride 32 (e.g. 32x64); crop or pad the images"
+        );
+        assert!(input_error(480, 640).is_none());
+    }
+
+    #[test]
+    #[should_panic(
+        expected = "input of 60x80 (height x width): expected both sides to be positive multiples"
+    )]
+    fn forward_on_a_bad_size_panics_with_the_message() {
+        let device = Device::default();
+        let (rgb, depth) = input(60, 80, &device);
+        UNetResNetConfig::tiny().init(&device).forward(rgb, depth);
+    }
+}

@@ -3,6 +3,7 @@
 //! first convolution widened from 3 to `in_channels` inputs the way segmentation_models_pytorch
 //! does it (input channel i takes RGB channel i mod 3, all scaled by 3 / in_channels).
 
+use crate::autoencoder::NestedAutoencoder;
 use crate::encoders::resnet::{ResNetDepth, ResNetEncoder, ResNetEncoderConfig};
 use crate::error::ModelError;
 use crate::unet_resnet::UNetResNet;
@@ -105,4 +106,15 @@ pub fn load_torchvision_resnet(
         encoder.conv1.weight = Param::from_tensor(widened);
     }
     Ok(encoder)
+}
+
+/// The nested autoencoder with its ResNet-18 encoder from a torchvision ImageNet state dict.
+pub fn load_torchvision_into_autoencoder(
+    mut model: NestedAutoencoder,
+    path: &Path,
+    device: &Device,
+) -> Result<NestedAutoencoder, ModelError> {
+    let in_channels = model.encoder.conv1.weight.dims()[1];
+    model.encoder = load_torchvision_resnet(ResNetDepth::R18, in_channels, path, device)?;
+    Ok(model)
 }

@@ -3,8 +3,11 @@
 //! `scripts/setup-python.sh` makes.
 
 use burn::tensor::{Device, Tensor, TensorData};
+use cotnav_model::autoencoder::NestedAutoencoderConfig;
 use cotnav_model::encoders::resnet::ResNetDepth;
-use cotnav_model::weights::{load_smp_unet, load_torchvision_resnet};
+use cotnav_model::weights::{
+    load_smp_unet, load_torchvision_into_autoencoder, load_torchvision_resnet,
+};
 use cotnav_model::UNetResNetConfig;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -102,10 +105,18 @@ fn a_torchvision_resnet18_loads_into_an_rgbd_encoder_as_smp_widens_it() {
     .unwrap();
     let input = npy(&dir.path().join("input.npy"), &device);
     let expected = npy(&dir.path().join("features.npy"), &device);
-    let features = encoder.forward(input).pop().unwrap();
-    let diff = max_abs_diff(features, expected);
+    let features = encoder.forward(input.clone()).pop().unwrap();
+    let diff = max_abs_diff(features, expected.clone());
     eprintln!("torchvision resnet18: max |burn - PyTorch| = {diff:e}");
     assert!(diff <= 1e-4, "max abs diff {diff}");
+    let autoencoder = load_torchvision_into_autoencoder(
+        NestedAutoencoderConfig::paper().init(&device),
+        &dir.path().join("state_dict.pt"),
+        &device,
+    )
+    .unwrap();
+    let diff = max_abs_diff(autoencoder.encoder.forward(input).pop().unwrap(), expected);
+    assert!(diff <= 1e-4, "autoencoder encoder: max abs diff {diff}");
 }
 
 #[test]

@@ -1,3 +1,4 @@
 //! Decoders: turn an encoder's feature maps into a full-resolution feature map.
 
+pub mod transposed;
 pub mod unet;
