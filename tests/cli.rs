@@ -314,3 +314,22 @@ fn label_refuses_a_power_log_that_does_not_cover_the_drive() {
     );
     assert!(!ds.join("labels").exists(), "nothing is written");
 }
+
+#[test]
+fn models_lists_every_network_with_its_parameter_count() {
+    let output = cotnav(&["models"]);
+    assert!(output.status.success(), "{}", text(&output));
+    let out = text(&output);
+    // segmentation_models_pytorch's Unet(resnet50, in_channels=4, classes=1) has 32,524,241.
+    assert!(
+        out.contains("| unet-resnet | paper (ResNet-50) | 32524241 |"),
+        "{out}"
+    );
+    assert_eq!(
+        out.lines()
+            .filter(|l| l.starts_with("| ") && !l.starts_with("| model"))
+            .count(),
+        5,
+        "{out}"
+    );
+}

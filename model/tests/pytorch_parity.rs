@@ -120,7 +120,7 @@ fn a_torchvision_resnet18_loads_into_an_rgbd_encoder_as_smp_widens_it() {
 }
 
 #[test]
-fn parameter_counts_equal_segmentation_models_pytorch() {
+fn parameter_counts_equal_the_pytorch_references() {
     let counts: serde_json::Value = serde_json::from_str(reference(&["count"]).trim()).unwrap();
     let device = Device::default();
     for (name, depth) in [
@@ -132,6 +132,17 @@ fn parameter_counts_equal_segmentation_models_pytorch() {
             cotnav_model::params::learnable_parameters(&UNetResNetConfig::new(depth).init(&device));
         let theirs = counts[format!("smp_unet_{name}")].as_u64().unwrap() as usize;
         assert_eq!(ours, theirs, "{name}");
+    }
+    for (name, config) in [
+        ("tiny", NestedAutoencoderConfig::tiny()),
+        ("paper", NestedAutoencoderConfig::paper()),
+    ] {
+        let ours = cotnav_model::params::learnable_parameters(&config.init(&device));
+        assert_eq!(
+            ours as u64,
+            counts[format!("autoencoder_{name}")].as_u64().unwrap(),
+            "autoencoder {name}"
+        );
     }
 }
 

@@ -11,11 +11,13 @@ head scaled so outputs look like COT, mean 1 and spread 0.25), DIR/input.npy (fl
 torchvision-resnet writes a torchvision ImageNet-layout state dict (3-channel conv1, with fc),
 DIR/input.npy [2, 4, H, W] and DIR/features.npy: layer4's output after widening conv1 to four
 channels as segmentation_models_pytorch does (channel i takes RGB channel i mod 3, times 3/4).
-count prints the parameter counts of the references as JSON.
+count prints the parameter counts of the references as JSON (SMP Unets, and the PyTorch twin of
+cotnav's nested autoencoder from bench_models.py).
 """
 import argparse
 import json
 import os
+import sys
 
 import numpy as np
 import torch
@@ -87,10 +89,14 @@ def count(_args):
     for encoder in ["resnet18", "resnet34", "resnet50"]:
         m = smp.Unet(encoder, encoder_weights=None, in_channels=4, classes=1)
         counts[f"smp_unet_{encoder}"] = sum(p.numel() for p in m.parameters())
+    from bench_models import Autoencoder
+    for name, to_l2, to_out in [("tiny", [512, 128, 64, 64], [64, 16, 4]), ("paper", [512, 256, 128, 64], [64, 32, 4])]:
+        counts[f"autoencoder_{name}"] = sum(p.numel() for p in Autoencoder(to_l2, to_out).parameters())
     print(json.dumps(counts))
 
 
 def main():
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="command", required=True)
     a = sub.add_parser("smp-unet")

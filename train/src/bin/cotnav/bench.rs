@@ -22,6 +22,15 @@ pub enum Bench {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
+    /// Inference ms/frame of every network: paper configs at 480x640, tiny configs at 128x160.
+    Model {
+        /// Timed runs per network (after one warm-up run).
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        /// Batch size.
+        #[arg(long, default_value_t = 1)]
+        batch: usize,
+    },
     /// Keyframes/s of `cotnav label` on a dataset (default: a fresh synthetic paper world).
     Label {
         /// Label set to time.
@@ -68,6 +77,26 @@ pub fn run(bench: Bench) -> Result<()> {
             );
             Ok(())
         }
+        Bench::Model { runs, batch } => {
+            let device = burn::tensor::Device::default();
+            let threads = std::env::var("OMP_NUM_THREADS")
+                .unwrap_or_else(|_| rayon::current_num_threads().to_string());
+            println!("| model | config | input | ms/frame | backend |");
+            println!("|---|---|---|---:|---|");
+            for (name, config, [h, w], forward) in model_runs(&device, batch) {
+                forward();
+                let started = Instant::now();
+                for _ in 0..runs {
+                    forward();
+                }
+                let ms = started.elapsed().as_secs_f64() * 1000.0 / (runs * batch) as f64;
+                println!(
+                    "| {name} | {config} | {h}x{w} | {ms:.1} | {:?}, {threads} threads |",
+                    device
+                );
+            }
+            Ok(())
+        }
         Bench::Label {
             set,
             masks,
@@ -111,4 +140,59 @@ pub fn run(bench: Bench) -> Result<()> {
             Ok(())
         }
     }
+}
+
+type Forward = Box<dyn Fn()>;
+
+/// The timed networks: (model, config, [height, width], one inference of `batch` frames).
+fn model_runs(
+    device: &burn::tensor::Device,
+    batch: usize,
+) -> Vec<(&'static str, &'static str, [usize; 2], Forward)> {
+    use burn::tensor::{Distribution, Tensor};
+    use cotnav_model::autoencoder::NestedAutoencoderConfig;
+    use cotnav_model::UNetResNetConfig;
+    let input = move |h: usize, w: usize, c: usize| {
+        Tensor::<4>::random([batch, c, h, w], Distribution::Normal(0.0, 1.0), device)
+    };
+    let unet = |config: UNetResNetConfig, h: usize, w: usize| -> Forward {
+        let model = config.init(device);
+        let (rgb, depth) = (input(h, w, 3), input(h, w, 1));
+        Box::new(move || {
+            let _ = model.forward(rgb.clone(), depth.clone()).into_data();
+        })
+    };
+    let autoencoder = |config: NestedAutoencoderConfig, h: usize, w: usize| -> Forward {
+        let model = config.init(device);
+        let rgbd = input(h, w, 4);
+        Box::new(move || {
+            let _ = model.forward(rgbd.clone()).reconstruction.into_data();
+        })
+    };
+    vec![
+        (
+            "unet-resnet",
+            "tiny (ResNet-18)",
+            [128, 160],
+            unet(UNetResNetConfig::tiny(), 128, 160),
+        ),
+        (
+            "unet-resnet",
+            "paper (ResNet-50)",
+            [480, 640],
+            unet(UNetResNetConfig::paper(), 480, 640),
+        ),
+        (
+            "nested-autoencoder",
+            "tiny",
+            [128, 160],
+            autoencoder(NestedAutoencoderConfig::tiny(), 128, 160),
+        ),
+        (
+            "nested-autoencoder",
+            "paper",
+            [480, 640],
+            autoencoder(NestedAutoencoderConfig::paper(), 480, 640),
+        ),
+    ]
 }

@@ -4,6 +4,7 @@
 mod bench;
 mod check;
 mod label;
+mod models;
 mod synth;
 
 use clap::{Parser, Subcommand};
@@ -27,6 +28,8 @@ enum Command {
     Check(check::Args),
     /// Generate self-supervised COT labels (SL, SL-SAM, UN-SAM).
     Label(label::Args),
+    /// List the networks and their parameter counts.
+    Models,
     /// Measure the speed of a capability.
     #[command(subcommand)]
     Bench(bench::Bench),
@@ -38,6 +41,7 @@ fn main() {
         Command::Synth(args) => synth::run(args),
         Command::Check(args) => check::run(args),
         Command::Label(args) => label::run(args),
+        Command::Models => models::run(),
         Command::Bench(bench) => bench::run(bench),
     };
     if let Err(error) = result {

@@ -1,0 +1,50 @@
+//! `cotnav models`: the networks cotnav builds, with their learnable parameter counts.
+
+use anyhow::Result;
+use burn::tensor::Device;
+use cotnav_model::autoencoder::NestedAutoencoderConfig;
+use cotnav_model::encoders::resnet::ResNetDepth;
+use cotnav_model::params::learnable_parameters;
+use cotnav_model::UNetResNetConfig;
+
+/// Every model and config: (name, config, learnable parameters).
+pub fn catalogue(device: &Device) -> Vec<(&'static str, &'static str, usize)> {
+    vec![
+        (
+            "unet-resnet",
+            "tiny (ResNet-18)",
+            learnable_parameters(&UNetResNetConfig::tiny().init(device)),
+        ),
+        (
+            "unet-resnet",
+            "ResNet-34",
+            learnable_parameters(&UNetResNetConfig::new(ResNetDepth::R34).init(device)),
+        ),
+        (
+            "unet-resnet",
+            "paper (ResNet-50)",
+            learnable_parameters(&UNetResNetConfig::paper().init(device)),
+        ),
+        (
+            "nested-autoencoder",
+            "tiny",
+            learnable_parameters(&NestedAutoencoderConfig::tiny().init(device)),
+        ),
+        (
+            "nested-autoencoder",
+            "paper",
+            learnable_parameters(&NestedAutoencoderConfig::paper().init(device)),
+        ),
+    ]
+}
+
+/// Runs `cotnav models`.
+pub fn run() -> Result<()> {
+    let device = Device::default();
+    println!("| model | config | parameters |");
+    println!("|---|---|---:|");
+    for (model, config, params) in catalogue(&device) {
+        println!("| {model} | {config} | {params} |");
+    }
+    Ok(())
+}
