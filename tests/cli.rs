@@ -325,11 +325,16 @@ fn models_lists_every_network_with_its_parameter_count() {
         out.contains("| unet-resnet | paper (ResNet-50) | 32524241 |"),
         "{out}"
     );
+    // The official AsymFormer B0_T with one output class has 33,049,553.
+    assert!(
+        out.contains("| asymformer | paper (B0_T) | 33049553 |"),
+        "{out}"
+    );
     assert_eq!(
         out.lines()
             .filter(|l| l.starts_with("| ") && !l.starts_with("| model"))
             .count(),
-        5,
+        7,
         "{out}"
     );
 }

@@ -3,11 +3,13 @@
 //! (ImageNet-normalised) and `depth [B,1,H,W]` (metres / max depth) and return `cot [B,1,H,W]`
 //! through a final ReLU (COT is unbounded above and never negative).
 
+pub mod asymformer;
 pub mod autoencoder;
 pub mod blocks;
 pub mod decoders;
 pub mod encoders;
 pub mod error;
+pub mod fusion;
 pub mod heads;
 pub mod params;
 pub mod unet_resnet;

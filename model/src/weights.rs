@@ -118,3 +118,82 @@ pub fn load_torchvision_into_autoencoder(
     model.encoder = load_torchvision_resnet(ResNetDepth::R18, in_channels, path, device)?;
     Ok(model)
 }
+
+/// Renames of the official AsymFormer implementation's state-dict keys (Fourier7754/AsymFormer,
+/// `B0_T`) to cotnav's [`crate::asymformer::AsymFormer`] fields.
+fn official_asymformer_renames() -> Vec<(String, String)> {
+    let mut renames = Vec::new();
+    for k in 1..=4 {
+        let i = k - 1;
+        let p = format!("^down_sample_{k}\\.");
+        renames.push((format!("{p}rgb_layer\\."), format!("rgb.{i}.blocks.")));
+        renames.push((
+            format!("{p}depth_layer\\.(\\d+)\\.mlp\\.dwconv\\.dwconv\\."),
+            format!("depth.{i}.blocks.$1.mlp.dwconv."),
+        ));
+        renames.push((format!("{p}depth_layer\\."), format!("depth.{i}.blocks.")));
+        renames.push((
+            format!("{p}depth_stem\\."),
+            format!("depth.{i}.patch_embed."),
+        ));
+        renames.push((format!("{p}depth_norm\\."), format!("depth.{i}.norm.")));
+        let (first, second) = if k == 1 {
+            ("downsample.conv.", "downsample.norm_after.norm.")
+        } else {
+            ("downsample.norm_before.norm.", "downsample.conv.")
+        };
+        renames.push((format!("{p}rgb_stem\\.0\\."), format!("rgb.{i}.{first}")));
+        renames.push((format!("{p}rgb_stem\\.1\\."), format!("rgb.{i}.{second}")));
+        if k >= 2 {
+            let j = k - 2;
+            let scc = format!("{p}SCC\\.");
+            for (from, to) in [
+                ("fus_atten\\.fc_spatial\\.0\\.", "spatial1."),
+                ("fus_atten\\.fc_spatial\\.2\\.", "spatial2."),
+                ("fus_atten\\.fc_channel\\.0\\.", "channel1."),
+                ("fus_atten\\.fc_channel\\.2\\.", "channel2."),
+                ("conv_bn\\.0\\.", "conv."),
+                ("conv_bn\\.1\\.", "bn."),
+            ] {
+                renames.push((format!("{scc}{from}"), format!("lafs.{j}.{to}")));
+            }
+            renames.push((format!("{scc}cross_atten\\."), format!("cma.{j}.")));
+        }
+        renames.push((
+            format!("^Decoder\\.linear_c{k}\\.proj\\."),
+            format!("decoder.linear.{i}."),
+        ));
+    }
+    renames.push((
+        "^Decoder\\.linear_fuse\\.0\\.".into(),
+        "decoder.linear_fuse.".into(),
+    ));
+    renames.push((
+        "^Decoder\\.linear_fuse\\.1\\.".into(),
+        "decoder.fuse_bn.".into(),
+    ));
+    renames.push((
+        "^Decoder\\.linear_pred\\.".into(),
+        "decoder.linear_pred.".into(),
+    ));
+    renames
+}
+
+/// Loads a state dict of the official AsymFormer `B0_T(num_classes=1)`
+/// (`torch.save(model.state_dict(), path)`) into `model` (built with [`AsymFormerConfig::b0_t`]).
+///
+/// [`AsymFormerConfig::b0_t`]: crate::asymformer::AsymFormerConfig::b0_t
+pub fn load_official_asymformer(
+    mut model: crate::asymformer::AsymFormer,
+    path: &Path,
+) -> Result<crate::asymformer::AsymFormer, ModelError> {
+    let renames = official_asymformer_renames();
+    let store = renames.iter().fold(
+        PytorchStore::from_file(path)
+            .map_indices_contiguous(false)
+            .allow_partial(true),
+        |s, (from, to)| s.with_key_remapping(from, to.clone()),
+    );
+    apply(&mut model, store, path, &[])?;
+    Ok(model)
+}

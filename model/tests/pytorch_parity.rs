@@ -169,3 +169,32 @@ fn a_wrong_state_dict_names_what_does_not_fit() {
         "{err}"
     );
 }
+
+/// Parity with the official AsymFormer B0_T, whose code cannot ship with cotnav: run
+/// `scripts/reference/official_asymformer.py --src CHECKOUT --out DIR` with a checkout of
+/// Fourier7754/AsymFormer, then `COTNAV_ASYMFORMER_REFERENCE=DIR cargo test --release -p
+/// cotnav-model -- --ignored official_asymformer`.
+#[test]
+#[ignore = "needs a reference made from the official AsymFormer checkout (see the doc comment)"]
+fn official_asymformer_b0_t_matches_pytorch() {
+    let dir = PathBuf::from(
+        std::env::var("COTNAV_ASYMFORMER_REFERENCE")
+            .expect("COTNAV_ASYMFORMER_REFERENCE names the reference folder"),
+    );
+    let device = Device::default();
+    let model = cotnav_model::weights::load_official_asymformer(
+        cotnav_model::asymformer::AsymFormerConfig::b0_t().init(&device),
+        &dir.join("state_dict.pt"),
+    )
+    .unwrap();
+    let (rgb, depth) = (
+        npy(&dir.join("rgb.npy"), &device),
+        npy(&dir.join("depth.npy"), &device),
+    );
+    let diff = max_abs_diff(
+        model.logits(rgb, depth),
+        npy(&dir.join("output.npy"), &device),
+    );
+    eprintln!("AsymFormer B0_T: max |burn - PyTorch| = {diff:e}");
+    assert!(diff <= 1e-4, "max abs diff {diff}");
+}

@@ -2,10 +2,13 @@
 (ResNet-18 at 128x160, ResNet-50 at 480x640) and of a PyTorch copy of cotnav's nested autoencoder,
 on this machine's CPU with one thread per core, in the same table layout.
 
-    python scripts/reference/bench_models.py [--runs 3] [--batch 1]
+    python scripts/reference/bench_models.py [--runs 3] [--batch 1] [--asymformer-src CHECKOUT]
+
+With --asymformer-src (a checkout of Fourier7754/AsymFormer) the official B0_T is timed too.
 """
 import argparse
 import os
+import sys
 import time
 
 import torch
@@ -37,9 +40,11 @@ class Autoencoder(torch.nn.Module):
 
 
 def main():
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     parser = argparse.ArgumentParser()
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--batch", type=int, default=1)
+    parser.add_argument("--asymformer-src", help="checkout of Fourier7754/AsymFormer")
     args = parser.parse_args()
     import segmentation_models_pytorch as smp
     threads = int(os.environ.get("OMP_NUM_THREADS", os.cpu_count()))
@@ -50,16 +55,20 @@ def main():
         ("nested-autoencoder", "tiny", (128, 160), Autoencoder([512, 128, 64, 64], [64, 16, 4])),
         ("nested-autoencoder", "paper", (480, 640), Autoencoder([512, 256, 128, 64], [64, 32, 4])),
     ]
+    if args.asymformer_src:
+        from official_asymformer import official_b0_t
+        models.append(("asymformer", "paper (B0_T, official)", (480, 640), official_b0_t(args.asymformer_src)))
     print("| model | config | input | ms/frame | backend |")
     print("|---|---|---|---:|---|")
     for name, config, (h, w), model in models:
         model.eval()
         x = torch.randn(args.batch, 4, h, w)
+        inputs = (x[:, :3], x[:, 3:]) if name == "asymformer" else (x,)
         with torch.no_grad():
-            model(x)
+            model(*inputs)
             start = time.perf_counter()
             for _ in range(args.runs):
-                model(x)
+                model(*inputs)
             ms = (time.perf_counter() - start) * 1000 / (args.runs * args.batch)
         print(f"| {name} | {config} | {h}x{w} | {ms:.1f} | PyTorch {torch.__version__} CPU, {threads} threads |")
 

@@ -1,3 +1,5 @@
 //! Encoders: backbones that report their output channels so any decoder fits them.
 
+pub mod convnext;
+pub mod mit;
 pub mod resnet;

@@ -150,12 +150,20 @@ fn model_runs(
     batch: usize,
 ) -> Vec<(&'static str, &'static str, [usize; 2], Forward)> {
     use burn::tensor::{Distribution, Tensor};
+    use cotnav_model::asymformer::AsymFormerConfig;
     use cotnav_model::autoencoder::NestedAutoencoderConfig;
     use cotnav_model::UNetResNetConfig;
     let input = move |h: usize, w: usize, c: usize| {
         Tensor::<4>::random([batch, c, h, w], Distribution::Normal(0.0, 1.0), device)
     };
     let unet = |config: UNetResNetConfig, h: usize, w: usize| -> Forward {
+        let model = config.init(device);
+        let (rgb, depth) = (input(h, w, 3), input(h, w, 1));
+        Box::new(move || {
+            let _ = model.forward(rgb.clone(), depth.clone()).into_data();
+        })
+    };
+    let asymformer = |config: AsymFormerConfig, h: usize, w: usize| -> Forward {
         let model = config.init(device);
         let (rgb, depth) = (input(h, w, 3), input(h, w, 1));
         Box::new(move || {
@@ -181,6 +189,18 @@ fn model_runs(
             "paper (ResNet-50)",
             [480, 640],
             unet(UNetResNetConfig::paper(), 480, 640),
+        ),
+        (
+            "asymformer",
+            "tiny",
+            [128, 160],
+            asymformer(AsymFormerConfig::tiny(), 128, 160),
+        ),
+        (
+            "asymformer",
+            "paper (B0_T)",
+            [480, 640],
+            asymformer(AsymFormerConfig::b0_t(), 480, 640),
         ),
         (
             "nested-autoencoder",

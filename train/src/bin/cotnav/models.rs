@@ -2,6 +2,7 @@
 
 use anyhow::Result;
 use burn::tensor::Device;
+use cotnav_model::asymformer::AsymFormerConfig;
 use cotnav_model::autoencoder::NestedAutoencoderConfig;
 use cotnav_model::encoders::resnet::ResNetDepth;
 use cotnav_model::params::learnable_parameters;
@@ -24,6 +25,16 @@ pub fn catalogue(device: &Device) -> Vec<(&'static str, &'static str, usize)> {
             "unet-resnet",
             "paper (ResNet-50)",
             learnable_parameters(&UNetResNetConfig::paper().init(device)),
+        ),
+        (
+            "asymformer",
+            "tiny",
+            learnable_parameters(&AsymFormerConfig::tiny().init(device)),
+        ),
+        (
+            "asymformer",
+            "paper (B0_T)",
+            learnable_parameters(&AsymFormerConfig::b0_t().init(device)),
         ),
         (
             "nested-autoencoder",

@@ -1,0 +1,90 @@
+//! SegFormer's all-MLP decoder as AsymFormer uses it: each stage's features projected (1x1) to
+//! one width, upsampled (bilinear) to the first stage's size, concatenated deepest first, fused
+//! by 1x1 conv-BN-ReLU and predicted by a 1x1 convolution.
+
+use burn::config::Config;
+use burn::module::Module;
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::{BatchNorm, BatchNormConfig};
+use burn::tensor::activation::relu;
+use burn::tensor::module::interpolate;
+use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
+use burn::tensor::{Device, Tensor};
+
+/// Config of an [`MlpDecoder`].
+#[derive(Config, Debug)]
+pub struct MlpDecoderConfig {
+    /// Channels of the four stages, shallowest first.
+    pub in_channels: Vec<usize>,
+    /// Common embedding width.
+    #[config(default = 256)]
+    pub embed_dim: usize,
+    /// Output channels.
+    #[config(default = 1)]
+    pub out_channels: usize,
+}
+
+/// The decoder.
+#[derive(Module, Debug)]
+pub struct MlpDecoder {
+    /// Per-stage 1x1 projections, shallowest first.
+    pub linear: Vec<Conv2d>,
+    /// Fusion convolution.
+    pub linear_fuse: Conv2d,
+    /// Fusion batch norm.
+    pub fuse_bn: BatchNorm,
+    /// Prediction.
+    pub linear_pred: Conv2d,
+}
+
+impl MlpDecoderConfig {
+    /// Builds the decoder.
+    pub fn init(&self, device: &Device) -> MlpDecoder {
+        let e = self.embed_dim;
+        MlpDecoder {
+            linear: self
+                .in_channels
+                .iter()
+                .map(|&c| Conv2dConfig::new([c, e], [1, 1]).init(device))
+                .collect(),
+            linear_fuse: Conv2dConfig::new([e * self.in_channels.len(), e], [1, 1]).init(device),
+            fuse_bn: BatchNormConfig::new(e).init(device),
+            linear_pred: Conv2dConfig::new([e, self.out_channels], [1, 1]).init(device),
+        }
+    }
+}
+
+/// Bilinear resampling (align_corners = false) to `size`.
+pub fn resize_bilinear(x: Tensor<4>, size: [usize; 2]) -> Tensor<4> {
+    interpolate(
+        x,
+        InterpolateOptions::new(InterpolateMode::Bilinear)
+            .with_align_corners(false)
+            .with_output_size(size),
+    )
+}
+
+impl MlpDecoder {
+    /// Decodes the four stage features (shallowest first) at the first stage's resolution.
+    pub fn forward(&self, features: Vec<Tensor<4>>) -> Tensor<4> {
+        let [_, _, h, w] = features[0].dims();
+        let mut projected: Vec<Tensor<4>> = features
+            .into_iter()
+            .zip(&self.linear)
+            .map(|(f, l)| {
+                let p = l.forward(f);
+                if p.dims()[2..] == [h, w] {
+                    p
+                } else {
+                    resize_bilinear(p, [h, w])
+                }
+            })
+            .collect();
+        projected.reverse();
+        let fused = relu(
+            self.fuse_bn
+                .forward(self.linear_fuse.forward(Tensor::cat(projected, 1))),
+        );
+        self.linear_pred.forward(fused)
+    }
+}
