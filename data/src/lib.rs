@@ -3,6 +3,7 @@
 //! stands in for a recorded drive (paper §III-B). No burn here: geometry and I/O only.
 
 pub mod atomic;
+pub mod augment;
 pub mod camera;
 pub mod check;
 pub mod cloud;
