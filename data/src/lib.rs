@@ -18,7 +18,9 @@ pub mod labels;
 pub mod masks;
 pub mod pose;
 pub mod power;
+pub mod samples;
 pub mod spec;
+pub mod split;
 pub mod synth;
 #[cfg(test)]
 mod testing;
