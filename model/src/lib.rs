@@ -11,9 +11,11 @@ pub mod encoders;
 pub mod error;
 pub mod fusion;
 pub mod heads;
+pub mod network;
 pub mod params;
 pub mod unet_resnet;
 pub mod weights;
 
 pub use error::ModelError;
+pub use network::CotNetwork;
 pub use unet_resnet::{UNetResNet, UNetResNetConfig};

@@ -1,4 +1,6 @@
 //! Training, evaluation and the `cotnav` command line (DESIGN.md §Training, §CLI).
 
+pub mod batch;
 pub mod loss;
 pub mod metrics;
+pub mod step;

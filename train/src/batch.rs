@@ -1,0 +1,90 @@
+//! Batches of training samples as tensors, normalised as the networks expect (DESIGN.md
+//! §Models): RGB with ImageNet mean and standard deviation, depth in metres / max depth, labels
+//! as COT (0 unknown).
+
+use burn::tensor::{Device, Tensor, TensorData};
+use cotnav_data::augment::Sample;
+
+/// ImageNet mean of R, G, B.
+pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
+/// ImageNet standard deviation of R, G, B.
+pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
+
+/// A batch on a device.
+#[derive(Debug, Clone)]
+pub struct Batch {
+    /// Normalised RGB `[B, 3, H, W]`.
+    pub rgb: Tensor<4>,
+    /// Depth / max depth `[B, 1, H, W]` (0 where there is no return).
+    pub depth: Tensor<4>,
+    /// COT labels `[B, 1, H, W]`.
+    pub label: Tensor<4>,
+}
+
+impl Batch {
+    /// Stacks samples of one size into a batch; depth is divided by `max_depth_m`.
+    pub fn from_samples(samples: &[Sample], max_depth_m: f32, device: &Device) -> Batch {
+        let (w, h) = (samples[0].width, samples[0].height);
+        let n = w * h;
+        let b = samples.len();
+        let mut rgb = Vec::with_capacity(b * 3 * n);
+        let mut depth = Vec::with_capacity(b * n);
+        let mut label = Vec::with_capacity(b * n);
+        for s in samples {
+            assert_eq!(
+                (s.width, s.height),
+                (w, h),
+                "samples of one batch share their size"
+            );
+            for c in 0..3 {
+                rgb.extend(
+                    s.rgb
+                        .iter()
+                        .skip(c)
+                        .step_by(3)
+                        .map(|v| (v - IMAGENET_MEAN[c]) / IMAGENET_STD[c]),
+                );
+            }
+            depth.extend(s.depth.iter().map(|d| d / max_depth_m));
+            label.extend_from_slice(&s.label);
+        }
+        Batch {
+            rgb: Tensor::from_data(TensorData::new(rgb, [b, 3, h, w]), device),
+            depth: Tensor::from_data(TensorData::new(depth, [b, 1, h, w]), device),
+            label: Tensor::from_data(TensorData::new(label, [b, 1, h, w]), device),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn channels_are_planar_and_normalised() {
+        let s = Sample {
+            width: 2,
+            height: 1,
+            rgb: vec![0.485, 1.0, 0.0, 1.0, 0.456, 0.406],
+            depth: vec![5.0, 0.0],
+            label: vec![1.2, 0.0],
+        };
+        let batch = Batch::from_samples(&[s.clone(), s], 10.0, &Device::default());
+        assert_eq!(batch.rgb.dims(), [2, 3, 1, 2]);
+        let rgb: Vec<f32> = batch.rgb.into_data().try_to_vec::<f32>().unwrap();
+        assert!(rgb[0].abs() < 1e-6, "R of pixel 0 is the mean");
+        assert!(
+            (rgb[1] - (1.0 - 0.485) / 0.229).abs() < 1e-5,
+            "R of pixel 1"
+        );
+        assert!(
+            (rgb[2] - (1.0 - 0.456) / 0.224).abs() < 1e-5,
+            "G of pixel 0"
+        );
+        assert!(rgb[3].abs() < 1e-6 && rgb[5].abs() < 1e-6);
+        let depth: Vec<f32> = batch.depth.into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(&depth[..2], &[0.5, 0.0]);
+        let label: Vec<f32> = batch.label.into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(&label[..2], &[1.2, 0.0]);
+    }
+}
