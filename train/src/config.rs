@@ -1,0 +1,275 @@
+//! The training config (one TOML file; every key has a default written here, unknown keys are
+//! rejected) and `--set section.key=value` overrides from the command line.
+
+use anyhow::{bail, Context, Result};
+use cotnav_data::augment::AugmentParams;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Where the training data comes from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DataConfig {
+    /// A dataset folder; when absent, the synthetic world below is generated into `cache_dir`.
+    pub dataset: Option<PathBuf>,
+    /// Synthetic preset used without `dataset`: tiny, demo or paper.
+    pub synthetic_preset: String,
+    /// Seed of the synthetic world.
+    pub synthetic_seed: u64,
+    /// Folder for generated worlds.
+    pub cache_dir: PathBuf,
+    /// Label set to train on: sl, sl-sam, un-sam or c-sam.
+    pub label_set: String,
+}
+
+impl Default for DataConfig {
+    fn default() -> Self {
+        DataConfig {
+            dataset: None,
+            synthetic_preset: "demo".into(),
+            synthetic_seed: 1,
+            cache_dir: PathBuf::from("runs/cache"),
+            label_set: "sl-sam".into(),
+        }
+    }
+}
+
+/// Which network.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelConfig {
+    /// unet-resnet or asymformer.
+    pub kind: String,
+    /// tiny or paper.
+    pub size: String,
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        ModelConfig {
+            kind: "unet-resnet".into(),
+            size: "tiny".into(),
+        }
+    }
+}
+
+/// Optimisation (paper §IV-B: AdamW, lr 1e-4 constant, weight decay 0.01).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OptimConfig {
+    /// Samples per step.
+    pub batch_size: usize,
+    /// Passes over the training split.
+    pub epochs: usize,
+    /// Stop after this many steps instead, when set.
+    pub steps: Option<usize>,
+    /// Constant learning rate.
+    pub lr: f64,
+    /// AdamW weight decay.
+    pub weight_decay: f64,
+    /// Steps between checkpoints (one is also written at each epoch's end).
+    pub checkpoint_every: usize,
+}
+
+impl Default for OptimConfig {
+    fn default() -> Self {
+        OptimConfig {
+            batch_size: 4,
+            epochs: 10,
+            steps: None,
+            lr: 1e-4,
+            weight_decay: 0.01,
+            checkpoint_every: 100,
+        }
+    }
+}
+
+/// A whole training run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Run name: the run folder is `output_dir/name`.
+    pub name: String,
+    /// Parent of run folders.
+    pub output_dir: PathBuf,
+    /// Seed of the split, the shuffles, the augmentations and the initial weights.
+    pub seed: u64,
+    /// Network input height (a multiple of 32; images are cropped or padded to it).
+    pub height: usize,
+    /// Network input width (a multiple of 32).
+    pub width: usize,
+    /// Backend: flex (pure Rust CPU), or tch / cuda where built in.
+    pub backend: String,
+    /// Data.
+    pub data: DataConfig,
+    /// Network.
+    pub model: ModelConfig,
+    /// Optimisation.
+    pub optim: OptimConfig,
+    /// Augmentations (paper §IV-B).
+    pub augment: AugmentParams,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            name: "demo".into(),
+            output_dir: PathBuf::from("runs"),
+            seed: 1,
+            height: 96,
+            width: 160,
+            backend: "flex".into(),
+            data: DataConfig::default(),
+            model: ModelConfig::default(),
+            optim: OptimConfig::default(),
+            augment: AugmentParams::default(),
+        }
+    }
+}
+
+/// Replaces `key` (dotted path) of `table` by `value` parsed as a TOML value, or as a string
+/// when it is not one (`data.label_set=sl`).
+fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
+    let parsed: toml::Value = format!("v = {value}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.to_string()));
+    let mut parts: Vec<&str> = key.split('.').collect();
+    let last = parts
+        .pop()
+        .filter(|k| !k.is_empty())
+        .with_context(|| format!("--set {key}={value}: expected section.key=value"))?;
+    let mut current = table;
+    for part in parts {
+        current = current
+            .entry(part)
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .with_context(|| format!("--set {key}: `{part}` is not a section"))?;
+    }
+    current.insert(last.to_string(), parsed);
+    Ok(())
+}
+
+impl TrainConfig {
+    /// Parses a config from TOML text with `overrides` (`section.key=value`) applied on top;
+    /// `origin` names the text in errors.
+    pub fn parse(text: &str, origin: &str, overrides: &[String]) -> Result<Self> {
+        let mut table: toml::Table = text
+            .parse()
+            .with_context(|| format!("{origin}: not valid TOML"))?;
+        for o in overrides {
+            let (key, value) = o
+                .split_once('=')
+                .with_context(|| format!("--set {o}: expected section.key=value"))?;
+            set_key(&mut table, key.trim(), value.trim())?;
+        }
+        let config: TrainConfig = table
+            .try_into()
+            .map_err(|e: toml::de::Error| anyhow::anyhow!("{origin}: {}", e.message().trim()))?;
+        config.check()?;
+        Ok(config)
+    }
+
+    /// Reads a config file with overrides.
+    pub fn read(path: &Path, overrides: &[String]) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot be read", path.display()))?;
+        Self::parse(&text, &path.display().to_string(), overrides)
+    }
+
+    /// The checks that need no data: sizes, names, numbers.
+    pub fn check(&self) -> Result<()> {
+        if let Some(e) = cotnav_model::unet_resnet::input_error(self.height, self.width) {
+            bail!("height/width: {e}");
+        }
+        if !["unet-resnet", "asymformer"].contains(&self.model.kind.as_str()) {
+            bail!(
+                "model.kind: `{}`; expected unet-resnet or asymformer",
+                self.model.kind
+            );
+        }
+        if !["tiny", "paper"].contains(&self.model.size.as_str()) {
+            bail!("model.size: `{}`; expected tiny or paper", self.model.size);
+        }
+        if !["sl", "sl-sam", "un-sam", "c-sam"].contains(&self.data.label_set.as_str()) {
+            bail!(
+                "data.label_set: `{}`; expected sl, sl-sam, un-sam or c-sam",
+                self.data.label_set
+            );
+        }
+        if self.optim.batch_size == 0 || self.optim.lr.is_nan() || self.optim.lr <= 0.0 {
+            bail!("optim: expected batch_size >= 1 and lr > 0");
+        }
+        if let Some(d) = &self.data.dataset {
+            if !d.join("dataset.toml").is_file() {
+                bail!(
+                    "data.dataset: {} is not a dataset folder (no dataset.toml)",
+                    d.display()
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// The config as TOML, every default spelled out (saved in the run folder).
+    pub fn to_toml(&self) -> Result<String> {
+        Ok(toml::to_string_pretty(self)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_empty_file_is_the_documented_defaults_and_round_trips() {
+        let config = TrainConfig::parse("", "test.toml", &[]).unwrap();
+        assert_eq!(config, TrainConfig::default());
+        assert_eq!((config.optim.lr, config.optim.weight_decay), (1e-4, 0.01));
+        let again = TrainConfig::parse(&config.to_toml().unwrap(), "saved.toml", &[]).unwrap();
+        assert_eq!(again, config);
+    }
+
+    #[test]
+    fn overrides_take_toml_values_or_plain_strings() {
+        let text = "[optim]\nlr = 0.001\n";
+        let overrides = vec![
+            "optim.lr=3e-4".to_string(),
+            "data.label_set=sl".to_string(),
+            "model.kind = \"asymformer\"".to_string(),
+        ];
+        let config = TrainConfig::parse(text, "test.toml", &overrides).unwrap();
+        assert_eq!(config.optim.lr, 3e-4);
+        assert_eq!(config.data.label_set, "sl");
+        assert_eq!(config.model.kind, "asymformer");
+    }
+
+    #[test]
+    fn bad_configs_are_refused_with_the_key_named() {
+        let err = |text: &str| {
+            TrainConfig::parse(text, "c.toml", &[])
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(
+            err("[optim]\nlearning_rate = 1e-3\n").contains("unknown field `learning_rate`"),
+            "{}",
+            err("[optim]\nlearning_rate = 1e-3\n")
+        );
+        assert!(err("height = 120\n").contains("height/width: input of 120x160"));
+        assert!(err("[model]\nkind = \"resnet\"\n")
+            .contains("model.kind: `resnet`; expected unet-resnet or asymformer"));
+        assert!(err("[data]\ndataset = \"/nonexistent/cotnav\"\n")
+            .contains("data.dataset: /nonexistent/cotnav is not a dataset folder"));
+        assert!(err("[augment]\nflip_p = \"often\"\n").contains("c.toml: invalid type"));
+        let set = TrainConfig::parse("", "c.toml", &["optim.lr".to_string()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            set.contains("--set optim.lr: expected section.key=value"),
+            "{set}"
+        );
+    }
+}
