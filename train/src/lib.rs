@@ -4,4 +4,6 @@ pub mod batch;
 pub mod config;
 pub mod loss;
 pub mod metrics;
+pub mod network;
 pub mod step;
+pub mod trainer;

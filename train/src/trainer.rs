@@ -1,0 +1,481 @@
+//! The training loop (DESIGN.md §Training): seeded 80/10/10 split, per-epoch shuffles and
+//! per-step augmentation RNGs derived from the seed (so a resumed run takes exactly the batches
+//! of an uninterrupted one), AdamW on the masked MAE, validation MSE per epoch, atomic
+//! checkpoints of model, optimizer and step, and test metrics against labels and `gt/`.
+
+use crate::batch::Batch;
+use crate::config::TrainConfig;
+use crate::metrics::MaskedMse;
+use crate::network::Network;
+use crate::step::train_step;
+use anyhow::{bail, Context, Result};
+use burn::module::Module;
+use burn::optim::{AdamWConfig, ModuleOptimizer};
+use burn::store::{BurnpackStore, ModuleSnapshot};
+use burn::tensor::Device;
+use cotnav_data::augment::{augment_batch, Sample};
+use cotnav_data::samples::{label_set_dir, load_sample};
+use cotnav_data::split::{split_keyframes, Split};
+use cotnav_data::synth::noise::hash;
+use cotnav_data::Dataset;
+use cotnav_model::CotNetwork;
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Progress of a run, saved with each checkpoint.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrainState {
+    /// Steps done.
+    pub step: usize,
+    /// Best validation MSE so far.
+    pub best_validation_mse: Option<f64>,
+}
+
+/// Figures of a finished run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrainSummary {
+    /// Steps done.
+    pub steps: usize,
+    /// Loss of each step.
+    pub losses: Vec<f32>,
+    /// Test-split MSE against the labels.
+    pub test_mse_labels: Option<f64>,
+    /// Test-split MSE against `gt/` (all pixels with gt != 0).
+    pub test_mse_gt: Option<f64>,
+    /// MSE against `gt/` of predicting the training labels' mean COT everywhere.
+    pub baseline_mse_gt: Option<f64>,
+}
+
+/// Crops (at `offset`, or centred) or zero-pads a sample to `height` x `width`.
+pub fn fit(s: &Sample, height: usize, width: usize, offset: Option<(usize, usize)>) -> Sample {
+    let (dx, dy) = offset.unwrap_or((
+        s.width.saturating_sub(width) / 2,
+        s.height.saturating_sub(height) / 2,
+    ));
+    let mut out = Sample {
+        width,
+        height,
+        rgb: vec![0.0; width * height * 3],
+        depth: vec![0.0; width * height],
+        label: vec![0.0; width * height],
+    };
+    for y in 0..height.min(s.height - dy) {
+        for x in 0..width.min(s.width - dx) {
+            let (i, j) = (y * width + x, (y + dy) * s.width + x + dx);
+            out.depth[i] = s.depth[j];
+            out.label[i] = s.label[j];
+            out.rgb[i * 3..i * 3 + 3].copy_from_slice(&s.rgb[j * 3..j * 3 + 3]);
+        }
+    }
+    out
+}
+
+/// A run folder `output_dir/name` with its checkpoint files.
+#[derive(Debug, Clone)]
+pub struct RunDir {
+    /// The folder.
+    pub root: PathBuf,
+}
+
+impl RunDir {
+    fn file(&self, name: &str) -> PathBuf {
+        self.root.join(name)
+    }
+
+    fn write_checkpoint(
+        &self,
+        tag: &str,
+        model: &Network,
+        optimizer: &ModuleOptimizer,
+        state: &TrainState,
+    ) -> Result<()> {
+        let model_path = self.file(&format!("{tag}.model.bpk"));
+        let tmp = self.file(&format!(".{tag}.model.bpk.tmp"));
+        let mut store = BurnpackStore::from_file(&tmp)
+            .overwrite(true)
+            .auto_extension(false);
+        model
+            .save_into(&mut store)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
+        std::fs::rename(&tmp, &model_path)?;
+        let optim_path = self.file(&format!("{tag}.optim.bpk"));
+        let tmp = self.file(&format!(".{tag}.optim.bpk.tmp"));
+        optimizer
+            .save(&tmp)
+            .map_err(|e| anyhow::anyhow!("{}: {e:?}", tmp.display()))?;
+        std::fs::rename(&tmp, &optim_path)?;
+        cotnav_data::atomic::write_file_atomic(
+            &self.file(&format!("{tag}.state.json")),
+            serde_json::to_string_pretty(state)?.as_bytes(),
+        )?;
+        Ok(())
+    }
+
+    fn read_checkpoint(
+        &self,
+        tag: &str,
+        model: Network,
+        optimizer: ModuleOptimizer,
+    ) -> Result<Option<(Network, ModuleOptimizer, TrainState)>> {
+        let state_path = self.file(&format!("{tag}.state.json"));
+        if !state_path.is_file() {
+            return Ok(None);
+        }
+        let state: TrainState = serde_json::from_slice(&std::fs::read(&state_path)?)
+            .with_context(|| format!("{}", state_path.display()))?;
+        let mut model = model;
+        let path = self.file(&format!("{tag}.model.bpk"));
+        let mut store = BurnpackStore::from_file(&path).auto_extension(false);
+        let applied = model
+            .load_from(&mut store)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        if !applied.missing.is_empty() || !applied.errors.is_empty() || applied.applied.is_empty() {
+            bail!(
+                "{}: the checkpoint does not fit the configured network ({} tensors missing, {} errors)",
+                path.display(),
+                applied.missing.len(),
+                applied.errors.len()
+            );
+        }
+        let path = self.file(&format!("{tag}.optim.bpk"));
+        let optimizer = optimizer
+            .load(&path)
+            .map_err(|e| anyhow::anyhow!("{}: {e:?}", path.display()))?;
+        Ok(Some((model, optimizer, state)))
+    }
+}
+
+/// Serialises seeding and initialisation: burn's random source is global, and parameters are
+/// initialised lazily, so two runs initialising at once would draw each other's numbers.
+static INITIALISATION: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// The run's network, initialised from the seed alone: seeded and materialised by one forward
+/// pass while no other run draws random numbers.
+fn initial_network(config: &TrainConfig, device: &Device) -> Network {
+    let _guard = INITIALISATION.lock().unwrap_or_else(|e| e.into_inner());
+    device.seed(config.seed);
+    let model = Network::new(&config.model, device);
+    let zeros =
+        |c: usize| burn::tensor::Tensor::<4>::zeros([1, c, config.height, config.width], device);
+    let _ = model.cot(zeros(3), zeros(1)).into_data();
+    model
+}
+
+/// The dataset of a run: the configured folder, or the synthetic world generated (and labelled
+/// with the configured set) into the cache on first use.
+pub fn run_dataset(config: &TrainConfig) -> Result<Dataset> {
+    if let Some(root) = &config.data.dataset {
+        return Ok(Dataset::open(root)?);
+    }
+    let preset: cotnav_data::synth::Preset = config
+        .data
+        .synthetic_preset
+        .parse()
+        .map_err(|e: String| anyhow::anyhow!("data.synthetic_preset: {e}"))?;
+    let root = config.data.cache_dir.join(format!(
+        "{}-seed{}",
+        config.data.synthetic_preset, config.data.synthetic_seed
+    ));
+    if !root.join("dataset.toml").is_file() {
+        let synth = cotnav_data::synth::SynthConfig::preset(preset, config.data.synthetic_seed);
+        cotnav_data::synth::SynthPlan::new(&synth, None)?.write(&root, true, &|| {})?;
+    }
+    let dataset = Dataset::open(&root)?;
+    if label_set_dir(&dataset, &config.data.label_set).is_err() {
+        let set: cotnav_data::labels::LabelSet =
+            config.data.label_set.parse().map_err(|e: String| {
+                anyhow::anyhow!("data.label_set: {e} (c-sam comes from `cotnav confidence`)")
+            })?;
+        let labeller = cotnav_data::labels::Labeller::new(
+            &dataset,
+            cotnav_data::labels::LabelParams::default(),
+        )?;
+        labeller.write_set(set, cotnav_data::labels::MaskSource::Builtin, false, &|| {})?;
+    }
+    Ok(dataset)
+}
+
+/// Trains a run; with `resume`, continues from the run's latest checkpoint. `on_step(step,
+/// total, loss)` reports progress.
+pub fn train(
+    config: &TrainConfig,
+    resume: bool,
+    on_step: &dyn Fn(usize, usize, f32),
+) -> Result<TrainSummary> {
+    config.check()?;
+    let dataset = run_dataset(config)?;
+    let labels = label_set_dir(&dataset, &config.data.label_set)?;
+    let split = split_keyframes(dataset.keyframes.len(), config.seed);
+    if split.train.is_empty() {
+        bail!("{}: too few keyframes to train on", dataset.root.display());
+    }
+    let run = RunDir {
+        root: config.output_dir.join(&config.name),
+    };
+    std::fs::create_dir_all(&run.root)?;
+    cotnav_data::atomic::write_file_atomic(&run.file("config.toml"), config.to_toml()?.as_bytes())?;
+    let device = Device::default().autodiff();
+    let mut model = initial_network(config, &device);
+    let mut optimizer = AdamWConfig::new()
+        .with_weight_decay(config.optim.weight_decay as f32)
+        .init();
+    let mut state = TrainState::default();
+    if resume {
+        if let Some((m, o, s)) = run.read_checkpoint("latest", model, optimizer)? {
+            (model, optimizer, state) = (m, o, s);
+        } else {
+            bail!("{}: no checkpoint to resume from", run.root.display());
+        }
+    }
+    let b = config.optim.batch_size.min(split.train.len());
+    let per_epoch = split.train.len().div_ceil(b);
+    let total = config
+        .optim
+        .steps
+        .unwrap_or(config.optim.epochs * per_epoch);
+    let max_depth = dataset.spec.camera.max_depth_m as f32;
+    let mut losses = Vec::new();
+    while state.step < total {
+        let step = state.step;
+        let epoch = step / per_epoch;
+        let mut order = split.train.clone();
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(hash(
+            config.seed,
+            epoch as i64,
+            0x5348,
+        )));
+        let start = (step % per_epoch) * b;
+        let picks: Vec<usize> = order.iter().cycle().skip(start).take(b).copied().collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(hash(config.seed, step as i64, 0x4155));
+        let offsets: Vec<(usize, usize)> = picks
+            .iter()
+            .map(|_| {
+                let (w, h) = dataset.image_size();
+                (
+                    rng.random_range(0..=(w as usize).saturating_sub(config.width)),
+                    rng.random_range(0..=(h as usize).saturating_sub(config.height)),
+                )
+            })
+            .collect();
+        let mut samples = picks
+            .par_iter()
+            .zip(offsets)
+            .map(|(&k, offset)| {
+                Ok(fit(
+                    &load_sample(&dataset, &dataset.keyframes[k], &labels)?,
+                    config.height,
+                    config.width,
+                    Some(offset),
+                ))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        augment_batch(&mut samples, &config.augment, &mut rng);
+        let batch = Batch::from_samples(&samples, max_depth, &device);
+        let (m, loss) = train_step(model, &mut optimizer, &batch, config.optim.lr);
+        model = m;
+        losses.push(loss);
+        state.step += 1;
+        on_step(state.step, total, loss);
+        let epoch_end = state.step % per_epoch == 0 || state.step == total;
+        if epoch_end || state.step % config.optim.checkpoint_every == 0 {
+            if epoch_end {
+                let mse = evaluate(&model, &dataset, &labels, &split.validation, config, false)?
+                    .0
+                    .value();
+                if let Some(mse) = mse {
+                    if state.best_validation_mse.is_none_or(|best| mse < best) {
+                        state.best_validation_mse = Some(mse);
+                        run.write_checkpoint("best", &model, &optimizer, &state)?;
+                    }
+                }
+            }
+            run.write_checkpoint("latest", &model, &optimizer, &state)?;
+        }
+    }
+    let (labels_mse, gt_mse) = evaluate(&model, &dataset, &labels, &split.test, config, true)?;
+    let baseline = baseline_mse(&dataset, &labels, &split, config)?;
+    let summary = TrainSummary {
+        steps: state.step,
+        losses,
+        test_mse_labels: labels_mse.value(),
+        test_mse_gt: gt_mse.value(),
+        baseline_mse_gt: baseline,
+    };
+    cotnav_data::atomic::write_file_atomic(
+        &run.file("metrics.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    Ok(summary)
+}
+
+fn ground_truth(dataset: &Dataset, k: usize, config: &TrainConfig) -> Result<Option<Sample>> {
+    let keyframe = &dataset.keyframes[k];
+    if !dataset.gt_path(keyframe).is_file() {
+        return Ok(None);
+    }
+    let gt_dir = dataset
+        .gt_path(keyframe)
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    Ok(Some(fit(
+        &load_sample(dataset, keyframe, &gt_dir)?,
+        config.height,
+        config.width,
+        None,
+    )))
+}
+
+/// Masked MSE of `model` on `keyframes` against the labels and, with `against_gt`, `gt/`.
+fn evaluate(
+    model: &Network,
+    dataset: &Dataset,
+    labels: &Path,
+    keyframes: &[usize],
+    config: &TrainConfig,
+    against_gt: bool,
+) -> Result<(MaskedMse, MaskedMse)> {
+    let model = model.valid();
+    let device = Device::default();
+    let max_depth = dataset.spec.camera.max_depth_m as f32;
+    let (mut vs_labels, mut vs_gt) = (MaskedMse::default(), MaskedMse::default());
+    for chunk in keyframes.chunks(config.optim.batch_size.max(1)) {
+        let samples = chunk
+            .par_iter()
+            .map(|&k| {
+                Ok(fit(
+                    &load_sample(dataset, &dataset.keyframes[k], labels)?,
+                    config.height,
+                    config.width,
+                    None,
+                ))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let batch = Batch::from_samples(&samples, max_depth, &device);
+        let prediction = model.cot(batch.rgb.clone(), batch.depth.clone());
+        vs_labels.add(prediction.clone(), batch.label.clone());
+        if against_gt {
+            let gts: Vec<Sample> = chunk
+                .iter()
+                .map(|&k| ground_truth(dataset, k, config))
+                .collect::<Result<Option<Vec<_>>>>()?
+                .unwrap_or_default();
+            if gts.len() == chunk.len() {
+                vs_gt.add(
+                    prediction,
+                    Batch::from_samples(&gts, max_depth, &device).label,
+                );
+            }
+        }
+    }
+    Ok((vs_labels, vs_gt))
+}
+
+/// MSE against `gt/` on the test split of predicting the training labels' mean COT everywhere.
+fn baseline_mse(
+    dataset: &Dataset,
+    labels: &Path,
+    split: &Split,
+    config: &TrainConfig,
+) -> Result<Option<f64>> {
+    let (mut sum, mut count) = (0.0f64, 0.0f64);
+    for &k in &split.train {
+        let s = load_sample(dataset, &dataset.keyframes[k], labels)?;
+        for &l in s.label.iter().filter(|&&l| l > 0.0) {
+            sum += l as f64;
+            count += 1.0;
+        }
+    }
+    if count == 0.0 {
+        return Ok(None);
+    }
+    let mean = sum / count;
+    let (mut se, mut n) = (0.0, 0.0);
+    for &k in &split.test {
+        let Some(gt) = ground_truth(dataset, k, config)? else {
+            return Ok(None);
+        };
+        for &g in gt.label.iter().filter(|&&g| g > 0.0) {
+            se += (g as f64 - mean).powi(2);
+            n += 1.0;
+        }
+    }
+    Ok((n > 0.0).then(|| se / n))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny(dir: &Path, name: &str, steps: usize) -> TrainConfig {
+        let mut config = TrainConfig::parse("", "test", &[]).unwrap();
+        config.name = name.into();
+        config.output_dir = dir.join("runs");
+        config.data.cache_dir = dir.join("cache");
+        config.data.synthetic_preset = "tiny".into();
+        config.data.label_set = "sl".into();
+        config.model.kind = "asymformer".into();
+        config.height = 32;
+        config.width = 64;
+        config.optim.batch_size = 2;
+        config.optim.steps = Some(steps);
+        config.optim.lr = 1e-3;
+        config.optim.checkpoint_every = 100;
+        config
+    }
+
+    #[test]
+    fn a_run_is_reproducible_and_a_resumed_run_ends_with_the_same_weights() {
+        let dir = tempfile::tempdir().unwrap();
+        let full = train(&tiny(dir.path(), "full", 6), false, &|_, _, _| {}).unwrap();
+        let again = train(&tiny(dir.path(), "again", 6), false, &|_, _, _| {}).unwrap();
+        assert_eq!(full.losses, again.losses, "same config, same loss curve");
+        assert_eq!(full.steps, 6);
+        let first = train(&tiny(dir.path(), "split", 3), false, &|_, _, _| {}).unwrap();
+        assert_eq!(first.losses[..], full.losses[..3]);
+        let resumed = train(&tiny(dir.path(), "split", 6), true, &|_, _, _| {}).unwrap();
+        assert_eq!(
+            resumed.losses[..],
+            full.losses[3..],
+            "the resumed steps see the same batches"
+        );
+        // Checkpoint files hold random parameter ids, so compare the tensors by name. The
+        // learned weights must be equal; batch norms' running statistics are not yet (burn's
+        // running state is saved before all its updates are merged), so they are left out.
+        use burn::store::ModuleStore;
+        let tensors = |run: &str| {
+            let path = dir.path().join("runs").join(run).join("latest.model.bpk");
+            let mut store = BurnpackStore::from_file(path).auto_extension(false);
+            store
+                .get_all_tensors()
+                .unwrap()
+                .iter()
+                .filter(|(k, _)| !k.ends_with("running_mean") && !k.ends_with("running_var"))
+                .map(|(k, t)| (k.clone(), t.to_bytes().unwrap().to_vec()))
+                .collect::<Vec<_>>()
+        };
+        let (resumed_weights, full_weights) = (tensors("split"), tensors("full"));
+        assert!(resumed_weights.len() > 100);
+        for ((name, a), (_, b)) in resumed_weights.iter().zip(&full_weights) {
+            assert!(a == b, "{name} differs after resume");
+        }
+        assert!(full.test_mse_gt.is_some() && full.baseline_mse_gt.is_some());
+        assert!(
+            dir.path().join("runs/full/config.toml").is_file()
+                && dir.path().join("runs/full/metrics.json").is_file()
+        );
+    }
+
+    #[test]
+    fn resuming_without_a_checkpoint_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let err = train(&tiny(dir.path(), "none", 2), true, &|_, _, _| {})
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("no checkpoint to resume from"), "{err}");
+    }
+}
