@@ -338,3 +338,57 @@ fn models_lists_every_network_with_its_parameter_count() {
         "{out}"
     );
 }
+
+fn train_bin(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_train"))
+        .args(args)
+        .output()
+        .expect("train runs")
+}
+
+#[test]
+fn train_runs_a_tiny_config_and_refuses_bad_ones_before_training() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("tiny.toml");
+    let root = dir.path().display().to_string();
+    std::fs::write(
+        &config,
+        format!(
+            "name = \"tiny\"\noutput_dir = \"{root}/runs\"\nheight = 32\nwidth = 64\n[data]\nsynthetic_preset = \"tiny\"\ncache_dir = \"{root}/cache\"\nlabel_set = \"sl\"\n[model]\nkind = \"asymformer\"\n[optim]\nbatch_size = 2\nsteps = 2\n"
+        ),
+    )
+    .unwrap();
+    let output = train_bin(&["--config", config.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", text(&output));
+    assert!(text(&output).contains("2 steps"), "{}", text(&output));
+    assert!(dir.path().join("runs/tiny/latest.model.bpk").is_file());
+    let bad = train_bin(&[
+        "--config",
+        config.to_str().unwrap(),
+        "--set",
+        "optim.learning_rate=1",
+    ]);
+    assert!(!bad.status.success());
+    assert!(
+        text(&bad).contains("unknown field `learning_rate`"),
+        "{}",
+        text(&bad)
+    );
+    let size = train_bin(&["--config", config.to_str().unwrap(), "--set", "height=30"]);
+    assert!(
+        text(&size).contains("height/width: input of 30x64"),
+        "{}",
+        text(&size)
+    );
+    let missing = train_bin(&[
+        "--config",
+        config.to_str().unwrap(),
+        "--set",
+        "data.dataset=\"/nonexistent\"",
+    ]);
+    assert!(
+        text(&missing).contains("data.dataset: /nonexistent is not a dataset folder"),
+        "{}",
+        text(&missing)
+    );
+}

@@ -1,0 +1,62 @@
+//! `train`: trains a COT network from one config file
+//! (`cargo run --release --bin train -- --config configs/demo.toml`).
+
+use anyhow::Result;
+use clap::Parser;
+use cotnav_train::config::TrainConfig;
+use cotnav_train::trainer::train;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "train",
+    version,
+    about = "Train a COT network from a config file"
+)]
+struct Args {
+    /// Config file (TOML).
+    #[arg(long)]
+    config: PathBuf,
+    /// Continue the run from its latest checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// Override a config key: --set optim.lr=3e-4 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+}
+
+fn run(args: Args) -> Result<()> {
+    let config = TrainConfig::read(&args.config, &args.overrides)?;
+    let bar = ProgressBar::new(0).with_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} steps, {per_sec}, ETA {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message("training");
+    let summary = train(&config, args.resume, &|step, total, loss| {
+        bar.set_length(total as u64);
+        bar.set_position(step as u64);
+        bar.set_message(format!("loss {loss:.4}"));
+    })?;
+    bar.finish_and_clear();
+    let run = config.output_dir.join(&config.name);
+    let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+    println!(
+        "wrote {}: {} steps, last loss {:.4}; test MSE vs labels {}, vs gt {} (mean-COT baseline vs gt {})",
+        run.display(),
+        summary.steps,
+        summary.losses.last().copied().unwrap_or(f32::NAN),
+        show(summary.test_mse_labels),
+        show(summary.test_mse_gt),
+        show(summary.baseline_mse_gt)
+    );
+    Ok(())
+}
+
+fn main() {
+    if let Err(error) = run(Args::parse()) {
+        eprintln!("error: {error:#}");
+        std::process::exit(1);
+    }
+}
