@@ -362,6 +362,33 @@ fn train_runs_a_tiny_config_and_refuses_bad_ones_before_training() {
     assert!(output.status.success(), "{}", text(&output));
     assert!(text(&output).contains("2 steps"), "{}", text(&output));
     assert!(dir.path().join("runs/tiny/latest.model.bpk").is_file());
+    let reader = r#"
+import sys
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+acc = EventAccumulator(sys.argv[1], size_guidance={"images": 0, "scalars": 0})
+acc.Reload()
+tags = acc.Tags()
+loss = acc.Scalars("train/loss")
+assert [e.step for e in loss] == [1, 2], loss
+assert len(acc.Scalars("validation/mse")) == 1 and len(acc.Scalars("train/lr")) == 2
+image = acc.Images("validation/prediction")[0]
+assert (image.width, image.height) == (64, 32), (image.width, image.height)
+import io
+from PIL import Image
+png = Image.open(io.BytesIO(image.encoded_image_string))
+assert png.size == (64, 32), png.size
+print("tensorboard ok", sorted(tags["scalars"]))
+"#;
+    let read = Command::new(python())
+        .args([
+            "-c",
+            reader,
+            dir.path().join("runs/tiny/logs").to_str().unwrap(),
+        ])
+        .output()
+        .expect("the reference Python runs");
+    assert!(read.status.success(), "{}", text(&read));
+    assert!(text(&read).contains("tensorboard ok"), "{}", text(&read));
     let bad = train_bin(&[
         "--config",
         config.to_str().unwrap(),

@@ -2,6 +2,7 @@
 
 pub mod batch;
 pub mod config;
+pub mod event_log;
 pub mod loss;
 pub mod metrics;
 pub mod network;

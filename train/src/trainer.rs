@@ -5,6 +5,7 @@
 
 use crate::batch::Batch;
 use crate::config::TrainConfig;
+use crate::event_log::EventLog;
 use crate::metrics::MaskedMse;
 use crate::network::Network;
 use crate::step::train_step;
@@ -239,6 +240,7 @@ pub fn train(
         .unwrap_or(config.optim.epochs * per_epoch);
     let max_depth = dataset.spec.camera.max_depth_m as f32;
     let mut losses = Vec::new();
+    let mut log = EventLog::new(&run.file("logs"));
     while state.step < total {
         let step = state.step;
         let epoch = step / per_epoch;
@@ -279,6 +281,8 @@ pub fn train(
         model = m;
         losses.push(loss);
         state.step += 1;
+        log.scalar("train/loss", loss, state.step);
+        log.scalar("train/lr", config.optim.lr as f32, state.step);
         on_step(state.step, total, loss);
         let epoch_end = state.step % per_epoch == 0 || state.step == total;
         if epoch_end || state.step % config.optim.checkpoint_every == 0 {
@@ -286,7 +290,12 @@ pub fn train(
                 let mse = evaluate(&model, &dataset, &labels, &split.validation, config, false)?
                     .0
                     .value();
+                if let Some(&k) = split.validation.first() {
+                    let (rgb, w, h) = prediction_image(&model, &dataset, &labels, k, config)?;
+                    log.image("validation/prediction", &rgb, w, h, state.step);
+                }
                 if let Some(mse) = mse {
+                    log.scalar("validation/mse", mse as f32, state.step);
                     if state.best_validation_mse.is_none_or(|best| mse < best) {
                         state.best_validation_mse = Some(mse);
                         run.write_checkpoint("best", &model, &optimizer, &state)?;
@@ -294,6 +303,7 @@ pub fn train(
                 }
             }
             run.write_checkpoint("latest", &model, &optimizer, &state)?;
+            log.flush();
         }
     }
     let (labels_mse, gt_mse) = evaluate(&model, &dataset, &labels, &split.test, config, true)?;
@@ -328,6 +338,39 @@ fn ground_truth(dataset: &Dataset, k: usize, config: &TrainConfig) -> Result<Opt
         config.width,
         None,
     )))
+}
+
+/// The predicted COT of keyframe `k` on the paper's colour scale (0.5 to 2.0), as an RGB image
+/// (bytes, width, height).
+fn prediction_image(
+    model: &Network,
+    dataset: &Dataset,
+    labels: &Path,
+    k: usize,
+    config: &TrainConfig,
+) -> Result<(Vec<u8>, u32, u32)> {
+    let model = model.valid();
+    let sample = fit(
+        &load_sample(dataset, &dataset.keyframes[k], labels)?,
+        config.height,
+        config.width,
+        None,
+    );
+    let batch = Batch::from_samples(
+        &[sample],
+        dataset.spec.camera.max_depth_m as f32,
+        &Device::default(),
+    );
+    let cot: Vec<f32> = model
+        .cot(batch.rgb, batch.depth)
+        .into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let rgb = cot
+        .iter()
+        .flat_map(|&c| cotnav_data::colormap::cot_color(c as f64, 0.5, 2.0))
+        .collect();
+    Ok((rgb, config.width as u32, config.height as u32))
 }
 
 /// Masked MSE of `model` on `keyframes` against the labels and, with `against_gt`, `gt/`.
