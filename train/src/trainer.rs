@@ -99,7 +99,9 @@ impl RunDir {
         let mut store = BurnpackStore::from_file(&tmp)
             .overwrite(true)
             .auto_extension(false);
+        // `valid` first merges batch norms' pending running-statistics updates.
         model
+            .valid()
             .save_into(&mut store)
             .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
         std::fs::rename(&tmp, &model_path)?;
@@ -155,14 +157,16 @@ impl RunDir {
 static INITIALISATION: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// The run's network, initialised from the seed alone: seeded and materialised by one forward
-/// pass while no other run draws random numbers.
+/// pass while no other run draws random numbers. The pass runs on a validation copy: a training
+/// pass would leave a pending batch-norm statistics update that burn merges lazily, over the
+/// statistics a resumed run loads.
 fn initial_network(config: &TrainConfig, device: &Device) -> Network {
     let _guard = INITIALISATION.lock().unwrap_or_else(|e| e.into_inner());
     device.seed(config.seed);
     let model = Network::new(&config.model, device);
     let zeros =
         |c: usize| burn::tensor::Tensor::<4>::zeros([1, c, config.height, config.width], device);
-    let _ = model.cot(zeros(3), zeros(1)).into_data();
+    let _ = model.valid().cot(zeros(3), zeros(1)).into_data();
     model
 }
 
@@ -486,9 +490,7 @@ mod tests {
             full.losses[3..],
             "the resumed steps see the same batches"
         );
-        // Checkpoint files hold random parameter ids, so compare the tensors by name. The
-        // learned weights must be equal; batch norms' running statistics are not yet (burn's
-        // running state is saved before all its updates are merged), so they are left out.
+        // Checkpoint files hold random parameter ids, so compare the tensors by name.
         use burn::store::ModuleStore;
         let tensors = |run: &str| {
             let path = dir.path().join("runs").join(run).join("latest.model.bpk");
@@ -497,7 +499,6 @@ mod tests {
                 .get_all_tensors()
                 .unwrap()
                 .iter()
-                .filter(|(k, _)| !k.ends_with("running_mean") && !k.ends_with("running_var"))
                 .map(|(k, t)| (k.clone(), t.to_bytes().unwrap().to_vec()))
                 .collect::<Vec<_>>()
         };
