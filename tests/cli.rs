@@ -389,6 +389,20 @@ print("tensorboard ok", sorted(tags["scalars"]))
         .expect("the reference Python runs");
     assert!(read.status.success(), "{}", text(&read));
     assert!(text(&read).contains("tensorboard ok"), "{}", text(&read));
+    let run = dir.path().join("runs/tiny");
+    let eval = cotnav(&["eval", "--run", run.to_str().unwrap()]);
+    assert!(eval.status.success(), "{}", text(&eval));
+    let metrics: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("metrics.json")).unwrap()).unwrap();
+    let expected = format!(
+        "MSE vs labels {:.4}",
+        metrics["test_mse_labels"].as_f64().unwrap()
+    );
+    assert!(
+        text(&eval).contains(&expected),
+        "{} vs {expected}",
+        text(&eval)
+    );
     let bad = train_bin(&[
         "--config",
         config.to_str().unwrap(),

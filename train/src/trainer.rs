@@ -326,6 +326,68 @@ pub fn train(
     Ok(summary)
 }
 
+/// Figures of `cotnav eval`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EvalSummary {
+    /// Keyframes evaluated.
+    pub keyframes: usize,
+    /// MSE against the run's label set in that dataset, where it exists.
+    pub mse_labels: Option<f64>,
+    /// MSE against `gt/`, where it exists.
+    pub mse_gt: Option<f64>,
+}
+
+/// Re-evaluates the `best` checkpoint of the run in `run_dir` (else `latest`): on the run's own
+/// dataset its test split, on any other `dataset` every keyframe.
+pub fn evaluate_run(run_dir: &Path, dataset: Option<&Path>) -> Result<EvalSummary> {
+    let config = TrainConfig::read(&run_dir.join("config.toml"), &[])?;
+    let run = RunDir {
+        root: run_dir.to_path_buf(),
+    };
+    let device = Device::default();
+    let fresh = || Network::new(&config.model, &device);
+    let optimizer = || AdamWConfig::new().init();
+    let (model, _, _) = match run.read_checkpoint("best", fresh(), optimizer())? {
+        Some(found) => found,
+        None => run
+            .read_checkpoint("latest", fresh(), optimizer())?
+            .with_context(|| format!("{}: no checkpoint to evaluate", run_dir.display()))?,
+    };
+    let (data, keyframes) = match dataset {
+        Some(root) => {
+            let data = Dataset::open(root)?;
+            let all: Vec<usize> = (0..data.keyframes.len()).collect();
+            (data, all)
+        }
+        None => {
+            let data = run_dataset(&config)?;
+            let test = split_keyframes(data.keyframes.len(), config.seed).test;
+            (data, test)
+        }
+    };
+    let labels = label_set_dir(&data, &config.data.label_set).ok();
+    let has_gt = data
+        .keyframes
+        .first()
+        .is_some_and(|k| data.gt_path(k).is_file());
+    if labels.is_none() && !has_gt {
+        bail!(
+            "{}: neither `{}` labels nor gt/ to evaluate against",
+            data.root.display(),
+            config.data.label_set
+        );
+    }
+    let reference = labels
+        .clone()
+        .unwrap_or_else(|| data.root.join(cotnav_data::dataset::files::GT));
+    let (vs_labels, vs_gt) = evaluate(&model, &data, &reference, &keyframes, &config, has_gt)?;
+    Ok(EvalSummary {
+        keyframes: keyframes.len(),
+        mse_labels: labels.and(vs_labels.value()),
+        mse_gt: vs_gt.value(),
+    })
+}
+
 fn ground_truth(dataset: &Dataset, k: usize, config: &TrainConfig) -> Result<Option<Sample>> {
     let keyframe = &dataset.keyframes[k];
     if !dataset.gt_path(keyframe).is_file() {

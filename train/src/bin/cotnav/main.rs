@@ -3,6 +3,7 @@
 
 mod bench;
 mod check;
+mod eval;
 mod label;
 mod models;
 mod synth;
@@ -28,6 +29,8 @@ enum Command {
     Check(check::Args),
     /// Generate self-supervised COT labels (SL, SL-SAM, UN-SAM).
     Label(label::Args),
+    /// Re-evaluate a trained run on its test split or another dataset.
+    Eval(eval::Args),
     /// List the networks and their parameter counts.
     Models,
     /// Measure the speed of a capability.
@@ -41,6 +44,7 @@ fn main() {
         Command::Synth(args) => synth::run(args),
         Command::Check(args) => check::run(args),
         Command::Label(args) => label::run(args),
+        Command::Eval(args) => eval::run(args),
         Command::Models => models::run(),
         Command::Bench(bench) => bench::run(bench),
     };

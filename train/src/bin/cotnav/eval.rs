@@ -1,0 +1,30 @@
+//! `cotnav eval`: re-evaluates a trained run on its test split or on any dataset.
+
+use anyhow::Result;
+use cotnav_train::trainer::evaluate_run;
+use std::path::PathBuf;
+
+/// Arguments of `cotnav eval`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Run folder (runs/<name>).
+    #[arg(long)]
+    run: PathBuf,
+    /// Dataset to evaluate on (default: the run's own, on its test split).
+    #[arg(long)]
+    dataset: Option<PathBuf>,
+}
+
+/// Runs `cotnav eval`.
+pub fn run(args: Args) -> Result<()> {
+    let summary = evaluate_run(&args.run, args.dataset.as_deref())?;
+    let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+    println!(
+        "{}: {} keyframes, MSE vs labels {}, vs gt {}",
+        args.run.display(),
+        summary.keyframes,
+        show(summary.mse_labels),
+        show(summary.mse_gt)
+    );
+    Ok(())
+}
