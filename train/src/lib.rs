@@ -6,5 +6,6 @@ pub mod event_log;
 pub mod loss;
 pub mod metrics;
 pub mod network;
+pub mod report;
 pub mod step;
 pub mod trainer;

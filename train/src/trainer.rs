@@ -323,6 +323,9 @@ pub fn train(
         &run.file("metrics.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
+    let shown: Vec<usize> = split.test.iter().take(4).copied().collect();
+    let picture = crate::report::grid(&model, &dataset, &labels, &shown, config)?;
+    crate::report::write_report(&run.root, config, &summary, &picture)?;
     Ok(summary)
 }
 
@@ -573,7 +576,24 @@ mod tests {
         assert!(
             dir.path().join("runs/full/config.toml").is_file()
                 && dir.path().join("runs/full/metrics.json").is_file()
+                && dir.path().join("runs/full/report.md").is_file()
         );
+    }
+
+    #[test]
+    fn the_report_has_a_metrics_table_and_a_five_column_grid() {
+        let dir = tempfile::tempdir().unwrap();
+        let summary = train(&tiny(dir.path(), "report", 2), false, &|_, _, _| {}).unwrap();
+        let run = dir.path().join("runs/report");
+        let text = std::fs::read_to_string(run.join("report.md")).unwrap();
+        let gt = format!(
+            "| MSE vs ground truth | {:.4} |",
+            summary.test_mse_gt.unwrap()
+        );
+        assert!(text.contains(&gt), "{text}");
+        let grid = cotnav_data::images::read_rgb(&run.join("report.png"), None).unwrap();
+        let tests = split_keyframes(30, 1).test.len().min(4) as u32;
+        assert_eq!(grid.dimensions(), (5 * 64, tests * 32));
     }
 
     #[test]

@@ -1,0 +1,136 @@
+//! `report.md` of a run: the metrics table and a grid like the paper's Fig. 4 (RGB, depth,
+//! label, ground truth, prediction for a few test keyframes, COT on the 0.5-2.0 scale).
+
+use crate::batch::Batch;
+use crate::config::TrainConfig;
+use crate::network::Network;
+use crate::trainer::{fit, TrainSummary};
+use anyhow::Result;
+use burn::module::Module;
+use burn::tensor::Device;
+use cotnav_data::augment::Sample;
+use cotnav_data::colormap::cot_color;
+use cotnav_data::samples::load_sample;
+use cotnav_data::Dataset;
+use cotnav_model::CotNetwork;
+use image::RgbImage;
+use std::path::Path;
+
+fn cot_tile(values: &[f32], w: u32, h: u32) -> RgbImage {
+    RgbImage::from_fn(w, h, |x, y| {
+        let v = values[(y * w + x) as usize];
+        image::Rgb(if v > 0.0 {
+            cot_color(v as f64, 0.5, 2.0)
+        } else {
+            [0, 0, 0]
+        })
+    })
+}
+
+/// The Fig. 4-style grid of `keyframes`: one row each, columns RGB, depth, label, gt, prediction.
+pub fn grid(
+    model: &Network,
+    dataset: &Dataset,
+    labels: &Path,
+    keyframes: &[usize],
+    config: &TrainConfig,
+) -> Result<RgbImage> {
+    let model = model.valid();
+    let device = Device::default();
+    let (w, h) = (config.width as u32, config.height as u32);
+    let mut out = RgbImage::new(5 * w, keyframes.len() as u32 * h);
+    let gt_dir = dataset.root.join(cotnav_data::dataset::files::GT);
+    for (row, &k) in keyframes.iter().enumerate() {
+        let keyframe = &dataset.keyframes[k];
+        let sample: Sample = fit(
+            &load_sample(dataset, keyframe, labels)?,
+            config.height,
+            config.width,
+            None,
+        );
+        let gt = if gt_dir.is_dir() {
+            fit(
+                &load_sample(dataset, keyframe, &gt_dir)?,
+                config.height,
+                config.width,
+                None,
+            )
+            .label
+        } else {
+            vec![0.0; sample.label.len()]
+        };
+        let batch = Batch::from_samples(
+            std::slice::from_ref(&sample),
+            dataset.spec.camera.max_depth_m as f32,
+            &device,
+        );
+        let prediction: Vec<f32> = model
+            .cot(batch.rgb, batch.depth)
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let rgb = RgbImage::from_fn(w, h, |x, y| {
+            let i = ((y * w + x) * 3) as usize;
+            image::Rgb([0, 1, 2].map(|c| (sample.rgb[i + c] * 255.0).round() as u8))
+        });
+        let max_depth = dataset.spec.camera.max_depth_m as f32;
+        let depth = RgbImage::from_fn(w, h, |x, y| {
+            let d = sample.depth[(y * w + x) as usize];
+            let v = (255.0 * (1.0 - (d / max_depth).min(1.0))) as u8;
+            image::Rgb(if d > 0.0 { [v, v, v] } else { [0, 0, 0] })
+        });
+        let tiles = [
+            rgb,
+            depth,
+            cot_tile(&sample.label, w, h),
+            cot_tile(&gt, w, h),
+            cot_tile(&prediction, w, h),
+        ];
+        for (col, tile) in tiles.iter().enumerate() {
+            image::imageops::replace(
+                &mut out,
+                tile,
+                (col as u32 * w) as i64,
+                (row as u32 * h) as i64,
+            );
+        }
+    }
+    Ok(out)
+}
+
+/// Writes `report.md` and `report.png` into `run_dir`.
+pub fn write_report(
+    run_dir: &Path,
+    config: &TrainConfig,
+    summary: &TrainSummary,
+    grid: &RgbImage,
+) -> Result<()> {
+    cotnav_data::images::write_rgb(&run_dir.join("report.png"), grid)?;
+    let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+    let ratio = match (summary.test_mse_gt, summary.baseline_mse_gt) {
+        (Some(m), Some(b)) if b > 0.0 => format!("{:.2}", m / b),
+        _ => "-".into(),
+    };
+    let text = format!(
+        "# Run `{}`\n\n{} {} on `{}` labels, {}x{} inputs, {} steps (seed {}).\n\n\
+         | metric (test split) | value |\n|---|---:|\n\
+         | MSE vs labels | {} |\n| MSE vs ground truth | {} |\n\
+         | MSE vs ground truth of the training labels' mean COT | {} |\n| ratio to that baseline | {} |\n\n\
+         ![RGB, depth, label, ground truth, prediction](report.png)\n\n\
+         Columns: RGB, depth (near is bright), label, ground truth, prediction; COT from 0.5 (purple) to 2.0 (grey), unknown black.\n",
+        config.name,
+        config.model.kind,
+        config.model.size,
+        config.data.label_set,
+        config.height,
+        config.width,
+        summary.steps,
+        config.seed,
+        show(summary.test_mse_labels),
+        show(summary.test_mse_gt),
+        show(summary.baseline_mse_gt),
+        ratio
+    );
+    cotnav_data::atomic::write_file_atomic(&run_dir.join("report.md"), text.as_bytes())?;
+    Ok(())
+}
