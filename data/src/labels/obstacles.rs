@@ -89,16 +89,6 @@ impl CloudIndex {
         CloudIndex { cell_m, cells }
     }
 
-    /// Number of obstacle candidates.
-    pub fn len(&self) -> usize {
-        self.cells.values().map(Vec::len).sum()
-    }
-
-    /// Whether no point of the cloud is an obstacle candidate.
-    pub fn is_empty(&self) -> bool {
-        self.cells.is_empty()
-    }
-
     /// Candidates inside the obstacle box of a base pose: ahead of the base up to `ahead_m` and
     /// within the half-width.
     pub fn obstacle_points(

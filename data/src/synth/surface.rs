@@ -41,16 +41,6 @@ impl Surface {
         Surface::Wall,
     ];
 
-    /// The terrain classes the robot can drive on.
-    pub const TERRAIN: [Surface; 6] = [
-        Surface::Asphalt,
-        Surface::Concrete,
-        Surface::Dirt,
-        Surface::Gravel,
-        Surface::ShortGrass,
-        Surface::TallGrass,
-    ];
-
     /// Name used in files (`--textures DIR/<name>.png`, `world/map.json`).
     pub fn name(self) -> &'static str {
         match self {

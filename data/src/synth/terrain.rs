@@ -78,11 +78,6 @@ impl Relief {
     pub fn max_slope(&self) -> f64 {
         self.max_slope
     }
-
-    /// An upper bound on |height| anywhere.
-    pub fn max_height(&self) -> f64 {
-        self.waves.iter().map(|w| w.amplitude_m).sum()
-    }
 }
 
 /// A road or path: a strip of one surface along a gently curving centre line.
