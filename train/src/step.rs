@@ -24,6 +24,7 @@ pub fn train_step<M: Module + CotNetwork>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use burn::module::Module;
     use burn::optim::AdamWConfig;
     use burn::tensor::Device;
     use cotnav_data::augment::Sample;
@@ -47,7 +48,14 @@ mod tests {
             })
             .collect();
         let batch = Batch::from_samples(&samples, 10.0, &device);
-        let mut model = AsymFormerConfig::tiny().init(&device);
+        let mut model = crate::trainer::seeded(&device, 7, || {
+            let model = AsymFormerConfig::tiny().init(&device);
+            let _ = model
+                .valid()
+                .cot(batch.rgb.clone(), batch.depth.clone())
+                .into_data();
+            model
+        });
         let mut optimizer = AdamWConfig::new().with_weight_decay(0.01).init();
         let mut losses = Vec::new();
         for _ in 0..12 {

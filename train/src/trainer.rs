@@ -152,22 +152,30 @@ impl RunDir {
     }
 }
 
-/// Serialises seeding and initialisation: burn's random source is global, and parameters are
+/// Serialises seeding and drawing: burn's random source is global, and parameters are
 /// initialised lazily, so two runs initialising at once would draw each other's numbers.
 static INITIALISATION: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-/// The run's network, initialised from the seed alone: seeded and materialised by one forward
-/// pass while no other run draws random numbers. The pass runs on a validation copy: a training
-/// pass would leave a pending batch-norm statistics update that burn merges lazily, over the
-/// statistics a resumed run loads.
-fn initial_network(config: &TrainConfig, device: &Device) -> Network {
+/// Seeds `device` and runs `draw` while no other caller of this function draws random numbers;
+/// `draw` must materialise whatever it initialises (e.g. with a forward pass).
+pub fn seeded<T>(device: &Device, seed: u64, draw: impl FnOnce() -> T) -> T {
     let _guard = INITIALISATION.lock().unwrap_or_else(|e| e.into_inner());
-    device.seed(config.seed);
-    let model = Network::new(&config.model, device);
-    let zeros =
-        |c: usize| burn::tensor::Tensor::<4>::zeros([1, c, config.height, config.width], device);
-    let _ = model.valid().cot(zeros(3), zeros(1)).into_data();
-    model
+    device.seed(seed);
+    draw()
+}
+
+/// The run's network, initialised from the seed alone and materialised by one forward pass.
+/// The pass runs on a validation copy: a training pass would leave a pending batch-norm
+/// statistics update that burn merges lazily, over the statistics a resumed run loads.
+fn initial_network(config: &TrainConfig, device: &Device) -> Network {
+    seeded(device, config.seed, || {
+        let model = Network::new(&config.model, device);
+        let zeros = |c: usize| {
+            burn::tensor::Tensor::<4>::zeros([1, c, config.height, config.width], device)
+        };
+        let _ = model.valid().cot(zeros(3), zeros(1)).into_data();
+        model
+    })
 }
 
 /// The dataset of a run: the configured folder, or the synthetic world generated (and labelled
