@@ -98,8 +98,10 @@ pub struct TrainConfig {
     pub height: usize,
     /// Network input width (a multiple of 32).
     pub width: usize,
-    /// Backend: flex (pure Rust CPU), or tch / cuda where built in.
+    /// Backend: flex (pure-Rust CPU), or tch (LibTorch) where built with `--features tch`.
     pub backend: String,
+    /// Device of the backend: cpu, cuda or cuda:N (tch only).
+    pub device: String,
     /// Data.
     pub data: DataConfig,
     /// Network.
@@ -119,6 +121,7 @@ impl Default for TrainConfig {
             height: 96,
             width: 160,
             backend: "flex".into(),
+            device: "cpu".into(),
             data: DataConfig::default(),
             model: ModelConfig::default(),
             optim: OptimConfig::default(),
@@ -202,6 +205,7 @@ impl TrainConfig {
         if self.optim.batch_size == 0 || self.optim.lr.is_nan() || self.optim.lr <= 0.0 {
             bail!("optim: expected batch_size >= 1 and lr > 0");
         }
+        crate::backend::device(&self.backend, &self.device)?;
         if let Some(d) = &self.data.dataset {
             if !d.join("dataset.toml").is_file() {
                 bail!(
@@ -211,6 +215,11 @@ impl TrainConfig {
             }
         }
         Ok(())
+    }
+
+    /// The configured backend's device.
+    pub fn device(&self) -> Result<burn::tensor::Device> {
+        crate::backend::device(&self.backend, &self.device)
     }
 
     /// The config as TOML, every default spelled out (saved in the run folder).
@@ -263,6 +272,7 @@ mod tests {
             .contains("model.kind: `resnet`; expected unet-resnet or asymformer"));
         assert!(err("[data]\ndataset = \"/nonexistent/cotnav\"\n")
             .contains("data.dataset: /nonexistent/cotnav is not a dataset folder"));
+        assert!(err("backend = \"torch\"\n").contains("backend: `torch` is not built in"));
         assert!(err("[augment]\nflip_p = \"often\"\n").contains("c.toml: invalid type"));
         let set = TrainConfig::parse("", "c.toml", &["optim.lr".to_string()])
             .unwrap_err()

@@ -1,5 +1,6 @@
 //! Training, evaluation and the `cotnav` command line (DESIGN.md §Training, §CLI).
 
+pub mod backend;
 pub mod batch;
 pub mod config;
 pub mod event_log;
@@ -8,4 +9,5 @@ pub mod metrics;
 pub mod network;
 pub mod report;
 pub mod step;
+pub mod terrain_error;
 pub mod trainer;

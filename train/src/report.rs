@@ -4,10 +4,10 @@
 use crate::batch::Batch;
 use crate::config::TrainConfig;
 use crate::network::Network;
+use crate::terrain_error::TerrainRow;
 use crate::trainer::{fit, TrainSummary};
 use anyhow::Result;
 use burn::module::Module;
-use burn::tensor::Device;
 use cotnav_data::augment::Sample;
 use cotnav_data::colormap::cot_color;
 use cotnav_data::samples::load_sample;
@@ -36,7 +36,7 @@ pub fn grid(
     config: &TrainConfig,
 ) -> Result<RgbImage> {
     let model = model.valid();
-    let device = Device::default();
+    let device = config.device()?;
     let (w, h) = (config.width as u32, config.height as u32);
     let mut out = RgbImage::new(5 * w, keyframes.len() as u32 * h);
     let gt_dir = dataset.root.join(cotnav_data::dataset::files::GT);
@@ -98,6 +98,26 @@ pub fn grid(
     Ok(out)
 }
 
+/// The per-terrain MAE table of a report (empty without `gt/class/`).
+pub fn terrain_table(rows: &[TerrainRow]) -> String {
+    if rows.is_empty() {
+        return String::new();
+    }
+    let mut text = String::from(
+        "| surface (test split) | true COT | MAE vs ground truth | pixels |\n|---|---:|---:|---:|\n",
+    );
+    for row in rows {
+        let cot = row
+            .true_cot
+            .map_or("obstacle".to_string(), |c| format!("{c:.2}"));
+        text += &format!(
+            "| {} | {} | {:.4} | {} |\n",
+            row.surface, cot, row.mae, row.pixels
+        );
+    }
+    text + "\n"
+}
+
 /// Writes `report.md` and `report.png` into `run_dir`.
 pub fn write_report(
     run_dir: &Path,
@@ -115,7 +135,8 @@ pub fn write_report(
         "# Run `{}`\n\n{} {} on `{}` labels, {}x{} inputs, {} steps (seed {}).\n\n\
          | metric (test split) | value |\n|---|---:|\n\
          | MSE vs labels | {} |\n| MSE vs ground truth | {} |\n\
-         | MSE vs ground truth of the training labels' mean COT | {} |\n| ratio to that baseline | {} |\n\n\
+         | MSE vs ground truth of the training labels' mean COT | {} |\n| ratio to that baseline | {} |\n\
+         | inference, ms/frame (batch 1, {} backend) | {} |\n\n{}\
          ![RGB, depth, label, ground truth, prediction](report.png)\n\n\
          Columns: RGB, depth (near is bright), label, ground truth, prediction; COT from 0.5 (purple) to 2.0 (grey), unknown black.\n",
         config.name,
@@ -129,7 +150,12 @@ pub fn write_report(
         show(summary.test_mse_labels),
         show(summary.test_mse_gt),
         show(summary.baseline_mse_gt),
-        ratio
+        ratio,
+        config.backend,
+        summary
+            .inference_ms_per_frame
+            .map_or("-".to_string(), |v| format!("{v:.1}")),
+        terrain_table(&summary.test_mae_per_terrain),
     );
     cotnav_data::atomic::write_file_atomic(&run_dir.join("report.md"), text.as_bytes())?;
     Ok(())

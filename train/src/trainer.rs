@@ -9,6 +9,7 @@ use crate::event_log::EventLog;
 use crate::metrics::MaskedMse;
 use crate::network::Network;
 use crate::step::train_step;
+use crate::terrain_error::{TerrainMae, TerrainRow};
 use anyhow::{bail, Context, Result};
 use burn::module::Module;
 use burn::optim::{AdamWConfig, ModuleOptimizer};
@@ -18,6 +19,7 @@ use cotnav_data::augment::{augment_batch, Sample};
 use cotnav_data::samples::{label_set_dir, load_sample};
 use cotnav_data::split::{split_keyframes, Split};
 use cotnav_data::synth::noise::hash;
+use cotnav_data::synth::surface::NO_SURFACE;
 use cotnav_data::Dataset;
 use cotnav_model::CotNetwork;
 use rand::seq::SliceRandom;
@@ -49,30 +51,59 @@ pub struct TrainSummary {
     pub test_mse_gt: Option<f64>,
     /// MSE against `gt/` of predicting the training labels' mean COT everywhere.
     pub baseline_mse_gt: Option<f64>,
+    /// Test-split MAE against `gt/` per surface class, where the dataset has `gt/class/`.
+    pub test_mae_per_terrain: Vec<TerrainRow>,
+    /// Median ms of one forward pass at batch 1 on the run's backend.
+    pub inference_ms_per_frame: Option<f64>,
+}
+
+/// The crop offset of `fit`: `offset`, or centred.
+fn crop_offset(
+    (w, h): (usize, usize),
+    (height, width): (usize, usize),
+    offset: Option<(usize, usize)>,
+) -> (usize, usize) {
+    offset.unwrap_or((w.saturating_sub(width) / 2, h.saturating_sub(height) / 2))
+}
+
+/// Crops `plane` (`w` x `h`, `channels` values per pixel) at `(dx, dy)` to `height` x `width`,
+/// filling with `fill` where it is smaller.
+fn crop_plane<T: Copy>(
+    plane: &[T],
+    (w, h, channels): (usize, usize, usize),
+    (height, width): (usize, usize),
+    (dx, dy): (usize, usize),
+    fill: T,
+) -> Vec<T> {
+    let mut out = vec![fill; width * height * channels];
+    let (rows, cols) = (height.min(h - dy), width.min(w - dx));
+    for y in 0..rows {
+        let src = ((y + dy) * w + dx) * channels;
+        let dst = y * width * channels;
+        out[dst..dst + cols * channels].copy_from_slice(&plane[src..src + cols * channels]);
+    }
+    out
 }
 
 /// Crops (at `offset`, or centred) or zero-pads a sample to `height` x `width`.
 pub fn fit(s: &Sample, height: usize, width: usize, offset: Option<(usize, usize)>) -> Sample {
-    let (dx, dy) = offset.unwrap_or((
-        s.width.saturating_sub(width) / 2,
-        s.height.saturating_sub(height) / 2,
-    ));
-    let mut out = Sample {
+    let at = crop_offset((s.width, s.height), (height, width), offset);
+    let crop = |plane: &[f32], channels| {
+        crop_plane(
+            plane,
+            (s.width, s.height, channels),
+            (height, width),
+            at,
+            0.0,
+        )
+    };
+    Sample {
         width,
         height,
-        rgb: vec![0.0; width * height * 3],
-        depth: vec![0.0; width * height],
-        label: vec![0.0; width * height],
-    };
-    for y in 0..height.min(s.height - dy) {
-        for x in 0..width.min(s.width - dx) {
-            let (i, j) = (y * width + x, (y + dy) * s.width + x + dx);
-            out.depth[i] = s.depth[j];
-            out.label[i] = s.label[j];
-            out.rgb[i * 3..i * 3 + 3].copy_from_slice(&s.rgb[j * 3..j * 3 + 3]);
-        }
+        rgb: crop(&s.rgb, 3),
+        depth: crop(&s.depth, 1),
+        label: crop(&s.label, 1),
     }
-    out
 }
 
 /// A run folder `output_dir/name` with its checkpoint files.
@@ -231,7 +262,7 @@ pub fn train(
     };
     std::fs::create_dir_all(&run.root)?;
     cotnav_data::atomic::write_file_atomic(&run.file("config.toml"), config.to_toml()?.as_bytes())?;
-    let device = Device::default().autodiff();
+    let device = config.device()?.autodiff();
     let mut model = initial_network(config, &device);
     let mut optimizer = AdamWConfig::new()
         .with_weight_decay(config.optim.weight_decay as f32)
@@ -300,7 +331,7 @@ pub fn train(
         if epoch_end || state.step % config.optim.checkpoint_every == 0 {
             if epoch_end {
                 let mse = evaluate(&model, &dataset, &labels, &split.validation, config, false)?
-                    .0
+                    .labels
                     .value();
                 if let Some(&k) = split.validation.first() {
                     let (rgb, w, h) = prediction_image(&model, &dataset, &labels, k, config)?;
@@ -318,14 +349,19 @@ pub fn train(
             log.flush();
         }
     }
-    let (labels_mse, gt_mse) = evaluate(&model, &dataset, &labels, &split.test, config, true)?;
+    let test = evaluate(&model, &dataset, &labels, &split.test, config, true)?;
     let baseline = baseline_mse(&dataset, &labels, &split, config)?;
+    let probe = split.test.first().or(split.train.first()).copied();
     let summary = TrainSummary {
         steps: state.step,
         losses,
-        test_mse_labels: labels_mse.value(),
-        test_mse_gt: gt_mse.value(),
+        test_mse_labels: test.labels.value(),
+        test_mse_gt: test.gt.value(),
         baseline_mse_gt: baseline,
+        test_mae_per_terrain: test.terrain.rows(),
+        inference_ms_per_frame: probe
+            .map(|k| inference_ms(&model, &dataset, &labels, k, config))
+            .transpose()?,
     };
     cotnav_data::atomic::write_file_atomic(
         &run.file("metrics.json"),
@@ -346,6 +382,8 @@ pub struct EvalSummary {
     pub mse_labels: Option<f64>,
     /// MSE against `gt/`, where it exists.
     pub mse_gt: Option<f64>,
+    /// MAE against `gt/` per surface class, where `gt/class/` exists.
+    pub mae_per_terrain: Vec<TerrainRow>,
 }
 
 /// Re-evaluates the `best` checkpoint of the run in `run_dir` (else `latest`): on the run's own
@@ -355,7 +393,7 @@ pub fn evaluate_run(run_dir: &Path, dataset: Option<&Path>) -> Result<EvalSummar
     let run = RunDir {
         root: run_dir.to_path_buf(),
     };
-    let device = Device::default();
+    let device = config.device()?;
     let fresh = || Network::new(&config.model, &device);
     let optimizer = || AdamWConfig::new().init();
     let (model, _, _) = match run.read_checkpoint("best", fresh(), optimizer())? {
@@ -391,11 +429,12 @@ pub fn evaluate_run(run_dir: &Path, dataset: Option<&Path>) -> Result<EvalSummar
     let reference = labels
         .clone()
         .unwrap_or_else(|| data.root.join(cotnav_data::dataset::files::GT));
-    let (vs_labels, vs_gt) = evaluate(&model, &data, &reference, &keyframes, &config, has_gt)?;
+    let found = evaluate(&model, &data, &reference, &keyframes, &config, has_gt)?;
     Ok(EvalSummary {
         keyframes: keyframes.len(),
-        mse_labels: labels.and(vs_labels.value()),
-        mse_gt: vs_gt.value(),
+        mse_labels: labels.and(found.labels.value()),
+        mse_gt: found.gt.value(),
+        mae_per_terrain: found.terrain.rows(),
     })
 }
 
@@ -436,7 +475,7 @@ fn prediction_image(
     let batch = Batch::from_samples(
         &[sample],
         dataset.spec.camera.max_depth_m as f32,
-        &Device::default(),
+        &config.device()?,
     );
     let cot: Vec<f32> = model
         .cot(batch.rgb, batch.depth)
@@ -450,7 +489,42 @@ fn prediction_image(
     Ok((rgb, config.width as u32, config.height as u32))
 }
 
-/// Masked MSE of `model` on `keyframes` against the labels and, with `against_gt`, `gt/`.
+/// What `evaluate` measures.
+#[derive(Debug, Clone, Default)]
+struct Evaluation {
+    /// Masked MSE against the labels.
+    labels: MaskedMse,
+    /// MSE against `gt/` (pixels with gt != 0).
+    gt: MaskedMse,
+    /// MAE against `gt/` per surface class, where `gt/class/` exists.
+    terrain: TerrainMae,
+}
+
+/// The surface class image of keyframe `k` (`gt/class/`), cropped like `fit` does.
+fn class_image(dataset: &Dataset, k: usize, config: &TrainConfig) -> Result<Option<Vec<u8>>> {
+    let keyframe = &dataset.keyframes[k];
+    let path = dataset
+        .root
+        .join(cotnav_data::dataset::files::GT)
+        .join("class")
+        .join(format!("{}.png", keyframe.file_stem()));
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let image = cotnav_data::images::read_gray8(&path, Some(dataset.image_size()))?;
+    let size = (image.width() as usize, image.height() as usize);
+    let target = (config.height, config.width);
+    Ok(Some(crop_plane(
+        image.as_raw(),
+        (size.0, size.1, 1),
+        target,
+        crop_offset(size, target, None),
+        NO_SURFACE,
+    )))
+}
+
+/// Evaluates `model` on `keyframes`: masked MSE against the labels and, with `against_gt`,
+/// MSE against `gt/` and MAE per surface class.
 fn evaluate(
     model: &Network,
     dataset: &Dataset,
@@ -458,11 +532,11 @@ fn evaluate(
     keyframes: &[usize],
     config: &TrainConfig,
     against_gt: bool,
-) -> Result<(MaskedMse, MaskedMse)> {
+) -> Result<Evaluation> {
     let model = model.valid();
-    let device = Device::default();
+    let device = config.device()?;
     let max_depth = dataset.spec.camera.max_depth_m as f32;
-    let (mut vs_labels, mut vs_gt) = (MaskedMse::default(), MaskedMse::default());
+    let mut out = Evaluation::default();
     for chunk in keyframes.chunks(config.optim.batch_size.max(1)) {
         let samples = chunk
             .par_iter()
@@ -477,22 +551,70 @@ fn evaluate(
             .collect::<Result<Vec<_>>>()?;
         let batch = Batch::from_samples(&samples, max_depth, &device);
         let prediction = model.cot(batch.rgb.clone(), batch.depth.clone());
-        vs_labels.add(prediction.clone(), batch.label.clone());
-        if against_gt {
-            let gts: Vec<Sample> = chunk
-                .iter()
-                .map(|&k| ground_truth(dataset, k, config))
-                .collect::<Result<Option<Vec<_>>>>()?
-                .unwrap_or_default();
-            if gts.len() == chunk.len() {
-                vs_gt.add(
-                    prediction,
-                    Batch::from_samples(&gts, max_depth, &device).label,
-                );
+        out.labels.add(prediction.clone(), batch.label.clone());
+        if !against_gt {
+            continue;
+        }
+        let gts: Vec<Sample> = chunk
+            .iter()
+            .map(|&k| ground_truth(dataset, k, config))
+            .collect::<Result<Option<Vec<_>>>>()?
+            .unwrap_or_default();
+        if gts.len() != chunk.len() {
+            continue;
+        }
+        out.gt.add(
+            prediction.clone(),
+            Batch::from_samples(&gts, max_depth, &device).label,
+        );
+        let predicted: Vec<f32> = prediction
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let pixels = config.height * config.width;
+        for (i, (&k, gt)) in chunk.iter().zip(&gts).enumerate() {
+            if let Some(class) = class_image(dataset, k, config)? {
+                out.terrain
+                    .add(&predicted[i * pixels..(i + 1) * pixels], &gt.label, &class);
             }
         }
     }
-    Ok((vs_labels, vs_gt))
+    Ok(out)
+}
+
+/// Median milliseconds of one forward pass at batch 1 (after two warm-up passes), the
+/// inference figure of a run.
+fn inference_ms(
+    model: &Network,
+    dataset: &Dataset,
+    labels: &Path,
+    k: usize,
+    config: &TrainConfig,
+) -> Result<f64> {
+    let model = model.valid();
+    let sample = fit(
+        &load_sample(dataset, &dataset.keyframes[k], labels)?,
+        config.height,
+        config.width,
+        None,
+    );
+    let batch = Batch::from_samples(
+        &[sample],
+        dataset.spec.camera.max_depth_m as f32,
+        &config.device()?,
+    );
+    let mut times: Vec<f64> = (0..12)
+        .map(|_| {
+            let start = std::time::Instant::now();
+            let _ = model
+                .cot(batch.rgb.clone(), batch.depth.clone())
+                .into_data();
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .skip(2)
+        .collect();
+    times.sort_by(f64::total_cmp);
+    Ok(times[times.len() / 2])
 }
 
 /// MSE against `gt/` on the test split of predicting the training labels' mean COT everywhere.
@@ -599,9 +721,35 @@ mod tests {
             summary.test_mse_gt.unwrap()
         );
         assert!(text.contains(&gt), "{text}");
+        let first = &summary.test_mae_per_terrain[0];
+        let row = format!("| {} | ", first.surface);
+        assert!(text.contains(&row), "{text}");
+        let pixels: u64 = summary.test_mae_per_terrain.iter().map(|r| r.pixels).sum();
+        assert!(pixels > 0 && first.mae.is_finite());
+        assert!(summary.inference_ms_per_frame.unwrap() > 0.0);
         let grid = cotnav_data::images::read_rgb(&run.join("report.png"), None).unwrap();
         let tests = split_keyframes(30, 1).test.len().min(4) as u32;
         assert_eq!(grid.dimensions(), (5 * 64, tests * 32));
+    }
+
+    #[test]
+    fn fit_crops_at_the_offset_and_pads_with_zeros() {
+        let s = Sample {
+            width: 3,
+            height: 2,
+            rgb: (0..18).map(|v| v as f32).collect(),
+            depth: (0..6).map(|v| v as f32).collect(),
+            label: (10..16).map(|v| v as f32).collect(),
+        };
+        let crop = fit(&s, 1, 2, Some((1, 1)));
+        assert_eq!(crop.depth, vec![4.0, 5.0]);
+        assert_eq!(crop.label, vec![14.0, 15.0]);
+        assert_eq!(crop.rgb, vec![12.0, 13.0, 14.0, 15.0, 16.0, 17.0]);
+        let padded = fit(&s, 3, 4, None);
+        assert_eq!(
+            padded.depth,
+            vec![0., 1., 2., 0., 3., 4., 5., 0., 0., 0., 0., 0.]
+        );
     }
 
     #[test]

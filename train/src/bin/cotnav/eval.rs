@@ -26,5 +26,9 @@ pub fn run(args: Args) -> Result<()> {
         show(summary.mse_labels),
         show(summary.mse_gt)
     );
+    print!(
+        "{}",
+        cotnav_train::report::terrain_table(&summary.mae_per_terrain)
+    );
     Ok(())
 }

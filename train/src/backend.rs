@@ -1,0 +1,52 @@
+//! The execution backend of a run (DESIGN.md §Training): `flex`, burn's pure-Rust CPU backend,
+//! always; `tch`, LibTorch (PyTorch 2.9.0) on CPU or CUDA, when built with `--features tch`.
+
+use anyhow::{bail, Result};
+use burn::tensor::Device;
+
+/// The backends this build has, by config name.
+pub fn built_in() -> Vec<&'static str> {
+    let mut names = vec!["flex"];
+    if cfg!(feature = "tch") {
+        names.push("tch");
+    }
+    names
+}
+
+/// The device named by a config's `backend` and `device` (`cpu`, `cuda` or `cuda:N`).
+pub fn device(backend: &str, device: &str) -> Result<Device> {
+    let cuda: Option<usize> = match device {
+        "cpu" => None,
+        "cuda" => Some(0),
+        other => match other.strip_prefix("cuda:").and_then(|i| i.parse().ok()) {
+            Some(i) => Some(i),
+            None => bail!("device: `{other}`; expected cpu, cuda or cuda:N"),
+        },
+    };
+    match backend {
+        "flex" if cuda.is_none() => Ok(Device::flex()),
+        "flex" => bail!("device: flex runs on the CPU only; use backend = \"tch\""),
+        #[cfg(feature = "tch")]
+        "tch" => Ok(cuda.map_or_else(Device::libtorch, Device::libtorch_cuda)),
+        _ => bail!(
+            "backend: `{backend}` is not built in (this build has {}); `tch` needs \
+             scripts/setup-libtorch.sh and `--features tch`",
+            built_in().join(", ")
+        ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flex_is_always_there_and_bad_names_are_refused() {
+        assert!(built_in().contains(&"flex"));
+        assert_eq!(device("flex", "cpu").unwrap(), Device::flex());
+        let err = |b: &str, d: &str| device(b, d).unwrap_err().to_string();
+        assert!(err("torch", "cpu").contains("backend: `torch` is not built in"));
+        assert!(err("flex", "gpu").contains("device: `gpu`; expected cpu, cuda or cuda:N"));
+        assert!(err("flex", "cuda:1").contains("flex runs on the CPU only"));
+    }
+}
