@@ -361,7 +361,10 @@ fn train_runs_a_tiny_config_and_refuses_bad_ones_before_training() {
     let output = train_bin(&["--config", config.to_str().unwrap()]);
     assert!(output.status.success(), "{}", text(&output));
     assert!(text(&output).contains("2 steps"), "{}", text(&output));
-    assert!(dir.path().join("runs/tiny/latest.model.bpk").is_file());
+    assert!(dir
+        .path()
+        .join("runs/tiny/latest-00000002.model.bpk")
+        .is_file());
     let reader = r#"
 import sys
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
@@ -432,4 +435,98 @@ print("tensorboard ok", sorted(tags["scalars"]))
         "{}",
         text(&missing)
     );
+    let world = dir.path().join("world");
+    assert!(synth(&world, "3", &[]).status.success());
+    let unlabelled = train_bin(&[
+        "--config",
+        config.to_str().unwrap(),
+        "--set",
+        &format!("data.dataset=\"{}\"", world.display()),
+        "--set",
+        "name=unlabelled",
+    ]);
+    assert!(!unlabelled.status.success());
+    assert!(
+        text(&unlabelled).contains("expected the `sl` labels (run `cotnav label"),
+        "{}",
+        text(&unlabelled)
+    );
+    assert!(
+        !dir.path().join("runs/unlabelled").exists(),
+        "nothing is written before the checks pass"
+    );
+}
+
+/// The config of the kill-and-resume test: the tiny U-Net on the tiny world, a checkpoint every
+/// second step.
+fn resumable_config(dir: &Path, name: &str) -> PathBuf {
+    let root = dir.display().to_string();
+    let config = dir.join(format!("{name}.toml"));
+    std::fs::write(
+        &config,
+        format!(
+            "name = \"{name}\"\noutput_dir = \"{root}/runs\"\nheight = 32\nwidth = 64\n[data]\nsynthetic_preset = \"tiny\"\ncache_dir = \"{root}/cache\"\nlabel_set = \"sl\"\n[optim]\nbatch_size = 2\nsteps = 16\nlr = 1e-3\ncheckpoint_every = 2\n"
+        ),
+    )
+    .unwrap();
+    config
+}
+
+/// The tensors of a run's `latest` checkpoint by name (parameter ids in the file are random).
+fn latest_weights(run: &Path) -> Vec<(String, Vec<u8>)> {
+    use burn::store::{BurnpackStore, ModuleStore};
+    let run = cotnav_train::trainer::RunDir {
+        root: run.to_path_buf(),
+    };
+    let path = run.model_file("latest").unwrap().expect("a checkpoint");
+    let mut store = BurnpackStore::from_file(path).auto_extension(false);
+    store
+        .get_all_tensors()
+        .unwrap()
+        .iter()
+        .map(|(k, t)| (k.clone(), t.to_bytes().unwrap().to_vec()))
+        .collect()
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_weights_of_an_uninterrupted_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = resumable_config(dir.path(), "full");
+    let output = train_bin(&["--config", full.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", text(&output));
+    let killed = resumable_config(dir.path(), "killed");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_train"))
+        .args(["--config", killed.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let state = dir.path().join("runs/killed/latest.state.json");
+    while !state.is_file() {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    assert!(
+        !child.wait().unwrap().success(),
+        "the run was killed (SIGKILL), not finished"
+    );
+    let at: serde_json::Value = serde_json::from_slice(&std::fs::read(&state).unwrap()).unwrap();
+    let step = at["step"].as_u64().unwrap();
+    assert!((2..16).contains(&step), "killed at step {step}");
+    eprintln!("killed after the checkpoint of step {step}");
+    let resumed = train_bin(&["--config", killed.to_str().unwrap(), "--resume"]);
+    assert!(resumed.status.success(), "{}", text(&resumed));
+    assert!(text(&resumed).contains("16 steps"), "{}", text(&resumed));
+    let (a, b) = (
+        latest_weights(&dir.path().join("runs/killed")),
+        latest_weights(&dir.path().join("runs/full")),
+    );
+    assert!(a.len() > 50 && a.len() == b.len());
+    for ((name, x), (other, y)) in a.iter().zip(&b) {
+        assert_eq!(name, other);
+        assert!(
+            x == y,
+            "{name} differs between the resumed and the uninterrupted run"
+        );
+    }
 }

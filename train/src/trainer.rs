@@ -118,6 +118,17 @@ impl RunDir {
         self.root.join(name)
     }
 
+    /// The model and optimizer files of checkpoint `tag` at `step`.
+    fn checkpoint_files(&self, tag: &str, step: usize) -> (PathBuf, PathBuf) {
+        (
+            self.file(&format!("{tag}-{step:08}.model.bpk")),
+            self.file(&format!("{tag}-{step:08}.optim.bpk")),
+        )
+    }
+
+    /// Writes checkpoint `tag`: model and optimizer files named by the step, then
+    /// `{tag}.state.json`, renamed into place last, which commits them; older files of the tag
+    /// are removed after. A run killed at any point leaves a complete checkpoint.
     fn write_checkpoint(
         &self,
         tag: &str,
@@ -125,7 +136,7 @@ impl RunDir {
         optimizer: &ModuleOptimizer,
         state: &TrainState,
     ) -> Result<()> {
-        let model_path = self.file(&format!("{tag}.model.bpk"));
+        let (model_path, optim_path) = self.checkpoint_files(tag, state.step);
         let tmp = self.file(&format!(".{tag}.model.bpk.tmp"));
         let mut store = BurnpackStore::from_file(&tmp)
             .overwrite(true)
@@ -136,7 +147,6 @@ impl RunDir {
             .save_into(&mut store)
             .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
         std::fs::rename(&tmp, &model_path)?;
-        let optim_path = self.file(&format!("{tag}.optim.bpk"));
         let tmp = self.file(&format!(".{tag}.optim.bpk.tmp"));
         optimizer
             .save(&tmp)
@@ -146,7 +156,27 @@ impl RunDir {
             &self.file(&format!("{tag}.state.json")),
             serde_json::to_string_pretty(state)?.as_bytes(),
         )?;
+        let keep = [model_path, optim_path];
+        let prefix = format!("{tag}-");
+        for entry in std::fs::read_dir(&self.root)? {
+            let path = entry?.path();
+            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            if name.starts_with(&prefix) && name.ends_with(".bpk") && !keep.contains(&path) {
+                std::fs::remove_file(&path)?;
+            }
+        }
         Ok(())
+    }
+
+    /// The model file of checkpoint `tag`, if one was written.
+    pub fn model_file(&self, tag: &str) -> Result<Option<PathBuf>> {
+        let state_path = self.file(&format!("{tag}.state.json"));
+        if !state_path.is_file() {
+            return Ok(None);
+        }
+        let state: TrainState = serde_json::from_slice(&std::fs::read(&state_path)?)
+            .with_context(|| format!("{}", state_path.display()))?;
+        Ok(Some(self.checkpoint_files(tag, state.step).0))
     }
 
     fn read_checkpoint(
@@ -161,8 +191,8 @@ impl RunDir {
         }
         let state: TrainState = serde_json::from_slice(&std::fs::read(&state_path)?)
             .with_context(|| format!("{}", state_path.display()))?;
+        let (path, optim_path) = self.checkpoint_files(tag, state.step);
         let mut model = model;
-        let path = self.file(&format!("{tag}.model.bpk"));
         let mut store = BurnpackStore::from_file(&path).auto_extension(false);
         let applied = model
             .load_from(&mut store)
@@ -175,10 +205,9 @@ impl RunDir {
                 applied.errors.len()
             );
         }
-        let path = self.file(&format!("{tag}.optim.bpk"));
         let optimizer = optimizer
-            .load(&path)
-            .map_err(|e| anyhow::anyhow!("{}: {e:?}", path.display()))?;
+            .load(&optim_path)
+            .map_err(|e| anyhow::anyhow!("{}: {e:?}", optim_path.display()))?;
         Ok(Some((model, optimizer, state)))
     }
 }
@@ -688,7 +717,8 @@ mod tests {
         // Checkpoint files hold random parameter ids, so compare the tensors by name.
         use burn::store::ModuleStore;
         let tensors = |run: &str| {
-            let path = dir.path().join("runs").join(run).join("latest.model.bpk");
+            let root = dir.path().join("runs").join(run);
+            let path = RunDir { root }.model_file("latest").unwrap().unwrap();
             let mut store = BurnpackStore::from_file(path).auto_extension(false);
             store
                 .get_all_tensors()
