@@ -4,6 +4,7 @@ pub mod backend;
 pub mod batch;
 pub mod config;
 pub mod event_log;
+pub mod loader;
 pub mod loss;
 pub mod metrics;
 pub mod network;

@@ -6,6 +6,7 @@
 use crate::batch::Batch;
 use crate::config::TrainConfig;
 use crate::event_log::EventLog;
+use crate::loader::{BatchLoader, BatchPlan, KeyframeSamples};
 use crate::metrics::MaskedMse;
 use crate::network::Network;
 use crate::step::train_step;
@@ -15,19 +16,16 @@ use burn::module::Module;
 use burn::optim::{AdamWConfig, ModuleOptimizer};
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::Device;
-use cotnav_data::augment::{augment_batch, Sample};
+use cotnav_data::augment::Sample;
 use cotnav_data::samples::{label_set_dir, load_sample};
 use cotnav_data::split::{split_keyframes, Split};
-use cotnav_data::synth::noise::hash;
 use cotnav_data::synth::surface::NO_SURFACE;
 use cotnav_data::Dataset;
 use cotnav_model::CotNetwork;
-use rand::seq::SliceRandom;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Progress of a run, saved with each checkpoint.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -304,8 +302,17 @@ pub fn train(
             bail!("{}: no checkpoint to resume from", run.root.display());
         }
     }
-    let b = config.optim.batch_size.min(split.train.len());
-    let per_epoch = split.train.len().div_ceil(b);
+    let dataset = Arc::new(dataset);
+    let plan = BatchPlan {
+        samples: KeyframeSamples {
+            dataset: dataset.clone(),
+            labels: labels.clone(),
+        },
+        train: split.train.clone(),
+        batch_size: config.optim.batch_size.min(split.train.len()),
+        config: config.clone(),
+    };
+    let per_epoch = plan.steps_per_epoch();
     let total = config
         .optim
         .steps
@@ -313,41 +320,9 @@ pub fn train(
     let max_depth = dataset.spec.camera.max_depth_m as f32;
     let mut losses = Vec::new();
     let mut log = EventLog::new(&run.file("logs"));
+    let loader = BatchLoader::new(plan, state.step, total);
     while state.step < total {
-        let step = state.step;
-        let epoch = step / per_epoch;
-        let mut order = split.train.clone();
-        order.shuffle(&mut ChaCha8Rng::seed_from_u64(hash(
-            config.seed,
-            epoch as i64,
-            0x5348,
-        )));
-        let start = (step % per_epoch) * b;
-        let picks: Vec<usize> = order.iter().cycle().skip(start).take(b).copied().collect();
-        let mut rng = ChaCha8Rng::seed_from_u64(hash(config.seed, step as i64, 0x4155));
-        let offsets: Vec<(usize, usize)> = picks
-            .iter()
-            .map(|_| {
-                let (w, h) = dataset.image_size();
-                (
-                    rng.random_range(0..=(w as usize).saturating_sub(config.width)),
-                    rng.random_range(0..=(h as usize).saturating_sub(config.height)),
-                )
-            })
-            .collect();
-        let mut samples = picks
-            .par_iter()
-            .zip(offsets)
-            .map(|(&k, offset)| {
-                Ok(fit(
-                    &load_sample(&dataset, &dataset.keyframes[k], &labels)?,
-                    config.height,
-                    config.width,
-                    Some(offset),
-                ))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        augment_batch(&mut samples, &config.augment, &mut rng);
+        let samples = loader.next_batch()?;
         let batch = Batch::from_samples(&samples, max_depth, &device);
         let (m, loss) = train_step(model, &mut optimizer, &batch, config.optim.lr);
         model = m;

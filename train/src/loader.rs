@@ -1,0 +1,193 @@
+//! The training data pipeline (DESIGN.md §Training, paper §IV-B): the keyframes of a dataset
+//! as a burn [`Dataset`] of samples (RGB, depth, label, decoded once per use), and a loader whose
+//! worker thread prepares (decodes, crops, augments) the batches of the coming steps while the
+//! current step trains. A batch depends only on the seed and its step number, so the batches,
+//! in order, are those of a single-threaded run and a resumed run continues with the next one.
+
+use crate::config::TrainConfig;
+use burn::data::dataset::Dataset as BurnDataset;
+use cotnav_data::augment::{augment_batch, Sample};
+use cotnav_data::error::DataError;
+use cotnav_data::samples::load_sample;
+use cotnav_data::synth::noise::hash;
+use cotnav_data::Dataset;
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use std::path::PathBuf;
+use std::sync::mpsc::{sync_channel, Receiver};
+use std::sync::Arc;
+
+/// Batches prepared ahead of the step that trains on them.
+const PREFETCH: usize = 2;
+
+/// Every keyframe of a dataset with one label set, as samples in keyframe order.
+#[derive(Debug, Clone)]
+pub struct KeyframeSamples {
+    /// The dataset.
+    pub dataset: Arc<Dataset>,
+    /// Folder of the label set.
+    pub labels: PathBuf,
+}
+
+impl BurnDataset<Sample, DataError> for KeyframeSamples {
+    fn get(&self, index: usize) -> Result<Sample, DataError> {
+        load_sample(&self.dataset, &self.dataset.keyframes[index], &self.labels)
+    }
+
+    fn len(&self) -> usize {
+        self.dataset.keyframes.len()
+    }
+}
+
+/// Which samples each training step takes, and how they are cropped and augmented.
+#[derive(Debug, Clone)]
+pub struct BatchPlan {
+    /// The samples.
+    pub samples: KeyframeSamples,
+    /// Keyframe indices of the training split.
+    pub train: Vec<usize>,
+    /// Samples per batch.
+    pub batch_size: usize,
+    /// The run's config (seed, input size, augmentations).
+    pub config: TrainConfig,
+}
+
+impl BatchPlan {
+    /// Steps in one pass over the training split.
+    pub fn steps_per_epoch(&self) -> usize {
+        self.train.len().div_ceil(self.batch_size)
+    }
+
+    /// The batch of `step`: the epoch's shuffle (seeded by the epoch), a random crop to the
+    /// input size and the augmentations (seeded by the step).
+    pub fn batch(&self, step: usize) -> Result<Vec<Sample>, DataError> {
+        let (b, config) = (self.batch_size, &self.config);
+        let per_epoch = self.steps_per_epoch();
+        let mut order = self.train.clone();
+        let epoch = step / per_epoch;
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(hash(
+            config.seed,
+            epoch as i64,
+            0x5348,
+        )));
+        let start = (step % per_epoch) * b;
+        let picks: Vec<usize> = order.iter().cycle().skip(start).take(b).copied().collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(hash(config.seed, step as i64, 0x4155));
+        let (w, h) = self.samples.dataset.image_size();
+        let offsets: Vec<(usize, usize)> = picks
+            .iter()
+            .map(|_| {
+                (
+                    rng.random_range(0..=(w as usize).saturating_sub(config.width)),
+                    rng.random_range(0..=(h as usize).saturating_sub(config.height)),
+                )
+            })
+            .collect();
+        let mut samples = picks
+            .par_iter()
+            .zip(offsets)
+            .map(|(&k, offset)| {
+                Ok(crate::trainer::fit(
+                    &self.samples.get(k)?,
+                    config.height,
+                    config.width,
+                    Some(offset),
+                ))
+            })
+            .collect::<Result<Vec<_>, DataError>>()?;
+        augment_batch(&mut samples, &config.augment, &mut rng);
+        Ok(samples)
+    }
+}
+
+/// The batches of steps `first..end` of a plan, prepared by a worker thread.
+pub struct BatchLoader {
+    batches: Receiver<Result<Vec<Sample>, DataError>>,
+}
+
+impl BatchLoader {
+    /// Starts the worker; it stops when the loader is dropped.
+    pub fn new(plan: BatchPlan, first: usize, end: usize) -> Self {
+        let (sender, batches) = sync_channel(PREFETCH);
+        std::thread::spawn(move || {
+            for step in first..end {
+                if sender.send(plan.batch(step)).is_err() {
+                    break;
+                }
+            }
+        });
+        BatchLoader { batches }
+    }
+
+    /// The next batch, or the error that stopped the worker.
+    pub fn next_batch(&self) -> anyhow::Result<Vec<Sample>> {
+        match self.batches.recv() {
+            Ok(batch) => Ok(batch?),
+            Err(_) => anyhow::bail!("the data loader stopped: no batch left"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plan(dir: &std::path::Path) -> BatchPlan {
+        let mut config = TrainConfig::parse("", "test", &[]).unwrap();
+        config.data.cache_dir = dir.to_path_buf();
+        config.data.synthetic_preset = "tiny".into();
+        config.data.label_set = "sl".into();
+        config.height = 32;
+        config.width = 64;
+        let dataset = crate::trainer::run_dataset(&config).unwrap();
+        let labels = cotnav_data::samples::label_set_dir(&dataset, "sl").unwrap();
+        let train = cotnav_data::split::split_keyframes(dataset.keyframes.len(), 1).train;
+        BatchPlan {
+            samples: KeyframeSamples {
+                dataset: Arc::new(dataset),
+                labels,
+            },
+            train,
+            batch_size: 3,
+            config,
+        }
+    }
+
+    #[test]
+    fn the_worker_yields_the_batches_of_the_plan_in_step_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let plan = plan(dir.path());
+        assert_eq!(plan.samples.len(), 30);
+        assert_eq!(plan.steps_per_epoch(), 8);
+        let loader = BatchLoader::new(plan.clone(), 5, 9);
+        for step in 5..9 {
+            let batch = loader.next_batch().unwrap();
+            let direct = plan.batch(step).unwrap();
+            assert_eq!(batch.len(), 3);
+            assert_eq!((batch[0].width, batch[0].height), (64, 32));
+            for (a, b) in batch.iter().zip(&direct) {
+                assert!(a.rgb == b.rgb && a.depth == b.depth && a.label == b.label);
+            }
+        }
+        let err = loader.next_batch().unwrap_err().to_string();
+        assert!(err.contains("no batch left"), "{err}");
+        assert!(plan.batch(0).unwrap()[0].rgb != plan.batch(1).unwrap()[0].rgb);
+    }
+
+    #[test]
+    fn a_corrupt_image_stops_the_loader_with_its_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let plan = plan(dir.path());
+        let keyframe = &plan.samples.dataset.keyframes[plan.train[0]];
+        let rgb = plan.samples.dataset.root.join(&keyframe.rgb);
+        std::fs::write(&rgb, b"not a png").unwrap();
+        let loader = BatchLoader::new(plan.clone(), 0, plan.steps_per_epoch());
+        let err = (0..plan.steps_per_epoch())
+            .find_map(|_| loader.next_batch().err())
+            .expect("the corrupt image is in one batch of the epoch")
+            .to_string();
+        assert!(err.contains(&rgb.display().to_string()), "{err}");
+    }
+}
