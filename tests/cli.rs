@@ -530,3 +530,41 @@ fn a_killed_run_resumes_to_the_weights_of_an_uninterrupted_one() {
         );
     }
 }
+
+#[test]
+fn bench_train_prints_ms_per_step_beside_the_pytorch_twin() {
+    let output = Command::new(env!("CARGO_BIN_EXE_cotnav"))
+        .args([
+            "bench",
+            "train",
+            "--size",
+            "tiny",
+            "--steps",
+            "1",
+            "--batch",
+            "1",
+            "--height",
+            "32",
+            "--width",
+            "64",
+            "--backend",
+            "flex",
+        ])
+        .env("COTNAV_PYTHON", python())
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", text(&output));
+    let out = text(&output);
+    let row = out
+        .lines()
+        .find(|l| l.starts_with("| tiny | flex | "))
+        .unwrap_or_else(|| panic!("{out}"));
+    let cells: Vec<f64> = row
+        .split('|')
+        .skip(3)
+        .take(3)
+        .map(|c| c.trim().parse().unwrap())
+        .collect();
+    assert!(cells.iter().all(|&v| v > 0.0), "{row}");
+    assert!((cells[0] / cells[1] / cells[2] - 1.0).abs() < 0.05, "{row}");
+}

@@ -31,6 +31,32 @@ pub enum Bench {
         #[arg(long, default_value_t = 1)]
         batch: usize,
     },
+    /// Training ms/step (forward, masked MAE, backward, AdamW) of the tiny and paper U-Net on
+    /// every backend built in, and of their PyTorch twins (scripts/reference/bench_train.py)
+    /// where the test Python environment has PyTorch.
+    Train {
+        /// Timed steps per network (after two warm-up steps).
+        #[arg(long, default_value_t = 5)]
+        steps: usize,
+        /// Batch size.
+        #[arg(long, default_value_t = 4)]
+        batch: usize,
+        /// Input height (a multiple of 32: the 120 is not, so 128 is the default).
+        #[arg(long, default_value_t = 128)]
+        height: usize,
+        /// Input width.
+        #[arg(long, default_value_t = 160)]
+        width: usize,
+        /// Only this size (tiny or paper).
+        #[arg(long)]
+        size: Option<String>,
+        /// Only this backend (flex, tch).
+        #[arg(long)]
+        backend: Option<String>,
+        /// Skip the PyTorch twin.
+        #[arg(long)]
+        no_pytorch: bool,
+    },
     /// Keyframes/s of `cotnav label` on a dataset (default: a fresh synthetic paper world).
     Label {
         /// Label set to time.
@@ -97,6 +123,31 @@ pub fn run(bench: Bench) -> Result<()> {
             }
             Ok(())
         }
+        Bench::Train {
+            steps,
+            batch,
+            height,
+            width,
+            size,
+            backend,
+            no_pytorch,
+        } => crate::bench_train::run(&crate::bench_train::Options {
+            steps,
+            batch,
+            height,
+            width,
+            sizes: size.map_or(vec!["tiny".into(), "paper".into()], |s| vec![s]),
+            backends: backend.map_or_else(
+                || {
+                    cotnav_train::backend::built_in()
+                        .into_iter()
+                        .map(String::from)
+                        .collect()
+                },
+                |b| vec![b],
+            ),
+            pytorch: !no_pytorch,
+        }),
         Bench::Label {
             set,
             masks,

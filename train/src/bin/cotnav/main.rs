@@ -2,6 +2,7 @@
 //! library crates; every command prints what it wrote and exits non-zero on bad input.
 
 mod bench;
+mod bench_train;
 mod check;
 mod eval;
 mod label;

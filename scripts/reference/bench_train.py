@@ -1,0 +1,63 @@
+"""PyTorch twin of `cotnav bench train`: ms per training step (forward, masked L1 loss as in the
+paper's eq. 2-3, backward, AdamW lr 1e-4 weight decay 0.01) of segmentation_models_pytorch's
+Unet on 4 input channels with one ReLU output, the twin of cotnav's U-Net-ResNet (tiny:
+ResNet-18, paper: ResNet-50), on a random batch, one thread per core unless OMP_NUM_THREADS.
+
+    python scripts/reference/bench_train.py [--steps 5] [--batch 4] [--height 128] [--width 160]
+                                            [--sizes tiny,paper]
+
+Prints one `ms/step SIZE MS` line per size (read by `cotnav bench train`).
+"""
+import argparse
+import os
+import time
+
+import segmentation_models_pytorch as smp
+import torch
+
+ENCODERS = {"tiny": "resnet18", "paper": "resnet50"}
+
+
+def step_ms(size, args):
+    torch.manual_seed(1)
+    model = torch.nn.Sequential(
+        smp.Unet(ENCODERS[size], encoder_weights=None, in_channels=4, classes=1), torch.nn.ReLU()
+    )
+    model.train()
+    optimizer = torch.optim.AdamW(model.parameters(), lr=1e-4, weight_decay=0.01)
+    x = torch.randn(args.batch, 4, args.height, args.width)
+    label = torch.rand(args.batch, 1, args.height, args.width) * 1.5 + 0.5
+
+    def step():
+        optimizer.zero_grad(set_to_none=True)
+        prediction = model(x)
+        known = (label != 0).float()
+        loss = ((prediction - label).abs() * known).sum() / known.sum().clamp(min=1.0)
+        loss.backward()
+        optimizer.step()
+        return loss.item()
+
+    for _ in range(2):
+        step()
+    started = time.perf_counter()
+    for _ in range(args.steps):
+        step()
+    return (time.perf_counter() - started) * 1e3 / args.steps
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=5)
+    parser.add_argument("--batch", type=int, default=4)
+    parser.add_argument("--height", type=int, default=128)
+    parser.add_argument("--width", type=int, default=160)
+    parser.add_argument("--sizes", default="tiny,paper")
+    args = parser.parse_args()
+    torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", os.cpu_count())))
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
+    for size in args.sizes.split(","):
+        print(f"ms/step {size} {step_ms(size, args):.2f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,139 @@
+//! `cotnav bench train`: training ms/step of the U-Net-ResNet (tiny: ResNet-18, paper:
+//! ResNet-50) on each backend, beside its PyTorch twin on the same machine.
+
+use anyhow::{bail, Context, Result};
+use burn::optim::AdamWConfig;
+use burn::tensor::{Distribution, Tensor};
+use cotnav_train::batch::Batch;
+use cotnav_train::config::ModelConfig;
+use cotnav_train::network::Network;
+use cotnav_train::step::train_step;
+use cotnav_train::trainer::seeded;
+use std::path::Path;
+use std::process::Command;
+use std::time::Instant;
+
+/// What to time.
+pub struct Options {
+    /// Timed steps (after two warm-up steps).
+    pub steps: usize,
+    /// Batch size.
+    pub batch: usize,
+    /// Input height.
+    pub height: usize,
+    /// Input width.
+    pub width: usize,
+    /// Model sizes.
+    pub sizes: Vec<String>,
+    /// Backends.
+    pub backends: Vec<String>,
+    /// Also time the PyTorch twin.
+    pub pytorch: bool,
+}
+
+/// Mean ms of one training step of `size` on `backend`.
+fn time_steps(options: &Options, size: &str, backend: &str) -> Result<f64> {
+    let device = cotnav_train::backend::device(backend, "cpu")?.autodiff();
+    let config = ModelConfig {
+        kind: "unet-resnet".into(),
+        size: size.into(),
+    };
+    let shape = |c: usize| [options.batch, c, options.height, options.width];
+    let (model, batch) = seeded(&device, 1, || {
+        let model = Network::new(&config, &device);
+        let batch = Batch {
+            rgb: Tensor::random(shape(3), Distribution::Normal(0.0, 1.0), &device),
+            depth: Tensor::random(shape(1), Distribution::Uniform(0.0, 1.0), &device),
+            label: Tensor::random(shape(1), Distribution::Uniform(0.5, 2.0), &device),
+        };
+        (model, batch)
+    });
+    let mut optimizer = AdamWConfig::new().with_weight_decay(0.01).init();
+    let mut model = model;
+    for _ in 0..2 {
+        model = train_step(model, &mut optimizer, &batch, 1e-4).0;
+    }
+    let started = Instant::now();
+    for _ in 0..options.steps {
+        model = train_step(model, &mut optimizer, &batch, 1e-4).0;
+    }
+    Ok(started.elapsed().as_secs_f64() * 1e3 / options.steps as f64)
+}
+
+/// The Python of the test environment (COTNAV_PYTHON, else ~/.cache/cotnav-venv).
+fn python() -> Option<std::path::PathBuf> {
+    if let Some(p) = std::env::var_os("COTNAV_PYTHON") {
+        return Some(p.into());
+    }
+    let venv = std::env::var_os("COTNAV_VENV")
+        .map(std::path::PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| Path::new(&h).join(".cache/cotnav-venv")))?;
+    Some(venv.join("bin/python")).filter(|p| p.is_file())
+}
+
+/// ms/step of the PyTorch twins, by size, from scripts/reference/bench_train.py.
+fn pytorch_steps(options: &Options) -> Result<Vec<(String, f64)>> {
+    let python = python().context(
+        "no Python with PyTorch: run scripts/setup-python.sh or set COTNAV_PYTHON (or pass --no-pytorch)",
+    )?;
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/bench_train.py");
+    let mut command = Command::new(&python);
+    command.arg(&script).args([
+        "--steps",
+        &options.steps.to_string(),
+        "--batch",
+        &options.batch.to_string(),
+        "--height",
+        &options.height.to_string(),
+        "--width",
+        &options.width.to_string(),
+        "--sizes",
+        &options.sizes.join(","),
+    ]);
+    let output = command
+        .output()
+        .with_context(|| format!("{}: cannot run", python.display()))?;
+    if !output.status.success() {
+        bail!(
+            "{}: {}",
+            script.display(),
+            String::from_utf8_lossy(&output.stderr).trim()
+        );
+    }
+    String::from_utf8_lossy(&output.stdout)
+        .lines()
+        .filter_map(|l| l.strip_prefix("ms/step "))
+        .map(|l| {
+            let (size, ms) = l.split_once(' ').context("expected `ms/step SIZE MS`")?;
+            Ok((size.to_string(), ms.trim().parse()?))
+        })
+        .collect()
+}
+
+/// Runs the benchmark and prints its table.
+pub fn run(options: &Options) -> Result<()> {
+    let threads = std::env::var("OMP_NUM_THREADS")
+        .unwrap_or_else(|_| rayon::current_num_threads().to_string());
+    let reference = if options.pytorch {
+        pytorch_steps(options)?
+    } else {
+        Vec::new()
+    };
+    println!(
+        "train step (forward, masked MAE, backward, AdamW), U-Net-ResNet, batch {} at {}x{}, {} threads",
+        options.batch, options.height, options.width, threads
+    );
+    println!("| model | backend | ms/step | PyTorch ms/step | ratio |");
+    println!("|---|---|---:|---:|---:|");
+    for size in &options.sizes {
+        let torch = reference.iter().find(|(s, _)| s == size).map(|(_, ms)| *ms);
+        for backend in &options.backends {
+            let ms = time_steps(options, size, backend)?;
+            let (t, ratio) = torch.map_or(("-".into(), "-".into()), |t| {
+                (format!("{t:.1}"), format!("{:.2}", ms / t))
+            });
+            println!("| {size} | {backend} | {ms:.1} | {t} | {ratio} |");
+        }
+    }
+    Ok(())
+}
