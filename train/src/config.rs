@@ -242,6 +242,21 @@ mod tests {
     }
 
     #[test]
+    fn the_documented_defaults_are_the_defaults() {
+        let readme = include_str!("../../configs/README.md");
+        let block = readme
+            .split("```toml\n")
+            .nth(1)
+            .and_then(|rest| rest.split("```").next())
+            .expect("configs/README.md has a toml block");
+        let documented = TrainConfig::parse(block, "configs/README.md", &[]).unwrap();
+        assert_eq!(documented, TrainConfig::default());
+        let written: toml::Table = block.parse().unwrap();
+        let defaults = toml::Table::try_from(TrainConfig::default()).unwrap();
+        assert_eq!(written, defaults, "every key is written out");
+    }
+
+    #[test]
     fn overrides_take_toml_values_or_plain_strings() {
         let text = "[optim]\nlr = 0.001\n";
         let overrides = vec![

@@ -15,19 +15,29 @@ use std::path::PathBuf;
     about = "Train a COT network from a config file"
 )]
 struct Args {
-    /// Config file (TOML).
-    #[arg(long)]
-    config: PathBuf,
+    /// Config file (TOML); without it, the documented defaults.
+    #[arg(long, required_unless_present = "print_config")]
+    config: Option<PathBuf>,
     /// Continue the run from its latest checkpoint.
     #[arg(long)]
     resume: bool,
     /// Override a config key: --set optim.lr=3e-4 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
+    /// Print the resolved config (every key, defaults included) and exit.
+    #[arg(long)]
+    print_config: bool,
 }
 
 fn run(args: Args) -> Result<()> {
-    let config = TrainConfig::read(&args.config, &args.overrides)?;
+    let config = match &args.config {
+        Some(path) => TrainConfig::read(path, &args.overrides)?,
+        None => TrainConfig::parse("", "the defaults", &args.overrides)?,
+    };
+    if args.print_config {
+        print!("{}", config.to_toml()?);
+        return Ok(());
+    }
     let bar = ProgressBar::new(0).with_style(
         ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} steps, {per_sec}, ETA {eta}")
             .expect("valid template")
