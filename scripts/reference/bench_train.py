@@ -6,7 +6,8 @@ ResNet-18, paper: ResNet-50), on a random batch, one thread per core unless OMP_
     python scripts/reference/bench_train.py [--steps 5] [--batch 4] [--height 128] [--width 160]
                                             [--sizes tiny,paper]
 
-Prints one `ms/step SIZE MS` line per size (read by `cotnav bench train`).
+Prints one `ms/step SIZE STEP FORWARD BACKWARD OPTIMIZER` line per size (milliseconds; read by
+`cotnav bench train`).
 """
 import argparse
 import os
@@ -28,21 +29,27 @@ def step_ms(size, args):
     x = torch.randn(args.batch, 4, args.height, args.width)
     label = torch.rand(args.batch, 1, args.height, args.width) * 1.5 + 0.5
 
-    def step():
+    def step(times):
+        started = time.perf_counter()
         optimizer.zero_grad(set_to_none=True)
         prediction = model(x)
         known = (label != 0).float()
         loss = ((prediction - label).abs() * known).sum() / known.sum().clamp(min=1.0)
+        loss.item()
+        forward = time.perf_counter()
         loss.backward()
+        backward = time.perf_counter()
         optimizer.step()
-        return loss.item()
+        done = time.perf_counter()
+        for i, (a, b) in enumerate([(started, done), (started, forward), (forward, backward), (backward, done)]):
+            times[i] += (b - a) * 1e3 / args.steps
 
     for _ in range(2):
-        step()
-    started = time.perf_counter()
+        step([0.0] * 4)
+    times = [0.0] * 4
     for _ in range(args.steps):
-        step()
-    return (time.perf_counter() - started) * 1e3 / args.steps
+        step(times)
+    return times
 
 
 def main():
@@ -56,7 +63,8 @@ def main():
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", os.cpu_count())))
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
     for size in args.sizes.split(","):
-        print(f"ms/step {size} {step_ms(size, args):.2f}", flush=True)
+        times = " ".join(f"{t:.2f}" for t in step_ms(size, args))
+        print(f"ms/step {size} {times}", flush=True)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,7 @@
 //! The execution backend of a run (DESIGN.md §Training): `flex`, burn's pure-Rust CPU backend,
 //! always; `tch`, LibTorch (PyTorch 2.9.0) on CPU or CUDA, when built with `--features tch`.
+//! burn's CubeCL `cuda` backend is not offered: its build downloads an LLVM bundle
+//! (tracel-llvm-bundler), which an offline build machine cannot.
 
 use anyhow::{bail, Result};
 use burn::tensor::Device;
@@ -27,6 +29,8 @@ pub fn device(backend: &str, device: &str) -> Result<Device> {
         "flex" if cuda.is_none() => Ok(Device::flex()),
         "flex" => bail!("device: flex runs on the CPU only; use backend = \"tch\""),
         #[cfg(feature = "tch")]
+        // burn deprecates burn-tch in favour of CubeCL, but LibTorch is the fast CPU path.
+        #[allow(deprecated)]
         "tch" => Ok(cuda.map_or_else(Device::libtorch, Device::libtorch_cuda)),
         _ => bail!(
             "backend: `{backend}` is not built in (this build has {}); `tch` needs \

@@ -66,4 +66,98 @@ mod tests {
         assert!(losses.iter().all(|l| l.is_finite()));
         assert!(losses[11] < 0.6 * losses[0], "losses {losses:?}");
     }
+
+    /// LibTorch runs the same network to the same numbers as flex: one U-Net initialised on
+    /// flex, copied to LibTorch, three AdamW steps on each.
+    #[cfg(feature = "tch")]
+    #[test]
+    fn tch_trains_like_flex() {
+        use burn::module::Module;
+        use burn::store::{BurnpackStore, ModuleSnapshot};
+        use cotnav_model::UNetResNetConfig;
+        let flex = Device::flex().autodiff();
+        let tch = crate::backend::device("tch", "cpu").unwrap().autodiff();
+        let (w, h) = (64, 32);
+        let samples: Vec<Sample> = (0..2)
+            .map(|k| Sample {
+                width: w,
+                height: h,
+                rgb: (0..w * h * 3)
+                    .map(|i| ((i * 5 + k) % 11) as f32 / 11.0)
+                    .collect(),
+                depth: (0..w * h).map(|i| 1.0 + (i % w) as f32 * 0.1).collect(),
+                label: (0..w * h)
+                    .map(|i| if i % 3 == 0 { 0.0 } else { 0.8 })
+                    .collect(),
+            })
+            .collect();
+        let model = crate::trainer::seeded(&flex, 3, || {
+            let model = UNetResNetConfig::tiny().init(&flex);
+            let zeros = |c| burn::tensor::Tensor::<4>::zeros([1, c, h, w], &flex);
+            let _ = model.valid().cot(zeros(3), zeros(1)).into_data();
+            model
+        });
+        // The same weights on LibTorch, through a checkpoint file (`fork` would carry the batch
+        // norms' running statistics over wrongly).
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("init.bpk");
+        let mut store = BurnpackStore::from_file(&path).auto_extension(false);
+        model.valid().save_into(&mut store).unwrap();
+        let mut copy = crate::trainer::seeded(&tch, 3, || {
+            let copy = UNetResNetConfig::tiny().init(&tch);
+            let zeros = |c| burn::tensor::Tensor::<4>::zeros([1, c, h, w], &tch);
+            let _ = copy.valid().cot(zeros(3), zeros(1)).into_data();
+            copy
+        });
+        let mut store = BurnpackStore::from_file(&path).auto_extension(false);
+        let applied = copy.load_from(&mut store).unwrap();
+        assert!(applied.missing.is_empty() && applied.errors.is_empty());
+        let evaluate = |model: &cotnav_model::UNetResNet, device: &Device| -> Vec<f32> {
+            let batch = Batch::from_samples(&samples, 10.0, device);
+            model
+                .valid()
+                .cot(batch.rgb.inner(), batch.depth.inner())
+                .into_data()
+                .try_to_vec()
+                .unwrap()
+        };
+        let (p, q) = (evaluate(&model, &flex), evaluate(&copy, &tch));
+        let worst = p
+            .iter()
+            .zip(&q)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max);
+        assert!(worst < 1e-4, "inference differs by up to {worst}");
+        let run = |mut model: cotnav_model::UNetResNet, device: &Device| {
+            let batch = Batch::from_samples(&samples, 10.0, device);
+            let mut optimizer = AdamWConfig::new().with_weight_decay(0.01).init();
+            let mut losses = Vec::new();
+            for _ in 0..3 {
+                let (m, loss) = train_step(model, &mut optimizer, &batch, 1e-3);
+                model = m;
+                losses.push(loss);
+            }
+            // Evaluation mode uses the batch norms' running statistics.
+            (losses, evaluate(&model, device))
+        };
+        let ((a, p), (b, q)) = (run(model, &flex), run(copy, &tch));
+        assert!(a[2] < a[0], "the steps train: {a:?}");
+        for (x, y) in a.iter().zip(&b) {
+            assert!(
+                (x - y).abs() < 1e-3 * x.abs().max(1.0),
+                "flex {a:?} vs tch {b:?}"
+            );
+        }
+        // Adam's first steps move each weight by about lr whatever the gradient's size, so
+        // float-level differences in small gradients show in the weights: a looser bound.
+        let worst = p
+            .iter()
+            .zip(&q)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max);
+        assert!(
+            worst < 2e-2,
+            "evaluation after training differs by up to {worst}"
+        );
+    }
 }

@@ -2,10 +2,12 @@
 //! ResNet-50) on each backend, beside its PyTorch twin on the same machine.
 
 use anyhow::{bail, Context, Result};
-use burn::optim::AdamWConfig;
+use burn::optim::{AdamWConfig, GradientsParams};
 use burn::tensor::{Distribution, Tensor};
+use cotnav_model::CotNetwork;
 use cotnav_train::batch::Batch;
 use cotnav_train::config::ModelConfig;
+use cotnav_train::loss::masked_mae;
 use cotnav_train::network::Network;
 use cotnav_train::step::train_step;
 use cotnav_train::trainer::seeded;
@@ -31,8 +33,23 @@ pub struct Options {
     pub pytorch: bool,
 }
 
-/// Mean ms of one training step of `size` on `backend`.
-fn time_steps(options: &Options, size: &str, backend: &str) -> Result<f64> {
+/// Mean ms of a training step and of its phases.
+#[derive(Debug, Clone, Copy, Default)]
+struct StepTimes {
+    /// The whole step.
+    step: f64,
+    /// Forward pass and loss.
+    forward: f64,
+    /// Backward pass (gradients by parameter).
+    backward: f64,
+    /// AdamW update.
+    optimizer: f64,
+}
+
+/// Times `options.steps` training steps of `size` on `backend` after two warm-up steps. The
+/// backends run eagerly on the CPU, so a phase ends when its last operation returns; the loss
+/// is read back to close the forward phase.
+fn time_steps(options: &Options, size: &str, backend: &str) -> Result<StepTimes> {
     let device = cotnav_train::backend::device(backend, "cpu")?.autodiff();
     let config = ModelConfig {
         kind: "unet-resnet".into(),
@@ -53,11 +70,25 @@ fn time_steps(options: &Options, size: &str, backend: &str) -> Result<f64> {
     for _ in 0..2 {
         model = train_step(model, &mut optimizer, &batch, 1e-4).0;
     }
-    let started = Instant::now();
+    let mut times = StepTimes::default();
+    let ms = |since: Instant| since.elapsed().as_secs_f64() * 1e3 / options.steps as f64;
     for _ in 0..options.steps {
-        model = train_step(model, &mut optimizer, &batch, 1e-4).0;
+        let started = Instant::now();
+        let loss = masked_mae(
+            model.cot(batch.rgb.clone(), batch.depth.clone()),
+            batch.label.clone(),
+        );
+        let _ = loss.clone().into_scalar::<f32>();
+        times.forward += ms(started);
+        let phase = Instant::now();
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        times.backward += ms(phase);
+        let phase = Instant::now();
+        model = optimizer.step(1e-4, model, grads);
+        times.optimizer += ms(phase);
+        times.step += ms(started);
     }
-    Ok(started.elapsed().as_secs_f64() * 1e3 / options.steps as f64)
+    Ok(times)
 }
 
 /// The Python of the test environment (COTNAV_PYTHON, else ~/.cache/cotnav-venv).
@@ -71,8 +102,8 @@ fn python() -> Option<std::path::PathBuf> {
     Some(venv.join("bin/python")).filter(|p| p.is_file())
 }
 
-/// ms/step of the PyTorch twins, by size, from scripts/reference/bench_train.py.
-fn pytorch_steps(options: &Options) -> Result<Vec<(String, f64)>> {
+/// Step times of the PyTorch twins, by size, from scripts/reference/bench_train.py.
+fn pytorch_steps(options: &Options) -> Result<Vec<(String, StepTimes)>> {
     let python = python().context(
         "no Python with PyTorch: run scripts/setup-python.sh or set COTNAV_PYTHON (or pass --no-pytorch)",
     )?;
@@ -104,8 +135,23 @@ fn pytorch_steps(options: &Options) -> Result<Vec<(String, f64)>> {
         .lines()
         .filter_map(|l| l.strip_prefix("ms/step "))
         .map(|l| {
-            let (size, ms) = l.split_once(' ').context("expected `ms/step SIZE MS`")?;
-            Ok((size.to_string(), ms.trim().parse()?))
+            let fields: Vec<&str> = l.split_whitespace().collect();
+            let number = |i: usize| -> Result<f64> {
+                fields
+                    .get(i)
+                    .context("expected `ms/step SIZE STEP FORWARD BACKWARD OPTIMIZER`")?
+                    .parse()
+                    .with_context(|| format!("{}: `{l}`", script.display()))
+            };
+            Ok((
+                fields[0].to_string(),
+                StepTimes {
+                    step: number(1)?,
+                    forward: number(2)?,
+                    backward: number(3)?,
+                    optimizer: number(4)?,
+                },
+            ))
         })
         .collect()
 }
@@ -123,16 +169,27 @@ pub fn run(options: &Options) -> Result<()> {
         "train step (forward, masked MAE, backward, AdamW), U-Net-ResNet, batch {} at {}x{}, {} threads",
         options.batch, options.height, options.width, threads
     );
-    println!("| model | backend | ms/step | PyTorch ms/step | ratio |");
-    println!("|---|---|---:|---:|---:|");
+    println!(
+        "| model | backend | ms/step | forward | backward | optimizer | PyTorch ms/step (fwd / bwd / optim) | ratio |"
+    );
+    println!("|---|---|---:|---:|---:|---:|---:|---:|");
     for size in &options.sizes {
-        let torch = reference.iter().find(|(s, _)| s == size).map(|(_, ms)| *ms);
+        let torch = reference.iter().find(|(s, _)| s == size).map(|(_, t)| *t);
         for backend in &options.backends {
-            let ms = time_steps(options, size, backend)?;
-            let (t, ratio) = torch.map_or(("-".into(), "-".into()), |t| {
-                (format!("{t:.1}"), format!("{:.2}", ms / t))
+            let t = time_steps(options, size, backend)?;
+            let (reference, ratio) = torch.map_or(("-".into(), "-".into()), |p| {
+                (
+                    format!(
+                        "{:.1} ({:.1} / {:.1} / {:.1})",
+                        p.step, p.forward, p.backward, p.optimizer
+                    ),
+                    format!("{:.2}", t.step / p.step),
+                )
             });
-            println!("| {size} | {backend} | {ms:.1} | {t} | {ratio} |");
+            println!(
+                "| {size} | {backend} | {:.1} | {:.1} | {:.1} | {:.1} | {reference} | {ratio} |",
+                t.step, t.forward, t.backward, t.optimizer
+            );
         }
     }
     Ok(())
