@@ -132,7 +132,8 @@ pub fn write_report(
         _ => "-".into(),
     };
     let text = format!(
-        "# Run `{}`\n\n{} {} on `{}` labels, {}x{} inputs, {} steps (seed {}).\n\n\
+        "# Run `{}`\n\n{} {} on `{}` labels, {}x{} inputs, {} steps (seed {}); test figures of the \
+         best validation checkpoint (step {}).\n\n\
          | metric (test split) | value |\n|---|---:|\n\
          | MSE vs labels | {} |\n| MSE vs ground truth | {} |\n\
          | MSE vs ground truth of the training labels' mean COT | {} |\n| ratio to that baseline | {} |\n\
@@ -147,6 +148,7 @@ pub fn write_report(
         config.width,
         summary.steps,
         config.seed,
+        summary.evaluated_step,
         show(summary.test_mse_labels),
         show(summary.test_mse_gt),
         show(summary.baseline_mse_gt),

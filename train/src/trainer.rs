@@ -41,6 +41,9 @@ pub struct TrainState {
 pub struct TrainSummary {
     /// Steps done.
     pub steps: usize,
+    /// Step of the checkpoint the test figures are of: the best by validation MSE (the last
+    /// step when there was no validation split).
+    pub evaluated_step: usize,
     /// Loss of each step.
     pub losses: Vec<f32>,
     /// Test-split MSE against the labels.
@@ -353,11 +356,17 @@ pub fn train(
             log.flush();
         }
     }
+    // The test figures are those of the best validation checkpoint, as `cotnav eval` reports.
+    let mut evaluated_step = state.step;
+    if let Some((best, _, at)) = run.read_checkpoint("best", model.clone(), optimizer)? {
+        (model, evaluated_step) = (best, at.step);
+    }
     let test = evaluate(&model, &dataset, &labels, &split.test, config, true)?;
     let baseline = baseline_mse(&dataset, &labels, &split, config)?;
     let probe = split.test.first().or(split.train.first()).copied();
     let summary = TrainSummary {
         steps: state.step,
+        evaluated_step,
         losses,
         test_mse_labels: test.labels.value(),
         test_mse_gt: test.gt.value(),
@@ -708,6 +717,12 @@ mod tests {
             assert!(a == b, "{name} differs after resume");
         }
         assert!(full.test_mse_gt.is_some() && full.baseline_mse_gt.is_some());
+        let best: TrainState = serde_json::from_slice(
+            &std::fs::read(dir.path().join("runs/full/best.state.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(full.evaluated_step, best.step, "the test figures are the best's");
+        assert!(best.step >= 1 && best.step <= 6);
         assert!(
             dir.path().join("runs/full/config.toml").is_file()
                 && dir.path().join("runs/full/metrics.json").is_file()

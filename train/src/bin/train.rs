@@ -53,10 +53,11 @@ fn run(args: Args) -> Result<()> {
     let run = config.output_dir.join(&config.name);
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
     println!(
-        "wrote {}: {} steps, last loss {:.4}; test MSE vs labels {}, vs gt {} (mean-COT baseline vs gt {})",
+        "wrote {}: {} steps, last loss {:.4}; best checkpoint (step {}): test MSE vs labels {}, vs gt {} (mean-COT baseline vs gt {})",
         run.display(),
         summary.steps,
         summary.losses.last().copied().unwrap_or(f32::NAN),
+        summary.evaluated_step,
         show(summary.test_mse_labels),
         show(summary.test_mse_gt),
         show(summary.baseline_mse_gt)
