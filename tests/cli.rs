@@ -559,12 +559,15 @@ fn bench_train_prints_ms_per_step_beside_the_pytorch_twin() {
         .lines()
         .find(|l| l.starts_with("| tiny | flex | "))
         .unwrap_or_else(|| panic!("{out}"));
+    // | tiny | flex | step | forward | backward | optimizer | PyTorch step (f / b / o) | ratio |
     let cells: Vec<f64> = row
         .split('|')
         .skip(3)
-        .take(3)
-        .map(|c| c.trim().parse().unwrap())
+        .take(6)
+        .map(|c| c.split_whitespace().next().unwrap().parse().unwrap())
         .collect();
     assert!(cells.iter().all(|&v| v > 0.0), "{row}");
-    assert!((cells[0] / cells[1] / cells[2] - 1.0).abs() < 0.05, "{row}");
+    let phases = cells[1] + cells[2] + cells[3];
+    assert!((phases / cells[0] - 1.0).abs() < 0.02, "the phases make the step: {row}");
+    assert!((cells[0] / cells[4] / cells[5] - 1.0).abs() < 0.05, "{row}");
 }
