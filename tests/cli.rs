@@ -568,6 +568,9 @@ fn bench_train_prints_ms_per_step_beside_the_pytorch_twin() {
         .collect();
     assert!(cells.iter().all(|&v| v > 0.0), "{row}");
     let phases = cells[1] + cells[2] + cells[3];
-    assert!((phases / cells[0] - 1.0).abs() < 0.02, "the phases make the step: {row}");
+    assert!(
+        (phases / cells[0] - 1.0).abs() < 0.02,
+        "the phases make the step: {row}"
+    );
     assert!((cells[0] / cells[4] / cells[5] - 1.0).abs() < 0.05, "{row}");
 }

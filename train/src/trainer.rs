@@ -721,7 +721,10 @@ mod tests {
             &std::fs::read(dir.path().join("runs/full/best.state.json")).unwrap(),
         )
         .unwrap();
-        assert_eq!(full.evaluated_step, best.step, "the test figures are the best's");
+        assert_eq!(
+            full.evaluated_step, best.step,
+            "the test figures are the best's"
+        );
         assert!(best.step >= 1 && best.step <= 6);
         assert!(
             dir.path().join("runs/full/config.toml").is_file()
