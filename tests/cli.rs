@@ -574,3 +574,88 @@ fn bench_train_prints_ms_per_step_beside_the_pytorch_twin() {
     );
     assert!((cells[0] / cells[4] / cells[5] - 1.0).abs() < 0.05, "{row}");
 }
+
+#[test]
+fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "4", &[]).status.success());
+    let d = world.to_str().unwrap();
+    let missing = cotnav(&["confidence", d, "--set", "steps=1"]);
+    assert!(!missing.status.success());
+    assert!(
+        text(&missing).contains("expected the `sl-sam` labels (run `cotnav label"),
+        "{}",
+        text(&missing)
+    );
+    assert!(cotnav(&["label", d, "--set", "sl-sam"]).status.success());
+    let c_sam = world.join("labels/c-sam");
+    // SL-SAM without a single path pixel: no traversable mask, so σ is undefined.
+    let sl_sam = world.join("labels/sl-sam");
+    let saved = dir.path().join("sl-sam-saved");
+    std::fs::rename(&sl_sam, &saved).unwrap();
+    std::fs::create_dir(&sl_sam).unwrap();
+    std::fs::copy(saved.join("stats.json"), sl_sam.join("stats.json")).unwrap();
+    for entry in std::fs::read_dir(&saved).unwrap() {
+        let name = entry.unwrap().file_name();
+        if name.to_string_lossy().ends_with(".png") {
+            image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::new(80, 60)
+                .save(sl_sam.join(&name))
+                .unwrap();
+        }
+    }
+    let none = cotnav(&["confidence", d, "--set", "steps=1"]);
+    assert!(!none.status.success());
+    assert!(
+        text(&none).contains("no traversable mask in any keyframe"),
+        "{}",
+        text(&none)
+    );
+    std::fs::remove_dir_all(&sl_sam).unwrap();
+    std::fs::rename(&saved, &sl_sam).unwrap();
+    let sam = cotnav(&["confidence", d, "--set", "steps=1", "--set", "masks=sam"]);
+    assert!(!sam.status.success());
+    assert!(
+        text(&sam).contains("no masks for keyframe"),
+        "{}",
+        text(&sam)
+    );
+    assert!(!c_sam.exists(), "nothing written on bad input");
+    let ok = cotnav(&["confidence", d, "--set", "steps=2", "--set", "batch_size=2"]);
+    assert!(ok.status.success(), "{}", text(&ok));
+    let stats: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(c_sam.join("stats.json")).unwrap()).unwrap();
+    assert_eq!(stats["keyframes"], 30);
+    assert_eq!(stats["steps"], 2);
+    let (sl_sam, c) = (
+        stats["sl_sam_labelled_pct"].as_f64().unwrap(),
+        stats["labelled_pct"].as_f64().unwrap(),
+    );
+    assert!(sl_sam <= c && c <= 100.0, "SL-SAM {sl_sam} %, C-SAM {c} %");
+    let (mu, sigma) = (
+        stats["error_model"]["mean"].as_f64().unwrap(),
+        stats["error_model"]["std"].as_f64().unwrap(),
+    );
+    let boundary = stats["decision_boundary"].as_f64().unwrap();
+    assert!((boundary - (mu + sigma * (2.0 * 10f64.ln()).sqrt())).abs() < 1e-9);
+    // C-SAM only adds non-traversable labels to SL-SAM's unknown pixels.
+    let names: Vec<_> = std::fs::read_dir(world.join("labels/sl-sam"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| n.to_string_lossy().ends_with(".png"))
+        .collect();
+    assert_eq!(names.len(), 30);
+    for name in names {
+        let read = |set: &str| {
+            image::open(world.join("labels").join(set).join(&name))
+                .unwrap()
+                .into_luma16()
+                .into_raw()
+        };
+        for (a, b) in read("sl-sam").iter().zip(read("c-sam")) {
+            assert!(*a == b || (*a == 0 && b == 2000), "{name:?}: {a} -> {b}");
+        }
+    }
+    let picture = image::open(c_sam.join("confidence.png")).unwrap();
+    assert_eq!((picture.width(), picture.height()), (640, 360));
+}

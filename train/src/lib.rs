@@ -2,6 +2,7 @@
 
 pub mod backend;
 pub mod batch;
+pub mod confidence;
 pub mod config;
 pub mod event_log;
 pub mod loader;

@@ -4,6 +4,7 @@
 mod bench;
 mod bench_train;
 mod check;
+mod confidence;
 mod eval;
 mod label;
 mod models;
@@ -30,6 +31,8 @@ enum Command {
     Check(check::Args),
     /// Generate self-supervised COT labels (SL, SL-SAM, UN-SAM).
     Label(label::Args),
+    /// Extend SL-SAM with the autoencoder's confidence: the C-SAM labels.
+    Confidence(confidence::Args),
     /// Re-evaluate a trained run on its test split or another dataset.
     Eval(eval::Args),
     /// List the networks and their parameter counts.
@@ -45,6 +48,7 @@ fn main() {
         Command::Synth(args) => synth::run(args),
         Command::Check(args) => check::run(args),
         Command::Label(args) => label::run(args),
+        Command::Confidence(args) => confidence::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Models => models::run(),
         Command::Bench(bench) => bench::run(bench),

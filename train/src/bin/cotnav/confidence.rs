@@ -1,0 +1,56 @@
+//! `cotnav confidence`: the C-SAM labels of a dataset (paper §III-D).
+
+use anyhow::Result;
+use cotnav_train::confidence::config::ConfidenceConfig;
+use cotnav_train::confidence::pipeline::run as run_confidence;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+
+/// Arguments of `cotnav confidence`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Dataset folder (with labels/sl-sam/ from `cotnav label --set sl-sam`).
+    dataset: PathBuf,
+    /// Config file (TOML; keys of train/src/confidence/config.rs).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override a config key: --set epochs=10 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+}
+
+/// Runs `cotnav confidence`.
+pub fn run(args: Args) -> Result<()> {
+    let config = ConfidenceConfig::read(args.config.as_deref(), &args.overrides)?;
+    let bar = ProgressBar::new(0).with_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} steps, ETA {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    let summary = run_confidence(&args.dataset, &config, &|step, total, loss| {
+        bar.set_length(total as u64);
+        bar.set_position(step as u64);
+        bar.set_message(format!("autoencoder loss {loss:.4}"));
+    })?;
+    bar.finish_and_clear();
+    let on_obstacles = summary
+        .turned_on_gt_obstacles_pct
+        .map_or(String::new(), |p| {
+            format!(", {p:.1} % of them gt obstacles")
+        });
+    println!(
+        "wrote {}: {} keyframes; SE over {} traversable masks μ {:.4} σ {:.4}, boundary {:.4}; {} of {} unlabelled masks ({} px{on_obstacles}) made non-traversable; labelled {:.1} % (SL-SAM {:.1} %)",
+        args.dataset.join("labels/c-sam").display(),
+        summary.keyframes,
+        summary.masks.traversable,
+        summary.error_model.mean,
+        summary.error_model.std,
+        summary.decision_boundary,
+        summary.masks.turned,
+        summary.masks.unlabelled,
+        summary.turned_pixels,
+        summary.labelled_pct,
+        summary.sl_sam_labelled_pct
+    );
+    Ok(())
+}

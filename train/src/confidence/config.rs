@@ -1,0 +1,101 @@
+//! The config of `cotnav confidence` (TOML, unknown keys refused; defaults from the paper §IV-B
+//! and DESIGN.md §Labels).
+
+use anyhow::{bail, Context, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Training and decision parameters of the confidence extension.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ConfidenceConfig {
+    /// Seed of the initial weights and the shuffles.
+    pub seed: u64,
+    /// Autoencoder size: tiny or paper (c1 = 64, c2 = 128).
+    pub size: String,
+    /// Masks: sam or builtin (default: the source SL-SAM was made with).
+    pub masks: Option<String>,
+    /// Passes over the keyframes.
+    pub epochs: usize,
+    /// Stop after this many steps instead, when set.
+    pub steps: Option<usize>,
+    /// Keyframes per step.
+    pub batch_size: usize,
+    /// AdamW learning rate (constant).
+    pub lr: f64,
+    /// AdamW weight decay.
+    pub weight_decay: f64,
+    /// Masks with confidence at or below this become non-traversable.
+    pub confidence_threshold: f64,
+    /// Masks smaller than this share of the image are ignored.
+    pub min_mask_share: f64,
+    /// Share of a mask's pixels with a traversable label that makes it a traversable mask.
+    pub min_traversable_share: f64,
+    /// Backend (flex, or tch where built in).
+    pub backend: String,
+    /// Device of the backend.
+    pub device: String,
+}
+
+impl Default for ConfidenceConfig {
+    fn default() -> Self {
+        ConfidenceConfig {
+            seed: 1,
+            size: "tiny".into(),
+            masks: None,
+            epochs: 5,
+            steps: None,
+            batch_size: 4,
+            lr: 1e-4,
+            weight_decay: 0.01,
+            confidence_threshold: 0.1,
+            min_mask_share: 0.01,
+            min_traversable_share: 0.01,
+            backend: "flex".into(),
+            device: "cpu".into(),
+        }
+    }
+}
+
+impl ConfidenceConfig {
+    /// Reads a config file (or the defaults without one), with `section.key=value` overrides.
+    pub fn read(path: Option<&Path>, overrides: &[String]) -> Result<Self> {
+        let text = match path {
+            Some(p) => std::fs::read_to_string(p)
+                .with_context(|| format!("{}: cannot be read", p.display()))?,
+            None => String::new(),
+        };
+        let origin = path.map_or("the defaults".to_string(), |p| p.display().to_string());
+        let mut table: toml::Table = text
+            .parse()
+            .with_context(|| format!("{origin}: not valid TOML"))?;
+        for o in overrides {
+            let (key, value) = o
+                .split_once('=')
+                .with_context(|| format!("--set {o}: expected key=value"))?;
+            let parsed = format!("v = {value}")
+                .parse::<toml::Table>()
+                .ok()
+                .and_then(|mut t| t.remove("v"))
+                .unwrap_or_else(|| toml::Value::String(value.trim().to_string()));
+            table.insert(key.trim().to_string(), parsed);
+        }
+        let config: ConfidenceConfig = table
+            .try_into()
+            .map_err(|e: toml::de::Error| anyhow::anyhow!("{origin}: {}", e.message().trim()))?;
+        if !["tiny", "paper"].contains(&config.size.as_str()) {
+            bail!("size: `{}`; expected tiny or paper", config.size);
+        }
+        if config.batch_size == 0 || config.lr <= 0.0 || config.lr.is_nan() {
+            bail!("expected batch_size >= 1 and lr > 0");
+        }
+        if !(0.0..1.0).contains(&config.confidence_threshold) {
+            bail!(
+                "confidence_threshold: {}; expected 0 <= threshold < 1",
+                config.confidence_threshold
+            );
+        }
+        crate::backend::device(&config.backend, &config.device)?;
+        Ok(config)
+    }
+}
