@@ -659,3 +659,48 @@ fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {
     let picture = image::open(c_sam.join("confidence.png")).unwrap();
     assert_eq!((picture.width(), picture.height()), (640, 360));
 }
+
+#[test]
+fn ablate_writes_a_table_ii_row_per_label_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().display().to_string();
+    let config = dir.path().join("ablation.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "name = \"tiny\"\noutput_dir = \"{root}/runs\"\n[[models]]\nkind = \"unet-resnet\"\nsize = \"tiny\"\n[train]\nheight = 32\nwidth = 64\n[train.data]\nsynthetic_preset = \"tiny\"\ncache_dir = \"{root}/cache\"\n[train.optim]\nbatch_size = 2\nsteps = 2\n[confidence]\nsteps = 1\nbatch_size = 2\n"
+        ),
+    )
+    .unwrap();
+    let output = cotnav(&["ablate", "--config", config.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", text(&output));
+    let csv = std::fs::read_to_string(dir.path().join("runs/tiny/ablation.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(
+        rows[0],
+        vec!["labels", "labelled_pct", "mse_unet-resnet_tiny"]
+    );
+    let sets: Vec<&str> = rows[1..].iter().map(|r| r[0]).collect();
+    assert_eq!(sets, vec!["sl", "sl-sam", "un-sam", "c-sam"]);
+    let labelled: Vec<f64> = rows[1..].iter().map(|r| r[1].parse().unwrap()).collect();
+    assert!(labelled[0] <= labelled[1] && labelled[1] <= labelled[3] && labelled[3] <= labelled[2]);
+    assert!(
+        (labelled[2] - 100.0).abs() < 1e-9,
+        "UN-SAM labels every pixel"
+    );
+    for row in &rows[1..] {
+        let mse: f64 = row[2].parse().unwrap();
+        assert!(mse.is_finite() && mse > 0.0, "{row:?}");
+    }
+    let md = std::fs::read_to_string(dir.path().join("runs/tiny/ablation.md")).unwrap();
+    assert!(
+        md.contains("| labels | labelled % | unet-resnet tiny |"),
+        "{md}"
+    );
+    assert!(md.contains("| C-SAM | "), "{md}");
+    assert_eq!(
+        md.lines().filter(|l| l.starts_with("| ")).count(),
+        5,
+        "{md}"
+    );
+}

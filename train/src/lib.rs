@@ -1,5 +1,6 @@
 //! Training, evaluation and the `cotnav` command line (DESIGN.md §Training, §CLI).
 
+pub mod ablation;
 pub mod backend;
 pub mod batch;
 pub mod confidence;

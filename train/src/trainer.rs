@@ -400,9 +400,14 @@ pub struct EvalSummary {
 }
 
 /// Re-evaluates the `best` checkpoint of the run in `run_dir` (else `latest`): on the run's own
-/// dataset its test split, on any other `dataset` every keyframe.
-pub fn evaluate_run(run_dir: &Path, dataset: Option<&Path>) -> Result<EvalSummary> {
-    let config = TrainConfig::read(&run_dir.join("config.toml"), &[])?;
+/// dataset its test split, on any other `dataset` every keyframe; `overrides` change the saved
+/// config first (`data.label_set=c-sam` evaluates against another label set).
+pub fn evaluate_run(
+    run_dir: &Path,
+    dataset: Option<&Path>,
+    overrides: &[String],
+) -> Result<EvalSummary> {
+    let config = TrainConfig::read(&run_dir.join("config.toml"), overrides)?;
     let run = RunDir {
         root: run_dir.to_path_buf(),
     };

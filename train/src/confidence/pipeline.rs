@@ -1,5 +1,7 @@
 //! `cotnav confidence`: trains the nested autoencoder on a dataset's SL-SAM traversable pixels
-//! (paper eq. 4-6), scores every mask by SE(S_i), fits μ and σ on the traversable masks and turns
+//! (paper eq. 4-6) of the training split, scores every mask by SE(S_i), fits μ and σ on the
+//! traversable masks of the held-out keyframes (in-sample masks would give a σ far narrower than
+//! any unseen mask's spread) and turns
 //! unlabelled masks with confidence ≤ the threshold non-traversable, writing `labels/c-sam/`
 //! (staged and renamed, so a failure leaves any earlier set intact) with `stats.json` and the
 //! Fig. 6-style `confidence.png`.
@@ -40,8 +42,10 @@ const STRIDE: usize = 4;
 /// Masks of each kind, and what the extension did.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct MaskCounts {
-    /// Traversable-labelled masks (μ and σ are fitted on them).
+    /// Traversable-labelled masks.
     pub traversable: usize,
+    /// Those of them in keyframes the autoencoder did not train on: μ and σ are fitted on these.
+    pub calibration_traversable: usize,
     /// Unlabelled masks (the candidates).
     pub unlabelled: usize,
     /// Other masks (mostly non-traversable already).
@@ -69,8 +73,10 @@ pub struct ConfidenceSummary {
     pub masks: MaskCounts,
     /// Pixels turned non-traversable.
     pub turned_pixels: u64,
-    /// Share of the turned pixels that are obstacles in `gt/`, where it exists.
+    /// Share of the turned pixels with ground truth (gt != 0) that are gt obstacles.
     pub turned_on_gt_obstacles_pct: Option<f64>,
+    /// Turned pixels without ground truth (sky, or beyond the depth range: gt = 0).
+    pub turned_without_gt_pixels: u64,
     /// Mean share of labelled pixels per keyframe, SL-SAM and C-SAM.
     pub sl_sam_labelled_pct: f64,
     /// C-SAM's labelled share.
@@ -288,12 +294,26 @@ pub fn run(
     let mut optimizer = AdamWConfig::new()
         .with_weight_decay(config.weight_decay as f32)
         .init();
-    let b = config.batch_size.min(n);
-    let per_epoch = n.div_ceil(b);
+    // The autoencoder learns from the training split; μ and σ come from the traversable masks
+    // of the other keyframes, which it has not fitted, as the unlabelled masks it is asked about.
+    let split = cotnav_data::split::split_keyframes(n, config.seed);
+    let (fitted, calibration): (Vec<usize>, Vec<usize>) = if split.train.is_empty() {
+        ((0..n).collect(), (0..n).collect())
+    } else {
+        let rest = split
+            .validation
+            .iter()
+            .chain(&split.test)
+            .copied()
+            .collect();
+        (split.train.clone(), rest)
+    };
+    let b = config.batch_size.min(fitted.len());
+    let per_epoch = fitted.len().div_ceil(b);
     let total = config.steps.unwrap_or(config.epochs * per_epoch);
     let mut losses = Vec::with_capacity(total);
     for step in 0..total {
-        let mut order: Vec<usize> = (0..n).collect();
+        let mut order = fitted.clone();
         order.shuffle(&mut ChaCha8Rng::seed_from_u64(hash(
             config.seed,
             (step / per_epoch) as i64,
@@ -326,7 +346,14 @@ pub fn run(
         losses.push(value);
         on_step(step + 1, total, value);
     }
-    score_and_write(&inputs, &model.valid(), config, &device, losses)
+    score_and_write(
+        &inputs,
+        &model.valid(),
+        config,
+        &device,
+        losses,
+        &calibration,
+    )
 }
 
 /// One keyframe after scoring: SL-SAM labels, masks, kinds and SE per mask.
@@ -342,6 +369,7 @@ fn score_and_write(
     config: &ConfidenceConfig,
     device: &Device,
     losses: Vec<f32>,
+    calibration: &[usize],
 ) -> Result<ConfidenceSummary> {
     let n = inputs.dataset.keyframes.len();
     let mut scored: Vec<Scored> = Vec::with_capacity(n);
@@ -383,10 +411,12 @@ fn score_and_write(
             100.0 * config.min_mask_share
         );
     }
-    let of_kind = |kind: MaskKind| -> Vec<f64> {
+    let of_kind = |kind: MaskKind, only: Option<&[usize]>| -> Vec<f64> {
         scored
             .iter()
-            .flat_map(|s| {
+            .enumerate()
+            .filter(|(k, _)| only.is_none_or(|keep| keep.contains(k)))
+            .flat_map(|(_, s)| {
                 s.masks
                     .kinds
                     .iter()
@@ -397,8 +427,8 @@ fn score_and_write(
             .collect()
     };
     let (labelled_errors, unlabelled_errors) = (
-        of_kind(MaskKind::Traversable),
-        of_kind(MaskKind::Unlabelled),
+        of_kind(MaskKind::Traversable, Some(calibration)),
+        of_kind(MaskKind::Unlabelled, None),
     );
     let model_fit = ErrorModel::fit(&labelled_errors)
         .with_context(|| format!("{}: nothing written", inputs.dataset.root.display()))?;
@@ -409,12 +439,13 @@ fn score_and_write(
     let (w, h) = inputs.dataset.image_size();
     let has_gt = inputs.dataset.root.join(files::GT).is_dir();
     let mut counts = MaskCounts {
-        traversable: labelled_errors.len(),
+        traversable: of_kind(MaskKind::Traversable, None).len(),
+        calibration_traversable: labelled_errors.len(),
         unlabelled: unlabelled_errors.len(),
-        other: of_kind(MaskKind::Other).len(),
+        other: of_kind(MaskKind::Other, None).len(),
         ..MaskCounts::default()
     };
-    let (mut turned_pixels, mut turned_on_obstacles) = (0u64, 0u64);
+    let (mut turned_pixels, mut turned_on_obstacles, mut turned_without_gt) = (0u64, 0u64, 0u64);
     let mut agreement = GtAgreement::default();
     let mut per_keyframe = Vec::with_capacity(n);
     let mut sl_sam_labelled = 0.0;
@@ -440,7 +471,9 @@ fn score_and_write(
                     cot[p as usize] = nt;
                     turned_pixels += 1;
                     if let Some(gt) = &gt {
-                        turned_on_obstacles += u64::from(gt.as_raw()[p as usize] == wall);
+                        let g = gt.as_raw()[p as usize];
+                        turned_on_obstacles += u64::from(g == wall);
+                        turned_without_gt += u64::from(g == 0);
                     }
                 }
             }
@@ -469,8 +502,10 @@ fn score_and_write(
         decision_boundary: boundary,
         masks: counts,
         turned_pixels,
-        turned_on_gt_obstacles_pct: (has_gt && turned_pixels > 0)
-            .then(|| 100.0 * turned_on_obstacles as f64 / turned_pixels as f64),
+        turned_on_gt_obstacles_pct: (has_gt && turned_pixels > turned_without_gt).then(|| {
+            100.0 * turned_on_obstacles as f64 / (turned_pixels - turned_without_gt) as f64
+        }),
+        turned_without_gt_pixels: turned_without_gt,
         sl_sam_labelled_pct: sl_sam_labelled / n as f64,
         labelled_pct: mean(|k| k.labelled_pct),
         traversable_pct: mean(|k| k.traversable_pct),

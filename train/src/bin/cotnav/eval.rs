@@ -17,7 +17,7 @@ pub struct Args {
 
 /// Runs `cotnav eval`.
 pub fn run(args: Args) -> Result<()> {
-    let summary = evaluate_run(&args.run, args.dataset.as_deref())?;
+    let summary = evaluate_run(&args.run, args.dataset.as_deref(), &[])?;
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
     println!(
         "{}: {} keyframes, MSE vs labels {}, vs gt {}",

@@ -1,6 +1,7 @@
 //! `cotnav`: the command line of cotnav (DESIGN.md §CLI). It parses arguments and calls the
 //! library crates; every command prints what it wrote and exits non-zero on bad input.
 
+mod ablate;
 mod bench;
 mod bench_train;
 mod check;
@@ -33,6 +34,8 @@ enum Command {
     Label(label::Args),
     /// Extend SL-SAM with the autoencoder's confidence: the C-SAM labels.
     Confidence(confidence::Args),
+    /// Train each model on each label set and write the Table II ablation.
+    Ablate(ablate::Args),
     /// Re-evaluate a trained run on its test split or another dataset.
     Eval(eval::Args),
     /// List the networks and their parameter counts.
@@ -49,6 +52,7 @@ fn main() {
         Command::Check(args) => check::run(args),
         Command::Label(args) => label::run(args),
         Command::Confidence(args) => confidence::run(args),
+        Command::Ablate(args) => ablate::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Models => models::run(),
         Command::Bench(bench) => bench::run(bench),

@@ -1,0 +1,268 @@
+//! The ablation sweep (paper Table II): the four label sets SL, SL-SAM, UN-SAM and C-SAM of one
+//! dataset, each chosen model trained on each, all evaluated on the same test split against
+//! `gt/` where the dataset has it (else against the C-SAM labels), written as `ablation.md` and
+//! `ablation.csv` beside the runs.
+
+use crate::confidence::config::ConfidenceConfig;
+use crate::config::{ModelConfig, TrainConfig};
+use crate::trainer::{evaluate_run, run_dataset, train};
+use anyhow::{bail, Context, Result};
+use cotnav_data::labels::{LabelParams, LabelSet, Labeller, MaskSource};
+use cotnav_data::samples::label_set_dir;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The sweep's config.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AblationConfig {
+    /// Sweep name: its folder is `output_dir/name`.
+    pub name: String,
+    /// Parent folder.
+    pub output_dir: PathBuf,
+    /// Label sets, in table order.
+    pub sets: Vec<String>,
+    /// Masks for SL-SAM and UN-SAM (and so C-SAM): sam or builtin.
+    pub masks: String,
+    /// Models, one table column each.
+    pub models: Vec<ModelConfig>,
+    /// Training config of every run (its `data.label_set`, `model`, `name` and `output_dir` are
+    /// set by the sweep).
+    pub train: TrainConfig,
+    /// Confidence extension config for C-SAM.
+    pub confidence: ConfidenceConfig,
+}
+
+impl Default for AblationConfig {
+    fn default() -> Self {
+        AblationConfig {
+            name: "ablation".into(),
+            output_dir: PathBuf::from("runs"),
+            sets: ["sl", "sl-sam", "un-sam", "c-sam"]
+                .map(String::from)
+                .to_vec(),
+            masks: "builtin".into(),
+            models: vec![ModelConfig::default()],
+            train: TrainConfig::default(),
+            confidence: ConfidenceConfig::default(),
+        }
+    }
+}
+
+impl AblationConfig {
+    /// Reads and checks a sweep config.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot be read", path.display()))?;
+        let config: AblationConfig = toml::from_str(&text)
+            .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message().trim()))?;
+        for set in &config.sets {
+            if !["sl", "sl-sam", "un-sam", "c-sam"].contains(&set.as_str()) {
+                bail!(
+                    "{}: sets: `{set}`; expected sl, sl-sam, un-sam or c-sam",
+                    path.display()
+                );
+            }
+        }
+        if config.models.is_empty() || config.sets.is_empty() {
+            bail!(
+                "{}: expected at least one model and one label set",
+                path.display()
+            );
+        }
+        for model in &config.models {
+            let mut probe = config.train.clone();
+            probe.model = model.clone();
+            probe
+                .check()
+                .with_context(|| format!("{}: models", path.display()))?;
+        }
+        config.train.check()?;
+        Ok(config)
+    }
+}
+
+/// One cell of the table.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AblationCell {
+    /// Label set.
+    pub set: String,
+    /// Model column (`kind size`).
+    pub model: String,
+    /// Test MSE (against gt, or the C-SAM labels).
+    pub mse: Option<f64>,
+    /// Run folder.
+    pub run: PathBuf,
+}
+
+/// What the sweep measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AblationSummary {
+    /// What the MSE is against: `gt` or `c-sam labels`.
+    pub metric: String,
+    /// Labelled share of each set (mean over keyframes).
+    pub labelled_pct: Vec<(String, f64)>,
+    /// Every cell.
+    pub cells: Vec<AblationCell>,
+}
+
+fn labelled_pct(dataset: &cotnav_data::Dataset, set: &str) -> Result<f64> {
+    let path = label_set_dir(dataset, set)?.join("stats.json");
+    let stats: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(&path).with_context(|| format!("{}: cannot be read", path.display()))?,
+    )?;
+    stats["labelled_pct"]
+        .as_f64()
+        .with_context(|| format!("{}: no labelled_pct", path.display()))
+}
+
+/// Runs the sweep; `on_run(set, model)` is called before each training.
+pub fn ablate(config: &AblationConfig, on_run: &dyn Fn(&str, &str)) -> Result<AblationSummary> {
+    let root = config.output_dir.join(&config.name);
+    let mut base = config.train.clone();
+    base.data.label_set = "sl".into();
+    let dataset = run_dataset(&base)?;
+    let masks: MaskSource = config
+        .masks
+        .parse()
+        .map_err(|e: String| anyhow::anyhow!("masks: {e}"))?;
+    let labeller = Labeller::new(&dataset, LabelParams::default())?;
+    // C-SAM extends SL-SAM, so SL-SAM is made whenever C-SAM is asked for.
+    for set in ["sl", "sl-sam", "un-sam"] {
+        let wanted = config.sets.iter().any(|s| s == set)
+            || (set == "sl-sam" && config.sets.iter().any(|s| s == "c-sam"));
+        if wanted && label_set_dir(&dataset, set).is_err() {
+            let set: LabelSet = set.parse().map_err(|e: String| anyhow::anyhow!(e))?;
+            labeller.write_set(set, masks, false, &|| {})?;
+        }
+    }
+    if config.sets.iter().any(|s| s == "c-sam") && label_set_dir(&dataset, "c-sam").is_err() {
+        let mut confidence = config.confidence.clone();
+        confidence.masks = Some(config.masks.clone());
+        crate::confidence::pipeline::run(&dataset.root, &confidence, &|_, _, _| {})?;
+    }
+    let has_gt = dataset
+        .keyframes
+        .first()
+        .is_some_and(|k| dataset.gt_path(k).is_file());
+    let mut cells = Vec::new();
+    for set in &config.sets {
+        for model in &config.models {
+            let column = format!("{} {}", model.kind, model.size);
+            on_run(set, &column);
+            let mut run = config.train.clone();
+            run.data.label_set = set.clone();
+            run.data.dataset = Some(dataset.root.clone());
+            run.model = model.clone();
+            run.output_dir = root.join("runs");
+            run.name = format!("{set}-{}-{}", model.kind, model.size);
+            let summary = train(&run, false, &|_, _, _| {})?;
+            let run_dir = run.output_dir.join(&run.name);
+            let mse = if has_gt {
+                summary.test_mse_gt
+            } else {
+                evaluate_run(&run_dir, None, &["data.label_set=c-sam".to_string()])?.mse_labels
+            };
+            cells.push(AblationCell {
+                set: set.clone(),
+                model: column,
+                mse,
+                run: run_dir,
+            });
+        }
+    }
+    let labelled = config
+        .sets
+        .iter()
+        .map(|s| Ok((s.clone(), labelled_pct(&dataset, s)?)))
+        .collect::<Result<Vec<_>>>()?;
+    let summary = AblationSummary {
+        metric: if has_gt { "gt" } else { "c-sam labels" }.into(),
+        labelled_pct: labelled,
+        cells,
+    };
+    std::fs::create_dir_all(&root)?;
+    let (markdown, csv) = tables(config, &summary);
+    cotnav_data::atomic::write_file_atomic(&root.join("ablation.md"), markdown.as_bytes())?;
+    cotnav_data::atomic::write_file_atomic(&root.join("ablation.csv"), csv.as_bytes())?;
+    Ok(summary)
+}
+
+/// `ablation.md` and `ablation.csv`: a row per label set, its labelled share, a column per model.
+pub fn tables(config: &AblationConfig, summary: &AblationSummary) -> (String, String) {
+    let columns: Vec<String> = config
+        .models
+        .iter()
+        .map(|m| format!("{} {}", m.kind, m.size))
+        .collect();
+    let cell = |set: &str, column: &str| {
+        summary
+            .cells
+            .iter()
+            .find(|c| c.set == set && c.model == column)
+            .and_then(|c| c.mse)
+    };
+    let mut md = format!(
+        "# Ablation `{}` (paper Table II)\n\nTest-split MSE against {} ({}x{} inputs, {} label-set runs per model, seed {}, dataset `{}`).\n\n| labels | labelled % | {} |\n|---|---:|{}\n",
+        config.name,
+        summary.metric,
+        config.train.height,
+        config.train.width,
+        config.sets.len(),
+        config.train.seed,
+        config
+            .train
+            .data
+            .dataset
+            .as_ref()
+            .map_or(format!("synthetic {} seed {}", config.train.data.synthetic_preset, config.train.data.synthetic_seed), |d| d.display().to_string()),
+        columns.join(" | "),
+        "---:|".repeat(columns.len()),
+    );
+    let mut csv = format!(
+        "labels,labelled_pct,{}\n",
+        columns
+            .iter()
+            .map(|c| format!("mse_{}", c.replace(' ', "_")))
+            .collect::<Vec<_>>()
+            .join(",")
+    );
+    for (set, pct) in &summary.labelled_pct {
+        let values: Vec<Option<f64>> = columns.iter().map(|c| cell(set, c)).collect();
+        md += &format!(
+            "| {} | {pct:.1} | {} |\n",
+            set.to_uppercase(),
+            values
+                .iter()
+                .map(|v| v.map_or("-".into(), |v| format!("{v:.4}")))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        );
+        csv += &format!(
+            "{set},{pct:.3},{}\n",
+            values
+                .iter()
+                .map(|v| v.map_or(String::new(), |v| format!("{v:.6}")))
+                .collect::<Vec<_>>()
+                .join(",")
+        );
+    }
+    (md, csv)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_sweep_configs_parse() {
+        let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+        let demo = AblationConfig::read(&configs.join("ablation-demo.toml")).unwrap();
+        assert_eq!(demo.sets.len(), 4);
+        assert_eq!((demo.train.height, demo.train.width), (96, 160));
+        let text = std::fs::read_to_string(configs.join("ablation-paper.toml")).unwrap();
+        let paper: AblationConfig = toml::from_str(&text).unwrap();
+        assert_eq!(paper.models.len(), 2);
+        assert_eq!((paper.train.height, paper.train.width), (480, 640));
+    }
+}
