@@ -36,13 +36,16 @@ pub fn run(args: Args) -> Result<()> {
     let on_obstacles = summary
         .turned_on_gt_obstacles_pct
         .map_or(String::new(), |p| {
-            format!(", {p:.1} % of them gt obstacles")
+            format!(
+                "; of those with ground truth {p:.1} % gt obstacles, {} px without",
+                summary.turned_without_gt_pixels
+            )
         });
     println!(
-        "wrote {}: {} keyframes; SE over {} traversable masks μ {:.4} σ {:.4}, boundary {:.4}; {} of {} unlabelled masks ({} px{on_obstacles}) made non-traversable; labelled {:.1} % (SL-SAM {:.1} %)",
+        "wrote {}: {} keyframes; SE over {} held-out traversable masks μ {:.4} σ {:.4}, boundary {:.4}; {} of {} unlabelled masks ({} px{on_obstacles}) made non-traversable; labelled {:.1} % (SL-SAM {:.1} %)",
         args.dataset.join("labels/c-sam").display(),
         summary.keyframes,
-        summary.masks.traversable,
+        summary.masks.calibration_traversable,
         summary.error_model.mean,
         summary.error_model.std,
         summary.decision_boundary,
