@@ -658,6 +658,24 @@ fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {
     }
     let picture = image::open(c_sam.join("confidence.png")).unwrap();
     assert_eq!((picture.width(), picture.height()), (640, 360));
+    let bogus = cotnav(&["confidence", d, "--set", "score=bogus"]);
+    assert!(
+        text(&bogus).contains("score: `bogus`; expected latent or reconstruction"),
+        "{}",
+        text(&bogus)
+    );
+    let reconstruction = cotnav(&[
+        "confidence",
+        d,
+        "--set",
+        "steps=1",
+        "--set",
+        "score=reconstruction",
+    ]);
+    assert!(reconstruction.status.success(), "{}", text(&reconstruction));
+    let stats: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(c_sam.join("stats.json")).unwrap()).unwrap();
+    assert_eq!(stats["config"]["score"], "reconstruction");
 }
 
 #[test]

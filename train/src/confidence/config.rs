@@ -25,6 +25,9 @@ pub struct ConfidenceConfig {
     pub lr: f64,
     /// AdamW weight decay.
     pub weight_decay: f64,
+    /// The error e of a mask: `latent`, the paper's SE(S_i) = (μ_L1 − μ_L2)², or
+    /// `reconstruction`, the mean channel-summed squared reconstruction error over the mask.
+    pub score: String,
     /// Masks with confidence at or below this become non-traversable.
     pub confidence_threshold: f64,
     /// Masks smaller than this share of the image are ignored.
@@ -48,6 +51,7 @@ impl Default for ConfidenceConfig {
             batch_size: 4,
             lr: 1e-4,
             weight_decay: 0.01,
+            score: "latent".into(),
             confidence_threshold: 0.1,
             min_mask_share: 0.01,
             min_traversable_share: 0.01,
@@ -85,6 +89,12 @@ impl ConfidenceConfig {
             .map_err(|e: toml::de::Error| anyhow::anyhow!("{origin}: {}", e.message().trim()))?;
         if !["tiny", "paper"].contains(&config.size.as_str()) {
             bail!("size: `{}`; expected tiny or paper", config.size);
+        }
+        if !["latent", "reconstruction"].contains(&config.score.as_str()) {
+            bail!(
+                "score: `{}`; expected latent or reconstruction",
+                config.score
+            );
         }
         if config.batch_size == 0 || config.lr <= 0.0 || config.lr.is_nan() {
             bail!("expected batch_size >= 1 and lr > 0");

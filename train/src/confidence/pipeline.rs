@@ -1,5 +1,6 @@
 //! `cotnav confidence`: trains the nested autoencoder on a dataset's SL-SAM traversable pixels
-//! (paper eq. 4-6) of the training split, scores every mask by SE(S_i), fits μ and σ on the
+//! (paper eq. 4-6) of the training split, scores every mask by SE(S_i) (or, with `score =
+//! "reconstruction"`, its mean reconstruction error), fits μ and σ on the
 //! traversable masks of the held-out keyframes (in-sample masks would give a σ far narrower than
 //! any unseen mask's spread) and turns
 //! unlabelled masks with confidence ≤ the threshold non-traversable, writing `labels/c-sam/`
@@ -7,7 +8,7 @@
 //! Fig. 6-style `confidence.png`.
 
 use crate::batch::Batch;
-use crate::confidence::aux_loss::{aux_loss, main_loss, mask_errors};
+use crate::confidence::aux_loss::{aux_loss, main_loss, mask_errors, mask_means};
 use crate::confidence::config::ConfidenceConfig;
 use crate::confidence::mask_weights::{dense_weights, mask_cells};
 use crate::confidence::score::{mask_kind, ErrorModel, MaskKind};
@@ -218,26 +219,36 @@ impl Inputs {
             .greater_elem(0.0)
             .float()
             .mul(batch.label.lower_elem(self.nt()).float());
+        let weights = self.weights(masks, STRIDE, device);
+        (rgbd, traversable, weights)
+    }
+
+    /// Mask weights `[B, K, H/stride, W/stride]` of some keyframes' cell lists.
+    fn weights(&self, masks: &[Vec<Vec<(u32, f32)>>], stride: usize, device: &Device) -> Tensor<4> {
         let (ph, pw) = self.padded;
-        let (rows, cols) = (ph / STRIDE, pw / STRIDE);
+        let (rows, cols) = (ph / stride, pw / stride);
         let slots = masks.iter().map(Vec::len).max().unwrap_or(0).max(1);
         let weights: Vec<f32> = masks
             .iter()
             .flat_map(|m| dense_weights(m, slots, rows * cols))
             .collect();
-        let weights = Tensor::from_data(
+        Tensor::from_data(
             TensorData::new(weights, [masks.len(), slots, rows, cols]),
             device,
-        );
-        (rgbd, traversable, weights)
+        )
     }
 
-    fn cells(&self, masks: &[Mask]) -> Vec<Vec<(u32, f32)>> {
+    /// The masks as cells of a grid at 1/`stride` of the padded input.
+    fn cells_at(&self, masks: &[Mask], stride: usize) -> Vec<Vec<(u32, f32)>> {
         let (w, _) = self.dataset.image_size();
         masks
             .iter()
-            .map(|m| mask_cells(m, w as usize, STRIDE, self.padded.1 / STRIDE))
+            .map(|m| mask_cells(m, w as usize, stride, self.padded.1 / stride))
             .collect()
+    }
+
+    fn cells(&self, masks: &[Mask]) -> Vec<Vec<(u32, f32)>> {
+        self.cells_at(masks, STRIDE)
     }
 }
 
@@ -386,8 +397,18 @@ fn score_and_write(
         let samples: Vec<Sample> = prepared.iter().map(|p| p.0.clone()).collect();
         let cells: Vec<_> = prepared.iter().map(|p| inputs.cells(&p.2.masks)).collect();
         let (rgbd, _, weights) = inputs.batch(&samples, &cells, device);
-        let out = model.forward(rgbd);
-        let errors: Vec<f32> = mask_errors(out.l1, out.l2, weights)
+        let out = model.forward(rgbd.clone());
+        let errors = if config.score == "reconstruction" {
+            let full: Vec<_> = prepared
+                .iter()
+                .map(|p| inputs.cells_at(&p.2.masks, 1))
+                .collect();
+            let squared = (out.reconstruction - rgbd).powi_scalar(2);
+            mask_means(squared, inputs.weights(&full, 1, device))
+        } else {
+            mask_errors(out.l1, out.l2, weights)
+        };
+        let errors: Vec<f32> = errors
             .into_data()
             .try_to_vec()
             .map_err(|e| anyhow::anyhow!("{e:?}"))?;
