@@ -132,7 +132,7 @@ impl Default for TrainConfig {
 
 /// Replaces `key` (dotted path) of `table` by `value` parsed as a TOML value, or as a string
 /// when it is not one (`data.label_set=sl`).
-fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
+pub(crate) fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
     let parsed: toml::Value = format!("v = {value}")
         .parse::<toml::Table>()
         .ok()

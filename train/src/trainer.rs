@@ -474,6 +474,26 @@ fn ground_truth(dataset: &Dataset, k: usize, config: &TrainConfig) -> Result<Opt
     )))
 }
 
+/// Keyframe `k` alone, centre-cropped to the input size, as a batch on the run's device.
+fn centred_batch(
+    dataset: &Dataset,
+    labels: &Path,
+    k: usize,
+    config: &TrainConfig,
+) -> Result<Batch> {
+    let sample = fit(
+        &load_sample(dataset, &dataset.keyframes[k], labels)?,
+        config.height,
+        config.width,
+        None,
+    );
+    Ok(Batch::from_samples(
+        &[sample],
+        dataset.spec.camera.max_depth_m as f32,
+        &config.device()?,
+    ))
+}
+
 /// The predicted COT of keyframe `k` on the paper's colour scale (0.5 to 2.0), as an RGB image
 /// (bytes, width, height).
 fn prediction_image(
@@ -484,17 +504,7 @@ fn prediction_image(
     config: &TrainConfig,
 ) -> Result<(Vec<u8>, u32, u32)> {
     let model = model.valid();
-    let sample = fit(
-        &load_sample(dataset, &dataset.keyframes[k], labels)?,
-        config.height,
-        config.width,
-        None,
-    );
-    let batch = Batch::from_samples(
-        &[sample],
-        dataset.spec.camera.max_depth_m as f32,
-        &config.device()?,
-    );
+    let batch = centred_batch(dataset, labels, k, config)?;
     let cot: Vec<f32> = model
         .cot(batch.rgb, batch.depth)
         .into_data()
@@ -610,17 +620,7 @@ fn inference_ms(
     config: &TrainConfig,
 ) -> Result<f64> {
     let model = model.valid();
-    let sample = fit(
-        &load_sample(dataset, &dataset.keyframes[k], labels)?,
-        config.height,
-        config.width,
-        None,
-    );
-    let batch = Batch::from_samples(
-        &[sample],
-        dataset.spec.camera.max_depth_m as f32,
-        &config.device()?,
-    );
+    let batch = centred_batch(dataset, labels, k, config)?;
     let mut times: Vec<f64> = (0..12)
         .map(|_| {
             let start = std::time::Instant::now();

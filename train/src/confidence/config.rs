@@ -77,12 +77,7 @@ impl ConfidenceConfig {
             let (key, value) = o
                 .split_once('=')
                 .with_context(|| format!("--set {o}: expected key=value"))?;
-            let parsed = format!("v = {value}")
-                .parse::<toml::Table>()
-                .ok()
-                .and_then(|mut t| t.remove("v"))
-                .unwrap_or_else(|| toml::Value::String(value.trim().to_string()));
-            table.insert(key.trim().to_string(), parsed);
+            crate::config::set_key(&mut table, key.trim(), value.trim())?;
         }
         let config: ConfidenceConfig = table
             .try_into()
