@@ -472,20 +472,12 @@ fn resumable_config(dir: &Path, name: &str) -> PathBuf {
     config
 }
 
-/// The tensors of a run's `latest` checkpoint by name (parameter ids in the file are random).
+/// The tensors of a run's `latest` checkpoint by name.
 fn latest_weights(run: &Path) -> Vec<(String, Vec<u8>)> {
-    use burn::store::{BurnpackStore, ModuleStore};
     let run = cotnav_train::trainer::RunDir {
         root: run.to_path_buf(),
     };
-    let path = run.model_file("latest").unwrap().expect("a checkpoint");
-    let mut store = BurnpackStore::from_file(path).auto_extension(false);
-    store
-        .get_all_tensors()
-        .unwrap()
-        .iter()
-        .map(|(k, t)| (k.clone(), t.to_bytes().unwrap().to_vec()))
-        .collect()
+    run.weights("latest").unwrap()
 }
 
 #[test]

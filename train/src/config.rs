@@ -130,9 +130,30 @@ impl Default for TrainConfig {
     }
 }
 
+/// Deserialises TOML `text` with `overrides` (`section.key=value`) applied on top; `origin`
+/// names the text in errors.
+pub(crate) fn parse_with_overrides<T: serde::de::DeserializeOwned>(
+    text: &str,
+    origin: &str,
+    overrides: &[String],
+) -> Result<T> {
+    let mut table: toml::Table = text
+        .parse()
+        .with_context(|| format!("{origin}: not valid TOML"))?;
+    for o in overrides {
+        let (key, value) = o
+            .split_once('=')
+            .with_context(|| format!("--set {o}: expected section.key=value"))?;
+        set_key(&mut table, key.trim(), value.trim())?;
+    }
+    table
+        .try_into()
+        .map_err(|e: toml::de::Error| anyhow::anyhow!("{origin}: {}", e.message().trim()))
+}
+
 /// Replaces `key` (dotted path) of `table` by `value` parsed as a TOML value, or as a string
 /// when it is not one (`data.label_set=sl`).
-pub(crate) fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
+fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
     let parsed: toml::Value = format!("v = {value}")
         .parse::<toml::Table>()
         .ok()
@@ -159,18 +180,7 @@ impl TrainConfig {
     /// Parses a config from TOML text with `overrides` (`section.key=value`) applied on top;
     /// `origin` names the text in errors.
     pub fn parse(text: &str, origin: &str, overrides: &[String]) -> Result<Self> {
-        let mut table: toml::Table = text
-            .parse()
-            .with_context(|| format!("{origin}: not valid TOML"))?;
-        for o in overrides {
-            let (key, value) = o
-                .split_once('=')
-                .with_context(|| format!("--set {o}: expected section.key=value"))?;
-            set_key(&mut table, key.trim(), value.trim())?;
-        }
-        let config: TrainConfig = table
-            .try_into()
-            .map_err(|e: toml::de::Error| anyhow::anyhow!("{origin}: {}", e.message().trim()))?;
+        let config: TrainConfig = parse_with_overrides(text, origin, overrides)?;
         config.check()?;
         Ok(config)
     }

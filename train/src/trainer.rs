@@ -180,6 +180,28 @@ impl RunDir {
         Ok(Some(self.checkpoint_files(tag, state.step).0))
     }
 
+    /// The tensors of checkpoint `tag`'s model by name, as stored (parameter ids in the file
+    /// are random, so runs compare by name).
+    pub fn weights(&self, tag: &str) -> Result<Vec<(String, Vec<u8>)>> {
+        use burn::store::ModuleStore;
+        let path = self
+            .model_file(tag)?
+            .with_context(|| format!("{}: no `{tag}` checkpoint", self.root.display()))?;
+        let mut store = BurnpackStore::from_file(&path).auto_extension(false);
+        let tensors = store
+            .get_all_tensors()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        tensors
+            .iter()
+            .map(|(k, t)| {
+                let bytes = t
+                    .to_bytes()
+                    .map_err(|e| anyhow::anyhow!("{}: {k}: {e:?}", path.display()))?;
+                Ok((k.clone(), bytes.to_vec()))
+            })
+            .collect()
+    }
+
     fn read_checkpoint(
         &self,
         tag: &str,
@@ -703,18 +725,9 @@ mod tests {
             full.losses[3..],
             "the resumed steps see the same batches"
         );
-        // Checkpoint files hold random parameter ids, so compare the tensors by name.
-        use burn::store::ModuleStore;
         let tensors = |run: &str| {
             let root = dir.path().join("runs").join(run);
-            let path = RunDir { root }.model_file("latest").unwrap().unwrap();
-            let mut store = BurnpackStore::from_file(path).auto_extension(false);
-            store
-                .get_all_tensors()
-                .unwrap()
-                .iter()
-                .map(|(k, t)| (k.clone(), t.to_bytes().unwrap().to_vec()))
-                .collect::<Vec<_>>()
+            RunDir { root }.weights("latest").unwrap()
         };
         let (resumed_weights, full_weights) = (tensors("split"), tensors("full"));
         assert!(resumed_weights.len() > 100);

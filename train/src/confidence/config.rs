@@ -70,18 +70,8 @@ impl ConfidenceConfig {
             None => String::new(),
         };
         let origin = path.map_or("the defaults".to_string(), |p| p.display().to_string());
-        let mut table: toml::Table = text
-            .parse()
-            .with_context(|| format!("{origin}: not valid TOML"))?;
-        for o in overrides {
-            let (key, value) = o
-                .split_once('=')
-                .with_context(|| format!("--set {o}: expected key=value"))?;
-            crate::config::set_key(&mut table, key.trim(), value.trim())?;
-        }
-        let config: ConfidenceConfig = table
-            .try_into()
-            .map_err(|e: toml::de::Error| anyhow::anyhow!("{origin}: {}", e.message().trim()))?;
+        let config: ConfidenceConfig =
+            crate::config::parse_with_overrides(&text, &origin, overrides)?;
         if !["tiny", "paper"].contains(&config.size.as_str()) {
             bail!("size: `{}`; expected tiny or paper", config.size);
         }
