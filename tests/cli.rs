@@ -650,6 +650,44 @@ fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {
     }
     let picture = image::open(c_sam.join("confidence.png")).unwrap();
     assert_eq!((picture.width(), picture.height()), (640, 360));
+    // masks.csv: one row per scored mask, the confidence of eq. c(e) and the turned ones.
+    let mut rows = csv::Reader::from_path(c_sam.join("masks.csv")).unwrap();
+    let header = rows.headers().unwrap().clone();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (kind, error, confidence, turned, obstacle) = (
+        col("kind"),
+        col("error"),
+        col("confidence"),
+        col("turned"),
+        col("gt_obstacle_pct"),
+    );
+    let masks = &stats["masks"];
+    let (mut count, mut turned_count) = (0, 0);
+    for row in rows.records() {
+        let row = row.unwrap();
+        count += 1;
+        let e: f64 = row[error].parse().unwrap();
+        let c: f64 = row[confidence].parse().unwrap();
+        let expected = if e > mu {
+            (-(e - mu).powi(2) / (2.0 * sigma * sigma)).exp()
+        } else {
+            1.0
+        };
+        assert!((c - expected).abs() < 1e-9, "{row:?}");
+        if &row[turned] == "true" {
+            turned_count += 1;
+            assert_eq!(&row[kind], "unlabelled");
+            assert!(c <= 0.1);
+        }
+        let share: f64 = row[obstacle].parse().unwrap();
+        assert!((0.0..=100.0).contains(&share));
+    }
+    let total = ["traversable", "unlabelled", "other"]
+        .iter()
+        .map(|k| masks[k].as_u64().unwrap())
+        .sum::<u64>();
+    assert_eq!(count, total);
+    assert_eq!(turned_count, masks["turned"].as_u64().unwrap());
     let bogus = cotnav(&["confidence", d, "--set", "score=bogus"]);
     assert!(
         text(&bogus).contains("score: `bogus`; expected latent or reconstruction"),

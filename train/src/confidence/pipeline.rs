@@ -4,8 +4,9 @@
 //! traversable masks of the held-out keyframes (in-sample masks would give a σ far narrower than
 //! any unseen mask's spread) and turns
 //! unlabelled masks with confidence ≤ the threshold non-traversable, writing `labels/c-sam/`
-//! (staged and renamed, so a failure leaves any earlier set intact) with `stats.json` and the
-//! Fig. 6-style `confidence.png`.
+//! (staged and renamed, so a failure leaves any earlier set intact) with `stats.json`, `masks.csv`
+//! (every scored mask: kind, error, confidence, turned, and on synthetic worlds its gt shares) and
+//! the Fig. 6-style `confidence.png`.
 
 use crate::batch::Batch;
 use crate::confidence::aux_loss::{aux_loss, main_loss, mask_errors, mask_means};
@@ -92,6 +93,21 @@ pub struct ConfidenceSummary {
     pub config: ConfidenceConfig,
     /// Per keyframe.
     pub per_keyframe: Vec<KeyframeStats>,
+}
+
+/// One row of `labels/c-sam/masks.csv`: a scored mask, what the extension did with it and, on a
+/// synthetic world, what it covers in truth.
+#[derive(Debug, Clone, Serialize)]
+struct MaskRow {
+    keyframe: u32,
+    mask: usize,
+    pixels: usize,
+    kind: MaskKind,
+    error: f64,
+    confidence: f64,
+    turned: bool,
+    gt_obstacle_pct: Option<f64>,
+    gt_unknown_pct: Option<f64>,
 }
 
 /// One keyframe's masks (at least `min_mask_share` of the image) with their SL-SAM kinds.
@@ -471,6 +487,7 @@ fn score_and_write(
     let mut per_keyframe = Vec::with_capacity(n);
     let mut sl_sam_labelled = 0.0;
     let wall = encode_cot(nt as f64);
+    let mut rows = csv::Writer::from_writer(Vec::new());
     for (k, s) in scored.iter().enumerate() {
         let keyframe = &inputs.dataset.keyframes[k];
         counts.too_small += s.masks.too_small;
@@ -480,10 +497,34 @@ fn score_and_write(
             None
         };
         let mut cot = s.labels.clone();
-        for ((mask, kind), &e) in s.masks.masks.iter().zip(&s.masks.kinds).zip(&s.errors) {
-            if *kind != MaskKind::Unlabelled
-                || model_fit.confidence(e) > config.confidence_threshold
-            {
+        for (i, ((mask, kind), &e)) in s
+            .masks
+            .masks
+            .iter()
+            .zip(&s.masks.kinds)
+            .zip(&s.errors)
+            .enumerate()
+        {
+            let confidence = model_fit.confidence(e);
+            let turn = *kind == MaskKind::Unlabelled && confidence <= config.confidence_threshold;
+            let share = |f: &dyn Fn(u16) -> bool| {
+                gt.as_ref().map(|gt| {
+                    let hits = mask.pixels.iter().filter(|&&p| f(gt.as_raw()[p as usize]));
+                    100.0 * hits.count() as f64 / mask.pixels.len().max(1) as f64
+                })
+            };
+            rows.serialize(MaskRow {
+                keyframe: keyframe.id,
+                mask: i,
+                pixels: mask.pixels.len(),
+                kind: *kind,
+                error: e,
+                confidence,
+                turned: turn,
+                gt_obstacle_pct: share(&|g| g == wall),
+                gt_unknown_pct: share(&|g| g == 0),
+            })?;
+            if !turn {
                 continue;
             }
             counts.turned += 1;
@@ -539,6 +580,8 @@ fn score_and_write(
         &staged.path().join("stats.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
+    let rows = rows.into_inner().map_err(|e| anyhow::anyhow!("masks.csv: {e}"))?;
+    cotnav_data::atomic::write_file_atomic(&staged.path().join("masks.csv"), &rows)?;
     let picture = crate::confidence::histogram::draw(
         &labelled_errors,
         &unlabelled_errors,
