@@ -1,0 +1,183 @@
+//! Every cotnav network exported to ONNX, checked by the ONNX checker (full_check) and run in
+//! ONNX Runtime against burn's own forward pass.
+
+use burn::module::Module;
+use burn::tensor::{Device, Distribution, Tensor};
+use cotnav_export::verify::{max_abs_diff, run, Feed};
+use cotnav_export::{export, tensorrt, ExportSpec, OnnxModel};
+use cotnav_model::asymformer::AsymFormerConfig;
+use cotnav_model::autoencoder::NestedAutoencoderConfig;
+use cotnav_model::UNetResNetConfig;
+
+type Forward<M> = dyn Fn(&M, Vec<Tensor<4>>) -> Vec<Tensor<4>>;
+
+/// The network's logits and COT (at random initialisation the COT, a ReLU of the logits, can be
+/// zero everywhere; the logits are what the comparison can see).
+fn cot_forward<M, F: Fn(&M, Tensor<4>, Tensor<4>) -> Tensor<4>>(
+    logits: F,
+) -> impl Fn(&M, Vec<Tensor<4>>) -> Vec<Tensor<4>> {
+    move |m, mut x| {
+        let depth = x.pop().expect("depth");
+        let rgb = x.pop().expect("rgb");
+        let logits = logits(m, rgb, depth);
+        vec![logits.clone(), burn::tensor::activation::relu(logits)]
+    }
+}
+
+fn rgbd_spec(b: usize, h: usize, w: usize, dynamic_batch: bool) -> ExportSpec {
+    ExportSpec {
+        inputs: vec![("rgb".into(), [b, 3, h, w]), ("depth".into(), [b, 1, h, w])],
+        outputs: vec!["logits".into(), "cot".into()],
+        dynamic_batch,
+        metadata: vec![("cotnav_test".into(), "1".into())],
+    }
+}
+
+/// Exports, writes, runs in ONNX Runtime at batch `batch` and returns the max abs difference
+/// from burn's output.
+fn runtime_diff<M: Module>(
+    model: &M,
+    exported: &OnnxModel,
+    spec: &ExportSpec,
+    batch: usize,
+    forward: &Forward<M>,
+) -> f32 {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.onnx");
+    std::fs::write(&path, &exported.bytes).unwrap();
+    let device = Device::default();
+    let inputs: Vec<Tensor<4>> = spec
+        .inputs
+        .iter()
+        .map(|(name, shape)| {
+            let mut shape = *shape;
+            shape[0] = batch;
+            let dist = if name == "depth" {
+                Distribution::Uniform(0.0, 1.0)
+            } else {
+                Distribution::Normal(0.0, 1.0)
+            };
+            Tensor::random(shape, dist, &device)
+        })
+        .collect();
+    let feeds: Vec<Feed> = spec
+        .inputs
+        .iter()
+        .zip(&inputs)
+        .map(|((name, _), t)| Feed {
+            name: name.clone(),
+            shape: t.dims().to_vec(),
+            values: t.to_data().try_to_vec().unwrap(),
+        })
+        .collect();
+    let expected = forward(model, inputs);
+    let ran = run(&path, &feeds).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(ran.view.opset[0].version, 17);
+    assert_eq!(ran.view.metadata["cotnav_test"], "1");
+    assert_eq!(ran.outputs.len(), expected.len());
+    let mut worst = 0f32;
+    for ((name, shape, values), want) in ran.outputs.iter().zip(expected) {
+        assert_eq!(shape, &want.dims().to_vec(), "{name}");
+        let want: Vec<f32> = want.to_data().try_to_vec().unwrap();
+        if name != "cot" {
+            let (lo, hi) = want
+                .iter()
+                .fold((f32::MAX, f32::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+            assert!(hi - lo > 1e-3, "{name}: burn's output is flat ({lo}..{hi})");
+        }
+        worst = worst.max(max_abs_diff(values, &want));
+    }
+    worst
+}
+
+fn check<M: Module>(label: &str, model: &M, spec: &ExportSpec, forward: &Forward<M>) {
+    let exported = export(model, spec, forward).unwrap_or_else(|e| panic!("{label}: {e}"));
+    let outside = tensorrt::unsupported(&exported.op_types);
+    assert!(
+        outside.is_empty(),
+        "{label}: not in TensorRT's list: {outside:?}"
+    );
+    let diff = runtime_diff(model, &exported, spec, spec.inputs[0].1[0], forward);
+    println!(
+        "{label}: {} bytes, ops {:?}, ONNX Runtime max abs diff {diff:.2e}",
+        exported.bytes.len(),
+        exported.op_types
+    );
+    assert!(diff <= 1e-4, "{label}: max abs diff {diff}");
+}
+
+#[test]
+fn unet_tiny_and_r50_match_onnx_runtime() {
+    let device = Device::default();
+    let forward =
+        cot_forward(|m: &cotnav_model::UNetResNet, r, d| m.logits(Tensor::cat(vec![r, d], 1)));
+    check(
+        "unet tiny",
+        &UNetResNetConfig::tiny().init(&device),
+        &rgbd_spec(2, 64, 96, false),
+        &forward,
+    );
+    check(
+        "unet R50",
+        &UNetResNetConfig::paper().init(&device),
+        &rgbd_spec(1, 64, 96, false),
+        &forward,
+    );
+}
+
+#[test]
+fn asymformer_tiny_and_b0_t_match_onnx_runtime() {
+    let device = Device::default();
+    let forward = cot_forward(|m: &cotnav_model::asymformer::AsymFormer, r, d| m.logits(r, d));
+    check(
+        "asymformer tiny",
+        &AsymFormerConfig::tiny().init(&device),
+        &rgbd_spec(2, 64, 96, false),
+        &forward,
+    );
+    check(
+        "asymformer B0_T",
+        &AsymFormerConfig::b0_t().init(&device),
+        &rgbd_spec(1, 64, 96, false),
+        &forward,
+    );
+}
+
+#[test]
+fn autoencoder_matches_onnx_runtime() {
+    let device = Device::default();
+    let spec = ExportSpec {
+        inputs: vec![("rgbd".into(), [2, 4, 64, 96])],
+        outputs: vec!["reconstruction".into()],
+        dynamic_batch: false,
+        metadata: vec![("cotnav_test".into(), "1".into())],
+    };
+    let forward = |m: &cotnav_model::autoencoder::NestedAutoencoder, mut x: Vec<Tensor<4>>| {
+        vec![m.forward(x.pop().expect("rgbd")).reconstruction]
+    };
+    check(
+        "autoencoder tiny",
+        &NestedAutoencoderConfig::tiny().init(&device),
+        &spec,
+        &forward,
+    );
+}
+
+#[test]
+fn a_dynamic_batch_runs_at_batch_one_and_three() {
+    let device = Device::default();
+    let unet = UNetResNetConfig::tiny().init(&device);
+    let asym = AsymFormerConfig::tiny().init(&device);
+    let unet_forward =
+        cot_forward(|m: &cotnav_model::UNetResNet, r, d| m.logits(Tensor::cat(vec![r, d], 1)));
+    let asym_forward = cot_forward(|m: &cotnav_model::asymformer::AsymFormer, r, d| m.logits(r, d));
+    let spec = rgbd_spec(1, 64, 96, true);
+    let unet_file = export(&unet, &spec, &unet_forward).unwrap();
+    let asym_file = export(&asym, &spec, &asym_forward).unwrap();
+    for batch in [1, 3] {
+        let a = runtime_diff(&unet, &unet_file, &spec, batch, &unet_forward);
+        let b = runtime_diff(&asym, &asym_file, &spec, batch, &asym_forward);
+        println!("dynamic batch {batch}: unet {a:.2e}, asymformer {b:.2e}");
+        assert!(a <= 1e-4 && b <= 1e-4, "batch {batch}: {a} {b}");
+    }
+}
