@@ -346,15 +346,71 @@ fn train_bin(args: &[&str]) -> Output {
         .expect("train runs")
 }
 
+/// Runs `cotnav export ARGS --out OUT --verify`, asserts that ONNX Runtime matched burn on every
+/// input it printed, and checks the file's boundaries and metadata as ONNX Runtime sees them.
+fn export_verifies(
+    args: &[&str],
+    out: &Path,
+    inputs: &[&str],
+    outputs: &[&str],
+    kind: &str,
+) -> String {
+    let mut all = vec!["export"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--out", out.to_str().unwrap(), "--verify"]);
+    let output = cotnav(&all);
+    assert!(output.status.success(), "{}", text(&output));
+    let printed = text(&output);
+    let diffs: Vec<f64> = printed
+        .lines()
+        .filter_map(|l| l.split("max abs diff ").nth(1))
+        .map(|d| d.trim().parse().unwrap())
+        .collect();
+    assert!(!diffs.is_empty(), "{printed}");
+    let spread = printed
+        .lines()
+        .filter_map(|l| l.split("burn range ").nth(1)?.split(',').next())
+        .map(|r| {
+            let (lo, hi) = r.split_once("..").unwrap();
+            hi.parse::<f64>().unwrap() - lo.parse::<f64>().unwrap()
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        spread > 1e-3,
+        "burn's outputs are flat, the comparison shows nothing: {printed}"
+    );
+    assert!(diffs.iter().all(|d| *d <= 1e-4), "{printed}");
+    assert!(
+        printed.contains("every operator is in TensorRT's ONNX support list"),
+        "{printed}"
+    );
+    let view = cotnav_export::verify::run(out, &[]).unwrap().view;
+    assert_eq!(view.opset[0].version, 17);
+    let names = |b: &[cotnav_export::verify::Boundary]| {
+        b.iter().map(|b| b.name.clone()).collect::<Vec<_>>()
+    };
+    assert_eq!(names(&view.inputs), inputs);
+    assert_eq!(names(&view.outputs), outputs);
+    assert_eq!(view.metadata["model_kind"], kind);
+    assert_eq!(view.metadata["cotnav_version"], env!("CARGO_PKG_VERSION"));
+    let normalisation: serde_json::Value =
+        serde_json::from_str(&view.metadata["input_normalisation"]).unwrap();
+    assert_eq!(normalisation["rgb_mean"][0], 0.485f32 as f64);
+    assert!(view.metadata["max_depth_m"].parse::<f64>().unwrap() > 0.0);
+    printed
+}
+
 #[test]
 fn train_runs_a_tiny_config_and_refuses_bad_ones_before_training() {
     let dir = tempfile::tempdir().unwrap();
     let config = dir.path().join("tiny.toml");
+    // lr 1e-2: after two steps at 1e-4 the AsymFormer's COT is still ReLU-zero everywhere, and
+    // the export check below would compare zeros with zeros.
     let root = dir.path().display().to_string();
     std::fs::write(
         &config,
         format!(
-            "name = \"tiny\"\noutput_dir = \"{root}/runs\"\nheight = 32\nwidth = 64\n[data]\nsynthetic_preset = \"tiny\"\ncache_dir = \"{root}/cache\"\nlabel_set = \"sl\"\n[model]\nkind = \"asymformer\"\n[optim]\nbatch_size = 2\nsteps = 2\n"
+            "name = \"tiny\"\noutput_dir = \"{root}/runs\"\nheight = 32\nwidth = 64\n[data]\nsynthetic_preset = \"tiny\"\ncache_dir = \"{root}/cache\"\nlabel_set = \"sl\"\n[model]\nkind = \"asymformer\"\n[optim]\nbatch_size = 2\nsteps = 2\nlr = 1e-2\n"
         ),
     )
     .unwrap();
@@ -365,6 +421,20 @@ fn train_runs_a_tiny_config_and_refuses_bad_ones_before_training() {
         .path()
         .join("runs/tiny/latest-00000002.model.bpk")
         .is_file());
+    export_verifies(
+        &[
+            "--run",
+            dir.path().join("runs/tiny").to_str().unwrap(),
+            "--height",
+            "32",
+            "--width",
+            "64",
+        ],
+        &dir.path().join("asymformer.onnx"),
+        &["rgb", "depth"],
+        &["cot"],
+        "asymformer tiny",
+    );
     let reader = r#"
 import sys
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
@@ -746,6 +816,88 @@ fn ablate_writes_a_table_ii_row_per_label_set() {
         "{md}"
     );
     assert!(md.contains("| C-SAM | "), "{md}");
+    // The trained U-Net exports with a dynamic batch; the C-SAM autoencoder's weights export too.
+    let run = dir.path().join("runs/tiny/runs/c-sam-unet-resnet-tiny");
+    let onnx = dir.path().join("unet.onnx");
+    let printed = export_verifies(
+        &[
+            "--run",
+            run.to_str().unwrap(),
+            "--height",
+            "32",
+            "--width",
+            "64",
+            "--dynamic-batch",
+        ],
+        &onnx,
+        &["rgb", "depth"],
+        &["cot"],
+        "unet-resnet tiny",
+    );
+    let view = cotnav_export::verify::run(&onnx, &[]).unwrap().view;
+    assert_eq!(view.inputs[0].shape[0], "batch");
+    assert!(
+        printed.contains("random, batch 1") && printed.contains("random, batch 3"),
+        "{printed}"
+    );
+    let weights = dir
+        .path()
+        .join("cache/tiny-seed1/labels/c-sam/autoencoder.bpk");
+    export_verifies(
+        &[
+            "--checkpoint",
+            weights.to_str().unwrap(),
+            "--model",
+            "autoencoder",
+            "--height",
+            "32",
+            "--width",
+            "64",
+        ],
+        &dir.path().join("autoencoder.onnx"),
+        &["rgbd"],
+        &["reconstruction"],
+        "autoencoder tiny",
+    );
+    // An unwritable output (its parent is a file) fails and leaves nothing; so does a bad size.
+    let blocked = dir.path().join("ablation.toml/model.onnx");
+    let refused = cotnav(&[
+        "export",
+        "--model",
+        "unet-resnet",
+        "--height",
+        "32",
+        "--width",
+        "64",
+        "--out",
+        blocked.to_str().unwrap(),
+    ]);
+    assert!(!refused.status.success());
+    assert!(
+        text(&refused).contains("ablation.toml"),
+        "{}",
+        text(&refused)
+    );
+    assert!(std::fs::read_dir(dir.path()).unwrap().all(|e| {
+        !e.unwrap()
+            .file_name()
+            .to_string_lossy()
+            .contains("model.onnx")
+    }));
+    let size = cotnav(&[
+        "export",
+        "--model",
+        "asymformer",
+        "--height",
+        "30",
+        "--out",
+        "x.onnx",
+    ]);
+    assert!(
+        text(&size).contains("--height/--width: input of 30x640"),
+        "{}",
+        text(&size)
+    );
     assert_eq!(
         md.lines().filter(|l| l.starts_with("| ")).count(),
         5,

@@ -79,9 +79,14 @@ struct Lowering<'a> {
 
 impl Lowering<'_> {
     fn unsupported(&self, reason: &str) -> ExportError {
+        let shapes: Vec<String> = self
+            .op
+            .outputs()
+            .map(|t| format!("{:?}", t.shape.to_vec()))
+            .collect();
         ExportError::Unsupported {
             index: self.index,
-            op: op_name(self.op),
+            op: format!("{}, output {}", op_name(self.op), shapes.join(" ")),
             reason: reason.into(),
         }
     }

@@ -181,3 +181,31 @@ fn a_dynamic_batch_runs_at_batch_one_and_three() {
         assert!(a <= 1e-4 && b <= 1e-4, "batch {batch}: {a} {b}");
     }
 }
+
+#[test]
+fn an_operation_without_lowering_is_named_with_its_position() {
+    #[derive(Module, Debug)]
+    struct CumulativeSum {
+        scale: burn::module::Param<Tensor<1>>,
+    }
+    let device = Device::default();
+    let model = CumulativeSum {
+        scale: burn::module::Param::from_data([2.0f32], &device),
+    };
+    let spec = ExportSpec {
+        inputs: vec![("x".into(), [1, 2, 3, 4])],
+        outputs: vec!["y".into()],
+        dynamic_batch: false,
+        metadata: vec![],
+    };
+    let forward = |m: &CumulativeSum, mut x: Vec<Tensor<4>>| {
+        let x = x.pop().unwrap() * m.scale.val().reshape([1, 1, 1, 1]);
+        vec![x.cumsum(3)]
+    };
+    // Operations 0-2: the input, the reshape of the scale, the product.
+    let error = export(&model, &spec, &forward).unwrap_err().to_string();
+    assert_eq!(
+        error,
+        "operation 3 (NumericFloat CumSum, output [1, 2, 3, 4]) cannot be lowered to ONNX: no ONNX lowering for this operation"
+    );
+}

@@ -215,19 +215,7 @@ impl RunDir {
         let state: TrainState = serde_json::from_slice(&std::fs::read(&state_path)?)
             .with_context(|| format!("{}", state_path.display()))?;
         let (path, optim_path) = self.checkpoint_files(tag, state.step);
-        let mut model = model;
-        let mut store = BurnpackStore::from_file(&path).auto_extension(false);
-        let applied = model
-            .load_from(&mut store)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        if !applied.missing.is_empty() || !applied.errors.is_empty() || applied.applied.is_empty() {
-            bail!(
-                "{}: the checkpoint does not fit the configured network ({} tensors missing, {} errors)",
-                path.display(),
-                applied.missing.len(),
-                applied.errors.len()
-            );
-        }
+        let model = load_weights(model, &path)?;
         let optimizer = optimizer
             .load(&optim_path)
             .map_err(|e| anyhow::anyhow!("{}: {e:?}", optim_path.display()))?;
@@ -261,6 +249,17 @@ fn initial_network(config: &TrainConfig, device: &Device) -> Network {
     })
 }
 
+/// Where a run's dataset lives: `data.dataset`, else the synthetic world's cache folder.
+pub fn dataset_root(config: &TrainConfig) -> PathBuf {
+    match &config.data.dataset {
+        Some(root) => root.clone(),
+        None => config.data.cache_dir.join(format!(
+            "{}-seed{}",
+            config.data.synthetic_preset, config.data.synthetic_seed
+        )),
+    }
+}
+
 /// The dataset of a run: the configured folder, or the synthetic world generated (and labelled
 /// with the configured set) into the cache on first use.
 pub fn run_dataset(config: &TrainConfig) -> Result<Dataset> {
@@ -272,10 +271,7 @@ pub fn run_dataset(config: &TrainConfig) -> Result<Dataset> {
         .synthetic_preset
         .parse()
         .map_err(|e: String| anyhow::anyhow!("data.synthetic_preset: {e}"))?;
-    let root = config.data.cache_dir.join(format!(
-        "{}-seed{}",
-        config.data.synthetic_preset, config.data.synthetic_seed
-    ));
+    let root = dataset_root(config);
     if !root.join("dataset.toml").is_file() {
         let synth = cotnav_data::synth::SynthConfig::preset(preset, config.data.synthetic_seed);
         cotnav_data::synth::SynthPlan::new(&synth, None)?.write(&root, true, &|| {})?;
@@ -421,6 +417,60 @@ pub struct EvalSummary {
     pub mae_per_terrain: Vec<TerrainRow>,
 }
 
+/// Loads the burnpack checkpoint at `path` into `model`, refusing one that does not fit it.
+pub fn load_weights<M: ModuleSnapshot>(mut model: M, path: &Path) -> Result<M> {
+    if !path.is_file() {
+        bail!("{}: no such checkpoint file", path.display());
+    }
+    let mut store = BurnpackStore::from_file(path).auto_extension(false);
+    let applied = model
+        .load_from(&mut store)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    if !applied.missing.is_empty() || !applied.errors.is_empty() || applied.applied.is_empty() {
+        bail!(
+            "{}: the checkpoint does not fit the network ({} tensors missing, {} errors)",
+            path.display(),
+            applied.missing.len(),
+            applied.errors.len()
+        );
+    }
+    Ok(model)
+}
+
+/// A trained run's network: its config, and the checkpoint it was read from.
+pub struct TrainedNetwork {
+    /// The run's config (with any overrides).
+    pub config: TrainConfig,
+    /// The network, on the config's device.
+    pub model: Network,
+    /// `best` or `latest`.
+    pub tag: &'static str,
+    /// Step of the checkpoint.
+    pub step: usize,
+}
+
+/// The network of the run in `run_dir` at its `best` checkpoint, else `latest`.
+pub fn trained_network(run_dir: &Path, overrides: &[String]) -> Result<TrainedNetwork> {
+    let config = TrainConfig::read(&run_dir.join("config.toml"), overrides)?;
+    let run = RunDir {
+        root: run_dir.to_path_buf(),
+    };
+    let device = config.device()?;
+    let fresh = || Network::new(&config.model, &device);
+    let optimizer = || AdamWConfig::new().init();
+    for tag in ["best", "latest"] {
+        if let Some((model, _, state)) = run.read_checkpoint(tag, fresh(), optimizer())? {
+            return Ok(TrainedNetwork {
+                config,
+                model,
+                tag,
+                step: state.step,
+            });
+        }
+    }
+    bail!("{}: no checkpoint (best or latest)", run_dir.display())
+}
+
 /// Re-evaluates the `best` checkpoint of the run in `run_dir` (else `latest`): on the run's own
 /// dataset its test split, on any other `dataset` every keyframe; `overrides` change the saved
 /// config first (`data.label_set=c-sam` evaluates against another label set).
@@ -429,19 +479,7 @@ pub fn evaluate_run(
     dataset: Option<&Path>,
     overrides: &[String],
 ) -> Result<EvalSummary> {
-    let config = TrainConfig::read(&run_dir.join("config.toml"), overrides)?;
-    let run = RunDir {
-        root: run_dir.to_path_buf(),
-    };
-    let device = config.device()?;
-    let fresh = || Network::new(&config.model, &device);
-    let optimizer = || AdamWConfig::new().init();
-    let (model, _, _) = match run.read_checkpoint("best", fresh(), optimizer())? {
-        Some(found) => found,
-        None => run
-            .read_checkpoint("latest", fresh(), optimizer())?
-            .with_context(|| format!("{}: no checkpoint to evaluate", run_dir.display()))?,
-    };
+    let TrainedNetwork { config, model, .. } = trained_network(run_dir, overrides)?;
     let (data, keyframes) = match dataset {
         Some(root) => {
             let data = Dataset::open(root)?;

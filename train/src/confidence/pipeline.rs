@@ -4,7 +4,8 @@
 //! traversable masks of the held-out keyframes (in-sample masks would give a σ far narrower than
 //! any unseen mask's spread) and turns
 //! unlabelled masks with confidence ≤ the threshold non-traversable, writing `labels/c-sam/`
-//! (staged and renamed, so a failure leaves any earlier set intact) with `stats.json`, `masks.csv`
+//! (staged and renamed, so a failure leaves any earlier set intact) with `stats.json`,
+//! `autoencoder.bpk` (the trained weights), `masks.csv`
 //! (every scored mask: kind, error, confidence, turned, and on synthetic worlds its gt shares) and
 //! the Fig. 6-style `confidence.png`.
 
@@ -17,6 +18,7 @@ use crate::trainer::{fit, seeded};
 use anyhow::{bail, Context, Result};
 use burn::module::Module;
 use burn::optim::{AdamWConfig, GradientsParams};
+use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::{Device, Tensor, TensorData};
 use cotnav_data::augment::Sample;
 use cotnav_data::dataset::files;
@@ -37,6 +39,10 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::Path;
+
+/// The trained autoencoder's weights in `labels/c-sam/` (burnpack; `cotnav export --checkpoint`
+/// reads them).
+pub const AUTOENCODER_FILE: &str = "autoencoder.bpk";
 
 /// Latent stride of the autoencoder (L1 and L2 are at 1/4).
 const STRIDE: usize = 4;
@@ -580,7 +586,9 @@ fn score_and_write(
         &staged.path().join("stats.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
-    let rows = rows.into_inner().map_err(|e| anyhow::anyhow!("masks.csv: {e}"))?;
+    let rows = rows
+        .into_inner()
+        .map_err(|e| anyhow::anyhow!("masks.csv: {e}"))?;
     cotnav_data::atomic::write_file_atomic(&staged.path().join("masks.csv"), &rows)?;
     let picture = crate::confidence::histogram::draw(
         &labelled_errors,
@@ -589,6 +597,13 @@ fn score_and_write(
         config.confidence_threshold,
     );
     cotnav_data::images::write_rgb(&staged.path().join("confidence.png"), &picture)?;
+    let weights = staged.path().join(AUTOENCODER_FILE);
+    let mut store = BurnpackStore::from_file(&weights)
+        .overwrite(true)
+        .auto_extension(false);
+    model
+        .save_into(&mut store)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", weights.display()))?;
     staged.commit()?;
     Ok(summary)
 }

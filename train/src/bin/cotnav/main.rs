@@ -7,6 +7,7 @@ mod bench_train;
 mod check;
 mod confidence;
 mod eval;
+mod export;
 mod label;
 mod models;
 mod synth;
@@ -38,6 +39,8 @@ enum Command {
     Ablate(ablate::Args),
     /// Re-evaluate a trained run on its test split or another dataset.
     Eval(eval::Args),
+    /// Export a trained run, a checkpoint or a fresh network to ONNX (for TensorRT).
+    Export(export::Args),
     /// List the networks and their parameter counts.
     Models,
     /// Measure the speed of a capability.
@@ -54,6 +57,7 @@ fn main() {
         Command::Confidence(args) => confidence::run(args),
         Command::Ablate(args) => ablate::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Export(args) => export::run(args),
         Command::Models => models::run(),
         Command::Bench(bench) => bench::run(bench),
     };
