@@ -1,0 +1,175 @@
+//! The local bird's-eye view of one keyframe (paper §III-G): every pixel with a COT and a depth in
+//! the camera's valid range back-projected with the keyframe pose and binned into map cells,
+//! keeping per cell the observation closest to the camera. Points above the robot's top (tree
+//! crowns, overhangs) do not block it and are left out, as in the world's true raster.
+
+use crate::cells::{cell_of, Cell};
+use cotnav_data::camera::Camera;
+use cotnav_data::pose::Pose;
+use nalgebra::Point3;
+
+/// One keyframe's observations: a dense window of cells around the camera, each with the COT
+/// and camera distance of its closest observation (`f32::INFINITY` where unobserved).
+#[derive(Debug, Clone)]
+pub struct LocalBev {
+    /// Lattice cell of the window's first column and row.
+    pub origin: Cell,
+    /// Window width in cells.
+    pub cols: usize,
+    /// Window height in cells.
+    pub rows: usize,
+    /// COT per cell (row-major, row = y).
+    pub cot: Vec<f32>,
+    /// Distance from the camera of the kept observation per cell.
+    pub distance: Vec<f32>,
+}
+
+impl LocalBev {
+    /// Projects `cot` (per pixel, row-major, 0 = unknown) with `depth_m` (per pixel, metres along
+    /// the optical axis, 0 = no return) of a camera at `world_t_camera`, leaving out points more
+    /// than `ceiling_m` above the camera's height (the robot's top: see [`ceiling_m`]).
+    pub fn project(
+        camera: &Camera,
+        world_t_camera: &Pose,
+        cot: &[f32],
+        depth_m: &[f32],
+        resolution: f64,
+        ceiling_m: f64,
+    ) -> Self {
+        let centre = world_t_camera.translation();
+        let reach = (camera.max_depth_m * 1.5 / resolution).ceil() as i64 + 1;
+        let middle = cell_of(centre.x, centre.y, resolution);
+        let origin = (middle.0 - reach, middle.1 - reach);
+        let side = (2 * reach + 1) as usize;
+        let mut bev = LocalBev {
+            origin,
+            cols: side,
+            rows: side,
+            cot: vec![0.0; side * side],
+            distance: vec![f32::INFINITY; side * side],
+        };
+        let width = camera.width as usize;
+        let rotation = world_t_camera.0.rotation.to_rotation_matrix();
+        let (r, t) = (rotation.matrix(), world_t_camera.0.translation.vector);
+        let top = centre.z + ceiling_m;
+        for (i, (&c, &d)) in cot.iter().zip(depth_m).enumerate() {
+            if c <= 0.0 || !c.is_finite() || !camera.depth_in_range(d as f64) {
+                continue;
+            }
+            let (u, v) = ((i % width) as f64, (i / width) as f64);
+            let p_camera = camera.back_project(u, v, d as f64);
+            let p = r * p_camera.coords + t;
+            if p.z > top {
+                continue;
+            }
+            let distance = (p_camera.coords.norm()) as f32;
+            bev.observe(&Point3::from(p), c, distance, resolution);
+        }
+        bev
+    }
+
+    fn observe(&mut self, p: &Point3<f64>, cot: f32, distance: f32, resolution: f64) {
+        let (ix, iy) = cell_of(p.x, p.y, resolution);
+        let (col, row) = (ix - self.origin.0, iy - self.origin.1);
+        if col < 0 || row < 0 || col >= self.cols as i64 || row >= self.rows as i64 {
+            return;
+        }
+        let k = row as usize * self.cols + col as usize;
+        if distance < self.distance[k] {
+            self.distance[k] = distance;
+            self.cot[k] = cot;
+        }
+    }
+
+    /// The observed cells: (cell, COT, distance).
+    pub fn observations(&self) -> impl Iterator<Item = (Cell, f32, f32)> + '_ {
+        self.distance
+            .iter()
+            .enumerate()
+            .filter(|(_, d)| d.is_finite())
+            .map(|(k, &d)| {
+                let cell = (
+                    self.origin.0 + (k % self.cols) as i64,
+                    self.origin.1 + (k / self.cols) as i64,
+                );
+                (cell, self.cot[k], d)
+            })
+    }
+}
+
+/// Height of the robot's top relative to its camera (negative: below it), from `dataset.toml`:
+/// the ground is `base_height_m + mount z` below the camera, the top `base_height_m + height_m`
+/// above the ground.
+pub fn ceiling_m(spec: &cotnav_data::spec::DatasetSpec) -> f64 {
+    let mount = spec.camera.base_t_camera.pose().translation().z;
+    spec.robot.height_m - mount
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cotnav_data::camera::Mounting;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+
+    fn camera() -> Camera {
+        Camera {
+            width: 3,
+            height: 1,
+            fx: 1.0,
+            fy: 1.0,
+            cx: 1.0,
+            cy: -0.25,
+            depth_scale: 0.001,
+            min_depth_m: 0.3,
+            max_depth_m: 10.0,
+            base_t_camera: Mounting::looking_forward([0.0, 0.0, 0.5], 0.0),
+        }
+    }
+
+    #[test]
+    fn pixels_land_where_their_depth_puts_them_and_high_points_are_left_out() {
+        // A camera 1 m above the origin looking straight down (optical z = world -z, x = x).
+        let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+        let pose = Pose(Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 1.0),
+            down,
+        ));
+        // Pixels u = 0, 1, 2 at depth 1 m: x = -1, 0, 1 and y = -0.25 on the ground; the third
+        // has no COT.
+        let bev = LocalBev::project(
+            &camera(),
+            &pose,
+            &[0.6, 1.2, 0.0],
+            &[1.0, 1.0, 1.0],
+            0.5,
+            0.0,
+        );
+        let mut seen: Vec<_> = bev.observations().collect();
+        seen.sort_by_key(|o| o.0);
+        assert_eq!(seen.len(), 2);
+        assert_eq!((seen[0].0, seen[0].1), ((-2, -1), 0.6));
+        assert_eq!((seen[1].0, seen[1].1), ((0, -1), 1.2));
+        assert!((seen[0].2 - 2.0625f32.sqrt()).abs() < 1e-6);
+        assert!((seen[1].2 - 1.0625f32.sqrt()).abs() < 1e-6);
+        // With the robot's top 1.5 m below the camera, ground 1 m below is above it: left out.
+        let none = LocalBev::project(
+            &camera(),
+            &pose,
+            &[0.6, 1.2, 0.0],
+            &[1.0, 1.0, 1.0],
+            0.5,
+            -1.5,
+        );
+        assert_eq!(none.observations().count(), 0);
+        // Depth outside the camera's range is not an observation.
+        let short = LocalBev::project(
+            &camera(),
+            &pose,
+            &[0.6, 1.2, 0.0],
+            &[0.1, 11.0, 1.0],
+            0.5,
+            0.0,
+        );
+        assert_eq!(short.observations().count(), 0);
+    }
+}
