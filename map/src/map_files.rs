@@ -3,6 +3,7 @@
 
 use crate::cot_map::CotMap;
 use crate::render::map_image;
+use crate::true_raster::MapAccuracy;
 use cotnav_data::atomic::write_file_atomic;
 use cotnav_data::error::{DataError, Result};
 use npyz::WriterBuilder;
@@ -32,6 +33,8 @@ pub struct MapInfo {
     pub observed_cells: usize,
     /// COT at or above which a cell is non-traversable.
     pub non_traversable_cot: f64,
+    /// Against the synthetic world's true raster, where the dataset has one.
+    pub truth: Option<MapAccuracy>,
 }
 
 /// The layout sentence written into `map.json`.
@@ -44,6 +47,7 @@ pub fn write(
     source: &str,
     keyframes: usize,
     non_traversable_cot: f64,
+    truth: Option<MapAccuracy>,
 ) -> Result<MapInfo> {
     std::fs::create_dir_all(dir).map_err(|e| DataError::io(dir, e))?;
     let path = dir.join("cot.npy");
@@ -72,6 +76,7 @@ pub fn write(
         keyframes,
         observed_cells: map.observed(),
         non_traversable_cot,
+        truth,
     };
     let json = dir.join("map.json");
     let text = serde_json::to_string_pretty(&info)

@@ -14,7 +14,7 @@ use std::collections::BinaryHeap;
 pub enum Objective {
     /// Σ step length x COT: the energy over m g.
     Energy,
-    /// Σ step length.
+    /// Σ step length; among equally short paths, the one of least energy.
     Distance,
 }
 
@@ -141,6 +141,10 @@ impl CostGrid {
     }
 }
 
+/// Weight of energy in the shortest-path search: 8-connected grids have many paths of one
+/// length, and the shortest path reported is the least costly of them.
+const TIE_BREAK: f64 = 1e-6;
+
 /// The 8 neighbour offsets and their step lengths in cells.
 const MOVES: [(i64, i64, f64); 8] = [
     (1, 0, 1.0),
@@ -173,19 +177,20 @@ pub fn search(
     let index = |(c, r): (usize, usize)| r * grid.cols + c;
     let unit = |k: usize| match objective {
         Objective::Energy => grid.cost[k] as f64,
-        Objective::Distance => 1.0,
+        Objective::Distance => 1.0 + TIE_BREAK * grid.cost[k] as f64,
     };
     if !grid.cost[index(start)].is_finite() || !grid.cost[index(goal)].is_finite() {
         return None;
     }
+    let lowest = grid
+        .cost
+        .iter()
+        .copied()
+        .filter(|c| c.is_finite())
+        .fold(f32::INFINITY, f32::min) as f64;
     let floor = match objective {
-        Objective::Energy => grid
-            .cost
-            .iter()
-            .copied()
-            .filter(|c| c.is_finite())
-            .fold(f32::INFINITY, f32::min) as f64,
-        Objective::Distance => 1.0,
+        Objective::Energy => lowest,
+        Objective::Distance => 1.0 + TIE_BREAK * lowest,
     };
     let h = |cell: (usize, usize)| {
         if heuristic {

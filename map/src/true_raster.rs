@@ -4,7 +4,7 @@
 use crate::cells::{centre_of, Cell};
 use crate::cot_map::CotMap;
 use cotnav_data::error::{DataError, Result};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The true raster as a map: every cell observed.
@@ -52,7 +52,7 @@ pub fn read(world_dir: &Path) -> Result<CotMap> {
 }
 
 /// A built map against the true raster.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MapAccuracy {
     /// Observed cells inside the raster.
     pub compared_cells: usize,

@@ -2,7 +2,7 @@
 
 use cotnav_data::synth::{Preset, SynthConfig, SynthPlan};
 use cotnav_data::Dataset;
-use cotnav_map::build::{build_map, read_cot_png};
+use cotnav_map::build::map_from_pngs;
 use cotnav_map::true_raster::{accuracy, read};
 
 #[test]
@@ -14,19 +14,7 @@ fn a_map_from_ground_truth_matches_the_true_raster() {
         .write(&root, true, &|| {})
         .unwrap();
     let dataset = Dataset::open(&root).unwrap();
-    let size = dataset.image_size();
-    let map = build_map(
-        &dataset,
-        0.1,
-        &mut |chunk| {
-            chunk
-                .iter()
-                .map(|&k| read_cot_png(&dataset.gt_path(&dataset.keyframes[k]), size))
-                .collect()
-        },
-        &|_| {},
-    )
-    .unwrap();
+    let map = map_from_pngs(&dataset, &root.join("gt"), 0.1, &|_| {}).unwrap();
     let truth = read(&root.join("world")).unwrap();
     let found = accuracy(&map, &truth);
     println!("{found:?}");

@@ -9,7 +9,9 @@ mod confidence;
 mod eval;
 mod export;
 mod label;
+mod map;
 mod models;
+mod plan;
 mod synth;
 
 use clap::{Parser, Subcommand};
@@ -41,6 +43,10 @@ enum Command {
     Eval(eval::Args),
     /// Export a trained run, a checkpoint or a fresh network to ONNX (for TensorRT).
     Export(export::Args),
+    /// Build the global BEV COT map of a dataset (paper §III-G).
+    Map(map::Args),
+    /// Plan the energy-optimal and the shortest path on a map (paper Fig. 2).
+    Plan(plan::Args),
     /// List the networks and their parameter counts.
     Models,
     /// Measure the speed of a capability.
@@ -58,6 +64,8 @@ fn main() {
         Command::Ablate(args) => ablate::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Export(args) => export::run(args),
+        Command::Map(args) => map::run(args),
+        Command::Plan(args) => plan::run(args),
         Command::Models => models::run(),
         Command::Bench(bench) => bench::run(bench),
     };

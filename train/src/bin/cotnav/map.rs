@@ -1,0 +1,188 @@
+//! `cotnav map`: the global BEV COT map of a dataset (paper §III-G) from a trained run's
+//! predictions, a label set or the ground truth.
+
+use anyhow::{bail, Context, Result};
+use burn::tensor::Tensor;
+use cotnav_data::augment::Sample;
+use cotnav_data::Dataset;
+use cotnav_map::build::{build_map, map_from_pngs, Frame};
+use cotnav_map::local_bev::ceiling_m;
+use cotnav_map::map_files::write;
+use cotnav_map::true_raster::{accuracy, read};
+use cotnav_model::CotNetwork;
+use cotnav_train::batch::Batch;
+use cotnav_train::trainer::{fit, trained_network};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+
+/// Arguments of `cotnav map`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Dataset folder.
+    dataset: PathBuf,
+    /// COT from this trained run's predictions.
+    #[arg(long, conflicts_with_all = ["labels", "gt"])]
+    run: Option<PathBuf>,
+    /// COT from this label set (labels/<SET>/).
+    #[arg(long, conflicts_with = "gt")]
+    labels: Option<String>,
+    /// COT from the synthetic world's ground truth (gt/).
+    #[arg(long)]
+    gt: bool,
+    /// Cell size in metres.
+    #[arg(long, default_value_t = 0.1)]
+    resolution: f64,
+    /// Output folder (cot.npy, map.json, cot.png).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Runs `cotnav map`.
+pub fn run(args: Args) -> Result<()> {
+    if !(args.resolution.is_finite() && args.resolution > 0.0) {
+        bail!(
+            "--resolution {}; expected a positive number of metres",
+            args.resolution
+        );
+    }
+    let dataset = Dataset::open(&args.dataset)?;
+    let size = dataset.image_size();
+    let bar = ProgressBar::new(dataset.keyframes.len() as u64).with_style(
+        ProgressStyle::with_template("mapping [{bar:30}] {pos}/{len} keyframes, ETA {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    let progress = |done: usize| bar.set_position(done as u64);
+    let (map, source, non_traversable) = if let Some(run) = &args.run {
+        let trained = trained_network(run, &[])?;
+        let device = trained.config.device()?;
+        let (w, h) = (size.0 as usize, size.1 as usize);
+        let (ph, pw) = (h.div_ceil(32) * 32, w.div_ceil(32) * 32);
+        let max_depth = dataset.spec.camera.max_depth_m as f32;
+        let mut predict = |chunk: &[usize]| -> cotnav_data::error::Result<Vec<Frame>> {
+            let mut cots = Vec::with_capacity(chunk.len());
+            for batch in chunk.chunks(trained.config.optim.batch_size.max(1)) {
+                let samples = batch
+                    .iter()
+                    .map(|&k| sample_of(&dataset, k))
+                    .collect::<cotnav_data::error::Result<Vec<_>>>()?;
+                let padded: Vec<_> = samples
+                    .iter()
+                    .map(|s| fit(s, ph, pw, Some((0, 0))))
+                    .collect();
+                let input = Batch::from_samples(&padded, max_depth, &device);
+                let cot: Tensor<4> = trained.model.cot(input.rgb, input.depth);
+                let values: Vec<f32> = cot.into_data().try_to_vec().expect("float predictions");
+                for (b, sample) in samples.into_iter().enumerate() {
+                    let image = &values[b * ph * pw..(b + 1) * ph * pw];
+                    cots.push(Frame {
+                        cot: (0..h)
+                            .flat_map(|y| image[y * pw..y * pw + w].iter().copied())
+                            .collect(),
+                        depth: sample.depth,
+                    });
+                }
+            }
+            Ok(cots)
+        };
+        let poses: Vec<_> = dataset.keyframes.iter().map(|k| k.world_t_camera).collect();
+        let map = build_map(
+            &dataset.spec.camera,
+            &poses,
+            args.resolution,
+            ceiling_m(&dataset.spec),
+            &mut predict,
+            &progress,
+        )?;
+        (map, format!("run {}", run.display()), 2.0)
+    } else {
+        let dir = match (&args.labels, args.gt) {
+            (Some(set), _) => cotnav_data::samples::label_set_dir(&dataset, set)?,
+            (None, true) => dataset.root.join(cotnav_data::dataset::files::GT),
+            (None, false) => bail!("give one of --run DIR, --labels SET or --gt"),
+        };
+        if !dir.is_dir() {
+            bail!(
+                "{}: no such folder (--gt needs a synthetic world)",
+                dir.display()
+            );
+        }
+        let map = map_from_pngs(&dataset, &dir, args.resolution, &progress)?;
+        let source = match &args.labels {
+            Some(set) => format!("labels/{set}"),
+            None => "gt".into(),
+        };
+        (map, source, non_traversable_cot(&dir))
+    };
+    bar.finish_and_clear();
+    let world = dataset.root.join("world");
+    let truth = if world.join("cot.npy").is_file() {
+        let raster = read(&world)?;
+        ((raster.resolution - args.resolution).abs() < 1e-9).then(|| accuracy(&map, &raster))
+    } else {
+        None
+    };
+    let info = write(
+        &args.out,
+        &map,
+        &source,
+        dataset.keyframes.len(),
+        non_traversable,
+        truth,
+    )?;
+    let against = truth.map_or(String::new(), |t| {
+        format!(
+            "; against the true raster: MAE {:.4} over {} cells ({:.1} % of the world), {:.1} % within 0.1",
+            t.mae, t.compared_cells, t.coverage_pct, t.within_0_1_pct
+        )
+    });
+    println!(
+        "wrote {}: {} x {} cells of {} m from {} ({} keyframes), {} observed{against}",
+        args.out.display(),
+        info.cols,
+        info.rows,
+        info.resolution_m,
+        source,
+        info.keyframes,
+        info.observed_cells
+    );
+    Ok(())
+}
+
+/// Keyframe `k`'s RGB ([0, 1]) and metric depth, without labels.
+fn sample_of(dataset: &Dataset, k: usize) -> cotnav_data::error::Result<Sample> {
+    let keyframe = &dataset.keyframes[k];
+    let rgb = dataset.read_rgb(keyframe)?;
+    let depth = dataset.read_depth(keyframe)?;
+    let camera = &dataset.spec.camera;
+    Ok(Sample {
+        width: rgb.width() as usize,
+        height: rgb.height() as usize,
+        rgb: rgb.as_raw().iter().map(|&v| v as f32 / 255.0).collect(),
+        depth: depth
+            .as_raw()
+            .iter()
+            .map(|&v| camera.depth_m(v).unwrap_or(0.0) as f32)
+            .collect(),
+        label: vec![0.0; depth.as_raw().len()],
+    })
+}
+
+/// The non-traversable COT of a label set (its stats.json params), else 2.0.
+fn non_traversable_cot(dir: &Path) -> f64 {
+    std::fs::read(dir.join("stats.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+        .and_then(|v| v["params"]["non_traversable_cot"].as_f64())
+        .unwrap_or(2.0)
+}
+
+/// Parses "x,y" in metres.
+pub fn point(text: &str) -> Result<(f64, f64)> {
+    let parse = |s: &str| s.trim().parse::<f64>().ok().filter(|v| v.is_finite());
+    let (x, y) = text
+        .split_once(',')
+        .and_then(|(x, y)| Some((parse(x)?, parse(y)?)))
+        .with_context(|| format!("`{text}`: expected x,y in metres"))?;
+    Ok((x, y))
+}
