@@ -205,9 +205,12 @@ pub fn search(
     let mut open = BinaryHeap::new();
     let (s, t) = (index(start), index(goal));
     g[s] = 0.0;
-    open.push(Reverse((h(start).to_bits(), s as u32)));
-    while let Some(Reverse((_, k))) = open.pop() {
-        let k = k as usize;
+    // Heap entries pack f (as f32 bits, which order like the non-negative floats) above the
+    // cell index in one u64: half the memory traffic of (f64, u32) pairs.
+    let entry = |f: f64, k: usize| Reverse(((f as f32).to_bits() as u64) << 32 | k as u64);
+    open.push(entry(h(start), s));
+    while let Some(Reverse(packed)) = open.pop() {
+        let k = (packed & 0xffff_ffff) as usize;
         if closed[k] {
             continue;
         }
@@ -230,7 +233,7 @@ pub fn search(
                 g[m] = next;
                 parent[m] = k as u32;
                 let f = next + h((nc as usize, nr as usize));
-                open.push(Reverse((f.to_bits(), m as u32)));
+                open.push(entry(f, m));
             }
         }
     }
@@ -306,9 +309,14 @@ pub fn plan(
             None => ", unobserved cells blocked (give --unknown-cost to cross them)".into(),
         },
     };
-    let energy = search(&grid, s, t, Objective::Energy, true).ok_or_else(unreachable)?;
-    let shortest = search(&grid, s, t, Objective::Distance, true).ok_or_else(unreachable)?;
-    Ok((energy, shortest))
+    let (energy, shortest) = rayon::join(
+        || search(&grid, s, t, Objective::Energy, true),
+        || search(&grid, s, t, Objective::Distance, true),
+    );
+    Ok((
+        energy.ok_or_else(unreachable)?,
+        shortest.ok_or_else(unreachable)?,
+    ))
 }
 
 #[cfg(test)]

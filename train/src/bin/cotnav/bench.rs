@@ -57,6 +57,22 @@ pub enum Bench {
         #[arg(long)]
         no_pytorch: bool,
     },
+    /// Keyframes/s of mapping at 640x480: projection and merge, with PNG decoding, with the tiny
+    /// U-Net's inference.
+    Map {
+        /// Keyframes mapped without the model.
+        #[arg(long, default_value_t = 200)]
+        frames: usize,
+        /// Keyframes mapped with the model's inference (0: skip).
+        #[arg(long, default_value_t = 4)]
+        model_frames: usize,
+    },
+    /// Time of planning (energy-optimal and shortest path) across a map of SIZE x SIZE cells.
+    Plan {
+        /// Map side in cells.
+        #[arg(long, default_value_t = 2000)]
+        size: usize,
+    },
     /// Keyframes/s of `cotnav label` on a dataset (default: a fresh synthetic paper world).
     Label {
         /// Label set to time.
@@ -103,6 +119,11 @@ pub fn run(bench: Bench) -> Result<()> {
             );
             Ok(())
         }
+        Bench::Map {
+            frames,
+            model_frames,
+        } => crate::bench_map::map(frames, model_frames),
+        Bench::Plan { size } => crate::bench_map::plan_time(size),
         Bench::Model { runs, batch } => {
             let device = burn::tensor::Device::default();
             let threads = std::env::var("OMP_NUM_THREADS")
