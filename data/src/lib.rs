@@ -13,6 +13,7 @@ pub mod dataset;
 pub mod error;
 pub mod fusion;
 pub mod images;
+pub mod ingest;
 pub mod keyframe;
 pub mod labels;
 pub mod masks;

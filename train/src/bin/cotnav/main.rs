@@ -9,6 +9,7 @@ mod check;
 mod confidence;
 mod eval;
 mod export;
+mod ingest;
 mod label;
 mod map;
 mod models;
@@ -34,6 +35,9 @@ enum Command {
     Synth(synth::Args),
     /// Validate a dataset folder and list every problem.
     Check(check::Args),
+    /// Ingest a recording (ROS1 bag) into a dataset folder.
+    #[command(subcommand)]
+    Ingest(ingest::Ingest),
     /// Generate self-supervised COT labels (SL, SL-SAM, UN-SAM).
     Label(label::Args),
     /// Extend SL-SAM with the autoencoder's confidence: the C-SAM labels.
@@ -60,6 +64,7 @@ fn main() {
     let result = match cli.command {
         Command::Synth(args) => synth::run(args),
         Command::Check(args) => check::run(args),
+        Command::Ingest(ingest) => ingest::run(ingest),
         Command::Label(args) => label::run(args),
         Command::Confidence(args) => confidence::run(args),
         Command::Ablate(args) => ablate::run(args),

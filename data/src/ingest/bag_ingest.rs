@@ -1,0 +1,496 @@
+//! `cotnav ingest bag`: a ROS1 recording (RGB, depth, camera info, odometry or poses, battery)
+//! into a dataset v1 folder. Two passes over the bag: the first reads stamps, poses, battery and
+//! camera info and picks keyframes (RTAB-Map style: every `keyframe_distance` metres or
+//! `keyframe_angle` degrees of camera motion, with a depth image within `max_gap_s`); the second
+//! decodes only the keyframes' images. The folder is staged and renamed when complete.
+
+use super::bag::Bag;
+use super::ros_msgs::{self, DecodeError};
+use crate::atomic::StagedDir;
+use crate::camera::{Camera, Mounting};
+use crate::dataset::Dataset;
+use crate::error::{DataError, Result};
+use crate::fusion::{keyframe_voxels, CloudFusion};
+use crate::images::{write_gray16, write_rgb, Gray16Image, RgbImage};
+use crate::keyframe::Keyframe;
+use crate::pose::Pose;
+use crate::power::PowerSample;
+use crate::spec::{DatasetSpec, Robot, FORMAT_VERSION};
+use crate::trajectory::TrajectorySample;
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+/// Where the robot's poses come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PoseSource {
+    /// nav_msgs/Odometry or geometry_msgs/PoseStamped messages on a topic (world_T_base).
+    Topic(String),
+    /// A TUM file `timestamp tx ty tz qx qy qz qw` of world_T_base (RTAB-Map's export).
+    Tum(PathBuf),
+}
+
+/// What to read from the bag and how to make keyframes.
+#[derive(Debug, Clone)]
+pub struct BagOptions {
+    /// sensor_msgs/Image, rgb8 or bgr8.
+    pub rgb: String,
+    /// sensor_msgs/Image, 16UC1 (millimetres) or 32FC1 (metres), registered to the RGB.
+    pub depth: String,
+    /// sensor_msgs/CameraInfo of the RGB camera.
+    pub camera_info: String,
+    /// The robot's poses.
+    pub poses: PoseSource,
+    /// sensor_msgs/BatteryState.
+    pub battery: String,
+    /// New keyframe after this much camera travel (m).
+    pub keyframe_distance: f64,
+    /// New keyframe after this much camera rotation (degrees).
+    pub keyframe_angle: f64,
+    /// Largest RGB-to-depth stamp difference (s).
+    pub max_gap_s: f64,
+    /// The camera's optical frame on the base (base_T_camera).
+    pub base_t_camera: Mounting,
+    /// The robot's body for `dataset.toml`.
+    pub robot: Robot,
+    /// Valid depth range (m).
+    pub min_depth_m: f64,
+    /// Valid depth range (m).
+    pub max_depth_m: f64,
+}
+
+/// What an ingest read, kept and skipped.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct IngestSummary {
+    /// Messages per topic read.
+    pub messages: BTreeMap<String, u64>,
+    /// Keyframes written.
+    pub keyframes: usize,
+    /// RGB frames not made keyframes, by reason.
+    pub skipped: BTreeMap<String, u64>,
+    /// Bag size in bytes.
+    pub bytes: u64,
+}
+
+const IMAGE: &str = "sensor_msgs/Image";
+const CAMERA_INFO: &str = "sensor_msgs/CameraInfo";
+const ODOMETRY: &str = "nav_msgs/Odometry";
+const POSE_STAMPED: &str = "geometry_msgs/PoseStamped";
+const BATTERY: &str = "sensor_msgs/BatteryState";
+
+fn decode_error(path: &Path, topic: &str, e: DecodeError) -> DataError {
+    DataError::format(path, format!("topic {topic}"), e.to_string())
+}
+
+/// The pose at `t` interpolated in `trajectory` (sorted), if inside it.
+fn pose_at(trajectory: &[TrajectorySample], t: f64) -> Option<Pose> {
+    let i = trajectory.partition_point(|s| s.timestamp < t);
+    if i == trajectory.len() {
+        return None;
+    }
+    let b = &trajectory[i];
+    if i == 0 {
+        return (b.timestamp == t).then_some(b.world_t_base);
+    }
+    let a = &trajectory[i - 1];
+    let f = (t - a.timestamp) / (b.timestamp - a.timestamp);
+    Some(Pose(a.world_t_base.0.lerp_slerp(&b.world_t_base.0, f)))
+}
+
+fn pose_of(position: [f64; 3], orientation: [f64; 4]) -> Pose {
+    let [x, y, z, w] = orientation;
+    Pose(Isometry3::from_parts(
+        Translation3::new(position[0], position[1], position[2]),
+        UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
+    ))
+}
+
+/// Reads a TUM pose file.
+fn read_tum(path: &Path) -> Result<Vec<TrajectorySample>> {
+    let text = std::fs::read_to_string(path).map_err(|e| DataError::io(path, e))?;
+    let mut samples = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let v: Vec<f64> = line
+            .split_whitespace()
+            .filter_map(|s| s.parse().ok())
+            .collect();
+        if v.len() != 8 || v.iter().any(|x| !x.is_finite()) {
+            return Err(DataError::format(
+                path,
+                format!("line {}", n + 1),
+                "8 numbers: timestamp tx ty tz qx qy qz qw",
+            ));
+        }
+        samples.push(TrajectorySample {
+            timestamp: v[0],
+            world_t_base: pose_of([v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]]),
+        });
+    }
+    Ok(samples)
+}
+
+/// First-pass findings.
+#[derive(Default)]
+struct Scan {
+    rgb_stamps: Vec<f64>,
+    depth_stamps: Vec<f64>,
+    info: Option<ros_msgs::CameraInfoMsg>,
+    trajectory: Vec<TrajectorySample>,
+    power: Vec<PowerSample>,
+}
+
+/// Ingests the bag at `path` into a dataset folder `out` (replacing it only if `replace`).
+pub fn ingest_bag(
+    path: &Path,
+    out: &Path,
+    options: &BagOptions,
+    replace: bool,
+    tick: &dyn Fn(&str),
+) -> Result<IngestSummary> {
+    let bag = Bag::open(path)?;
+    let topics = bag.topics()?;
+    let pose_topic = match &options.poses {
+        PoseSource::Topic(t) => Some(t.clone()),
+        PoseSource::Tum(_) => None,
+    };
+    let mut wanted = vec![
+        (&options.rgb, vec![IMAGE]),
+        (&options.depth, vec![IMAGE]),
+        (&options.camera_info, vec![CAMERA_INFO]),
+        (&options.battery, vec![BATTERY]),
+    ];
+    if let Some(t) = &pose_topic {
+        wanted.push((t, vec![ODOMETRY, POSE_STAMPED]));
+    }
+    for (topic, types) in &wanted {
+        match topics.get(topic.as_str()) {
+            None => {
+                let have: Vec<String> = topics
+                    .iter()
+                    .map(|(t, v)| format!("{t} ({})", v.msgtype))
+                    .collect();
+                return Err(DataError::format(
+                    path,
+                    format!("topic {topic}"),
+                    format!("present in the bag; it has {}", have.join(", ")),
+                ));
+            }
+            Some(found) if !types.contains(&found.msgtype.as_str()) => {
+                return Err(DataError::format(
+                    path,
+                    format!("topic {topic}"),
+                    format!("of type {}, found {}", types.join(" or "), found.msgtype),
+                ));
+            }
+            Some(_) => {}
+        }
+    }
+    let mut summary = IngestSummary {
+        messages: topics
+            .iter()
+            .map(|(t, v)| (t.clone(), v.messages))
+            .collect(),
+        bytes: bag.bytes,
+        ..IngestSummary::default()
+    };
+    tick("scanning");
+    let mut scan = Scan::default();
+    bag.for_each(&mut |topic, msgtype, data| {
+        let fail = |e| decode_error(path, topic, e);
+        if topic == options.rgb {
+            scan.rgb_stamps
+                .push(ros_msgs::image(data).map_err(fail)?.stamp);
+        } else if topic == options.depth {
+            scan.depth_stamps
+                .push(ros_msgs::image(data).map_err(fail)?.stamp);
+        } else if topic == options.camera_info && scan.info.is_none() {
+            scan.info = Some(ros_msgs::camera_info(data).map_err(fail)?);
+        } else if Some(topic) == pose_topic.as_deref() {
+            let msg = if msgtype == ODOMETRY {
+                ros_msgs::odometry(data)
+            } else {
+                ros_msgs::pose_stamped(data)
+            }
+            .map_err(fail)?;
+            scan.trajectory.push(TrajectorySample {
+                timestamp: msg.stamp,
+                world_t_base: pose_of(msg.position, msg.orientation),
+            });
+        } else if topic == options.battery {
+            let msg = ros_msgs::battery_state(data).map_err(fail)?;
+            if msg.voltage.is_finite() && msg.current.is_finite() {
+                scan.power.push(PowerSample {
+                    timestamp: msg.stamp,
+                    voltage_v: msg.voltage as f64,
+                    current_a: msg.current as f64,
+                    speed_mps: None,
+                });
+            }
+        }
+        Ok(())
+    })?;
+    if let PoseSource::Tum(file) = &options.poses {
+        scan.trajectory = read_tum(file)?;
+    }
+    scan.trajectory
+        .sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
+    scan.power
+        .sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
+    let info = scan.info.ok_or_else(|| {
+        DataError::format(
+            path,
+            format!("topic {}", options.camera_info),
+            "at least one CameraInfo message",
+        )
+    })?;
+    let camera = Camera {
+        width: info.width,
+        height: info.height,
+        fx: info.k[0],
+        fy: info.k[4],
+        cx: info.k[2],
+        cy: info.k[5],
+        depth_scale: 0.001,
+        min_depth_m: options.min_depth_m,
+        max_depth_m: options.max_depth_m,
+        base_t_camera: options.base_t_camera,
+    };
+    let mount = camera.base_t_camera.pose();
+    // Keyframe selection over the RGB frames in stamp order.
+    let mut depth_sorted: Vec<(f64, usize)> = scan
+        .depth_stamps
+        .iter()
+        .enumerate()
+        .map(|(i, &t)| (t, i))
+        .collect();
+    depth_sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut order: Vec<usize> = (0..scan.rgb_stamps.len()).collect();
+    order.sort_by(|&a, &b| scan.rgb_stamps[a].total_cmp(&scan.rgb_stamps[b]));
+    let mut chosen: Vec<(usize, usize, f64, Pose)> = Vec::new();
+    let mut skip = |why: &str| *summary.skipped.entry(why.to_string()).or_insert(0) += 1;
+    for i in order {
+        let t = scan.rgb_stamps[i];
+        let j = depth_sorted.partition_point(|d| d.0 < t);
+        let nearest = [j.wrapping_sub(1), j]
+            .into_iter()
+            .filter_map(|k| depth_sorted.get(k))
+            .min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs()));
+        let Some(&(dt, depth_index)) = nearest.filter(|d| (d.0 - t).abs() <= options.max_gap_s)
+        else {
+            skip("no depth image within the gap");
+            continue;
+        };
+        let _ = dt;
+        let Some(base) = pose_at(&scan.trajectory, t) else {
+            skip("outside the pose log");
+            continue;
+        };
+        let pose = base.compose(&mount);
+        if let Some((_, _, _, last)) = chosen.last() {
+            let moved = (pose.translation() - last.translation()).norm();
+            let turned = last.0.rotation.angle_to(&pose.0.rotation).to_degrees();
+            if moved < options.keyframe_distance && turned < options.keyframe_angle {
+                skip("closer than the keyframe distance and angle");
+                continue;
+            }
+        }
+        chosen.push((i, depth_index, t, pose));
+    }
+    if chosen.is_empty() {
+        return Err(DataError::format(
+            path,
+            format!("topics {} and {}", options.rgb, options.depth),
+            "at least one RGB frame with a depth image and a pose",
+        ));
+    }
+    tick("writing keyframes");
+    let staged = StagedDir::create(out, replace)?;
+    let root = staged.path().to_path_buf();
+    for dir in ["rgb", "depth"] {
+        std::fs::create_dir_all(root.join(dir)).map_err(|e| DataError::io(root.join(dir), e))?;
+    }
+    let keyframes: Vec<Keyframe> = chosen
+        .iter()
+        .enumerate()
+        .map(|(n, &(_, _, t, pose))| Keyframe::with_default_paths(n as u32 + 1, t, pose))
+        .collect();
+    let by_rgb: HashMap<usize, usize> = chosen.iter().enumerate().map(|(n, c)| (c.0, n)).collect();
+    let mut by_depth: HashMap<usize, Vec<usize>> = HashMap::new();
+    for (n, c) in chosen.iter().enumerate() {
+        by_depth.entry(c.1).or_default().push(n);
+    }
+    let mut rgb_images: Vec<Option<RgbImage>> = vec![None; chosen.len()];
+    let mut depth_images: Vec<Option<Gray16Image>> = vec![None; chosen.len()];
+    let (mut rgb_seen, mut depth_seen) = (0usize, 0usize);
+    let mut fusion = CloudFusion::new();
+    let mut flush = |n: usize,
+                     rgb: &mut Vec<Option<RgbImage>>,
+                     depth: &mut Vec<Option<Gray16Image>>|
+     -> Result<()> {
+        if let (Some(c), Some(d)) = (rgb[n].as_ref(), depth[n].as_ref()) {
+            let k = &keyframes[n];
+            write_rgb(&root.join(&k.rgb), c)?;
+            write_gray16(&root.join(&k.depth), d)?;
+            fusion.add(&keyframe_voxels(
+                &camera,
+                &k.world_t_camera,
+                d,
+                c,
+                0.05,
+                (camera.width / 160).max(1),
+            ));
+            rgb[n] = None;
+            depth[n] = None;
+        }
+        Ok(())
+    };
+    bag.for_each(&mut |topic, _, data| {
+        let fail = |e| decode_error(path, topic, e);
+        if topic == options.rgb {
+            let index = rgb_seen;
+            rgb_seen += 1;
+            if let Some(&n) = by_rgb.get(&index) {
+                let msg = ros_msgs::image(data).map_err(fail)?;
+                rgb_images[n] = Some(rgb_image(path, topic, &msg, &camera)?);
+                flush(n, &mut rgb_images, &mut depth_images)?;
+            }
+        } else if topic == options.depth {
+            let index = depth_seen;
+            depth_seen += 1;
+            if let Some(ns) = by_depth.get(&index) {
+                let msg = ros_msgs::image(data).map_err(fail)?;
+                let image = depth_image(path, topic, &msg, &camera)?;
+                for &n in ns {
+                    depth_images[n] = Some(image.clone());
+                    flush(n, &mut rgb_images, &mut depth_images)?;
+                }
+            }
+        }
+        Ok(())
+    })?;
+    let dataset = Dataset {
+        root: root.clone(),
+        spec: DatasetSpec {
+            format_version: FORMAT_VERSION,
+            robot: options.robot.clone(),
+            camera: camera.clone(),
+        },
+        keyframes,
+        trajectory: scan.trajectory,
+        power: scan.power,
+    };
+    dataset.write_tables(&root)?;
+    fusion
+        .into_cloud()
+        .write(&root.join(crate::dataset::files::CLOUD))?;
+    summary.keyframes = dataset.keyframes.len();
+    staged.commit()?;
+    Ok(summary)
+}
+
+fn size_error(
+    path: &Path,
+    topic: &str,
+    msg: &ros_msgs::ImageMsg<'_>,
+    camera: &Camera,
+) -> Option<DataError> {
+    (msg.width != camera.width || msg.height != camera.height).then(|| {
+        DataError::format(
+            path,
+            format!("topic {topic}"),
+            format!(
+                "{}x{} images as the camera info says, found {}x{}",
+                camera.width, camera.height, msg.width, msg.height
+            ),
+        )
+    })
+}
+
+/// An rgb8 or bgr8 image as RGB.
+fn rgb_image(
+    path: &Path,
+    topic: &str,
+    msg: &ros_msgs::ImageMsg<'_>,
+    camera: &Camera,
+) -> Result<RgbImage> {
+    if let Some(e) = size_error(path, topic, msg, camera) {
+        return Err(e);
+    }
+    let swap = match msg.encoding {
+        "rgb8" => false,
+        "bgr8" => true,
+        other => {
+            return Err(DataError::format(
+                path,
+                format!("topic {topic}"),
+                format!("rgb8 or bgr8 images, found `{other}`"),
+            ))
+        }
+    };
+    let (w, h, step) = (msg.width as usize, msg.height as usize, msg.step as usize);
+    let mut raw = Vec::with_capacity(w * h * 3);
+    for row in msg.data.chunks(step).take(h) {
+        for px in row[..w * 3].chunks_exact(3) {
+            if swap {
+                raw.extend([px[2], px[1], px[0]]);
+            } else {
+                raw.extend_from_slice(px);
+            }
+        }
+    }
+    Ok(RgbImage::from_raw(msg.width, msg.height, raw).expect("image size"))
+}
+
+/// A 16UC1 (millimetres) or 32FC1 (metres) depth image as cotnav's 16-bit millimetres.
+fn depth_image(
+    path: &Path,
+    topic: &str,
+    msg: &ros_msgs::ImageMsg<'_>,
+    camera: &Camera,
+) -> Result<Gray16Image> {
+    if let Some(e) = size_error(path, topic, msg, camera) {
+        return Err(e);
+    }
+    let (w, h, step) = (msg.width as usize, msg.height as usize, msg.step as usize);
+    let mut raw = Vec::with_capacity(w * h);
+    let read = |b: &[u8]| -> [u8; 4] {
+        let mut a = [0u8; 4];
+        a[..b.len()].copy_from_slice(b);
+        if msg.big_endian {
+            a[..b.len()].reverse();
+        }
+        a
+    };
+    for row in msg.data.chunks(step).take(h) {
+        match msg.encoding {
+            "16UC1" | "mono16" => {
+                for px in row[..w * 2].chunks_exact(2) {
+                    let a = read(px);
+                    raw.push(u16::from_le_bytes([a[0], a[1]]));
+                }
+            }
+            "32FC1" => {
+                for px in row[..w * 4].chunks_exact(4) {
+                    let metres = f32::from_le_bytes(read(px));
+                    raw.push(if metres.is_finite() {
+                        camera.depth_raw(metres as f64)
+                    } else {
+                        0
+                    });
+                }
+            }
+            other => {
+                return Err(DataError::format(
+                    path,
+                    format!("topic {topic}"),
+                    format!("16UC1 or 32FC1 depth, found `{other}`"),
+                ))
+            }
+        }
+    }
+    Ok(Gray16Image::from_raw(msg.width, msg.height, raw).expect("image size"))
+}

@@ -1,0 +1,140 @@
+"""Writes a cotnav dataset v1 folder as a ROS1 bag with the `rosbags` library (noetic typestore).
+
+The independent writer behind the `cotnav ingest bag` tests: every keyframe's RGB (rgb8 or bgr8)
+and depth (16UC1 millimetres or 32FC1 metres) as sensor_msgs/Image, a CameraInfo per frame,
+the trajectory as nav_msgs/Odometry (or geometry_msgs/PoseStamped) and the battery log as
+sensor_msgs/BatteryState.
+
+Usage: dataset_to_bag.py DATASET OUT.bag [--compression none|lz4|bz2] [--rgb-encoding rgb8|bgr8]
+       [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--truncate BYTES] [--unindexed]
+
+--truncate keeps the first BYTES bytes (a copy cut short); --unindexed zeroes the header's
+index_pos, as a recording interrupted before the bag was closed leaves it.
+"""
+
+import argparse
+import csv
+import tomllib
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+from rosbags.rosbag1 import Writer
+from rosbags.typesys import Stores, get_typestore
+
+TS = get_typestore(Stores.ROS1_NOETIC)
+T = TS.types
+
+
+def stamp(t: float):
+    sec = int(t)
+    nsec = int(round((t - sec) * 1e9))
+    if nsec >= 1_000_000_000:
+        sec, nsec = sec + 1, nsec - 1_000_000_000
+    return T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
+
+
+def header(t: float, frame: str):
+    return T["std_msgs/msg/Header"](seq=0, stamp=stamp(t), frame_id=frame)
+
+
+def rows(path: Path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("dataset", type=Path)
+    parser.add_argument("out", type=Path)
+    parser.add_argument("--compression", default="none", choices=["none", "lz4", "bz2"])
+    parser.add_argument("--rgb-encoding", default="rgb8", choices=["rgb8", "bgr8"])
+    parser.add_argument("--depth-encoding", default="16UC1", choices=["16UC1", "32FC1"])
+    parser.add_argument("--poses", default="odometry", choices=["odometry", "pose"])
+    parser.add_argument("--truncate", type=int, default=0)
+    parser.add_argument("--unindexed", action="store_true")
+    args = parser.parse_args()
+    root = args.dataset
+    spec = tomllib.loads((root / "dataset.toml").read_text())
+    cam = spec["camera"]
+    writer = Writer(args.out)
+    if args.compression != "none":
+        writer.set_compression(Writer.CompressionFormat[args.compression.upper()])
+    msgs = []
+    with writer:
+        c_rgb = writer.add_connection("/camera/color/image_raw", "sensor_msgs/msg/Image", typestore=TS)
+        c_depth = writer.add_connection("/camera/depth/image_rect_raw", "sensor_msgs/msg/Image", typestore=TS)
+        c_info = writer.add_connection("/camera/color/camera_info", "sensor_msgs/msg/CameraInfo", typestore=TS)
+        pose_type = "nav_msgs/msg/Odometry" if args.poses == "odometry" else "geometry_msgs/msg/PoseStamped"
+        c_pose = writer.add_connection("/odom", pose_type, typestore=TS)
+        c_battery = writer.add_connection("/battery", "sensor_msgs/msg/BatteryState", typestore=TS)
+        for k in rows(root / "keyframes.csv"):
+            t = float(k["timestamp"])
+            rgb = np.asarray(Image.open(root / k["rgb"]).convert("RGB"))
+            if args.rgb_encoding == "bgr8":
+                rgb = rgb[:, :, ::-1]
+            h, w = rgb.shape[:2]
+            image = T["sensor_msgs/msg/Image"](
+                header=header(t, "camera_color_optical_frame"), height=h, width=w,
+                encoding=args.rgb_encoding, is_bigendian=0, step=3 * w,
+                data=np.ascontiguousarray(rgb).reshape(-1).astype(np.uint8))
+            msgs.append((t, c_rgb, image))
+            raw = np.asarray(Image.open(root / k["depth"])).astype(np.uint16)
+            if args.depth_encoding == "16UC1":
+                data, step = raw.astype("<u2").view(np.uint8).reshape(-1), 2 * w
+            else:
+                metres = raw.astype(np.float32) * np.float32(cam["depth_scale"])
+                data, step = metres.astype("<f4").view(np.uint8).reshape(-1), 4 * w
+            depth = T["sensor_msgs/msg/Image"](
+                header=header(t, "camera_color_optical_frame"), height=h, width=w,
+                encoding=args.depth_encoding, is_bigendian=0, step=step, data=data)
+            msgs.append((t, c_depth, depth))
+            k_matrix = np.array([cam["fx"], 0, cam["cx"], 0, cam["fy"], cam["cy"], 0, 0, 1], dtype=np.float64)
+            info = T["sensor_msgs/msg/CameraInfo"](
+                header=header(t, "camera_color_optical_frame"), height=h, width=w,
+                distortion_model="plumb_bob", D=np.zeros(5), K=k_matrix, R=np.eye(3).reshape(-1),
+                P=np.array([cam["fx"], 0, cam["cx"], 0, 0, cam["fy"], cam["cy"], 0, 0, 0, 1, 0], dtype=np.float64),
+                binning_x=0, binning_y=0,
+                roi=T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
+            msgs.append((t, c_info, info))
+        for r in rows(root / "trajectory.csv"):
+            t = float(r["timestamp"])
+            pose = T["geometry_msgs/msg/Pose"](
+                position=T["geometry_msgs/msg/Point"](x=float(r["tx"]), y=float(r["ty"]), z=float(r["tz"])),
+                orientation=T["geometry_msgs/msg/Quaternion"](x=float(r["qx"]), y=float(r["qy"]), z=float(r["qz"]), w=float(r["qw"])))
+            if args.poses == "odometry":
+                msg = T["nav_msgs/msg/Odometry"](
+                    header=header(t, "odom"), child_frame_id="base_link",
+                    pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
+                    twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                        twist=T["geometry_msgs/msg/Twist"](
+                            linear=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+                            angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)),
+                        covariance=np.zeros(36)))
+            else:
+                msg = T["geometry_msgs/msg/PoseStamped"](header=header(t, "map"), pose=pose)
+            msgs.append((t, c_pose, msg))
+        for r in rows(root / "power.csv"):
+            t = float(r["timestamp"])
+            nan = float("nan")
+            msg = T["sensor_msgs/msg/BatteryState"](
+                header=header(t, "battery"), voltage=float(r["voltage_v"]), temperature=nan,
+                current=float(r["current_a"]), charge=nan, capacity=nan, design_capacity=nan,
+                percentage=nan, power_supply_status=2, power_supply_health=0,
+                power_supply_technology=3, present=True, cell_voltage=np.zeros(0, dtype=np.float32),
+                cell_temperature=np.zeros(0, dtype=np.float32), location="", serial_number="")
+            msgs.append((t, c_battery, msg))
+        msgs.sort(key=lambda m: m[0])
+        for t, conn, msg in msgs:
+            writer.write(conn, int(round(t * 1e9)), TS.serialize_ros1(msg, conn.msgtype))
+    data = bytearray(args.out.read_bytes())
+    if args.unindexed:
+        at = data.index(b"index_pos=") + len(b"index_pos=")
+        data[at : at + 8] = bytes(8)
+    if args.truncate:
+        data = data[: args.truncate]
+    args.out.write_bytes(bytes(data))
+
+
+if __name__ == "__main__":
+    main()

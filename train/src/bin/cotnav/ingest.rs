@@ -1,0 +1,150 @@
+//! `cotnav ingest`: a recording into a dataset v1 folder.
+
+use anyhow::{bail, Context, Result};
+use cotnav_data::camera::Mounting;
+use cotnav_data::ingest::bag_ingest::{ingest_bag, BagOptions, PoseSource};
+use cotnav_data::spec::Robot;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Recording formats.
+#[derive(clap::Subcommand)]
+pub enum Ingest {
+    /// A ROS1 bag (uncompressed, LZ4 or BZ2 chunks).
+    Bag(BagArgs),
+}
+
+/// Arguments of `cotnav ingest bag`.
+#[derive(clap::Args)]
+pub struct BagArgs {
+    /// The bag.
+    bag: PathBuf,
+    /// Output dataset folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// sensor_msgs/Image topic of the colour camera (rgb8 or bgr8).
+    #[arg(long)]
+    rgb: String,
+    /// sensor_msgs/Image topic of the depth registered to it (16UC1 mm or 32FC1 m).
+    #[arg(long)]
+    depth: String,
+    /// sensor_msgs/CameraInfo topic of the colour camera.
+    #[arg(long)]
+    camera_info: String,
+    /// nav_msgs/Odometry or geometry_msgs/PoseStamped topic of the base pose.
+    #[arg(long, required_unless_present = "poses", conflicts_with = "poses")]
+    odom: Option<String>,
+    /// TUM pose file of the base (RTAB-Map export), instead of --odom.
+    #[arg(long)]
+    poses: Option<PathBuf>,
+    /// sensor_msgs/BatteryState topic.
+    #[arg(long)]
+    battery: String,
+    /// The robot's body: a TOML file with a [robot] table (mass_kg, width_m, length_m,
+    /// height_m, base_height_m), as in dataset.toml.
+    #[arg(long)]
+    robot: PathBuf,
+    /// base_T_camera of the optical frame: x,y,z,qx,qy,qz,qw.
+    #[arg(long, allow_hyphen_values = true)]
+    base_frame_offset: String,
+    /// New keyframe after this much camera travel (m).
+    #[arg(long, default_value_t = 0.3)]
+    keyframe_distance: f64,
+    /// New keyframe after this much camera rotation (degrees).
+    #[arg(long, default_value_t = 10.0)]
+    keyframe_angle: f64,
+    /// Largest RGB-to-depth stamp difference (s).
+    #[arg(long, default_value_t = 0.02)]
+    max_gap: f64,
+    /// Valid depth range (m).
+    #[arg(long, default_value_t = 0.3)]
+    min_depth: f64,
+    /// Valid depth range (m).
+    #[arg(long, default_value_t = 10.0)]
+    max_depth: f64,
+    /// Replace an existing output folder.
+    #[arg(long)]
+    force: bool,
+}
+
+fn robot(path: &PathBuf) -> Result<Robot> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot be read", path.display()))?;
+    let value: toml::Value =
+        toml::from_str(&text).with_context(|| format!("{}: not TOML", path.display()))?;
+    let table = value
+        .get("robot")
+        .with_context(|| format!("{}: no [robot] table", path.display()))?;
+    table.clone().try_into().with_context(|| {
+        format!(
+            "{}: [robot] needs mass_kg, width_m, length_m, height_m, base_height_m",
+            path.display()
+        )
+    })
+}
+
+fn mounting(text: &str) -> Result<Mounting> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .ok()
+        .filter(|v: &Vec<f64>| v.len() == 7 && v.iter().all(|x| x.is_finite()))
+        .with_context(|| format!("--base-frame-offset `{text}`: expected x,y,z,qx,qy,qz,qw"))?;
+    let norm = v[3..].iter().map(|q| q * q).sum::<f64>().sqrt();
+    if (norm - 1.0).abs() > 1e-3 {
+        bail!("--base-frame-offset: the quaternion has norm {norm:.4}; expected a unit quaternion");
+    }
+    Ok(Mounting {
+        translation: [v[0], v[1], v[2]],
+        quaternion_xyzw: [v[3], v[4], v[5], v[6]],
+    })
+}
+
+/// Runs `cotnav ingest`.
+pub fn run(ingest: Ingest) -> Result<()> {
+    let Ingest::Bag(args) = ingest;
+    let options = BagOptions {
+        rgb: args.rgb.clone(),
+        depth: args.depth.clone(),
+        camera_info: args.camera_info.clone(),
+        poses: match (&args.odom, &args.poses) {
+            (Some(topic), _) => PoseSource::Topic(topic.clone()),
+            (None, Some(file)) => PoseSource::Tum(file.clone()),
+            (None, None) => bail!("give --odom TOPIC or --poses TUM.txt"),
+        },
+        battery: args.battery.clone(),
+        keyframe_distance: args.keyframe_distance,
+        keyframe_angle: args.keyframe_angle,
+        max_gap_s: args.max_gap,
+        base_t_camera: mounting(&args.base_frame_offset)?,
+        robot: robot(&args.robot)?,
+        min_depth_m: args.min_depth,
+        max_depth_m: args.max_depth,
+    };
+    let bar = ProgressBar::new_spinner().with_style(
+        ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("valid template"),
+    );
+    let started = Instant::now();
+    let summary = ingest_bag(&args.bag, &args.out, &options, args.force, &|stage| {
+        bar.set_message(stage.to_string())
+    })?;
+    bar.finish_and_clear();
+    let seconds = started.elapsed().as_secs_f64();
+    println!(
+        "wrote {}: {} keyframes from {} ({:.1} MB in {seconds:.1} s = {:.1} MB/s)",
+        args.out.display(),
+        summary.keyframes,
+        args.bag.display(),
+        summary.bytes as f64 / 1e6,
+        summary.bytes as f64 / 1e6 / seconds
+    );
+    for (topic, n) in &summary.messages {
+        println!("  read {n} messages on {topic}");
+    }
+    for (why, n) in &summary.skipped {
+        println!("  skipped {n} RGB frames: {why}");
+    }
+    Ok(())
+}
