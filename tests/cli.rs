@@ -1131,7 +1131,7 @@ fn a_bag_written_by_rosbags_ingests_back_to_the_dataset_it_came_from() {
         let done = ingest(&bag, &out, &world, &[]);
         assert!(done.status.success(), "{name}: {}", text(&done));
         assert!(
-            text(&done).contains("read 30 messages on /camera/color/image_raw"),
+            text(&done).contains("read 30 entries of /camera/color/image_raw"),
             "{}",
             text(&done)
         );
@@ -1257,4 +1257,99 @@ fn a_broken_bag_or_a_wrong_topic_is_refused_by_name() {
         text(&missing)
     );
     assert!(!out.exists(), "nothing written on bad input");
+}
+
+#[test]
+fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "6", &[]).status.success());
+    let original = cotnav_data::Dataset::open(&world).unwrap();
+    let tum = dir.path().join("tum");
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/dataset_to_tum.py");
+    let written = std::process::Command::new(python())
+        .arg(script)
+        .arg(&world)
+        .arg(&tum)
+        .output()
+        .unwrap();
+    assert!(written.status.success(), "{}", text(&written));
+    let c = &original.spec.camera;
+    let m = &c.base_t_camera;
+    let offset = format!(
+        "--base-frame-offset={}",
+        m.translation
+            .iter()
+            .chain(&m.quaternion_xyzw)
+            .map(|v| v.to_string())
+            .collect::<Vec<_>>()
+            .join(",")
+    );
+    let intrinsics = format!("{},{},{},{}", c.fx, c.fy, c.cx, c.cy);
+    let out = dir.path().join("back");
+    let done = cotnav(&[
+        "ingest",
+        "tum",
+        tum.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--power",
+        tum.join("power.csv").to_str().unwrap(),
+        "--intrinsics",
+        &intrinsics,
+        "--robot",
+        world.join("dataset.toml").to_str().unwrap(),
+        &offset,
+        "--keyframe-distance",
+        "0",
+        "--keyframe-angle",
+        "0",
+    ]);
+    assert!(done.status.success(), "{}", text(&done));
+    let back = cotnav_data::Dataset::open(&out).unwrap();
+    assert_eq!(back.keyframes.len(), original.keyframes.len());
+    for (k, o) in back.keyframes.iter().zip(&original.keyframes) {
+        assert!((k.timestamp - o.timestamp).abs() < 1e-6);
+        assert!((k.world_t_camera.translation() - o.world_t_camera.translation()).norm() < 1e-6);
+        assert_eq!(back.read_rgb(k).unwrap(), original.read_rgb(o).unwrap());
+        let (d1, d0) = (back.read_depth(k).unwrap(), original.read_depth(o).unwrap());
+        assert!(d1
+            .as_raw()
+            .iter()
+            .zip(d0.as_raw())
+            .all(|(x, y)| x.abs_diff(*y) <= 1));
+    }
+    for (s, o) in back.trajectory.iter().zip(&original.trajectory) {
+        assert!((s.world_t_base.translation() - o.world_t_base.translation()).norm() < 1e-9);
+    }
+    assert_eq!(back.power, original.power);
+    // A NaN in the battery log is refused with its line; nothing is written.
+    let log = std::fs::read_to_string(tum.join("power.csv")).unwrap();
+    let mut lines: Vec<String> = log.lines().map(String::from).collect();
+    let fields: Vec<&str> = lines[3].split(',').collect();
+    lines[3] = format!("{},NaN,{}", fields[0], fields[2..].join(","));
+    std::fs::write(tum.join("power.csv"), lines.join("\n") + "\n").unwrap();
+    let other = dir.path().join("nan");
+    let refused = cotnav(&[
+        "ingest",
+        "tum",
+        tum.to_str().unwrap(),
+        "--out",
+        other.to_str().unwrap(),
+        "--power",
+        tum.join("power.csv").to_str().unwrap(),
+        "--intrinsics",
+        &intrinsics,
+        "--robot",
+        world.join("dataset.toml").to_str().unwrap(),
+        &offset,
+    ]);
+    assert!(!refused.status.success());
+    assert!(
+        text(&refused).contains("power.csv: line 4"),
+        "{}",
+        text(&refused)
+    );
+    assert!(!other.exists());
 }

@@ -5,6 +5,7 @@
 //! decodes only the keyframes' images. The folder is staged and renamed when complete.
 
 use super::bag::Bag;
+use super::keyframes::{pose_of, read_tum, select, KeyframeRules};
 use super::ros_msgs::{self, DecodeError};
 use crate::atomic::StagedDir;
 use crate::camera::{Camera, Mounting};
@@ -13,11 +14,9 @@ use crate::error::{DataError, Result};
 use crate::fusion::{keyframe_voxels, CloudFusion};
 use crate::images::{write_gray16, write_rgb, Gray16Image, RgbImage};
 use crate::keyframe::Keyframe;
-use crate::pose::Pose;
 use crate::power::PowerSample;
 use crate::spec::{DatasetSpec, Robot, FORMAT_VERSION};
 use crate::trajectory::TrajectorySample;
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
@@ -80,57 +79,6 @@ const BATTERY: &str = "sensor_msgs/BatteryState";
 
 fn decode_error(path: &Path, topic: &str, e: DecodeError) -> DataError {
     DataError::format(path, format!("topic {topic}"), e.to_string())
-}
-
-/// The pose at `t` interpolated in `trajectory` (sorted), if inside it.
-fn pose_at(trajectory: &[TrajectorySample], t: f64) -> Option<Pose> {
-    let i = trajectory.partition_point(|s| s.timestamp < t);
-    if i == trajectory.len() {
-        return None;
-    }
-    let b = &trajectory[i];
-    if i == 0 {
-        return (b.timestamp == t).then_some(b.world_t_base);
-    }
-    let a = &trajectory[i - 1];
-    let f = (t - a.timestamp) / (b.timestamp - a.timestamp);
-    Some(Pose(a.world_t_base.0.lerp_slerp(&b.world_t_base.0, f)))
-}
-
-fn pose_of(position: [f64; 3], orientation: [f64; 4]) -> Pose {
-    let [x, y, z, w] = orientation;
-    Pose(Isometry3::from_parts(
-        Translation3::new(position[0], position[1], position[2]),
-        UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
-    ))
-}
-
-/// Reads a TUM pose file.
-fn read_tum(path: &Path) -> Result<Vec<TrajectorySample>> {
-    let text = std::fs::read_to_string(path).map_err(|e| DataError::io(path, e))?;
-    let mut samples = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let v: Vec<f64> = line
-            .split_whitespace()
-            .filter_map(|s| s.parse().ok())
-            .collect();
-        if v.len() != 8 || v.iter().any(|x| !x.is_finite()) {
-            return Err(DataError::format(
-                path,
-                format!("line {}", n + 1),
-                "8 numbers: timestamp tx ty tz qx qy qz qw",
-            ));
-        }
-        samples.push(TrajectorySample {
-            timestamp: v[0],
-            world_t_base: pose_of([v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]]),
-        });
-    }
-    Ok(samples)
 }
 
 /// First-pass findings.
@@ -260,46 +208,19 @@ pub fn ingest_bag(
         base_t_camera: options.base_t_camera,
     };
     let mount = camera.base_t_camera.pose();
-    // Keyframe selection over the RGB frames in stamp order.
-    let mut depth_sorted: Vec<(f64, usize)> = scan
-        .depth_stamps
-        .iter()
-        .enumerate()
-        .map(|(i, &t)| (t, i))
-        .collect();
-    depth_sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut order: Vec<usize> = (0..scan.rgb_stamps.len()).collect();
-    order.sort_by(|&a, &b| scan.rgb_stamps[a].total_cmp(&scan.rgb_stamps[b]));
-    let mut chosen: Vec<(usize, usize, f64, Pose)> = Vec::new();
-    let mut skip = |why: &str| *summary.skipped.entry(why.to_string()).or_insert(0) += 1;
-    for i in order {
-        let t = scan.rgb_stamps[i];
-        let j = depth_sorted.partition_point(|d| d.0 < t);
-        let nearest = [j.wrapping_sub(1), j]
-            .into_iter()
-            .filter_map(|k| depth_sorted.get(k))
-            .min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs()));
-        let Some(&(dt, depth_index)) = nearest.filter(|d| (d.0 - t).abs() <= options.max_gap_s)
-        else {
-            skip("no depth image within the gap");
-            continue;
-        };
-        let _ = dt;
-        let Some(base) = pose_at(&scan.trajectory, t) else {
-            skip("outside the pose log");
-            continue;
-        };
-        let pose = base.compose(&mount);
-        if let Some((_, _, _, last)) = chosen.last() {
-            let moved = (pose.translation() - last.translation()).norm();
-            let turned = last.0.rotation.angle_to(&pose.0.rotation).to_degrees();
-            if moved < options.keyframe_distance && turned < options.keyframe_angle {
-                skip("closer than the keyframe distance and angle");
-                continue;
-            }
-        }
-        chosen.push((i, depth_index, t, pose));
-    }
+    let rules = KeyframeRules {
+        distance_m: options.keyframe_distance,
+        angle_deg: options.keyframe_angle,
+        max_gap_s: options.max_gap_s,
+    };
+    let (chosen, skipped) = select(
+        &scan.rgb_stamps,
+        &scan.depth_stamps,
+        &scan.trajectory,
+        &mount,
+        &rules,
+    );
+    summary.skipped = skipped;
     if chosen.is_empty() {
         return Err(DataError::format(
             path,
@@ -316,12 +237,13 @@ pub fn ingest_bag(
     let keyframes: Vec<Keyframe> = chosen
         .iter()
         .enumerate()
-        .map(|(n, &(_, _, t, pose))| Keyframe::with_default_paths(n as u32 + 1, t, pose))
+        .map(|(n, c)| Keyframe::with_default_paths(n as u32 + 1, c.stamp, c.pose))
         .collect();
-    let by_rgb: HashMap<usize, usize> = chosen.iter().enumerate().map(|(n, c)| (c.0, n)).collect();
+    let by_rgb: HashMap<usize, usize> =
+        chosen.iter().enumerate().map(|(n, c)| (c.rgb, n)).collect();
     let mut by_depth: HashMap<usize, Vec<usize>> = HashMap::new();
     for (n, c) in chosen.iter().enumerate() {
-        by_depth.entry(c.1).or_default().push(n);
+        by_depth.entry(c.depth).or_default().push(n);
     }
     let mut rgb_images: Vec<Option<RgbImage>> = vec![None; chosen.len()];
     let mut depth_images: Vec<Option<Gray16Image>> = vec![None; chosen.len()];

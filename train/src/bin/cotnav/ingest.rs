@@ -3,6 +3,8 @@
 use anyhow::{bail, Context, Result};
 use cotnav_data::camera::Mounting;
 use cotnav_data::ingest::bag_ingest::{ingest_bag, BagOptions, PoseSource};
+use cotnav_data::ingest::keyframes::KeyframeRules;
+use cotnav_data::ingest::tum::{ingest_tum, TumOptions};
 use cotnav_data::spec::Robot;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
@@ -13,6 +15,51 @@ use std::time::Instant;
 pub enum Ingest {
     /// A ROS1 bag (uncompressed, LZ4 or BZ2 chunks).
     Bag(BagArgs),
+    /// A TUM RGB-D folder (rgb.txt, depth.txt, groundtruth.txt) plus a battery CSV.
+    Tum(TumArgs),
+}
+
+/// Arguments of `cotnav ingest tum`.
+#[derive(clap::Args)]
+pub struct TumArgs {
+    /// The TUM folder.
+    dir: PathBuf,
+    /// Output dataset folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Battery log CSV: timestamp,voltage_v,current_a[,speed_mps].
+    #[arg(long)]
+    power: PathBuf,
+    /// fx,fy,cx,cy of the images (default: the TUM benchmark's ROS default).
+    #[arg(long, default_value = "525,525,319.5,239.5")]
+    intrinsics: String,
+    /// Depth PNG units per metre.
+    #[arg(long, default_value_t = cotnav_data::ingest::tum::TUM_DEPTH_FACTOR)]
+    depth_factor: f64,
+    /// The robot's body: a TOML file with a [robot] table, as in dataset.toml.
+    #[arg(long)]
+    robot: PathBuf,
+    /// base_T_camera of the optical frame: x,y,z,qx,qy,qz,qw.
+    #[arg(long, allow_hyphen_values = true)]
+    base_frame_offset: String,
+    /// New keyframe after this much camera travel (m).
+    #[arg(long, default_value_t = 0.3)]
+    keyframe_distance: f64,
+    /// New keyframe after this much camera rotation (degrees).
+    #[arg(long, default_value_t = 10.0)]
+    keyframe_angle: f64,
+    /// Largest RGB-to-depth stamp difference (s).
+    #[arg(long, default_value_t = 0.02)]
+    max_gap: f64,
+    /// Valid depth range (m).
+    #[arg(long, default_value_t = 0.3)]
+    min_depth: f64,
+    /// Valid depth range (m).
+    #[arg(long, default_value_t = 10.0)]
+    max_depth: f64,
+    /// Replace an existing output folder.
+    #[arg(long)]
+    force: bool,
 }
 
 /// Arguments of `cotnav ingest bag`.
@@ -104,7 +151,56 @@ fn mounting(text: &str) -> Result<Mounting> {
 
 /// Runs `cotnav ingest`.
 pub fn run(ingest: Ingest) -> Result<()> {
-    let Ingest::Bag(args) = ingest;
+    match ingest {
+        Ingest::Bag(args) => bag(args),
+        Ingest::Tum(args) => tum(args),
+    }
+}
+
+fn tum(args: TumArgs) -> Result<()> {
+    let numbers: Vec<f64> = args
+        .intrinsics
+        .split(',')
+        .map(|s| s.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .ok()
+        .filter(|v: &Vec<f64>| v.len() == 4 && v.iter().all(|x| x.is_finite() && *x > 0.0))
+        .with_context(|| format!("--intrinsics `{}`: expected fx,fy,cx,cy", args.intrinsics))?;
+    let options = TumOptions {
+        power: args.power.clone(),
+        intrinsics: [numbers[0], numbers[1], numbers[2], numbers[3]],
+        depth_factor: args.depth_factor,
+        base_t_camera: mounting(&args.base_frame_offset)?,
+        robot: robot(&args.robot)?,
+        rules: KeyframeRules {
+            distance_m: args.keyframe_distance,
+            angle_deg: args.keyframe_angle,
+            max_gap_s: args.max_gap,
+        },
+        min_depth_m: args.min_depth,
+        max_depth_m: args.max_depth,
+    };
+    let summary = ingest_tum(&args.dir, &args.out, &options, args.force)?;
+    println!(
+        "wrote {}: {} keyframes from {}",
+        args.out.display(),
+        summary.keyframes,
+        args.dir.display()
+    );
+    report(&summary);
+    Ok(())
+}
+
+fn report(summary: &cotnav_data::ingest::bag_ingest::IngestSummary) {
+    for (source, n) in &summary.messages {
+        println!("  read {n} entries of {source}");
+    }
+    for (why, n) in &summary.skipped {
+        println!("  skipped {n} RGB frames: {why}");
+    }
+}
+
+fn bag(args: BagArgs) -> Result<()> {
     let options = BagOptions {
         rgb: args.rgb.clone(),
         depth: args.depth.clone(),
@@ -140,11 +236,6 @@ pub fn run(ingest: Ingest) -> Result<()> {
         summary.bytes as f64 / 1e6,
         summary.bytes as f64 / 1e6 / seconds
     );
-    for (topic, n) in &summary.messages {
-        println!("  read {n} messages on {topic}");
-    }
-    for (why, n) in &summary.skipped {
-        println!("  skipped {n} RGB frames: {why}");
-    }
+    report(&summary);
     Ok(())
 }
