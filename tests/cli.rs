@@ -1074,10 +1074,12 @@ fn ingest(bag: &Path, out: &Path, dataset: &Path, extra: &[&str]) -> Output {
         ("--odom", "/odom"),
         ("--battery", "/battery"),
     ];
-    // `extra` pairs replace a topic of the same flag.
+    // `extra` pairs replace a topic of the same flag; other pairs are passed on.
+    let mut passed = Vec::new();
     for pair in extra.chunks(2) {
-        if let Some(t) = topics.iter_mut().find(|t| t.0 == pair[0]) {
-            t.1 = pair[1];
+        match topics.iter_mut().find(|t| t.0 == pair[0]) {
+            Some(t) => t.1 = pair[1],
+            None => passed.extend_from_slice(pair),
         }
     }
     let mut args = vec![
@@ -1099,6 +1101,7 @@ fn ingest(bag: &Path, out: &Path, dataset: &Path, extra: &[&str]) -> Output {
         "--keyframe-angle",
         "0",
     ]);
+    args.extend(passed);
     cotnav(&args)
 }
 
@@ -1193,6 +1196,21 @@ fn a_bag_written_by_rosbags_ingests_back_to_the_dataset_it_came_from() {
             );
         }
     }
+    // A given cloud is taken as it is.
+    let with_cloud = dir.path().join("with-cloud");
+    let cloud = world.join("cloud.ply");
+    let done = ingest(
+        &dir.path().join("plain.bag"),
+        &with_cloud,
+        &world,
+        &["--cloud", cloud.to_str().unwrap()],
+    );
+    assert!(done.status.success(), "{}", text(&done));
+    let read = |p: &Path| cotnav_data::cloud::PointCloud::read(p).unwrap();
+    assert!(
+        read(&with_cloud.join("cloud.ply")) == read(&cloud),
+        "the given cloud is kept"
+    );
     // The SL labels of the ingested dataset equal the original's.
     let plain = dir.path().join("plain");
     for root in [&world, &plain] {

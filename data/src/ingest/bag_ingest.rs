@@ -9,6 +9,7 @@ use super::keyframes::{pose_of, read_tum, select, KeyframeRules};
 use super::ros_msgs::{self, DecodeError};
 use crate::atomic::StagedDir;
 use crate::camera::{Camera, Mounting};
+use crate::cloud::PointCloud;
 use crate::dataset::Dataset;
 use crate::error::{DataError, Result};
 use crate::fusion::{keyframe_voxels, CloudFusion};
@@ -56,6 +57,9 @@ pub struct BagOptions {
     pub min_depth_m: f64,
     /// Valid depth range (m).
     pub max_depth_m: f64,
+    /// A world-frame cloud (PLY, RTAB-Map's export) to use instead of fusing the keyframes'
+    /// depth.
+    pub cloud: Option<PathBuf>,
 }
 
 /// What an ingest read, kept and skipped.
@@ -306,9 +310,11 @@ pub fn ingest_bag(
         power: scan.power,
     };
     dataset.write_tables(&root)?;
-    fusion
-        .into_cloud()
-        .write(&root.join(crate::dataset::files::CLOUD))?;
+    let cloud = match &options.cloud {
+        Some(file) => PointCloud::read(file)?,
+        None => fusion.into_cloud(),
+    };
+    cloud.write(&root.join(crate::dataset::files::CLOUD))?;
     summary.keyframes = dataset.keyframes.len();
     staged.commit()?;
     Ok(summary)

@@ -73,6 +73,17 @@ pub enum Bench {
         #[arg(long, default_value_t = 2000)]
         size: usize,
     },
+    /// MB/s of `cotnav ingest bag` on a bag of 640x480 images: a synthetic paper world of
+    /// `--frames` keyframes written as a bag by scripts/reference/dataset_to_bag.py (rosbags; not
+    /// timed), then ingested.
+    Ingest {
+        /// Keyframes of the generated world.
+        #[arg(long, default_value_t = 60)]
+        frames: usize,
+        /// Chunk compression of the bag: none, lz4 or bz2.
+        #[arg(long, default_value = "none")]
+        compression: String,
+    },
     /// Keyframes/s of `cotnav label` on a dataset (default: a fresh synthetic paper world).
     Label {
         /// Label set to time.
@@ -124,6 +135,10 @@ pub fn run(bench: Bench) -> Result<()> {
             model_frames,
         } => crate::bench_map::map(frames, model_frames),
         Bench::Plan { size } => crate::bench_map::plan_time(size),
+        Bench::Ingest {
+            frames,
+            compression,
+        } => ingest(frames, &compression),
         Bench::Model { runs, batch } => {
             let device = burn::tensor::Device::default();
             let threads = std::env::var("OMP_NUM_THREADS")
@@ -287,4 +302,61 @@ fn model_runs(
             autoencoder(NestedAutoencoderConfig::paper(), 480, 640),
         ),
     ]
+}
+
+/// `cotnav bench ingest`.
+fn ingest(frames: usize, compression: &str) -> Result<()> {
+    use cotnav_data::ingest::bag_ingest::{ingest_bag, BagOptions, PoseSource};
+    let dir = tempfile::tempdir()?;
+    let world = dir.path().join("world");
+    let config = crate::synth::config(Preset::Paper, 1, Some(frames));
+    crate::synth::generate(&config, &world, None, true)?;
+    let bag = dir.path().join("bench.bag");
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scripts/reference/dataset_to_bag.py");
+    let python = cotnav_export::verify::python();
+    let made = std::process::Command::new(&python)
+        .arg(&script)
+        .arg(&world)
+        .arg(&bag)
+        .args(["--compression", compression])
+        .output()?;
+    if !made.status.success() {
+        anyhow::bail!(
+            "{} {}: {} (run scripts/setup-python.sh for rosbags)",
+            python.display(),
+            script.display(),
+            String::from_utf8_lossy(&made.stderr).trim()
+        );
+    }
+    let dataset = Dataset::open(&world)?;
+    let options = BagOptions {
+        rgb: "/camera/color/image_raw".into(),
+        depth: "/camera/depth/image_rect_raw".into(),
+        camera_info: "/camera/color/camera_info".into(),
+        poses: PoseSource::Topic("/odom".into()),
+        battery: "/battery".into(),
+        keyframe_distance: 0.0,
+        keyframe_angle: 0.0,
+        max_gap_s: 0.02,
+        base_t_camera: dataset.spec.camera.base_t_camera,
+        robot: dataset.spec.robot.clone(),
+        min_depth_m: dataset.spec.camera.min_depth_m,
+        max_depth_m: dataset.spec.camera.max_depth_m,
+        cloud: None,
+    };
+    let started = Instant::now();
+    let summary = ingest_bag(&bag, &dir.path().join("ingested"), &options, false, &|_| {})?;
+    let seconds = started.elapsed().as_secs_f64();
+    println!(
+        "ingest bag ({compression}), {}x{}: {:.1} MB, {} keyframes in {seconds:.2} s = {:.1} MB/s ({:.1} keyframes/s; PNG encoding included, {} threads)",
+        dataset.spec.camera.width,
+        dataset.spec.camera.height,
+        summary.bytes as f64 / 1e6,
+        summary.keyframes,
+        summary.bytes as f64 / 1e6 / seconds,
+        summary.keyframes as f64 / seconds,
+        rayon::current_num_threads()
+    );
+    Ok(())
 }

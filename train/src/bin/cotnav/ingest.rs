@@ -110,6 +110,9 @@ pub struct BagArgs {
     /// Valid depth range (m).
     #[arg(long, default_value_t = 10.0)]
     max_depth: f64,
+    /// A world-frame cloud (PLY, e.g. RTAB-Map's export) instead of one fused from the depth.
+    #[arg(long)]
+    cloud: Option<PathBuf>,
     /// Replace an existing output folder.
     #[arg(long)]
     force: bool,
@@ -218,6 +221,7 @@ fn bag(args: BagArgs) -> Result<()> {
         robot: robot(&args.robot)?,
         min_depth_m: args.min_depth,
         max_depth_m: args.max_depth,
+        cloud: args.cloud.clone(),
     };
     let bar = ProgressBar::new_spinner().with_style(
         ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("valid template"),
