@@ -1196,6 +1196,20 @@ fn a_bag_written_by_rosbags_ingests_back_to_the_dataset_it_came_from() {
             );
         }
     }
+    // The wheel speed topic fills power.csv's speed_mps with the logged speeds.
+    let with_speed = dir.path().join("with-speed");
+    let done = ingest(
+        &dir.path().join("plain.bag"),
+        &with_speed,
+        &world,
+        &["--speed", "/wheel_speed"],
+    );
+    assert!(done.status.success(), "{}", text(&done));
+    let power = cotnav_data::Dataset::open(&with_speed).unwrap().power;
+    assert!(original.power.iter().any(|p| p.speed_mps.unwrap() > 0.1));
+    for (p, o) in power.iter().zip(&original.power) {
+        assert!((p.speed_mps.unwrap() - o.speed_mps.unwrap()).abs() < 1e-9);
+    }
     // A given cloud is taken as it is.
     let with_cloud = dir.path().join("with-cloud");
     let cloud = world.join("cloud.ply");

@@ -2,8 +2,8 @@
 
 The independent writer behind the `cotnav ingest bag` tests: every keyframe's RGB (rgb8 or bgr8)
 and depth (16UC1 millimetres or 32FC1 metres) as sensor_msgs/Image, a CameraInfo per frame,
-the trajectory as nav_msgs/Odometry (or geometry_msgs/PoseStamped) and the battery log as
-sensor_msgs/BatteryState.
+the trajectory as nav_msgs/Odometry (or geometry_msgs/PoseStamped), the battery log as
+sensor_msgs/BatteryState and its speed_mps as geometry_msgs/TwistStamped on /wheel_speed.
 
 Usage: dataset_to_bag.py DATASET OUT.bag [--compression none|lz4|bz2] [--rgb-encoding rgb8|bgr8]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--truncate BYTES] [--unindexed]
@@ -68,6 +68,7 @@ def main() -> None:
         pose_type = "nav_msgs/msg/Odometry" if args.poses == "odometry" else "geometry_msgs/msg/PoseStamped"
         c_pose = writer.add_connection("/odom", pose_type, typestore=TS)
         c_battery = writer.add_connection("/battery", "sensor_msgs/msg/BatteryState", typestore=TS)
+        c_speed = writer.add_connection("/wheel_speed", "geometry_msgs/msg/TwistStamped", typestore=TS)
         for k in rows(root / "keyframes.csv"):
             t = float(k["timestamp"])
             rgb = np.asarray(Image.open(root / k["rgb"]).convert("RGB"))
@@ -124,6 +125,13 @@ def main() -> None:
                 power_supply_technology=3, present=True, cell_voltage=np.zeros(0, dtype=np.float32),
                 cell_temperature=np.zeros(0, dtype=np.float32), location="", serial_number="")
             msgs.append((t, c_battery, msg))
+            if r.get("speed_mps"):
+                twist = T["geometry_msgs/msg/TwistStamped"](
+                    header=header(t, "base_link"),
+                    twist=T["geometry_msgs/msg/Twist"](
+                        linear=T["geometry_msgs/msg/Vector3"](x=float(r["speed_mps"]), y=0.0, z=0.0),
+                        angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)))
+                msgs.append((t, c_speed, twist))
         msgs.sort(key=lambda m: m[0])
         for t, conn, msg in msgs:
             writer.write(conn, int(round(t * 1e9)), TS.serialize_ros1(msg, conn.msgtype))

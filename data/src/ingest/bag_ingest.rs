@@ -43,6 +43,9 @@ pub struct BagOptions {
     pub poses: PoseSource,
     /// sensor_msgs/BatteryState.
     pub battery: String,
+    /// Speed over ground for power.csv's speed_mps: nav_msgs/Odometry (its twist) or
+    /// geometry_msgs/TwistStamped, interpolated to the battery stamps.
+    pub speed: Option<String>,
     /// New keyframe after this much camera travel (m).
     pub keyframe_distance: f64,
     /// New keyframe after this much camera rotation (degrees).
@@ -80,6 +83,7 @@ const CAMERA_INFO: &str = "sensor_msgs/CameraInfo";
 const ODOMETRY: &str = "nav_msgs/Odometry";
 const POSE_STAMPED: &str = "geometry_msgs/PoseStamped";
 const BATTERY: &str = "sensor_msgs/BatteryState";
+const TWIST_STAMPED: &str = "geometry_msgs/TwistStamped";
 
 fn decode_error(path: &Path, topic: &str, e: DecodeError) -> DataError {
     DataError::format(path, format!("topic {topic}"), e.to_string())
@@ -93,6 +97,7 @@ struct Scan {
     info: Option<ros_msgs::CameraInfoMsg>,
     trajectory: Vec<TrajectorySample>,
     power: Vec<PowerSample>,
+    speeds: Vec<(f64, f64)>,
 }
 
 /// Ingests the bag at `path` into a dataset folder `out` (replacing it only if `replace`).
@@ -117,6 +122,9 @@ pub fn ingest_bag(
     ];
     if let Some(t) = &pose_topic {
         wanted.push((t, vec![ODOMETRY, POSE_STAMPED]));
+    }
+    if let Some(t) = &options.speed {
+        wanted.push((t, vec![ODOMETRY, TWIST_STAMPED]));
     }
     for (topic, types) in &wanted {
         match topics.get(topic.as_str()) {
@@ -172,7 +180,17 @@ pub fn ingest_bag(
                 timestamp: msg.stamp,
                 world_t_base: pose_of(msg.position, msg.orientation),
             });
-        } else if topic == options.battery {
+        }
+        if Some(topic) == options.speed.as_deref() {
+            let msg = if msgtype == ODOMETRY {
+                ros_msgs::odometry_speed(data)
+            } else {
+                ros_msgs::twist_speed(data)
+            }
+            .map_err(fail)?;
+            scan.speeds.push((msg.stamp, msg.speed));
+        }
+        if topic == options.battery {
             let msg = ros_msgs::battery_state(data).map_err(fail)?;
             if msg.voltage.is_finite() && msg.current.is_finite() {
                 scan.power.push(PowerSample {
@@ -192,6 +210,19 @@ pub fn ingest_bag(
         .sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
     scan.power
         .sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
+    if let Some(topic) = &options.speed {
+        scan.speeds.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if scan.speeds.is_empty() {
+            return Err(DataError::format(
+                path,
+                format!("topic {topic}"),
+                "at least one speed message",
+            ));
+        }
+        for p in &mut scan.power {
+            p.speed_mps = Some(speed_at(&scan.speeds, p.timestamp));
+        }
+    }
     let info = scan.info.ok_or_else(|| {
         DataError::format(
             path,
@@ -318,6 +349,17 @@ pub fn ingest_bag(
     summary.keyframes = dataset.keyframes.len();
     staged.commit()?;
     Ok(summary)
+}
+
+/// The speed at `t`, linearly interpolated in `speeds` (sorted, not empty), held at the ends.
+fn speed_at(speeds: &[(f64, f64)], t: f64) -> f64 {
+    let i = speeds.partition_point(|s| s.0 < t);
+    match (i.checked_sub(1).map(|j| speeds[j]), speeds.get(i)) {
+        (Some(a), Some(b)) if b.0 > a.0 => a.1 + (b.1 - a.1) * (t - a.0) / (b.0 - a.0),
+        (_, Some(b)) => b.1,
+        (Some(a), None) => a.1,
+        (None, None) => 0.0,
+    }
 }
 
 fn size_error(

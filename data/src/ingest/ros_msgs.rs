@@ -227,6 +227,39 @@ pub fn pose_stamped(data: &[u8]) -> Result<PoseMsg, DecodeError> {
     })
 }
 
+/// A stamped speed over ground: the norm of a twist's linear velocity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeedMsg {
+    /// header.stamp, seconds.
+    pub stamp: f64,
+    /// |linear velocity|, m/s.
+    pub speed: f64,
+}
+
+fn speed_of(stamp: f64, linear: [f64; 3]) -> SpeedMsg {
+    SpeedMsg {
+        stamp,
+        speed: linear.iter().map(|v| v * v).sum::<f64>().sqrt(),
+    }
+}
+
+/// The speed of nav_msgs/Odometry's twist.twist.linear (wheel odometry).
+pub fn odometry_speed(data: &[u8]) -> Result<SpeedMsg, DecodeError> {
+    let mut f = Fields::new(data, "nav_msgs/Odometry");
+    let stamp = f.header()?;
+    f.string("child_frame_id")?;
+    f.pose()?;
+    f.f64s::<36>("pose.covariance")?;
+    Ok(speed_of(stamp, f.f64s::<3>("twist.twist.linear")?))
+}
+
+/// The speed of geometry_msgs/TwistStamped's twist.linear.
+pub fn twist_speed(data: &[u8]) -> Result<SpeedMsg, DecodeError> {
+    let mut f = Fields::new(data, "geometry_msgs/TwistStamped");
+    let stamp = f.header()?;
+    Ok(speed_of(stamp, f.f64s::<3>("twist.linear")?))
+}
+
 /// What cotnav takes of sensor_msgs/BatteryState (noetic): voltage and current.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BatteryMsg {

@@ -336,6 +336,7 @@ fn ingest(frames: usize, compression: &str) -> Result<()> {
         camera_info: "/camera/color/camera_info".into(),
         poses: PoseSource::Topic("/odom".into()),
         battery: "/battery".into(),
+        speed: None,
         keyframe_distance: 0.0,
         keyframe_angle: 0.0,
         max_gap_s: 0.02,

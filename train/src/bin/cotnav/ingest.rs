@@ -88,6 +88,10 @@ pub struct BagArgs {
     /// sensor_msgs/BatteryState topic.
     #[arg(long)]
     battery: String,
+    /// Speed over ground: nav_msgs/Odometry (wheel odometry twist) or
+    /// geometry_msgs/TwistStamped topic, for power.csv's speed_mps.
+    #[arg(long)]
+    speed: Option<String>,
     /// The robot's body: a TOML file with a [robot] table (mass_kg, width_m, length_m,
     /// height_m, base_height_m), as in dataset.toml.
     #[arg(long)]
@@ -214,6 +218,7 @@ fn bag(args: BagArgs) -> Result<()> {
             (None, None) => bail!("give --odom TOPIC or --poses TUM.txt"),
         },
         battery: args.battery.clone(),
+        speed: args.speed.clone(),
         keyframe_distance: args.keyframe_distance,
         keyframe_angle: args.keyframe_angle,
         max_gap_s: args.max_gap,
