@@ -1225,6 +1225,19 @@ fn a_bag_written_by_rosbags_ingests_back_to_the_dataset_it_came_from() {
         read(&with_cloud.join("cloud.ply")) == read(&cloud),
         "the given cloud is kept"
     );
+    // So is the cloud of a PointCloud2 topic (the script writes cloud.ply on /cloud_map).
+    let from_topic = dir.path().join("cloud-topic");
+    let done = ingest(
+        &dir.path().join("plain.bag"),
+        &from_topic,
+        &world,
+        &["--cloud", "/cloud_map"],
+    );
+    assert!(done.status.success(), "{}", text(&done));
+    assert!(
+        read(&from_topic.join("cloud.ply")) == read(&cloud),
+        "the topic's cloud is kept"
+    );
     // The SL labels of the ingested dataset equal the original's.
     let plain = dir.path().join("plain");
     for root in [&world, &plain] {

@@ -3,7 +3,8 @@
 The independent writer behind the `cotnav ingest bag` tests: every keyframe's RGB (rgb8 or bgr8)
 and depth (16UC1 millimetres or 32FC1 metres) as sensor_msgs/Image, a CameraInfo per frame,
 the trajectory as nav_msgs/Odometry (or geometry_msgs/PoseStamped), the battery log as
-sensor_msgs/BatteryState and its speed_mps as geometry_msgs/TwistStamped on /wheel_speed.
+sensor_msgs/BatteryState, its speed_mps as geometry_msgs/TwistStamped on /wheel_speed, and
+cloud.ply as one sensor_msgs/PointCloud2 on /cloud_map.
 
 Usage: dataset_to_bag.py DATASET OUT.bag [--compression none|lz4|bz2] [--rgb-encoding rgb8|bgr8]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--truncate BYTES] [--unindexed]
@@ -38,6 +39,17 @@ def header(t: float, frame: str):
     return T["std_msgs/msg/Header"](seq=0, stamp=stamp(t), frame_id=frame)
 
 
+def read_ply(path: Path):
+    """The vertices of a binary little-endian PLY (x, y, z float; optional red, green, blue uchar)."""
+    data = path.read_bytes()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    header = data[:end].decode().splitlines()
+    count = next(int(l.split()[2]) for l in header if l.startswith("element vertex"))
+    types = {"float": "<f4", "uchar": "u1", "double": "<f8"}
+    props = [(l.split()[2], types[l.split()[1]]) for l in header if l.startswith("property")]
+    return np.frombuffer(data, dtype=np.dtype(props), count=count, offset=end)
+
+
 def rows(path: Path):
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
@@ -69,6 +81,7 @@ def main() -> None:
         c_pose = writer.add_connection("/odom", pose_type, typestore=TS)
         c_battery = writer.add_connection("/battery", "sensor_msgs/msg/BatteryState", typestore=TS)
         c_speed = writer.add_connection("/wheel_speed", "geometry_msgs/msg/TwistStamped", typestore=TS)
+        c_cloud = writer.add_connection("/cloud_map", "sensor_msgs/msg/PointCloud2", typestore=TS)
         for k in rows(root / "keyframes.csv"):
             t = float(k["timestamp"])
             rgb = np.asarray(Image.open(root / k["rgb"]).convert("RGB"))
@@ -132,6 +145,20 @@ def main() -> None:
                         linear=T["geometry_msgs/msg/Vector3"](x=float(r["speed_mps"]), y=0.0, z=0.0),
                         angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)))
                 msgs.append((t, c_speed, twist))
+        vertices = read_ply(root / "cloud.ply")
+        packed = np.zeros(len(vertices), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("rgb", "<u4")])
+        for axis in "xyz":
+            packed[axis] = vertices[axis]
+        if "red" in vertices.dtype.names:
+            packed["rgb"] = (vertices["red"].astype(np.uint32) << 16) | (vertices["green"].astype(np.uint32) << 8) | vertices["blue"]
+        field = T["sensor_msgs/msg/PointField"]
+        last = max(m[0] for m in msgs)
+        cloud = T["sensor_msgs/msg/PointCloud2"](
+            header=header(last, "map"), height=1, width=len(packed),
+            fields=[field(name=n, offset=4 * i, datatype=7 if n != "rgb" else 6, count=1) for i, n in enumerate(["x", "y", "z", "rgb"])],
+            is_bigendian=False, point_step=16, row_step=16 * len(packed),
+            data=packed.view(np.uint8).reshape(-1), is_dense=True)
+        msgs.append((last, c_cloud, cloud))
         msgs.sort(key=lambda m: m[0])
         for t, conn, msg in msgs:
             writer.write(conn, int(round(t * 1e9)), TS.serialize_ros1(msg, conn.msgtype))

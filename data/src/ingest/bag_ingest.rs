@@ -30,6 +30,16 @@ pub enum PoseSource {
     Tum(PathBuf),
 }
 
+/// Where a given cloud comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CloudSource {
+    /// A PLY file (RTAB-Map's export).
+    File(PathBuf),
+    /// The last sensor_msgs/PointCloud2 on a topic (e.g. RTAB-Map's `cloud_map`), in the world
+    /// frame.
+    Topic(String),
+}
+
 /// What to read from the bag and how to make keyframes.
 #[derive(Debug, Clone)]
 pub struct BagOptions {
@@ -60,9 +70,8 @@ pub struct BagOptions {
     pub min_depth_m: f64,
     /// Valid depth range (m).
     pub max_depth_m: f64,
-    /// A world-frame cloud (PLY, RTAB-Map's export) to use instead of fusing the keyframes'
-    /// depth.
-    pub cloud: Option<PathBuf>,
+    /// A world-frame cloud to use instead of fusing the keyframes' depth.
+    pub cloud: Option<CloudSource>,
 }
 
 /// What an ingest read, kept and skipped.
@@ -84,6 +93,7 @@ const ODOMETRY: &str = "nav_msgs/Odometry";
 const POSE_STAMPED: &str = "geometry_msgs/PoseStamped";
 const BATTERY: &str = "sensor_msgs/BatteryState";
 const TWIST_STAMPED: &str = "geometry_msgs/TwistStamped";
+const POINT_CLOUD2: &str = "sensor_msgs/PointCloud2";
 
 fn decode_error(path: &Path, topic: &str, e: DecodeError) -> DataError {
     DataError::format(path, format!("topic {topic}"), e.to_string())
@@ -98,6 +108,7 @@ struct Scan {
     trajectory: Vec<TrajectorySample>,
     power: Vec<PowerSample>,
     speeds: Vec<(f64, f64)>,
+    cloud: Option<crate::cloud::PointCloud>,
 }
 
 /// Ingests the bag at `path` into a dataset folder `out` (replacing it only if `replace`).
@@ -125,6 +136,13 @@ pub fn ingest_bag(
     }
     if let Some(t) = &options.speed {
         wanted.push((t, vec![ODOMETRY, TWIST_STAMPED]));
+    }
+    let cloud_topic = match &options.cloud {
+        Some(CloudSource::Topic(t)) => Some(t.clone()),
+        _ => None,
+    };
+    if let Some(t) = &cloud_topic {
+        wanted.push((t, vec![POINT_CLOUD2]));
     }
     for (topic, types) in &wanted {
         match topics.get(topic.as_str()) {
@@ -180,6 +198,9 @@ pub fn ingest_bag(
                 timestamp: msg.stamp,
                 world_t_base: pose_of(msg.position, msg.orientation),
             });
+        }
+        if Some(topic) == cloud_topic.as_deref() {
+            scan.cloud = Some(ros_msgs::point_cloud2(data).map_err(fail)?);
         }
         if Some(topic) == options.speed.as_deref() {
             let msg = if msgtype == ODOMETRY {
@@ -341,9 +362,10 @@ pub fn ingest_bag(
         power: scan.power,
     };
     dataset.write_tables(&root)?;
-    let cloud = match &options.cloud {
-        Some(file) => PointCloud::read(file)?,
-        None => fusion.into_cloud(),
+    let cloud = match (&options.cloud, scan.cloud) {
+        (Some(CloudSource::File(file)), _) => PointCloud::read(file)?,
+        (Some(CloudSource::Topic(_)), Some(cloud)) => cloud,
+        _ => fusion.into_cloud(),
     };
     cloud.write(&root.join(crate::dataset::files::CLOUD))?;
     summary.keyframes = dataset.keyframes.len();

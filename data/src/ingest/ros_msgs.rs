@@ -227,6 +227,76 @@ pub fn pose_stamped(data: &[u8]) -> Result<PoseMsg, DecodeError> {
     })
 }
 
+/// sensor_msgs/PointCloud2 as cotnav's cloud: x, y, z (float32 fields) and, where the cloud has
+/// one, the packed `rgb` field (float32 or uint32 0x00RRGGBB). Points with a non-finite
+/// coordinate are left out.
+pub fn point_cloud2(data: &[u8]) -> Result<crate::cloud::PointCloud, DecodeError> {
+    let mut f = Fields::new(data, "sensor_msgs/PointCloud2");
+    f.header()?;
+    let height = f.u32("height")? as usize;
+    let width = f.u32("width")? as usize;
+    let count = f.u32("fields")? as usize;
+    let mut offsets: Vec<(String, usize, u8)> = Vec::with_capacity(count);
+    for _ in 0..count {
+        let name = f.string("fields.name")?.to_string();
+        let offset = f.u32("fields.offset")? as usize;
+        let datatype = f.u8("fields.datatype")?;
+        f.u32("fields.count")?;
+        offsets.push((name, offset, datatype));
+    }
+    let big_endian = f.u8("is_bigendian")? != 0;
+    let point_step = f.u32("point_step")? as usize;
+    f.u32("row_step")?;
+    let points = f.array(1, "data")?;
+    const FLOAT32: u8 = 7;
+    const UINT32: u8 = 6;
+    let field = |name: &str| offsets.iter().find(|o| o.0 == name).map(|o| (o.1, o.2));
+    let mut xyz = [0usize; 3];
+    for (k, name) in ["x", "y", "z"].iter().enumerate() {
+        match field(name) {
+            Some((offset, FLOAT32)) if offset + 4 <= point_step => xyz[k] = offset,
+            _ => {
+                return Err(f.error(
+                    "fields",
+                    format!("a float32 `{name}` field within point_step {point_step}"),
+                ))
+            }
+        }
+    }
+    let rgb = field("rgb").filter(|&(o, t)| (t == FLOAT32 || t == UINT32) && o + 4 <= point_step);
+    let n = height * width;
+    if point_step == 0 || points.len() < n * point_step {
+        return Err(f.error(
+            "data",
+            format!("{} bytes for {n} points of {point_step}", points.len()),
+        ));
+    }
+    let word = |p: &[u8], o: usize| {
+        let b = [p[o], p[o + 1], p[o + 2], p[o + 3]];
+        if big_endian {
+            u32::from_be_bytes(b)
+        } else {
+            u32::from_le_bytes(b)
+        }
+    };
+    let mut cloud = crate::cloud::PointCloud {
+        points: Vec::with_capacity(n),
+        colors: rgb.map(|_| Vec::with_capacity(n)),
+    };
+    for p in points.chunks_exact(point_step).take(n) {
+        let point = xyz.map(|o| f32::from_bits(word(p, o)));
+        if point.iter().any(|v| !v.is_finite()) {
+            continue;
+        }
+        cloud.points.push(point);
+        if let (Some(colors), Some((o, _))) = (cloud.colors.as_mut(), rgb) {
+            let c = word(p, o);
+            colors.push([(c >> 16) as u8, (c >> 8) as u8, c as u8]);
+        }
+    }
+    Ok(cloud)
+}
+
 /// A stamped speed over ground: the norm of a twist's linear velocity.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpeedMsg {

@@ -2,7 +2,7 @@
 
 use anyhow::{bail, Context, Result};
 use cotnav_data::camera::Mounting;
-use cotnav_data::ingest::bag_ingest::{ingest_bag, BagOptions, PoseSource};
+use cotnav_data::ingest::bag_ingest::{ingest_bag, BagOptions, CloudSource, PoseSource};
 use cotnav_data::ingest::keyframes::KeyframeRules;
 use cotnav_data::ingest::tum::{ingest_tum, TumOptions};
 use cotnav_data::spec::Robot;
@@ -114,9 +114,10 @@ pub struct BagArgs {
     /// Valid depth range (m).
     #[arg(long, default_value_t = 10.0)]
     max_depth: f64,
-    /// A world-frame cloud (PLY, e.g. RTAB-Map's export) instead of one fused from the depth.
+    /// A world-frame cloud instead of one fused from the depth: a PLY file (RTAB-Map's
+    /// export), or a sensor_msgs/PointCloud2 topic whose last message is taken.
     #[arg(long)]
-    cloud: Option<PathBuf>,
+    cloud: Option<String>,
     /// Replace an existing output folder.
     #[arg(long)]
     force: bool,
@@ -226,7 +227,13 @@ fn bag(args: BagArgs) -> Result<()> {
         robot: robot(&args.robot)?,
         min_depth_m: args.min_depth,
         max_depth_m: args.max_depth,
-        cloud: args.cloud.clone(),
+        cloud: args.cloud.as_ref().map(|c| {
+            if c.starts_with('/') && !std::path::Path::new(c).is_file() {
+                CloudSource::Topic(c.clone())
+            } else {
+                CloudSource::File(PathBuf::from(c))
+            }
+        }),
     };
     let bar = ProgressBar::new_spinner().with_style(
         ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("valid template"),
