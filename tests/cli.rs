@@ -752,12 +752,18 @@ fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {
         let share: f64 = row[obstacle].parse().unwrap();
         assert!((0.0..=100.0).contains(&share));
     }
-    let total = ["traversable", "unlabelled", "other"]
+    let total = ["traversable", "unlabelled", "other", "unscored"]
         .iter()
         .map(|k| masks[k].as_u64().unwrap())
         .sum::<u64>();
     assert_eq!(count, total);
     assert_eq!(turned_count, masks["turned"].as_u64().unwrap());
+    let model = cotnav(&["confidence", d, "--set", "error_model=\"gamma\""]);
+    assert!(
+        text(&model).contains("error_model: `gamma`; expected normal or lognormal"),
+        "{}",
+        text(&model)
+    );
     let bogus = cotnav(&["confidence", d, "--set", "score=bogus"]);
     assert!(
         text(&bogus).contains("score: `bogus`; expected latent or reconstruction"),

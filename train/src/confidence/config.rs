@@ -28,6 +28,9 @@ pub struct ConfidenceConfig {
     /// The error e of a mask: `latent`, the paper's SE(S_i) = (μ_L1 − μ_L2)², or
     /// `reconstruction`, the mean channel-summed squared reconstruction error over the mask.
     pub score: String,
+    /// How the traversable masks' errors are modelled: `normal` (the paper's c(e) on SE) or
+    /// `lognormal` (the same Gaussian on ln SE: squared errors are positive and right-skewed).
+    pub error_model: String,
     /// Masks with confidence at or below this become non-traversable.
     pub confidence_threshold: f64,
     /// Masks smaller than this share of the image are ignored.
@@ -52,6 +55,7 @@ impl Default for ConfidenceConfig {
             lr: 1e-4,
             weight_decay: 0.01,
             score: "latent".into(),
+            error_model: "normal".into(),
             confidence_threshold: 0.1,
             min_mask_share: 0.01,
             min_traversable_share: 0.01,
@@ -79,6 +83,12 @@ impl ConfidenceConfig {
             bail!(
                 "score: `{}`; expected latent or reconstruction",
                 config.score
+            );
+        }
+        if !["normal", "lognormal"].contains(&config.error_model.as_str()) {
+            bail!(
+                "error_model: `{}`; expected normal or lognormal",
+                config.error_model
             );
         }
         if config.batch_size == 0 || config.lr <= 0.0 || config.lr.is_nan() {

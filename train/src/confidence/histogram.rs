@@ -90,7 +90,7 @@ mod tests {
 
     #[test]
     fn the_figure_shows_both_histograms_the_curve_and_the_boundary() {
-        let model = ErrorModel::fit(&[1.0, 3.0]).unwrap();
+        let model = ErrorModel::fit(&[1.0, 3.0], false).unwrap();
         let (labelled, unlabelled) = ([1.0, 3.0, 2.0], [2.0, 90.0, 95.0]);
         let picture = draw(&labelled, &unlabelled, &model, 0.1);
         assert_eq!(picture.dimensions(), (WIDTH, HEIGHT));

@@ -62,6 +62,9 @@ pub struct MaskCounts {
     pub turned: usize,
     /// Masks under `min_mask_share` of the image, ignored.
     pub too_small: usize,
+    /// Masks with depth returns on less than `min_mask_share` of the image: not scored (the
+    /// counts above are of scored masks).
+    pub unscored: usize,
 }
 
 /// What `cotnav confidence` did (written as `labels/c-sam/stats.json`).
@@ -417,14 +420,24 @@ fn score_and_write(
             })
             .collect::<Result<Vec<_>>>()?;
         let samples: Vec<Sample> = prepared.iter().map(|p| p.0.clone()).collect();
-        let cells: Vec<_> = prepared.iter().map(|p| inputs.cells(&p.2.masks)).collect();
+        // Each mask is scored on its pixels with a depth return: the autoencoder learnt RGB-D
+        // of terrain, which always has depth, so a missing return alone would read as novelty.
+        let (w, _) = inputs.dataset.image_size();
+        let pw = inputs.padded.1;
+        let with_depth: Vec<Vec<Mask>> = prepared
+            .iter()
+            .map(|p| {
+                p.2.masks
+                    .iter()
+                    .map(|m| with_depth_return(m, &p.0.depth, w as usize, pw))
+                    .collect()
+            })
+            .collect();
+        let cells: Vec<_> = with_depth.iter().map(|m| inputs.cells(m)).collect();
         let (rgbd, _, weights) = inputs.batch(&samples, &cells, device);
         let out = model.forward(rgbd.clone());
         let errors = if config.score == "reconstruction" {
-            let full: Vec<_> = prepared
-                .iter()
-                .map(|p| inputs.cells_at(&p.2.masks, 1))
-                .collect();
+            let full: Vec<_> = with_depth.iter().map(|m| inputs.cells_at(m, 1)).collect();
             let squared = (out.reconstruction - rgbd).powi_scalar(2);
             mask_means(squared, inputs.weights(&full, 1, device))
         } else {
@@ -435,10 +448,20 @@ fn score_and_write(
             .try_to_vec()
             .map_err(|e| anyhow::anyhow!("{e:?}"))?;
         let slots = errors.len() / chunk.len();
+        let (iw, ih) = inputs.dataset.image_size();
+        let min_area = (config.min_mask_share * (iw * ih) as f64).ceil() as usize;
         for (i, (_, labels, masks)) in prepared.into_iter().enumerate() {
+            // Masks with too few depth returns to score are left unscored (NaN).
             let errors = errors[i * slots..i * slots + masks.masks.len()]
                 .iter()
-                .map(|&e| e as f64)
+                .zip(&with_depth[i])
+                .map(|(&e, m)| {
+                    if m.area() >= min_area.max(1) {
+                        e as f64
+                    } else {
+                        f64::NAN
+                    }
+                })
                 .collect();
             scored.push(Scored {
                 labels,
@@ -464,7 +487,7 @@ fn score_and_write(
                     .kinds
                     .iter()
                     .zip(&s.errors)
-                    .filter(move |(k, _)| **k == kind)
+                    .filter(move |(k, e)| **k == kind && e.is_finite())
                     .map(|(_, &e)| e)
             })
             .collect()
@@ -473,7 +496,7 @@ fn score_and_write(
         of_kind(MaskKind::Traversable, Some(calibration)),
         of_kind(MaskKind::Unlabelled, None),
     );
-    let model_fit = ErrorModel::fit(&labelled_errors)
+    let model_fit = ErrorModel::fit(&labelled_errors, config.error_model == "lognormal")
         .with_context(|| format!("{}: nothing written", inputs.dataset.root.display()))?;
     let boundary = model_fit.boundary(config.confidence_threshold);
     let target = inputs.dataset.root.join(files::LABELS).join("c-sam");
@@ -486,6 +509,11 @@ fn score_and_write(
         calibration_traversable: labelled_errors.len(),
         unlabelled: unlabelled_errors.len(),
         other: of_kind(MaskKind::Other, None).len(),
+        unscored: scored
+            .iter()
+            .flat_map(|s| &s.errors)
+            .filter(|e| !e.is_finite())
+            .count(),
         ..MaskCounts::default()
     };
     let (mut turned_pixels, mut turned_on_obstacles, mut turned_without_gt) = (0u64, 0u64, 0u64);
@@ -512,7 +540,9 @@ fn score_and_write(
             .enumerate()
         {
             let confidence = model_fit.confidence(e);
-            let turn = *kind == MaskKind::Unlabelled && confidence <= config.confidence_threshold;
+            let turn = *kind == MaskKind::Unlabelled
+                && e.is_finite()
+                && confidence <= config.confidence_threshold;
             let share = |f: &dyn Fn(u16) -> bool| {
                 gt.as_ref().map(|gt| {
                     let hits = mask.pixels.iter().filter(|&&p| f(gt.as_raw()[p as usize]));
@@ -608,6 +638,22 @@ fn score_and_write(
     Ok(summary)
 }
 
+/// The pixels of `mask` (indices in an image `width` wide) where `depth` (of an image zero-padded
+/// to `padded_width` columns) has a return.
+fn with_depth_return(mask: &Mask, depth: &[f32], width: usize, padded_width: usize) -> Mask {
+    Mask {
+        pixels: mask
+            .pixels
+            .iter()
+            .copied()
+            .filter(|&i| {
+                let (x, y) = (i as usize % width, i as usize / width);
+                depth[y * padded_width + x] > 0.0
+            })
+            .collect(),
+    }
+}
+
 /// Kinds of a COT label image: 0 unknown, the non-traversable COT an obstacle, else a path.
 fn labels_of(cot: &[f32], width: usize, height: usize, nt: f32) -> KeyframeLabels {
     let mut labels = KeyframeLabels::unknown(width, height);
@@ -622,4 +668,19 @@ fn labels_of(cot: &[f32], width: usize, height: usize, nt: f32) -> KeyframeLabel
         };
     }
     labels
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_mask_is_scored_on_its_pixels_with_a_depth_return() {
+        // A 3 x 2 image padded to 4 columns; depth returns at (0, 0), (2, 0) and (1, 1).
+        let depth = [1.0, 0.0, 2.0, 9.0, 0.0, 3.0, 0.0, 9.0];
+        let mask = Mask {
+            pixels: vec![0, 1, 2, 3, 4, 5],
+        };
+        assert_eq!(with_depth_return(&mask, &depth, 3, 4).pixels, vec![0, 2, 4]);
+    }
 }

@@ -36,19 +36,33 @@ pub fn mask_kind(cots: &[f32], non_traversable_cot: f32, min_traversable_share: 
     }
 }
 
-/// μ and σ of SE over the traversable masks.
+/// μ and σ of SE (or of ln SE) over the traversable masks.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ErrorModel {
-    /// Mean SE.
+    /// Mean SE (of ln SE when `log`).
     pub mean: f64,
-    /// Standard deviation of SE.
+    /// Standard deviation of SE (of ln SE when `log`).
     pub std: f64,
+    /// Whether the Gaussian is on ln SE (`error_model = "lognormal"`).
+    pub log: bool,
 }
 
 impl ErrorModel {
-    /// Fits μ and σ (population) to the traversable masks' errors; fails without two distinct
-    /// values, where σ is undefined.
-    pub fn fit(traversable_errors: &[f64]) -> Result<Self> {
+    /// Fits μ and σ (population) to the traversable masks' errors (to their logarithms when
+    /// `log`; errors of 0 are left out there); fails without two distinct values, where σ is
+    /// undefined.
+    pub fn fit(errors: &[f64], log: bool) -> Result<Self> {
+        let logs: Vec<f64>;
+        let traversable_errors = if log {
+            logs = errors
+                .iter()
+                .filter(|&&e| e > 0.0)
+                .map(|e| e.ln())
+                .collect();
+            &logs[..]
+        } else {
+            errors
+        };
         let n = traversable_errors.len();
         if n == 0 {
             bail!("no traversable mask: σ of the traversable masks' errors is undefined (are there SL-SAM path labels and masks covering them?)");
@@ -65,21 +79,28 @@ impl ErrorModel {
         Ok(ErrorModel {
             mean,
             std: var.sqrt(),
+            log,
         })
     }
 
-    /// c(e): 1 up to μ, then a Gaussian falling with σ.
+    /// c(e): 1 up to μ, then a Gaussian falling with σ (in ln e when `log`).
     pub fn confidence(&self, error: f64) -> f64 {
-        if error <= self.mean {
+        let error = if self.log { error.ln() } else { error };
+        if error.is_nan() || error <= self.mean {
             1.0
         } else {
             (-(error - self.mean).powi(2) / (2.0 * self.std * self.std)).exp()
         }
     }
 
-    /// The error at which c falls to `threshold` (the decision boundary).
+    /// The error at which c falls to `threshold` (the decision boundary), in SE.
     pub fn boundary(&self, threshold: f64) -> f64 {
-        self.mean + self.std * (-2.0 * threshold.ln()).sqrt()
+        let at = self.mean + self.std * (-2.0 * threshold.ln()).sqrt();
+        if self.log {
+            at.exp()
+        } else {
+            at
+        }
     }
 }
 
@@ -90,7 +111,7 @@ mod tests {
     #[test]
     fn confidence_and_boundary_match_hand_computed_values() {
         // Errors 1, 3: μ = 2, σ = 1.
-        let model = ErrorModel::fit(&[1.0, 3.0]).unwrap();
+        let model = ErrorModel::fit(&[1.0, 3.0], false).unwrap();
         assert_eq!((model.mean, model.std), (2.0, 1.0));
         assert_eq!(model.confidence(0.5), 1.0);
         assert_eq!(model.confidence(2.0), 1.0);
@@ -104,10 +125,28 @@ mod tests {
     }
 
     #[test]
+    fn the_lognormal_model_is_the_same_gaussian_on_ln_se() {
+        // ln e = 0, 2 (e = 1, e²): μ = 1, σ = 1 in log space.
+        let e2 = 2f64.exp();
+        let model = ErrorModel::fit(&[1.0, e2, 0.0], true).unwrap();
+        assert!((model.mean - 1.0).abs() < 1e-12 && (model.std - 1.0).abs() < 1e-12);
+        assert_eq!(model.confidence(1.0), 1.0);
+        assert_eq!(model.confidence(0.0), 1.0);
+        assert!((model.confidence(e2) - (-0.5f64).exp()).abs() < 1e-12);
+        // c = 0.1 at ln e = 1 + sqrt(2 ln 10).
+        let b = model.boundary(0.1);
+        assert!(
+            (b.ln() - (1.0 + (2.0 * 10f64.ln()).sqrt())).abs() < 1e-12,
+            "{b}"
+        );
+        assert!((model.confidence(b) - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
     fn no_or_constant_traversable_errors_are_refused() {
-        let none = ErrorModel::fit(&[]).unwrap_err().to_string();
+        let none = ErrorModel::fit(&[], false).unwrap_err().to_string();
         assert!(none.contains("no traversable mask"), "{none}");
-        let flat = ErrorModel::fit(&[2.0, 2.0]).unwrap_err().to_string();
+        let flat = ErrorModel::fit(&[2.0, 2.0], false).unwrap_err().to_string();
         assert!(flat.contains("no spread"), "{flat}");
     }
 
