@@ -36,18 +36,10 @@ pub fn label_set_dir(dataset: &Dataset, set: &str) -> Result<PathBuf> {
     Ok(dir)
 }
 
-/// The sample of `keyframe`: RGB in [0, 1], depth in metres, labels from `labels_dir`.
-pub fn load_sample(
-    dataset: &Dataset,
-    keyframe: &Keyframe,
-    labels_dir: &std::path::Path,
-) -> Result<Sample> {
+/// The sample of `keyframe` without labels: RGB in [0, 1], depth in metres, labels all 0.
+pub fn load_rgbd(dataset: &Dataset, keyframe: &Keyframe) -> Result<Sample> {
     let rgb = dataset.read_rgb(keyframe)?;
     let depth = dataset.read_depth(keyframe)?;
-    let label = read_gray16(
-        &labels_dir.join(format!("{}.png", keyframe.file_stem())),
-        Some(dataset.image_size()),
-    )?;
     let camera = &dataset.spec.camera;
     Ok(Sample {
         width: rgb.width() as usize,
@@ -58,12 +50,27 @@ pub fn load_sample(
             .iter()
             .map(|&v| camera.depth_m(v).unwrap_or(0.0) as f32)
             .collect(),
-        label: label
-            .as_raw()
-            .iter()
-            .map(|&v| decode_cot(v).unwrap_or(0.0) as f32)
-            .collect(),
+        label: vec![0.0; depth.as_raw().len()],
     })
+}
+
+/// The sample of `keyframe`: RGB in [0, 1], depth in metres, labels from `labels_dir`.
+pub fn load_sample(
+    dataset: &Dataset,
+    keyframe: &Keyframe,
+    labels_dir: &std::path::Path,
+) -> Result<Sample> {
+    let mut sample = load_rgbd(dataset, keyframe)?;
+    let label = read_gray16(
+        &labels_dir.join(format!("{}.png", keyframe.file_stem())),
+        Some(dataset.image_size()),
+    )?;
+    sample.label = label
+        .as_raw()
+        .iter()
+        .map(|&v| decode_cot(v).unwrap_or(0.0) as f32)
+        .collect();
+    Ok(sample)
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@
 
 use super::bag::Bag;
 use super::keyframes::{pose_of, read_tum, select, KeyframeRules};
+use super::output::commit_dataset;
 use super::ros_msgs::{self, DecodeError};
 use crate::atomic::StagedDir;
 use crate::camera::{Camera, Mounting};
@@ -56,12 +57,8 @@ pub struct BagOptions {
     /// Speed over ground for power.csv's speed_mps: nav_msgs/Odometry (its twist) or
     /// geometry_msgs/TwistStamped, interpolated to the battery stamps.
     pub speed: Option<String>,
-    /// New keyframe after this much camera travel (m).
-    pub keyframe_distance: f64,
-    /// New keyframe after this much camera rotation (degrees).
-    pub keyframe_angle: f64,
-    /// Largest RGB-to-depth stamp difference (s).
-    pub max_gap_s: f64,
+    /// Keyframe choice.
+    pub rules: KeyframeRules,
     /// The camera's optical frame on the base (base_T_camera).
     pub base_t_camera: Mounting,
     /// The robot's body for `dataset.toml`.
@@ -264,17 +261,12 @@ pub fn ingest_bag(
         base_t_camera: options.base_t_camera,
     };
     let mount = camera.base_t_camera.pose();
-    let rules = KeyframeRules {
-        distance_m: options.keyframe_distance,
-        angle_deg: options.keyframe_angle,
-        max_gap_s: options.max_gap_s,
-    };
     let (chosen, skipped) = select(
         &scan.rgb_stamps,
         &scan.depth_stamps,
         &scan.trajectory,
         &mount,
-        &rules,
+        &options.rules,
     );
     summary.skipped = skipped;
     if chosen.is_empty() {
@@ -361,15 +353,13 @@ pub fn ingest_bag(
         trajectory: scan.trajectory,
         power: scan.power,
     };
-    dataset.write_tables(&root)?;
     let cloud = match (&options.cloud, scan.cloud) {
         (Some(CloudSource::File(file)), _) => PointCloud::read(file)?,
         (Some(CloudSource::Topic(_)), Some(cloud)) => cloud,
         _ => fusion.into_cloud(),
     };
-    cloud.write(&root.join(crate::dataset::files::CLOUD))?;
+    commit_dataset(staged, &dataset, &cloud)?;
     summary.keyframes = dataset.keyframes.len();
-    staged.commit()?;
     Ok(summary)
 }
 

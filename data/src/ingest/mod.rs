@@ -4,5 +4,6 @@
 pub mod bag;
 pub mod bag_ingest;
 pub mod keyframes;
+pub mod output;
 pub mod ros_msgs;
 pub mod tum;

@@ -4,6 +4,7 @@
 
 use super::bag_ingest::IngestSummary;
 use super::keyframes::{read_tum, select, KeyframeRules};
+use super::output::commit_dataset;
 use crate::atomic::StagedDir;
 use crate::camera::{Camera, Mounting};
 use crate::csv_table::read_table;
@@ -191,11 +192,7 @@ pub fn ingest_tum(
         trajectory,
         power,
     };
-    dataset.write_tables(&root)?;
-    fusion
-        .into_cloud()
-        .write(&root.join(crate::dataset::files::CLOUD))?;
-    staged.commit()?;
+    commit_dataset(staged, &dataset, &fusion.into_cloud())?;
     let messages = [
         ("rgb.txt", rgb.len()),
         ("depth.txt", depth.len()),

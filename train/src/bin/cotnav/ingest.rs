@@ -19,24 +19,11 @@ pub enum Ingest {
     Tum(TumArgs),
 }
 
-/// Arguments of `cotnav ingest tum`.
+/// What both recordings need: the robot, the camera mounting, keyframe choice and depth range.
 #[derive(clap::Args)]
-pub struct TumArgs {
-    /// The TUM folder.
-    dir: PathBuf,
-    /// Output dataset folder.
-    #[arg(long)]
-    out: PathBuf,
-    /// Battery log CSV: timestamp,voltage_v,current_a[,speed_mps].
-    #[arg(long)]
-    power: PathBuf,
-    /// fx,fy,cx,cy of the images (default: the TUM benchmark's ROS default).
-    #[arg(long, default_value = "525,525,319.5,239.5")]
-    intrinsics: String,
-    /// Depth PNG units per metre.
-    #[arg(long, default_value_t = cotnav_data::ingest::tum::TUM_DEPTH_FACTOR)]
-    depth_factor: f64,
-    /// The robot's body: a TOML file with a [robot] table, as in dataset.toml.
+pub struct Common {
+    /// The robot's body: a TOML file with a [robot] table (mass_kg, width_m, length_m,
+    /// height_m, base_height_m), as in dataset.toml.
     #[arg(long)]
     robot: PathBuf,
     /// base_T_camera of the optical frame: x,y,z,qx,qy,qz,qw.
@@ -57,6 +44,38 @@ pub struct TumArgs {
     /// Valid depth range (m).
     #[arg(long, default_value_t = 10.0)]
     max_depth: f64,
+}
+
+impl Common {
+    fn rules(&self) -> KeyframeRules {
+        KeyframeRules {
+            distance_m: self.keyframe_distance,
+            angle_deg: self.keyframe_angle,
+            max_gap_s: self.max_gap,
+        }
+    }
+}
+
+/// Arguments of `cotnav ingest tum`.
+#[derive(clap::Args)]
+pub struct TumArgs {
+    /// The TUM folder.
+    dir: PathBuf,
+    /// Output dataset folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Battery log CSV: timestamp,voltage_v,current_a[,speed_mps].
+    #[arg(long)]
+    power: PathBuf,
+    /// fx,fy,cx,cy of the images (default: the TUM benchmark's ROS default).
+    #[arg(long, default_value = "525,525,319.5,239.5")]
+    intrinsics: String,
+    /// Depth PNG units per metre.
+    #[arg(long, default_value_t = cotnav_data::ingest::tum::TUM_DEPTH_FACTOR)]
+    depth_factor: f64,
+    /// Robot, camera mounting and keyframe choice.
+    #[command(flatten)]
+    common: Common,
     /// Replace an existing output folder.
     #[arg(long)]
     force: bool,
@@ -92,28 +111,9 @@ pub struct BagArgs {
     /// geometry_msgs/TwistStamped topic, for power.csv's speed_mps.
     #[arg(long)]
     speed: Option<String>,
-    /// The robot's body: a TOML file with a [robot] table (mass_kg, width_m, length_m,
-    /// height_m, base_height_m), as in dataset.toml.
-    #[arg(long)]
-    robot: PathBuf,
-    /// base_T_camera of the optical frame: x,y,z,qx,qy,qz,qw.
-    #[arg(long, allow_hyphen_values = true)]
-    base_frame_offset: String,
-    /// New keyframe after this much camera travel (m).
-    #[arg(long, default_value_t = 0.3)]
-    keyframe_distance: f64,
-    /// New keyframe after this much camera rotation (degrees).
-    #[arg(long, default_value_t = 10.0)]
-    keyframe_angle: f64,
-    /// Largest RGB-to-depth stamp difference (s).
-    #[arg(long, default_value_t = 0.02)]
-    max_gap: f64,
-    /// Valid depth range (m).
-    #[arg(long, default_value_t = 0.3)]
-    min_depth: f64,
-    /// Valid depth range (m).
-    #[arg(long, default_value_t = 10.0)]
-    max_depth: f64,
+    /// Robot, camera mounting and keyframe choice.
+    #[command(flatten)]
+    common: Common,
     /// A world-frame cloud instead of one fused from the depth: a PLY file (RTAB-Map's
     /// export), or a sensor_msgs/PointCloud2 topic whose last message is taken.
     #[arg(long)]
@@ -178,15 +178,11 @@ fn tum(args: TumArgs) -> Result<()> {
         power: args.power.clone(),
         intrinsics: [numbers[0], numbers[1], numbers[2], numbers[3]],
         depth_factor: args.depth_factor,
-        base_t_camera: mounting(&args.base_frame_offset)?,
-        robot: robot(&args.robot)?,
-        rules: KeyframeRules {
-            distance_m: args.keyframe_distance,
-            angle_deg: args.keyframe_angle,
-            max_gap_s: args.max_gap,
-        },
-        min_depth_m: args.min_depth,
-        max_depth_m: args.max_depth,
+        base_t_camera: mounting(&args.common.base_frame_offset)?,
+        robot: robot(&args.common.robot)?,
+        rules: args.common.rules(),
+        min_depth_m: args.common.min_depth,
+        max_depth_m: args.common.max_depth,
     };
     let summary = ingest_tum(&args.dir, &args.out, &options, args.force)?;
     println!(
@@ -220,13 +216,11 @@ fn bag(args: BagArgs) -> Result<()> {
         },
         battery: args.battery.clone(),
         speed: args.speed.clone(),
-        keyframe_distance: args.keyframe_distance,
-        keyframe_angle: args.keyframe_angle,
-        max_gap_s: args.max_gap,
-        base_t_camera: mounting(&args.base_frame_offset)?,
-        robot: robot(&args.robot)?,
-        min_depth_m: args.min_depth,
-        max_depth_m: args.max_depth,
+        rules: args.common.rules(),
+        base_t_camera: mounting(&args.common.base_frame_offset)?,
+        robot: robot(&args.common.robot)?,
+        min_depth_m: args.common.min_depth,
+        max_depth_m: args.common.max_depth,
         cloud: args.cloud.as_ref().map(|c| {
             if c.starts_with('/') && !std::path::Path::new(c).is_file() {
                 CloudSource::Topic(c.clone())

@@ -3,7 +3,6 @@
 
 use anyhow::{bail, Context, Result};
 use burn::tensor::Tensor;
-use cotnav_data::augment::Sample;
 use cotnav_data::Dataset;
 use cotnav_map::build::{build_map, map_from_pngs, Frame};
 use cotnav_map::local_bev::ceiling_m;
@@ -64,7 +63,7 @@ pub fn run(args: Args) -> Result<()> {
             for batch in chunk.chunks(trained.config.optim.batch_size.max(1)) {
                 let samples = batch
                     .iter()
-                    .map(|&k| sample_of(&dataset, k))
+                    .map(|&k| cotnav_data::samples::load_rgbd(&dataset, &dataset.keyframes[k]))
                     .collect::<cotnav_data::error::Result<Vec<_>>>()?;
                 let padded: Vec<_> = samples
                     .iter()
@@ -147,25 +146,6 @@ pub fn run(args: Args) -> Result<()> {
         info.observed_cells
     );
     Ok(())
-}
-
-/// Keyframe `k`'s RGB ([0, 1]) and metric depth, without labels.
-fn sample_of(dataset: &Dataset, k: usize) -> cotnav_data::error::Result<Sample> {
-    let keyframe = &dataset.keyframes[k];
-    let rgb = dataset.read_rgb(keyframe)?;
-    let depth = dataset.read_depth(keyframe)?;
-    let camera = &dataset.spec.camera;
-    Ok(Sample {
-        width: rgb.width() as usize,
-        height: rgb.height() as usize,
-        rgb: rgb.as_raw().iter().map(|&v| v as f32 / 255.0).collect(),
-        depth: depth
-            .as_raw()
-            .iter()
-            .map(|&v| camera.depth_m(v).unwrap_or(0.0) as f32)
-            .collect(),
-        label: vec![0.0; depth.as_raw().len()],
-    })
 }
 
 /// The non-traversable COT of a label set (its stats.json params), else 2.0.
