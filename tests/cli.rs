@@ -1338,25 +1338,28 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
             .join(",")
     );
     let intrinsics = format!("{},{},{},{}", c.fx, c.fy, c.cx, c.cy);
+    let power = tum.join("power.csv");
+    let robot = world.join("dataset.toml");
+    let ingest_tum = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "ingest",
+            "tum",
+            tum.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--power",
+            power.to_str().unwrap(),
+            "--intrinsics",
+            &intrinsics,
+            "--robot",
+            robot.to_str().unwrap(),
+            &offset,
+        ];
+        args.extend_from_slice(extra);
+        cotnav(&args)
+    };
     let out = dir.path().join("back");
-    let done = cotnav(&[
-        "ingest",
-        "tum",
-        tum.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--power",
-        tum.join("power.csv").to_str().unwrap(),
-        "--intrinsics",
-        &intrinsics,
-        "--robot",
-        world.join("dataset.toml").to_str().unwrap(),
-        &offset,
-        "--keyframe-distance",
-        "0",
-        "--keyframe-angle",
-        "0",
-    ]);
+    let done = ingest_tum(&out, &["--keyframe-distance", "0", "--keyframe-angle", "0"]);
     assert!(done.status.success(), "{}", text(&done));
     let back = cotnav_data::Dataset::open(&out).unwrap();
     assert_eq!(back.keyframes.len(), original.keyframes.len());
@@ -1382,20 +1385,7 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
     lines[3] = format!("{},NaN,{}", fields[0], fields[2..].join(","));
     std::fs::write(tum.join("power.csv"), lines.join("\n") + "\n").unwrap();
     let other = dir.path().join("nan");
-    let refused = cotnav(&[
-        "ingest",
-        "tum",
-        tum.to_str().unwrap(),
-        "--out",
-        other.to_str().unwrap(),
-        "--power",
-        tum.join("power.csv").to_str().unwrap(),
-        "--intrinsics",
-        &intrinsics,
-        "--robot",
-        world.join("dataset.toml").to_str().unwrap(),
-        &offset,
-    ]);
+    let refused = ingest_tum(&other, &[]);
     assert!(!refused.status.success());
     assert!(
         text(&refused).contains("power.csv: line 4"),

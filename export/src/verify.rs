@@ -62,19 +62,21 @@ pub struct RuntimeRun {
     pub outputs: Vec<(String, Vec<usize>, Vec<f32>)>,
 }
 
-/// The Python with `onnx` and `onnxruntime`: `COTNAV_PYTHON`, else the environment
-/// `scripts/setup-python.sh` makes (`COTNAV_VENV` or `~/.cache/cotnav-venv`), else `python3`.
-pub fn python() -> PathBuf {
+/// The Python of the test environment, if there is one: `COTNAV_PYTHON`, else the environment
+/// `scripts/setup-python.sh` makes (`COTNAV_VENV` or `~/.cache/cotnav-venv`).
+pub fn test_python() -> Option<PathBuf> {
     if let Some(p) = std::env::var_os("COTNAV_PYTHON") {
-        return PathBuf::from(p);
+        return Some(PathBuf::from(p));
     }
     let venv = std::env::var_os("COTNAV_VENV")
         .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| Path::new(&h).join(".cache/cotnav-venv")));
-    match venv.map(|v| v.join("bin/python")) {
-        Some(p) if p.is_file() => p,
-        _ => PathBuf::from("python3"),
-    }
+        .or_else(|| std::env::var_os("HOME").map(|h| Path::new(&h).join(".cache/cotnav-venv")))?;
+    Some(venv.join("bin/python")).filter(|p| p.is_file())
+}
+
+/// The Python with `onnx` and `onnxruntime`: [`test_python`], else `python3`.
+pub fn python() -> PathBuf {
+    test_python().unwrap_or_else(|| PathBuf::from("python3"))
 }
 
 fn write_npy(path: &Path, shape: &[usize], values: &[f32]) -> Result<(), String> {

@@ -6,16 +6,14 @@
 
 use super::bag::Bag;
 use super::keyframes::{pose_of, read_tum, select, KeyframeRules};
-use super::output::commit_dataset;
+use super::output::{commit_dataset, stage};
 use super::ros_msgs::{self, DecodeError};
-use crate::atomic::StagedDir;
 use crate::camera::{Camera, Mounting};
 use crate::cloud::PointCloud;
 use crate::dataset::Dataset;
 use crate::error::{DataError, Result};
 use crate::fusion::{keyframe_voxels, CloudFusion};
 use crate::images::{write_gray16, write_rgb, Gray16Image, RgbImage};
-use crate::keyframe::Keyframe;
 use crate::power::PowerSample;
 use crate::spec::{DatasetSpec, Robot, FORMAT_VERSION};
 use crate::trajectory::TrajectorySample;
@@ -277,16 +275,8 @@ pub fn ingest_bag(
         ));
     }
     tick("writing keyframes");
-    let staged = StagedDir::create(out, replace)?;
+    let (staged, keyframes) = stage(out, replace, &chosen)?;
     let root = staged.path().to_path_buf();
-    for dir in ["rgb", "depth"] {
-        std::fs::create_dir_all(root.join(dir)).map_err(|e| DataError::io(root.join(dir), e))?;
-    }
-    let keyframes: Vec<Keyframe> = chosen
-        .iter()
-        .enumerate()
-        .map(|(n, c)| Keyframe::with_default_paths(n as u32 + 1, c.stamp, c.pose))
-        .collect();
     let by_rgb: HashMap<usize, usize> =
         chosen.iter().enumerate().map(|(n, c)| (c.rgb, n)).collect();
     let mut by_depth: HashMap<usize, Vec<usize>> = HashMap::new();

@@ -1,10 +1,29 @@
-//! The end of an ingest: the tables, `dataset.toml` and `cloud.ply` written into the staged
-//! folder, which is then renamed into place.
+//! The output of an ingest: a staged folder with `rgb/` and `depth/` and the keyframes numbered
+//! from 1; at the end the tables, `dataset.toml` and `cloud.ply`, and the rename into place.
 
+use super::keyframes::Chosen;
 use crate::atomic::StagedDir;
 use crate::cloud::PointCloud;
 use crate::dataset::{files, Dataset};
-use crate::error::Result;
+use crate::error::{DataError, Result};
+use crate::keyframe::Keyframe;
+use std::path::Path;
+
+/// A staged folder for `out` (replacing it only if `replace`) and the keyframes of `chosen`,
+/// with their images at the conventional paths.
+pub fn stage(out: &Path, replace: bool, chosen: &[Chosen]) -> Result<(StagedDir, Vec<Keyframe>)> {
+    let staged = StagedDir::create(out, replace)?;
+    for dir in ["rgb", "depth"] {
+        let path = staged.path().join(dir);
+        std::fs::create_dir_all(&path).map_err(|e| DataError::io(&path, e))?;
+    }
+    let keyframes = chosen
+        .iter()
+        .enumerate()
+        .map(|(n, c)| Keyframe::with_default_paths(n as u32 + 1, c.stamp, c.pose))
+        .collect();
+    Ok((staged, keyframes))
+}
 
 /// Writes `dataset`'s tables and `cloud` into the staged folder and commits it.
 pub fn commit_dataset(staged: StagedDir, dataset: &Dataset, cloud: &PointCloud) -> Result<()> {

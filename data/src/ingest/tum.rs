@@ -4,15 +4,13 @@
 
 use super::bag_ingest::IngestSummary;
 use super::keyframes::{read_tum, select, KeyframeRules};
-use super::output::commit_dataset;
-use crate::atomic::StagedDir;
+use super::output::{commit_dataset, stage};
 use crate::camera::{Camera, Mounting};
 use crate::csv_table::read_table;
 use crate::dataset::Dataset;
 use crate::error::{DataError, Result};
 use crate::fusion::{keyframe_voxels, CloudFusion};
 use crate::images::{read_gray16, read_rgb, write_gray16, write_rgb, Gray16Image};
-use crate::keyframe::Keyframe;
 use crate::pose::Pose;
 use crate::power::PowerSample;
 use crate::spec::{DatasetSpec, Robot, FORMAT_VERSION};
@@ -138,16 +136,8 @@ pub fn ingest_tum(
         max_depth_m: options.max_depth_m,
         base_t_camera: options.base_t_camera,
     };
-    let staged = StagedDir::create(out, replace)?;
+    let (staged, keyframes) = stage(out, replace, &chosen)?;
     let root = staged.path().to_path_buf();
-    for sub in ["rgb", "depth"] {
-        std::fs::create_dir_all(root.join(sub)).map_err(|e| DataError::io(root.join(sub), e))?;
-    }
-    let keyframes: Vec<Keyframe> = chosen
-        .iter()
-        .enumerate()
-        .map(|(n, c)| Keyframe::with_default_paths(n as u32 + 1, c.stamp, c.pose))
-        .collect();
     let size = (camera.width, camera.height);
     let scale = 1000.0 / options.depth_factor;
     let mut fusion = CloudFusion::new();

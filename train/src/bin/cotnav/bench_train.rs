@@ -91,20 +91,9 @@ fn time_steps(options: &Options, size: &str, backend: &str) -> Result<StepTimes>
     Ok(times)
 }
 
-/// The Python of the test environment (COTNAV_PYTHON, else ~/.cache/cotnav-venv).
-fn python() -> Option<std::path::PathBuf> {
-    if let Some(p) = std::env::var_os("COTNAV_PYTHON") {
-        return Some(p.into());
-    }
-    let venv = std::env::var_os("COTNAV_VENV")
-        .map(std::path::PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| Path::new(&h).join(".cache/cotnav-venv")))?;
-    Some(venv.join("bin/python")).filter(|p| p.is_file())
-}
-
 /// Step times of the PyTorch twins, by size, from scripts/reference/bench_train.py.
 fn pytorch_steps(options: &Options) -> Result<Vec<(String, StepTimes)>> {
-    let python = python().context(
+    let python = cotnav_export::verify::test_python().context(
         "no Python with PyTorch: run scripts/setup-python.sh or set COTNAV_PYTHON (or pass --no-pytorch)",
     )?;
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/bench_train.py");
