@@ -334,9 +334,17 @@ fn models_lists_every_network_with_its_parameter_count() {
         out.lines()
             .filter(|l| l.starts_with("| ") && !l.starts_with("| model"))
             .count(),
-        7,
+        8,
         "{out}"
     );
+    // The small U-Net is the genuinely small CPU network: at most 2 M parameters.
+    let small: usize = out
+        .lines()
+        .find(|l| l.starts_with("| unet-resnet | small"))
+        .and_then(|l| l.trim_end_matches(" |").rsplit("| ").next())
+        .and_then(|n| n.trim().parse().ok())
+        .expect("a small U-Net row");
+    assert!((500_000..=2_000_000).contains(&small), "{small}");
 }
 
 fn train_bin(args: &[&str]) -> Output {

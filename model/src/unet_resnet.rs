@@ -36,12 +36,24 @@ pub struct UNetResNetConfig {
     /// Decoder block channels, deepest first.
     #[config(default = "vec![256, 128, 64, 32, 16]")]
     pub decoder_channels: Vec<usize>,
+    /// Encoder stem channels (torchvision's ResNets: 64).
+    #[config(default = 64)]
+    pub encoder_width: usize,
 }
 
 impl UNetResNetConfig {
-    /// ResNet-18 encoder: the small CPU config (tests and the demo).
+    /// ResNet-18 encoder: the CPU test config (14.3 M parameters).
     pub fn tiny() -> Self {
         Self::new(ResNetDepth::R18)
+    }
+
+    /// A ResNet-18 of a quarter of the width (stem 16 channels, stages 16-128) and decoder
+    /// (64, 32, 16, 16, 16): 0.9 M parameters, a network the ~120 training keyframes of one
+    /// CPU demo drive can fit in minutes. Not loadable from torchvision weights.
+    pub fn small() -> Self {
+        Self::new(ResNetDepth::R18)
+            .with_encoder_width(16)
+            .with_decoder_channels(vec![64, 32, 16, 16, 16])
     }
 
     /// ResNet-50 encoder: the paper's baseline.
@@ -53,8 +65,12 @@ impl UNetResNetConfig {
     pub fn init(&self, device: &Device) -> UNetResNet {
         let encoder = ResNetEncoderConfig::new(self.depth)
             .with_in_channels(self.in_channels)
+            .with_width(self.encoder_width)
             .init(device);
-        let decoder = UNetDecoderConfig::new(self.depth.out_channels(self.in_channels).to_vec())
+        let encoder_channels = self
+            .depth
+            .out_channels_of_width(self.in_channels, self.encoder_width);
+        let decoder = UNetDecoderConfig::new(encoder_channels.to_vec())
             .with_decoder_channels(self.decoder_channels.clone())
             .init(device);
         let head = CotHeadConfig::new(*self.decoder_channels.last().unwrap_or(&16)).init(device);
@@ -125,6 +141,7 @@ mod tests {
     fn every_config_gives_one_non_negative_cot_channel_at_two_sizes() {
         let device = Device::default();
         for config in [
+            UNetResNetConfig::small(),
             UNetResNetConfig::tiny(),
             UNetResNetConfig::new(ResNetDepth::R34),
             UNetResNetConfig::paper(),

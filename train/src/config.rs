@@ -10,8 +10,14 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DataConfig {
-    /// A dataset folder; when absent, the synthetic world below is generated into `cache_dir`.
+    /// A dataset folder; without it and `datasets`, the synthetic world below is generated
+    /// into `cache_dir`.
     pub dataset: Option<PathBuf>,
+    /// More recordings trained on beside `dataset`, each split by keyframe like it (each with
+    /// its own camera and robot).
+    pub datasets: Vec<PathBuf>,
+    /// Recordings held out whole: never trained on, every keyframe a test keyframe.
+    pub test_datasets: Vec<PathBuf>,
     /// Synthetic preset used without `dataset`: tiny, demo or paper.
     pub synthetic_preset: String,
     /// Seed of the synthetic world.
@@ -26,6 +32,8 @@ impl Default for DataConfig {
     fn default() -> Self {
         DataConfig {
             dataset: None,
+            datasets: Vec::new(),
+            test_datasets: Vec::new(),
             synthetic_preset: "demo".into(),
             synthetic_seed: 1,
             cache_dir: PathBuf::from("runs/cache"),
@@ -40,8 +48,35 @@ impl Default for DataConfig {
 pub struct ModelConfig {
     /// unet-resnet or asymformer.
     pub kind: String,
-    /// tiny or paper.
+    /// small (unet-resnet only: a quarter-width ResNet-18, 0.9 M parameters), tiny (CPU tests)
+    /// or paper.
     pub size: String,
+}
+
+impl ModelConfig {
+    /// Refuses a kind or size cotnav does not build, naming the config key.
+    pub fn check(&self) -> Result<()> {
+        if !["unet-resnet", "asymformer"].contains(&self.kind.as_str()) {
+            bail!(
+                "model.kind: `{}`; expected unet-resnet or asymformer",
+                self.kind
+            );
+        }
+        let sizes: &[&str] = if self.kind == "unet-resnet" {
+            &["small", "tiny", "paper"]
+        } else {
+            &["tiny", "paper"]
+        };
+        if !sizes.contains(&self.size.as_str()) {
+            bail!(
+                "model.size: `{}`; expected {} for {}",
+                self.size,
+                sizes.join(", "),
+                self.kind
+            );
+        }
+        Ok(())
+    }
 }
 
 impl Default for ModelConfig {
@@ -197,15 +232,7 @@ impl TrainConfig {
         if let Some(e) = cotnav_model::unet_resnet::input_error(self.height, self.width) {
             bail!("height/width: {e}");
         }
-        if !["unet-resnet", "asymformer"].contains(&self.model.kind.as_str()) {
-            bail!(
-                "model.kind: `{}`; expected unet-resnet or asymformer",
-                self.model.kind
-            );
-        }
-        if !["tiny", "paper"].contains(&self.model.size.as_str()) {
-            bail!("model.size: `{}`; expected tiny or paper", self.model.size);
-        }
+        self.model.check()?;
         if !["sl", "sl-sam", "un-sam", "c-sam"].contains(&self.data.label_set.as_str()) {
             bail!(
                 "data.label_set: `{}`; expected sl, sl-sam, un-sam or c-sam",
@@ -216,12 +243,19 @@ impl TrainConfig {
             bail!("optim: expected batch_size >= 1 and lr > 0");
         }
         crate::backend::device(&self.backend, &self.device)?;
-        if let Some(d) = &self.data.dataset {
-            if !d.join("dataset.toml").is_file() {
-                bail!(
-                    "data.dataset: {} is not a dataset folder (no dataset.toml)",
-                    d.display()
-                );
+        let folders = [
+            ("data.dataset", self.data.dataset.as_slice()),
+            ("data.datasets", &self.data.datasets),
+            ("data.test_datasets", &self.data.test_datasets),
+        ];
+        for (key, roots) in folders {
+            for d in roots {
+                if !d.join("dataset.toml").is_file() {
+                    bail!(
+                        "{key}: {} is not a dataset folder (no dataset.toml)",
+                        d.display()
+                    );
+                }
             }
         }
         Ok(())

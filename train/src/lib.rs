@@ -12,5 +12,6 @@ pub mod metrics;
 pub mod network;
 pub mod report;
 pub mod step;
+pub mod suite;
 pub mod terrain_error;
 pub mod trainer;

@@ -22,22 +22,59 @@ use std::sync::Arc;
 /// Batches prepared ahead of the step that trains on them.
 const PREFETCH: usize = 2;
 
-/// Every keyframe of a dataset with one label set, as samples in keyframe order.
+/// One recording's keyframes with one label set.
 #[derive(Debug, Clone)]
-pub struct KeyframeSamples {
+pub struct SampleSource {
     /// The dataset.
     pub dataset: Arc<Dataset>,
     /// Folder of the label set.
     pub labels: PathBuf,
 }
 
+/// The keyframes of a run's recordings as samples, recording after recording, each in keyframe
+/// order; a sample is named by (recording, keyframe index).
+#[derive(Debug, Clone)]
+pub struct KeyframeSamples {
+    /// The recordings.
+    pub sources: Vec<SampleSource>,
+}
+
+impl KeyframeSamples {
+    /// The sample of keyframe `k` of recording `source`.
+    pub fn sample(&self, (source, k): (usize, usize)) -> Result<Sample, DataError> {
+        let s = &self.sources[source];
+        load_sample(&s.dataset, &s.dataset.keyframes[k], &s.labels)
+    }
+
+    /// Image size of recording `source`.
+    pub fn image_size(&self, source: usize) -> (u32, u32) {
+        self.sources[source].dataset.image_size()
+    }
+}
+
 impl BurnDataset<Sample, DataError> for KeyframeSamples {
-    fn get(&self, index: usize) -> Result<Sample, DataError> {
-        load_sample(&self.dataset, &self.dataset.keyframes[index], &self.labels)
+    fn get(&self, mut index: usize) -> Result<Sample, DataError> {
+        for (i, s) in self.sources.iter().enumerate() {
+            let n = s.dataset.keyframes.len();
+            if index < n {
+                return self.sample((i, index));
+            }
+            index -= n;
+        }
+        Err(DataError::format(
+            self.sources
+                .first()
+                .map_or_else(PathBuf::new, |s| s.dataset.root.clone()),
+            "keyframe index",
+            format!(
+                "{index} past the last keyframe; expected fewer than {}",
+                self.len()
+            ),
+        ))
     }
 
     fn len(&self) -> usize {
-        self.dataset.keyframes.len()
+        self.sources.iter().map(|s| s.dataset.keyframes.len()).sum()
     }
 }
 
@@ -46,8 +83,8 @@ impl BurnDataset<Sample, DataError> for KeyframeSamples {
 pub struct BatchPlan {
     /// The samples.
     pub samples: KeyframeSamples,
-    /// Keyframe indices of the training split.
-    pub train: Vec<usize>,
+    /// (recording, keyframe index) of the training split.
+    pub train: Vec<(usize, usize)>,
     /// Samples per batch.
     pub batch_size: usize,
     /// The run's config (seed, input size, augmentations).
@@ -73,12 +110,13 @@ impl BatchPlan {
             0x5348,
         )));
         let start = (step % per_epoch) * b;
-        let picks: Vec<usize> = order.iter().cycle().skip(start).take(b).copied().collect();
+        let picks: Vec<(usize, usize)> =
+            order.iter().cycle().skip(start).take(b).copied().collect();
         let mut rng = ChaCha8Rng::seed_from_u64(hash(config.seed, step as i64, 0x4155));
-        let (w, h) = self.samples.dataset.image_size();
         let offsets: Vec<(usize, usize)> = picks
             .iter()
-            .map(|_| {
+            .map(|&(source, _)| {
+                let (w, h) = self.samples.image_size(source);
                 (
                     rng.random_range(0..=(w as usize).saturating_sub(config.width)),
                     rng.random_range(0..=(h as usize).saturating_sub(config.height)),
@@ -88,9 +126,9 @@ impl BatchPlan {
         let mut samples = picks
             .par_iter()
             .zip(offsets)
-            .map(|(&k, offset)| {
+            .map(|(&pick, offset)| {
                 Ok(crate::trainer::fit(
-                    &self.samples.get(k)?,
+                    &self.samples.sample(pick)?,
                     config.height,
                     config.width,
                     Some(offset),
@@ -143,11 +181,17 @@ mod tests {
         config.width = 64;
         let dataset = crate::trainer::run_dataset(&config).unwrap();
         let labels = cotnav_data::samples::label_set_dir(&dataset, "sl").unwrap();
-        let train = cotnav_data::split::split_keyframes(dataset.keyframes.len(), 1).train;
+        let train = cotnav_data::split::split_keyframes(dataset.keyframes.len(), 1)
+            .train
+            .into_iter()
+            .map(|k| (0, k))
+            .collect();
         BatchPlan {
             samples: KeyframeSamples {
-                dataset: Arc::new(dataset),
-                labels,
+                sources: vec![SampleSource {
+                    dataset: Arc::new(dataset),
+                    labels,
+                }],
             },
             train,
             batch_size: 3,
@@ -180,8 +224,9 @@ mod tests {
     fn a_corrupt_image_stops_the_loader_with_its_path() {
         let dir = tempfile::tempdir().unwrap();
         let plan = plan(dir.path());
-        let keyframe = &plan.samples.dataset.keyframes[plan.train[0]];
-        let rgb = plan.samples.dataset.root.join(&keyframe.rgb);
+        let dataset = &plan.samples.sources[0].dataset;
+        let keyframe = &dataset.keyframes[plan.train[0].1];
+        let rgb = dataset.root.join(&keyframe.rgb);
         std::fs::write(&rgb, b"not a png").unwrap();
         let loader = BatchLoader::new(plan.clone(), 0, plan.steps_per_epoch());
         let err = (0..plan.steps_per_epoch())

@@ -34,6 +34,12 @@ impl MaskedMse {
         (self.count > 0.0).then(|| self.sum / self.count)
     }
 
+    /// Adds the sums of another running MSE.
+    pub fn merge(&mut self, other: &MaskedMse) {
+        self.sum += other.sum;
+        self.count += other.count;
+    }
+
     /// Labelled pixels seen.
     pub fn pixels(&self) -> f64 {
         self.count

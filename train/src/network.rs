@@ -29,10 +29,10 @@ impl Network {
                 .init(device),
             ),
             _ => Network::UNet(
-                if paper {
-                    UNetResNetConfig::paper()
-                } else {
-                    UNetResNetConfig::tiny()
+                match config.size.as_str() {
+                    "paper" => UNetResNetConfig::paper(),
+                    "small" => UNetResNetConfig::small(),
+                    _ => UNetResNetConfig::tiny(),
                 }
                 .init(device),
             ),

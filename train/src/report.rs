@@ -5,13 +5,12 @@ use crate::batch::Batch;
 use crate::config::TrainConfig;
 use crate::network::Network;
 use crate::terrain_error::TerrainRow;
-use crate::trainer::{fit, TrainSummary};
+use crate::trainer::{fit, DatasetFigures, RunSource, TrainSummary};
 use anyhow::Result;
 use burn::module::Module;
 use cotnav_data::augment::Sample;
 use cotnav_data::colormap::cot_color;
 use cotnav_data::samples::load_sample;
-use cotnav_data::Dataset;
 use cotnav_model::CotNetwork;
 use image::RgbImage;
 use std::path::Path;
@@ -27,20 +26,22 @@ fn cot_tile(values: &[f32], w: u32, h: u32) -> RgbImage {
     })
 }
 
-/// The Fig. 4-style grid of `keyframes`: one row each, columns RGB, depth, label, gt, prediction.
+/// The Fig. 4-style grid of `picks` (recording, keyframe): one row each, columns RGB, depth,
+/// label, gt, prediction.
 pub fn grid(
     model: &Network,
-    dataset: &Dataset,
-    labels: &Path,
-    keyframes: &[usize],
+    sources: &[RunSource],
+    picks: &[(usize, usize)],
     config: &TrainConfig,
 ) -> Result<RgbImage> {
     let model = model.valid();
     let device = config.device()?;
     let (w, h) = (config.width as u32, config.height as u32);
-    let mut out = RgbImage::new(5 * w, keyframes.len() as u32 * h);
-    let gt_dir = dataset.root.join(cotnav_data::dataset::files::GT);
-    for (row, &k) in keyframes.iter().enumerate() {
+    let mut out = RgbImage::new(5 * w, picks.len() as u32 * h);
+    let max_depth = sources[0].dataset.spec.camera.max_depth_m as f32;
+    for (row, &(i, k)) in picks.iter().enumerate() {
+        let (dataset, labels) = (&sources[i].dataset, &sources[i].labels);
+        let gt_dir = dataset.root.join(cotnav_data::dataset::files::GT);
         let keyframe = &dataset.keyframes[k];
         let sample: Sample = fit(
             &load_sample(dataset, keyframe, labels)?,
@@ -59,11 +60,7 @@ pub fn grid(
         } else {
             vec![0.0; sample.label.len()]
         };
-        let batch = Batch::from_samples(
-            std::slice::from_ref(&sample),
-            dataset.spec.camera.max_depth_m as f32,
-            &device,
-        );
+        let batch = Batch::from_samples(std::slice::from_ref(&sample), max_depth, &device);
         let prediction: Vec<f32> = model
             .cot(batch.rgb, batch.depth)
             .into_data()
@@ -73,7 +70,6 @@ pub fn grid(
             let i = ((y * w + x) * 3) as usize;
             image::Rgb([0, 1, 2].map(|c| (sample.rgb[i + c] * 255.0).round() as u8))
         });
-        let max_depth = dataset.spec.camera.max_depth_m as f32;
         let depth = RgbImage::from_fn(w, h, |x, y| {
             let d = sample.depth[(y * w + x) as usize];
             let v = (255.0 * (1.0 - (d / max_depth).min(1.0))) as u8;
@@ -104,18 +100,52 @@ pub fn terrain_table(rows: &[TerrainRow]) -> String {
         return String::new();
     }
     let mut text = String::from(
-        "| surface (test split) | true COT | MAE vs ground truth | pixels |\n|---|---:|---:|---:|\n",
+        "| surface (test split) | true COT | MAE vs ground truth | in sun | in shadow | pixels | in shadow |\n|---|---:|---:|---:|---:|---:|---:|\n",
     );
+    let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
     for row in rows {
         let cot = row
             .true_cot
             .map_or("obstacle".to_string(), |c| format!("{c:.2}"));
         text += &format!(
-            "| {} | {} | {:.4} | {} |\n",
-            row.surface, cot, row.mae, row.pixels
+            "| {} | {} | {:.4} | {} | {} | {} | {} |\n",
+            row.surface,
+            cot,
+            row.mae,
+            show(row.mae_sun),
+            show(row.mae_shadow),
+            row.pixels,
+            row.shadow_pixels
         );
     }
     text + "\n"
+}
+
+/// The per-recording table of a report (empty with one recording).
+pub fn dataset_table(rows: &[DatasetFigures]) -> String {
+    if rows.len() < 2 {
+        return String::new();
+    }
+    let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+    let mut text = String::from(
+        "\n| recording | test keyframes | MSE vs labels | MSE vs ground truth | baseline | ratio |\n|---|---:|---:|---:|---:|---:|\n",
+    );
+    for row in rows {
+        let ratio = match (row.test_mse_gt, row.baseline_mse_gt) {
+            (Some(m), Some(b)) if b > 0.0 => format!("{:.2}", m / b),
+            _ => "-".into(),
+        };
+        text += &format!(
+            "| {}{} | {} | {} | {} | {} | {ratio} |\n",
+            row.dataset.display(),
+            if row.held_out { " (held out)" } else { "" },
+            row.test_keyframes,
+            show(row.test_mse_labels),
+            show(row.test_mse_gt),
+            show(row.baseline_mse_gt),
+        );
+    }
+    text
 }
 
 /// Writes `report.md` and `report.png` into `run_dir`.
@@ -158,7 +188,7 @@ pub fn write_report(
             .inference_ms_per_frame
             .map_or("-".to_string(), |v| format!("{v:.1}")),
         terrain_table(&summary.test_mae_per_terrain),
-    );
+    ) + &dataset_table(&summary.per_dataset);
     cotnav_data::atomic::write_file_atomic(&run_dir.join("report.md"), text.as_bytes())?;
     Ok(())
 }

@@ -6,7 +6,7 @@
 use crate::batch::Batch;
 use crate::config::TrainConfig;
 use crate::event_log::EventLog;
-use crate::loader::{BatchLoader, BatchPlan, KeyframeSamples};
+use crate::loader::{BatchLoader, BatchPlan, KeyframeSamples, SampleSource};
 use crate::metrics::MaskedMse;
 use crate::network::Network;
 use crate::step::train_step;
@@ -19,6 +19,7 @@ use burn::tensor::Device;
 use cotnav_data::augment::Sample;
 use cotnav_data::samples::{label_set_dir, load_sample};
 use cotnav_data::split::{split_keyframes, Split};
+use cotnav_data::synth::render::Sunlight;
 use cotnav_data::synth::surface::NO_SURFACE;
 use cotnav_data::Dataset;
 use cotnav_model::CotNetwork;
@@ -36,11 +37,13 @@ pub struct TrainState {
     pub best_validation_mse: Option<f64>,
 }
 
-/// Figures of a finished run.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// Figures of a finished run (its `metrics.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainSummary {
     /// Steps done.
     pub steps: usize,
+    /// Wall time of this invocation's training loop, validation and checkpoints included (s).
+    pub train_seconds: f64,
     /// Step of the checkpoint the test figures are of: the best by validation MSE (the last
     /// step when there was no validation split).
     pub evaluated_step: usize,
@@ -56,6 +59,41 @@ pub struct TrainSummary {
     pub test_mae_per_terrain: Vec<TerrainRow>,
     /// Median ms of one forward pass at batch 1 on the run's backend.
     pub inference_ms_per_frame: Option<f64>,
+    /// The test figures of each recording (with one recording, the figures above again).
+    pub per_dataset: Vec<DatasetFigures>,
+}
+
+/// Test figures of one recording of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DatasetFigures {
+    /// The recording's folder.
+    pub dataset: PathBuf,
+    /// Held out whole (`data.test_datasets`) rather than split by keyframe.
+    pub held_out: bool,
+    /// Test keyframes.
+    pub test_keyframes: usize,
+    /// MSE against the labels.
+    pub test_mse_labels: Option<f64>,
+    /// MSE against `gt/`.
+    pub test_mse_gt: Option<f64>,
+    /// MSE against `gt/` of predicting the training labels' mean COT.
+    pub baseline_mse_gt: Option<f64>,
+    /// MAE against `gt/` per surface class.
+    pub test_mae_per_terrain: Vec<TerrainRow>,
+}
+
+/// One recording of a run: its dataset, the labels it is trained or tested on, and the split of
+/// its keyframes.
+#[derive(Debug, Clone)]
+pub struct RunSource {
+    /// The recording.
+    pub dataset: Arc<Dataset>,
+    /// Folder of the run's label set (for a held-out recording without it, `gt/`).
+    pub labels: PathBuf,
+    /// Its keyframes' split; a held-out recording has every keyframe in `test`.
+    pub split: Split,
+    /// Held out whole (`data.test_datasets`).
+    pub held_out: bool,
 }
 
 /// The crop offset of `fit`: `offset`, or centred.
@@ -291,6 +329,86 @@ pub fn run_dataset(config: &TrainConfig) -> Result<Dataset> {
     Ok(dataset)
 }
 
+/// The labels a recording is evaluated against: the run's label set, else `gt/`.
+fn reference_labels(dataset: &Dataset, label_set: &str) -> Result<PathBuf> {
+    if let Ok(labels) = label_set_dir(dataset, label_set) {
+        return Ok(labels);
+    }
+    let gt = dataset.root.join(cotnav_data::dataset::files::GT);
+    if !gt.is_dir() {
+        bail!(
+            "{}: neither `{label_set}` labels nor gt/ to evaluate against",
+            dataset.root.display()
+        );
+    }
+    Ok(gt)
+}
+
+/// A recording held out whole: every keyframe is a test keyframe.
+fn held_out_source(dataset: Dataset, label_set: &str) -> Result<RunSource> {
+    let labels = reference_labels(&dataset, label_set)?;
+    let n = dataset.keyframes.len();
+    Ok(RunSource {
+        dataset: Arc::new(dataset),
+        labels,
+        split: Split {
+            train: Vec::new(),
+            validation: Vec::new(),
+            test: (0..n).collect(),
+        },
+        held_out: true,
+    })
+}
+
+/// The recordings of a run: `data.dataset` and `data.datasets` (or, without any, the synthetic
+/// world), each split 80/10/10 by keyframe (the first by the run's seed, the others by seeds
+/// derived from it), then `data.test_datasets` held out whole.
+pub fn run_sources(config: &TrainConfig) -> Result<Vec<RunSource>> {
+    let data = &config.data;
+    let roots: Vec<&PathBuf> = data.dataset.iter().chain(&data.datasets).collect();
+    let trained: Vec<Dataset> = if roots.is_empty() {
+        vec![run_dataset(config)?]
+    } else {
+        roots
+            .iter()
+            .map(|r| Dataset::open(r))
+            .collect::<std::result::Result<_, _>>()?
+    };
+    let mut sources = Vec::new();
+    for (i, dataset) in trained.into_iter().enumerate() {
+        let labels = label_set_dir(&dataset, &data.label_set)?;
+        let seed = match i {
+            0 => config.seed,
+            i => cotnav_data::synth::noise::hash(config.seed, i as i64, 0x5350),
+        };
+        sources.push(RunSource {
+            split: split_keyframes(dataset.keyframes.len(), seed),
+            dataset: Arc::new(dataset),
+            labels,
+            held_out: false,
+        });
+    }
+    for root in &data.test_datasets {
+        sources.push(held_out_source(Dataset::open(root)?, &data.label_set)?);
+    }
+    Ok(sources)
+}
+
+/// The depth a run's network sees as 1: the first recording's camera range (the export writes
+/// it into the ONNX metadata).
+fn depth_scale(sources: &[RunSource]) -> f32 {
+    sources[0].dataset.spec.camera.max_depth_m as f32
+}
+
+/// (recording, keyframe) of one part of every recording's split.
+fn picks(sources: &[RunSource], part: fn(&Split) -> &Vec<usize>) -> Vec<(usize, usize)> {
+    sources
+        .iter()
+        .enumerate()
+        .flat_map(|(i, s)| part(&s.split).iter().map(move |&k| (i, k)))
+        .collect()
+}
+
 /// Trains a run; with `resume`, continues from the run's latest checkpoint. `on_step(step,
 /// total, loss)` reports progress.
 pub fn train(
@@ -299,11 +417,13 @@ pub fn train(
     on_step: &dyn Fn(usize, usize, f32),
 ) -> Result<TrainSummary> {
     config.check()?;
-    let dataset = run_dataset(config)?;
-    let labels = label_set_dir(&dataset, &config.data.label_set)?;
-    let split = split_keyframes(dataset.keyframes.len(), config.seed);
-    if split.train.is_empty() {
-        bail!("{}: too few keyframes to train on", dataset.root.display());
+    let sources = run_sources(config)?;
+    let train_picks = picks(&sources, |s| &s.train);
+    if train_picks.is_empty() {
+        bail!(
+            "{}: too few keyframes to train on",
+            sources[0].dataset.root.display()
+        );
     }
     let run = RunDir {
         root: config.output_dir.join(&config.name),
@@ -323,14 +443,18 @@ pub fn train(
             bail!("{}: no checkpoint to resume from", run.root.display());
         }
     }
-    let dataset = Arc::new(dataset);
     let plan = BatchPlan {
         samples: KeyframeSamples {
-            dataset: dataset.clone(),
-            labels: labels.clone(),
+            sources: sources
+                .iter()
+                .map(|s| SampleSource {
+                    dataset: s.dataset.clone(),
+                    labels: s.labels.clone(),
+                })
+                .collect(),
         },
-        train: split.train.clone(),
-        batch_size: config.optim.batch_size.min(split.train.len()),
+        batch_size: config.optim.batch_size.min(train_picks.len()),
+        train: train_picks,
         config: config.clone(),
     };
     let per_epoch = plan.steps_per_epoch();
@@ -338,10 +462,12 @@ pub fn train(
         .optim
         .steps
         .unwrap_or(config.optim.epochs * per_epoch);
-    let max_depth = dataset.spec.camera.max_depth_m as f32;
+    let max_depth = depth_scale(&sources);
+    let validation = picks(&sources, |s| &s.validation);
     let mut losses = Vec::new();
     let mut log = EventLog::new(&run.file("logs"));
     let loader = BatchLoader::new(plan, state.step, total);
+    let started = std::time::Instant::now();
     while state.step < total {
         let samples = loader.next_batch()?;
         let batch = Batch::from_samples(&samples, max_depth, &device);
@@ -355,11 +481,11 @@ pub fn train(
         let epoch_end = state.step % per_epoch == 0 || state.step == total;
         if epoch_end || state.step % config.optim.checkpoint_every == 0 {
             if epoch_end {
-                let mse = evaluate(&model, &dataset, &labels, &split.validation, config, false)?
+                let mse = evaluate_picks(&model, &sources, &validation, config, false)?
                     .labels
                     .value();
-                if let Some(&k) = split.validation.first() {
-                    let (rgb, w, h) = prediction_image(&model, &dataset, &labels, k, config)?;
+                if let Some(&pick) = validation.first() {
+                    let (rgb, w, h) = prediction_image(&model, &sources, pick, config)?;
                     log.image("validation/prediction", &rgb, w, h, state.step);
                 }
                 if let Some(mse) = mse {
@@ -374,32 +500,58 @@ pub fn train(
             log.flush();
         }
     }
+    let train_seconds = started.elapsed().as_secs_f64();
     // The test figures are those of the best validation checkpoint, as `cotnav eval` reports.
     let mut evaluated_step = state.step;
     if let Some((best, _, at)) = run.read_checkpoint("best", model.clone(), optimizer)? {
         (model, evaluated_step) = (best, at.step);
     }
-    let test = evaluate(&model, &dataset, &labels, &split.test, config, true)?;
-    let baseline = baseline_mse(&dataset, &labels, &split, config)?;
-    let probe = split.test.first().or(split.train.first()).copied();
+    let mean = training_mean(&sources)?;
+    let mut pooled = Evaluation::default();
+    let mut per_dataset = Vec::new();
+    for (i, source) in sources.iter().enumerate() {
+        let test: Vec<(usize, usize)> = source.split.test.iter().map(|&k| (i, k)).collect();
+        let found = evaluate_picks(&model, &sources, &test, config, true)?;
+        let baseline = match mean {
+            Some(mean) => baseline_error(source, mean, config)?,
+            None => MaskedSum::default(),
+        };
+        per_dataset.push(DatasetFigures {
+            dataset: source.dataset.root.clone(),
+            held_out: source.held_out,
+            test_keyframes: test.len(),
+            test_mse_labels: found.labels.value(),
+            test_mse_gt: found.gt.value(),
+            baseline_mse_gt: baseline.value(),
+            test_mae_per_terrain: found.terrain.rows(),
+        });
+        pooled.merge(found, baseline);
+    }
+    let all_tests = picks(&sources, |s| &s.test);
+    let probe = all_tests
+        .first()
+        .or(picks(&sources, |s| &s.train).first())
+        .copied();
     let summary = TrainSummary {
         steps: state.step,
+        train_seconds,
         evaluated_step,
         losses,
-        test_mse_labels: test.labels.value(),
-        test_mse_gt: test.gt.value(),
-        baseline_mse_gt: baseline,
-        test_mae_per_terrain: test.terrain.rows(),
+        test_mse_labels: pooled.labels.value(),
+        test_mse_gt: pooled.gt.value(),
+        baseline_mse_gt: pooled.baseline.value(),
+        test_mae_per_terrain: pooled.terrain.rows(),
         inference_ms_per_frame: probe
-            .map(|k| inference_ms(&model, &dataset, &labels, k, config))
+            .map(|pick| inference_ms(&model, &sources, pick, config))
             .transpose()?,
+        per_dataset,
     };
     cotnav_data::atomic::write_file_atomic(
         &run.file("metrics.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
-    let shown: Vec<usize> = split.test.iter().take(4).copied().collect();
-    let picture = crate::report::grid(&model, &dataset, &labels, &shown, config)?;
+    let shown: Vec<(usize, usize)> = all_tests.iter().take(4).copied().collect();
+    let picture = crate::report::grid(&model, &sources, &shown, config)?;
     crate::report::write_report(&run.root, config, &summary, &picture)?;
     Ok(summary)
 }
@@ -472,60 +624,44 @@ pub fn trained_network(run_dir: &Path, overrides: &[String]) -> Result<TrainedNe
 }
 
 /// Re-evaluates the `best` checkpoint of the run in `run_dir` (else `latest`): on the run's own
-/// dataset its test split, on any other `dataset` every keyframe; `overrides` change the saved
-/// config first (`data.label_set=c-sam` evaluates against another label set).
+/// recordings their test splits (and held-out recordings whole), on any other `dataset` every
+/// keyframe; `overrides` change the saved config first (`data.label_set=c-sam` evaluates
+/// against another label set).
 pub fn evaluate_run(
     run_dir: &Path,
     dataset: Option<&Path>,
     overrides: &[String],
 ) -> Result<EvalSummary> {
     let TrainedNetwork { config, model, .. } = trained_network(run_dir, overrides)?;
-    let (data, keyframes) = match dataset {
-        Some(root) => {
-            let data = Dataset::open(root)?;
-            let all: Vec<usize> = (0..data.keyframes.len()).collect();
-            (data, all)
-        }
-        None => {
-            let data = run_dataset(&config)?;
-            let test = split_keyframes(data.keyframes.len(), config.seed).test;
-            (data, test)
-        }
+    let sources = match dataset {
+        Some(root) => vec![held_out_source(
+            Dataset::open(root)?,
+            &config.data.label_set,
+        )?],
+        None => run_sources(&config)?,
     };
-    let labels = label_set_dir(&data, &config.data.label_set).ok();
-    let has_gt = data
-        .keyframes
-        .first()
-        .is_some_and(|k| data.gt_path(k).is_file());
-    if labels.is_none() && !has_gt {
-        bail!(
-            "{}: neither `{}` labels nor gt/ to evaluate against",
-            data.root.display(),
-            config.data.label_set
-        );
-    }
-    let reference = labels
-        .clone()
-        .unwrap_or_else(|| data.root.join(cotnav_data::dataset::files::GT));
-    let found = evaluate(&model, &data, &reference, &keyframes, &config, has_gt)?;
+    let tests = picks(&sources, |s| &s.test);
+    let found = evaluate_picks(&model, &sources, &tests, &config, true)?;
+    let against_labels = sources
+        .iter()
+        .filter(|s| !s.split.test.is_empty())
+        .all(|s| !s.labels.ends_with(cotnav_data::dataset::files::GT));
     Ok(EvalSummary {
-        keyframes: keyframes.len(),
-        mse_labels: labels.and(found.labels.value()),
+        keyframes: tests.len(),
+        mse_labels: found.labels.value().filter(|_| against_labels),
         mse_gt: found.gt.value(),
         mae_per_terrain: found.terrain.rows(),
     })
 }
 
-fn ground_truth(dataset: &Dataset, k: usize, config: &TrainConfig) -> Result<Option<Sample>> {
+/// Keyframe `k` of `source`'s `gt/` as a sample (its label is the true COT), if it has one.
+fn ground_truth(source: &RunSource, k: usize, config: &TrainConfig) -> Result<Option<Sample>> {
+    let dataset = &source.dataset;
     let keyframe = &dataset.keyframes[k];
     if !dataset.gt_path(keyframe).is_file() {
         return Ok(None);
     }
-    let gt_dir = dataset
-        .gt_path(keyframe)
-        .parent()
-        .map(Path::to_path_buf)
-        .unwrap_or_default();
+    let gt_dir = dataset.root.join(cotnav_data::dataset::files::GT);
     Ok(Some(fit(
         &load_sample(dataset, keyframe, &gt_dir)?,
         config.height,
@@ -534,37 +670,44 @@ fn ground_truth(dataset: &Dataset, k: usize, config: &TrainConfig) -> Result<Opt
     )))
 }
 
-/// Keyframe `k` alone, centre-cropped to the input size, as a batch on the run's device.
-fn centred_batch(
-    dataset: &Dataset,
-    labels: &Path,
-    k: usize,
-    config: &TrainConfig,
-) -> Result<Batch> {
-    let sample = fit(
-        &load_sample(dataset, &dataset.keyframes[k], labels)?,
+/// Keyframe `k` of `source`, centre-cropped to the input size.
+fn centred_sample(source: &RunSource, k: usize, config: &TrainConfig) -> Result<Sample> {
+    Ok(fit(
+        &load_sample(
+            &source.dataset,
+            &source.dataset.keyframes[k],
+            &source.labels,
+        )?,
         config.height,
         config.width,
         None,
-    );
+    ))
+}
+
+/// One keyframe alone, centre-cropped to the input size, as a batch on the run's device.
+fn centred_batch(
+    sources: &[RunSource],
+    (i, k): (usize, usize),
+    config: &TrainConfig,
+) -> Result<Batch> {
+    let sample = centred_sample(&sources[i], k, config)?;
     Ok(Batch::from_samples(
         &[sample],
-        dataset.spec.camera.max_depth_m as f32,
+        depth_scale(sources),
         &config.device()?,
     ))
 }
 
-/// The predicted COT of keyframe `k` on the paper's colour scale (0.5 to 2.0), as an RGB image
+/// The predicted COT of one keyframe on the paper's colour scale (0.5 to 2.0), as an RGB image
 /// (bytes, width, height).
 fn prediction_image(
     model: &Network,
-    dataset: &Dataset,
-    labels: &Path,
-    k: usize,
+    sources: &[RunSource],
+    pick: (usize, usize),
     config: &TrainConfig,
 ) -> Result<(Vec<u8>, u32, u32)> {
     let model = model.valid();
-    let batch = centred_batch(dataset, labels, k, config)?;
+    let batch = centred_batch(sources, pick, config)?;
     let cot: Vec<f32> = model
         .cot(batch.rgb, batch.depth)
         .into_data()
@@ -577,7 +720,20 @@ fn prediction_image(
     Ok((rgb, config.width as u32, config.height as u32))
 }
 
-/// What `evaluate` measures.
+/// A running sum of squared errors over pixels, for figures computed on the CPU.
+#[derive(Debug, Clone, Copy, Default)]
+struct MaskedSum {
+    sum: f64,
+    count: f64,
+}
+
+impl MaskedSum {
+    fn value(&self) -> Option<f64> {
+        (self.count > 0.0).then(|| self.sum / self.count)
+    }
+}
+
+/// What `evaluate_picks` measures.
 #[derive(Debug, Clone, Default)]
 struct Evaluation {
     /// Masked MSE against the labels.
@@ -586,15 +742,35 @@ struct Evaluation {
     gt: MaskedMse,
     /// MAE against `gt/` per surface class, where `gt/class/` exists.
     terrain: TerrainMae,
+    /// MSE against `gt/` of the mean-COT baseline (filled by the caller).
+    baseline: MaskedSum,
 }
 
-/// The surface class image of keyframe `k` (`gt/class/`), cropped like `fit` does.
-fn class_image(dataset: &Dataset, k: usize, config: &TrainConfig) -> Result<Option<Vec<u8>>> {
+impl Evaluation {
+    /// Adds another recording's figures and its baseline's errors.
+    fn merge(&mut self, other: Evaluation, baseline: MaskedSum) {
+        self.labels.merge(&other.labels);
+        self.gt.merge(&other.gt);
+        self.terrain.merge(&other.terrain);
+        self.baseline.sum += baseline.sum;
+        self.baseline.count += baseline.count;
+    }
+}
+
+/// A per-pixel `gt/<layer>/` image of keyframe `k` (`class`: surface; `shadow`: sunlight),
+/// cropped like `fit` does (padding with `fill`).
+fn gt_layer(
+    dataset: &Dataset,
+    k: usize,
+    config: &TrainConfig,
+    layer: &str,
+    fill: u8,
+) -> Result<Option<Vec<u8>>> {
     let keyframe = &dataset.keyframes[k];
     let path = dataset
         .root
         .join(cotnav_data::dataset::files::GT)
-        .join("class")
+        .join(layer)
         .join(format!("{}.png", keyframe.file_stem()));
     if !path.is_file() {
         return Ok(None);
@@ -607,35 +783,27 @@ fn class_image(dataset: &Dataset, k: usize, config: &TrainConfig) -> Result<Opti
         (size.0, size.1, 1),
         target,
         crop_offset(size, target, None),
-        NO_SURFACE,
+        fill,
     )))
 }
 
-/// Evaluates `model` on `keyframes`: masked MSE against the labels and, with `against_gt`,
-/// MSE against `gt/` and MAE per surface class.
-fn evaluate(
+/// Evaluates `model` on keyframes of the run's recordings: masked MSE against their labels and,
+/// with `against_gt`, MSE against `gt/` and MAE per surface class (in sun and in shadow).
+fn evaluate_picks(
     model: &Network,
-    dataset: &Dataset,
-    labels: &Path,
-    keyframes: &[usize],
+    sources: &[RunSource],
+    picks: &[(usize, usize)],
     config: &TrainConfig,
     against_gt: bool,
 ) -> Result<Evaluation> {
     let model = model.valid();
     let device = config.device()?;
-    let max_depth = dataset.spec.camera.max_depth_m as f32;
+    let max_depth = depth_scale(sources);
     let mut out = Evaluation::default();
-    for chunk in keyframes.chunks(config.optim.batch_size.max(1)) {
+    for chunk in picks.chunks(config.optim.batch_size.max(1)) {
         let samples = chunk
             .par_iter()
-            .map(|&k| {
-                Ok(fit(
-                    &load_sample(dataset, &dataset.keyframes[k], labels)?,
-                    config.height,
-                    config.width,
-                    None,
-                ))
-            })
+            .map(|&(i, k)| centred_sample(&sources[i], k, config))
             .collect::<Result<Vec<_>>>()?;
         let batch = Batch::from_samples(&samples, max_depth, &device);
         let prediction = model.cot(batch.rgb.clone(), batch.depth.clone());
@@ -645,7 +813,7 @@ fn evaluate(
         }
         let gts: Vec<Sample> = chunk
             .iter()
-            .map(|&k| ground_truth(dataset, k, config))
+            .map(|&(i, k)| ground_truth(&sources[i], k, config))
             .collect::<Result<Option<Vec<_>>>>()?
             .unwrap_or_default();
         if gts.len() != chunk.len() {
@@ -660,10 +828,16 @@ fn evaluate(
             .try_to_vec::<f32>()
             .map_err(|e| anyhow::anyhow!("{e:?}"))?;
         let pixels = config.height * config.width;
-        for (i, (&k, gt)) in chunk.iter().zip(&gts).enumerate() {
-            if let Some(class) = class_image(dataset, k, config)? {
-                out.terrain
-                    .add(&predicted[i * pixels..(i + 1) * pixels], &gt.label, &class);
+        for (n, (&(i, k), gt)) in chunk.iter().zip(&gts).enumerate() {
+            let dataset = &sources[i].dataset;
+            if let Some(class) = gt_layer(dataset, k, config, "class", NO_SURFACE)? {
+                let sunlight = gt_layer(dataset, k, config, "shadow", Sunlight::Sky as u8)?;
+                out.terrain.add(
+                    &predicted[n * pixels..(n + 1) * pixels],
+                    &gt.label,
+                    &class,
+                    sunlight.as_deref(),
+                );
             }
         }
     }
@@ -674,13 +848,12 @@ fn evaluate(
 /// inference figure of a run.
 fn inference_ms(
     model: &Network,
-    dataset: &Dataset,
-    labels: &Path,
-    k: usize,
+    sources: &[RunSource],
+    pick: (usize, usize),
     config: &TrainConfig,
 ) -> Result<f64> {
     let model = model.valid();
-    let batch = centred_batch(dataset, labels, k, config)?;
+    let batch = centred_batch(sources, pick, config)?;
     let mut times: Vec<f64> = (0..12)
         .map(|_| {
             let start = std::time::Instant::now();
@@ -695,36 +868,39 @@ fn inference_ms(
     Ok(times[times.len() / 2])
 }
 
-/// MSE against `gt/` on the test split of predicting the training labels' mean COT everywhere.
-fn baseline_mse(
-    dataset: &Dataset,
-    labels: &Path,
-    split: &Split,
-    config: &TrainConfig,
-) -> Result<Option<f64>> {
+/// The mean COT of the training labels of every recording, the baseline's one prediction.
+fn training_mean(sources: &[RunSource]) -> Result<Option<f64>> {
     let (mut sum, mut count) = (0.0f64, 0.0f64);
-    for &k in &split.train {
-        let s = load_sample(dataset, &dataset.keyframes[k], labels)?;
-        for &l in s.label.iter().filter(|&&l| l > 0.0) {
-            sum += l as f64;
-            count += 1.0;
+    for source in sources {
+        for &k in &source.split.train {
+            let s = load_sample(
+                &source.dataset,
+                &source.dataset.keyframes[k],
+                &source.labels,
+            )?;
+            for &l in s.label.iter().filter(|&&l| l > 0.0) {
+                sum += l as f64;
+                count += 1.0;
+            }
         }
     }
-    if count == 0.0 {
-        return Ok(None);
-    }
-    let mean = sum / count;
-    let (mut se, mut n) = (0.0, 0.0);
-    for &k in &split.test {
-        let Some(gt) = ground_truth(dataset, k, config)? else {
-            return Ok(None);
+    Ok((count > 0.0).then(|| sum / count))
+}
+
+/// Squared errors against `gt/` on `source`'s test keyframes of predicting `mean` everywhere
+/// (nothing where a keyframe lacks gt).
+fn baseline_error(source: &RunSource, mean: f64, config: &TrainConfig) -> Result<MaskedSum> {
+    let mut out = MaskedSum::default();
+    for &k in &source.split.test {
+        let Some(gt) = ground_truth(source, k, config)? else {
+            return Ok(MaskedSum::default());
         };
         for &g in gt.label.iter().filter(|&&g| g > 0.0) {
-            se += (g as f64 - mean).powi(2);
-            n += 1.0;
+            out.sum += (g as f64 - mean).powi(2);
+            out.count += 1.0;
         }
     }
-    Ok((n > 0.0).then(|| se / n))
+    Ok(out)
 }
 
 #[cfg(test)]

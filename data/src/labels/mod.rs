@@ -482,7 +482,7 @@ mod tests {
         .unwrap();
         assert_eq!(stats["keyframes"], 30);
         assert_eq!(stats["per_keyframe"].as_array().unwrap().len(), 30);
-        assert_eq!(stats["params"]["path"]["window_ahead_m"], 5.0);
+        assert_eq!(stats["params"]["path"]["window_ahead_m"], 0.5);
         assert!(labeller
             .set_dir(LabelSet::Sl)
             .join("preview/000001.png")

@@ -1,7 +1,15 @@
 //! Path COT (paper §III-C, assumption 1): for each trajectory point, the energy drawn over a
-//! window of the path around it divided by m g times the distance covered,
+//! short window of the path centred on it divided by m g times the distance covered,
 //! COT = ∫ V I dt / (m g Δs), leaving out samples slower than `min_speed_mps` (COT diverges as
-//! v → 0).
+//! v → 0) and dropping COT outside [`min_cot`, `max_cot`] as the authors' code does.
+//!
+//! The authors take the battery samples between a pose's neighbours i-1 and i+1 (RTAB-Map
+//! keyframe poses, a few tenths of a metre apart); with a trajectory at camera rate the same idea
+//! is a window of a given length centred on the point. The power at a point reflects the
+//! terrain under the robot there, so a long window smears COT across terrain borders.
+//!
+//! [`min_cot`]: PathCotParams::min_cot
+//! [`max_cot`]: PathCotParams::max_cot
 
 use crate::error::{DataError, Result};
 use crate::power::PowerSample;
@@ -14,12 +22,17 @@ use std::path::Path;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PathCotParams {
-    /// Samples slower than this are left out of both energy and distance (the authors' 0.4).
+    /// Samples slower than this are left out of both energy and distance (the authors' 0.4 km/h:
+    /// their `min_speed` is multiplied by `SPEED_KM_TO_MS`).
     pub min_speed_mps: f64,
     /// Window length ahead of the point along the path.
     pub window_ahead_m: f64,
     /// Window length behind the point.
     pub window_behind_m: f64,
+    /// Path COT below this is dropped (no label), the authors' `min_cost_of_transport`.
+    pub min_cot: f64,
+    /// Path COT above this is dropped, the authors' `max_cost_of_transport`.
+    pub max_cot: f64,
     /// Share of the window that valid samples must cover for a label.
     pub min_window_coverage: f64,
     /// Largest gap (s) allowed between the ends of the power log and of the trajectory.
@@ -29,9 +42,11 @@ pub struct PathCotParams {
 impl Default for PathCotParams {
     fn default() -> Self {
         PathCotParams {
-            min_speed_mps: 0.4,
-            window_ahead_m: 5.0,
-            window_behind_m: 1.0,
+            min_speed_mps: 0.4 / 3.6,
+            window_ahead_m: 0.5,
+            window_behind_m: 0.5,
+            min_cot: 0.5,
+            max_cot: 2.0,
             min_window_coverage: 0.5,
             max_power_gap_s: 1.0,
         }
@@ -166,7 +181,7 @@ pub fn path_cot(
             let distance = distance_cum[hi] - distance_cum[lo];
             (distance > 0.0 && distance >= params.min_window_coverage * window)
                 .then(|| energy / (weight * distance))
-                .filter(|c| c.is_finite() && *c > 0.0)
+                .filter(|c| c.is_finite() && (params.min_cot..=params.max_cot).contains(c))
         })
         .collect();
     Ok(PathCot {
@@ -204,9 +219,63 @@ mod tests {
             .iter()
             .flatten()
             .all(|c| (c - expected).abs() < 0.02 * expected));
-        // The last point's window is the final metre behind it alone: under half of 6 m.
-        assert_eq!(*path.cot.last().unwrap(), None);
         assert!((path.arc_m.last().unwrap() - 16.0).abs() < 0.05);
+        // With 2 m ahead and 1 m behind, the last point's window is the final metre behind it
+        // alone: under half of 3 m.
+        let long_ahead = PathCotParams {
+            window_ahead_m: 2.0,
+            window_behind_m: 1.0,
+            ..PathCotParams::default()
+        };
+        let cut = path_cot(
+            &trajectory,
+            &power,
+            &robot(),
+            &long_ahead,
+            Path::new("power.csv"),
+        )
+        .unwrap();
+        assert_eq!(*cut.cot.last().unwrap(), None);
+        assert!(cut.cot[300].is_some());
+    }
+
+    #[test]
+    fn a_centred_window_keeps_a_terrain_border_sharp_and_out_of_range_cot_is_dropped() {
+        // 0.8 m/s for 20 s; 18 W before t = 10 s (COT 0.76), 40 W after (COT 1.70): the border
+        // lies at 8 m of arc.
+        let trajectory = straight_drive(20.0, 0.08, |_| 0.8);
+        let power = battery_log(20.0, |t| if t < 10.0 { 18.0 } else { 40.0 }, None);
+        let path = path_cot(
+            &trajectory,
+            &power,
+            &robot(),
+            &PathCotParams::default(),
+            Path::new("power.csv"),
+        )
+        .unwrap();
+        let cot_of = |w: f64| w / (3.0 * crate::GRAVITY_MPS2 * 0.8);
+        let border = 8.0;
+        for (s, c) in path.arc_m.iter().zip(&path.cot) {
+            let Some(c) = c else { continue };
+            if *s < border - 0.55 {
+                assert!((c - cot_of(18.0)).abs() < 0.01, "{c} at {s} m");
+            } else if *s > border + 0.55 {
+                assert!((c - cot_of(40.0)).abs() < 0.02, "{c} at {s} m");
+            }
+        }
+        // The authors' range [0.5, 2.0]: 10 W (COT 0.42) and 50 W (COT 2.12) give no label.
+        for watts in [10.0, 50.0] {
+            let power = battery_log(20.0, |_| watts, None);
+            let path = path_cot(
+                &trajectory,
+                &power,
+                &robot(),
+                &PathCotParams::default(),
+                Path::new("power.csv"),
+            )
+            .unwrap();
+            assert!(path.cot.iter().all(Option::is_none), "{watts} W");
+        }
     }
 
     #[test]

@@ -6,11 +6,11 @@ use super::{LabelParams, LabelSet, MaskSource};
 use crate::atomic::write_file_atomic;
 use crate::error::{DataError, Result};
 use crate::images::COT_SCALE;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Coverage of one keyframe, in percent of its pixels.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct KeyframeStats {
     /// Keyframe id.
     pub id: u32,
@@ -120,7 +120,7 @@ impl GtAgreement {
 }
 
 /// How a label set agrees with the synthetic world's ground truth.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GtSummary {
     /// Path-labelled pixels with known ground truth.
     pub path_pixels: u64,
@@ -137,7 +137,7 @@ pub struct GtSummary {
 }
 
 /// Coverage of a label set over the dataset.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LabelStats {
     /// The set.
     pub set: LabelSet,
@@ -185,6 +185,18 @@ impl LabelStats {
             params: params.clone(),
             per_keyframe,
         }
+    }
+
+    /// Reads a set's `stats.json`.
+    pub fn read(path: &Path) -> Result<Self> {
+        let bytes = std::fs::read(path).map_err(|e| DataError::io(path, e))?;
+        serde_json::from_slice(&bytes).map_err(|e| {
+            DataError::format(
+                path,
+                "stats",
+                format!("expected the stats.json of a label set: {e}"),
+            )
+        })
     }
 
     /// Writes the stats as pretty JSON, atomically.

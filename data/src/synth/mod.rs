@@ -1,7 +1,8 @@
 //! The synthetic world (`cotnav synth`): a procedural campus with terrain classes of known COT,
 //! obstacles, an M4-like robot driving a route, a physical power model, and RGB-D keyframes
 //! rendered by ray casting. It is written as dataset v1 plus `gt/` (true COT per pixel),
-//! `gt/class/` (surface per pixel) and `world/` (the true BEV COT raster).
+//! `gt/class/` (surface per pixel), `gt/shadow/` (sun or cast shadow per pixel) and `world/`
+//! (the true BEV COT raster).
 //!
 //! ```no_run
 //! use cotnav_data::synth::{Preset, SynthConfig, SynthPlan};
@@ -319,7 +320,7 @@ impl SynthPlan {
         let started = Instant::now();
         let staged = StagedDir::create(out, replace)?;
         let root = staged.path().to_path_buf();
-        for dir in ["rgb", "depth", "gt/class", "world"] {
+        for dir in ["rgb", "depth", "gt/class", "gt/shadow", "world"] {
             let path = root.join(dir);
             std::fs::create_dir_all(&path).map_err(|e| DataError::io(&path, e))?;
         }
@@ -403,12 +404,11 @@ impl SynthPlan {
         images::write_rgb(&root.join(&keyframe.rgb), &rgb)?;
         images::write_gray16(&root.join(&keyframe.depth), &depth)?;
         images::write_gray16(&root.join(files::GT).join(format!("{stem}.png")), &gt)?;
+        let gt_dir = root.join(files::GT);
+        images::write_gray8(&gt_dir.join("class").join(format!("{stem}.png")), &class)?;
         images::write_gray8(
-            &root
-                .join(files::GT)
-                .join("class")
-                .join(format!("{stem}.png")),
-            &class,
+            &gt_dir.join("shadow").join(format!("{stem}.png")),
+            &sensor::sunlight(&frame),
         )?;
         Ok(keyframe_voxels(
             camera,

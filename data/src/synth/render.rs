@@ -91,6 +91,40 @@ pub struct Frame {
     pub incidence: Vec<f32>,
     /// Surface index seen ([`NO_SURFACE`] for sky).
     pub surface: Vec<u8>,
+    /// Whether the sun lights the surface seen ([`Sunlight::Sky`] for sky).
+    pub sunlight: Vec<Sunlight>,
+}
+
+/// Whether direct sunlight reaches the surface a pixel sees: `gt/shadow/` stores the
+/// discriminant (0 sky, 1 sun, 2 shadow).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[repr(u8)]
+pub enum Sunlight {
+    /// No surface: the pixel sees the sky.
+    Sky = 0,
+    /// Lit by the sun.
+    Sun = 1,
+    /// In a cast shadow, or facing away from the sun.
+    Shadow = 2,
+}
+
+impl Sunlight {
+    /// Every value in `gt/shadow/` order.
+    pub const ALL: [Sunlight; 3] = [Sunlight::Sky, Sunlight::Sun, Sunlight::Shadow];
+
+    /// The value of a `gt/shadow/` pixel, if valid.
+    pub fn from_index(index: u8) -> Option<Self> {
+        Self::ALL.get(index as usize).copied()
+    }
+
+    /// The name in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Sunlight::Sky => "sky",
+            Sunlight::Sun => "sun",
+            Sunlight::Shadow => "shadow",
+        }
+    }
 }
 
 /// Renders keyframes of one world.
@@ -128,6 +162,7 @@ impl Renderer<'_> {
             depth_m: vec![0.0; w * h],
             incidence: vec![0.0; w * h],
             surface: vec![NO_SURFACE; w * h],
+            sunlight: vec![Sunlight::Sky; w * h],
         };
         for v in 0..h {
             for u in 0..w {
@@ -137,8 +172,9 @@ impl Renderer<'_> {
                 let i = v * w + u;
                 match self.trace(&origin, &dir, candidates) {
                     Some(hit) => {
-                        let color = self.shade(&origin, &dir, &hit, lighting);
+                        let (color, sunlight) = self.shade(&origin, &dir, &hit, lighting);
                         frame.color[i] = color;
+                        frame.sunlight[i] = sunlight;
                         frame.depth_m[i] = (hit.t * ray_cam.z) as f32;
                         frame.incidence[i] = hit.normal.dot(&dir).abs() as f32;
                         frame.surface[i] = hit.surface.index();
@@ -285,7 +321,7 @@ impl Renderer<'_> {
         dir: &Vector3<f64>,
         hit: &SurfaceHit,
         lighting: &Lighting,
-    ) -> [f32; 3] {
+    ) -> ([f32; 3], Sunlight) {
         let p = origin + dir * hit.t;
         let albedo = self.textures[&hit.surface].sample(hit.uv[0], hit.uv[1]);
         let variation = if hit.surface.terrain_cot().is_some() {
@@ -314,7 +350,8 @@ impl Renderer<'_> {
         for k in 0..3 {
             c[k] = albedo[k] as f64 * light * haze + sky[k] * (1.0 - haze);
         }
-        expose(c, lighting)
+        let sunlight = if lit { Sunlight::Sun } else { Sunlight::Shadow };
+        (expose(c, lighting), sunlight)
     }
 }
 

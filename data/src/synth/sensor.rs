@@ -93,6 +93,13 @@ pub fn sense_depth(
     Gray16Image::from_raw(w as u32, h as u32, raw).expect("buffer of frame size")
 }
 
+/// The `gt/shadow/` image of a frame: [`super::render::Sunlight`] per pixel.
+pub fn sunlight(frame: &Frame) -> Gray8Image {
+    let values = frame.sunlight.iter().map(|&s| s as u8).collect();
+    Gray8Image::from_raw(frame.width as u32, frame.height as u32, values)
+        .expect("buffer of frame size")
+}
+
 /// The ground truth of a frame: true COT per pixel (terrain COT on the ground,
 /// `non_traversable_cot` on obstacles, 0 where the surface is outside the depth range or sky) and
 /// the surface index per pixel wherever a surface is seen, at any range ([`super::surface::NO_SURFACE`] for sky).

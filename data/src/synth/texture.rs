@@ -1,5 +1,7 @@
 //! Surface appearance: a seamless texture tile per surface, procedural (noise at several scales
-//! with class-specific structure) or from a user's photo (`--textures DIR/<surface>.png`).
+//! with class-specific structure) or from a user's photo (`--textures DIR/<surface>.png`); and
+//! variant texture sets of other colours and patterns ([`write_variant_set`]), written as PNGs
+//! for `--textures`, so that a suite of worlds differs in look and not only in layout.
 
 use super::noise::{fbm, hash, lattice, value_noise};
 use super::surface::Surface;
@@ -271,4 +273,155 @@ pub fn texture_set(seed: u64, dir: Option<&Path>) -> Result<BTreeMap<Surface, Te
         set.insert(surface, Texture::read(&path, tile_size_m(surface))?);
     }
     Ok(set)
+}
+
+/// The typical colour of a surface, which the variant sets vary around.
+fn typical_colour(surface: Surface) -> [f64; 3] {
+    match surface {
+        Surface::Asphalt => [0.24, 0.24, 0.25],
+        Surface::Concrete => [0.66, 0.64, 0.6],
+        Surface::Gravel => [0.57, 0.54, 0.5],
+        Surface::Dirt => [0.43, 0.32, 0.21],
+        Surface::ShortGrass => [0.26, 0.45, 0.14],
+        Surface::TallGrass => [0.45, 0.47, 0.2],
+        Surface::Bark => [0.3, 0.22, 0.15],
+        Surface::Foliage => [0.14, 0.31, 0.1],
+        Surface::Rock => [0.52, 0.5, 0.48],
+        Surface::Wall => [0.56, 0.28, 0.2],
+    }
+}
+
+/// The look of one surface in a variant set: two colours, a pattern and its scale.
+struct VariantLook {
+    colours: [[f64; 3]; 2],
+    pattern: u64,
+    cells: i64,
+    contrast: f64,
+    grain: f64,
+    seed: u64,
+}
+
+impl VariantLook {
+    fn new(variant: u64, surface: Surface) -> Self {
+        let seed = hash(variant, surface.index() as i64, 0x7E57);
+        let u = |k: i64| 0.5 + 0.5 * lattice(seed, k, 1);
+        let typical = typical_colour(surface);
+        let brightness = 0.6 + 0.85 * u(0);
+        let tint = |k: i64, c: f64| c * brightness * (0.75 + 0.5 * u(k));
+        let first = [
+            tint(1, typical[0]),
+            tint(2, typical[1]),
+            tint(3, typical[2]),
+        ];
+        let second = [
+            first[0] * (0.55 + 0.95 * u(4)),
+            first[1] * (0.55 + 0.95 * u(5)),
+            first[2] * (0.55 + 0.95 * u(6)),
+        ];
+        VariantLook {
+            colours: [first, second],
+            pattern: hash(seed, 7, 7) % 4,
+            cells: [2, 4, 8, 16, 32, 48][(hash(seed, 8, 8) % 6) as usize],
+            contrast: 0.1 + 0.35 * u(9),
+            grain: 0.03 + 0.15 * u(10),
+            seed,
+        }
+    }
+
+    fn texel(&self, x: f64, y: f64) -> [f32; 3] {
+        let seed = self.seed;
+        let fine = tile_fbm(seed ^ 0x21, x, y, 64, 2);
+        let t = match self.pattern {
+            // Blotches.
+            0 => 0.5 + 0.7 * tile_fbm(seed ^ 0x22, x, y, self.cells.min(8), 4),
+            // Stones with dark joints.
+            1 => {
+                let (value, edge) = cells(seed ^ 0x23, x, y, self.cells.max(12));
+                if edge < 0.1 {
+                    -0.3
+                } else {
+                    0.5 + 0.5 * value
+                }
+            }
+            // Streaks along one axis.
+            2 => {
+                let n = self.cells.max(16) * 4;
+                0.5 + 0.8 * fbm(seed ^ 0x24, x * n as f64, y * 6.0, 3, Some(n))
+            }
+            // Speckles on a smooth ground.
+            _ => {
+                let speck = value_noise(seed ^ 0x25, x * 128.0, y * 128.0, Some(128));
+                0.4 * tile_fbm(seed ^ 0x26, x, y, 4, 2) + if speck > 0.6 { 0.9 } else { 0.2 }
+            }
+        };
+        let colour = mix(self.colours[0], self.colours[1], t);
+        scale(colour, 1.0 + self.contrast * (t - 0.5) + self.grain * fine)
+    }
+}
+
+/// Writes variant texture set `variant` into `dir` (created if needed): one
+/// `<surface>.png` tile for every surface, whose colours, pattern and contrast are drawn from
+/// `variant` around each surface's typical colour, so `cotnav synth --textures dir` gives a
+/// world of another look. The same variant gives the same bytes.
+pub fn write_variant_set(variant: u64, dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| DataError::io(dir, e))?;
+    for surface in Surface::ALL {
+        let look = VariantLook::new(variant, surface);
+        let n = TILE_PX as u32;
+        let image = image::RgbImage::from_fn(n, n, |px, py| {
+            let c = look.texel(px as f64 / n as f64, py as f64 / n as f64);
+            image::Rgb(c.map(|v| (v * 255.0).round() as u8))
+        });
+        crate::images::write_rgb(&dir.join(format!("{}.png", surface.name())), &image)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn variant_sets_are_reproducible_complete_and_differ_in_look() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b, again) = (
+            dir.path().join("a"),
+            dir.path().join("b"),
+            dir.path().join("again"),
+        );
+        write_variant_set(1, &a).unwrap();
+        write_variant_set(2, &b).unwrap();
+        write_variant_set(1, &again).unwrap();
+        let set = texture_set(9, Some(&a)).unwrap();
+        assert_eq!(set.len(), Surface::ALL.len());
+        let mean = |dir: &Path, s: Surface| {
+            let image = image::open(dir.join(format!("{}.png", s.name())))
+                .unwrap()
+                .to_rgb8();
+            let n = image.pixels().len() as f64;
+            let mut m = [0.0; 3];
+            for p in image.pixels() {
+                for k in 0..3 {
+                    m[k] += p[k] as f64 / n;
+                }
+            }
+            m
+        };
+        let mut moved = 0;
+        for s in Surface::ALL {
+            let name = format!("{}.png", s.name());
+            assert_eq!(
+                std::fs::read(a.join(&name)).unwrap(),
+                std::fs::read(again.join(&name)).unwrap(),
+                "{name} differs between two writes of one variant"
+            );
+            let (ma, mb) = (mean(&a, s), mean(&b, s));
+            let distance: f64 = (0..3).map(|k| (ma[k] - mb[k]).abs()).sum();
+            moved += usize::from(distance > 12.0);
+        }
+        assert!(
+            moved >= Surface::ALL.len() / 2,
+            "only {moved} surfaces look different between variants 1 and 2"
+        );
+    }
 }

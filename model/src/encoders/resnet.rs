@@ -37,10 +37,24 @@ impl ResNetDepth {
         }
     }
 
-    /// Channels of the six feature maps, the first being the input's.
+    /// Channels of the six feature maps of torchvision's widths (64 stem channels), the first
+    /// being the input's.
     pub fn out_channels(self, in_channels: usize) -> [usize; 6] {
+        self.out_channels_of_width(in_channels, 64)
+    }
+
+    /// Channels of the six feature maps of an encoder whose stem has `width` channels (its
+    /// stages `width` x 1, 2, 4, 8, times the bottleneck expansion).
+    pub fn out_channels_of_width(self, in_channels: usize, width: usize) -> [usize; 6] {
         let e = self.expansion();
-        [in_channels, 64, 64 * e, 128 * e, 256 * e, 512 * e]
+        [
+            in_channels,
+            width,
+            width * e,
+            2 * width * e,
+            4 * width * e,
+            8 * width * e,
+        ]
     }
 }
 
@@ -52,6 +66,9 @@ pub struct ResNetEncoderConfig {
     /// Input channels (4 for RGB-D).
     #[config(default = 4)]
     pub in_channels: usize,
+    /// Stem channels; the stages have 1, 2, 4 and 8 times as many (torchvision: 64).
+    #[config(default = 64)]
+    pub width: usize,
 }
 
 /// The shortcut projection of a residual block: 1x1 convolution and batch norm
@@ -154,7 +171,8 @@ impl ResNetEncoderConfig {
     /// Builds the encoder with PyTorch's default initialisation scheme (Kaiming uniform).
     pub fn init(&self, device: &Device) -> ResNetEncoder {
         let depth = self.depth;
-        let mut channels = 64;
+        let base = self.width;
+        let mut channels = base;
         let mut stage = |blocks: usize, width: usize, stride: usize| -> Vec<ResidualBlock> {
             (0..blocks)
                 .map(|i| {
@@ -172,14 +190,14 @@ impl ResNetEncoderConfig {
         };
         let [l1, l2, l3, l4] = depth.layers();
         let (layer1, layer2, layer3, layer4) = (
-            stage(l1, 64, 1),
-            stage(l2, 128, 2),
-            stage(l3, 256, 2),
-            stage(l4, 512, 2),
+            stage(l1, base, 1),
+            stage(l2, 2 * base, 2),
+            stage(l3, 4 * base, 2),
+            stage(l4, 8 * base, 2),
         );
         ResNetEncoder {
-            conv1: conv(self.in_channels, 64, 7, 2, device),
-            bn1: BatchNormConfig::new(64).init(device),
+            conv1: conv(self.in_channels, base, 7, 2, device),
+            bn1: BatchNormConfig::new(base).init(device),
             maxpool: MaxPool2dConfig::new([3, 3])
                 .with_strides([2, 2])
                 .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))

@@ -48,7 +48,7 @@ pub const AUTOENCODER_FILE: &str = "autoencoder.bpk";
 const STRIDE: usize = 4;
 
 /// Masks of each kind, and what the extension did.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct MaskCounts {
     /// Traversable-labelled masks.
     pub traversable: usize,
@@ -68,7 +68,7 @@ pub struct MaskCounts {
 }
 
 /// What `cotnav confidence` did (written as `labels/c-sam/stats.json`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ConfidenceSummary {
     /// Keyframes labelled.
     pub keyframes: usize,

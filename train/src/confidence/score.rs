@@ -37,7 +37,7 @@ pub fn mask_kind(cots: &[f32], non_traversable_cot: f32, min_traversable_share: 
 }
 
 /// μ and σ of SE (or of ln SE) over the traversable masks.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct ErrorModel {
     /// Mean SE (of ln SE when `log`).
     pub mean: f64,

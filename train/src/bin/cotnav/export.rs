@@ -32,7 +32,7 @@ pub struct Args {
     /// unet-resnet, asymformer or autoencoder; alone, exports freshly initialised weights.
     #[arg(long)]
     model: Option<String>,
-    /// tiny or paper (with --model).
+    /// small (unet-resnet), tiny or paper (with --model).
     #[arg(long, default_value = "tiny")]
     size: String,
     /// Input height (a multiple of 32).
@@ -75,16 +75,15 @@ struct RunData {
 }
 
 fn kind_config(kind: &str, size: &str) -> Result<ModelConfig> {
-    if !["tiny", "paper"].contains(&size) {
-        bail!("--size `{size}`; expected tiny or paper");
-    }
     if !["unet-resnet", "asymformer"].contains(&kind) {
         bail!("--model `{kind}`; expected unet-resnet, asymformer or autoencoder");
     }
-    Ok(ModelConfig {
+    let config = ModelConfig {
         kind: kind.into(),
         size: size.into(),
-    })
+    };
+    config.check()?;
+    Ok(config)
 }
 
 fn fresh(kind: &str, size: &str, seed: u64, device: &Device) -> Result<Source> {

@@ -14,6 +14,7 @@ mod label;
 mod map;
 mod models;
 mod plan;
+mod suite;
 mod synth;
 
 use clap::{Parser, Subcommand};
@@ -44,6 +45,8 @@ enum Command {
     Confidence(confidence::Args),
     /// Train each model on each label set and write the Table II ablation.
     Ablate(ablate::Args),
+    /// Try a training recipe on many synthetic worlds and run seeds (mean, median, worst).
+    Suite(suite::Args),
     /// Re-evaluate a trained run on its test split or another dataset.
     Eval(eval::Args),
     /// Export a trained run, a checkpoint or a fresh network to ONNX (for TensorRT).
@@ -68,6 +71,7 @@ fn main() {
         Command::Label(args) => label::run(args),
         Command::Confidence(args) => confidence::run(args),
         Command::Ablate(args) => ablate::run(args),
+        Command::Suite(args) => suite::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Export(args) => export::run(args),
         Command::Map(args) => map::run(args),

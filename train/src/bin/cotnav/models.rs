@@ -13,6 +13,11 @@ pub fn catalogue(device: &Device) -> Vec<(&'static str, &'static str, usize)> {
     vec![
         (
             "unet-resnet",
+            "small (ResNet-18, quarter width)",
+            learnable_parameters(&UNetResNetConfig::small().init(device)),
+        ),
+        (
+            "unet-resnet",
             "tiny (ResNet-18)",
             learnable_parameters(&UNetResNetConfig::tiny().init(device)),
         ),
