@@ -331,6 +331,10 @@ mod tests {
             .contains("model.kind: `resnet`; expected unet-resnet or asymformer"));
         assert!(err("[data]\ndataset = \"/nonexistent/cotnav\"\n")
             .contains("data.dataset: /nonexistent/cotnav is not a dataset folder"));
+        assert!(err("[data]\ntest_datasets = [\"/nonexistent/held\"]\n")
+            .contains("data.test_datasets: /nonexistent/held is not a dataset folder"));
+        assert!(err("[model]\nkind = \"asymformer\"\nsize = \"small\"\n")
+            .contains("model.size: `small`; expected tiny, paper for asymformer"));
         assert!(err("backend = \"torch\"\n").contains("backend: `torch` is not built in"));
         assert!(err("[augment]\nflip_p = \"often\"\n").contains("c.toml: invalid type"));
         let set = TrainConfig::parse("", "c.toml", &["optim.lr".to_string()])

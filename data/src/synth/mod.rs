@@ -493,6 +493,59 @@ mod tests {
     }
 
     #[test]
+    fn the_shadow_layer_marks_sky_sun_and_shadow_and_shadowed_ground_is_darker() {
+        let config = tiny(7, 10);
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("ds");
+        SynthPlan::new(&config, None)
+            .unwrap()
+            .write(&out, false, &|| {})
+            .unwrap();
+        // Per surface: sums of grey levels and counts in sun and in shadow.
+        let mut grey = [[(0.0f64, 0u64); 2]; 256];
+        for id in 1..=10 {
+            let stem = format!("{id:06}.png");
+            let class = read_gray8(&out.join("gt/class").join(&stem), None).unwrap();
+            let shadow = read_gray8(&out.join("gt/shadow").join(&stem), None).unwrap();
+            let rgb = read_rgb(&out.join("rgb").join(&stem), None).unwrap();
+            for ((c, s), p) in class.pixels().zip(shadow.pixels()).zip(rgb.pixels()) {
+                let light = render::Sunlight::from_index(s.0[0]).expect("0, 1 or 2");
+                assert_eq!(
+                    light == render::Sunlight::Sky,
+                    c.0[0] == NO_SURFACE,
+                    "sky exactly where no surface is seen"
+                );
+                let Some(slot) = [render::Sunlight::Sun, render::Sunlight::Shadow]
+                    .iter()
+                    .position(|&l| l == light)
+                else {
+                    continue;
+                };
+                let g = &mut grey[c.0[0] as usize][slot];
+                g.0 += p.0.iter().map(|&v| v as f64).sum::<f64>() / 3.0;
+                g.1 += 1;
+            }
+        }
+        let mut compared = 0;
+        for surface in Surface::ALL.iter().filter(|s| s.terrain_cot().is_some()) {
+            let [(sun, n_sun), (shade, n_shade)] = grey[surface.index() as usize];
+            if n_sun < 200 || n_shade < 200 {
+                continue;
+            }
+            let (sun, shade) = (sun / n_sun as f64, shade / n_shade as f64);
+            assert!(
+                shade < 0.8 * sun,
+                "{surface:?}: shadow {shade} vs sun {sun}"
+            );
+            compared += 1;
+        }
+        assert!(
+            compared >= 2,
+            "{compared} terrains seen in both sun and shadow"
+        );
+    }
+
+    #[test]
     fn the_drive_crosses_several_terrains_and_keyframes_follow_rtabmap_spacing() {
         let config = SynthConfig::preset(Preset::Demo, 2);
         let plan = SynthPlan::new(&config, None).unwrap();

@@ -306,17 +306,20 @@ impl VariantLook {
         let seed = hash(variant, surface.index() as i64, 0x7E57);
         let u = |k: i64| 0.5 + 0.5 * lattice(seed, k, 1);
         let typical = typical_colour(surface);
+        // Brightness 0.6-1.45x and a tint of up to ±15 % per channel: another paint, stone or
+        // season of grass, still recognisably the same kind of surface.
         let brightness = 0.6 + 0.85 * u(0);
-        let tint = |k: i64, c: f64| c * brightness * (0.75 + 0.5 * u(k));
+        let tint = |k: i64, c: f64| c * brightness * (0.85 + 0.3 * u(k));
         let first = [
             tint(1, typical[0]),
             tint(2, typical[1]),
             tint(3, typical[2]),
         ];
+        let shade = 0.6 + 0.8 * u(4);
         let second = [
-            first[0] * (0.55 + 0.95 * u(4)),
-            first[1] * (0.55 + 0.95 * u(5)),
-            first[2] * (0.55 + 0.95 * u(6)),
+            first[0] * shade * (0.9 + 0.2 * u(5)),
+            first[1] * shade * (0.9 + 0.2 * u(6)),
+            first[2] * shade * (0.9 + 0.2 * u(7)),
         ];
         VariantLook {
             colours: [first, second],
