@@ -691,7 +691,19 @@ fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {
         text(&sam)
     );
     assert!(!c_sam.exists(), "nothing written on bad input");
-    let ok = cotnav(&["confidence", d, "--set", "steps=2", "--set", "batch_size=2"]);
+    // The paper's settings (the defaults are reconstruction and lognormal): c(e) on SE below.
+    let ok = cotnav(&[
+        "confidence",
+        d,
+        "--set",
+        "steps=2",
+        "--set",
+        "batch_size=2",
+        "--set",
+        "score=latent",
+        "--set",
+        "error_model=normal",
+    ]);
     assert!(ok.status.success(), "{}", text(&ok));
     let stats: serde_json::Value =
         serde_json::from_slice(&std::fs::read(c_sam.join("stats.json")).unwrap()).unwrap();

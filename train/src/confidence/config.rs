@@ -25,11 +25,12 @@ pub struct ConfidenceConfig {
     pub lr: f64,
     /// AdamW weight decay.
     pub weight_decay: f64,
-    /// The error e of a mask: `latent`, the paper's SE(S_i) = (μ_L1 − μ_L2)², or
-    /// `reconstruction`, the mean channel-summed squared reconstruction error over the mask.
+    /// The error e of a mask: `reconstruction` (default), the mean channel-summed squared
+    /// reconstruction error over the mask, or `latent`, the paper's SE(S_i) = (μ_L1 − μ_L2)².
     pub score: String,
-    /// How the traversable masks' errors are modelled: `normal` (the paper's c(e) on SE) or
-    /// `lognormal` (the same Gaussian on ln SE: squared errors are positive and right-skewed).
+    /// How the traversable masks' errors are modelled: `lognormal` (default: the paper's
+    /// Gaussian on ln e, as squared errors are positive and right-skewed) or `normal` (the
+    /// paper's c(e) on e).
     pub error_model: String,
     /// Masks with confidence at or below this become non-traversable.
     pub confidence_threshold: f64,
@@ -54,8 +55,11 @@ impl Default for ConfidenceConfig {
             batch_size: 4,
             lr: 1e-4,
             weight_decay: 0.01,
-            score: "latent".into(),
-            error_model: "normal".into(),
+            // Chosen on the suite of worlds (docs/design-changes.md): of the pixels turned
+            // non-traversable with gt, 59.7 % are gt obstacles pooled over six worlds with
+            // these, 28.4 % with the paper's latent SE and Gaussian.
+            score: "reconstruction".into(),
+            error_model: "lognormal".into(),
             confidence_threshold: 0.1,
             min_mask_share: 0.01,
             min_traversable_share: 0.01,
