@@ -258,10 +258,12 @@ fn world_labels(
     ))
 }
 
-/// The saved figures of a run in `dir` whose config is `config`, if it finished.
+/// The saved figures of a run in `dir` whose config is `config`, if it finished (a key added to
+/// cotnav since takes its default in the saved config).
 fn finished_run(dir: &Path, config: &TrainConfig) -> Option<TrainSummary> {
-    let saved = std::fs::read_to_string(dir.join("config.toml")).ok()?;
-    if saved != config.to_toml().ok()? {
+    let text = std::fs::read_to_string(dir.join("config.toml")).ok()?;
+    let saved: TrainConfig = crate::config::parse_with_overrides(&text, "config.toml", &[]).ok()?;
+    if &saved != config {
         return None;
     }
     serde_json::from_slice(&std::fs::read(dir.join("metrics.json")).ok()?).ok()

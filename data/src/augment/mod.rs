@@ -1,5 +1,6 @@
 //! Training augmentations on CPU buffers (paper §IV-B): horizontal flip, colour jitter, Gaussian
-//! blur, random resized crop and copy-paste of COT regions between samples. Geometric operations
+//! blur, random resized crop and copy-paste of COT regions between samples; and cotnav's
+//! synthetic cast shadows. Geometric operations
 //! move RGB, depth and label together; photometric ones touch RGB only; labels are always
 //! resampled with nearest neighbours, so no COT value is invented. Every random choice comes
 //! from the caller's RNG, so a seeded RNG reproduces a batch exactly.
@@ -8,6 +9,7 @@ pub mod blur;
 pub mod copy_paste;
 pub mod crop;
 pub mod jitter;
+pub mod shadow;
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -64,6 +66,8 @@ pub struct AugmentParams {
     pub crop: crop::CropParams,
     /// Copy-paste of COT regions.
     pub copy_paste: copy_paste::CopyPasteParams,
+    /// Synthetic cast shadows on RGB.
+    pub shadow: shadow::ShadowParams,
 }
 
 impl Default for AugmentParams {
@@ -76,6 +80,7 @@ impl Default for AugmentParams {
             blur_sigma: [0.1, 1.5],
             crop: crop::CropParams::default(),
             copy_paste: copy_paste::CopyPasteParams::default(),
+            shadow: shadow::ShadowParams::default(),
         }
     }
 }
@@ -89,6 +94,7 @@ pub fn augment_batch(batch: &mut [Sample], params: &AugmentParams, rng: &mut imp
             sample.flip_horizontally();
         }
         jitter::color_jitter(sample, &params.jitter, rng);
+        shadow::cast_shadows(sample, &params.shadow, rng);
         if rng.random_bool(params.blur_p) {
             let sigma = rng.random_range(params.blur_sigma[0]..=params.blur_sigma[1]);
             blur::gaussian_blur_rgb(sample, params.blur_kernel, sigma);
