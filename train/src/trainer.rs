@@ -90,6 +90,8 @@ pub struct RunSource {
     pub dataset: Arc<Dataset>,
     /// Folder of the run's label set (for a held-out recording without it, `gt/`).
     pub labels: PathBuf,
+    /// Whether `labels` is the run's label set (not `gt/` standing in for it).
+    pub has_label_set: bool,
     /// Its keyframes' split; a held-out recording has every keyframe in `test`.
     pub split: Split,
     /// Held out whole (`data.test_datasets`).
@@ -329,28 +331,27 @@ pub fn run_dataset(config: &TrainConfig) -> Result<Dataset> {
     Ok(dataset)
 }
 
-/// The labels a recording is evaluated against: the run's label set, else `gt/`.
-fn reference_labels(dataset: &Dataset, label_set: &str) -> Result<PathBuf> {
-    if let Ok(labels) = label_set_dir(dataset, label_set) {
-        return Ok(labels);
-    }
-    let gt = dataset.root.join(cotnav_data::dataset::files::GT);
-    if !gt.is_dir() {
-        bail!(
-            "{}: neither `{label_set}` labels nor gt/ to evaluate against",
-            dataset.root.display()
-        );
-    }
-    Ok(gt)
-}
-
-/// A recording held out whole: every keyframe is a test keyframe.
+/// A recording held out whole: every keyframe is a test keyframe, evaluated against the run's
+/// label set or, without it, `gt/`.
 fn held_out_source(dataset: Dataset, label_set: &str) -> Result<RunSource> {
-    let labels = reference_labels(&dataset, label_set)?;
+    let (labels, has_label_set) = match label_set_dir(&dataset, label_set) {
+        Ok(labels) => (labels, true),
+        Err(_) => {
+            let gt = dataset.root.join(cotnav_data::dataset::files::GT);
+            if !gt.is_dir() {
+                bail!(
+                    "{}: neither `{label_set}` labels nor gt/ to evaluate against",
+                    dataset.root.display()
+                );
+            }
+            (gt, false)
+        }
+    };
     let n = dataset.keyframes.len();
     Ok(RunSource {
         dataset: Arc::new(dataset),
         labels,
+        has_label_set,
         split: Split {
             train: Vec::new(),
             validation: Vec::new(),
@@ -385,6 +386,7 @@ pub fn run_sources(config: &TrainConfig) -> Result<Vec<RunSource>> {
             split: split_keyframes(dataset.keyframes.len(), seed),
             dataset: Arc::new(dataset),
             labels,
+            has_label_set: true,
             held_out: false,
         });
     }
@@ -511,7 +513,11 @@ pub fn train(
     let mut per_dataset = Vec::new();
     for (i, source) in sources.iter().enumerate() {
         let test: Vec<(usize, usize)> = source.split.test.iter().map(|&k| (i, k)).collect();
-        let found = evaluate_picks(&model, &sources, &test, config, true)?;
+        let mut found = evaluate_picks(&model, &sources, &test, config, true)?;
+        if !source.has_label_set {
+            // Its `labels` are gt/ standing in: no figure against the label set.
+            found.labels = MaskedMse::default();
+        }
         let baseline = match mean {
             Some(mean) => baseline_error(source, mean, config)?,
             None => MaskedSum::default(),
@@ -645,7 +651,7 @@ pub fn evaluate_run(
     let against_labels = sources
         .iter()
         .filter(|s| !s.split.test.is_empty())
-        .all(|s| !s.labels.ends_with(cotnav_data::dataset::files::GT));
+        .all(|s| s.has_label_set);
     Ok(EvalSummary {
         keyframes: tests.len(),
         mse_labels: found.labels.value().filter(|_| against_labels),
