@@ -1014,6 +1014,65 @@ mod tests {
     }
 
     #[test]
+    fn several_recordings_train_together_and_one_without_labels_is_tested_against_gt() {
+        let dir = tempfile::tempdir().unwrap();
+        let world = |seed: u64, label: bool| {
+            let root = dir.path().join(format!("world{seed}"));
+            let synth =
+                cotnav_data::synth::SynthConfig::preset(cotnav_data::synth::Preset::Tiny, seed);
+            cotnav_data::synth::SynthPlan::new(&synth, None)
+                .unwrap()
+                .write(&root, false, &|| {})
+                .unwrap();
+            if label {
+                let dataset = Dataset::open(&root).unwrap();
+                cotnav_data::labels::Labeller::new(&dataset, Default::default())
+                    .unwrap()
+                    .write_set(
+                        cotnav_data::labels::LabelSet::Sl,
+                        cotnav_data::labels::MaskSource::Builtin,
+                        false,
+                        &|| {},
+                    )
+                    .unwrap();
+            }
+            root
+        };
+        let mut config = tiny(dir.path(), "three", 2);
+        config.data.datasets = vec![world(2, true), world(3, true)];
+        config.data.test_datasets = vec![world(4, false)];
+        let summary = train(&config, false, &|_, _, _| {}).unwrap();
+        let per: Vec<(bool, usize)> = summary
+            .per_dataset
+            .iter()
+            .map(|d| (d.held_out, d.test_keyframes))
+            .collect();
+        assert_eq!(per, [(false, 3), (false, 3), (true, 30)]);
+        let held = &summary.per_dataset[2];
+        assert_eq!(
+            held.test_mse_labels, None,
+            "gt/ stands in for the missing labels"
+        );
+        assert!(held.test_mse_gt.unwrap() > 0.0 && held.baseline_mse_gt.unwrap() > 0.0);
+        // The pooled figure lies between the recordings' own.
+        let gts: Vec<f64> = summary
+            .per_dataset
+            .iter()
+            .filter_map(|d| d.test_mse_gt)
+            .collect();
+        let pooled = summary.test_mse_gt.unwrap();
+        let (lo, hi) = gts
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(a, b), &g| (a.min(g), b.max(g)));
+        assert!(
+            lo <= pooled && pooled <= hi,
+            "{pooled} outside [{lo}, {hi}]"
+        );
+        let report = std::fs::read_to_string(dir.path().join("runs/three/report.md")).unwrap();
+        assert!(report.contains("world4 (held out) | 30 | - |"), "{report}");
+    }
+
+    #[test]
     fn resuming_without_a_checkpoint_is_refused() {
         let dir = tempfile::tempdir().unwrap();
         let err = train(&tiny(dir.path(), "none", 2), true, &|_, _, _| {})
