@@ -196,18 +196,20 @@ mod tests {
     use super::*;
     use crate::testing::{battery_log, robot, straight_drive};
 
+    /// The path COT of a test drive (the battery log named power.csv).
+    fn cot(
+        trajectory: &[TrajectorySample],
+        power: &[PowerSample],
+        params: &PathCotParams,
+    ) -> PathCot {
+        path_cot(trajectory, power, &robot(), params, Path::new("power.csv")).unwrap()
+    }
+
     #[test]
     fn constant_power_at_constant_speed_gives_p_over_m_g_v() {
         let trajectory = straight_drive(20.0, 0.08, |_| 0.8);
         let power = battery_log(20.0, |_| 30.0, None);
-        let path = path_cot(
-            &trajectory,
-            &power,
-            &robot(),
-            &PathCotParams::default(),
-            Path::new("power.csv"),
-        )
-        .unwrap();
+        let path = cot(&trajectory, &power, &PathCotParams::default());
         let expected = 30.0 / (3.0 * crate::GRAVITY_MPS2 * 0.8);
         let middle = path.cot[300].unwrap();
         assert!(
@@ -227,14 +229,7 @@ mod tests {
             window_behind_m: 1.0,
             ..PathCotParams::default()
         };
-        let cut = path_cot(
-            &trajectory,
-            &power,
-            &robot(),
-            &long_ahead,
-            Path::new("power.csv"),
-        )
-        .unwrap();
+        let cut = cot(&trajectory, &power, &long_ahead);
         assert_eq!(*cut.cot.last().unwrap(), None);
         assert!(cut.cot[300].is_some());
     }
@@ -245,14 +240,7 @@ mod tests {
         // lies at 8 m of arc.
         let trajectory = straight_drive(20.0, 0.08, |_| 0.8);
         let power = battery_log(20.0, |t| if t < 10.0 { 18.0 } else { 40.0 }, None);
-        let path = path_cot(
-            &trajectory,
-            &power,
-            &robot(),
-            &PathCotParams::default(),
-            Path::new("power.csv"),
-        )
-        .unwrap();
+        let path = cot(&trajectory, &power, &PathCotParams::default());
         let cot_of = |w: f64| w / (3.0 * crate::GRAVITY_MPS2 * 0.8);
         let border = 8.0;
         for (s, c) in path.arc_m.iter().zip(&path.cot) {
@@ -266,14 +254,7 @@ mod tests {
         // The authors' range [0.5, 2.0]: 10 W (COT 0.42) and 50 W (COT 2.12) give no label.
         for watts in [10.0, 50.0] {
             let power = battery_log(20.0, |_| watts, None);
-            let path = path_cot(
-                &trajectory,
-                &power,
-                &robot(),
-                &PathCotParams::default(),
-                Path::new("power.csv"),
-            )
-            .unwrap();
+            let path = cot(&trajectory, &power, &PathCotParams::default());
             assert!(path.cot.iter().all(Option::is_none), "{watts} W");
         }
     }
@@ -288,14 +269,7 @@ mod tests {
             |t| if (10.0..20.0).contains(&t) { 5.0 } else { 24.0 },
             None,
         );
-        let path = path_cot(
-            &trajectory,
-            &power,
-            &robot(),
-            &PathCotParams::default(),
-            Path::new("power.csv"),
-        )
-        .unwrap();
+        let path = cot(&trajectory, &power, &PathCotParams::default());
         let moving = 24.0 / (3.0 * crate::GRAVITY_MPS2 * 0.8);
         for c in path.cot.iter().flatten() {
             assert!(c.is_finite() && *c > 0.0);
@@ -309,14 +283,7 @@ mod tests {
             |t| if (10.0..20.0).contains(&t) { 5.0 } else { 24.0 },
             Some(0.1),
         );
-        let none = path_cot(
-            &trajectory,
-            &with_speed_column,
-            &robot(),
-            &PathCotParams::default(),
-            Path::new("power.csv"),
-        )
-        .unwrap();
+        let none = cot(&trajectory, &with_speed_column, &PathCotParams::default());
         assert!(
             none.cot.iter().all(Option::is_none),
             "every logged speed is under 0.4 m/s"
