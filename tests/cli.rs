@@ -1440,6 +1440,16 @@ fn suite_trains_a_recipe_on_each_world_and_on_worlds_held_out_whole() {
         "--out",
         out.to_str().unwrap(),
     ];
+    let mut bad = args.to_vec();
+    bad[10] = "3";
+    let refused = cotnav(&bad);
+    assert!(!refused.status.success());
+    assert!(
+        text(&refused).contains("cross 3: expected to train on 1 to 2 of the 3 worlds"),
+        "{}",
+        text(&refused)
+    );
+    assert!(!out.exists(), "nothing written on bad input");
     let output = cotnav(&args);
     assert!(output.status.success(), "{}", text(&output));
     let csv = std::fs::read_to_string(out.join("suite.csv")).unwrap();

@@ -281,6 +281,13 @@ pub fn run_suite(plan: &SuitePlan, progress: &dyn SuiteProgress) -> Result<Suite
             bail!("label set `{set}`; expected sl, sl-sam, un-sam or c-sam");
         }
     }
+    if let Some(n) = plan.cross.filter(|&n| n == 0 || n >= plan.worlds.len()) {
+        bail!(
+            "cross {n}: expected to train on 1 to {} of the {} worlds and hold out the rest",
+            plan.worlds.len().saturating_sub(1),
+            plan.worlds.len()
+        );
+    }
     plan.recipe.check()?;
     let preset: Preset = plan
         .recipe
@@ -290,7 +297,7 @@ pub fn run_suite(plan: &SuitePlan, progress: &dyn SuiteProgress) -> Result<Suite
         .map_err(|e: String| anyhow::anyhow!("data.synthetic_preset: {e}"))?;
     std::fs::create_dir_all(&plan.out)
         .with_context(|| format!("{}: cannot be created", plan.out.display()))?;
-    let cross = plan.cross.filter(|&n| n > 0 && n < plan.worlds.len());
+    let cross = plan.cross;
     let per_world = if plan.per_world { plan.worlds.len() } else { 0 };
     let total =
         (per_world + usize::from(cross.is_some())) * plan.label_sets.len() * plan.run_seeds.len();
