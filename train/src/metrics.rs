@@ -34,6 +34,12 @@ impl MaskedMse {
         (self.count > 0.0).then(|| self.sum / self.count)
     }
 
+    /// Adds one labelled pixel's squared error, computed elsewhere (the baseline's, on the CPU).
+    pub fn add_squared_error(&mut self, squared_error: f64) {
+        self.sum += squared_error;
+        self.count += 1.0;
+    }
+
     /// Adds the sums of another running MSE.
     pub fn merge(&mut self, other: &MaskedMse) {
         self.sum += other.sum;

@@ -10,7 +10,7 @@ use crate::confidence::config::ConfidenceConfig;
 use crate::confidence::pipeline::ConfidenceSummary;
 use crate::config::TrainConfig;
 use crate::terrain_error::TerrainRow;
-use crate::trainer::{train, TrainSummary};
+use crate::trainer::{train, DatasetFigures, TrainSummary};
 use anyhow::{bail, Context, Result};
 use cotnav_data::labels::stats::{GtSummary, LabelStats};
 use cotnav_data::labels::{LabelParams, LabelSet, Labeller, MaskSource};
@@ -342,7 +342,9 @@ pub fn run_suite(plan: &SuitePlan, progress: &dyn SuiteProgress) -> Result<Suite
                 let mut config = run_config(set, seed, format!("{name}-{set}-run{seed}"));
                 config.data.dataset = Some(roots[w].clone());
                 let result = train_run(&config, relabelled[w].contains(set))?;
-                summary.runs.push(suite_run(&name, set, seed, &result));
+                summary
+                    .runs
+                    .push(suite_run(&name, set, seed, &result, &result.per_dataset[0]));
                 write_tables(plan, &summary)?;
             }
         }
@@ -356,11 +358,7 @@ pub fn run_suite(plan: &SuitePlan, progress: &dyn SuiteProgress) -> Result<Suite
                 let fresh = relabelled.iter().any(|r| r.contains(set));
                 let result = train_run(&config, fresh)?;
                 for (world, figures) in plan.worlds[n..].iter().zip(&result.per_dataset[n..]) {
-                    let mut run = suite_run(&world.name(), set, seed, &result);
-                    run.test_mse_gt = figures.test_mse_gt;
-                    run.baseline_mse_gt = figures.baseline_mse_gt;
-                    run.test_mse_labels = figures.test_mse_labels;
-                    run.terrain = figures.test_mae_per_terrain.clone();
+                    let run = suite_run(&world.name(), set, seed, &result, figures);
                     summary.cross.push(run);
                 }
                 write_tables(plan, &summary)?;
@@ -371,18 +369,25 @@ pub fn run_suite(plan: &SuitePlan, progress: &dyn SuiteProgress) -> Result<Suite
     Ok(summary)
 }
 
-/// The suite's row of a run on `world`.
-fn suite_run(world: &str, set: &str, seed: u64, result: &TrainSummary) -> SuiteRun {
+/// The suite's row of `world`, one of the recordings of a run: the run's steps and time, the
+/// world's test figures.
+fn suite_run(
+    world: &str,
+    set: &str,
+    seed: u64,
+    result: &TrainSummary,
+    figures: &DatasetFigures,
+) -> SuiteRun {
     SuiteRun {
         world: world.to_string(),
         label_set: set.to_string(),
         seed,
         steps: result.steps,
         train_seconds: result.train_seconds,
-        test_mse_gt: result.test_mse_gt,
-        baseline_mse_gt: result.baseline_mse_gt,
-        test_mse_labels: result.test_mse_labels,
-        terrain: result.test_mae_per_terrain.clone(),
+        test_mse_gt: figures.test_mse_gt,
+        baseline_mse_gt: figures.baseline_mse_gt,
+        test_mse_labels: figures.test_mse_labels,
+        terrain: figures.test_mae_per_terrain.clone(),
     }
 }
 

@@ -518,20 +518,19 @@ pub fn train(
             // Its `labels` are gt/ standing in: no figure against the label set.
             found.labels = MaskedMse::default();
         }
-        let baseline = match mean {
-            Some(mean) => baseline_error(source, mean, config)?,
-            None => MaskedSum::default(),
-        };
+        if let Some(mean) = mean {
+            found.baseline = baseline_error(source, mean, config)?;
+        }
         per_dataset.push(DatasetFigures {
             dataset: source.dataset.root.clone(),
             held_out: source.held_out,
             test_keyframes: test.len(),
             test_mse_labels: found.labels.value(),
             test_mse_gt: found.gt.value(),
-            baseline_mse_gt: baseline.value(),
+            baseline_mse_gt: found.baseline.value(),
             test_mae_per_terrain: found.terrain.rows(),
         });
-        pooled.merge(found, baseline);
+        pooled.merge(&found);
     }
     let all_tests = picks(&sources, |s| &s.test);
     let probe = all_tests
@@ -726,19 +725,6 @@ fn prediction_image(
     Ok((rgb, config.width as u32, config.height as u32))
 }
 
-/// A running sum of squared errors over pixels, for figures computed on the CPU.
-#[derive(Debug, Clone, Copy, Default)]
-struct MaskedSum {
-    sum: f64,
-    count: f64,
-}
-
-impl MaskedSum {
-    fn value(&self) -> Option<f64> {
-        (self.count > 0.0).then(|| self.sum / self.count)
-    }
-}
-
 /// What `evaluate_picks` measures.
 #[derive(Debug, Clone, Default)]
 struct Evaluation {
@@ -749,17 +735,16 @@ struct Evaluation {
     /// MAE against `gt/` per surface class, where `gt/class/` exists.
     terrain: TerrainMae,
     /// MSE against `gt/` of the mean-COT baseline (filled by the caller).
-    baseline: MaskedSum,
+    baseline: MaskedMse,
 }
 
 impl Evaluation {
-    /// Adds another recording's figures and its baseline's errors.
-    fn merge(&mut self, other: Evaluation, baseline: MaskedSum) {
+    /// Adds another recording's figures.
+    fn merge(&mut self, other: &Evaluation) {
         self.labels.merge(&other.labels);
         self.gt.merge(&other.gt);
         self.terrain.merge(&other.terrain);
-        self.baseline.sum += baseline.sum;
-        self.baseline.count += baseline.count;
+        self.baseline.merge(&other.baseline);
     }
 }
 
@@ -895,15 +880,14 @@ fn training_mean(sources: &[RunSource]) -> Result<Option<f64>> {
 
 /// Squared errors against `gt/` on `source`'s test keyframes of predicting `mean` everywhere
 /// (nothing where a keyframe lacks gt).
-fn baseline_error(source: &RunSource, mean: f64, config: &TrainConfig) -> Result<MaskedSum> {
-    let mut out = MaskedSum::default();
+fn baseline_error(source: &RunSource, mean: f64, config: &TrainConfig) -> Result<MaskedMse> {
+    let mut out = MaskedMse::default();
     for &k in &source.split.test {
         let Some(gt) = ground_truth(source, k, config)? else {
-            return Ok(MaskedSum::default());
+            return Ok(MaskedMse::default());
         };
         for &g in gt.label.iter().filter(|&&g| g > 0.0) {
-            out.sum += (g as f64 - mean).powi(2);
-            out.count += 1.0;
+            out.add_squared_error((g as f64 - mean).powi(2));
         }
     }
     Ok(out)
