@@ -1,10 +1,11 @@
 //! Small building blocks shared by the networks.
 
 use burn::module::Module;
-use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::conv::Conv2dConfig;
 use burn::nn::{BatchNorm, BatchNormConfig, PaddingConfig2d};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::Conv2d;
 
 /// Convolution without bias, batch norm, ReLU: segmentation_models_pytorch's `Conv2dReLU`.
 #[derive(Module, Debug)]
@@ -44,4 +45,5 @@ pub fn conv(
         .with_padding(PaddingConfig2d::Explicit(p, p, p, p))
         .with_bias(false)
         .init(device)
+        .into()
 }

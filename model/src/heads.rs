@@ -3,10 +3,11 @@
 
 use burn::config::Config;
 use burn::module::Module;
-use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::conv::Conv2dConfig;
 use burn::nn::PaddingConfig2d;
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::Conv2d;
 
 /// Config of a [`CotHead`].
 #[derive(Config, Debug)]
@@ -32,7 +33,8 @@ impl CotHeadConfig {
         CotHead {
             conv: Conv2dConfig::new([self.in_channels, 1], [self.kernel_size, self.kernel_size])
                 .with_padding(PaddingConfig2d::Explicit(p, p, p, p))
-                .init(device),
+                .init(device)
+                .into(),
         }
     }
 }

@@ -4,12 +4,13 @@
 
 use burn::config::Config;
 use burn::module::Module;
-use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::conv::Conv2dConfig;
 use burn::nn::{BatchNorm, BatchNormConfig};
 use burn::tensor::activation::relu;
 use burn::tensor::module::interpolate;
 use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::Conv2d;
 
 /// Config of an [`MlpDecoder`].
 #[derive(Config, Debug)]
@@ -45,11 +46,15 @@ impl MlpDecoderConfig {
             linear: self
                 .in_channels
                 .iter()
-                .map(|&c| Conv2dConfig::new([c, e], [1, 1]).init(device))
+                .map(|&c| Conv2dConfig::new([c, e], [1, 1]).init(device).into())
                 .collect(),
-            linear_fuse: Conv2dConfig::new([e * self.in_channels.len(), e], [1, 1]).init(device),
+            linear_fuse: Conv2dConfig::new([e * self.in_channels.len(), e], [1, 1])
+                .init(device)
+                .into(),
             fuse_bn: BatchNormConfig::new(e).init(device),
-            linear_pred: Conv2dConfig::new([e, self.out_channels], [1, 1]).init(device),
+            linear_pred: Conv2dConfig::new([e, self.out_channels], [1, 1])
+                .init(device)
+                .into(),
         }
     }
 }

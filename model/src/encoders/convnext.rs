@@ -4,10 +4,11 @@
 
 use burn::config::Config;
 use burn::module::{Module, Param};
-use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::conv::Conv2dConfig;
 use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig, PaddingConfig2d};
 use burn::tensor::activation::gelu;
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::Conv2d;
 
 /// LayerNorm over the channels of an NCHW map (ConvNeXt's "channels_first" LayerNorm).
 #[derive(Module, Debug)]
@@ -55,7 +56,8 @@ impl ConvNextBlock {
             dwconv: Conv2dConfig::new([dim, dim], [7, 7])
                 .with_groups(dim)
                 .with_padding(PaddingConfig2d::Explicit(3, 3, 3, 3))
-                .init(device),
+                .init(device)
+                .into(),
             norm: LayerNormConfig::new(dim).with_epsilon(1e-6).init(device),
             pwconv1: LinearConfig::new(dim, 4 * dim).init(device),
             pwconv2: LinearConfig::new(4 * dim, dim).init(device),
@@ -144,7 +146,8 @@ impl ConvNextConfig {
                         norm_before: None,
                         conv: Conv2dConfig::new([self.in_channels, dim], [4, 4])
                             .with_stride([4, 4])
-                            .init(device),
+                            .init(device)
+                            .into(),
                         norm_after: Some(ChannelNorm::new(dim, device)),
                     }
                 } else {
@@ -152,7 +155,8 @@ impl ConvNextConfig {
                         norm_before: Some(ChannelNorm::new(self.dims[i - 1], device)),
                         conv: Conv2dConfig::new([self.dims[i - 1], dim], [2, 2])
                             .with_stride([2, 2])
-                            .init(device),
+                            .init(device)
+                            .into(),
                         norm_after: None,
                     }
                 };

@@ -5,10 +5,11 @@
 
 use burn::config::Config;
 use burn::module::Module;
-use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::conv::Conv2dConfig;
 use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig, PaddingConfig2d};
 use burn::tensor::activation::{gelu, softmax};
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::Conv2d;
 
 /// Overlapping patch embedding: a strided convolution and LayerNorm, giving tokens [B, N, C].
 #[derive(Module, Debug)]
@@ -33,7 +34,8 @@ impl OverlapPatchEmbed {
             proj: Conv2dConfig::new([in_channels, dim], [kernel, kernel])
                 .with_stride([stride, stride])
                 .with_padding(PaddingConfig2d::Explicit(p, p, p, p))
-                .init(device),
+                .init(device)
+                .into(),
             norm: LayerNormConfig::new(dim).init(device),
         }
     }
@@ -74,6 +76,7 @@ impl EfficientAttention {
                 Conv2dConfig::new([dim, dim], [sr, sr])
                     .with_stride([sr, sr])
                     .init(device)
+                    .into()
             }),
             norm: (sr > 1).then(|| LayerNormConfig::new(dim).init(device)),
             heads,
@@ -130,7 +133,8 @@ impl MixFfn {
             dwconv: Conv2dConfig::new([hidden, hidden], [3, 3])
                 .with_groups(hidden)
                 .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
-                .init(device),
+                .init(device)
+                .into(),
             fc2: LinearConfig::new(hidden, dim).init(device),
         }
     }

@@ -76,7 +76,7 @@ pub struct ResNetEncoderConfig {
 #[derive(Module, Debug)]
 pub struct Downsample {
     /// 1x1 strided convolution.
-    pub conv: burn::nn::conv::Conv2d,
+    pub conv: cotnav_kernels::Conv2d,
     /// Batch norm.
     pub bn: BatchNorm,
 }
@@ -87,15 +87,15 @@ pub struct Downsample {
 #[derive(Module, Debug)]
 pub struct ResidualBlock {
     /// First convolution: 3x3 (basic) or 1x1 reduction (bottleneck).
-    pub conv1: burn::nn::conv::Conv2d,
+    pub conv1: cotnav_kernels::Conv2d,
     /// Its batch norm.
     pub bn1: BatchNorm,
     /// Second convolution, 3x3.
-    pub conv2: burn::nn::conv::Conv2d,
+    pub conv2: cotnav_kernels::Conv2d,
     /// Its batch norm.
     pub bn2: BatchNorm,
     /// Bottleneck only: the 1x1 expansion.
-    pub conv3: Option<burn::nn::conv::Conv2d>,
+    pub conv3: Option<cotnav_kernels::Conv2d>,
     /// Bottleneck only: its batch norm.
     pub bn3: Option<BatchNorm>,
     /// Shortcut projection where the shape changes.
@@ -152,7 +152,7 @@ impl ResidualBlock {
 #[derive(Module, Debug)]
 pub struct ResNetEncoder {
     /// 7x7 stride-2 stem convolution.
-    pub conv1: burn::nn::conv::Conv2d,
+    pub conv1: cotnav_kernels::Conv2d,
     /// Stem batch norm.
     pub bn1: BatchNorm,
     /// 3x3 stride-2 max pooling.

@@ -3,10 +3,11 @@
 //! 1x1 convolution and batch norm reduce them to the depth branch's width.
 
 use burn::module::Module;
-use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::conv::Conv2dConfig;
 use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig};
 use burn::tensor::activation::{relu, sigmoid};
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::Conv2d;
 
 /// LAFS on `depth` + `rgb` channels, out to `depth` channels.
 #[derive(Module, Debug)]
@@ -37,7 +38,8 @@ impl Lafs {
             channel2: linear(c / 8, c),
             conv: Conv2dConfig::new([c, depth_channels], [1, 1])
                 .with_bias(false)
-                .init(device),
+                .init(device)
+                .into(),
             bn: BatchNormConfig::new(depth_channels).init(device),
         }
     }

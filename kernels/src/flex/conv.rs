@@ -1,0 +1,510 @@
+//! 2-D convolution on flex's f32 buffers as im2col and GEMM (the `gemm` crate, which flex itself
+//! uses for matrix products): the forward pass, the input gradient (GEMM then col2im) and the
+//! weight gradient (the output gradient times the im2col of the input), batch items in parallel.
+//!
+//! Layouts are NCHW, weights `[c_out, c_in / groups, k_h, k_w]`, all contiguous. Output pixels
+//! are processed in tiles of whole output rows so the im2col buffer stays a few MiB at any size.
+
+use super::matmul::{matmul, Matrix, MatrixMut};
+use burn::tensor::ops::ConvOptions;
+use rayon::prelude::*;
+
+/// Floats of im2col buffer per tile (4 MiB), the cap that picks a tile's output rows.
+const TILE_FLOATS: usize = 1 << 20;
+
+/// The sizes of one convolution: input, kernel, output, stride, padding, dilation, groups.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Geometry {
+    /// Batch size.
+    pub batch: usize,
+    /// Input channels (all groups).
+    pub c_in: usize,
+    /// Input height.
+    pub h_in: usize,
+    /// Input width.
+    pub w_in: usize,
+    /// Output channels (all groups).
+    pub c_out: usize,
+    /// Kernel height.
+    pub k_h: usize,
+    /// Kernel width.
+    pub k_w: usize,
+    /// Output height.
+    pub h_out: usize,
+    /// Output width.
+    pub w_out: usize,
+    /// Stride (rows, columns).
+    pub stride: [usize; 2],
+    /// Padding before the first row and column (the padding after follows from the sizes).
+    pub pad: [usize; 2],
+    /// Dilation (rows, columns).
+    pub dilation: [usize; 2],
+    /// Channel groups.
+    pub groups: usize,
+}
+
+impl Geometry {
+    /// The geometry of `x [n, c_in, h, w]` convolved with `weight [c_out, c_in / groups, k_h,
+    /// k_w]` under `options` (burn's output-size rule, asymmetric padding allowed).
+    pub fn new(x: [usize; 4], weight: [usize; 4], options: &ConvOptions<2>) -> Self {
+        let [batch, c_in, h_in, w_in] = x;
+        let [c_out, _, k_h, k_w] = weight;
+        let out = |size: usize, axis: usize, kernel: usize| {
+            let (begin, end) = options.padding[axis];
+            let span = options.dilation[axis] * (kernel - 1) + 1;
+            (size + begin + end - span) / options.stride[axis] + 1
+        };
+        Geometry {
+            batch,
+            c_in,
+            h_in,
+            w_in,
+            c_out,
+            k_h,
+            k_w,
+            h_out: out(h_in, 0, k_h),
+            w_out: out(w_in, 1, k_w),
+            stride: options.stride,
+            pad: options.padding_begin(),
+            dilation: options.dilation,
+            groups: options.groups,
+        }
+    }
+
+    /// Input channels of one group.
+    fn group_in(&self) -> usize {
+        self.c_in / self.groups
+    }
+
+    /// Output channels of one group.
+    fn group_out(&self) -> usize {
+        self.c_out / self.groups
+    }
+
+    /// Length of one im2col column: a group's input channels times the kernel's taps.
+    fn patch(&self) -> usize {
+        self.group_in() * self.k_h * self.k_w
+    }
+
+    /// Output pixels of one channel.
+    fn pixels_out(&self) -> usize {
+        self.h_out * self.w_out
+    }
+
+    /// Input pixels of one channel.
+    fn pixels_in(&self) -> usize {
+        self.h_in * self.w_in
+    }
+
+    /// A 1x1 convolution with stride 1 and no padding: the input is its own im2col.
+    fn is_pointwise(&self) -> bool {
+        self.k_h == 1
+            && self.k_w == 1
+            && self.stride == [1, 1]
+            && self.pad == [0, 0]
+            && self.h_out == self.h_in
+            && self.w_out == self.w_in
+    }
+
+    /// Output rows per tile, so that a tile's im2col holds about `TILE_FLOATS`.
+    fn tile_rows(&self) -> usize {
+        (TILE_FLOATS / (self.patch() * self.w_out).max(1)).clamp(1, self.h_out.max(1))
+    }
+
+    /// Output-row tiles `[start, end)`.
+    fn tiles(&self) -> impl Iterator<Item = (usize, usize)> {
+        let rows = self.tile_rows();
+        let h_out = self.h_out;
+        (0..h_out)
+            .step_by(rows)
+            .map(move |start| (start, (start + rows).min(h_out)))
+    }
+
+    /// Output sizes `[n, c_out, h_out, w_out]`.
+    pub fn output_shape(&self) -> [usize; 4] {
+        [self.batch, self.c_out, self.h_out, self.w_out]
+    }
+}
+
+/// The output columns `[lo, hi)` of a kernel column at offset `tap` (kx * dilation) that read
+/// inside the input row; the others read padding.
+fn valid_columns(
+    w_out: usize,
+    stride: usize,
+    tap: usize,
+    pad: usize,
+    w_in: usize,
+) -> (usize, usize) {
+    let lo = if pad > tap {
+        (pad - tap).div_ceil(stride)
+    } else {
+        0
+    };
+    let hi = if w_in + pad > tap {
+        ((w_in - 1 + pad - tap) / stride + 1).min(w_out)
+    } else {
+        0
+    };
+    (lo.min(hi), hi)
+}
+
+/// Fills `col [patch, (end - start) * w_out]` with the im2col of output rows `[start, end)` of
+/// one group's input planes `x [group_in, h_in, w_in]`.
+fn im2col(g: &Geometry, x: &[f32], (start, end): (usize, usize), col: &mut [f32]) {
+    let width = (end - start) * g.w_out;
+    let [sy, sx] = g.stride;
+    let [py, px] = g.pad;
+    let [dy, dx] = g.dilation;
+    for (row, out) in col.chunks_exact_mut(width).enumerate() {
+        let kx = row % g.k_w;
+        let ky = (row / g.k_w) % g.k_h;
+        let c = row / (g.k_w * g.k_h);
+        let plane = &x[c * g.pixels_in()..][..g.pixels_in()];
+        let (lo, hi) = valid_columns(g.w_out, sx, kx * dx, px, g.w_in);
+        for (oy, line) in (start..end).zip(out.chunks_exact_mut(g.w_out)) {
+            let iy = (oy * sy + ky * dy).wrapping_sub(py);
+            if iy >= g.h_in || lo == hi {
+                line.fill(0.0);
+                continue;
+            }
+            let src = &plane[iy * g.w_in..][..g.w_in];
+            line[..lo].fill(0.0);
+            line[hi..].fill(0.0);
+            let first = lo * sx + kx * dx - px;
+            if sx == 1 {
+                line[lo..hi].copy_from_slice(&src[first..first + hi - lo]);
+            } else {
+                for (o, v) in line[lo..hi].iter_mut().zip(src[first..].iter().step_by(sx)) {
+                    *o = *v;
+                }
+            }
+        }
+    }
+}
+
+/// Adds `col [patch, (end - start) * w_out]` (an im2col-shaped gradient of output rows `[start,
+/// end)`) back onto one group's input planes `dx [group_in, h_in, w_in]`; planes in parallel.
+fn col2im(g: &Geometry, col: &[f32], (start, end): (usize, usize), dx: &mut [f32]) {
+    let width = (end - start) * g.w_out;
+    let taps = g.k_h * g.k_w;
+    let [sy, sx] = g.stride;
+    let [py, px] = g.pad;
+    let [dy, ddx] = g.dilation;
+    dx.par_chunks_exact_mut(g.pixels_in())
+        .zip(col.par_chunks_exact(width * taps))
+        .for_each(|(plane, rows)| {
+            for (tap, out) in rows.chunks_exact(width).enumerate() {
+                let (ky, kx) = (tap / g.k_w, tap % g.k_w);
+                let (lo, hi) = valid_columns(g.w_out, sx, kx * ddx, px, g.w_in);
+                if lo == hi {
+                    continue;
+                }
+                for (oy, line) in (start..end).zip(out.chunks_exact(g.w_out)) {
+                    let iy = (oy * sy + ky * dy).wrapping_sub(py);
+                    if iy >= g.h_in {
+                        continue;
+                    }
+                    let dst = &mut plane[iy * g.w_in..][..g.w_in];
+                    let first = lo * sx + kx * ddx - px;
+                    if sx == 1 {
+                        for (d, v) in dst[first..first + hi - lo].iter_mut().zip(&line[lo..hi]) {
+                            *d += *v;
+                        }
+                    } else {
+                        for (d, v) in dst[first..].iter_mut().step_by(sx).zip(&line[lo..hi]) {
+                            *d += *v;
+                        }
+                    }
+                }
+            }
+        });
+}
+
+/// Whether to split batch items across threads (else each GEMM uses all threads).
+fn items_in_parallel(g: &Geometry) -> bool {
+    g.batch >= rayon::current_num_threads()
+}
+
+/// The forward convolution: `x [n, c_in, h, w]`, `weight`, optional `bias [c_out]`; returns the
+/// output `[n, c_out, h_out, w_out]` as a flat buffer.
+pub fn forward(g: &Geometry, x: &[f32], weight: &[f32], bias: Option<&[f32]>) -> Vec<f32> {
+    let (p, k, co) = (g.pixels_out(), g.patch(), g.group_out());
+    let mut y = vec![0.0f32; g.batch * g.c_out * p];
+    let parallel = items_in_parallel(g);
+    let item = |(n, y): (usize, &mut [f32])| {
+        let mut col = Vec::new();
+        for group in 0..g.groups {
+            let x = &x[(n * g.c_in + group * g.group_in()) * g.pixels_in()..];
+            let w = Matrix::row_major(&weight[group * co * k..][..co * k], co, k);
+            let y = &mut y[group * co * p..][..co * p];
+            if let Some(bias) = bias {
+                for (plane, b) in y.chunks_exact_mut(p).zip(&bias[group * co..]) {
+                    plane.fill(*b);
+                }
+            }
+            let accumulate = bias.is_some();
+            if g.is_pointwise() {
+                let x = Matrix::row_major(&x[..k * p], k, p);
+                matmul(MatrixMut::row_major(y, co, p), accumulate, w, x, !parallel);
+                continue;
+            }
+            for tile in g.tiles() {
+                let width = (tile.1 - tile.0) * g.w_out;
+                col.resize(k * width, 0.0);
+                im2col(g, x, tile, &mut col);
+                let out = MatrixMut::strided(&mut y[tile.0 * g.w_out..], co, width, p, 1);
+                matmul(
+                    out,
+                    accumulate,
+                    w,
+                    Matrix::row_major(&col, k, width),
+                    !parallel,
+                );
+            }
+        }
+    };
+    if parallel {
+        y.par_chunks_exact_mut(g.c_out * p)
+            .enumerate()
+            .for_each(item);
+    } else {
+        y.chunks_exact_mut(g.c_out * p).enumerate().for_each(item);
+    }
+    y
+}
+
+/// The gradient of the input, `[n, c_in, h, w]`, from the output gradient `dy [n, c_out, h_out,
+/// w_out]` and the weight: per tile `Wᵀ · dy` scattered back by col2im.
+pub fn input_grad(g: &Geometry, weight: &[f32], dy: &[f32]) -> Vec<f32> {
+    let (p, k, co) = (g.pixels_out(), g.patch(), g.group_out());
+    let mut dx = vec![0.0f32; g.batch * g.c_in * g.pixels_in()];
+    let parallel = items_in_parallel(g);
+    let item = |(n, dx): (usize, &mut [f32])| {
+        let mut col = Vec::new();
+        for group in 0..g.groups {
+            let dy = &dy[(n * g.c_out + group * co) * p..][..co * p];
+            let wt = Matrix::strided(&weight[group * co * k..][..co * k], k, co, 1, k);
+            let dx =
+                &mut dx[group * g.group_in() * g.pixels_in()..][..g.group_in() * g.pixels_in()];
+            if g.is_pointwise() {
+                let out = MatrixMut::row_major(dx, k, p);
+                matmul(out, false, wt, Matrix::row_major(dy, co, p), !parallel);
+                continue;
+            }
+            for tile in g.tiles() {
+                let width = (tile.1 - tile.0) * g.w_out;
+                col.resize(k * width, 0.0);
+                let dy = Matrix::strided(&dy[tile.0 * g.w_out..], co, width, p, 1);
+                matmul(
+                    MatrixMut::row_major(&mut col, k, width),
+                    false,
+                    wt,
+                    dy,
+                    !parallel,
+                );
+                col2im(g, &col, tile, dx);
+            }
+        }
+    };
+    if parallel {
+        dx.par_chunks_exact_mut(g.c_in * g.pixels_in())
+            .enumerate()
+            .for_each(item);
+    } else {
+        dx.chunks_exact_mut(g.c_in * g.pixels_in())
+            .enumerate()
+            .for_each(item);
+    }
+    dx
+}
+
+/// The gradient of the weight, `[c_out, c_in / groups, k_h, k_w]`: the sum over batch items of
+/// `dy · im2col(x)ᵀ`, items folded in parallel into per-thread sums.
+pub fn weight_grad(g: &Geometry, x: &[f32], dy: &[f32]) -> Vec<f32> {
+    let (p, k, co) = (g.pixels_out(), g.patch(), g.group_out());
+    let size = g.c_out * k;
+    let parallel = items_in_parallel(g);
+    let add_item = |mut dw: Vec<f32>, col: &mut Vec<f32>, n: usize| {
+        for group in 0..g.groups {
+            let x = &x[(n * g.c_in + group * g.group_in()) * g.pixels_in()..];
+            let dy = &dy[(n * g.c_out + group * co) * p..][..co * p];
+            let out = MatrixMut::row_major(&mut dw[group * co * k..][..co * k], co, k);
+            if g.is_pointwise() {
+                let xt = Matrix::strided(&x[..k * p], p, k, 1, p);
+                matmul(out, true, Matrix::row_major(dy, co, p), xt, !parallel);
+                continue;
+            }
+            let mut out = out;
+            for tile in g.tiles() {
+                let width = (tile.1 - tile.0) * g.w_out;
+                col.resize(k * width, 0.0);
+                im2col(g, x, tile, col);
+                let dy = Matrix::strided(&dy[tile.0 * g.w_out..], co, width, p, 1);
+                let colt = Matrix::strided(col, width, k, 1, width);
+                matmul(out.reborrow(), true, dy, colt, !parallel);
+            }
+        }
+        dw
+    };
+    if parallel {
+        (0..g.batch)
+            .into_par_iter()
+            .fold(
+                || (vec![0.0f32; size], Vec::new()),
+                |(dw, mut col), n| (add_item(dw, &mut col, n), col),
+            )
+            .map(|(dw, _)| dw)
+            .reduce_with(|mut a, b| {
+                a.iter_mut().zip(&b).for_each(|(a, b)| *a += *b);
+                a
+            })
+            .unwrap_or_else(|| vec![0.0; size])
+    } else {
+        let mut col = Vec::new();
+        (0..g.batch).fold(vec![0.0f32; size], |dw, n| add_item(dw, &mut col, n))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A direct 7-loop convolution, the reference for the GEMM paths.
+    fn direct(g: &Geometry, x: &[f32], w: &[f32]) -> Vec<f32> {
+        let (ci, co) = (g.group_in(), g.group_out());
+        let mut y = vec![0.0; g.batch * g.c_out * g.pixels_out()];
+        for n in 0..g.batch {
+            for o in 0..g.c_out {
+                let group = o / co;
+                for oy in 0..g.h_out {
+                    for ox in 0..g.w_out {
+                        let mut sum = 0.0;
+                        for c in 0..ci {
+                            for ky in 0..g.k_h {
+                                for kx in 0..g.k_w {
+                                    let iy = (oy * g.stride[0] + ky * g.dilation[0]) as isize
+                                        - g.pad[0] as isize;
+                                    let ix = (ox * g.stride[1] + kx * g.dilation[1]) as isize
+                                        - g.pad[1] as isize;
+                                    if iy < 0
+                                        || ix < 0
+                                        || iy >= g.h_in as isize
+                                        || ix >= g.w_in as isize
+                                    {
+                                        continue;
+                                    }
+                                    let xi = ((n * g.c_in + group * ci + c) * g.h_in + iy as usize)
+                                        * g.w_in
+                                        + ix as usize;
+                                    let wi = ((o * ci + c) * g.k_h + ky) * g.k_w + kx;
+                                    sum += x[xi] * w[wi];
+                                }
+                            }
+                        }
+                        y[((n * g.c_out + o) * g.h_out + oy) * g.w_out + ox] = sum;
+                    }
+                }
+            }
+        }
+        y
+    }
+
+    fn values(n: usize, seed: u32) -> Vec<f32> {
+        (0..n)
+            .map(|i| {
+                (((i as u32).wrapping_mul(2654435761).wrapping_add(seed) >> 16) % 997) as f32
+                    / 498.5
+                    - 1.0
+            })
+            .collect()
+    }
+
+    /// Forward against the direct loop; input and weight gradients against the adjoint identity
+    /// <conv(x, w), dy> = <x, dx(dy)> = <w, dw(x, dy)>, which holds only if both are exact.
+    #[test]
+    fn gemm_paths_match_the_direct_convolution_and_its_adjoints() {
+        let cases = [
+            // (x shape, weight shape, stride, padding (begin, end), dilation, groups)
+            (
+                [3, 4, 9, 11],
+                [5, 4, 3, 3],
+                [1, 1],
+                [(1, 1), (1, 1)],
+                [1, 1],
+                1,
+            ),
+            (
+                [1, 3, 13, 10],
+                [4, 3, 7, 7],
+                [2, 2],
+                [(3, 3), (3, 3)],
+                [1, 1],
+                1,
+            ),
+            (
+                [2, 6, 8, 7],
+                [6, 1, 3, 3],
+                [1, 1],
+                [(1, 1), (1, 1)],
+                [1, 1],
+                6,
+            ),
+            (
+                [2, 4, 10, 9],
+                [6, 2, 3, 2],
+                [2, 1],
+                [(0, 2), (1, 0)],
+                [2, 1],
+                2,
+            ),
+            (
+                [3, 5, 6, 7],
+                [3, 5, 1, 1],
+                [1, 1],
+                [(0, 0), (0, 0)],
+                [1, 1],
+                1,
+            ),
+            (
+                [1, 2, 9, 9],
+                [3, 2, 1, 1],
+                [2, 2],
+                [(0, 0), (0, 0)],
+                [1, 1],
+                1,
+            ),
+        ];
+        for (xs, ws, stride, padding, dilation, groups) in cases {
+            let options = ConvOptions::new_with_padding(stride, padding, dilation, groups);
+            let g = Geometry::new(xs, ws, &options);
+            let x = values(xs.iter().product(), 1);
+            let w = values(ws.iter().product(), 2);
+            let reference = direct(&g, &x, &w);
+            let y = forward(&g, &x, &w, None);
+            assert_eq!(y.len(), reference.len());
+            for (a, b) in y.iter().zip(&reference) {
+                assert!((a - b).abs() < 1e-4, "{xs:?} {ws:?}: {a} vs {b}");
+            }
+            let dy = values(y.len(), 3);
+            let dot =
+                |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(a, b)| (*a * *b) as f64).sum::<f64>();
+            let lhs = dot(&reference, &dy);
+            let dx = input_grad(&g, &w, &dy);
+            let dw = weight_grad(&g, &x, &dy);
+            assert!(
+                (dot(&x, &dx) - lhs).abs() < 1e-3 * lhs.abs().max(1.0),
+                "{xs:?} dx"
+            );
+            assert!(
+                (dot(&w, &dw) - lhs).abs() < 1e-3 * lhs.abs().max(1.0),
+                "{xs:?} dw"
+            );
+            let bias = values(g.c_out, 4);
+            let with_bias = forward(&g, &x, &w, Some(&bias));
+            let plane = g.pixels_out();
+            for (i, (a, b)) in with_bias.iter().zip(&y).enumerate() {
+                assert!((a - b - bias[(i / plane) % g.c_out]).abs() < 1e-5);
+            }
+        }
+    }
+}

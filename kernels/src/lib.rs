@@ -1,0 +1,15 @@
+//! Training kernels of cotnav (DESIGN.md §Kernels): the operations that dominate a training step
+//! of the paper's networks (§III-E) — 2-D convolution with its input and weight gradients, batch
+//! normalisation in training and evaluation, and the AdamW update — as burn backend extensions,
+//! so each backend runs its fastest kernel: flex an im2col + GEMM convolution, LibTorch ATen's
+//! native kernels, every other backend (the ONNX exporter's capture backend among them) burn's
+//! own operations.
+
+pub mod batch_norm;
+pub mod conv;
+pub mod flex;
+pub mod modules;
+
+pub use batch_norm::{batch_norm_eval, batch_norm_train, BatchNormKernels};
+pub use conv::{conv2d, ConvKernels};
+pub use modules::{BatchNorm, Conv2d};
