@@ -2,9 +2,10 @@
 
 use burn::module::Module;
 use burn::nn::conv::Conv2dConfig;
-use burn::nn::{BatchNorm, BatchNormConfig, PaddingConfig2d};
+use burn::nn::{BatchNormConfig, PaddingConfig2d};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::BatchNorm;
 use cotnav_kernels::Conv2d;
 
 /// Convolution without bias, batch norm, ReLU: segmentation_models_pytorch's `Conv2dReLU`.
@@ -21,7 +22,7 @@ impl ConvBnRelu {
     pub fn new3x3(in_channels: usize, out_channels: usize, device: &Device) -> Self {
         ConvBnRelu {
             conv: conv(in_channels, out_channels, 3, 1, device),
-            bn: BatchNormConfig::new(out_channels).init(device),
+            bn: BatchNormConfig::new(out_channels).init(device).into(),
         }
     }
 

@@ -5,11 +5,12 @@
 use burn::config::Config;
 use burn::module::Module;
 use burn::nn::conv::Conv2dConfig;
-use burn::nn::{BatchNorm, BatchNormConfig};
+use burn::nn::BatchNormConfig;
 use burn::tensor::activation::relu;
 use burn::tensor::module::interpolate;
 use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::BatchNorm;
 use cotnav_kernels::Conv2d;
 
 /// Config of an [`MlpDecoder`].
@@ -51,7 +52,7 @@ impl MlpDecoderConfig {
             linear_fuse: Conv2dConfig::new([e * self.in_channels.len(), e], [1, 1])
                 .init(device)
                 .into(),
-            fuse_bn: BatchNormConfig::new(e).init(device),
+            fuse_bn: BatchNormConfig::new(e).init(device).into(),
             linear_pred: Conv2dConfig::new([e, self.out_channels], [1, 1])
                 .init(device)
                 .into(),

@@ -6,9 +6,10 @@ use crate::blocks::conv;
 use burn::config::Config;
 use burn::module::Module;
 use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
-use burn::nn::{BatchNorm, BatchNormConfig, PaddingConfig2d};
+use burn::nn::{BatchNormConfig, PaddingConfig2d};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::BatchNorm;
 
 /// Depth of a ResNet.
 #[derive(Config, Debug, Copy, PartialEq, Eq)]
@@ -113,7 +114,7 @@ impl ResidualBlock {
         let out = width * depth.expansion();
         let downsample = (stride != 1 || in_channels != out).then(|| Downsample {
             conv: conv(in_channels, out, 1, stride, device),
-            bn: BatchNormConfig::new(out).init(device),
+            bn: BatchNormConfig::new(out).init(device).into(),
         });
         let bottleneck = depth == ResNetDepth::R50;
         let (k1, s1, s2) = if bottleneck {
@@ -123,11 +124,11 @@ impl ResidualBlock {
         };
         ResidualBlock {
             conv1: conv(in_channels, width, k1, s1, device),
-            bn1: BatchNormConfig::new(width).init(device),
+            bn1: BatchNormConfig::new(width).init(device).into(),
             conv2: conv(width, width, 3, s2, device),
-            bn2: BatchNormConfig::new(width).init(device),
+            bn2: BatchNormConfig::new(width).init(device).into(),
             conv3: bottleneck.then(|| conv(width, out, 1, 1, device)),
-            bn3: bottleneck.then(|| BatchNormConfig::new(out).init(device)),
+            bn3: bottleneck.then(|| BatchNormConfig::new(out).init(device).into()),
             downsample,
         }
     }
@@ -197,7 +198,7 @@ impl ResNetEncoderConfig {
         );
         ResNetEncoder {
             conv1: conv(self.in_channels, base, 7, 2, device),
-            bn1: BatchNormConfig::new(base).init(device),
+            bn1: BatchNormConfig::new(base).init(device).into(),
             maxpool: MaxPool2dConfig::new([3, 3])
                 .with_strides([2, 2])
                 .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))

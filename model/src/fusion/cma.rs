@@ -4,9 +4,10 @@
 //! projected, normalised and added to the fused features.
 
 use burn::module::Module;
-use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig};
+use burn::nn::{BatchNormConfig, Linear, LinearConfig};
 use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::BatchNorm;
 
 /// CMA with `depth_channels` fused/depth inputs and `rgb_channels` RGB inputs.
 #[derive(Module, Debug)]
@@ -32,13 +33,13 @@ impl Cma {
     pub fn new(depth_channels: usize, rgb_channels: usize, device: &Device) -> Self {
         let (m1, m2) = (depth_channels / 4, rgb_channels / 4);
         Cma {
-            bn_x1: BatchNormConfig::new(depth_channels).init(device),
-            bn_x2: BatchNormConfig::new(rgb_channels).init(device),
+            bn_x1: BatchNormConfig::new(depth_channels).init(device).into(),
+            bn_x2: BatchNormConfig::new(rgb_channels).init(device).into(),
             kq1: LinearConfig::new(depth_channels, 2 * m2).init(device),
             kq2: LinearConfig::new(rgb_channels, 2 * m2).init(device),
             v_conv: LinearConfig::new(depth_channels, 2 * m1).init(device),
             out_conv: LinearConfig::new(2 * m1, depth_channels).init(device),
-            bn_last: BatchNormConfig::new(depth_channels).init(device),
+            bn_last: BatchNormConfig::new(depth_channels).init(device).into(),
         }
     }
 

@@ -4,9 +4,10 @@
 
 use burn::module::Module;
 use burn::nn::conv::Conv2dConfig;
-use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig};
+use burn::nn::{BatchNormConfig, Linear, LinearConfig};
 use burn::tensor::activation::{relu, sigmoid};
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::BatchNorm;
 use cotnav_kernels::Conv2d;
 
 /// LAFS on `depth` + `rgb` channels, out to `depth` channels.
@@ -40,7 +41,7 @@ impl Lafs {
                 .with_bias(false)
                 .init(device)
                 .into(),
-            bn: BatchNormConfig::new(depth_channels).init(device),
+            bn: BatchNormConfig::new(depth_channels).init(device).into(),
         }
     }
 
