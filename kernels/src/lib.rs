@@ -5,11 +5,15 @@
 //! native kernels, every other backend (the ONNX exporter's capture backend among them) burn's
 //! own operations.
 
+pub mod adamw;
 pub mod batch_norm;
 pub mod conv;
 pub mod flex;
+#[cfg(feature = "tch")]
+pub mod libtorch;
 pub mod modules;
 
+pub use adamw::{AdamWKernels, FusedAdamW};
 pub use batch_norm::{batch_norm_eval, batch_norm_train, BatchNormKernels};
 pub use conv::{conv2d, ConvKernels};
 pub use modules::{BatchNorm, Conv2d};

@@ -7,82 +7,8 @@ use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Distribution, Tensor};
 use cotnav_kernels::conv2d;
 
-/// (x shape, weight shape, stride, padding (begin, end) per axis, dilation, groups, bias).
-type Case = (
-    [usize; 4],
-    [usize; 4],
-    [usize; 2],
-    [(usize, usize); 2],
-    [usize; 2],
-    usize,
-    bool,
-);
-
-const CASES: [Case; 7] = [
-    (
-        [3, 5, 13, 11],
-        [7, 5, 3, 3],
-        [1, 1],
-        [(1, 1), (1, 1)],
-        [1, 1],
-        1,
-        false,
-    ),
-    (
-        [1, 3, 17, 15],
-        [8, 3, 7, 7],
-        [2, 2],
-        [(3, 3), (3, 3)],
-        [1, 1],
-        1,
-        false,
-    ),
-    (
-        [3, 6, 9, 10],
-        [4, 6, 1, 1],
-        [2, 2],
-        [(0, 0), (0, 0)],
-        [1, 1],
-        1,
-        true,
-    ),
-    (
-        [1, 4, 12, 9],
-        [6, 2, 3, 2],
-        [2, 1],
-        [(0, 2), (1, 0)],
-        [2, 1],
-        2,
-        true,
-    ),
-    (
-        [3, 8, 7, 9],
-        [8, 1, 3, 3],
-        [1, 1],
-        [(1, 1), (1, 1)],
-        [1, 1],
-        8,
-        false,
-    ),
-    (
-        [1, 5, 6, 6],
-        [3, 5, 1, 1],
-        [1, 1],
-        [(0, 0), (0, 0)],
-        [1, 1],
-        1,
-        true,
-    ),
-    (
-        [3, 4, 11, 11],
-        [5, 4, 3, 3],
-        [1, 1],
-        [(2, 2), (2, 2)],
-        [2, 2],
-        1,
-        true,
-    ),
-];
+mod common;
+use common::CASES;
 
 /// Largest |a - b| relative to the largest |b|.
 fn relative_error(a: Tensor<1>, b: Tensor<1>) -> f32 {

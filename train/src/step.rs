@@ -25,9 +25,9 @@ pub fn train_step<M: Module + CotNetwork>(
 mod tests {
     use super::*;
     use burn::module::Module;
-    use burn::optim::AdamWConfig;
     use burn::tensor::Device;
     use cotnav_data::augment::Sample;
+    use cotnav_kernels::FusedAdamW;
     use cotnav_model::asymformer::AsymFormerConfig;
 
     #[test]
@@ -56,7 +56,7 @@ mod tests {
                 .into_data();
             model
         });
-        let mut optimizer = AdamWConfig::new().with_weight_decay(0.01).init();
+        let mut optimizer = FusedAdamW::new(0.01).init();
         let mut losses = Vec::new();
         for _ in 0..12 {
             let (m, loss) = train_step(model, &mut optimizer, &batch, 1e-3);
@@ -130,7 +130,7 @@ mod tests {
         assert!(worst < 1e-4, "inference differs by up to {worst}");
         let run = |mut model: cotnav_model::UNetResNet, device: &Device| {
             let batch = Batch::from_samples(&samples, 10.0, device);
-            let mut optimizer = AdamWConfig::new().with_weight_decay(0.01).init();
+            let mut optimizer = FusedAdamW::new(0.01).init();
             let mut losses = Vec::new();
             for _ in 0..3 {
                 let (m, loss) = train_step(model, &mut optimizer, &batch, 1e-3);

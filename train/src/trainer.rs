@@ -13,7 +13,7 @@ use crate::step::train_step;
 use crate::terrain_error::{TerrainMae, TerrainRow};
 use anyhow::{bail, Context, Result};
 use burn::module::Module;
-use burn::optim::{AdamWConfig, ModuleOptimizer};
+use burn::optim::ModuleOptimizer;
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::Device;
 use cotnav_data::augment::Sample;
@@ -22,6 +22,7 @@ use cotnav_data::split::{split_keyframes, Split};
 use cotnav_data::synth::render::Sunlight;
 use cotnav_data::synth::surface::NO_SURFACE;
 use cotnav_data::Dataset;
+use cotnav_kernels::FusedAdamW;
 use cotnav_model::CotNetwork;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -434,9 +435,7 @@ pub fn train(
     cotnav_data::atomic::write_file_atomic(&run.file("config.toml"), config.to_toml()?.as_bytes())?;
     let device = config.device()?.autodiff();
     let mut model = initial_network(config, &device);
-    let mut optimizer = AdamWConfig::new()
-        .with_weight_decay(config.optim.weight_decay as f32)
-        .init();
+    let mut optimizer = FusedAdamW::new(config.optim.weight_decay as f32).init();
     let mut state = TrainState::default();
     if resume {
         if let Some((m, o, s)) = run.read_checkpoint("latest", model, optimizer)? {
@@ -614,7 +613,7 @@ pub fn trained_network(run_dir: &Path, overrides: &[String]) -> Result<TrainedNe
     };
     let device = config.device()?;
     let fresh = || Network::new(&config.model, &device);
-    let optimizer = || AdamWConfig::new().init();
+    let optimizer = || FusedAdamW::new(1e-4).init();
     for tag in ["best", "latest"] {
         if let Some((model, _, state)) = run.read_checkpoint(tag, fresh(), optimizer())? {
             return Ok(TrainedNetwork {

@@ -1,6 +1,7 @@
 //! The flex backend's kernels: f32 tensors are read as contiguous slices and the results written
 //! as new contiguous tensors; any other dtype runs burn's own operations.
 
+pub mod adamw;
 pub mod batch_norm;
 pub mod conv;
 pub mod matmul;
@@ -168,4 +169,30 @@ pub fn batch_norm_eval(
         batch_norm::affine(&planes, values(&x), &scale, &shift),
         shape,
     )
+}
+
+/// One fused AdamW pass over f32 buffers, written into the parameter's and moments' own
+/// buffers where flex owns them alone (else into new ones); burn's formula otherwise.
+pub fn adamw_step(
+    param: FloatTensor<Flex>,
+    grad: FloatTensor<Flex>,
+    moment_1: FloatTensor<Flex>,
+    moment_2: FloatTensor<Flex>,
+    step: crate::adamw::AdamWStep,
+) -> (FloatTensor<Flex>, FloatTensor<Flex>, FloatTensor<Flex>) {
+    let same = param.shape() == grad.shape()
+        && param.shape() == moment_1.shape()
+        && param.shape() == moment_2.shape();
+    if !same || !all_f32(&[&param, &grad, &moment_1, &moment_2]) {
+        return crate::adamw::reference::<Flex>(param, grad, moment_1, moment_2, step);
+    }
+    let [mut p, g, mut m, mut v] = [param, grad, moment_1, moment_2].map(contiguous);
+    adamw::update(
+        p.storage_mut::<f32>(),
+        values(&g),
+        m.storage_mut::<f32>(),
+        v.storage_mut::<f32>(),
+        &step,
+    );
+    (p, m, v)
 }

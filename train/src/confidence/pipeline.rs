@@ -17,7 +17,7 @@ use crate::confidence::score::{mask_kind, ErrorModel, MaskKind};
 use crate::trainer::{fit, seeded};
 use anyhow::{bail, Context, Result};
 use burn::module::Module;
-use burn::optim::{AdamWConfig, GradientsParams};
+use burn::optim::GradientsParams;
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::{Device, Tensor, TensorData};
 use cotnav_data::augment::Sample;
@@ -32,6 +32,7 @@ use cotnav_data::masks::Mask;
 use cotnav_data::samples::{label_set_dir, load_sample};
 use cotnav_data::synth::noise::hash;
 use cotnav_data::Dataset;
+use cotnav_kernels::FusedAdamW;
 use cotnav_model::autoencoder::{NestedAutoencoder, NestedAutoencoderConfig};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -327,9 +328,7 @@ pub fn run(
         let _ = model.valid().forward(zeros).reconstruction.into_data();
         model
     });
-    let mut optimizer = AdamWConfig::new()
-        .with_weight_decay(config.weight_decay as f32)
-        .init();
+    let mut optimizer = FusedAdamW::new(config.weight_decay as f32).init();
     // The autoencoder learns from the training split; μ and σ come from the traversable masks
     // of the other keyframes, which it has not fitted, as the unlabelled masks it is asked about.
     let split = cotnav_data::split::split_keyframes(n, config.seed);

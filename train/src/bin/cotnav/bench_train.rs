@@ -2,8 +2,9 @@
 //! ResNet-50) on each backend, beside its PyTorch twin on the same machine.
 
 use anyhow::{bail, Context, Result};
-use burn::optim::{AdamWConfig, GradientsParams};
+use burn::optim::GradientsParams;
 use burn::tensor::{Distribution, Tensor};
+use cotnav_kernels::FusedAdamW;
 use cotnav_model::CotNetwork;
 use cotnav_train::batch::Batch;
 use cotnav_train::config::ModelConfig;
@@ -65,7 +66,7 @@ fn time_steps(options: &Options, size: &str, backend: &str) -> Result<StepTimes>
         };
         (model, batch)
     });
-    let mut optimizer = AdamWConfig::new().with_weight_decay(0.01).init();
+    let mut optimizer = FusedAdamW::new(0.01).init();
     let mut model = model;
     for _ in 0..2 {
         model = train_step(model, &mut optimizer, &batch, 1e-4).0;
