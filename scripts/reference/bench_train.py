@@ -4,7 +4,10 @@ Unet on 4 input channels with one ReLU output, the twin of cotnav's U-Net-ResNet
 ResNet-18, paper: ResNet-50), on a random batch, one thread per core unless OMP_NUM_THREADS.
 
     python scripts/reference/bench_train.py [--steps 5] [--batch 4] [--height 128] [--width 160]
-                                            [--sizes tiny,paper]
+                                            [--sizes tiny,paper] [--asymformer-src CHECKOUT]
+
+With --asymformer-src (a checkout of Fourier7754/AsymFormer, not shipped with cotnav) the
+official B0_T, the twin of cotnav's AsymFormer `paper`, is timed too, as size `asymformer-paper`.
 
 Prints one `ms/step SIZE STEP FORWARD BACKWARD OPTIMIZER` line per size (milliseconds; read by
 `cotnav bench train`).
@@ -19,11 +22,26 @@ import torch
 ENCODERS = {"tiny": "resnet18", "paper": "resnet50"}
 
 
+class AsymFormerCot(torch.nn.Module):
+    """The official B0_T on a 4-channel input (RGB, depth) with cotnav's final ReLU."""
+
+    def __init__(self, src):
+        super().__init__()
+        from official_asymformer import official_b0_t
+        self.net = official_b0_t(src)
+
+    def forward(self, x):
+        return torch.relu(self.net(x[:, :3], x[:, 3:]))
+
+
 def step_ms(size, args):
     torch.manual_seed(1)
-    model = torch.nn.Sequential(
-        smp.Unet(ENCODERS[size], encoder_weights=None, in_channels=4, classes=1), torch.nn.ReLU()
-    )
+    if size == "asymformer-paper":
+        model = AsymFormerCot(args.asymformer_src)
+    else:
+        model = torch.nn.Sequential(
+            smp.Unet(ENCODERS[size], encoder_weights=None, in_channels=4, classes=1), torch.nn.ReLU()
+        )
     model.train()
     optimizer = torch.optim.AdamW(model.parameters(), lr=1e-4, weight_decay=0.01)
     x = torch.randn(args.batch, 4, args.height, args.width)
@@ -59,10 +77,12 @@ def main():
     parser.add_argument("--height", type=int, default=128)
     parser.add_argument("--width", type=int, default=160)
     parser.add_argument("--sizes", default="tiny,paper")
+    parser.add_argument("--asymformer-src", help="checkout of Fourier7754/AsymFormer")
     args = parser.parse_args()
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", os.cpu_count())))
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
-    for size in args.sizes.split(","):
+    sizes = args.sizes.split(",") + (["asymformer-paper"] if args.asymformer_src else [])
+    for size in sizes:
         times = " ".join(f"{t:.2f}" for t in step_ms(size, args))
         print(f"ms/step {size} {times}", flush=True)
 

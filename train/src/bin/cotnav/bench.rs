@@ -31,8 +31,9 @@ pub enum Bench {
         #[arg(long, default_value_t = 1)]
         batch: usize,
     },
-    /// Training ms/step (forward, masked MAE, backward, AdamW) of the tiny and paper U-Net on
-    /// every backend built in, and of their PyTorch twins (scripts/reference/bench_train.py)
+    /// Training ms/step (forward, masked MAE, backward, AdamW) of the tiny and paper U-Net and
+    /// AsymFormer on every backend built in, and of their PyTorch twins
+    /// (scripts/reference/bench_train.py: SMP's Unet; the official B0_T with --asymformer-src)
     /// where the test Python environment has PyTorch.
     Train {
         /// Timed steps per network (after two warm-up steps).
@@ -53,6 +54,12 @@ pub enum Bench {
         /// Only this backend (flex, tch).
         #[arg(long)]
         backend: Option<String>,
+        /// Only this network (unet-resnet or asymformer).
+        #[arg(long)]
+        model: Option<String>,
+        /// A checkout of the official AsymFormer (Fourier7754/AsymFormer), for the B0_T twin.
+        #[arg(long)]
+        asymformer_src: Option<std::path::PathBuf>,
         /// Skip the PyTorch twin.
         #[arg(long)]
         no_pytorch: bool,
@@ -166,6 +173,8 @@ pub fn run(bench: Bench) -> Result<()> {
             width,
             size,
             backend,
+            model,
+            asymformer_src,
             no_pytorch,
         } => crate::bench_train::run(&crate::bench_train::Options {
             steps,
@@ -182,6 +191,8 @@ pub fn run(bench: Bench) -> Result<()> {
                 },
                 |b| vec![b],
             ),
+            kinds: model.map_or(vec!["unet-resnet".into(), "asymformer".into()], |m| vec![m]),
+            asymformer_src,
             pytorch: !no_pytorch,
         }),
         Bench::Label {

@@ -1,5 +1,6 @@
 //! `cotnav bench train`: training ms/step of the U-Net-ResNet (tiny: ResNet-18, paper:
-//! ResNet-50) on each backend, beside its PyTorch twin on the same machine.
+//! ResNet-50) and AsymFormer (tiny, paper: B0_T) on each backend, beside their PyTorch twins
+//! on the same machine, with the kernels each backend ran.
 
 use anyhow::{bail, Context, Result};
 use burn::optim::GradientsParams;
@@ -28,6 +29,10 @@ pub struct Options {
     pub width: usize,
     /// Model sizes.
     pub sizes: Vec<String>,
+    /// Networks (`model.kind`).
+    pub kinds: Vec<String>,
+    /// A checkout of the official AsymFormer, for the B0_T twin.
+    pub asymformer_src: Option<std::path::PathBuf>,
     /// Backends.
     pub backends: Vec<String>,
     /// Also time the PyTorch twin.
@@ -50,10 +55,10 @@ struct StepTimes {
 /// Times `options.steps` training steps of `size` on `backend` after two warm-up steps. The
 /// backends run eagerly on the CPU, so a phase ends when its last operation returns; the loss
 /// is read back to close the forward phase.
-fn time_steps(options: &Options, size: &str, backend: &str) -> Result<StepTimes> {
+fn time_steps(options: &Options, kind: &str, size: &str, backend: &str) -> Result<StepTimes> {
     let device = cotnav_train::backend::device(backend, "cpu")?.autodiff();
     let config = ModelConfig {
-        kind: "unet-resnet".into(),
+        kind: kind.into(),
         size: size.into(),
     };
     let shape = |c: usize| [options.batch, c, options.height, options.width];
@@ -111,6 +116,9 @@ fn pytorch_steps(options: &Options) -> Result<Vec<(String, StepTimes)>> {
         "--sizes",
         &options.sizes.join(","),
     ]);
+    if let Some(src) = &options.asymformer_src {
+        command.arg("--asymformer-src").arg(src);
+    }
     let output = command
         .output()
         .with_context(|| format!("{}: cannot run", python.display()))?;
@@ -146,6 +154,15 @@ fn pytorch_steps(options: &Options) -> Result<Vec<(String, StepTimes)>> {
         .collect()
 }
 
+/// The kernels a training step runs on `backend` (cotnav-kernels' backend extensions).
+fn kernels_of(backend: &str) -> &'static str {
+    match backend {
+        "flex" => "convolution im2col + GEMM (gemm crate) forward, input and weight gradients; batch norm two passes each way; AdamW one fused pass",
+        "tch" => "convolution at::conv2d + at::convolution_backward; batch norm at::native_batch_norm and its backward; AdamW in place (ATen lerp_/addcmul_/addcdiv_)",
+        _ => "burn's own operations",
+    }
+}
+
 /// Runs the benchmark and prints its table.
 pub fn run(options: &Options) -> Result<()> {
     let threads = std::env::var("OMP_NUM_THREADS")
@@ -156,17 +173,28 @@ pub fn run(options: &Options) -> Result<()> {
         Vec::new()
     };
     println!(
-        "train step (forward, masked MAE, backward, AdamW), U-Net-ResNet, batch {} at {}x{}, {} threads",
+        "train step (forward, masked MAE, backward, AdamW), batch {} at {}x{}, {} threads",
         options.batch, options.height, options.width, threads
     );
+    for backend in &options.backends {
+        println!("kernels on {backend}: {}", kernels_of(backend));
+    }
     println!(
-        "| model | backend | ms/step | forward | backward | optimizer | PyTorch ms/step (fwd / bwd / optim) | ratio |"
+        "| model | size | backend | ms/step | forward | backward | optimizer | PyTorch ms/step (fwd / bwd / optim) | ratio |"
     );
-    println!("|---|---|---:|---:|---:|---:|---:|---:|");
-    for size in &options.sizes {
-        let torch = reference.iter().find(|(s, _)| s == size).map(|(_, t)| *t);
+    println!("|---|---|---|---:|---:|---:|---:|---:|---:|");
+    for (kind, size) in options
+        .kinds
+        .iter()
+        .flat_map(|k| options.sizes.iter().map(move |s| (k, s)))
+    {
+        let twin = match kind.as_str() {
+            "asymformer" => format!("asymformer-{size}"),
+            _ => size.clone(),
+        };
+        let torch = reference.iter().find(|(s, _)| *s == twin).map(|(_, t)| *t);
         for backend in &options.backends {
-            let t = time_steps(options, size, backend)?;
+            let t = time_steps(options, kind, size, backend)?;
             let (reference, ratio) = torch.map_or(("-".into(), "-".into()), |p| {
                 (
                     format!(
@@ -177,7 +205,7 @@ pub fn run(options: &Options) -> Result<()> {
                 )
             });
             println!(
-                "| {size} | {backend} | {:.1} | {:.1} | {:.1} | {:.1} | {reference} | {ratio} |",
+                "| {kind} | {size} | {backend} | {:.1} | {:.1} | {:.1} | {:.1} | {reference} | {ratio} |",
                 t.step, t.forward, t.backward, t.optimizer
             );
         }
