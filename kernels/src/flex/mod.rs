@@ -44,14 +44,20 @@ fn all_f32(tensors: &[&FlexTensor]) -> bool {
     tensors.iter().all(|t| t.dtype() == DType::F32)
 }
 
-/// The forward convolution (im2col + GEMM) for f32, flex's own otherwise.
+/// The forward convolution (im2col + GEMM) for f32 other than depthwise, flex's own otherwise.
 pub fn conv2d_forward(
     x: FloatTensor<Flex>,
     weight: FloatTensor<Flex>,
     bias: Option<FloatTensor<Flex>>,
     options: ConvOptions<2>,
 ) -> FloatTensor<Flex> {
-    if !all_f32(&[&x, &weight]) || bias.as_ref().is_some_and(|b| b.dtype() != DType::F32) {
+    // flex's own forward has a direct path for depthwise convolutions (one input channel per
+    // group), faster than a GEMM per channel.
+    let depthwise = options.groups > 1 && weight.shape()[1] == 1;
+    if depthwise
+        || !all_f32(&[&x, &weight])
+        || bias.as_ref().is_some_and(|b| b.dtype() != DType::F32)
+    {
         return Flex::conv2d(x, weight, bias, options);
     }
     let g = Geometry::new(x.shape().dims(), weight.shape().dims(), &options);
