@@ -4,6 +4,7 @@
 // tch's `C_tensor` has; outputs are new heap tensors the Rust side takes ownership of. Every
 // function returns nullptr on success, else a malloc'd message (the C++ exception's text).
 #include <ATen/ATen.h>
+#include <ATen/core/grad_mode.h>
 #include <array>
 #include <cmath>
 #include <cstring>

@@ -134,8 +134,14 @@ fn kernels_agree_with_pytorch_autograd_batch_norm_and_adamw() {
                 );
             }
         }
-        let mean = relative_error(bn.running_mean.value_sync(), load(dir, "bn_running_mean", &ad));
-        let var = relative_error(bn.running_var.value_sync(), load(dir, "bn_running_var", &ad));
+        let mean = relative_error(
+            bn.running_mean.value_sync(),
+            load(dir, "bn_running_mean", &ad),
+        );
+        let var = relative_error(
+            bn.running_var.value_sync(),
+            load(dir, "bn_running_var", &ad),
+        );
         assert!(
             mean < 1e-5 && var < 1e-5,
             "{backend} running statistics: mean {mean}, var {var}"

@@ -319,7 +319,7 @@ pub fn input_grad(g: &Geometry, weight: &[f32], dy: &[f32]) -> Vec<f32> {
 }
 
 /// The gradient of the weight, `[c_out, c_in / groups, k_h, k_w]`: the sum over batch items of
-/// `dy · im2col(x)ᵀ`, items folded in parallel into per-thread sums.
+/// `dy · im2col(x)ᵀ`, items in parallel, summed in item order.
 pub fn weight_grad(g: &Geometry, x: &[f32], dy: &[f32]) -> Vec<f32> {
     let (p, k, co) = (g.pixels_out(), g.patch(), g.group_out());
     let size = g.c_out * k;
@@ -346,23 +346,25 @@ pub fn weight_grad(g: &Geometry, x: &[f32], dy: &[f32]) -> Vec<f32> {
         }
         dw
     };
-    if parallel {
+    // Each item's gradient on its own, summed in item order: the same bits whatever the thread
+    // count or scheduling (a training curve must not depend on them).
+    let items: Vec<Vec<f32>> = if parallel {
         (0..g.batch)
             .into_par_iter()
-            .fold(
-                || (vec![0.0f32; size], Vec::new()),
-                |(dw, mut col), n| (add_item(dw, &mut col, n), col),
-            )
-            .map(|(dw, _)| dw)
-            .reduce_with(|mut a, b| {
-                a.iter_mut().zip(&b).for_each(|(a, b)| *a += *b);
-                a
-            })
-            .unwrap_or_else(|| vec![0.0; size])
+            .map_init(Vec::new, |col, n| add_item(vec![0.0f32; size], col, n))
+            .collect()
     } else {
         let mut col = Vec::new();
-        (0..g.batch).fold(vec![0.0f32; size], |dw, n| add_item(dw, &mut col, n))
-    }
+        (0..g.batch)
+            .map(|n| add_item(vec![0.0f32; size], &mut col, n))
+            .collect()
+    };
+    let mut items = items.into_iter();
+    let first = items.next().unwrap_or_else(|| vec![0.0; size]);
+    items.fold(first, |mut sum, item| {
+        sum.iter_mut().zip(&item).for_each(|(a, b)| *a += *b);
+        sum
+    })
 }
 
 #[cfg(test)]
@@ -506,5 +508,24 @@ mod tests {
                 assert!((a - b - bias[(i / plane) % g.c_out]).abs() < 1e-5);
             }
         }
+    }
+
+    /// The weight gradient (a sum over batch items) has the same bits on 1, 2 or 3 threads.
+    #[test]
+    fn weight_gradient_bits_do_not_depend_on_the_thread_count() {
+        let options = ConvOptions::new_with_padding([1, 1], [(1, 1), (1, 1)], [1, 1], 1);
+        let g = Geometry::new([5, 6, 12, 10], [4, 6, 3, 3], &options);
+        let x = values(5 * 6 * 12 * 10, 5);
+        let dy = values(5 * 4 * 12 * 10, 6);
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| weight_grad(&g, &x, &dy))
+        };
+        let one = on(1);
+        assert_eq!(one, on(2));
+        assert_eq!(one, on(3));
     }
 }
