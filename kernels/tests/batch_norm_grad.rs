@@ -5,6 +5,9 @@ use burn::tensor::module::{batch_norm as burn_batch_norm, batch_norm_train as bu
 use burn::tensor::{Device, Distribution, Tensor};
 use cotnav_kernels::{batch_norm_eval, batch_norm_train};
 
+mod common;
+use common::devices;
+
 fn relative_error<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
     let (a, b) = (a.flatten::<1>(0, D - 1), b.flatten::<1>(0, D - 1));
     let scale = b.clone().abs().max().into_scalar::<f32>().max(1e-6);
@@ -12,8 +15,13 @@ fn relative_error<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
 }
 
 #[test]
-fn kernels_match_burns_batch_norm_and_its_gradients_on_flex() {
-    let device = Device::flex().autodiff();
+fn kernels_match_burns_batch_norm_and_its_gradients() {
+    for (backend, device) in devices() {
+        check(backend, device.autodiff());
+    }
+}
+
+fn check(backend: &str, device: Device) {
     for shape in [[3, 5, 7, 9], [1, 4, 6, 5], [5, 16, 1, 1], [3, 3, 17, 13]] {
         let x = Tensor::<4>::random(shape, Distribution::Normal(0.7, 2.0), &device).require_grad();
         let c = shape[1];
@@ -24,25 +32,25 @@ fn kernels_match_burns_batch_norm_and_its_gradients_on_flex() {
         let (y, mean, variance) = batch_norm_train(x.clone(), gamma.clone(), beta.clone(), 1e-5);
         assert!(
             relative_error(y.clone(), reference.output.clone()) < 1e-5,
-            "{shape:?}: output"
+            "{backend} {shape:?}: output"
         );
         assert!(
             relative_error(mean.clone(), reference.mean.clone()) < 1e-5,
-            "{shape:?}: mean"
+            "{backend} {shape:?}: mean"
         );
         assert!(
             relative_error(variance.clone(), reference.variance.clone()) < 1e-5,
-            "{shape:?}: var"
+            "{backend} {shape:?}: var"
         );
         let r = Tensor::<4>::random(shape, Distribution::Normal(0.0, 1.0), &device);
         let grads_ref = (reference.output * r.clone()).sum().backward();
         let grads = (y * r).sum().backward();
         for (name, t) in [("gamma", &gamma), ("beta", &beta)] {
             let e = relative_error(t.grad(&grads).unwrap(), t.grad(&grads_ref).unwrap());
-            assert!(e < 1e-4, "{shape:?}: {name} gradient off by {e}");
+            assert!(e < 1e-4, "{backend} {shape:?}: {name} gradient off by {e}");
         }
         let e = relative_error(x.grad(&grads).unwrap(), x.grad(&grads_ref).unwrap());
-        assert!(e < 1e-4, "{shape:?}: input gradient off by {e}");
+        assert!(e < 1e-4, "{backend} {shape:?}: input gradient off by {e}");
 
         let x = x.inner();
         let [gamma, beta, mean, variance] = [gamma, beta, mean, variance].map(|t| t.inner());
@@ -56,6 +64,9 @@ fn kernels_match_burns_batch_norm_and_its_gradients_on_flex() {
             1e-5,
         );
         let theirs = burn_batch_norm(x, gamma, beta, mean, variance, 1e-5);
-        assert!(relative_error(ours, theirs) < 1e-5, "{shape:?}: evaluation");
+        assert!(
+            relative_error(ours, theirs) < 1e-5,
+            "{backend} {shape:?}: evaluation"
+        );
     }
 }

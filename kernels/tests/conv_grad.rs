@@ -8,7 +8,7 @@ use burn::tensor::{Device, Distribution, Tensor};
 use cotnav_kernels::conv2d;
 
 mod common;
-use common::CASES;
+use common::{devices, CASES};
 
 /// Largest |a - b| relative to the largest |b|.
 fn relative_error(a: Tensor<1>, b: Tensor<1>) -> f32 {
@@ -21,8 +21,13 @@ fn flat<const D: usize>(t: Tensor<D>) -> Tensor<1> {
 }
 
 #[test]
-fn kernels_match_burns_convolution_and_its_gradients_on_flex() {
-    let device = Device::flex().autodiff();
+fn kernels_match_burns_convolution_and_its_gradients() {
+    for (backend, device) in devices() {
+        check(backend, device.autodiff());
+    }
+}
+
+fn check(backend: &str, device: Device) {
     for (i, (xs, ws, stride, padding, dilation, groups, has_bias)) in CASES.into_iter().enumerate()
     {
         let options = ConvOptions::new_with_padding(stride, padding, dilation, groups);
@@ -35,11 +40,15 @@ fn kernels_match_burns_convolution_and_its_gradients_on_flex() {
         });
         let reference = burn_conv2d(x.clone(), w.clone(), b.clone(), options.clone());
         let ours = conv2d(x.clone(), w.clone(), b.clone(), options.clone());
-        assert_eq!(ours.dims(), reference.dims(), "case {i}: output shape");
+        assert_eq!(
+            ours.dims(),
+            reference.dims(),
+            "{backend} case {i}: output shape"
+        );
         let r = Tensor::<4>::random(reference.dims(), Distribution::Normal(0.0, 1.0), &device);
         assert!(
             relative_error(flat(ours.clone()), flat(reference.clone())) < 1e-5,
-            "case {i}: output"
+            "{backend} case {i}: output"
         );
         let grads_ref = (reference * r.clone()).sum().backward();
         let grads = (ours * r).sum().backward();
@@ -51,11 +60,11 @@ fn kernels_match_burns_convolution_and_its_gradients_on_flex() {
             flat(w.grad(&grads).unwrap()),
             flat(w.grad(&grads_ref).unwrap()),
         );
-        assert!(dx < 1e-4, "case {i}: input gradient off by {dx}");
-        assert!(dw < 1e-4, "case {i}: weight gradient off by {dw}");
+        assert!(dx < 1e-4, "{backend} case {i}: input gradient off by {dx}");
+        assert!(dw < 1e-4, "{backend} case {i}: weight gradient off by {dw}");
         if let Some(b) = b {
             let db = relative_error(b.grad(&grads).unwrap(), b.grad(&grads_ref).unwrap());
-            assert!(db < 1e-4, "case {i}: bias gradient off by {db}");
+            assert!(db < 1e-4, "{backend} case {i}: bias gradient off by {db}");
         }
     }
 }

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod common;
-use common::{npy, CASES};
+use common::{devices, npy, CASES};
 
 /// The test environment's Python.
 fn python() -> PathBuf {
@@ -46,16 +46,6 @@ fn references() -> tempfile::TempDir {
         String::from_utf8_lossy(&output.stderr)
     );
     dir
-}
-
-/// The backends under test.
-fn devices() -> Vec<(&'static str, Device)> {
-    #[cfg_attr(not(feature = "tch"), allow(unused_mut))]
-    let mut devices = vec![("flex", Device::flex())];
-    #[cfg(feature = "tch")]
-    #[allow(deprecated)]
-    devices.push(("tch", Device::libtorch()));
-    devices
 }
 
 fn load<const D: usize>(dir: &Path, name: &str, device: &Device) -> Tensor<D> {

@@ -1,5 +1,9 @@
 //! Shared by the kernels' tests: the convolution cases (the same list as
-//! scripts/reference/kernels_reference.py's CONV_CASES), and reading PyTorch's .npy files.
+//! scripts/reference/kernels_reference.py's CONV_CASES), reading PyTorch's .npy files, and
+//! the backends under test.
+#![cfg_attr(feature = "tch", allow(deprecated))]
+// Each test binary uses a part of this module.
+#![allow(dead_code)]
 
 /// (x shape, weight shape, stride, padding (begin, end) per axis, dilation, groups, bias).
 pub type Case = (
@@ -79,10 +83,18 @@ pub const CASES: [Case; 7] = [
 ];
 
 /// The values and shape of a float32 .npy file.
-#[allow(dead_code)]
 pub fn npy(path: &std::path::Path) -> (Vec<f32>, Vec<usize>) {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let file = npyz::NpyFile::new(&bytes[..]).unwrap();
     let shape = file.shape().iter().map(|&d| d as usize).collect();
     (file.into_vec().unwrap(), shape)
+}
+
+/// The backends under test: flex, and LibTorch's CPU device when built with `tch`.
+pub fn devices() -> Vec<(&'static str, burn::tensor::Device)> {
+    #[cfg_attr(not(feature = "tch"), allow(unused_mut))]
+    let mut devices = vec![("flex", burn::tensor::Device::flex())];
+    #[cfg(feature = "tch")]
+    devices.push(("tch", burn::tensor::Device::libtorch()));
+    devices
 }
