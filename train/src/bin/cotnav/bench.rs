@@ -30,6 +30,9 @@ pub enum Bench {
         /// Batch size.
         #[arg(long, default_value_t = 1)]
         batch: usize,
+        /// Backend (flex, or tch when built with it).
+        #[arg(long, default_value = "flex")]
+        backend: String,
     },
     /// Training ms/step (forward, masked MAE, backward, AdamW) of the tiny and paper U-Net and
     /// AsymFormer on every backend built in, and of their PyTorch twins
@@ -146,8 +149,12 @@ pub fn run(bench: Bench) -> Result<()> {
             frames,
             compression,
         } => ingest(frames, &compression),
-        Bench::Model { runs, batch } => {
-            let device = burn::tensor::Device::default();
+        Bench::Model {
+            runs,
+            batch,
+            backend,
+        } => {
+            let device = cotnav_train::backend::device(&backend, "cpu")?;
             let threads = std::env::var("OMP_NUM_THREADS")
                 .unwrap_or_else(|_| rayon::current_num_threads().to_string());
             println!("| model | config | input | ms/frame | backend |");
