@@ -625,14 +625,24 @@ fn bench_train_prints_ms_per_step_beside_the_pytorch_twin() {
         .unwrap();
     assert!(output.status.success(), "{}", text(&output));
     let out = text(&output);
+    assert!(
+        out.contains("kernels on flex: convolution im2col + GEMM"),
+        "{out}"
+    );
+    assert!(
+        out.lines()
+            .any(|l| l.starts_with("| asymformer | tiny | flex | ")),
+        "{out}"
+    );
     let row = out
         .lines()
-        .find(|l| l.starts_with("| tiny | flex | "))
+        .find(|l| l.starts_with("| unet-resnet | tiny | flex | "))
         .unwrap_or_else(|| panic!("{out}"));
-    // | tiny | flex | step | forward | backward | optimizer | PyTorch step (f / b / o) | ratio |
+    // | unet-resnet | tiny | flex | step | forward | backward | optimizer | PyTorch step (f / b
+    // / o) | ratio |
     let cells: Vec<f64> = row
         .split('|')
-        .skip(3)
+        .skip(4)
         .take(6)
         .map(|c| c.split_whitespace().next().unwrap().parse().unwrap())
         .collect();
