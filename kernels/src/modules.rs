@@ -120,8 +120,8 @@ impl From<burn::nn::BatchNorm> for BatchNorm {
 impl BatchNorm {
     /// Normalises `input [n, c, ...]`.
     pub fn forward<const D: usize>(&self, input: Tensor<D>) -> Tensor<D> {
-        if !(input.device().is_autodiff() && self.training.is_enabled()) {
-            let device = input.device();
+        let device = input.device();
+        if !(device.is_autodiff() && self.training.is_enabled()) {
             return batch_norm_eval(
                 input,
                 self.gamma.val(),
@@ -133,7 +133,6 @@ impl BatchNorm {
         }
         let dims = input.dims();
         let count = dims[0] * dims[2..].iter().product::<usize>();
-        let device = input.device();
         let (output, mean, variance) =
             batch_norm_train(input, self.gamma.val(), self.beta.val(), self.epsilon);
         let unbiased = count as f64 / count.saturating_sub(1).max(1) as f64;

@@ -328,13 +328,18 @@ pub fn weight_grad(g: &Geometry, x: &[f32], dy: &[f32]) -> Vec<f32> {
         for group in 0..g.groups {
             let x = &x[(n * g.c_in + group * g.group_in()) * g.pixels_in()..];
             let dy = &dy[(n * g.c_out + group * co) * p..][..co * p];
-            let out = MatrixMut::row_major(&mut dw[group * co * k..][..co * k], co, k);
+            let mut out = MatrixMut::row_major(&mut dw[group * co * k..][..co * k], co, k);
             if g.is_pointwise() {
                 let xt = Matrix::strided(&x[..k * p], p, k, 1, p);
-                matmul(out, true, Matrix::row_major(dy, co, p), xt, !parallel);
+                matmul(
+                    out.reborrow(),
+                    true,
+                    Matrix::row_major(dy, co, p),
+                    xt,
+                    !parallel,
+                );
                 continue;
             }
-            let mut out = out;
             for tile in g.tiles() {
                 let width = (tile.1 - tile.0) * g.w_out;
                 col.resize(k * width, 0.0);
