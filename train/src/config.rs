@@ -98,8 +98,12 @@ pub struct OptimConfig {
     pub epochs: usize,
     /// Stop after this many steps instead, when set.
     pub steps: Option<usize>,
-    /// Constant learning rate.
+    /// Peak learning rate (the whole run's, with the constant schedule).
     pub lr: f64,
+    /// How the learning rate moves over the run.
+    pub schedule: LrSchedule,
+    /// Steps of linear warm-up from 0 to `lr` before the schedule starts.
+    pub warmup_steps: usize,
     /// AdamW weight decay.
     pub weight_decay: f64,
     /// Steps between checkpoints (one is also written at each epoch's end).
@@ -113,8 +117,37 @@ impl Default for OptimConfig {
             epochs: 10,
             steps: None,
             lr: 1e-4,
+            schedule: LrSchedule::Constant,
+            warmup_steps: 0,
             weight_decay: 0.01,
             checkpoint_every: 100,
+        }
+    }
+}
+
+/// The learning-rate schedule of a run (the paper's is constant).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LrSchedule {
+    /// `lr` at every step.
+    Constant,
+    /// Half a cosine from `lr` after the warm-up towards 0 (reached one step past the last).
+    Cosine,
+}
+
+impl OptimConfig {
+    /// The learning rate of step `step` (0-based) of a run of `total` steps.
+    pub fn lr_at(&self, step: usize, total: usize) -> f64 {
+        if step < self.warmup_steps {
+            return self.lr * (step + 1) as f64 / self.warmup_steps as f64;
+        }
+        match self.schedule {
+            LrSchedule::Constant => self.lr,
+            LrSchedule::Cosine => {
+                let span = total.saturating_sub(self.warmup_steps).max(1) as f64;
+                let t = (step - self.warmup_steps) as f64 / span;
+                self.lr * 0.5 * (1.0 + (std::f64::consts::PI * t.min(1.0)).cos())
+            }
         }
     }
 }
@@ -283,6 +316,33 @@ mod tests {
         assert_eq!((config.optim.lr, config.optim.weight_decay), (1e-4, 0.01));
         let again = TrainConfig::parse(&config.to_toml().unwrap(), "saved.toml", &[]).unwrap();
         assert_eq!(again, config);
+    }
+
+    #[test]
+    fn the_learning_rate_warms_up_linearly_then_follows_the_schedule() {
+        let mut optim = OptimConfig {
+            lr: 1e-3,
+            warmup_steps: 4,
+            ..OptimConfig::default()
+        };
+        let at = |o: &OptimConfig, step| o.lr_at(step, 12);
+        assert_eq!((at(&optim, 0), at(&optim, 3)), (2.5e-4, 1e-3));
+        assert_eq!((at(&optim, 4), at(&optim, 11)), (1e-3, 1e-3));
+        optim.schedule = LrSchedule::Cosine;
+        // 8 steps after the warm-up: lr (1 + cos(pi k / 8)) / 2 at the k-th.
+        assert_eq!(at(&optim, 4), 1e-3);
+        assert!((at(&optim, 8) - 0.5e-3).abs() < 1e-12);
+        let last = 1e-3 * 0.5 * (1.0 + (7.0 * std::f64::consts::PI / 8.0).cos());
+        assert!((at(&optim, 11) - last).abs() < 1e-12, "{}", at(&optim, 11));
+        let parsed = TrainConfig::parse(
+            "[optim]\nschedule = \"cosine\"\nwarmup_steps = 4\n",
+            "t.toml",
+            &[],
+        )
+        .unwrap();
+        assert_eq!(parsed.optim.schedule, LrSchedule::Cosine);
+        let bad = TrainConfig::parse("[optim]\nschedule = \"step\"\n", "t.toml", &[]);
+        assert!(format!("{:#}", bad.unwrap_err()).contains("cosine"));
     }
 
     #[test]

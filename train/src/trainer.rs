@@ -472,12 +472,13 @@ pub fn train(
     while state.step < total {
         let samples = loader.next_batch()?;
         let batch = Batch::from_samples(&samples, max_depth, &device);
-        let (m, loss) = train_step(model, &mut optimizer, &batch, config.optim.lr);
+        let lr = config.optim.lr_at(state.step, total);
+        let (m, loss) = train_step(model, &mut optimizer, &batch, lr);
         model = m;
         losses.push(loss);
         state.step += 1;
         log.scalar("train/loss", loss, state.step);
-        log.scalar("train/lr", config.optim.lr as f32, state.step);
+        log.scalar("train/lr", lr as f32, state.step);
         on_step(state.step, total, loss);
         let epoch_end = state.step % per_epoch == 0 || state.step == total;
         if epoch_end || state.step % config.optim.checkpoint_every == 0 {
