@@ -1483,6 +1483,55 @@ fn suite_trains_a_recipe_on_each_world_and_on_worlds_held_out_whole() {
         let within: f64 = row[10].parse().unwrap();
         assert!(within > 50.0 && within <= 100.0, "{row:?}");
     }
+    // "Labels alone" recomputed in two passes from the PNGs: the labels' mean, then the errors.
+    let world = out.join("worlds/seed4-procedural");
+    let read = |dir: &str| -> Vec<Vec<f64>> {
+        let mut files: Vec<_> = std::fs::read_dir(world.join(dir))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "png"))
+            .collect();
+        files.sort();
+        files
+            .iter()
+            .map(|p| {
+                let image = cotnav_data::images::read_gray16(p, None).unwrap();
+                image.as_raw().iter().map(|&v| v as f64 / 1000.0).collect()
+            })
+            .collect()
+    };
+    let (gt, labels) = (read("gt"), read("labels/sl"));
+    assert_eq!(gt.len(), labels.len());
+    let pairs: Vec<(f64, f64)> = gt
+        .iter()
+        .zip(&labels)
+        .flat_map(|(g, l)| g.iter().copied().zip(l.iter().copied()))
+        .filter(|&(g, _)| g > 0.0)
+        .collect();
+    let known: Vec<f64> = pairs.iter().map(|p| p.1).filter(|&l| l > 0.0).collect();
+    let mean = known.iter().sum::<f64>() / known.len() as f64;
+    let alone: f64 = pairs
+        .iter()
+        .map(|&(g, l)| {
+            if l > 0.0 {
+                (l - g).powi(2)
+            } else {
+                (mean - g).powi(2)
+            }
+        })
+        .sum();
+    let baseline: f64 = pairs.iter().map(|&(g, _)| (mean - g).powi(2)).sum();
+    let own = rows
+        .iter()
+        .find(|r| r[0] == "seed4-procedural" && r[1] == "own")
+        .unwrap();
+    let reported: f64 = own[13].parse().unwrap();
+    assert!(
+        (reported - alone / baseline).abs() < 1e-5,
+        "{reported} vs {}",
+        alone / baseline
+    );
+    assert!(reported < 1.0, "labels beat their own mean: {reported}");
     // The world of odd position wears variant set 1, written as PNGs it was rendered with.
     assert!(out.join("textures/variant-1/asphalt.png").is_file());
     assert!(out

@@ -8,10 +8,11 @@
 
 use crate::confidence::config::ConfidenceConfig;
 use crate::confidence::pipeline::ConfidenceSummary;
-use crate::config::TrainConfig;
+use crate::config::{LrSchedule, OptimConfig, TrainConfig};
 use crate::terrain_error::TerrainRow;
 use crate::trainer::{train, DatasetFigures, TrainSummary};
 use anyhow::{bail, Context, Result};
+use cotnav_data::labels::ceiling::labels_alone_ratio;
 use cotnav_data::labels::stats::{GtSummary, LabelStats};
 use cotnav_data::labels::{LabelParams, LabelSet, Labeller, MaskSource};
 use cotnav_data::synth::{Preset, SynthConfig, SynthPlan};
@@ -116,6 +117,9 @@ pub struct WorldLabels {
     pub sl: Option<GtSummary>,
     /// Labelled share of each label set made, percent.
     pub labelled_pct: Vec<(String, f64)>,
+    /// Each label set's ratio by itself: the labels where known and their mean elsewhere, over
+    /// the mean everywhere, against gt on every keyframe (`cotnav_data::labels::ceiling`).
+    pub labels_alone_ratio: Vec<(String, f64)>,
     /// C-SAM: share of the turned pixels with gt that are gt obstacles, percent.
     pub c_sam_turned_on_gt_obstacles_pct: Option<f64>,
     /// C-SAM: masks turned non-traversable.
@@ -207,6 +211,7 @@ fn world_labels(
     let labels_dir = dataset.root.join(cotnav_data::dataset::files::LABELS);
     let mut written = Vec::new();
     let mut labelled_pct = Vec::new();
+    let mut alone = Vec::new();
     let mut sl = None;
     let labeller = Labeller::new(dataset, params.clone())?;
     for set in [LabelSet::Sl, LabelSet::SlSam, LabelSet::UnSam] {
@@ -227,6 +232,9 @@ fn world_labels(
             sl = stats.ground_truth.clone();
         }
         labelled_pct.push((set.name().to_string(), stats.labelled_pct));
+        if let Some(r) = labels_alone_ratio(dataset, &labels_dir.join(set.name()))? {
+            alone.push((set.name().to_string(), r));
+        }
     }
     let (mut turned_share, mut turned_masks) = (None, None);
     if c_sam {
@@ -246,11 +254,15 @@ fn world_labels(
         turned_share = summary.turned_on_gt_obstacles_pct;
         turned_masks = Some(summary.masks.turned);
         labelled_pct.push(("c-sam".into(), summary.labelled_pct));
+        if let Some(r) = labels_alone_ratio(dataset, &labels_dir.join("c-sam"))? {
+            alone.push(("c-sam".into(), r));
+        }
     }
     Ok((
         WorldLabels {
             sl,
             labelled_pct,
+            labels_alone_ratio: alone,
             c_sam_turned_on_gt_obstacles_pct: turned_share,
             c_sam_turned_masks: turned_masks,
         },
@@ -530,7 +542,7 @@ fn model_section(plan: &SuitePlan, runs: &[SuiteRun], worlds: &[&str], set: &str
 pub fn tables(plan: &SuitePlan, summary: &SuiteSummary) -> (String, String) {
     let r = &plan.recipe;
     let mut md = format!(
-        "# Suite: {} worlds x {} run seeds\n\nRecipe: {} {} at {}x{}, batch {}, {}, lr {}, label sets {}; synthetic preset `{}`; worlds of seeds {}.\nEvery figure below is of the run's best validation checkpoint on its own test split; ratio = test MSE vs gt / MSE of predicting the training labels' mean COT.\n\n",
+        "# Suite: {} worlds x {} run seeds\n\nRecipe: {} {} at {}x{}, batch {}, {}, lr {}{}, label sets {}; synthetic preset `{}`; worlds of seeds {}.\nEvery figure below is of the run's best validation checkpoint on its own test split; ratio = test MSE vs gt / MSE of predicting the training labels' mean COT.\n\n",
         plan.worlds.len(),
         plan.run_seeds.len(),
         r.model.kind,
@@ -542,6 +554,7 @@ pub fn tables(plan: &SuitePlan, summary: &SuiteSummary) -> (String, String) {
             .steps
             .map_or(format!("{} epochs", r.optim.epochs), |s| format!("{s} steps")),
         r.optim.lr,
+        schedule_words(&r.optim),
         plan.label_sets.join(", "),
         r.data.synthetic_preset,
         plan.worlds
@@ -550,11 +563,11 @@ pub fn tables(plan: &SuitePlan, summary: &SuiteSummary) -> (String, String) {
             .collect::<Vec<_>>()
             .join(", "),
     );
-    md += "## Labels per world\n\n| world | SL path px within 0.25 of gt % | SL path median error | labelled % | C-SAM turned px on gt obstacles % | C-SAM turned masks |\n|---|---:|---:|---|---:|---:|\n";
+    md += "## Labels per world\n\n| world | SL path px within 0.25 of gt % | SL path median error | labelled % | labels alone: ratio | C-SAM turned px on gt obstacles % | C-SAM turned masks |\n|---|---:|---:|---|---|---:|---:|\n";
     for (name, labels) in &summary.worlds {
         let sl = labels.sl.as_ref();
         md += &format!(
-            "| {name} | {} | {} | {} | {} | {} |\n",
+            "| {name} | {} | {} | {} | {} | {} | {} |\n",
             show(sl.and_then(|g| g.path_within_0_25_pct), 1),
             show(sl.and_then(|g| g.path_median_abs_error), 3),
             labels
@@ -563,12 +576,19 @@ pub fn tables(plan: &SuitePlan, summary: &SuiteSummary) -> (String, String) {
                 .map(|(s, p)| format!("{s} {p:.1}"))
                 .collect::<Vec<_>>()
                 .join(", "),
+            labels
+                .labels_alone_ratio
+                .iter()
+                .map(|(s, r)| format!("{s} {r:.3}"))
+                .collect::<Vec<_>>()
+                .join(", "),
             show(labels.c_sam_turned_on_gt_obstacles_pct, 1),
             labels
                 .c_sam_turned_masks
                 .map_or("-".into(), |n| n.to_string()),
         );
     }
+    md += "\n\"Labels alone\" is the ratio of a predictor that reproduces the labels exactly where they are known and predicts their mean COT elsewhere, over all of the world's keyframes: a network beats it only by predicting the unlabelled pixels better than the mean.\n";
     let names: Vec<&str> = summary.worlds.iter().map(|(n, _)| n.as_str()).collect();
     for set in &plan.label_sets {
         if !summary.runs.is_empty() {
@@ -584,7 +604,7 @@ pub fn tables(plan: &SuitePlan, summary: &SuiteSummary) -> (String, String) {
         }
     }
     let mut csv = String::from(
-        "world,training,label_set,run_seed,steps,train_seconds,test_mse_gt,baseline_mse_gt,ratio,test_mse_labels,sl_path_within_0_25_pct,sl_path_median_abs_error,c_sam_turned_on_gt_obstacles_pct\n",
+        "world,training,label_set,run_seed,steps,train_seconds,test_mse_gt,baseline_mse_gt,ratio,test_mse_labels,sl_path_within_0_25_pct,sl_path_median_abs_error,c_sam_turned_on_gt_obstacles_pct,labels_alone_ratio\n",
     );
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
     let rows = summary
@@ -600,7 +620,7 @@ pub fn tables(plan: &SuitePlan, summary: &SuiteSummary) -> (String, String) {
             .map(|(_, l)| l);
         let sl = labels.and_then(|l| l.sl.as_ref());
         csv += &format!(
-            "{},{training},{},{},{},{:.1},{},{},{},{},{},{},{}\n",
+            "{},{training},{},{},{},{:.1},{},{},{},{},{},{},{},{}\n",
             run.world,
             run.label_set,
             run.seed,
@@ -613,9 +633,27 @@ pub fn tables(plan: &SuitePlan, summary: &SuiteSummary) -> (String, String) {
             opt(sl.and_then(|g| g.path_within_0_25_pct)),
             opt(sl.and_then(|g| g.path_median_abs_error)),
             opt(labels.and_then(|l| l.c_sam_turned_on_gt_obstacles_pct)),
+            opt(labels.and_then(|l| {
+                l.labels_alone_ratio
+                    .iter()
+                    .find(|(s, _)| s == &run.label_set)
+                    .map(|(_, r)| *r)
+            })),
         );
     }
     (md, csv)
+}
+
+/// ", cosine schedule, 20 warm-up steps" and the like; empty for the paper's constant rate.
+fn schedule_words(optim: &OptimConfig) -> String {
+    let mut words = match optim.schedule {
+        LrSchedule::Constant => String::new(),
+        LrSchedule::Cosine => ", cosine schedule".into(),
+    };
+    if optim.warmup_steps > 0 {
+        words += &format!(", {} warm-up steps", optim.warmup_steps);
+    }
+    words
 }
 
 fn write_tables(plan: &SuitePlan, summary: &SuiteSummary) -> Result<()> {
@@ -664,6 +702,7 @@ mod tests {
         let labels = WorldLabels {
             sl: None,
             labelled_pct: Vec::new(),
+            labels_alone_ratio: vec![("sl-sam".into(), 0.25)],
             c_sam_turned_on_gt_obstacles_pct: None,
             c_sam_turned_masks: None,
         };
@@ -706,5 +745,13 @@ mod tests {
         assert!(md.contains("| a | 0.900 | 0.200 | 0.900 | 0.550 |"), "{md}");
         assert_eq!(csv.lines().count(), 7);
         assert!(csv.contains("\nc,own,sl-sam,2,1,1.0,0.050000,0.100000,0.500000,"));
+        assert!(
+            csv.lines().skip(1).all(|l| l.ends_with(",0.250000")),
+            "{csv}"
+        );
+        assert!(
+            md.contains("| a | - | - |  | sl-sam 0.250 | - | - |"),
+            "{md}"
+        );
     }
 }

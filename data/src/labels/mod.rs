@@ -2,6 +2,7 @@
 //! extended over segmentation masks) and UN-SAM (SL-SAM with unknown as non-traversable),
 //! written as `labels/<set>/<id>.png` (COT x 1000, 0 unknown) with `stats.json`.
 
+pub mod ceiling;
 pub mod extend;
 pub mod obstacles;
 pub mod occlusion;
