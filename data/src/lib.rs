@@ -1,9 +1,9 @@
-//! cotnav's data layer: dataset format v1 (DESIGN.md §Dataset directory), its readers, writers
-//! and validation, point-cloud fusion, and the synthetic world with a physical power model that
-//! stands in for a recorded drive (paper §III-B). No burn here: geometry and I/O only.
+//! cotnav's data layer: dataset format v1 (DESIGN.md §Dataset directory), its file names,
+//! readers, writers and validation, the geometry types (camera, pose, keyframe) and point-cloud
+//! fusion. Every other crate builds on it; it depends on none of them. No burn here: geometry and
+//! I/O only.
 
 pub mod atomic;
-pub mod augment;
 pub mod camera;
 pub mod check;
 pub mod cloud;
@@ -13,18 +13,10 @@ pub mod dataset;
 pub mod error;
 pub mod fusion;
 pub mod images;
-pub mod ingest;
 pub mod keyframe;
-pub mod labels;
-pub mod masks;
 pub mod pose;
 pub mod power;
-pub mod samples;
 pub mod spec;
-pub mod split;
-pub mod synth;
-#[cfg(test)]
-mod testing;
 pub mod trajectory;
 
 pub use camera::{Camera, Mounting};

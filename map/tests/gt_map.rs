@@ -1,9 +1,9 @@
 //! A map built from a synthetic world's ground-truth COT images against the world's true raster.
 
-use cotnav_data::synth::{Preset, SynthConfig, SynthPlan};
 use cotnav_data::Dataset;
 use cotnav_map::build::map_from_pngs;
 use cotnav_map::true_raster::{accuracy, read};
+use cotnav_synth::{Preset, SynthConfig, SynthPlan};
 
 #[test]
 fn a_map_from_ground_truth_matches_the_true_raster() {

@@ -5,10 +5,10 @@
 
 use crate::confidence::config::ConfidenceConfig;
 use crate::config::{ModelConfig, TrainConfig};
+use crate::samples::label_set_dir;
 use crate::trainer::{evaluate_run, run_dataset, train};
 use anyhow::{bail, Context, Result};
-use cotnav_data::labels::{LabelParams, LabelSet, Labeller, MaskSource};
-use cotnav_data::samples::label_set_dir;
+use cotnav_labels::{LabelParams, LabelSet, Labeller, MaskSource};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 

@@ -2,8 +2,8 @@
 //! §Models): RGB with ImageNet mean and standard deviation, depth in metres / max depth, labels
 //! as COT (0 unknown).
 
+use crate::augment::Sample;
 use burn::tensor::{Device, Tensor, TensorData};
-use cotnav_data::augment::Sample;
 
 /// ImageNet mean of R, G, B.
 pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];

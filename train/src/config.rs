@@ -1,8 +1,8 @@
 //! The training config (one TOML file; every key has a default written here, unknown keys are
 //! rejected) and `--set section.key=value` overrides from the command line.
 
+use crate::augment::AugmentParams;
 use anyhow::{bail, Context, Result};
-use cotnav_data::augment::AugmentParams;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 

@@ -1,6 +1,7 @@
 //! Training, evaluation and the `cotnav` command line (DESIGN.md §Training, §CLI).
 
 pub mod ablation;
+pub mod augment;
 pub mod backend;
 pub mod batch;
 pub mod confidence;
@@ -11,6 +12,8 @@ pub mod loss;
 pub mod metrics;
 pub mod network;
 pub mod report;
+pub mod samples;
+pub mod split;
 pub mod step;
 pub mod suite;
 pub mod terrain_error;

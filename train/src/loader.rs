@@ -4,13 +4,13 @@
 //! current step trains. A batch depends only on the seed and its step number, so the batches,
 //! in order, are those of a single-threaded run and a resumed run continues with the next one.
 
+use crate::augment::{augment_batch, Sample};
 use crate::config::TrainConfig;
+use crate::samples::load_sample;
 use burn::data::dataset::Dataset as BurnDataset;
-use cotnav_data::augment::{augment_batch, Sample};
 use cotnav_data::error::DataError;
-use cotnav_data::samples::load_sample;
-use cotnav_data::synth::noise::hash;
 use cotnav_data::Dataset;
+use cotnav_synth::noise::hash;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -180,8 +180,8 @@ mod tests {
         config.height = 32;
         config.width = 64;
         let dataset = crate::trainer::run_dataset(&config).unwrap();
-        let labels = cotnav_data::samples::label_set_dir(&dataset, "sl").unwrap();
-        let train = cotnav_data::split::split_keyframes(dataset.keyframes.len(), 1)
+        let labels = crate::samples::label_set_dir(&dataset, "sl").unwrap();
+        let train = crate::split::split_keyframes(dataset.keyframes.len(), 1)
             .train
             .into_iter()
             .map(|k| (0, k))

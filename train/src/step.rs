@@ -24,9 +24,9 @@ pub fn train_step<M: Module + CotNetwork>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::augment::Sample;
     use burn::module::Module;
     use burn::tensor::Device;
-    use cotnav_data::augment::Sample;
     use cotnav_kernels::FusedAdamW;
     use cotnav_model::asymformer::AsymFormerConfig;
 

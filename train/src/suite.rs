@@ -12,11 +12,11 @@ use crate::config::{LrSchedule, OptimConfig, TrainConfig};
 use crate::terrain_error::TerrainRow;
 use crate::trainer::{train, DatasetFigures, TrainSummary};
 use anyhow::{bail, Context, Result};
-use cotnav_data::labels::ceiling::labels_alone_ratio;
-use cotnav_data::labels::stats::{GtSummary, LabelStats};
-use cotnav_data::labels::{LabelParams, LabelSet, Labeller, MaskSource};
-use cotnav_data::synth::{Preset, SynthConfig, SynthPlan};
 use cotnav_data::Dataset;
+use cotnav_labels::ceiling::labels_alone_ratio;
+use cotnav_labels::stats::{GtSummary, LabelStats};
+use cotnav_labels::{LabelParams, LabelSet, Labeller, MaskSource};
+use cotnav_synth::{Preset, SynthConfig, SynthPlan};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 pub enum WorldLook {
     /// The built-in procedural textures of the world's seed.
     Procedural,
-    /// Variant texture set `n` ([`cotnav_data::synth::texture::write_variant_set`]).
+    /// Variant texture set `n` ([`cotnav_synth::texture::write_variant_set`]).
     Variant(u64),
     /// A folder of the user's `<surface>.png` textures.
     Folder(PathBuf),
@@ -118,7 +118,7 @@ pub struct WorldLabels {
     /// Labelled share of each label set made, percent.
     pub labelled_pct: Vec<(String, f64)>,
     /// Each label set's ratio by itself: the labels where known and their mean elsewhere, over
-    /// the mean everywhere, against gt on every keyframe (`cotnav_data::labels::ceiling`).
+    /// the mean everywhere, against gt on every keyframe (`cotnav_labels::ceiling`).
     pub labels_alone_ratio: Vec<(String, f64)>,
     /// C-SAM: share of the turned pixels with gt that are gt obstacles, percent.
     pub c_sam_turned_on_gt_obstacles_pct: Option<f64>,
@@ -186,7 +186,7 @@ fn world_dataset(plan: &SuitePlan, world: &SuiteWorld, preset: Preset) -> Result
             WorldLook::Procedural => None,
             WorldLook::Variant(n) => {
                 let dir = plan.out.join("textures").join(world.look.label());
-                cotnav_data::synth::texture::write_variant_set(*n, &dir)?;
+                cotnav_synth::texture::write_variant_set(*n, &dir)?;
                 Some(dir)
             }
             WorldLook::Folder(dir) => Some(dir.clone()),

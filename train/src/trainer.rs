@@ -3,12 +3,15 @@
 //! of an uninterrupted one), AdamW on the masked MAE, validation MSE per epoch, atomic
 //! checkpoints of model, optimizer and step, and test metrics against labels and `gt/`.
 
+use crate::augment::Sample;
 use crate::batch::Batch;
 use crate::config::TrainConfig;
 use crate::event_log::EventLog;
 use crate::loader::{BatchLoader, BatchPlan, KeyframeSamples, SampleSource};
 use crate::metrics::MaskedMse;
 use crate::network::Network;
+use crate::samples::{label_set_dir, load_sample};
+use crate::split::{split_keyframes, Split};
 use crate::step::train_step;
 use crate::terrain_error::{TerrainMae, TerrainRow};
 use anyhow::{bail, Context, Result};
@@ -16,14 +19,11 @@ use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::Device;
-use cotnav_data::augment::Sample;
-use cotnav_data::samples::{label_set_dir, load_sample};
-use cotnav_data::split::{split_keyframes, Split};
-use cotnav_data::synth::render::Sunlight;
-use cotnav_data::synth::surface::NO_SURFACE;
 use cotnav_data::Dataset;
 use cotnav_kernels::FusedAdamW;
 use cotnav_model::CotNetwork;
+use cotnav_synth::render::Sunlight;
+use cotnav_synth::surface::NO_SURFACE;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -307,27 +307,24 @@ pub fn run_dataset(config: &TrainConfig) -> Result<Dataset> {
     if let Some(root) = &config.data.dataset {
         return Ok(Dataset::open(root)?);
     }
-    let preset: cotnav_data::synth::Preset = config
+    let preset: cotnav_synth::Preset = config
         .data
         .synthetic_preset
         .parse()
         .map_err(|e: String| anyhow::anyhow!("data.synthetic_preset: {e}"))?;
     let root = dataset_root(config);
     if !root.join("dataset.toml").is_file() {
-        let synth = cotnav_data::synth::SynthConfig::preset(preset, config.data.synthetic_seed);
-        cotnav_data::synth::SynthPlan::new(&synth, None)?.write(&root, true, &|| {})?;
+        let synth = cotnav_synth::SynthConfig::preset(preset, config.data.synthetic_seed);
+        cotnav_synth::SynthPlan::new(&synth, None)?.write(&root, true, &|| {})?;
     }
     let dataset = Dataset::open(&root)?;
     if label_set_dir(&dataset, &config.data.label_set).is_err() {
-        let set: cotnav_data::labels::LabelSet =
-            config.data.label_set.parse().map_err(|e: String| {
-                anyhow::anyhow!("data.label_set: {e} (c-sam comes from `cotnav confidence`)")
-            })?;
-        let labeller = cotnav_data::labels::Labeller::new(
-            &dataset,
-            cotnav_data::labels::LabelParams::default(),
-        )?;
-        labeller.write_set(set, cotnav_data::labels::MaskSource::Builtin, false, &|| {})?;
+        let set: cotnav_labels::LabelSet = config.data.label_set.parse().map_err(|e: String| {
+            anyhow::anyhow!("data.label_set: {e} (c-sam comes from `cotnav confidence`)")
+        })?;
+        let labeller =
+            cotnav_labels::Labeller::new(&dataset, cotnav_labels::LabelParams::default())?;
+        labeller.write_set(set, cotnav_labels::MaskSource::Builtin, false, &|| {})?;
     }
     Ok(dataset)
 }
@@ -381,7 +378,7 @@ pub fn run_sources(config: &TrainConfig) -> Result<Vec<RunSource>> {
         let labels = label_set_dir(&dataset, &data.label_set)?;
         let seed = match i {
             0 => config.seed,
-            i => cotnav_data::synth::noise::hash(config.seed, i as i64, 0x5350),
+            i => cotnav_synth::noise::hash(config.seed, i as i64, 0x5350),
         };
         sources.push(RunSource {
             split: split_keyframes(dataset.keyframes.len(), seed),
@@ -1002,19 +999,18 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let world = |seed: u64, label: bool| {
             let root = dir.path().join(format!("world{seed}"));
-            let synth =
-                cotnav_data::synth::SynthConfig::preset(cotnav_data::synth::Preset::Tiny, seed);
-            cotnav_data::synth::SynthPlan::new(&synth, None)
+            let synth = cotnav_synth::SynthConfig::preset(cotnav_synth::Preset::Tiny, seed);
+            cotnav_synth::SynthPlan::new(&synth, None)
                 .unwrap()
                 .write(&root, false, &|| {})
                 .unwrap();
             if label {
                 let dataset = Dataset::open(&root).unwrap();
-                cotnav_data::labels::Labeller::new(&dataset, Default::default())
+                cotnav_labels::Labeller::new(&dataset, Default::default())
                     .unwrap()
                     .write_set(
-                        cotnav_data::labels::LabelSet::Sl,
-                        cotnav_data::labels::MaskSource::Builtin,
+                        cotnav_labels::LabelSet::Sl,
+                        cotnav_labels::MaskSource::Builtin,
                         false,
                         &|| {},
                     )

@@ -3,7 +3,7 @@
 //! it. The weighted sum of a latent over the cells is then exactly the mean over the mask's
 //! pixels of the latent read at each pixel's cell, μ_L(S_i).
 
-use cotnav_data::masks::Mask;
+use cotnav_labels::masks::Mask;
 
 /// The cells `(index, weight)` of one mask on a `cols` x `rows` latent grid at 1/`stride`; the
 /// weights sum to 1.

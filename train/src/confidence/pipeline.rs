@@ -9,31 +9,31 @@
 //! (every scored mask: kind, error, confidence, turned, and on synthetic worlds its gt shares) and
 //! the Fig. 6-style `confidence.png`.
 
+use crate::augment::Sample;
 use crate::batch::Batch;
 use crate::confidence::aux_loss::{aux_loss, main_loss, mask_errors, mask_means};
 use crate::confidence::config::ConfidenceConfig;
 use crate::confidence::mask_weights::{dense_weights, mask_cells};
 use crate::confidence::score::{mask_kind, ErrorModel, MaskKind};
+use crate::samples::{label_set_dir, load_sample};
 use crate::trainer::{fit, seeded};
 use anyhow::{bail, Context, Result};
 use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::{Device, Tensor, TensorData};
-use cotnav_data::augment::Sample;
 use cotnav_data::dataset::files;
 use cotnav_data::images::{encode_cot, Gray16Image};
-use cotnav_data::labels::extend::{KeyframeLabels, LabelKind};
-use cotnav_data::labels::stats::{GtAgreement, GtSummary, KeyframeStats};
-use cotnav_data::labels::LabelParams;
-use cotnav_data::masks::felzenszwalb::segment_keyframe;
-use cotnav_data::masks::sam::{mask_source, read_masks};
-use cotnav_data::masks::Mask;
-use cotnav_data::samples::{label_set_dir, load_sample};
-use cotnav_data::synth::noise::hash;
 use cotnav_data::Dataset;
 use cotnav_kernels::FusedAdamW;
+use cotnav_labels::extend::{KeyframeLabels, LabelKind};
+use cotnav_labels::masks::felzenszwalb::segment_keyframe;
+use cotnav_labels::masks::sam::{mask_source, read_masks};
+use cotnav_labels::masks::Mask;
+use cotnav_labels::stats::{GtAgreement, GtSummary, KeyframeStats};
+use cotnav_labels::LabelParams;
 use cotnav_model::autoencoder::{NestedAutoencoder, NestedAutoencoderConfig};
+use cotnav_synth::noise::hash;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -331,7 +331,7 @@ pub fn run(
     let mut optimizer = FusedAdamW::new(config.weight_decay as f32).init();
     // The autoencoder learns from the training split; μ and σ come from the traversable masks
     // of the other keyframes, which it has not fitted, as the unlabelled masks it is asked about.
-    let split = cotnav_data::split::split_keyframes(n, config.seed);
+    let split = crate::split::split_keyframes(n, config.seed);
     let (fitted, calibration): (Vec<usize>, Vec<usize>) = if split.train.is_empty() {
         ((0..n).collect(), (0..n).collect())
     } else {

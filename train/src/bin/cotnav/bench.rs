@@ -1,9 +1,9 @@
 //! `cotnav bench`: prints the figure that matters for a capability.
 
 use anyhow::Result;
-use cotnav_data::labels::{LabelSet, Labeller, MaskSource};
-use cotnav_data::synth::Preset;
 use cotnav_data::Dataset;
+use cotnav_labels::{LabelSet, Labeller, MaskSource};
+use cotnav_synth::Preset;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -220,7 +220,7 @@ pub fn run(bench: Bench) -> Result<()> {
             };
             let dataset = Dataset::open(&root)?;
             let started = Instant::now();
-            let labeller = Labeller::new(&dataset, cotnav_data::labels::LabelParams::default())?;
+            let labeller = Labeller::new(&dataset, cotnav_labels::LabelParams::default())?;
             let setup = started.elapsed().as_secs_f64();
             let started = Instant::now();
             let stats = labeller.write_set(set, masks, false, &|| {})?;
@@ -324,7 +324,7 @@ fn model_runs(
 
 /// `cotnav bench ingest`.
 fn ingest(frames: usize, compression: &str) -> Result<()> {
-    use cotnav_data::ingest::bag_ingest::{ingest_bag, BagOptions, PoseSource};
+    use cotnav_ingest::bag_ingest::{ingest_bag, BagOptions, PoseSource};
     let dir = tempfile::tempdir()?;
     let world = dir.path().join("world");
     let config = crate::synth::config(Preset::Paper, 1, Some(frames));
@@ -355,7 +355,7 @@ fn ingest(frames: usize, compression: &str) -> Result<()> {
         poses: PoseSource::Topic("/odom".into()),
         battery: "/battery".into(),
         speed: None,
-        rules: cotnav_data::ingest::keyframes::KeyframeRules {
+        rules: cotnav_ingest::keyframes::KeyframeRules {
             distance_m: 0.0,
             angle_deg: 0.0,
             max_gap_s: 0.02,

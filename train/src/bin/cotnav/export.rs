@@ -114,7 +114,7 @@ fn source(args: &Args, device: &Device) -> Result<(Source, String, String, Optio
         let model = trained.model.to_device(device);
         let root = dataset_root(&trained.config);
         let data = Dataset::open(&root).ok().and_then(|dataset| {
-            cotnav_data::samples::label_set_dir(&dataset, &trained.config.data.label_set)
+            cotnav_train::samples::label_set_dir(&dataset, &trained.config.data.label_set)
                 .ok()
                 .map(|labels| RunData { dataset, labels })
         });
@@ -300,7 +300,7 @@ fn real_inputs(
         .keyframes
         .first()
         .with_context(|| format!("{}: no keyframes", data.dataset.root.display()))?;
-    let sample = cotnav_data::samples::load_sample(&data.dataset, keyframe, &data.labels)?;
+    let sample = cotnav_train::samples::load_sample(&data.dataset, keyframe, &data.labels)?;
     let batch = Batch::from_samples(&[fit(&sample, h, w, None)], max_depth as f32, device);
     let values = |t: Tensor<4>| -> Result<Vec<f32>> {
         t.into_data()

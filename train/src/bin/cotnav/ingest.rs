@@ -2,10 +2,10 @@
 
 use anyhow::{bail, Context, Result};
 use cotnav_data::camera::Mounting;
-use cotnav_data::ingest::bag_ingest::{ingest_bag, BagOptions, CloudSource, PoseSource};
-use cotnav_data::ingest::keyframes::KeyframeRules;
-use cotnav_data::ingest::tum::{ingest_tum, TumOptions};
 use cotnav_data::spec::Robot;
+use cotnav_ingest::bag_ingest::{ingest_bag, BagOptions, CloudSource, PoseSource};
+use cotnav_ingest::keyframes::KeyframeRules;
+use cotnav_ingest::tum::{ingest_tum, TumOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -71,7 +71,7 @@ pub struct TumArgs {
     #[arg(long, default_value = "525,525,319.5,239.5")]
     intrinsics: String,
     /// Depth PNG units per metre.
-    #[arg(long, default_value_t = cotnav_data::ingest::tum::TUM_DEPTH_FACTOR)]
+    #[arg(long, default_value_t = cotnav_ingest::tum::TUM_DEPTH_FACTOR)]
     depth_factor: f64,
     /// Robot, camera mounting and keyframe choice.
     #[command(flatten)]
@@ -195,7 +195,7 @@ fn tum(args: TumArgs) -> Result<()> {
     Ok(())
 }
 
-fn report(summary: &cotnav_data::ingest::bag_ingest::IngestSummary) {
+fn report(summary: &cotnav_ingest::bag_ingest::IngestSummary) {
     for (source, n) in &summary.messages {
         println!("  read {n} entries of {source}");
     }

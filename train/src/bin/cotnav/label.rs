@@ -2,9 +2,9 @@
 
 use anyhow::{Context, Result};
 use cotnav_data::dataset::files;
-use cotnav_data::labels::stats::LabelStats;
-use cotnav_data::labels::{LabelParams, LabelSet, Labeller, MaskSource};
 use cotnav_data::Dataset;
+use cotnav_labels::stats::LabelStats;
+use cotnav_labels::{LabelParams, LabelSet, Labeller, MaskSource};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 

@@ -63,7 +63,7 @@ pub fn run(args: Args) -> Result<()> {
             for batch in chunk.chunks(trained.config.optim.batch_size.max(1)) {
                 let samples = batch
                     .iter()
-                    .map(|&k| cotnav_data::samples::load_rgbd(&dataset, &dataset.keyframes[k]))
+                    .map(|&k| cotnav_train::samples::load_rgbd(&dataset, &dataset.keyframes[k]))
                     .collect::<cotnav_data::error::Result<Vec<_>>>()?;
                 let padded: Vec<_> = samples
                     .iter()
@@ -96,7 +96,7 @@ pub fn run(args: Args) -> Result<()> {
         (map, format!("run {}", run.display()), 2.0)
     } else {
         let dir = match (&args.labels, args.gt) {
-            (Some(set), _) => cotnav_data::samples::label_set_dir(&dataset, set)?,
+            (Some(set), _) => cotnav_train::samples::label_set_dir(&dataset, set)?,
             (None, true) => dataset.root.join(cotnav_data::dataset::files::GT),
             (None, false) => bail!("give one of --run DIR, --labels SET or --gt"),
         };

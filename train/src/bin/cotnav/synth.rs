@@ -1,7 +1,7 @@
 //! `cotnav synth`: writes a synthetic world as dataset v1.
 
 use anyhow::Result;
-use cotnav_data::synth::{Preset, SynthConfig, SynthPlan, SynthSummary};
+use cotnav_synth::{Preset, SynthConfig, SynthPlan, SynthSummary};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 

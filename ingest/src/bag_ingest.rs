@@ -1,0 +1,468 @@
+//! `cotnav ingest bag`: a ROS1 recording (RGB, depth, camera info, odometry or poses, battery)
+//! into a dataset v1 folder. Two passes over the bag: the first reads stamps, poses, battery and
+//! camera info and picks keyframes (RTAB-Map style: every `keyframe_distance` metres or
+//! `keyframe_angle` degrees of camera motion, with a depth image within `max_gap_s`); the second
+//! decodes only the keyframes' images. The folder is staged and renamed when complete.
+
+use super::bag::Bag;
+use super::keyframes::{pose_of, read_tum, select, KeyframeRules};
+use super::output::{commit_dataset, stage};
+use super::ros_msgs::{self, DecodeError};
+use cotnav_data::camera::{Camera, Mounting};
+use cotnav_data::cloud::PointCloud;
+use cotnav_data::dataset::Dataset;
+use cotnav_data::error::{DataError, Result};
+use cotnav_data::fusion::{keyframe_voxels, CloudFusion};
+use cotnav_data::images::{write_gray16, write_rgb, Gray16Image, RgbImage};
+use cotnav_data::power::PowerSample;
+use cotnav_data::spec::{DatasetSpec, Robot, FORMAT_VERSION};
+use cotnav_data::trajectory::TrajectorySample;
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+/// Where the robot's poses come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PoseSource {
+    /// nav_msgs/Odometry or geometry_msgs/PoseStamped messages on a topic (world_T_base).
+    Topic(String),
+    /// A TUM file `timestamp tx ty tz qx qy qz qw` of world_T_base (RTAB-Map's export).
+    Tum(PathBuf),
+}
+
+/// Where a given cloud comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CloudSource {
+    /// A PLY file (RTAB-Map's export).
+    File(PathBuf),
+    /// The last sensor_msgs/PointCloud2 on a topic (e.g. RTAB-Map's `cloud_map`), in the world
+    /// frame.
+    Topic(String),
+}
+
+/// What to read from the bag and how to make keyframes.
+#[derive(Debug, Clone)]
+pub struct BagOptions {
+    /// sensor_msgs/Image, rgb8 or bgr8.
+    pub rgb: String,
+    /// sensor_msgs/Image, 16UC1 (millimetres) or 32FC1 (metres), registered to the RGB.
+    pub depth: String,
+    /// sensor_msgs/CameraInfo of the RGB camera.
+    pub camera_info: String,
+    /// The robot's poses.
+    pub poses: PoseSource,
+    /// sensor_msgs/BatteryState.
+    pub battery: String,
+    /// Speed over ground for power.csv's speed_mps: nav_msgs/Odometry (its twist) or
+    /// geometry_msgs/TwistStamped, interpolated to the battery stamps.
+    pub speed: Option<String>,
+    /// Keyframe choice.
+    pub rules: KeyframeRules,
+    /// The camera's optical frame on the base (base_T_camera).
+    pub base_t_camera: Mounting,
+    /// The robot's body for `dataset.toml`.
+    pub robot: Robot,
+    /// Valid depth range (m).
+    pub min_depth_m: f64,
+    /// Valid depth range (m).
+    pub max_depth_m: f64,
+    /// A world-frame cloud to use instead of fusing the keyframes' depth.
+    pub cloud: Option<CloudSource>,
+}
+
+/// What an ingest read, kept and skipped.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct IngestSummary {
+    /// Messages per topic read.
+    pub messages: BTreeMap<String, u64>,
+    /// Keyframes written.
+    pub keyframes: usize,
+    /// RGB frames not made keyframes, by reason.
+    pub skipped: BTreeMap<String, u64>,
+    /// Bag size in bytes.
+    pub bytes: u64,
+}
+
+const IMAGE: &str = "sensor_msgs/Image";
+const CAMERA_INFO: &str = "sensor_msgs/CameraInfo";
+const ODOMETRY: &str = "nav_msgs/Odometry";
+const POSE_STAMPED: &str = "geometry_msgs/PoseStamped";
+const BATTERY: &str = "sensor_msgs/BatteryState";
+const TWIST_STAMPED: &str = "geometry_msgs/TwistStamped";
+const POINT_CLOUD2: &str = "sensor_msgs/PointCloud2";
+
+fn decode_error(path: &Path, topic: &str, e: DecodeError) -> DataError {
+    DataError::format(path, format!("topic {topic}"), e.to_string())
+}
+
+/// First-pass findings.
+#[derive(Default)]
+struct Scan {
+    rgb_stamps: Vec<f64>,
+    depth_stamps: Vec<f64>,
+    info: Option<ros_msgs::CameraInfoMsg>,
+    trajectory: Vec<TrajectorySample>,
+    power: Vec<PowerSample>,
+    speeds: Vec<(f64, f64)>,
+    cloud: Option<cotnav_data::cloud::PointCloud>,
+}
+
+/// Ingests the bag at `path` into a dataset folder `out` (replacing it only if `replace`).
+pub fn ingest_bag(
+    path: &Path,
+    out: &Path,
+    options: &BagOptions,
+    replace: bool,
+    tick: &dyn Fn(&str),
+) -> Result<IngestSummary> {
+    let bag = Bag::open(path)?;
+    let topics = bag.topics()?;
+    let pose_topic = match &options.poses {
+        PoseSource::Topic(t) => Some(t.clone()),
+        PoseSource::Tum(_) => None,
+    };
+    let mut wanted = vec![
+        (&options.rgb, vec![IMAGE]),
+        (&options.depth, vec![IMAGE]),
+        (&options.camera_info, vec![CAMERA_INFO]),
+        (&options.battery, vec![BATTERY]),
+    ];
+    if let Some(t) = &pose_topic {
+        wanted.push((t, vec![ODOMETRY, POSE_STAMPED]));
+    }
+    if let Some(t) = &options.speed {
+        wanted.push((t, vec![ODOMETRY, TWIST_STAMPED]));
+    }
+    let cloud_topic = match &options.cloud {
+        Some(CloudSource::Topic(t)) => Some(t.clone()),
+        _ => None,
+    };
+    if let Some(t) = &cloud_topic {
+        wanted.push((t, vec![POINT_CLOUD2]));
+    }
+    for (topic, types) in &wanted {
+        match topics.get(topic.as_str()) {
+            None => {
+                let have: Vec<String> = topics
+                    .iter()
+                    .map(|(t, v)| format!("{t} ({})", v.msgtype))
+                    .collect();
+                return Err(DataError::format(
+                    path,
+                    format!("topic {topic}"),
+                    format!("present in the bag; it has {}", have.join(", ")),
+                ));
+            }
+            Some(found) if !types.contains(&found.msgtype.as_str()) => {
+                return Err(DataError::format(
+                    path,
+                    format!("topic {topic}"),
+                    format!("of type {}, found {}", types.join(" or "), found.msgtype),
+                ));
+            }
+            Some(_) => {}
+        }
+    }
+    let mut summary = IngestSummary {
+        messages: topics
+            .iter()
+            .map(|(t, v)| (t.clone(), v.messages))
+            .collect(),
+        bytes: bag.bytes,
+        ..IngestSummary::default()
+    };
+    tick("scanning");
+    let mut scan = Scan::default();
+    bag.for_each(&mut |topic, msgtype, data| {
+        let fail = |e| decode_error(path, topic, e);
+        if topic == options.rgb {
+            scan.rgb_stamps
+                .push(ros_msgs::image(data).map_err(fail)?.stamp);
+        } else if topic == options.depth {
+            scan.depth_stamps
+                .push(ros_msgs::image(data).map_err(fail)?.stamp);
+        } else if topic == options.camera_info && scan.info.is_none() {
+            scan.info = Some(ros_msgs::camera_info(data).map_err(fail)?);
+        } else if Some(topic) == pose_topic.as_deref() {
+            let msg = if msgtype == ODOMETRY {
+                ros_msgs::odometry(data)
+            } else {
+                ros_msgs::pose_stamped(data)
+            }
+            .map_err(fail)?;
+            scan.trajectory.push(TrajectorySample {
+                timestamp: msg.stamp,
+                world_t_base: pose_of(msg.position, msg.orientation),
+            });
+        }
+        if Some(topic) == cloud_topic.as_deref() {
+            scan.cloud = Some(ros_msgs::point_cloud2(data).map_err(fail)?);
+        }
+        if Some(topic) == options.speed.as_deref() {
+            let msg = if msgtype == ODOMETRY {
+                ros_msgs::odometry_speed(data)
+            } else {
+                ros_msgs::twist_speed(data)
+            }
+            .map_err(fail)?;
+            scan.speeds.push((msg.stamp, msg.speed));
+        }
+        if topic == options.battery {
+            let msg = ros_msgs::battery_state(data).map_err(fail)?;
+            if msg.voltage.is_finite() && msg.current.is_finite() {
+                scan.power.push(PowerSample {
+                    timestamp: msg.stamp,
+                    voltage_v: msg.voltage as f64,
+                    current_a: msg.current as f64,
+                    speed_mps: None,
+                });
+            }
+        }
+        Ok(())
+    })?;
+    if let PoseSource::Tum(file) = &options.poses {
+        scan.trajectory = read_tum(file)?;
+    }
+    scan.trajectory
+        .sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
+    scan.power
+        .sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
+    if let Some(topic) = &options.speed {
+        scan.speeds.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if scan.speeds.is_empty() {
+            return Err(DataError::format(
+                path,
+                format!("topic {topic}"),
+                "at least one speed message",
+            ));
+        }
+        for p in &mut scan.power {
+            p.speed_mps = Some(speed_at(&scan.speeds, p.timestamp));
+        }
+    }
+    let info = scan.info.ok_or_else(|| {
+        DataError::format(
+            path,
+            format!("topic {}", options.camera_info),
+            "at least one CameraInfo message",
+        )
+    })?;
+    let camera = Camera {
+        width: info.width,
+        height: info.height,
+        fx: info.k[0],
+        fy: info.k[4],
+        cx: info.k[2],
+        cy: info.k[5],
+        depth_scale: 0.001,
+        min_depth_m: options.min_depth_m,
+        max_depth_m: options.max_depth_m,
+        base_t_camera: options.base_t_camera,
+    };
+    let mount = camera.base_t_camera.pose();
+    let (chosen, skipped) = select(
+        &scan.rgb_stamps,
+        &scan.depth_stamps,
+        &scan.trajectory,
+        &mount,
+        &options.rules,
+    );
+    summary.skipped = skipped;
+    if chosen.is_empty() {
+        return Err(DataError::format(
+            path,
+            format!("topics {} and {}", options.rgb, options.depth),
+            "at least one RGB frame with a depth image and a pose",
+        ));
+    }
+    tick("writing keyframes");
+    let (staged, keyframes) = stage(out, replace, &chosen)?;
+    let root = staged.path().to_path_buf();
+    let by_rgb: HashMap<usize, usize> =
+        chosen.iter().enumerate().map(|(n, c)| (c.rgb, n)).collect();
+    let mut by_depth: HashMap<usize, Vec<usize>> = HashMap::new();
+    for (n, c) in chosen.iter().enumerate() {
+        by_depth.entry(c.depth).or_default().push(n);
+    }
+    let mut rgb_images: Vec<Option<RgbImage>> = vec![None; chosen.len()];
+    let mut depth_images: Vec<Option<Gray16Image>> = vec![None; chosen.len()];
+    let (mut rgb_seen, mut depth_seen) = (0usize, 0usize);
+    let mut fusion = CloudFusion::new();
+    let mut flush = |n: usize,
+                     rgb: &mut Vec<Option<RgbImage>>,
+                     depth: &mut Vec<Option<Gray16Image>>|
+     -> Result<()> {
+        if let (Some(c), Some(d)) = (rgb[n].as_ref(), depth[n].as_ref()) {
+            let k = &keyframes[n];
+            write_rgb(&root.join(&k.rgb), c)?;
+            write_gray16(&root.join(&k.depth), d)?;
+            fusion.add(&keyframe_voxels(
+                &camera,
+                &k.world_t_camera,
+                d,
+                c,
+                0.05,
+                (camera.width / 160).max(1),
+            ));
+            rgb[n] = None;
+            depth[n] = None;
+        }
+        Ok(())
+    };
+    bag.for_each(&mut |topic, _, data| {
+        let fail = |e| decode_error(path, topic, e);
+        if topic == options.rgb {
+            let index = rgb_seen;
+            rgb_seen += 1;
+            if let Some(&n) = by_rgb.get(&index) {
+                let msg = ros_msgs::image(data).map_err(fail)?;
+                rgb_images[n] = Some(rgb_image(path, topic, &msg, &camera)?);
+                flush(n, &mut rgb_images, &mut depth_images)?;
+            }
+        } else if topic == options.depth {
+            let index = depth_seen;
+            depth_seen += 1;
+            if let Some(ns) = by_depth.get(&index) {
+                let msg = ros_msgs::image(data).map_err(fail)?;
+                let image = depth_image(path, topic, &msg, &camera)?;
+                for &n in ns {
+                    depth_images[n] = Some(image.clone());
+                    flush(n, &mut rgb_images, &mut depth_images)?;
+                }
+            }
+        }
+        Ok(())
+    })?;
+    let dataset = Dataset {
+        root: root.clone(),
+        spec: DatasetSpec {
+            format_version: FORMAT_VERSION,
+            robot: options.robot.clone(),
+            camera: camera.clone(),
+        },
+        keyframes,
+        trajectory: scan.trajectory,
+        power: scan.power,
+    };
+    let cloud = match (&options.cloud, scan.cloud) {
+        (Some(CloudSource::File(file)), _) => PointCloud::read(file)?,
+        (Some(CloudSource::Topic(_)), Some(cloud)) => cloud,
+        _ => fusion.into_cloud(),
+    };
+    commit_dataset(staged, &dataset, &cloud)?;
+    summary.keyframes = dataset.keyframes.len();
+    Ok(summary)
+}
+
+/// The speed at `t`, linearly interpolated in `speeds` (sorted, not empty), held at the ends.
+fn speed_at(speeds: &[(f64, f64)], t: f64) -> f64 {
+    let i = speeds.partition_point(|s| s.0 < t);
+    match (i.checked_sub(1).map(|j| speeds[j]), speeds.get(i)) {
+        (Some(a), Some(b)) if b.0 > a.0 => a.1 + (b.1 - a.1) * (t - a.0) / (b.0 - a.0),
+        (_, Some(b)) => b.1,
+        (Some(a), None) => a.1,
+        (None, None) => 0.0,
+    }
+}
+
+fn size_error(
+    path: &Path,
+    topic: &str,
+    msg: &ros_msgs::ImageMsg<'_>,
+    camera: &Camera,
+) -> Option<DataError> {
+    (msg.width != camera.width || msg.height != camera.height).then(|| {
+        DataError::format(
+            path,
+            format!("topic {topic}"),
+            format!(
+                "{}x{} images as the camera info says, found {}x{}",
+                camera.width, camera.height, msg.width, msg.height
+            ),
+        )
+    })
+}
+
+/// An rgb8 or bgr8 image as RGB.
+fn rgb_image(
+    path: &Path,
+    topic: &str,
+    msg: &ros_msgs::ImageMsg<'_>,
+    camera: &Camera,
+) -> Result<RgbImage> {
+    if let Some(e) = size_error(path, topic, msg, camera) {
+        return Err(e);
+    }
+    let swap = match msg.encoding {
+        "rgb8" => false,
+        "bgr8" => true,
+        other => {
+            return Err(DataError::format(
+                path,
+                format!("topic {topic}"),
+                format!("rgb8 or bgr8 images, found `{other}`"),
+            ))
+        }
+    };
+    let (w, h, step) = (msg.width as usize, msg.height as usize, msg.step as usize);
+    let mut raw = Vec::with_capacity(w * h * 3);
+    for row in msg.data.chunks(step).take(h) {
+        for px in row[..w * 3].chunks_exact(3) {
+            if swap {
+                raw.extend([px[2], px[1], px[0]]);
+            } else {
+                raw.extend_from_slice(px);
+            }
+        }
+    }
+    Ok(RgbImage::from_raw(msg.width, msg.height, raw).expect("image size"))
+}
+
+/// A 16UC1 (millimetres) or 32FC1 (metres) depth image as cotnav's 16-bit millimetres.
+fn depth_image(
+    path: &Path,
+    topic: &str,
+    msg: &ros_msgs::ImageMsg<'_>,
+    camera: &Camera,
+) -> Result<Gray16Image> {
+    if let Some(e) = size_error(path, topic, msg, camera) {
+        return Err(e);
+    }
+    let (w, h, step) = (msg.width as usize, msg.height as usize, msg.step as usize);
+    let mut raw = Vec::with_capacity(w * h);
+    let read = |b: &[u8]| -> [u8; 4] {
+        let mut a = [0u8; 4];
+        a[..b.len()].copy_from_slice(b);
+        if msg.big_endian {
+            a[..b.len()].reverse();
+        }
+        a
+    };
+    for row in msg.data.chunks(step).take(h) {
+        match msg.encoding {
+            "16UC1" | "mono16" => {
+                for px in row[..w * 2].chunks_exact(2) {
+                    let a = read(px);
+                    raw.push(u16::from_le_bytes([a[0], a[1]]));
+                }
+            }
+            "32FC1" => {
+                for px in row[..w * 4].chunks_exact(4) {
+                    let metres = f32::from_le_bytes(read(px));
+                    raw.push(if metres.is_finite() {
+                        camera.depth_raw(metres as f64)
+                    } else {
+                        0
+                    });
+                }
+            }
+            other => {
+                return Err(DataError::format(
+                    path,
+                    format!("topic {topic}"),
+                    format!("16UC1 or 32FC1 depth, found `{other}`"),
+                ))
+            }
+        }
+    }
+    Ok(Gray16Image::from_raw(msg.width, msg.height, raw).expect("image size"))
+}

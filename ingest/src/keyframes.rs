@@ -1,0 +1,138 @@
+//! What recordings share on their way to a dataset: poses from TUM files, interpolation of the
+//! base trajectory, and the RTAB-Map-style keyframe choice (a new keyframe every `distance_m` of
+//! camera travel or `angle_deg` of rotation, among RGB frames with a depth image within
+//! `max_gap_s` and a pose).
+
+use cotnav_data::error::{DataError, Result};
+use cotnav_data::pose::Pose;
+use cotnav_data::trajectory::TrajectorySample;
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// When an RGB frame becomes a keyframe.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KeyframeRules {
+    /// Camera travel since the last keyframe (m).
+    pub distance_m: f64,
+    /// Camera rotation since the last keyframe (degrees).
+    pub angle_deg: f64,
+    /// Largest RGB-to-depth stamp difference (s).
+    pub max_gap_s: f64,
+}
+
+/// A chosen keyframe: its RGB and depth frame indices, stamp and camera pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Chosen {
+    /// Index of the RGB frame (in recording order).
+    pub rgb: usize,
+    /// Index of the depth frame associated with it.
+    pub depth: usize,
+    /// The RGB stamp (s).
+    pub stamp: f64,
+    /// world_T_camera.
+    pub pose: Pose,
+}
+
+/// The pose at `t` interpolated in `trajectory` (sorted), if inside it.
+pub fn pose_at(trajectory: &[TrajectorySample], t: f64) -> Option<Pose> {
+    let i = trajectory.partition_point(|s| s.timestamp < t);
+    if i == trajectory.len() {
+        return None;
+    }
+    let b = &trajectory[i];
+    if i == 0 {
+        return (b.timestamp == t).then_some(b.world_t_base);
+    }
+    let a = &trajectory[i - 1];
+    let f = (t - a.timestamp) / (b.timestamp - a.timestamp);
+    Some(Pose(a.world_t_base.0.lerp_slerp(&b.world_t_base.0, f)))
+}
+
+pub fn pose_of(position: [f64; 3], orientation: [f64; 4]) -> Pose {
+    let [x, y, z, w] = orientation;
+    Pose(Isometry3::from_parts(
+        Translation3::new(position[0], position[1], position[2]),
+        UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
+    ))
+}
+
+/// Reads a TUM pose file (`timestamp tx ty tz qx qy qz qw` per line, `#` comments).
+pub fn read_tum(path: &Path) -> Result<Vec<TrajectorySample>> {
+    let text = std::fs::read_to_string(path).map_err(|e| DataError::io(path, e))?;
+    let mut samples = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let v: Vec<f64> = line
+            .split_whitespace()
+            .filter_map(|s| s.parse().ok())
+            .collect();
+        if v.len() != 8 || v.iter().any(|x| !x.is_finite()) {
+            return Err(DataError::format(
+                path,
+                format!("line {}", n + 1),
+                "8 numbers: timestamp tx ty tz qx qy qz qw",
+            ));
+        }
+        samples.push(TrajectorySample {
+            timestamp: v[0],
+            world_t_base: pose_of([v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]]),
+        });
+    }
+    Ok(samples)
+}
+
+/// Chooses keyframes among RGB frames (`rgb` stamps, any order) with the depth frames `depth`,
+/// the base poses `trajectory` (sorted) and the camera mounting `mount`; returns them in stamp
+/// order and the count of frames skipped by reason.
+pub fn select(
+    rgb: &[f64],
+    depth: &[f64],
+    trajectory: &[TrajectorySample],
+    mount: &Pose,
+    rules: &KeyframeRules,
+) -> (Vec<Chosen>, BTreeMap<String, u64>) {
+    let mut depth_sorted: Vec<(f64, usize)> =
+        depth.iter().enumerate().map(|(i, &t)| (t, i)).collect();
+    depth_sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut order: Vec<usize> = (0..rgb.len()).collect();
+    order.sort_by(|&a, &b| rgb[a].total_cmp(&rgb[b]));
+    let mut chosen: Vec<Chosen> = Vec::new();
+    let mut skipped = BTreeMap::new();
+    let mut skip = |why: &str| *skipped.entry(why.to_string()).or_insert(0) += 1;
+    for i in order {
+        let t = rgb[i];
+        let j = depth_sorted.partition_point(|d| d.0 < t);
+        let nearest = [j.wrapping_sub(1), j]
+            .into_iter()
+            .filter_map(|k| depth_sorted.get(k))
+            .min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs()));
+        let Some(&(_, depth_index)) = nearest.filter(|d| (d.0 - t).abs() <= rules.max_gap_s) else {
+            skip("no depth image within the gap");
+            continue;
+        };
+        let Some(base) = pose_at(trajectory, t) else {
+            skip("outside the pose log");
+            continue;
+        };
+        let pose = base.compose(mount);
+        if let Some(last) = chosen.last() {
+            let moved = (pose.translation() - last.pose.translation()).norm();
+            let turned = last.pose.0.rotation.angle_to(&pose.0.rotation).to_degrees();
+            if moved < rules.distance_m && turned < rules.angle_deg {
+                skip("closer than the keyframe distance and angle");
+                continue;
+            }
+        }
+        chosen.push(Chosen {
+            rgb: i,
+            depth: depth_index,
+            stamp: t,
+            pose,
+        });
+    }
+    (chosen, skipped)
+}

@@ -1,0 +1,35 @@
+//! The output of an ingest: a staged folder with `rgb/` and `depth/` and the keyframes numbered
+//! from 1; at the end the tables, `dataset.toml` and `cloud.ply`, and the rename into place.
+
+use super::keyframes::Chosen;
+use cotnav_data::atomic::StagedDir;
+use cotnav_data::cloud::PointCloud;
+use cotnav_data::dataset::{files, Dataset};
+use cotnav_data::error::{DataError, Result};
+use cotnav_data::keyframe::Keyframe;
+use std::path::Path;
+
+/// A staged folder for `out` (replacing it only if `replace`) and the keyframes of `chosen`,
+/// with their images at the conventional paths.
+pub fn stage(out: &Path, replace: bool, chosen: &[Chosen]) -> Result<(StagedDir, Vec<Keyframe>)> {
+    let staged = StagedDir::create(out, replace)?;
+    for dir in ["rgb", "depth"] {
+        let path = staged.path().join(dir);
+        std::fs::create_dir_all(&path).map_err(|e| DataError::io(&path, e))?;
+    }
+    let keyframes = chosen
+        .iter()
+        .enumerate()
+        .map(|(n, c)| Keyframe::with_default_paths(n as u32 + 1, c.stamp, c.pose))
+        .collect();
+    Ok((staged, keyframes))
+}
+
+/// Writes `dataset`'s tables and `cloud` into the staged folder and commits it.
+pub fn commit_dataset(staged: StagedDir, dataset: &Dataset, cloud: &PointCloud) -> Result<()> {
+    let root = staged.path().to_path_buf();
+    dataset.write_tables(&root)?;
+    cloud.write(&root.join(files::CLOUD))?;
+    staged.commit()?;
+    Ok(())
+}

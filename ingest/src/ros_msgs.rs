@@ -1,0 +1,403 @@
+//! Decoders of the ROS1 messages a recording holds, reading the serialised bytes in place (ROS1
+//! serialisation: little-endian scalars, u32-length-prefixed strings and arrays). An image's pixel
+//! data stays a slice of the bag: no copy, no per-field allocation (serde decoding of a 640x480
+//! image is about 10x slower).
+
+/// A message that ended before its fields did, or holds a value out of range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{what}: {reason}")]
+pub struct DecodeError {
+    /// Message type and field.
+    pub what: String,
+    /// What went wrong.
+    pub reason: String,
+}
+
+/// Reads fields in order from a serialised message.
+struct Fields<'a> {
+    data: &'a [u8],
+    at: usize,
+    message: &'static str,
+}
+
+impl<'a> Fields<'a> {
+    fn new(data: &'a [u8], message: &'static str) -> Self {
+        Fields {
+            data,
+            at: 0,
+            message,
+        }
+    }
+
+    fn error(&self, field: &str, reason: String) -> DecodeError {
+        DecodeError {
+            what: format!("{} field `{field}`", self.message),
+            reason,
+        }
+    }
+
+    fn bytes(&mut self, n: usize, field: &str) -> Result<&'a [u8], DecodeError> {
+        let end = self
+            .at
+            .checked_add(n)
+            .filter(|&e| e <= self.data.len())
+            .ok_or_else(|| {
+                self.error(
+                    field,
+                    format!(
+                        "needs {n} bytes at offset {}, the message has {}",
+                        self.at,
+                        self.data.len()
+                    ),
+                )
+            })?;
+        let slice = &self.data[self.at..end];
+        self.at = end;
+        Ok(slice)
+    }
+
+    fn u8(&mut self, field: &str) -> Result<u8, DecodeError> {
+        Ok(self.bytes(1, field)?[0])
+    }
+
+    fn u32(&mut self, field: &str) -> Result<u32, DecodeError> {
+        let b = self.bytes(4, field)?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+
+    fn f32(&mut self, field: &str) -> Result<f32, DecodeError> {
+        Ok(f32::from_bits(self.u32(field)?))
+    }
+
+    fn f64(&mut self, field: &str) -> Result<f64, DecodeError> {
+        let b = self.bytes(8, field)?;
+        Ok(f64::from_le_bytes(b.try_into().expect("8 bytes")))
+    }
+
+    fn string(&mut self, field: &str) -> Result<&'a str, DecodeError> {
+        let n = self.u32(field)? as usize;
+        let b = self.bytes(n, field)?;
+        std::str::from_utf8(b).map_err(|e| self.error(field, format!("not UTF-8: {e}")))
+    }
+
+    /// A variable-length array of `size`-byte elements, as its raw bytes.
+    fn array(&mut self, size: usize, field: &str) -> Result<&'a [u8], DecodeError> {
+        let n = self.u32(field)? as usize;
+        let bytes = n
+            .checked_mul(size)
+            .ok_or_else(|| self.error(field, format!("{n} elements overflow")))?;
+        self.bytes(bytes, field)
+    }
+
+    fn f64s<const N: usize>(&mut self, field: &str) -> Result<[f64; N], DecodeError> {
+        let mut out = [0.0; N];
+        for v in &mut out {
+            *v = self.f64(field)?;
+        }
+        Ok(out)
+    }
+
+    /// std_msgs/Header: seq, stamp, frame_id; returns the stamp in seconds.
+    fn header(&mut self) -> Result<f64, DecodeError> {
+        self.u32("header.seq")?;
+        let sec = self.u32("header.stamp.secs")?;
+        let nsec = self.u32("header.stamp.nsecs")?;
+        self.string("header.frame_id")?;
+        Ok(sec as f64 + nsec as f64 * 1e-9)
+    }
+
+    /// geometry_msgs/Pose: position then orientation (x y z w).
+    fn pose(&mut self) -> Result<([f64; 3], [f64; 4]), DecodeError> {
+        Ok((
+            self.f64s::<3>("pose.position")?,
+            self.f64s::<4>("pose.orientation")?,
+        ))
+    }
+}
+
+/// sensor_msgs/Image with its pixel data borrowed from the bag.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImageMsg<'a> {
+    /// header.stamp, seconds.
+    pub stamp: f64,
+    /// Rows.
+    pub height: u32,
+    /// Columns.
+    pub width: u32,
+    /// Pixel encoding (rgb8, bgr8, 16UC1, 32FC1, ...).
+    pub encoding: &'a str,
+    /// Whether multi-byte pixels are big-endian.
+    pub big_endian: bool,
+    /// Bytes per row.
+    pub step: u32,
+    /// The pixels.
+    pub data: &'a [u8],
+}
+
+/// Decodes sensor_msgs/Image.
+pub fn image(data: &[u8]) -> Result<ImageMsg<'_>, DecodeError> {
+    let mut f = Fields::new(data, "sensor_msgs/Image");
+    let stamp = f.header()?;
+    let height = f.u32("height")?;
+    let width = f.u32("width")?;
+    let encoding = f.string("encoding")?;
+    let big_endian = f.u8("is_bigendian")? != 0;
+    let step = f.u32("step")?;
+    let data = f.array(1, "data")?;
+    if (data.len() as u64) < step as u64 * height as u64 {
+        return Err(f.error(
+            "data",
+            format!("{} bytes for {height} rows of {step}", data.len()),
+        ));
+    }
+    Ok(ImageMsg {
+        stamp,
+        height,
+        width,
+        encoding,
+        big_endian,
+        step,
+        data,
+    })
+}
+
+/// What cotnav takes of sensor_msgs/CameraInfo: size and the pinhole intrinsics of K.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraInfoMsg {
+    /// header.stamp, seconds.
+    pub stamp: f64,
+    /// Rows.
+    pub height: u32,
+    /// Columns.
+    pub width: u32,
+    /// K = [fx 0 cx; 0 fy cy; 0 0 1], row-major.
+    pub k: [f64; 9],
+}
+
+/// Decodes sensor_msgs/CameraInfo (up to K).
+pub fn camera_info(data: &[u8]) -> Result<CameraInfoMsg, DecodeError> {
+    let mut f = Fields::new(data, "sensor_msgs/CameraInfo");
+    let stamp = f.header()?;
+    let height = f.u32("height")?;
+    let width = f.u32("width")?;
+    f.string("distortion_model")?;
+    f.array(8, "D")?;
+    let k = f.f64s::<9>("K")?;
+    Ok(CameraInfoMsg {
+        stamp,
+        height,
+        width,
+        k,
+    })
+}
+
+/// A stamped pose (nav_msgs/Odometry's pose.pose or geometry_msgs/PoseStamped's pose).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseMsg {
+    /// header.stamp, seconds.
+    pub stamp: f64,
+    /// Position x y z.
+    pub position: [f64; 3],
+    /// Orientation x y z w.
+    pub orientation: [f64; 4],
+}
+
+/// Decodes nav_msgs/Odometry (header, child_frame_id, pose.pose; the rest is not read).
+pub fn odometry(data: &[u8]) -> Result<PoseMsg, DecodeError> {
+    let mut f = Fields::new(data, "nav_msgs/Odometry");
+    let stamp = f.header()?;
+    f.string("child_frame_id")?;
+    let (position, orientation) = f.pose()?;
+    Ok(PoseMsg {
+        stamp,
+        position,
+        orientation,
+    })
+}
+
+/// Decodes geometry_msgs/PoseStamped.
+pub fn pose_stamped(data: &[u8]) -> Result<PoseMsg, DecodeError> {
+    let mut f = Fields::new(data, "geometry_msgs/PoseStamped");
+    let stamp = f.header()?;
+    let (position, orientation) = f.pose()?;
+    Ok(PoseMsg {
+        stamp,
+        position,
+        orientation,
+    })
+}
+
+/// sensor_msgs/PointCloud2 as cotnav's cloud: x, y, z (float32 fields) and, where the cloud has
+/// one, the packed `rgb` field (float32 or uint32 0x00RRGGBB). Points with a non-finite
+/// coordinate are left out.
+pub fn point_cloud2(data: &[u8]) -> Result<cotnav_data::cloud::PointCloud, DecodeError> {
+    let mut f = Fields::new(data, "sensor_msgs/PointCloud2");
+    f.header()?;
+    let height = f.u32("height")? as usize;
+    let width = f.u32("width")? as usize;
+    let count = f.u32("fields")? as usize;
+    let mut offsets: Vec<(String, usize, u8)> = Vec::with_capacity(count);
+    for _ in 0..count {
+        let name = f.string("fields.name")?.to_string();
+        let offset = f.u32("fields.offset")? as usize;
+        let datatype = f.u8("fields.datatype")?;
+        f.u32("fields.count")?;
+        offsets.push((name, offset, datatype));
+    }
+    let big_endian = f.u8("is_bigendian")? != 0;
+    let point_step = f.u32("point_step")? as usize;
+    f.u32("row_step")?;
+    let points = f.array(1, "data")?;
+    const FLOAT32: u8 = 7;
+    const UINT32: u8 = 6;
+    let field = |name: &str| offsets.iter().find(|o| o.0 == name).map(|o| (o.1, o.2));
+    let mut xyz = [0usize; 3];
+    for (k, name) in ["x", "y", "z"].iter().enumerate() {
+        match field(name) {
+            Some((offset, FLOAT32)) if offset + 4 <= point_step => xyz[k] = offset,
+            _ => {
+                return Err(f.error(
+                    "fields",
+                    format!("a float32 `{name}` field within point_step {point_step}"),
+                ))
+            }
+        }
+    }
+    let rgb = field("rgb").filter(|&(o, t)| (t == FLOAT32 || t == UINT32) && o + 4 <= point_step);
+    let n = height * width;
+    if point_step == 0 || points.len() < n * point_step {
+        return Err(f.error(
+            "data",
+            format!("{} bytes for {n} points of {point_step}", points.len()),
+        ));
+    }
+    let word = |p: &[u8], o: usize| {
+        let b = [p[o], p[o + 1], p[o + 2], p[o + 3]];
+        if big_endian {
+            u32::from_be_bytes(b)
+        } else {
+            u32::from_le_bytes(b)
+        }
+    };
+    let mut cloud = cotnav_data::cloud::PointCloud {
+        points: Vec::with_capacity(n),
+        colors: rgb.map(|_| Vec::with_capacity(n)),
+    };
+    for p in points.chunks_exact(point_step).take(n) {
+        let point = xyz.map(|o| f32::from_bits(word(p, o)));
+        if point.iter().any(|v| !v.is_finite()) {
+            continue;
+        }
+        cloud.points.push(point);
+        if let (Some(colors), Some((o, _))) = (cloud.colors.as_mut(), rgb) {
+            let c = word(p, o);
+            colors.push([(c >> 16) as u8, (c >> 8) as u8, c as u8]);
+        }
+    }
+    Ok(cloud)
+}
+
+/// A stamped speed over ground: the norm of a twist's linear velocity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeedMsg {
+    /// header.stamp, seconds.
+    pub stamp: f64,
+    /// |linear velocity|, m/s.
+    pub speed: f64,
+}
+
+fn speed_of(stamp: f64, linear: [f64; 3]) -> SpeedMsg {
+    SpeedMsg {
+        stamp,
+        speed: linear.iter().map(|v| v * v).sum::<f64>().sqrt(),
+    }
+}
+
+/// The speed of nav_msgs/Odometry's twist.twist.linear (wheel odometry).
+pub fn odometry_speed(data: &[u8]) -> Result<SpeedMsg, DecodeError> {
+    let mut f = Fields::new(data, "nav_msgs/Odometry");
+    let stamp = f.header()?;
+    f.string("child_frame_id")?;
+    f.pose()?;
+    f.f64s::<36>("pose.covariance")?;
+    Ok(speed_of(stamp, f.f64s::<3>("twist.twist.linear")?))
+}
+
+/// The speed of geometry_msgs/TwistStamped's twist.linear.
+pub fn twist_speed(data: &[u8]) -> Result<SpeedMsg, DecodeError> {
+    let mut f = Fields::new(data, "geometry_msgs/TwistStamped");
+    let stamp = f.header()?;
+    Ok(speed_of(stamp, f.f64s::<3>("twist.linear")?))
+}
+
+/// What cotnav takes of sensor_msgs/BatteryState (noetic): voltage and current.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatteryMsg {
+    /// header.stamp, seconds.
+    pub stamp: f64,
+    /// Volts.
+    pub voltage: f32,
+    /// Amperes (positive when discharging, as cotnav's power.csv).
+    pub current: f32,
+}
+
+/// Decodes sensor_msgs/BatteryState of ROS noetic (voltage, temperature, current, ...).
+pub fn battery_state(data: &[u8]) -> Result<BatteryMsg, DecodeError> {
+    let mut f = Fields::new(data, "sensor_msgs/BatteryState");
+    let stamp = f.header()?;
+    let voltage = f.f32("voltage")?;
+    f.f32("temperature")?;
+    let current = f.f32("current")?;
+    Ok(BatteryMsg {
+        stamp,
+        voltage,
+        current,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header(out: &mut Vec<u8>, sec: u32, nsec: u32, frame: &str) {
+        out.extend(7u32.to_le_bytes());
+        out.extend(sec.to_le_bytes());
+        out.extend(nsec.to_le_bytes());
+        out.extend((frame.len() as u32).to_le_bytes());
+        out.extend(frame.as_bytes());
+    }
+
+    #[test]
+    fn an_image_is_read_in_place_and_a_short_one_names_its_field() {
+        let mut bytes = Vec::new();
+        header(&mut bytes, 12, 500_000_000, "cam");
+        bytes.extend(1u32.to_le_bytes());
+        bytes.extend(2u32.to_le_bytes());
+        bytes.extend(4u32.to_le_bytes());
+        bytes.extend(b"mono");
+        bytes.push(0);
+        bytes.extend(2u32.to_le_bytes());
+        bytes.extend(2u32.to_le_bytes());
+        bytes.extend([9u8, 8]);
+        let msg = image(&bytes).unwrap();
+        assert_eq!(
+            (msg.stamp, msg.height, msg.width, msg.encoding),
+            (12.5, 1, 2, "mono")
+        );
+        assert_eq!(msg.data, &[9, 8]);
+        assert_eq!(
+            msg.data.as_ptr(),
+            bytes[bytes.len() - 2..].as_ptr(),
+            "no copy"
+        );
+        let short = image(&bytes[..bytes.len() - 1]).unwrap_err();
+        assert_eq!(
+            short.to_string(),
+            format!(
+                "sensor_msgs/Image field `data`: needs 2 bytes at offset {}, the message has {}",
+                bytes.len() - 2,
+                bytes.len() - 1
+            )
+        );
+    }
+}

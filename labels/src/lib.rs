@@ -1,0 +1,598 @@
+//! Self-supervised COT labels (paper §III-C, §III-D): SL (path + non-traversable), SL-SAM (SL
+//! extended over segmentation masks: SAM's or the built-in segmenter's, [`masks`]) and UN-SAM
+//! (SL-SAM with unknown as non-traversable), written as `labels/<set>/<id>.png` (COT x 1000,
+//! 0 unknown) with `stats.json`.
+
+pub mod ceiling;
+pub mod extend;
+pub mod masks;
+pub mod obstacles;
+pub mod occlusion;
+pub mod path_cot;
+pub mod preview;
+pub mod raster;
+pub mod ribbon;
+pub mod stats;
+#[cfg(test)]
+mod testing;
+
+use crate::masks::felzenszwalb::{segment_keyframe, FelzenszwalbParams};
+use crate::masks::sam::{mask_source, read_masks};
+use crate::masks::MaskSet;
+use cotnav_data::dataset::{files, Dataset};
+use cotnav_data::error::{DataError, Result};
+use cotnav_data::images::{encode_cot, Gray16Image};
+use cotnav_data::keyframe::Keyframe;
+use cotnav_data::pose::Pose;
+use extend::{extend_with_masks, unknown_as_non_traversable, KeyframeLabels, LabelKind};
+use obstacles::{project_obstacles, CloudIndex, ObstacleParams};
+use occlusion::{unoccluded, CloudOccluder};
+use path_cot::{path_cot, PathCot, PathCotParams};
+use raster::ZBuffer;
+use rayon::prelude::*;
+use ribbon::{path_ribbon, project_ribbon, DepthTolerance, RibbonQuad};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::str::FromStr;
+
+/// The label sets of the paper's ablation (Table II) that need no trained model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LabelSet {
+    /// Path and non-traversable labels only.
+    Sl,
+    /// SL extended over segmentation masks.
+    SlSam,
+    /// SL-SAM with every unknown pixel non-traversable.
+    UnSam,
+}
+
+impl LabelSet {
+    /// The folder name under `labels/`.
+    pub fn name(self) -> &'static str {
+        match self {
+            LabelSet::Sl => "sl",
+            LabelSet::SlSam => "sl-sam",
+            LabelSet::UnSam => "un-sam",
+        }
+    }
+}
+
+impl FromStr for LabelSet {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        match s {
+            "sl" => Ok(LabelSet::Sl),
+            "sl-sam" => Ok(LabelSet::SlSam),
+            "un-sam" => Ok(LabelSet::UnSam),
+            other => Err(format!(
+                "unknown label set `{other}`; expected sl, sl-sam or un-sam"
+            )),
+        }
+    }
+}
+
+/// Where the extension's masks come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MaskSource {
+    /// segment-anything output in `masks/`.
+    Sam,
+    /// The built-in Felzenszwalb-Huttenlocher segmenter.
+    Builtin,
+}
+
+impl FromStr for MaskSource {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        match s {
+            "sam" => Ok(MaskSource::Sam),
+            "builtin" => Ok(MaskSource::Builtin),
+            other => Err(format!(
+                "unknown mask source `{other}`; expected sam or builtin"
+            )),
+        }
+    }
+}
+
+/// Every parameter of label generation, with the authors' defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LabelParams {
+    /// Path COT windows and speed filter.
+    pub path: PathCotParams,
+    /// Length of one ribbon quad.
+    pub quad_length_m: f64,
+    /// Lift of the ribbon above the ground against z-fighting.
+    pub lift_m: f64,
+    /// Path drawn behind the keyframe's position.
+    pub path_behind_m: f64,
+    /// Path drawn ahead of the keyframe's position (default: the camera's max depth).
+    pub path_ahead_m: Option<f64>,
+    /// Draw every part of the trajectory in view, not only the stretch around the keyframe.
+    pub all_visible_path: bool,
+    /// Agreement needed between a rendered label and the depth image.
+    pub depth_tolerance: DepthTolerance,
+    /// Also drop ribbon pixels hidden behind a point of the cloud.
+    pub cloud_occlusion: bool,
+    /// The non-traversable box.
+    pub obstacles: ObstacleParams,
+    /// Share of a mask's pixels a class needs to extend over it.
+    pub min_mask_score: f64,
+    /// COT of non-traversable labels (the top of the paper's colour scale).
+    pub non_traversable_cot: f64,
+    /// Built-in segmenter.
+    pub felzenszwalb: FelzenszwalbParams,
+}
+
+impl Default for LabelParams {
+    fn default() -> Self {
+        LabelParams {
+            path: PathCotParams::default(),
+            quad_length_m: 0.1,
+            lift_m: 0.01,
+            path_behind_m: 1.0,
+            path_ahead_m: None,
+            all_visible_path: false,
+            depth_tolerance: DepthTolerance {
+                base_m: 0.05,
+                quadratic_per_m: 0.005,
+            },
+            cloud_occlusion: false,
+            obstacles: ObstacleParams::default(),
+            min_mask_score: 0.1,
+            non_traversable_cot: 2.0,
+            felzenszwalb: FelzenszwalbParams::default(),
+        }
+    }
+}
+
+/// A dataset prepared for labelling: path COT, the ribbon and the indexed cloud.
+#[derive(Debug)]
+pub struct Labeller<'a> {
+    /// The dataset.
+    pub dataset: &'a Dataset,
+    /// Parameters.
+    pub params: LabelParams,
+    /// Path COT along the trajectory.
+    pub path: PathCot,
+    quads: Vec<RibbonQuad>,
+    cloud: CloudIndex,
+    occluder: Option<CloudOccluder>,
+    base_t_camera: Pose,
+}
+
+impl<'a> Labeller<'a> {
+    /// Computes the path COT and the ribbon and indexes the cloud.
+    pub fn new(dataset: &'a Dataset, params: LabelParams) -> Result<Self> {
+        let path = path_cot(
+            &dataset.trajectory,
+            &dataset.power,
+            &dataset.spec.robot,
+            &params.path,
+            &dataset.root.join(files::POWER),
+        )?;
+        let quads = path_ribbon(
+            &dataset.trajectory,
+            &path,
+            &dataset.spec.robot,
+            params.quad_length_m,
+            params.lift_m,
+        );
+        let points = dataset.read_cloud()?;
+        let cloud = CloudIndex::new(&points, &params.obstacles);
+        let occluder = params.cloud_occlusion.then(|| CloudOccluder::new(&points));
+        Ok(Labeller {
+            dataset,
+            occluder,
+            base_t_camera: dataset.spec.camera.base_t_camera.pose(),
+            params,
+            path,
+            quads,
+            cloud,
+        })
+    }
+
+    /// The SL labels of a keyframe given its depth image; `buffer` is scratch space.
+    pub fn sl(
+        &self,
+        keyframe: &Keyframe,
+        depth: &Gray16Image,
+        buffer: &mut ZBuffer,
+    ) -> KeyframeLabels {
+        let camera = &self.dataset.spec.camera;
+        let p = &self.params;
+        let mut labels = KeyframeLabels::unknown(camera.width as usize, camera.height as usize);
+        let world_t_base = keyframe
+            .world_t_camera
+            .compose(&self.base_t_camera.inverse());
+        let points = self
+            .cloud
+            .obstacle_points(&world_t_base, camera.max_depth_m, &p.obstacles);
+        let nt = p.non_traversable_cot as f32;
+        for i in project_obstacles(
+            camera,
+            &keyframe.world_t_camera,
+            depth,
+            &points,
+            &p.obstacles,
+            p.depth_tolerance,
+        ) {
+            labels.kind[i] = LabelKind::Obstacle;
+            labels.cot[i] = nt;
+        }
+        let ahead = p.path_ahead_m.unwrap_or(camera.max_depth_m);
+        let quads: &[RibbonQuad] = if p.all_visible_path {
+            &self.quads
+        } else {
+            let s = self.path.arc_at(keyframe.timestamp);
+            let lo = self
+                .quads
+                .partition_point(|q| q.arc_m < s - p.path_behind_m);
+            let hi = self.quads.partition_point(|q| q.arc_m <= s + ahead);
+            &self.quads[lo..hi]
+        };
+        let max_cot = nt - 1.0 / cotnav_data::images::COT_SCALE as f32;
+        let mut ribbon = project_ribbon(
+            buffer,
+            camera,
+            &keyframe.world_t_camera,
+            depth,
+            quads.iter(),
+            p.depth_tolerance,
+            camera.max_depth_m,
+        );
+        if let Some(occluder) = &self.occluder {
+            let mut cloud_depth = vec![0.0; buffer.depth.len()];
+            occluder.depth_buffer(
+                camera,
+                &keyframe.world_t_camera,
+                p.obstacles.point_radius_m,
+                camera.max_depth_m,
+                &mut cloud_depth,
+            );
+            ribbon = unoccluded(ribbon, &buffer.depth, &cloud_depth, p.depth_tolerance);
+        }
+        for (i, cot) in ribbon {
+            labels.kind[i] = LabelKind::Path;
+            labels.cot[i] = cot.min(max_cot);
+        }
+        labels
+    }
+
+    /// The masks of a keyframe from `source`.
+    pub fn masks(
+        &self,
+        keyframe: &Keyframe,
+        source: MaskSource,
+        depth: &Gray16Image,
+    ) -> Result<MaskSet> {
+        let camera = &self.dataset.spec.camera;
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        match source {
+            MaskSource::Sam => {
+                let dir = self.dataset.root.join(files::MASKS);
+                let stem = keyframe.file_stem();
+                let path = mask_source(&dir, &stem).ok_or_else(|| {
+                    DataError::format(
+                        dir.join(format!("{stem}.json")),
+                        "file",
+                        "does not exist; expected segment-anything masks for every keyframe (or use the built-in segmenter)",
+                    )
+                })?;
+                read_masks(&path, w, h)
+            }
+            MaskSource::Builtin => {
+                let rgb = self.dataset.read_rgb(keyframe)?;
+                Ok(segment_keyframe(
+                    &rgb,
+                    depth,
+                    camera,
+                    &self.params.felzenszwalb,
+                ))
+            }
+        }
+    }
+
+    /// The labels of `set` for a keyframe.
+    pub fn label(
+        &self,
+        keyframe: &Keyframe,
+        set: LabelSet,
+        source: MaskSource,
+        buffer: &mut ZBuffer,
+    ) -> Result<KeyframeLabels> {
+        let depth = self.dataset.read_depth(keyframe)?;
+        let sl = self.sl(keyframe, &depth, buffer);
+        if set == LabelSet::Sl {
+            return Ok(sl);
+        }
+        let masks = self.masks(keyframe, source, &depth)?;
+        let nt = self.params.non_traversable_cot as f32;
+        let extended = extend_with_masks(&sl, &masks, self.params.min_mask_score, nt);
+        Ok(match set {
+            LabelSet::UnSam => unknown_as_non_traversable(&extended, nt),
+            _ => extended,
+        })
+    }
+
+    /// Labels every keyframe with `set`, writing `labels/<set>/<id>.png` (each atomically, so a
+    /// failure leaves labels of other keyframes intact), `stats.json`, and with `preview` the
+    /// overlays of `labels/<set>/preview/`. `tick` is called per keyframe.
+    pub fn write_set(
+        &self,
+        set: LabelSet,
+        source: MaskSource,
+        preview: bool,
+        tick: &(dyn Fn() + Sync),
+    ) -> Result<stats::LabelStats> {
+        let dir = self.dataset.root.join(files::LABELS).join(set.name());
+        let preview_dir = dir.join("preview");
+        let create = if preview { &preview_dir } else { &dir };
+        std::fs::create_dir_all(create).map_err(|e| DataError::io(create, e))?;
+        let camera = &self.dataset.spec.camera;
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        let has_gt = self.dataset.root.join(files::GT).is_dir();
+        let nt = self.params.non_traversable_cot;
+        let results: Vec<(stats::KeyframeStats, stats::GtAgreement)> = self
+            .dataset
+            .keyframes
+            .par_iter()
+            .map_init(
+                || ZBuffer::new(w, h),
+                |buffer, keyframe| {
+                    let labels = self.label(keyframe, set, source, buffer)?;
+                    let image = Gray16Image::from_raw(
+                        w as u32,
+                        h as u32,
+                        labels.cot.iter().map(|&c| encode_cot(c as f64)).collect(),
+                    )
+                    .expect("buffer of image size");
+                    let stem = keyframe.file_stem();
+                    cotnav_data::images::write_gray16(&dir.join(format!("{stem}.png")), &image)?;
+                    if preview {
+                        let rgb = self.dataset.read_rgb(keyframe)?;
+                        let overlay = preview::overlay(&rgb, &labels, nt);
+                        cotnav_data::images::write_rgb(
+                            &preview_dir.join(format!("{stem}.png")),
+                            &overlay,
+                        )?;
+                    }
+                    let mut agreement = stats::GtAgreement::default();
+                    if has_gt {
+                        agreement.add(&labels, self.dataset.read_gt(keyframe)?.as_raw(), nt);
+                    }
+                    tick();
+                    Ok((stats::KeyframeStats::of(keyframe.id, &labels), agreement))
+                },
+            )
+            .collect::<Result<_>>()?;
+        let (per_keyframe, agreements): (Vec<_>, Vec<_>) = results.into_iter().unzip();
+        let ground_truth = has_gt.then(|| {
+            agreements
+                .into_iter()
+                .fold(stats::GtAgreement::default(), stats::GtAgreement::merge)
+                .summary()
+        });
+        let stats = stats::LabelStats::new(
+            set,
+            (set != LabelSet::Sl).then_some(source),
+            per_keyframe,
+            self.path.coverage(),
+            ground_truth,
+            &self.params,
+        );
+        stats.write(&dir.join("stats.json"))?;
+        Ok(stats)
+    }
+
+    /// The folder of a label set.
+    pub fn set_dir(&self, set: LabelSet) -> PathBuf {
+        self.dataset.root.join(files::LABELS).join(set.name())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cotnav_data::images::{decode_cot, read_gray16, read_gray8, write_gray8};
+    use cotnav_synth::surface::NO_SURFACE;
+    use cotnav_synth::{Preset, SynthConfig, SynthPlan};
+
+    fn tiny(seed: u64, dir: &std::path::Path) -> Dataset {
+        let out = dir.join("ds");
+        SynthPlan::new(&SynthConfig::preset(Preset::Tiny, seed), None)
+            .unwrap()
+            .write(&out, false, &|| {})
+            .unwrap();
+        Dataset::open(&out).unwrap()
+    }
+
+    /// (path pixels' |label - gt| sorted, share of non-traversable labels on gt obstacles), over
+    /// pixels whose ground truth is known (in the depth range).
+    fn accuracy(dataset: &Dataset, set: LabelSet) -> (Vec<f64>, f64) {
+        let (mut errors, mut walls, mut walls_right) = (Vec::new(), 0usize, 0usize);
+        for k in &dataset.keyframes {
+            let labels = read_gray16(
+                &dataset
+                    .root
+                    .join("labels")
+                    .join(set.name())
+                    .join(format!("{}.png", k.file_stem())),
+                Some(dataset.image_size()),
+            )
+            .unwrap();
+            let gt = dataset.read_gt(k).unwrap();
+            for (l, g) in labels.as_raw().iter().zip(gt.as_raw()) {
+                match (decode_cot(*l), decode_cot(*g)) {
+                    (Some(l), Some(g)) if l < 2.0 => errors.push((l - g).abs()),
+                    (Some(_), Some(g)) => {
+                        walls += 1;
+                        walls_right += usize::from(g == 2.0);
+                    }
+                    _ => {}
+                }
+            }
+        }
+        errors.sort_by(f64::total_cmp);
+        (errors, walls_right as f64 / walls.max(1) as f64)
+    }
+
+    #[test]
+    fn sl_labels_agree_with_ground_truth_and_coverage_grows_with_each_set() {
+        let dir = tempfile::tempdir().unwrap();
+        let dataset = tiny(21, dir.path());
+        let labeller = Labeller::new(&dataset, LabelParams::default()).unwrap();
+        let sl = labeller
+            .write_set(LabelSet::Sl, MaskSource::Builtin, true, &|| {})
+            .unwrap();
+        let sl_sam = labeller
+            .write_set(LabelSet::SlSam, MaskSource::Builtin, false, &|| {})
+            .unwrap();
+        let un_sam = labeller
+            .write_set(LabelSet::UnSam, MaskSource::Builtin, false, &|| {})
+            .unwrap();
+        let (errors, walls_right) = accuracy(&dataset, LabelSet::Sl);
+        assert!(errors.len() > 2000, "{} path pixels", errors.len());
+        let median = errors[errors.len() / 2];
+        let within = errors.iter().filter(|e| **e <= 0.25).count() as f64 / errors.len() as f64;
+        assert!(median <= 0.10, "median |error| {median}");
+        assert!(within >= 0.90, "{:.1}% within 0.25", 100.0 * within);
+        assert!(
+            walls_right >= 0.95,
+            "{:.1}% of non-traversable labels on gt obstacles",
+            100.0 * walls_right
+        );
+        let reported = sl.ground_truth.as_ref().unwrap();
+        assert_eq!(
+            reported.path_pixels as usize,
+            errors.len(),
+            "stats.json counts the same pixels"
+        );
+        assert!((reported.path_median_abs_error.unwrap() - median).abs() < 1.5e-3);
+        assert!((reported.path_within_0_25_pct.unwrap() - 100.0 * within).abs() < 0.5);
+        assert!(
+            sl.labelled_pct > 1.0 && sl.labelled_pct < sl_sam.labelled_pct,
+            "{} vs {}",
+            sl.labelled_pct,
+            sl_sam.labelled_pct
+        );
+        assert!(sl_sam.labelled_pct < un_sam.labelled_pct);
+        assert_eq!(un_sam.labelled_pct, 100.0);
+        let stats: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(labeller.set_dir(LabelSet::Sl).join("stats.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(stats["keyframes"], 30);
+        assert_eq!(stats["per_keyframe"].as_array().unwrap().len(), 30);
+        assert_eq!(stats["params"]["path"]["window_ahead_m"], 0.5);
+        assert!(labeller
+            .set_dir(LabelSet::Sl)
+            .join("preview/000001.png")
+            .is_file());
+        for k in &dataset.keyframes {
+            let un = read_gray16(
+                &labeller
+                    .set_dir(LabelSet::UnSam)
+                    .join(format!("{}.png", k.file_stem())),
+                None,
+            )
+            .unwrap();
+            assert!(
+                un.as_raw().iter().all(|&v| v > 0),
+                "UN-SAM leaves nothing unknown"
+            );
+        }
+    }
+
+    /// Writes SAM-layout masks (PNG folder) with one mask per surface seen, from `gt/class/`.
+    fn oracle_masks(dataset: &Dataset) {
+        for k in &dataset.keyframes {
+            let class = read_gray8(
+                &dataset
+                    .root
+                    .join("gt/class")
+                    .join(format!("{}.png", k.file_stem())),
+                None,
+            )
+            .unwrap();
+            let folder = dataset.root.join("masks").join(k.file_stem());
+            std::fs::create_dir_all(&folder).unwrap();
+            let mut metadata = String::from("id,area\n");
+            let mut id = 0;
+            for surface in 0..=NO_SURFACE {
+                let mask = image::GrayImage::from_fn(class.width(), class.height(), |x, y| {
+                    image::Luma([if class.get_pixel(x, y).0[0] == surface {
+                        255
+                    } else {
+                        0
+                    }])
+                });
+                let area = mask.as_raw().iter().filter(|&&v| v != 0).count();
+                if area > 0 {
+                    write_gray8(&folder.join(format!("{id}.png")), &mask).unwrap();
+                    metadata += &format!("{id},{area}\n");
+                    id += 1;
+                }
+            }
+            std::fs::write(folder.join("metadata.csv"), metadata).unwrap();
+        }
+    }
+
+    #[test]
+    fn sam_masks_extend_labels_and_a_corrupt_one_fails_leaving_other_labels_intact() {
+        let dir = tempfile::tempdir().unwrap();
+        let dataset = tiny(22, dir.path());
+        oracle_masks(&dataset);
+        let labeller = Labeller::new(&dataset, LabelParams::default()).unwrap();
+        let stats = labeller
+            .write_set(LabelSet::SlSam, MaskSource::Sam, false, &|| {})
+            .unwrap();
+        let sl_pct = labeller
+            .write_set(LabelSet::Sl, MaskSource::Sam, false, &|| {})
+            .unwrap()
+            .labelled_pct;
+        assert!(
+            stats.labelled_pct > 2.0 * sl_pct,
+            "{} vs SL {sl_pct}",
+            stats.labelled_pct
+        );
+        let (_, walls_right) = accuracy(&dataset, LabelSet::SlSam);
+        assert!(walls_right > 0.95, "{walls_right}");
+        let set_dir = labeller.set_dir(LabelSet::SlSam);
+        let before: Vec<Vec<u8>> = dataset
+            .keyframes
+            .iter()
+            .map(|k| std::fs::read(set_dir.join(format!("{}.png", k.file_stem()))).unwrap())
+            .collect();
+        std::fs::write(
+            dataset.root.join("masks/000007/0.png"),
+            b"\x89PNG\r\n\x1a\nbroken",
+        )
+        .unwrap();
+        let err = labeller
+            .write_set(LabelSet::SlSam, MaskSource::Sam, false, &|| {})
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("masks/000007/0.png: image data"), "{err}");
+        for (k, bytes) in dataset.keyframes.iter().zip(&before) {
+            assert_eq!(
+                &std::fs::read(set_dir.join(format!("{}.png", k.file_stem()))).unwrap(),
+                bytes,
+                "labels of {} changed",
+                k.id
+            );
+        }
+        std::fs::remove_dir_all(dataset.root.join("masks/000007")).unwrap();
+        let err = labeller
+            .write_set(LabelSet::SlSam, MaskSource::Sam, false, &|| {})
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("masks/000007.json: file: does not exist"),
+            "{err}"
+        );
+    }
+}

@@ -1,0 +1,308 @@
+//! Path COT (paper §III-C, assumption 1): for each trajectory point, the energy drawn over a
+//! short window of the path centred on it divided by m g times the distance covered,
+//! COT = ∫ V I dt / (m g Δs), leaving out samples slower than `min_speed_mps` (COT diverges as
+//! v → 0) and dropping COT outside [`min_cot`, `max_cot`] as the authors' code does.
+//!
+//! The authors take the battery samples between a pose's neighbours i-1 and i+1 (RTAB-Map
+//! keyframe poses, a few tenths of a metre apart); with a trajectory at camera rate the same idea
+//! is a window of a given length centred on the point. The power at a point reflects the
+//! terrain under the robot there, so a long window smears COT across terrain borders.
+//!
+//! [`min_cot`]: PathCotParams::min_cot
+//! [`max_cot`]: PathCotParams::max_cot
+
+use cotnav_data::error::{DataError, Result};
+use cotnav_data::power::PowerSample;
+use cotnav_data::spec::Robot;
+use cotnav_data::trajectory::TrajectorySample;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Parameters of the path COT.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PathCotParams {
+    /// Samples slower than this are left out of both energy and distance (the authors' 0.4 km/h:
+    /// their `min_speed` is multiplied by `SPEED_KM_TO_MS`).
+    pub min_speed_mps: f64,
+    /// Window length ahead of the point along the path.
+    pub window_ahead_m: f64,
+    /// Window length behind the point.
+    pub window_behind_m: f64,
+    /// Path COT below this is dropped (no label), the authors' `min_cost_of_transport`.
+    pub min_cot: f64,
+    /// Path COT above this is dropped, the authors' `max_cost_of_transport`.
+    pub max_cot: f64,
+    /// Share of the window that valid samples must cover for a label.
+    pub min_window_coverage: f64,
+    /// Largest gap (s) allowed between the ends of the power log and of the trajectory.
+    pub max_power_gap_s: f64,
+}
+
+impl Default for PathCotParams {
+    fn default() -> Self {
+        PathCotParams {
+            min_speed_mps: 0.4 / 3.6,
+            window_ahead_m: 0.5,
+            window_behind_m: 0.5,
+            min_cot: 0.5,
+            max_cot: 2.0,
+            min_window_coverage: 0.5,
+            max_power_gap_s: 1.0,
+        }
+    }
+}
+
+/// The path's arc length and COT at every trajectory sample.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathCot {
+    /// Arc length of each trajectory sample from the start (m).
+    pub arc_m: Vec<f64>,
+    /// COT of each trajectory sample; `None` where the window has too few valid samples.
+    pub cot: Vec<Option<f64>>,
+    timestamps: Vec<f64>,
+}
+
+impl PathCot {
+    /// Arc length at time `t`, interpolated (clamped to the trajectory).
+    pub fn arc_at(&self, t: f64) -> f64 {
+        interpolate(&self.timestamps, &self.arc_m, t)
+    }
+
+    /// COT at arc length `s`: that of the nearest trajectory sample.
+    pub fn cot_at_arc(&self, s: f64) -> Option<f64> {
+        let i = self.arc_m.partition_point(|&a| a < s);
+        let i = match i {
+            0 => 0,
+            i if i >= self.arc_m.len() => self.arc_m.len() - 1,
+            i if s - self.arc_m[i - 1] < self.arc_m[i] - s => i - 1,
+            i => i,
+        };
+        self.cot.get(i).copied().flatten()
+    }
+
+    /// Share of trajectory samples with a COT.
+    pub fn coverage(&self) -> f64 {
+        self.cot.iter().filter(|c| c.is_some()).count() as f64 / self.cot.len().max(1) as f64
+    }
+}
+
+fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    let i = xs.partition_point(|&a| a <= x);
+    if i == 0 {
+        return ys[0];
+    }
+    if i >= xs.len() {
+        return ys[ys.len() - 1];
+    }
+    let f = (x - xs[i - 1]) / (xs[i] - xs[i - 1]);
+    ys[i - 1] + f * (ys[i] - ys[i - 1])
+}
+
+/// The path COT of a drive. `power_file` names the battery log in errors.
+pub fn path_cot(
+    trajectory: &[TrajectorySample],
+    power: &[PowerSample],
+    robot: &Robot,
+    params: &PathCotParams,
+    power_file: &Path,
+) -> Result<PathCot> {
+    let (Some(first), Some(last)) = (trajectory.first(), trajectory.last()) else {
+        return Err(DataError::format(
+            power_file,
+            "file",
+            "the trajectory is empty; expected a drive",
+        ));
+    };
+    let (p0, p1) = match (power.first(), power.last()) {
+        (Some(a), Some(b)) => (a.timestamp, b.timestamp),
+        _ => {
+            return Err(DataError::format(
+                power_file,
+                "file",
+                "no samples; expected a battery log covering the drive",
+            ))
+        }
+    };
+    if p0 > first.timestamp + params.max_power_gap_s || p1 < last.timestamp - params.max_power_gap_s
+    {
+        return Err(DataError::format(
+            power_file,
+            "timestamps",
+            format!(
+                "the log covers [{p0}, {p1}] s but the trajectory spans [{}, {}] s; expected the battery log to cover the drive (within {} s at each end)",
+                first.timestamp, last.timestamp, params.max_power_gap_s
+            ),
+        ));
+    }
+    let timestamps: Vec<f64> = trajectory.iter().map(|s| s.timestamp).collect();
+    let mut arc_m = Vec::with_capacity(trajectory.len());
+    let mut s = 0.0;
+    for (i, sample) in trajectory.iter().enumerate() {
+        if i > 0 {
+            s += (sample.world_t_base.translation() - trajectory[i - 1].world_t_base.translation())
+                .norm();
+        }
+        arc_m.push(s);
+    }
+    // Energy and distance of each valid power interval, keyed by the arc where it starts.
+    let mut starts = Vec::with_capacity(power.len());
+    let mut energy_cum = vec![0.0];
+    let mut distance_cum = vec![0.0];
+    for w in power.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        let dt = b.timestamp - a.timestamp;
+        let (sa, sb) = (
+            interpolate(&timestamps, &arc_m, a.timestamp),
+            interpolate(&timestamps, &arc_m, b.timestamp),
+        );
+        let inside = a.timestamp >= first.timestamp && b.timestamp <= last.timestamp;
+        let speed = a
+            .speed_mps
+            .unwrap_or(if dt > 0.0 { (sb - sa) / dt } else { 0.0 });
+        let valid = inside && dt > 0.0 && speed >= params.min_speed_mps && a.power_w().is_finite();
+        starts.push(sa);
+        let (e, d) = if valid {
+            (a.power_w() * dt, sb - sa)
+        } else {
+            (0.0, 0.0)
+        };
+        energy_cum.push(energy_cum.last().unwrap_or(&0.0) + e);
+        distance_cum.push(distance_cum.last().unwrap_or(&0.0) + d);
+    }
+    let weight = robot.weight_n();
+    let window = params.window_ahead_m + params.window_behind_m;
+    let cot = arc_m
+        .iter()
+        .map(|&s| {
+            let lo = starts.partition_point(|&a| a < s - params.window_behind_m);
+            let hi = starts.partition_point(|&a| a < s + params.window_ahead_m);
+            let energy = energy_cum[hi] - energy_cum[lo];
+            let distance = distance_cum[hi] - distance_cum[lo];
+            (distance > 0.0 && distance >= params.min_window_coverage * window)
+                .then(|| energy / (weight * distance))
+                .filter(|c| c.is_finite() && (params.min_cot..=params.max_cot).contains(c))
+        })
+        .collect();
+    Ok(PathCot {
+        arc_m,
+        cot,
+        timestamps,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing::{battery_log, robot, straight_drive};
+
+    /// The path COT of a test drive (the battery log named power.csv).
+    fn cot(
+        trajectory: &[TrajectorySample],
+        power: &[PowerSample],
+        params: &PathCotParams,
+    ) -> PathCot {
+        path_cot(trajectory, power, &robot(), params, Path::new("power.csv")).unwrap()
+    }
+
+    #[test]
+    fn constant_power_at_constant_speed_gives_p_over_m_g_v() {
+        let trajectory = straight_drive(20.0, 0.08, |_| 0.8);
+        let power = battery_log(20.0, |_| 30.0, None);
+        let path = cot(&trajectory, &power, &PathCotParams::default());
+        let expected = 30.0 / (3.0 * cotnav_data::GRAVITY_MPS2 * 0.8);
+        let middle = path.cot[300].unwrap();
+        assert!(
+            (middle - expected).abs() < 1e-3 * expected,
+            "{middle} vs {expected}"
+        );
+        assert!(path
+            .cot
+            .iter()
+            .flatten()
+            .all(|c| (c - expected).abs() < 0.02 * expected));
+        assert!((path.arc_m.last().unwrap() - 16.0).abs() < 0.05);
+        // With 2 m ahead and 1 m behind, the last point's window is the final metre behind it
+        // alone: under half of 3 m.
+        let long_ahead = PathCotParams {
+            window_ahead_m: 2.0,
+            window_behind_m: 1.0,
+            ..PathCotParams::default()
+        };
+        let cut = cot(&trajectory, &power, &long_ahead);
+        assert_eq!(*cut.cot.last().unwrap(), None);
+        assert!(cut.cot[300].is_some());
+    }
+
+    #[test]
+    fn a_centred_window_keeps_a_terrain_border_sharp_and_out_of_range_cot_is_dropped() {
+        // 0.8 m/s for 20 s; 18 W before t = 10 s (COT 0.76), 40 W after (COT 1.70): the border
+        // lies at 8 m of arc.
+        let trajectory = straight_drive(20.0, 0.08, |_| 0.8);
+        let power = battery_log(20.0, |t| if t < 10.0 { 18.0 } else { 40.0 }, None);
+        let path = cot(&trajectory, &power, &PathCotParams::default());
+        let cot_of = |w: f64| w / (3.0 * cotnav_data::GRAVITY_MPS2 * 0.8);
+        let border = 8.0;
+        for (s, c) in path.arc_m.iter().zip(&path.cot) {
+            let Some(c) = c else { continue };
+            if *s < border - 0.55 {
+                assert!((c - cot_of(18.0)).abs() < 0.01, "{c} at {s} m");
+            } else if *s > border + 0.55 {
+                assert!((c - cot_of(40.0)).abs() < 0.02, "{c} at {s} m");
+            }
+        }
+        // The authors' range [0.5, 2.0]: 10 W (COT 0.42) and 50 W (COT 2.12) give no label.
+        for watts in [10.0, 50.0] {
+            let power = battery_log(20.0, |_| watts, None);
+            let path = cot(&trajectory, &power, &PathCotParams::default());
+            assert!(path.cot.iter().all(Option::is_none), "{watts} W");
+        }
+    }
+
+    #[test]
+    fn slow_samples_are_left_out_and_windows_without_enough_give_no_label() {
+        // 10 s at 0.8 m/s, 10 s standing with 5 W of electronics, 10 s at 0.8 m/s.
+        let speed = |t: f64| if (10.0..20.0).contains(&t) { 0.0 } else { 0.8 };
+        let trajectory = straight_drive(30.0, 0.08, speed);
+        let power = battery_log(
+            30.0,
+            |t| if (10.0..20.0).contains(&t) { 5.0 } else { 24.0 },
+            None,
+        );
+        let path = cot(&trajectory, &power, &PathCotParams::default());
+        let moving = 24.0 / (3.0 * cotnav_data::GRAVITY_MPS2 * 0.8);
+        for c in path.cot.iter().flatten() {
+            assert!(c.is_finite() && *c > 0.0);
+            assert!(
+                (c - moving).abs() < 0.03 * moving,
+                "the standing energy leaked in: {c} vs {moving}"
+            );
+        }
+        let with_speed_column = battery_log(
+            30.0,
+            |t| if (10.0..20.0).contains(&t) { 5.0 } else { 24.0 },
+            Some(0.1),
+        );
+        let none = cot(&trajectory, &with_speed_column, &PathCotParams::default());
+        assert!(
+            none.cot.iter().all(Option::is_none),
+            "every logged speed is under 0.4 m/s"
+        );
+    }
+
+    #[test]
+    fn a_power_log_not_covering_the_trajectory_is_an_error_naming_it() {
+        let trajectory = straight_drive(20.0, 0.08, |_| 0.8);
+        let power = battery_log(12.0, |_| 30.0, None);
+        let err = path_cot(
+            &trajectory,
+            &power,
+            &robot(),
+            &PathCotParams::default(),
+            Path::new("ds/power.csv"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("ds/power.csv: timestamps: the log covers [0, 12] s but the trajectory spans [0, 20] s"), "{err}");
+    }
+}

@@ -1,0 +1,121 @@
+//! Training samples of a dataset: a keyframe's RGB, depth and the COT labels of one label set
+//! as [`Sample`] buffers for augmentation and batching.
+
+use crate::augment::Sample;
+use cotnav_data::dataset::{files, Dataset};
+use cotnav_data::error::{DataError, Result};
+use cotnav_data::images::{decode_cot, read_gray16};
+use cotnav_data::keyframe::Keyframe;
+use std::path::PathBuf;
+
+/// The folder of label set `set` of `dataset`, checked to exist and to hold a label for every
+/// keyframe.
+pub fn label_set_dir(dataset: &Dataset, set: &str) -> Result<PathBuf> {
+    let dir = dataset.root.join(files::LABELS).join(set);
+    if !dir.is_dir() {
+        return Err(DataError::format(
+            &dir,
+            "folder",
+            format!(
+                "does not exist; expected the `{set}` labels (run `cotnav label {} --set {set}`)",
+                dataset.root.display()
+            ),
+        ));
+    }
+    if let Some(k) = dataset
+        .keyframes
+        .iter()
+        .find(|k| !dir.join(format!("{}.png", k.file_stem())).is_file())
+    {
+        return Err(DataError::format(
+            dir.join(format!("{}.png", k.file_stem())),
+            "file",
+            format!("does not exist; expected a `{set}` label for keyframe {} (run `cotnav label` again)", k.id),
+        ));
+    }
+    Ok(dir)
+}
+
+/// The sample of `keyframe` without labels: RGB in [0, 1], depth in metres, labels all 0.
+pub fn load_rgbd(dataset: &Dataset, keyframe: &Keyframe) -> Result<Sample> {
+    let rgb = dataset.read_rgb(keyframe)?;
+    let depth = dataset.read_depth(keyframe)?;
+    let camera = &dataset.spec.camera;
+    Ok(Sample {
+        width: rgb.width() as usize,
+        height: rgb.height() as usize,
+        rgb: rgb.as_raw().iter().map(|&v| v as f32 / 255.0).collect(),
+        depth: depth
+            .as_raw()
+            .iter()
+            .map(|&v| camera.depth_m(v).unwrap_or(0.0) as f32)
+            .collect(),
+        label: vec![0.0; depth.as_raw().len()],
+    })
+}
+
+/// The sample of `keyframe`: RGB in [0, 1], depth in metres, labels from `labels_dir`.
+pub fn load_sample(
+    dataset: &Dataset,
+    keyframe: &Keyframe,
+    labels_dir: &std::path::Path,
+) -> Result<Sample> {
+    let mut sample = load_rgbd(dataset, keyframe)?;
+    let label = read_gray16(
+        &labels_dir.join(format!("{}.png", keyframe.file_stem())),
+        Some(dataset.image_size()),
+    )?;
+    sample.label = label
+        .as_raw()
+        .iter()
+        .map(|&v| decode_cot(v).unwrap_or(0.0) as f32)
+        .collect();
+    Ok(sample)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cotnav_labels::{LabelParams, LabelSet, Labeller, MaskSource};
+    use cotnav_synth::{Preset, SynthConfig, SynthPlan};
+
+    #[test]
+    fn samples_carry_the_dataset_values_and_a_missing_set_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut config = SynthConfig::preset(Preset::Tiny, 8);
+        config.set_keyframes(4);
+        let root = dir.path().join("ds");
+        SynthPlan::new(&config, None)
+            .unwrap()
+            .write(&root, false, &|| {})
+            .unwrap();
+        let dataset = Dataset::open(&root).unwrap();
+        let err = label_set_dir(&dataset, "sl").unwrap_err().to_string();
+        assert!(
+            err.contains(
+                "labels/sl: folder: does not exist; expected the `sl` labels (run `cotnav label"
+            ),
+            "{err}"
+        );
+        Labeller::new(&dataset, LabelParams::default())
+            .unwrap()
+            .write_set(LabelSet::Sl, MaskSource::Builtin, false, &|| {})
+            .unwrap();
+        let labels = label_set_dir(&dataset, "sl").unwrap();
+        let k = &dataset.keyframes[1];
+        let s = load_sample(&dataset, k, &labels).unwrap();
+        let rgb = dataset.read_rgb(k).unwrap();
+        let depth = dataset.read_depth(k).unwrap();
+        assert_eq!((s.width, s.height), (80, 60));
+        assert_eq!(s.rgb[5], rgb.as_raw()[5] as f32 / 255.0);
+        let i = depth.as_raw().iter().position(|&d| d != 0).unwrap();
+        assert!((s.depth[i] as f64 - depth.as_raw()[i] as f64 * 0.001).abs() < 1e-6);
+        assert!(s.label.iter().any(|&l| l > 0.0) && s.label.iter().all(|&l| l >= 0.0));
+        std::fs::remove_file(labels.join("000003.png")).unwrap();
+        let err = label_set_dir(&dataset, "sl").unwrap_err().to_string();
+        assert!(
+            err.contains("000003.png: file: does not exist; expected a `sl` label for keyframe 3"),
+            "{err}"
+        );
+    }
+}
