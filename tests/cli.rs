@@ -484,6 +484,22 @@ print("tensorboard ok", sorted(tags["scalars"]))
         "{} vs {expected}",
         text(&eval)
     );
+    // The gt figure splits into the pixels the labels cover and those they leave unknown: the
+    // whole is a pixel-weighted mean of the two parts, so it lies between them.
+    let figure = |key: &str| metrics[key].as_f64().unwrap();
+    let (all, labelled, unlabelled) = (
+        figure("test_mse_gt"),
+        figure("test_mse_gt_labelled"),
+        figure("test_mse_gt_unlabelled"),
+    );
+    assert!(
+        labelled.min(unlabelled) <= all
+            && all <= labelled.max(unlabelled)
+            && labelled != unlabelled,
+        "{all} {labelled} {unlabelled}"
+    );
+    let parts = format!("(on labelled pixels {labelled:.4}, on unlabelled {unlabelled:.4})");
+    assert!(text(&eval).contains(&parts), "{} vs {parts}", text(&eval));
     let bad = train_bin(&[
         "--config",
         config.to_str().unwrap(),

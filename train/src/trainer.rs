@@ -56,6 +56,14 @@ pub struct TrainSummary {
     pub test_mse_gt: Option<f64>,
     /// MSE against `gt/` of predicting the training labels' mean COT everywhere.
     pub baseline_mse_gt: Option<f64>,
+    /// Test-split MSE against `gt/` on the pixels the label set labels: how well the labels
+    /// were learnt.
+    #[serde(default)]
+    pub test_mse_gt_labelled: Option<f64>,
+    /// Test-split MSE against `gt/` on the pixels the label set leaves unknown: how well the
+    /// network extrapolates past its labels (no loss ever reaches them).
+    #[serde(default)]
+    pub test_mse_gt_unlabelled: Option<f64>,
     /// Test-split MAE against `gt/` per surface class, where the dataset has `gt/class/`.
     pub test_mae_per_terrain: Vec<TerrainRow>,
     /// Median ms of one forward pass at batch 1 on the run's backend.
@@ -542,6 +550,8 @@ pub fn train(
         test_mse_labels: pooled.labels.value(),
         test_mse_gt: pooled.gt.value(),
         baseline_mse_gt: pooled.baseline.value(),
+        test_mse_gt_labelled: pooled.gt_labelled.value(),
+        test_mse_gt_unlabelled: pooled.gt_unlabelled.value(),
         test_mae_per_terrain: pooled.terrain.rows(),
         inference_ms_per_frame: probe
             .map(|pick| inference_ms(&model, &sources, pick, config))
@@ -567,6 +577,10 @@ pub struct EvalSummary {
     pub mse_labels: Option<f64>,
     /// MSE against `gt/`, where it exists.
     pub mse_gt: Option<f64>,
+    /// MSE against `gt/` on the pixels the run's label set labels, and on those it leaves
+    /// unknown (where the dataset has that label set).
+    pub mse_gt_labelled: Option<f64>,
+    pub mse_gt_unlabelled: Option<f64>,
     /// MAE against `gt/` per surface class, where `gt/class/` exists.
     pub mae_per_terrain: Vec<TerrainRow>,
 }
@@ -652,6 +666,8 @@ pub fn evaluate_run(
         keyframes: tests.len(),
         mse_labels: found.labels.value().filter(|_| against_labels),
         mse_gt: found.gt.value(),
+        mse_gt_labelled: found.gt_labelled.value(),
+        mse_gt_unlabelled: found.gt_unlabelled.value(),
         mae_per_terrain: found.terrain.rows(),
     })
 }
@@ -729,6 +745,10 @@ struct Evaluation {
     labels: MaskedMse,
     /// MSE against `gt/` (pixels with gt != 0).
     gt: MaskedMse,
+    /// MSE against `gt/` on the pixels the label set labels, and on those it leaves unknown
+    /// (recordings with a label set only).
+    gt_labelled: MaskedMse,
+    gt_unlabelled: MaskedMse,
     /// MAE against `gt/` per surface class, where `gt/class/` exists.
     terrain: TerrainMae,
     /// MSE against `gt/` of the mean-COT baseline (filled by the caller).
@@ -740,6 +760,8 @@ impl Evaluation {
     fn merge(&mut self, other: &Evaluation) {
         self.labels.merge(&other.labels);
         self.gt.merge(&other.gt);
+        self.gt_labelled.merge(&other.gt_labelled);
+        self.gt_unlabelled.merge(&other.gt_unlabelled);
         self.terrain.merge(&other.terrain);
         self.baseline.merge(&other.baseline);
     }
@@ -807,10 +829,15 @@ fn evaluate_picks(
         if gts.len() != chunk.len() {
             continue;
         }
-        out.gt.add(
-            prediction.clone(),
-            Batch::from_samples(&gts, max_depth, &device).label,
-        );
+        let gt = Batch::from_samples(&gts, max_depth, &device).label;
+        if chunk.iter().all(|&(i, _)| sources[i].has_label_set) {
+            let known = batch.label.clone().not_equal_elem(0.0).float();
+            let labelled = gt.clone() * known.clone();
+            out.gt_labelled.add(prediction.clone(), labelled);
+            out.gt_unlabelled
+                .add(prediction.clone(), gt.clone() * (known.neg() + 1.0));
+        }
+        out.gt.add(prediction.clone(), gt);
         let predicted: Vec<f32> = prediction
             .into_data()
             .try_to_vec::<f32>()

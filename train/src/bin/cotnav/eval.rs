@@ -20,11 +20,13 @@ pub fn run(args: Args) -> Result<()> {
     let summary = evaluate_run(&args.run, args.dataset.as_deref(), &[])?;
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
     println!(
-        "{}: {} keyframes, MSE vs labels {}, vs gt {}",
+        "{}: {} keyframes, MSE vs labels {}, vs gt {} (on labelled pixels {}, on unlabelled {})",
         args.run.display(),
         summary.keyframes,
         show(summary.mse_labels),
-        show(summary.mse_gt)
+        show(summary.mse_gt),
+        show(summary.mse_gt_labelled),
+        show(summary.mse_gt_unlabelled)
     );
     print!(
         "{}",
