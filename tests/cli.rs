@@ -498,7 +498,10 @@ print("tensorboard ok", sorted(tags["scalars"]))
             && labelled != unlabelled,
         "{all} {labelled} {unlabelled}"
     );
-    let parts = format!("(on labelled pixels {labelled:.4}, on unlabelled {unlabelled:.4})");
+    let parts = format!(
+        "(on labelled pixels {labelled:.4}, on unlabelled {unlabelled:.4}; on pixels with depth {:.4})",
+        figure("test_mse_gt_with_depth")
+    );
     assert!(text(&eval).contains(&parts), "{} vs {parts}", text(&eval));
     let bad = train_bin(&[
         "--config",

@@ -167,6 +167,7 @@ pub fn write_report(
          | metric (test split) | value |\n|---|---:|\n\
          | MSE vs labels | {} |\n| MSE vs ground truth | {} |\n\
          | MSE vs ground truth on labelled pixels | {} |\n| MSE vs ground truth on unlabelled pixels | {} |\n\
+         | MSE vs ground truth on pixels with a depth return | {} |\n\
          | MSE vs ground truth of the training labels' mean COT | {} |\n| ratio to that baseline | {} |\n\
          | inference, ms/frame (batch 1, {} backend) | {} |\n\n{}\
          ![RGB, depth, label, ground truth, prediction](report.png)\n\n\
@@ -184,6 +185,7 @@ pub fn write_report(
         show(summary.test_mse_gt),
         show(summary.test_mse_gt_labelled),
         show(summary.test_mse_gt_unlabelled),
+        show(summary.test_mse_gt_with_depth),
         show(summary.baseline_mse_gt),
         ratio,
         config.backend,

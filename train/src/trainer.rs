@@ -64,6 +64,10 @@ pub struct TrainSummary {
     /// network extrapolates past its labels (no loss ever reaches them).
     #[serde(default)]
     pub test_mse_gt_unlabelled: Option<f64>,
+    /// Test-split MSE against `gt/` on the pixels with a depth return, the only ones a BEV map
+    /// can place (the far field beyond the camera's range has none).
+    #[serde(default)]
+    pub test_mse_gt_with_depth: Option<f64>,
     /// Test-split MAE against `gt/` per surface class, where the dataset has `gt/class/`.
     pub test_mae_per_terrain: Vec<TerrainRow>,
     /// Median ms of one forward pass at batch 1 on the run's backend.
@@ -552,6 +556,7 @@ pub fn train(
         baseline_mse_gt: pooled.baseline.value(),
         test_mse_gt_labelled: pooled.gt_labelled.value(),
         test_mse_gt_unlabelled: pooled.gt_unlabelled.value(),
+        test_mse_gt_with_depth: pooled.gt_with_depth.value(),
         test_mae_per_terrain: pooled.terrain.rows(),
         inference_ms_per_frame: probe
             .map(|pick| inference_ms(&model, &sources, pick, config))
@@ -581,6 +586,8 @@ pub struct EvalSummary {
     /// unknown (where the dataset has that label set).
     pub mse_gt_labelled: Option<f64>,
     pub mse_gt_unlabelled: Option<f64>,
+    /// MSE against `gt/` on the pixels with a depth return.
+    pub mse_gt_with_depth: Option<f64>,
     /// MAE against `gt/` per surface class, where `gt/class/` exists.
     pub mae_per_terrain: Vec<TerrainRow>,
 }
@@ -668,6 +675,7 @@ pub fn evaluate_run(
         mse_gt: found.gt.value(),
         mse_gt_labelled: found.gt_labelled.value(),
         mse_gt_unlabelled: found.gt_unlabelled.value(),
+        mse_gt_with_depth: found.gt_with_depth.value(),
         mae_per_terrain: found.terrain.rows(),
     })
 }
@@ -749,6 +757,8 @@ struct Evaluation {
     /// (recordings with a label set only).
     gt_labelled: MaskedMse,
     gt_unlabelled: MaskedMse,
+    /// MSE against `gt/` on the pixels with a depth return: those a map can place.
+    gt_with_depth: MaskedMse,
     /// MAE against `gt/` per surface class, where `gt/class/` exists.
     terrain: TerrainMae,
     /// MSE against `gt/` of the mean-COT baseline (filled by the caller).
@@ -762,6 +772,7 @@ impl Evaluation {
         self.gt.merge(&other.gt);
         self.gt_labelled.merge(&other.gt_labelled);
         self.gt_unlabelled.merge(&other.gt_unlabelled);
+        self.gt_with_depth.merge(&other.gt_with_depth);
         self.terrain.merge(&other.terrain);
         self.baseline.merge(&other.baseline);
     }
@@ -837,6 +848,9 @@ fn evaluate_picks(
             out.gt_unlabelled
                 .add(prediction.clone(), gt.clone() * (known.neg() + 1.0));
         }
+        let returns = batch.depth.clone().greater_elem(0.0).float();
+        out.gt_with_depth
+            .add(prediction.clone(), gt.clone() * returns);
         out.gt.add(prediction.clone(), gt);
         let predicted: Vec<f32> = prediction
             .into_data()

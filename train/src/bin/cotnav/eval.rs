@@ -20,13 +20,14 @@ pub fn run(args: Args) -> Result<()> {
     let summary = evaluate_run(&args.run, args.dataset.as_deref(), &[])?;
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
     println!(
-        "{}: {} keyframes, MSE vs labels {}, vs gt {} (on labelled pixels {}, on unlabelled {})",
+        "{}: {} keyframes, MSE vs labels {}, vs gt {} (on labelled pixels {}, on unlabelled {}; on pixels with depth {})",
         args.run.display(),
         summary.keyframes,
         show(summary.mse_labels),
         show(summary.mse_gt),
         show(summary.mse_gt_labelled),
-        show(summary.mse_gt_unlabelled)
+        show(summary.mse_gt_unlabelled),
+        show(summary.mse_gt_with_depth)
     );
     print!(
         "{}",
