@@ -5,7 +5,7 @@
 #   bash scripts/setup-libtorch.sh          # CPU: the slim install (no CUDA kernels, ~0.9 GB)
 #   bash scripts/setup-libtorch.sh --cuda   # a machine with an NVIDIA GPU: the full CUDA build
 #   source ~/.cache/cotnav-libtorch/env.sh
-#   cargo build --release --features tch
+#   cargo build --release -p cotnav-cli --features tch
 #
 # CPU recipe: the PyPI wheel of torch 2.9.0 without its dependencies, plus the two small NVIDIA
 # packages libtorch_cpu.so is linked against (CUDA runtime and CUPTI, loaded but unused on CPU).
