@@ -286,7 +286,9 @@ fn label_writes_each_set_with_stats_and_previews() {
     let bad = cotnav(&["label", d, "--set", "c-sam"]);
     assert!(!bad.status.success());
     assert!(
-        text(&bad).contains("unknown label set `c-sam`"),
+        text(&bad).contains(
+            "label set `c-sam` comes from a trained autoencoder: run `cotnav confidence`"
+        ),
         "{}",
         text(&bad)
     );
@@ -809,13 +811,15 @@ fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {
     assert_eq!(turned_count, masks["turned"].as_u64().unwrap());
     let model = cotnav(&["confidence", d, "--set", "error_model=\"gamma\""]);
     assert!(
-        text(&model).contains("error_model: `gamma`; expected normal or lognormal"),
+        text(&model)
+            .contains("error_model: unknown variant `gamma`, expected `normal` or `lognormal`"),
         "{}",
         text(&model)
     );
     let bogus = cotnav(&["confidence", d, "--set", "score=bogus"]);
     assert!(
-        text(&bogus).contains("score: `bogus`; expected latent or reconstruction"),
+        text(&bogus)
+            .contains("score: unknown variant `bogus`, expected `latent` or `reconstruction`"),
         "{}",
         text(&bogus)
     );
@@ -920,7 +924,7 @@ fn ablate_writes_a_table_ii_row_per_label_set() {
             "--checkpoint",
             weights.to_str().unwrap(),
             "--model",
-            "autoencoder",
+            "nested-autoencoder",
             "--height",
             "32",
             "--width",
@@ -929,7 +933,26 @@ fn ablate_writes_a_table_ii_row_per_label_set() {
         &dir.path().join("autoencoder.onnx"),
         &["rgbd"],
         &["reconstruction"],
-        "autoencoder tiny",
+        "nested-autoencoder tiny",
+    );
+    // `autoencoder`, the network's name in `cotnav export` before 0.2, still names it.
+    let old_name = dir.path().join("old-name.onnx");
+    let exported = cotnav(&[
+        "export",
+        "--model",
+        "autoencoder",
+        "--height",
+        "32",
+        "--width",
+        "64",
+        "--out",
+        old_name.to_str().unwrap(),
+    ]);
+    assert!(exported.status.success(), "{}", text(&exported));
+    assert!(
+        text(&exported).contains("nested-autoencoder tiny"),
+        "{}",
+        text(&exported)
     );
     // An unwritable output (its parent is a file) fails and leaves nothing; so does a bad size.
     let blocked = dir.path().join("ablation.toml/model.onnx");

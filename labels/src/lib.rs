@@ -4,6 +4,7 @@
 //! 0 unknown) with `stats.json`.
 
 pub mod ceiling;
+pub mod error;
 pub mod extend;
 pub mod masks;
 pub mod obstacles;
@@ -20,10 +21,11 @@ use crate::masks::felzenszwalb::{segment_keyframe, FelzenszwalbParams};
 use crate::masks::sam::{mask_source, read_masks};
 use crate::masks::MaskSet;
 use cotnav_data::dataset::{files, Dataset};
-use cotnav_data::error::{DataError, Result};
+use cotnav_data::error::DataError;
 use cotnav_data::images::{encode_cot, Gray16Image};
 use cotnav_data::keyframe::Keyframe;
 use cotnav_data::pose::Pose;
+pub use error::{LabelError, Result};
 use extend::{extend_with_masks, unknown_as_non_traversable, KeyframeLabels, LabelKind};
 use obstacles::{project_obstacles, CloudIndex, ObstacleParams};
 use occlusion::{unoccluded, CloudOccluder};
@@ -35,8 +37,9 @@ use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::str::FromStr;
 
-/// The label sets of the paper's ablation (Table II) that need no trained model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// The label sets of the paper's ablation (Table II). The spelling of [`LabelSet::name`] is the
+/// one of configs, the command line, reports and the `labels/<set>/` folders.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LabelSet {
     /// Path and non-traversable labels only.
@@ -45,16 +48,39 @@ pub enum LabelSet {
     SlSam,
     /// SL-SAM with every unknown pixel non-traversable.
     UnSam,
+    /// SL-SAM with the unlabelled masks the autoencoder is not confident about turned
+    /// non-traversable (paper §III-E); written by the confidence step, not by [`Labeller`].
+    CSam,
 }
 
 impl LabelSet {
-    /// The folder name under `labels/`.
+    /// Every label set, in the order of the paper's Table II.
+    pub const ALL: [LabelSet; 4] = [
+        LabelSet::Sl,
+        LabelSet::SlSam,
+        LabelSet::UnSam,
+        LabelSet::CSam,
+    ];
+
+    /// The name, also the folder under `labels/`.
     pub fn name(self) -> &'static str {
         match self {
             LabelSet::Sl => "sl",
             LabelSet::SlSam => "sl-sam",
             LabelSet::UnSam => "un-sam",
+            LabelSet::CSam => "c-sam",
         }
+    }
+
+    /// Whether the set needs a trained model (C-SAM's autoencoder) besides geometry and masks.
+    pub fn needs_model(self) -> bool {
+        self == LabelSet::CSam
+    }
+}
+
+impl std::fmt::Display for LabelSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -62,14 +88,10 @@ impl FromStr for LabelSet {
     type Err = String;
 
     fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
-        match s {
-            "sl" => Ok(LabelSet::Sl),
-            "sl-sam" => Ok(LabelSet::SlSam),
-            "un-sam" => Ok(LabelSet::UnSam),
-            other => Err(format!(
-                "unknown label set `{other}`; expected sl, sl-sam or un-sam"
-            )),
-        }
+        LabelSet::ALL
+            .into_iter()
+            .find(|set| set.name() == s)
+            .ok_or_else(|| format!("unknown label set `{s}`; expected sl, sl-sam, un-sam or c-sam"))
     }
 }
 
@@ -282,7 +304,7 @@ impl<'a> Labeller<'a> {
                         "does not exist; expected segment-anything masks for every keyframe (or use the built-in segmenter)",
                     )
                 })?;
-                read_masks(&path, w, h)
+                Ok(read_masks(&path, w, h)?)
             }
             MaskSource::Builtin => {
                 let rgb = self.dataset.read_rgb(keyframe)?;
@@ -304,6 +326,9 @@ impl<'a> Labeller<'a> {
         source: MaskSource,
         buffer: &mut ZBuffer,
     ) -> Result<KeyframeLabels> {
+        if set.needs_model() {
+            return Err(LabelError::NeedsModel { set });
+        }
         let depth = self.dataset.read_depth(keyframe)?;
         let sl = self.sl(keyframe, &depth, buffer);
         if set == LabelSet::Sl {
@@ -328,6 +353,9 @@ impl<'a> Labeller<'a> {
         preview: bool,
         tick: &(dyn Fn() + Sync),
     ) -> Result<stats::LabelStats> {
+        if set.needs_model() {
+            return Err(LabelError::NeedsModel { set });
+        }
         let dir = self.dataset.root.join(files::LABELS).join(set.name());
         let preview_dir = dir.join("preview");
         let create = if preview { &preview_dir } else { &dir };

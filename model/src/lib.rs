@@ -11,11 +11,13 @@ pub mod encoders;
 pub mod error;
 pub mod fusion;
 pub mod heads;
+pub mod kind;
 pub mod network;
 pub mod params;
 pub mod unet_resnet;
 pub mod weights;
 
 pub use error::ModelError;
+pub use kind::{ModelKind, ModelSize};
 pub use network::CotNetwork;
 pub use unet_resnet::{UNetResNet, UNetResNetConfig};

@@ -21,9 +21,9 @@ pub struct AblationConfig {
     /// Parent folder.
     pub output_dir: PathBuf,
     /// Label sets, in table order.
-    pub sets: Vec<String>,
+    pub sets: Vec<LabelSet>,
     /// Masks for SL-SAM and UN-SAM (and so C-SAM): sam or builtin.
-    pub masks: String,
+    pub masks: MaskSource,
     /// Models, one table column each.
     pub models: Vec<ModelConfig>,
     /// Training config of every run (its `data.label_set`, `model`, `name` and `output_dir` are
@@ -38,10 +38,8 @@ impl Default for AblationConfig {
         AblationConfig {
             name: "ablation".into(),
             output_dir: PathBuf::from("runs"),
-            sets: ["sl", "sl-sam", "un-sam", "c-sam"]
-                .map(String::from)
-                .to_vec(),
-            masks: "builtin".into(),
+            sets: LabelSet::ALL.to_vec(),
+            masks: MaskSource::Builtin,
             models: vec![ModelConfig::default()],
             train: TrainConfig::default(),
             confidence: ConfidenceConfig::default(),
@@ -56,14 +54,6 @@ impl AblationConfig {
             .with_context(|| format!("{}: cannot be read", path.display()))?;
         let config: AblationConfig = toml::from_str(&text)
             .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message().trim()))?;
-        for set in &config.sets {
-            if !["sl", "sl-sam", "un-sam", "c-sam"].contains(&set.as_str()) {
-                bail!(
-                    "{}: sets: `{set}`; expected sl, sl-sam, un-sam or c-sam",
-                    path.display()
-                );
-            }
-        }
         if config.models.is_empty() || config.sets.is_empty() {
             bail!(
                 "{}: expected at least one model and one label set",
@@ -86,7 +76,7 @@ impl AblationConfig {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AblationCell {
     /// Label set.
-    pub set: String,
+    pub set: LabelSet,
     /// Model column (`kind size`).
     pub model: String,
     /// Test MSE (against gt, or the C-SAM labels).
@@ -101,44 +91,46 @@ pub struct AblationSummary {
     /// What the MSE is against: `gt` or `c-sam labels`.
     pub metric: String,
     /// Labelled share of each set (mean over keyframes).
-    pub labelled_pct: Vec<(String, f64)>,
+    pub labelled_pct: Vec<(LabelSet, f64)>,
     /// Every cell.
     pub cells: Vec<AblationCell>,
 }
 
-fn labelled_pct(dataset: &cotnav_data::Dataset, set: &str) -> Result<f64> {
+/// The labelled share every label set's `stats.json` holds (C-SAM's is the confidence
+/// summary, the others [`cotnav_labels::stats::LabelStats`]).
+#[derive(Deserialize)]
+struct Labelled {
+    labelled_pct: f64,
+}
+
+fn labelled_pct(dataset: &cotnav_data::Dataset, set: LabelSet) -> Result<f64> {
     let path = label_set_dir(dataset, set)?.join("stats.json");
-    let stats: serde_json::Value = serde_json::from_slice(
-        &std::fs::read(&path).with_context(|| format!("{}: cannot be read", path.display()))?,
-    )?;
-    stats["labelled_pct"]
-        .as_f64()
-        .with_context(|| format!("{}: no labelled_pct", path.display()))
+    let bytes =
+        std::fs::read(&path).with_context(|| format!("{}: cannot be read", path.display()))?;
+    let stats: Labelled = serde_json::from_slice(&bytes)
+        .with_context(|| format!("{}: expected a label set's stats.json", path.display()))?;
+    Ok(stats.labelled_pct)
 }
 
 /// Runs the sweep; `on_run(set, model)` is called before each training.
-pub fn ablate(config: &AblationConfig, on_run: &dyn Fn(&str, &str)) -> Result<AblationSummary> {
+pub fn ablate(config: &AblationConfig, on_run: &dyn Fn(LabelSet, &str)) -> Result<AblationSummary> {
     let root = config.output_dir.join(&config.name);
     let mut base = config.train.clone();
-    base.data.label_set = "sl".into();
+    base.data.label_set = LabelSet::Sl;
     let dataset = run_dataset(&base)?;
-    let masks: MaskSource = config
-        .masks
-        .parse()
-        .map_err(|e: String| anyhow::anyhow!("masks: {e}"))?;
+    let masks = config.masks;
     let labeller = Labeller::new(&dataset, LabelParams::default())?;
     // C-SAM extends SL-SAM, so SL-SAM is made whenever C-SAM is asked for.
-    for set in ["sl", "sl-sam", "un-sam"] {
-        let wanted = config.sets.iter().any(|s| s == set)
-            || (set == "sl-sam" && config.sets.iter().any(|s| s == "c-sam"));
+    let c_sam = config.sets.contains(&LabelSet::CSam);
+    for set in [LabelSet::Sl, LabelSet::SlSam, LabelSet::UnSam] {
+        let wanted = config.sets.contains(&set) || (set == LabelSet::SlSam && c_sam);
         if wanted && label_set_dir(&dataset, set).is_err() {
-            let set: LabelSet = set.parse().map_err(|e: String| anyhow::anyhow!(e))?;
             labeller.write_set(set, masks, false, &|| {})?;
         }
     }
-    if config.sets.iter().any(|s| s == "c-sam") && label_set_dir(&dataset, "c-sam").is_err() {
+    if c_sam && label_set_dir(&dataset, LabelSet::CSam).is_err() {
         let mut confidence = config.confidence.clone();
-        confidence.masks = Some(config.masks.clone());
+        confidence.masks = Some(config.masks);
         crate::confidence::pipeline::run(&dataset.root, &confidence, &|_, _, _| {})?;
     }
     let has_gt = dataset
@@ -146,12 +138,12 @@ pub fn ablate(config: &AblationConfig, on_run: &dyn Fn(&str, &str)) -> Result<Ab
         .first()
         .is_some_and(|k| dataset.gt_path(k).is_file());
     let mut cells = Vec::new();
-    for set in &config.sets {
+    for &set in &config.sets {
         for model in &config.models {
             let column = format!("{} {}", model.kind, model.size);
             on_run(set, &column);
             let mut run = config.train.clone();
-            run.data.label_set = set.clone();
+            run.data.label_set = set;
             run.data.dataset = Some(dataset.root.clone());
             run.model = model.clone();
             run.output_dir = root.join("runs");
@@ -164,7 +156,7 @@ pub fn ablate(config: &AblationConfig, on_run: &dyn Fn(&str, &str)) -> Result<Ab
                 evaluate_run(&run_dir, None, &["data.label_set=c-sam".to_string()])?.mse_labels
             };
             cells.push(AblationCell {
-                set: set.clone(),
+                set,
                 model: column,
                 mse,
                 run: run_dir,
@@ -174,7 +166,7 @@ pub fn ablate(config: &AblationConfig, on_run: &dyn Fn(&str, &str)) -> Result<Ab
     let labelled = config
         .sets
         .iter()
-        .map(|s| Ok((s.clone(), labelled_pct(&dataset, s)?)))
+        .map(|&s| Ok((s, labelled_pct(&dataset, s)?)))
         .collect::<Result<Vec<_>>>()?;
     let summary = AblationSummary {
         metric: if has_gt { "gt" } else { "c-sam labels" }.into(),
@@ -195,7 +187,7 @@ pub fn tables(config: &AblationConfig, summary: &AblationSummary) -> (String, St
         .iter()
         .map(|m| format!("{} {}", m.kind, m.size))
         .collect();
-    let cell = |set: &str, column: &str| {
+    let cell = |set: LabelSet, column: &str| {
         summary
             .cells
             .iter()
@@ -227,11 +219,11 @@ pub fn tables(config: &AblationConfig, summary: &AblationSummary) -> (String, St
             .collect::<Vec<_>>()
             .join(",")
     );
-    for (set, pct) in &summary.labelled_pct {
+    for &(set, pct) in &summary.labelled_pct {
         let values: Vec<Option<f64>> = columns.iter().map(|c| cell(set, c)).collect();
         md += &format!(
             "| {} | {pct:.1} | {} |\n",
-            set.to_uppercase(),
+            set.name().to_uppercase(),
             values
                 .iter()
                 .map(|v| v.map_or("-".into(), |v| format!("{v:.4}")))

@@ -3,6 +3,8 @@
 
 use crate::augment::AugmentParams;
 use anyhow::{bail, Context, Result};
+use cotnav_labels::LabelSet;
+use cotnav_model::{ModelKind, ModelSize};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -25,7 +27,7 @@ pub struct DataConfig {
     /// Folder for generated worlds.
     pub cache_dir: PathBuf,
     /// Label set to train on: sl, sl-sam, un-sam or c-sam.
-    pub label_set: String,
+    pub label_set: LabelSet,
 }
 
 impl Default for DataConfig {
@@ -37,7 +39,7 @@ impl Default for DataConfig {
             synthetic_preset: "demo".into(),
             synthetic_seed: 1,
             cache_dir: PathBuf::from("runs/cache"),
-            label_set: "sl-sam".into(),
+            label_set: LabelSet::SlSam,
         }
     }
 }
@@ -47,33 +49,23 @@ impl Default for DataConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct ModelConfig {
     /// unet-resnet or asymformer.
-    pub kind: String,
+    pub kind: ModelKind,
     /// small (unet-resnet only: a quarter-width ResNet-18, 0.9 M parameters), tiny (CPU tests)
     /// or paper.
-    pub size: String,
+    pub size: ModelSize,
 }
 
 impl ModelConfig {
-    /// Refuses a kind or size cotnav does not build, naming the config key.
+    /// Refuses a kind or size cotnav does not train, naming the config key.
     pub fn check(&self) -> Result<()> {
-        if !["unet-resnet", "asymformer"].contains(&self.kind.as_str()) {
+        if !self.kind.predicts_cot() {
             bail!(
-                "model.kind: `{}`; expected unet-resnet or asymformer",
+                "model.kind: `{}` is C-SAM's autoencoder (trained by `cotnav confidence`); expected unet-resnet or asymformer",
                 self.kind
             );
         }
-        let sizes: &[&str] = if self.kind == "unet-resnet" {
-            &["small", "tiny", "paper"]
-        } else {
-            &["tiny", "paper"]
-        };
-        if !sizes.contains(&self.size.as_str()) {
-            bail!(
-                "model.size: `{}`; expected {} for {}",
-                self.size,
-                sizes.join(", "),
-                self.kind
-            );
+        if let Err(e) = self.kind.check_size(self.size) {
+            bail!("model.size: {e}");
         }
         Ok(())
     }
@@ -82,8 +74,8 @@ impl ModelConfig {
 impl Default for ModelConfig {
     fn default() -> Self {
         ModelConfig {
-            kind: "unet-resnet".into(),
-            size: "tiny".into(),
+            kind: ModelKind::UNetResNet,
+            size: ModelSize::Tiny,
         }
     }
 }
@@ -214,9 +206,17 @@ pub(crate) fn parse_with_overrides<T: serde::de::DeserializeOwned>(
             .with_context(|| format!("--set {o}: expected section.key=value"))?;
         set_key(&mut table, key.trim(), value.trim())?;
     }
-    table
-        .try_into()
-        .map_err(|e: toml::de::Error| anyhow::anyhow!("{origin}: {}", e.message().trim()))
+    // The path of the offending key (`model.kind`) goes into the message, whether it came from
+    // the file or from `--set`.
+    serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+        let path = e.path().to_string();
+        let message = e.inner().message().trim().to_string();
+        if path == "." {
+            anyhow::anyhow!("{origin}: {message}")
+        } else {
+            anyhow::anyhow!("{origin}: {path}: {message}")
+        }
+    })
 }
 
 /// Replaces `key` (dotted path) of `table` by `value` parsed as a TOML value, or as a string
@@ -266,12 +266,6 @@ impl TrainConfig {
             bail!("height/width: {e}");
         }
         self.model.check()?;
-        if !["sl", "sl-sam", "un-sam", "c-sam"].contains(&self.data.label_set.as_str()) {
-            bail!(
-                "data.label_set: `{}`; expected sl, sl-sam, un-sam or c-sam",
-                self.data.label_set
-            );
-        }
         if self.optim.batch_size == 0 || self.optim.lr.is_nan() || self.optim.lr <= 0.0 {
             bail!("optim: expected batch_size >= 1 and lr > 0");
         }
@@ -370,8 +364,8 @@ mod tests {
         ];
         let config = TrainConfig::parse(text, "test.toml", &overrides).unwrap();
         assert_eq!(config.optim.lr, 3e-4);
-        assert_eq!(config.data.label_set, "sl");
-        assert_eq!(config.model.kind, "asymformer");
+        assert_eq!(config.data.label_set, LabelSet::Sl);
+        assert_eq!(config.model.kind, ModelKind::AsymFormer);
     }
 
     #[test]
@@ -388,7 +382,12 @@ mod tests {
         );
         assert!(err("height = 120\n").contains("height/width: input of 120x160"));
         assert!(err("[model]\nkind = \"resnet\"\n")
-            .contains("model.kind: `resnet`; expected unet-resnet or asymformer"));
+            .contains("c.toml: model.kind: unknown variant `resnet`, expected one of `unet-resnet`, `asymformer`"));
+        assert!(err("[data]\nlabel_set = \"sam\"\n").contains(
+            "data.label_set: unknown variant `sam`, expected one of `sl`, `sl-sam`, `un-sam`, `c-sam`"
+        ));
+        assert!(err("[model]\nkind = \"nested-autoencoder\"\n")
+            .contains("model.kind: `nested-autoencoder` is C-SAM's autoencoder"));
         assert!(err("[data]\ndataset = \"/nonexistent/cotnav\"\n")
             .contains("data.dataset: /nonexistent/cotnav is not a dataset folder"));
         assert!(err("[data]\ntest_datasets = [\"/nonexistent/held\"]\n")
@@ -396,7 +395,9 @@ mod tests {
         assert!(err("[model]\nkind = \"asymformer\"\nsize = \"small\"\n")
             .contains("model.size: `small`; expected tiny, paper for asymformer"));
         assert!(err("backend = \"torch\"\n").contains("backend: `torch` is not built in"));
-        assert!(err("[augment]\nflip_p = \"often\"\n").contains("c.toml: invalid type"));
+        assert!(
+            err("[augment]\nflip_p = \"often\"\n").contains("c.toml: augment.flip_p: invalid type")
+        );
         let set = TrainConfig::parse("", "c.toml", &["optim.lr".to_string()])
             .unwrap_err()
             .to_string();

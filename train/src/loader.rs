@@ -176,11 +176,11 @@ mod tests {
         let mut config = TrainConfig::parse("", "test", &[]).unwrap();
         config.data.cache_dir = dir.to_path_buf();
         config.data.synthetic_preset = "tiny".into();
-        config.data.label_set = "sl".into();
+        config.data.label_set = cotnav_labels::LabelSet::Sl;
         config.height = 32;
         config.width = 64;
         let dataset = crate::trainer::run_dataset(&config).unwrap();
-        let labels = crate::samples::label_set_dir(&dataset, "sl").unwrap();
+        let labels = crate::samples::label_set_dir(&dataset, cotnav_labels::LabelSet::Sl).unwrap();
         let train = crate::split::split_keyframes(dataset.keyframes.len(), 1)
             .train
             .into_iter()

@@ -4,7 +4,7 @@ use crate::config::ModelConfig;
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
 use cotnav_model::asymformer::{AsymFormer, AsymFormerConfig};
-use cotnav_model::{CotNetwork, UNetResNet, UNetResNetConfig};
+use cotnav_model::{CotNetwork, ModelKind, ModelSize, UNetResNet, UNetResNetConfig};
 
 /// One of cotnav's COT networks.
 #[derive(Module, Debug)]
@@ -16,26 +16,19 @@ pub enum Network {
 }
 
 impl Network {
-    /// A freshly initialised network of `config` (the config is checked beforehand).
+    /// A freshly initialised network of `config` (checked beforehand: `ModelConfig::check`
+    /// refuses the autoencoder and sizes a kind does not have).
     pub fn new(config: &ModelConfig, device: &Device) -> Self {
-        let paper = config.size == "paper";
-        match config.kind.as_str() {
-            "asymformer" => Network::AsymFormer(
-                if paper {
-                    AsymFormerConfig::b0_t()
-                } else {
-                    AsymFormerConfig::tiny()
-                }
-                .init(device),
-            ),
-            _ => Network::UNet(
-                match config.size.as_str() {
-                    "paper" => UNetResNetConfig::paper(),
-                    "small" => UNetResNetConfig::small(),
-                    _ => UNetResNetConfig::tiny(),
-                }
-                .init(device),
-            ),
+        match (config.kind, config.size) {
+            (ModelKind::AsymFormer, ModelSize::Paper) => {
+                Network::AsymFormer(AsymFormerConfig::b0_t().init(device))
+            }
+            (ModelKind::AsymFormer, _) => {
+                Network::AsymFormer(AsymFormerConfig::tiny().init(device))
+            }
+            (_, ModelSize::Paper) => Network::UNet(UNetResNetConfig::paper().init(device)),
+            (_, ModelSize::Small) => Network::UNet(UNetResNetConfig::small().init(device)),
+            (_, ModelSize::Tiny) => Network::UNet(UNetResNetConfig::tiny().init(device)),
         }
     }
 }

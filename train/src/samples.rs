@@ -6,20 +6,24 @@ use cotnav_data::dataset::{files, Dataset};
 use cotnav_data::error::{DataError, Result};
 use cotnav_data::images::{decode_cot, read_gray16};
 use cotnav_data::keyframe::Keyframe;
+use cotnav_labels::LabelSet;
 use std::path::PathBuf;
 
 /// The folder of label set `set` of `dataset`, checked to exist and to hold a label for every
 /// keyframe.
-pub fn label_set_dir(dataset: &Dataset, set: &str) -> Result<PathBuf> {
-    let dir = dataset.root.join(files::LABELS).join(set);
+pub fn label_set_dir(dataset: &Dataset, set: LabelSet) -> Result<PathBuf> {
+    let dir = dataset.root.join(files::LABELS).join(set.name());
     if !dir.is_dir() {
+        let root = dataset.root.display();
+        let command = if set.needs_model() {
+            format!("cotnav confidence {root}")
+        } else {
+            format!("cotnav label {root} --set {set}")
+        };
         return Err(DataError::format(
             &dir,
             "folder",
-            format!(
-                "does not exist; expected the `{set}` labels (run `cotnav label {} --set {set}`)",
-                dataset.root.display()
-            ),
+            format!("does not exist; expected the `{set}` labels (run `{command}`)"),
         ));
     }
     if let Some(k) = dataset
@@ -90,7 +94,9 @@ mod tests {
             .write(&root, false, &|| {})
             .unwrap();
         let dataset = Dataset::open(&root).unwrap();
-        let err = label_set_dir(&dataset, "sl").unwrap_err().to_string();
+        let err = label_set_dir(&dataset, LabelSet::Sl)
+            .unwrap_err()
+            .to_string();
         assert!(
             err.contains(
                 "labels/sl: folder: does not exist; expected the `sl` labels (run `cotnav label"
@@ -101,7 +107,7 @@ mod tests {
             .unwrap()
             .write_set(LabelSet::Sl, MaskSource::Builtin, false, &|| {})
             .unwrap();
-        let labels = label_set_dir(&dataset, "sl").unwrap();
+        let labels = label_set_dir(&dataset, LabelSet::Sl).unwrap();
         let k = &dataset.keyframes[1];
         let s = load_sample(&dataset, k, &labels).unwrap();
         let rgb = dataset.read_rgb(k).unwrap();
@@ -112,7 +118,9 @@ mod tests {
         assert!((s.depth[i] as f64 - depth.as_raw()[i] as f64 * 0.001).abs() < 1e-6);
         assert!(s.label.iter().any(|&l| l > 0.0) && s.label.iter().all(|&l| l >= 0.0));
         std::fs::remove_file(labels.join("000003.png")).unwrap();
-        let err = label_set_dir(&dataset, "sl").unwrap_err().to_string();
+        let err = label_set_dir(&dataset, LabelSet::Sl)
+            .unwrap_err()
+            .to_string();
         assert!(
             err.contains("000003.png: file: does not exist; expected a `sl` label for keyframe 3"),
             "{err}"

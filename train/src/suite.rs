@@ -74,7 +74,7 @@ pub struct SuitePlan {
     /// Run seeds (split, shuffles, augmentations, initial weights) tried on every world.
     pub run_seeds: Vec<u64>,
     /// Label sets trained on.
-    pub label_sets: Vec<String>,
+    pub label_sets: Vec<LabelSet>,
     /// Settings of C-SAM (used when `label_sets` has c-sam, or with `c_sam`).
     pub confidence: ConfidenceConfig,
     /// Make C-SAM labels on every world even if no run trains on them (for their figures).
@@ -116,10 +116,10 @@ pub struct WorldLabels {
     /// SL's agreement with `gt/`.
     pub sl: Option<GtSummary>,
     /// Labelled share of each label set made, percent.
-    pub labelled_pct: Vec<(String, f64)>,
+    pub labelled_pct: Vec<(LabelSet, f64)>,
     /// Each label set's ratio by itself: the labels where known and their mean elsewhere, over
     /// the mean everywhere, against gt on every keyframe (`cotnav_labels::ceiling`).
-    pub labels_alone_ratio: Vec<(String, f64)>,
+    pub labels_alone_ratio: Vec<(LabelSet, f64)>,
     /// C-SAM: share of the turned pixels with gt that are gt obstacles, percent.
     pub c_sam_turned_on_gt_obstacles_pct: Option<f64>,
     /// C-SAM: masks turned non-traversable.
@@ -132,7 +132,7 @@ pub struct SuiteRun {
     /// World name.
     pub world: String,
     /// Label set trained on.
-    pub label_set: String,
+    pub label_set: LabelSet,
     /// Run seed.
     pub seed: u64,
     /// Steps trained.
@@ -204,9 +204,9 @@ fn world_labels(
     dataset: &Dataset,
     progress: &dyn SuiteProgress,
     name: &str,
-) -> Result<(WorldLabels, Vec<String>)> {
-    let wants = |set: &str| plan.label_sets.iter().any(|s| s == set);
-    let c_sam = plan.c_sam || wants("c-sam");
+) -> Result<(WorldLabels, Vec<LabelSet>)> {
+    let wants = |set: LabelSet| plan.label_sets.contains(&set);
+    let c_sam = plan.c_sam || wants(LabelSet::CSam);
     let params = LabelParams::default();
     let labels_dir = dataset.root.join(cotnav_data::dataset::files::LABELS);
     let mut written = Vec::new();
@@ -215,7 +215,7 @@ fn world_labels(
     let mut sl = None;
     let labeller = Labeller::new(dataset, params.clone())?;
     for set in [LabelSet::Sl, LabelSet::SlSam, LabelSet::UnSam] {
-        let needed = set == LabelSet::Sl || wants(set.name()) || (set == LabelSet::SlSam && c_sam);
+        let needed = set == LabelSet::Sl || wants(set) || (set == LabelSet::SlSam && c_sam);
         if !needed {
             continue;
         }
@@ -224,38 +224,38 @@ fn world_labels(
             Ok(stats) if stats.params == params => stats,
             _ => {
                 progress.world(name, &format!("labelling {}", set.name()));
-                written.push(set.name().to_string());
+                written.push(set);
                 labeller.write_set(set, MaskSource::Builtin, false, &|| {})?
             }
         };
         if set == LabelSet::Sl {
             sl = stats.ground_truth.clone();
         }
-        labelled_pct.push((set.name().to_string(), stats.labelled_pct));
+        labelled_pct.push((set, stats.labelled_pct));
         if let Some(r) = labels_alone_ratio(dataset, &labels_dir.join(set.name()))? {
-            alone.push((set.name().to_string(), r));
+            alone.push((set, r));
         }
     }
     let (mut turned_share, mut turned_masks) = (None, None);
     if c_sam {
-        let stats_path = labels_dir.join("c-sam").join("stats.json");
+        let stats_path = labels_dir.join(LabelSet::CSam.name()).join("stats.json");
         let read = || -> Option<ConfidenceSummary> {
             serde_json::from_slice(&std::fs::read(&stats_path).ok()?).ok()
         };
-        let fresh = !written.iter().any(|s| s == "sl-sam");
+        let fresh = !written.contains(&LabelSet::SlSam);
         let summary = match read() {
             Some(s) if fresh && s.config == plan.confidence => s,
             _ => {
                 progress.world(name, "training the autoencoder for c-sam");
-                written.push("c-sam".into());
+                written.push(LabelSet::CSam);
                 crate::confidence::pipeline::run(&dataset.root, &plan.confidence, &|_, _, _| {})?
             }
         };
         turned_share = summary.turned_on_gt_obstacles_pct;
         turned_masks = Some(summary.masks.turned);
-        labelled_pct.push(("c-sam".into(), summary.labelled_pct));
-        if let Some(r) = labels_alone_ratio(dataset, &labels_dir.join("c-sam"))? {
-            alone.push(("c-sam".into(), r));
+        labelled_pct.push((LabelSet::CSam, summary.labelled_pct));
+        if let Some(r) = labels_alone_ratio(dataset, &labels_dir.join(LabelSet::CSam.name()))? {
+            alone.push((LabelSet::CSam, r));
         }
     }
     Ok((
@@ -287,11 +287,6 @@ fn finished_run(dir: &Path, config: &TrainConfig) -> Option<TrainSummary> {
 pub fn run_suite(plan: &SuitePlan, progress: &dyn SuiteProgress) -> Result<SuiteSummary> {
     if plan.worlds.is_empty() || plan.run_seeds.is_empty() || plan.label_sets.is_empty() {
         bail!("the suite needs at least one world, one run seed and one label set");
-    }
-    for set in &plan.label_sets {
-        if !["sl", "sl-sam", "un-sam", "c-sam"].contains(&set.as_str()) {
-            bail!("label set `{set}`; expected sl, sl-sam, un-sam or c-sam");
-        }
     }
     if let Some(n) = plan.cross.filter(|&n| n == 0 || n >= plan.worlds.len()) {
         bail!(
@@ -339,9 +334,9 @@ pub fn run_suite(plan: &SuitePlan, progress: &dyn SuiteProgress) -> Result<Suite
             None => train(config, false, &|_, _, _| {}),
         }
     };
-    let run_config = |set: &str, seed: u64, name: String| {
+    let run_config = |set: LabelSet, seed: u64, name: String| {
         let mut config = plan.recipe.clone();
-        config.data.label_set = set.to_string();
+        config.data.label_set = set;
         config.seed = seed;
         config.output_dir = plan.out.join("runs");
         config.name = name;
@@ -349,11 +344,11 @@ pub fn run_suite(plan: &SuitePlan, progress: &dyn SuiteProgress) -> Result<Suite
     };
     for (w, world) in plan.worlds.iter().enumerate().take(per_world) {
         let name = world.name();
-        for set in &plan.label_sets {
+        for &set in &plan.label_sets {
             for &seed in &plan.run_seeds {
                 let mut config = run_config(set, seed, format!("{name}-{set}-run{seed}"));
                 config.data.dataset = Some(roots[w].clone());
-                let result = train_run(&config, relabelled[w].contains(set))?;
+                let result = train_run(&config, relabelled[w].contains(&set))?;
                 summary
                     .runs
                     .push(suite_run(&name, set, seed, &result, &result.per_dataset[0]));
@@ -362,12 +357,12 @@ pub fn run_suite(plan: &SuitePlan, progress: &dyn SuiteProgress) -> Result<Suite
         }
     }
     if let Some(n) = cross {
-        for set in &plan.label_sets {
+        for &set in &plan.label_sets {
             for &seed in &plan.run_seeds {
                 let mut config = run_config(set, seed, format!("cross{n}-{set}-run{seed}"));
                 config.data.datasets = roots[..n].to_vec();
                 config.data.test_datasets = roots[n..].to_vec();
-                let fresh = relabelled.iter().any(|r| r.contains(set));
+                let fresh = relabelled.iter().any(|r| r.contains(&set));
                 let result = train_run(&config, fresh)?;
                 for (world, figures) in plan.worlds[n..].iter().zip(&result.per_dataset[n..]) {
                     let run = suite_run(&world.name(), set, seed, &result, figures);
@@ -385,14 +380,14 @@ pub fn run_suite(plan: &SuitePlan, progress: &dyn SuiteProgress) -> Result<Suite
 /// world's test figures.
 fn suite_run(
     world: &str,
-    set: &str,
+    set: LabelSet,
     seed: u64,
     result: &TrainSummary,
     figures: &DatasetFigures,
 ) -> SuiteRun {
     SuiteRun {
         world: world.to_string(),
-        label_set: set.to_string(),
+        label_set: set,
         seed,
         steps: result.steps,
         train_seconds: result.train_seconds,
@@ -423,7 +418,11 @@ fn show(v: Option<f64>, digits: usize) -> String {
 }
 
 /// Per world of `worlds`, the ratios of its `runs` on label set `set`.
-fn world_ratios<'a>(runs: &[SuiteRun], worlds: &[&'a str], set: &str) -> Vec<(&'a str, Vec<f64>)> {
+fn world_ratios<'a>(
+    runs: &[SuiteRun],
+    worlds: &[&'a str],
+    set: LabelSet,
+) -> Vec<(&'a str, Vec<f64>)> {
     worlds
         .iter()
         .map(|&name| {
@@ -438,7 +437,7 @@ fn world_ratios<'a>(runs: &[SuiteRun], worlds: &[&'a str], set: &str) -> Vec<(&'
 }
 
 /// The world whose worst-run ratio is the median one (the lower middle) among `runs` on `set`.
-pub fn median_world<'a>(runs: &[SuiteRun], worlds: &[&'a str], set: &str) -> Option<&'a str> {
+pub fn median_world<'a>(runs: &[SuiteRun], worlds: &[&'a str], set: LabelSet) -> Option<&'a str> {
     let mut worst: Vec<(&str, f64)> = world_ratios(runs, worlds, set)
         .into_iter()
         .filter_map(|(w, r)| r.iter().copied().reduce(f64::max).map(|m| (w, m)))
@@ -449,7 +448,7 @@ pub fn median_world<'a>(runs: &[SuiteRun], worlds: &[&'a str], set: &str) -> Opt
 
 /// The markdown of `runs` on `set` over `worlds`: ratio per run seed, worst and mean per world,
 /// the median / mean / worst world, and the terrain errors (sun and shadow) of the median world.
-fn model_section(plan: &SuitePlan, runs: &[SuiteRun], worlds: &[&str], set: &str) -> String {
+fn model_section(plan: &SuitePlan, runs: &[SuiteRun], worlds: &[&str], set: LabelSet) -> String {
     let seeds: Vec<String> = plan.run_seeds.iter().map(|s| format!("run {s}")).collect();
     let mut md = format!(
         "| world | {} | worst | mean | test MSE vs gt (worst run) | baseline | training s (mean) |\n|---|{}---:|---:|---:|---:|---:|\n",
@@ -555,7 +554,11 @@ pub fn tables(plan: &SuitePlan, summary: &SuiteSummary) -> (String, String) {
             .map_or(format!("{} epochs", r.optim.epochs), |s| format!("{s} steps")),
         r.optim.lr,
         schedule_words(&r.optim),
-        plan.label_sets.join(", "),
+        plan.label_sets
+            .iter()
+            .map(|s| s.name())
+            .collect::<Vec<_>>()
+            .join(", "),
         r.data.synthetic_preset,
         plan.worlds
             .iter()
@@ -590,7 +593,7 @@ pub fn tables(plan: &SuitePlan, summary: &SuiteSummary) -> (String, String) {
     }
     md += "\n\"Labels alone\" is the ratio of a predictor that reproduces the labels exactly where they are known and predicts their mean COT elsewhere, over all of the world's keyframes: a network beats it only by predicting the unlabelled pixels better than the mean.\n";
     let names: Vec<&str> = summary.worlds.iter().map(|(n, _)| n.as_str()).collect();
-    for set in &plan.label_sets {
+    for &set in &plan.label_sets {
         if !summary.runs.is_empty() {
             md += &format!("\n## Trained on one world's {set} labels, tested on its test split: test MSE vs gt / baseline\n\n");
             md += &model_section(plan, &summary.runs, &names, set);
@@ -690,7 +693,7 @@ mod tests {
     fn the_median_world_is_chosen_by_each_worlds_worst_run() {
         let run = |world: &str, seed, mse| SuiteRun {
             world: world.into(),
-            label_set: "sl-sam".into(),
+            label_set: LabelSet::SlSam,
             seed,
             steps: 1,
             train_seconds: 1.0,
@@ -702,7 +705,7 @@ mod tests {
         let labels = WorldLabels {
             sl: None,
             labelled_pct: Vec::new(),
-            labels_alone_ratio: vec![("sl-sam".into(), 0.25)],
+            labels_alone_ratio: vec![(LabelSet::SlSam, 0.25)],
             c_sam_turned_on_gt_obstacles_pct: None,
             c_sam_turned_masks: None,
         };
@@ -723,14 +726,14 @@ mod tests {
             ],
         };
         assert_eq!(
-            median_world(&summary.runs, &["a", "b", "c"], "sl-sam"),
+            median_world(&summary.runs, &["a", "b", "c"], LabelSet::SlSam),
             Some("c")
         );
         let plan = SuitePlan {
             recipe: TrainConfig::default(),
             worlds: SuitePlan::worlds(3, 2, &[]),
             run_seeds: vec![1, 2],
-            label_sets: vec!["sl-sam".into()],
+            label_sets: vec![LabelSet::SlSam],
             confidence: ConfidenceConfig::default(),
             c_sam: false,
             per_world: true,

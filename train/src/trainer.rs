@@ -21,6 +21,7 @@ use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::Device;
 use cotnav_data::Dataset;
 use cotnav_kernels::FusedAdamW;
+use cotnav_labels::LabelSet;
 use cotnav_model::CotNetwork;
 use cotnav_synth::render::Sunlight;
 use cotnav_synth::surface::NO_SURFACE;
@@ -330,10 +331,14 @@ pub fn run_dataset(config: &TrainConfig) -> Result<Dataset> {
         cotnav_synth::SynthPlan::new(&synth, None)?.write(&root, true, &|| {})?;
     }
     let dataset = Dataset::open(&root)?;
-    if label_set_dir(&dataset, &config.data.label_set).is_err() {
-        let set: cotnav_labels::LabelSet = config.data.label_set.parse().map_err(|e: String| {
-            anyhow::anyhow!("data.label_set: {e} (c-sam comes from `cotnav confidence`)")
-        })?;
+    let set = config.data.label_set;
+    if label_set_dir(&dataset, set).is_err() {
+        if set.needs_model() {
+            bail!(
+                "data.label_set: `{set}` comes from `cotnav confidence {}` (a trained autoencoder); run it first",
+                root.display()
+            );
+        }
         let labeller =
             cotnav_labels::Labeller::new(&dataset, cotnav_labels::LabelParams::default())?;
         labeller.write_set(set, cotnav_labels::MaskSource::Builtin, false, &|| {})?;
@@ -343,7 +348,7 @@ pub fn run_dataset(config: &TrainConfig) -> Result<Dataset> {
 
 /// A recording held out whole: every keyframe is a test keyframe, evaluated against the run's
 /// label set or, without it, `gt/`.
-fn held_out_source(dataset: Dataset, label_set: &str) -> Result<RunSource> {
+fn held_out_source(dataset: Dataset, label_set: LabelSet) -> Result<RunSource> {
     let (labels, has_label_set) = match label_set_dir(&dataset, label_set) {
         Ok(labels) => (labels, true),
         Err(_) => {
@@ -387,7 +392,7 @@ pub fn run_sources(config: &TrainConfig) -> Result<Vec<RunSource>> {
     };
     let mut sources = Vec::new();
     for (i, dataset) in trained.into_iter().enumerate() {
-        let labels = label_set_dir(&dataset, &data.label_set)?;
+        let labels = label_set_dir(&dataset, data.label_set)?;
         let seed = match i {
             0 => config.seed,
             i => cotnav_synth::noise::hash(config.seed, i as i64, 0x5350),
@@ -401,7 +406,7 @@ pub fn run_sources(config: &TrainConfig) -> Result<Vec<RunSource>> {
         });
     }
     for root in &data.test_datasets {
-        sources.push(held_out_source(Dataset::open(root)?, &data.label_set)?);
+        sources.push(held_out_source(Dataset::open(root)?, data.label_set)?);
     }
     Ok(sources)
 }
@@ -659,7 +664,7 @@ pub fn evaluate_run(
     let sources = match dataset {
         Some(root) => vec![held_out_source(
             Dataset::open(root)?,
-            &config.data.label_set,
+            config.data.label_set,
         )?],
         None => run_sources(&config)?,
     };
@@ -941,8 +946,8 @@ mod tests {
         config.output_dir = dir.join("runs");
         config.data.cache_dir = dir.join("cache");
         config.data.synthetic_preset = "tiny".into();
-        config.data.label_set = "sl".into();
-        config.model.kind = "asymformer".into();
+        config.data.label_set = cotnav_labels::LabelSet::Sl;
+        config.model.kind = cotnav_model::ModelKind::AsymFormer;
         config.height = 32;
         config.width = 64;
         config.optim.batch_size = 2;

@@ -2,8 +2,30 @@
 //! and DESIGN.md §Labels).
 
 use anyhow::{bail, Context, Result};
+use cotnav_labels::MaskSource;
+use cotnav_model::{ModelKind, ModelSize};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// The error e of a mask that the confidence c(e) is computed from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MaskScore {
+    /// The paper's SE(S_i) = (μ_L1 − μ_L2)² of the two latent codes.
+    Latent,
+    /// The mean channel-summed squared reconstruction error over the mask.
+    Reconstruction,
+}
+
+/// How the errors of the traversable masks are modelled for c(e).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ErrorDistribution {
+    /// The paper's Gaussian on e.
+    Normal,
+    /// A Gaussian on ln e (squared errors are positive and right-skewed).
+    Lognormal,
+}
 
 /// Training and decision parameters of the confidence extension.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -12,9 +34,9 @@ pub struct ConfidenceConfig {
     /// Seed of the initial weights and the shuffles.
     pub seed: u64,
     /// Autoencoder size: tiny or paper (c1 = 64, c2 = 128).
-    pub size: String,
+    pub size: ModelSize,
     /// Masks: sam or builtin (default: the source SL-SAM was made with).
-    pub masks: Option<String>,
+    pub masks: Option<MaskSource>,
     /// Passes over the keyframes.
     pub epochs: usize,
     /// Stop after this many steps instead, when set.
@@ -27,11 +49,11 @@ pub struct ConfidenceConfig {
     pub weight_decay: f64,
     /// The error e of a mask: `reconstruction` (default), the mean channel-summed squared
     /// reconstruction error over the mask, or `latent`, the paper's SE(S_i) = (μ_L1 − μ_L2)².
-    pub score: String,
+    pub score: MaskScore,
     /// How the traversable masks' errors are modelled: `lognormal` (default: the paper's
     /// Gaussian on ln e, as squared errors are positive and right-skewed) or `normal` (the
     /// paper's c(e) on e).
-    pub error_model: String,
+    pub error_model: ErrorDistribution,
     /// Masks with confidence at or below this become non-traversable.
     pub confidence_threshold: f64,
     /// Masks smaller than this share of the image are ignored.
@@ -48,7 +70,7 @@ impl Default for ConfidenceConfig {
     fn default() -> Self {
         ConfidenceConfig {
             seed: 1,
-            size: "tiny".into(),
+            size: ModelSize::Tiny,
             masks: None,
             epochs: 5,
             steps: None,
@@ -58,8 +80,8 @@ impl Default for ConfidenceConfig {
             // Chosen on the suite of worlds (docs/design-changes.md): of the pixels turned
             // non-traversable with gt, 59.7 % are gt obstacles pooled over six worlds with
             // these, 28.4 % with the paper's latent SE and Gaussian.
-            score: "reconstruction".into(),
-            error_model: "lognormal".into(),
+            score: MaskScore::Reconstruction,
+            error_model: ErrorDistribution::Lognormal,
             confidence_threshold: 0.1,
             min_mask_share: 0.01,
             min_traversable_share: 0.01,
@@ -80,20 +102,8 @@ impl ConfidenceConfig {
         let origin = path.map_or("the defaults".to_string(), |p| p.display().to_string());
         let config: ConfidenceConfig =
             crate::config::parse_with_overrides(&text, &origin, overrides)?;
-        if !["tiny", "paper"].contains(&config.size.as_str()) {
-            bail!("size: `{}`; expected tiny or paper", config.size);
-        }
-        if !["latent", "reconstruction"].contains(&config.score.as_str()) {
-            bail!(
-                "score: `{}`; expected latent or reconstruction",
-                config.score
-            );
-        }
-        if !["normal", "lognormal"].contains(&config.error_model.as_str()) {
-            bail!(
-                "error_model: `{}`; expected normal or lognormal",
-                config.error_model
-            );
+        if let Err(e) = ModelKind::NestedAutoencoder.check_size(config.size) {
+            bail!("size: {e}");
         }
         if config.batch_size == 0 || config.lr <= 0.0 || config.lr.is_nan() {
             bail!("expected batch_size >= 1 and lr > 0");

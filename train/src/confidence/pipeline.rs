@@ -12,7 +12,7 @@
 use crate::augment::Sample;
 use crate::batch::Batch;
 use crate::confidence::aux_loss::{aux_loss, main_loss, mask_errors, mask_means};
-use crate::confidence::config::ConfidenceConfig;
+use crate::confidence::config::{ConfidenceConfig, ErrorDistribution, MaskScore};
 use crate::confidence::mask_weights::{dense_weights, mask_cells};
 use crate::confidence::score::{mask_kind, ErrorModel, MaskKind};
 use crate::samples::{label_set_dir, load_sample};
@@ -30,9 +30,10 @@ use cotnav_labels::extend::{KeyframeLabels, LabelKind};
 use cotnav_labels::masks::felzenszwalb::segment_keyframe;
 use cotnav_labels::masks::sam::{mask_source, read_masks};
 use cotnav_labels::masks::Mask;
-use cotnav_labels::stats::{GtAgreement, GtSummary, KeyframeStats};
-use cotnav_labels::LabelParams;
+use cotnav_labels::stats::{GtAgreement, GtSummary, KeyframeStats, LabelStats};
+use cotnav_labels::{LabelParams, LabelSet, MaskSource};
 use cotnav_model::autoencoder::{NestedAutoencoder, NestedAutoencoderConfig};
+use cotnav_model::ModelSize;
 use cotnav_synth::noise::hash;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -139,25 +140,10 @@ struct Inputs {
 impl Inputs {
     fn open(root: &Path, config: &ConfidenceConfig) -> Result<Self> {
         let dataset = Dataset::open(root)?;
-        let sl_sam = label_set_dir(&dataset, "sl-sam")?;
-        let stats_path = sl_sam.join("stats.json");
-        let stats: serde_json::Value = serde_json::from_slice(
-            &std::fs::read(&stats_path)
-                .with_context(|| format!("{}: cannot be read", stats_path.display()))?,
-        )
-        .with_context(|| format!("{}: not JSON", stats_path.display()))?;
-        let params: LabelParams = serde_json::from_value(stats["params"].clone())
-            .with_context(|| format!("{}: field `params`", stats_path.display()))?;
-        let source = config
-            .masks
-            .clone()
-            .or_else(|| stats["masks"].as_str().map(String::from))
-            .unwrap_or_else(|| "builtin".into());
-        let sam = match source.as_str() {
-            "sam" => true,
-            "builtin" => false,
-            other => bail!("masks: `{other}`; expected sam or builtin"),
-        };
+        let sl_sam = label_set_dir(&dataset, LabelSet::SlSam)?;
+        let stats = LabelStats::read(&sl_sam.join("stats.json"))?;
+        let params = stats.params;
+        let sam = config.masks.or(stats.masks).unwrap_or(MaskSource::Builtin) == MaskSource::Sam;
         let (w, h) = dataset.image_size();
         let up = |v: u32| (v as usize).div_ceil(32) * 32;
         Ok(Inputs {
@@ -318,7 +304,7 @@ pub fn run(
     let train_device = device.clone().autodiff();
     let (ph, pw) = inputs.padded;
     let mut model = seeded(&train_device, config.seed, || {
-        let model = if config.size == "paper" {
+        let model = if config.size == ModelSize::Paper {
             NestedAutoencoderConfig::paper()
         } else {
             NestedAutoencoderConfig::tiny()
@@ -435,7 +421,7 @@ fn score_and_write(
         let cells: Vec<_> = with_depth.iter().map(|m| inputs.cells(m)).collect();
         let (rgbd, _, weights) = inputs.batch(&samples, &cells, device);
         let out = model.forward(rgbd.clone());
-        let errors = if config.score == "reconstruction" {
+        let errors = if config.score == MaskScore::Reconstruction {
             let full: Vec<_> = with_depth.iter().map(|m| inputs.cells_at(m, 1)).collect();
             let squared = (out.reconstruction - rgbd).powi_scalar(2);
             mask_means(squared, inputs.weights(&full, 1, device))
@@ -495,8 +481,11 @@ fn score_and_write(
         of_kind(MaskKind::Traversable, Some(calibration)),
         of_kind(MaskKind::Unlabelled, None),
     );
-    let model_fit = ErrorModel::fit(&labelled_errors, config.error_model == "lognormal")
-        .with_context(|| format!("{}: nothing written", inputs.dataset.root.display()))?;
+    let model_fit = ErrorModel::fit(
+        &labelled_errors,
+        config.error_model == ErrorDistribution::Lognormal,
+    )
+    .with_context(|| format!("{}: nothing written", inputs.dataset.root.display()))?;
     let boundary = model_fit.boundary(config.confidence_threshold);
     let target = inputs.dataset.root.join(files::LABELS).join("c-sam");
     let staged = cotnav_data::atomic::StagedDir::create(&target, true)?;

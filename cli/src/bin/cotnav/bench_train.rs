@@ -58,8 +58,8 @@ struct StepTimes {
 fn time_steps(options: &Options, kind: &str, size: &str, backend: &str) -> Result<StepTimes> {
     let device = cotnav_train::backend::device(backend, "cpu")?.autodiff();
     let config = ModelConfig {
-        kind: kind.into(),
-        size: size.into(),
+        kind: kind.parse().map_err(anyhow::Error::msg)?,
+        size: size.parse().map_err(anyhow::Error::msg)?,
     };
     let shape = |c: usize| [options.batch, c, options.height, options.width];
     let (model, batch) = seeded(&device, 1, || {

@@ -8,7 +8,7 @@ use cotnav_data::Dataset;
 use cotnav_export::verify::{max_abs_diff, Feed};
 use cotnav_export::{export, tensorrt, ExportSpec};
 use cotnav_model::autoencoder::{NestedAutoencoder, NestedAutoencoderConfig};
-use cotnav_model::CotNetwork;
+use cotnav_model::{CotNetwork, ModelKind, ModelSize};
 use cotnav_train::batch::{Batch, IMAGENET_MEAN, IMAGENET_STD};
 use cotnav_train::config::ModelConfig;
 use cotnav_train::network::Network;
@@ -29,12 +29,13 @@ pub struct Args {
     /// A burnpack checkpoint (`*.model.bpk`) of the network named by --model.
     #[arg(long, requires = "model")]
     checkpoint: Option<PathBuf>,
-    /// unet-resnet, asymformer or autoencoder; alone, exports freshly initialised weights.
+    /// unet-resnet, asymformer or nested-autoencoder (`autoencoder`, its name before 0.2, is
+    /// still accepted); alone, exports freshly initialised weights.
     #[arg(long)]
-    model: Option<String>,
+    model: Option<ModelKind>,
     /// small (unet-resnet), tiny or paper (with --model).
     #[arg(long, default_value = "tiny")]
-    size: String,
+    size: ModelSize,
     /// Input height (a multiple of 32).
     #[arg(long, default_value_t = 480)]
     height: usize,
@@ -74,25 +75,13 @@ struct RunData {
     labels: PathBuf,
 }
 
-fn kind_config(kind: &str, size: &str) -> Result<ModelConfig> {
-    if !["unet-resnet", "asymformer"].contains(&kind) {
-        bail!("--model `{kind}`; expected unet-resnet, asymformer or autoencoder");
+fn fresh(kind: ModelKind, size: ModelSize, seed: u64, device: &Device) -> Result<Source> {
+    if let Err(e) = kind.check_size(size) {
+        bail!("--size {e}");
     }
-    let config = ModelConfig {
-        kind: kind.into(),
-        size: size.into(),
-    };
-    config.check()?;
-    Ok(config)
-}
-
-fn fresh(kind: &str, size: &str, seed: u64, device: &Device) -> Result<Source> {
-    Ok(if kind == "autoencoder" {
-        if !["tiny", "paper"].contains(&size) {
-            bail!("--size `{size}`; expected tiny or paper");
-        }
+    Ok(if kind == ModelKind::NestedAutoencoder {
         Source::Autoencoder(Box::new(seeded(device, seed, || {
-            if size == "paper" {
+            if size == ModelSize::Paper {
                 NestedAutoencoderConfig::paper()
             } else {
                 NestedAutoencoderConfig::tiny()
@@ -100,7 +89,7 @@ fn fresh(kind: &str, size: &str, seed: u64, device: &Device) -> Result<Source> {
             .init(device)
         })))
     } else {
-        let config = kind_config(kind, size)?;
+        let config = ModelConfig { kind, size };
         Source::Network(Box::new(seeded(device, seed, || {
             Network::new(&config, device)
         })))
@@ -114,7 +103,7 @@ fn source(args: &Args, device: &Device) -> Result<(Source, String, String, Optio
         let model = trained.model.to_device(device);
         let root = dataset_root(&trained.config);
         let data = Dataset::open(&root).ok().and_then(|dataset| {
-            cotnav_train::samples::label_set_dir(&dataset, &trained.config.data.label_set)
+            cotnav_train::samples::label_set_dir(&dataset, trained.config.data.label_set)
                 .ok()
                 .map(|labels| RunData { dataset, labels })
         });
@@ -125,10 +114,10 @@ fn source(args: &Args, device: &Device) -> Result<(Source, String, String, Optio
         let weights = format!("{} {} step {}", run.display(), trained.tag, trained.step);
         return Ok((Source::Network(Box::new(model)), kind, weights, data));
     }
-    let Some(kind) = &args.model else {
+    let Some(kind) = args.model else {
         bail!("give --run DIR, or --model KIND (with --checkpoint FILE for trained weights)");
     };
-    let model = fresh(kind, &args.size, args.seed, device)?;
+    let model = fresh(kind, args.size, args.seed, device)?;
     let name = format!("{kind} {}", args.size);
     Ok(match &args.checkpoint {
         Some(path) => {

@@ -4,6 +4,7 @@
 use anyhow::{bail, Context, Result};
 use burn::tensor::Tensor;
 use cotnav_data::Dataset;
+use cotnav_labels::LabelSet;
 use cotnav_map::build::{build_map, map_from_pngs, Frame};
 use cotnav_map::local_bev::ceiling_m;
 use cotnav_map::map_files::write;
@@ -24,7 +25,7 @@ pub struct Args {
     run: Option<PathBuf>,
     /// COT from this label set (labels/<SET>/).
     #[arg(long, conflicts_with = "gt")]
-    labels: Option<String>,
+    labels: Option<LabelSet>,
     /// COT from the synthetic world's ground truth (gt/).
     #[arg(long)]
     gt: bool,
@@ -95,7 +96,7 @@ pub fn run(args: Args) -> Result<()> {
         )?;
         (map, format!("run {}", run.display()), 2.0)
     } else {
-        let dir = match (&args.labels, args.gt) {
+        let dir = match (args.labels, args.gt) {
             (Some(set), _) => cotnav_train::samples::label_set_dir(&dataset, set)?,
             (None, true) => dataset.root.join(cotnav_data::dataset::files::GT),
             (None, false) => bail!("give one of --run DIR, --labels SET or --gt"),

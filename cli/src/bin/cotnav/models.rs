@@ -6,48 +6,48 @@ use cotnav_model::asymformer::AsymFormerConfig;
 use cotnav_model::autoencoder::NestedAutoencoderConfig;
 use cotnav_model::encoders::resnet::ResNetDepth;
 use cotnav_model::params::learnable_parameters;
-use cotnav_model::UNetResNetConfig;
+use cotnav_model::{ModelKind, UNetResNetConfig};
 
 /// Every model and config: (name, config, learnable parameters).
-pub fn catalogue(device: &Device) -> Vec<(&'static str, &'static str, usize)> {
+pub fn catalogue(device: &Device) -> Vec<(ModelKind, &'static str, usize)> {
     vec![
         (
-            "unet-resnet",
+            ModelKind::UNetResNet,
             "small (ResNet-18, quarter width)",
             learnable_parameters(&UNetResNetConfig::small().init(device)),
         ),
         (
-            "unet-resnet",
+            ModelKind::UNetResNet,
             "tiny (ResNet-18)",
             learnable_parameters(&UNetResNetConfig::tiny().init(device)),
         ),
         (
-            "unet-resnet",
+            ModelKind::UNetResNet,
             "ResNet-34",
             learnable_parameters(&UNetResNetConfig::new(ResNetDepth::R34).init(device)),
         ),
         (
-            "unet-resnet",
+            ModelKind::UNetResNet,
             "paper (ResNet-50)",
             learnable_parameters(&UNetResNetConfig::paper().init(device)),
         ),
         (
-            "asymformer",
+            ModelKind::AsymFormer,
             "tiny",
             learnable_parameters(&AsymFormerConfig::tiny().init(device)),
         ),
         (
-            "asymformer",
+            ModelKind::AsymFormer,
             "paper (B0_T)",
             learnable_parameters(&AsymFormerConfig::b0_t().init(device)),
         ),
         (
-            "nested-autoencoder",
+            ModelKind::NestedAutoencoder,
             "tiny",
             learnable_parameters(&NestedAutoencoderConfig::tiny().init(device)),
         ),
         (
-            "nested-autoencoder",
+            ModelKind::NestedAutoencoder,
             "paper",
             learnable_parameters(&NestedAutoencoderConfig::paper().init(device)),
         ),

@@ -2,6 +2,7 @@
 //! mean, median and worst world (`suite.md`, `suite.csv`).
 
 use anyhow::Result;
+use cotnav_labels::LabelSet;
 use cotnav_train::confidence::config::ConfidenceConfig;
 use cotnav_train::config::TrainConfig;
 use cotnav_train::suite::{run_suite, tables, SuitePlan, SuiteProgress};
@@ -28,7 +29,7 @@ pub struct Args {
     run_seeds: Vec<u64>,
     /// Label sets trained on, comma-separated (default: the recipe's).
     #[arg(long, value_delimiter = ',')]
-    label_sets: Vec<String>,
+    label_sets: Vec<LabelSet>,
     /// A folder of `<surface>.png` textures for the re-textured worlds (repeatable, taken in
     /// turn); without any, cotnav's own variant texture sets.
     #[arg(long)]
@@ -66,7 +67,7 @@ impl SuiteProgress for Printer {
 pub fn run(args: Args) -> Result<()> {
     let recipe = TrainConfig::read(&args.config, &args.overrides)?;
     let label_sets = if args.label_sets.is_empty() {
-        vec![recipe.data.label_set.clone()]
+        vec![recipe.data.label_set]
     } else {
         args.label_sets
     };

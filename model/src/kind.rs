@@ -1,0 +1,170 @@
+//! The networks cotnav builds and their sizes, by name: one spelling each in configs, the
+//! command line, reports, ONNX metadata and file names.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// A network of cotnav (paper §III-E/F).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub enum ModelKind {
+    /// The U-Net with a ResNet encoder, the paper's baseline.
+    #[serde(rename = "unet-resnet")]
+    UNetResNet,
+    /// The AsymFormer-like RGB-D network, the paper's best.
+    #[serde(rename = "asymformer")]
+    AsymFormer,
+    /// C-SAM's nested autoencoder (paper §III-E); not a COT network. `autoencoder` was its name
+    /// in `cotnav export` before 0.2 and is still read.
+    #[serde(rename = "nested-autoencoder", alias = "autoencoder")]
+    NestedAutoencoder,
+}
+
+/// A configuration of a network: `small` (U-Net-ResNet only: a quarter-width ResNet-18),
+/// `tiny` (CPU tests and demos) or `paper` (the authors' configuration).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelSize {
+    /// A quarter-width ResNet-18 U-Net, 0.9 M parameters.
+    Small,
+    /// The small configuration of each network.
+    Tiny,
+    /// The paper's configuration (ResNet-50 U-Net, AsymFormer B0_T).
+    Paper,
+}
+
+impl ModelKind {
+    /// Every kind, the COT networks first.
+    pub const ALL: [ModelKind; 3] = [
+        ModelKind::UNetResNet,
+        ModelKind::AsymFormer,
+        ModelKind::NestedAutoencoder,
+    ];
+
+    /// The kind's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelKind::UNetResNet => "unet-resnet",
+            ModelKind::AsymFormer => "asymformer",
+            ModelKind::NestedAutoencoder => "nested-autoencoder",
+        }
+    }
+
+    /// Whether the network predicts COT (the autoencoder reconstructs its input instead).
+    pub fn predicts_cot(self) -> bool {
+        self != ModelKind::NestedAutoencoder
+    }
+
+    /// The sizes cotnav builds of this kind.
+    pub fn sizes(self) -> &'static [ModelSize] {
+        match self {
+            ModelKind::UNetResNet => &[ModelSize::Small, ModelSize::Tiny, ModelSize::Paper],
+            ModelKind::AsymFormer | ModelKind::NestedAutoencoder => {
+                &[ModelSize::Tiny, ModelSize::Paper]
+            }
+        }
+    }
+
+    /// `Err` naming the sizes of this kind when `size` is not one of them.
+    pub fn check_size(self, size: ModelSize) -> Result<(), String> {
+        if self.sizes().contains(&size) {
+            return Ok(());
+        }
+        let names: Vec<&str> = self.sizes().iter().map(|s| s.name()).collect();
+        Err(format!(
+            "`{size}`; expected {} for {self}",
+            names.join(", ")
+        ))
+    }
+}
+
+impl ModelSize {
+    /// The size's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelSize::Small => "small",
+            ModelSize::Tiny => "tiny",
+            ModelSize::Paper => "paper",
+        }
+    }
+}
+
+impl fmt::Display for ModelKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl fmt::Display for ModelSize {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for ModelKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "autoencoder" {
+            return Ok(ModelKind::NestedAutoencoder);
+        }
+        ModelKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown model `{s}`; expected unet-resnet, asymformer or nested-autoencoder"
+                )
+            })
+    }
+}
+
+impl FromStr for ModelSize {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        [ModelSize::Small, ModelSize::Tiny, ModelSize::Paper]
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("unknown size `{s}`; expected small, tiny or paper"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_name_parses_back_and_serialises_the_same() {
+        for kind in ModelKind::ALL {
+            assert_eq!(kind.name().parse::<ModelKind>(), Ok(kind));
+            let json = serde_json::to_string(&kind).unwrap();
+            assert_eq!(json, format!("\"{kind}\""));
+            assert_eq!(serde_json::from_str::<ModelKind>(&json).unwrap(), kind);
+        }
+        for size in [ModelSize::Small, ModelSize::Tiny, ModelSize::Paper] {
+            assert_eq!(size.name().parse::<ModelSize>(), Ok(size));
+            assert_eq!(serde_json::to_string(&size).unwrap(), format!("\"{size}\""));
+        }
+    }
+
+    #[test]
+    fn the_old_autoencoder_spelling_is_still_read() {
+        assert_eq!("autoencoder".parse(), Ok(ModelKind::NestedAutoencoder));
+        let old: ModelKind = serde_json::from_str("\"autoencoder\"").unwrap();
+        assert_eq!(old, ModelKind::NestedAutoencoder);
+        assert!("unet"
+            .parse::<ModelKind>()
+            .unwrap_err()
+            .contains("unet-resnet"));
+    }
+
+    #[test]
+    fn sizes_are_checked_per_kind() {
+        assert_eq!(ModelKind::UNetResNet.check_size(ModelSize::Small), Ok(()));
+        assert_eq!(
+            ModelKind::AsymFormer.check_size(ModelSize::Small),
+            Err("`small`; expected tiny, paper for asymformer".into())
+        );
+    }
+}
