@@ -573,7 +573,7 @@ fn resumable_config(dir: &Path, name: &str) -> PathBuf {
 
 /// The tensors of a run's `latest` checkpoint by name.
 fn latest_weights(run: &Path) -> Vec<(String, Vec<u8>)> {
-    let run = cotnav_train::trainer::RunDir {
+    let run = cotnav_train::checkpoint::RunDir {
         root: run.to_path_buf(),
     };
     run.weights("latest").unwrap()

@@ -5,8 +5,10 @@
 
 use crate::confidence::config::ConfidenceConfig;
 use crate::config::{ModelConfig, TrainConfig};
+use crate::evaluate::evaluate_run;
 use crate::samples::label_set_dir;
-use crate::trainer::{evaluate_run, run_dataset, train};
+use crate::sources::run_dataset;
+use crate::trainer::train;
 use anyhow::{bail, Context, Result};
 use cotnav_labels::{LabelParams, LabelSet, Labeller, MaskSource};
 use serde::{Deserialize, Serialize};

@@ -2,7 +2,7 @@
 //! §Models): RGB with ImageNet mean and standard deviation, depth in metres / max depth, labels
 //! as COT (0 unknown).
 
-use crate::augment::Sample;
+use crate::samples::Sample;
 use burn::tensor::{Device, Tensor, TensorData};
 
 /// ImageNet mean of R, G, B.

@@ -4,9 +4,10 @@
 //! current step trains. A batch depends only on the seed and its step number, so the batches,
 //! in order, are those of a single-threaded run and a resumed run continues with the next one.
 
-use crate::augment::{augment_batch, Sample};
+use crate::augment::augment_batch;
 use crate::config::TrainConfig;
 use crate::samples::load_sample;
+use crate::samples::Sample;
 use burn::data::dataset::Dataset as BurnDataset;
 use cotnav_data::error::DataError;
 use cotnav_data::Dataset;
@@ -127,7 +128,7 @@ impl BatchPlan {
             .par_iter()
             .zip(offsets)
             .map(|(&pick, offset)| {
-                Ok(crate::trainer::fit(
+                Ok(crate::samples::fit(
                     &self.samples.sample(pick)?,
                     config.height,
                     config.width,
@@ -179,7 +180,7 @@ mod tests {
         config.data.label_set = cotnav_labels::LabelSet::Sl;
         config.height = 32;
         config.width = 64;
-        let dataset = crate::trainer::run_dataset(&config).unwrap();
+        let dataset = crate::sources::run_dataset(&config).unwrap();
         let labels = crate::samples::label_set_dir(&dataset, cotnav_labels::LabelSet::Sl).unwrap();
         let train = crate::split::split_keyframes(dataset.keyframes.len(), 1)
             .train

@@ -41,3 +41,15 @@ impl CotNetwork for Network {
         }
     }
 }
+
+/// Serialises seeding and drawing: burn's random source is global, and parameters are
+/// initialised lazily, so two runs initialising at once would draw each other's numbers.
+static INITIALISATION: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Seeds `device` and runs `draw` while no other caller of this function draws random numbers;
+/// `draw` must materialise whatever it initialises (e.g. with a forward pass).
+pub fn seeded<T>(device: &Device, seed: u64, draw: impl FnOnce() -> T) -> T {
+    let _guard = INITIALISATION.lock().unwrap_or_else(|e| e.into_inner());
+    device.seed(seed);
+    draw()
+}

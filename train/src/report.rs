@@ -1,13 +1,15 @@
 //! `report.md` of a run: the metrics table and a grid like the paper's Fig. 4 (RGB, depth,
 //! label, ground truth, prediction for a few test keyframes, COT on the 0.5-2.0 scale).
 
-use crate::augment::Sample;
 use crate::batch::Batch;
 use crate::config::TrainConfig;
 use crate::network::Network;
+use crate::samples::fit;
 use crate::samples::load_sample;
+use crate::samples::Sample;
+use crate::sources::RunSource;
 use crate::terrain_error::TerrainRow;
-use crate::trainer::{fit, DatasetFigures, RunSource, TrainSummary};
+use crate::trainer::{DatasetFigures, TrainSummary};
 use anyhow::Result;
 use burn::module::Module;
 use cotnav_data::colormap::cot_color;

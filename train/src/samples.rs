@@ -1,13 +1,96 @@
-//! Training samples of a dataset: a keyframe's RGB, depth and the COT labels of one label set
-//! as [`Sample`] buffers for augmentation and batching.
+//! Training samples: [`Sample`], a keyframe's RGB, depth and the COT labels of one label set as
+//! buffers for augmentation and batching, read from a dataset and cropped or padded to the
+//! network's input size ([`fit`]).
 
-use crate::augment::Sample;
 use cotnav_data::dataset::{files, Dataset};
 use cotnav_data::error::{DataError, Result};
 use cotnav_data::images::{decode_cot, read_gray16};
 use cotnav_data::keyframe::Keyframe;
 use cotnav_labels::LabelSet;
 use std::path::PathBuf;
+
+/// One training sample at a fixed size: RGB in [0, 1] (interleaved), depth in metres (0 = no
+/// return) and COT labels (0 = unknown), row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// RGB, 3 values per pixel.
+    pub rgb: Vec<f32>,
+    /// Depth per pixel.
+    pub depth: Vec<f32>,
+    /// COT label per pixel.
+    pub label: Vec<f32>,
+}
+
+impl Sample {
+    /// Mirrors the sample left-right.
+    pub fn flip_horizontally(&mut self) {
+        let w = self.width;
+        for y in 0..self.height {
+            let row = y * w;
+            for x in 0..w / 2 {
+                let (a, b) = (row + x, row + w - 1 - x);
+                self.depth.swap(a, b);
+                self.label.swap(a, b);
+                for c in 0..3 {
+                    self.rgb.swap(a * 3 + c, b * 3 + c);
+                }
+            }
+        }
+    }
+}
+
+/// The crop offset of `fit`: `offset`, or centred.
+pub(crate) fn crop_offset(
+    (w, h): (usize, usize),
+    (height, width): (usize, usize),
+    offset: Option<(usize, usize)>,
+) -> (usize, usize) {
+    offset.unwrap_or((w.saturating_sub(width) / 2, h.saturating_sub(height) / 2))
+}
+
+/// Crops `plane` (`w` x `h`, `channels` values per pixel) at `(dx, dy)` to `height` x `width`,
+/// filling with `fill` where it is smaller.
+pub(crate) fn crop_plane<T: Copy>(
+    plane: &[T],
+    (w, h, channels): (usize, usize, usize),
+    (height, width): (usize, usize),
+    (dx, dy): (usize, usize),
+    fill: T,
+) -> Vec<T> {
+    let mut out = vec![fill; width * height * channels];
+    let (rows, cols) = (height.min(h - dy), width.min(w - dx));
+    for y in 0..rows {
+        let src = ((y + dy) * w + dx) * channels;
+        let dst = y * width * channels;
+        out[dst..dst + cols * channels].copy_from_slice(&plane[src..src + cols * channels]);
+    }
+    out
+}
+
+/// Crops (at `offset`, or centred) or zero-pads a sample to `height` x `width`.
+pub fn fit(s: &Sample, height: usize, width: usize, offset: Option<(usize, usize)>) -> Sample {
+    let at = crop_offset((s.width, s.height), (height, width), offset);
+    let crop = |plane: &[f32], channels| {
+        crop_plane(
+            plane,
+            (s.width, s.height, channels),
+            (height, width),
+            at,
+            0.0,
+        )
+    };
+    Sample {
+        width,
+        height,
+        rgb: crop(&s.rgb, 3),
+        depth: crop(&s.depth, 1),
+        label: crop(&s.label, 1),
+    }
+}
 
 /// The folder of label set `set` of `dataset`, checked to exist and to hold a label for every
 /// keyframe.

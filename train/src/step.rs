@@ -24,7 +24,7 @@ pub fn train_step<M: Module + CotNetwork>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::augment::Sample;
+    use crate::samples::Sample;
     use burn::module::Module;
     use burn::tensor::Device;
     use cotnav_kernels::FusedAdamW;
@@ -48,7 +48,7 @@ mod tests {
             })
             .collect();
         let batch = Batch::from_samples(&samples, 10.0, &device);
-        let mut model = crate::trainer::seeded(&device, 7, || {
+        let mut model = crate::network::seeded(&device, 7, || {
             let model = AsymFormerConfig::tiny().init(&device);
             let _ = model
                 .valid()
@@ -91,7 +91,7 @@ mod tests {
                     .collect(),
             })
             .collect();
-        let model = crate::trainer::seeded(&flex, 3, || {
+        let model = crate::network::seeded(&flex, 3, || {
             let model = UNetResNetConfig::tiny().init(&flex);
             let zeros = |c| burn::tensor::Tensor::<4>::zeros([1, c, h, w], &flex);
             let _ = model.valid().cot(zeros(3), zeros(1)).into_data();
@@ -103,7 +103,7 @@ mod tests {
         let path = dir.path().join("init.bpk");
         let mut store = BurnpackStore::from_file(&path).auto_extension(false);
         model.valid().save_into(&mut store).unwrap();
-        let mut copy = crate::trainer::seeded(&tch, 3, || {
+        let mut copy = crate::network::seeded(&tch, 3, || {
             let copy = UNetResNetConfig::tiny().init(&tch);
             let zeros = |c| burn::tensor::Tensor::<4>::zeros([1, c, h, w], &tch);
             let _ = copy.valid().cot(zeros(3), zeros(1)).into_data();

@@ -11,42 +11,9 @@ pub mod crop;
 pub mod jitter;
 pub mod shadow;
 
+use crate::samples::Sample;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
-
-/// One training sample at a fixed size: RGB in [0, 1] (interleaved), depth in metres (0 = no
-/// return) and COT labels (0 = unknown), row-major.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Sample {
-    /// Width in pixels.
-    pub width: usize,
-    /// Height in pixels.
-    pub height: usize,
-    /// RGB, 3 values per pixel.
-    pub rgb: Vec<f32>,
-    /// Depth per pixel.
-    pub depth: Vec<f32>,
-    /// COT label per pixel.
-    pub label: Vec<f32>,
-}
-
-impl Sample {
-    /// Mirrors the sample left-right.
-    pub fn flip_horizontally(&mut self) {
-        let w = self.width;
-        for y in 0..self.height {
-            let row = y * w;
-            for x in 0..w / 2 {
-                let (a, b) = (row + x, row + w - 1 - x);
-                self.depth.swap(a, b);
-                self.label.swap(a, b);
-                for c in 0..3 {
-                    self.rgb.swap(a * 3 + c, b * 3 + c);
-                }
-            }
-        }
-    }
-}
 
 /// Augmentation settings with the paper's values.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

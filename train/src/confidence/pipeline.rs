@@ -9,14 +9,15 @@
 //! (every scored mask: kind, error, confidence, turned, and on synthetic worlds its gt shares) and
 //! the Fig. 6-style `confidence.png`.
 
-use crate::augment::Sample;
 use crate::batch::Batch;
 use crate::confidence::aux_loss::{aux_loss, main_loss, mask_errors, mask_means};
 use crate::confidence::config::{ConfidenceConfig, ErrorDistribution, MaskScore};
 use crate::confidence::mask_weights::{dense_weights, mask_cells};
 use crate::confidence::score::{mask_kind, ErrorModel, MaskKind};
+use crate::network::seeded;
+use crate::samples::fit;
+use crate::samples::Sample;
 use crate::samples::{label_set_dir, load_sample};
-use crate::trainer::{fit, seeded};
 use anyhow::{bail, Context, Result};
 use burn::module::Module;
 use burn::optim::GradientsParams;

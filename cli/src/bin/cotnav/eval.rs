@@ -1,7 +1,7 @@
 //! `cotnav eval`: re-evaluates a trained run on its test split or on any dataset.
 
 use anyhow::Result;
-use cotnav_train::trainer::evaluate_run;
+use cotnav_train::evaluate::evaluate_run;
 use std::path::PathBuf;
 
 /// Arguments of `cotnav eval`.

@@ -11,7 +11,8 @@ use cotnav_map::map_files::write;
 use cotnav_map::true_raster::{accuracy, read};
 use cotnav_model::CotNetwork;
 use cotnav_train::batch::Batch;
-use cotnav_train::trainer::{fit, trained_network};
+use cotnav_train::checkpoint::trained_network;
+use cotnav_train::samples::fit;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 

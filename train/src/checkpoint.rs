@@ -1,0 +1,191 @@
+//! A run's folder (`runs/<name>/`): its checkpoints (model, optimizer and progress, written
+//! atomically as `best` and `latest`), and the trained network read back from it.
+
+use crate::config::TrainConfig;
+use crate::network::Network;
+use anyhow::{bail, Context, Result};
+use burn::module::Module;
+use burn::optim::ModuleOptimizer;
+use burn::store::{BurnpackStore, ModuleSnapshot};
+use cotnav_kernels::FusedAdamW;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Progress of a run, saved with each checkpoint.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrainState {
+    /// Steps done.
+    pub step: usize,
+    /// Best validation MSE so far.
+    pub best_validation_mse: Option<f64>,
+}
+
+/// A run folder `output_dir/name` with its checkpoint files.
+#[derive(Debug, Clone)]
+pub struct RunDir {
+    /// The folder.
+    pub root: PathBuf,
+}
+
+impl RunDir {
+    pub(crate) fn file(&self, name: &str) -> PathBuf {
+        self.root.join(name)
+    }
+
+    /// The model and optimizer files of checkpoint `tag` at `step`.
+    pub(crate) fn checkpoint_files(&self, tag: &str, step: usize) -> (PathBuf, PathBuf) {
+        (
+            self.file(&format!("{tag}-{step:08}.model.bpk")),
+            self.file(&format!("{tag}-{step:08}.optim.bpk")),
+        )
+    }
+
+    /// Writes checkpoint `tag`: model and optimizer files named by the step, then
+    /// `{tag}.state.json`, renamed into place last, which commits them; older files of the tag
+    /// are removed after. A run killed at any point leaves a complete checkpoint.
+    pub(crate) fn write_checkpoint(
+        &self,
+        tag: &str,
+        model: &Network,
+        optimizer: &ModuleOptimizer,
+        state: &TrainState,
+    ) -> Result<()> {
+        let (model_path, optim_path) = self.checkpoint_files(tag, state.step);
+        let tmp = self.file(&format!(".{tag}.model.bpk.tmp"));
+        let mut store = BurnpackStore::from_file(&tmp)
+            .overwrite(true)
+            .auto_extension(false);
+        // `valid` first merges batch norms' pending running-statistics updates.
+        model
+            .valid()
+            .save_into(&mut store)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
+        std::fs::rename(&tmp, &model_path)?;
+        let tmp = self.file(&format!(".{tag}.optim.bpk.tmp"));
+        optimizer
+            .save(&tmp)
+            .map_err(|e| anyhow::anyhow!("{}: {e:?}", tmp.display()))?;
+        std::fs::rename(&tmp, &optim_path)?;
+        cotnav_data::atomic::write_file_atomic(
+            &self.file(&format!("{tag}.state.json")),
+            serde_json::to_string_pretty(state)?.as_bytes(),
+        )?;
+        let keep = [model_path, optim_path];
+        let prefix = format!("{tag}-");
+        for entry in std::fs::read_dir(&self.root)? {
+            let path = entry?.path();
+            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            if name.starts_with(&prefix) && name.ends_with(".bpk") && !keep.contains(&path) {
+                std::fs::remove_file(&path)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The model file of checkpoint `tag`, if one was written.
+    pub fn model_file(&self, tag: &str) -> Result<Option<PathBuf>> {
+        let state_path = self.file(&format!("{tag}.state.json"));
+        if !state_path.is_file() {
+            return Ok(None);
+        }
+        let state: TrainState = serde_json::from_slice(&std::fs::read(&state_path)?)
+            .with_context(|| format!("{}", state_path.display()))?;
+        Ok(Some(self.checkpoint_files(tag, state.step).0))
+    }
+
+    /// The tensors of checkpoint `tag`'s model by name, as stored (parameter ids in the file
+    /// are random, so runs compare by name).
+    pub fn weights(&self, tag: &str) -> Result<Vec<(String, Vec<u8>)>> {
+        use burn::store::ModuleStore;
+        let path = self
+            .model_file(tag)?
+            .with_context(|| format!("{}: no `{tag}` checkpoint", self.root.display()))?;
+        let mut store = BurnpackStore::from_file(&path).auto_extension(false);
+        let tensors = store
+            .get_all_tensors()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        tensors
+            .iter()
+            .map(|(k, t)| {
+                let bytes = t
+                    .to_bytes()
+                    .map_err(|e| anyhow::anyhow!("{}: {k}: {e:?}", path.display()))?;
+                Ok((k.clone(), bytes.to_vec()))
+            })
+            .collect()
+    }
+
+    pub(crate) fn read_checkpoint(
+        &self,
+        tag: &str,
+        model: Network,
+        optimizer: ModuleOptimizer,
+    ) -> Result<Option<(Network, ModuleOptimizer, TrainState)>> {
+        let state_path = self.file(&format!("{tag}.state.json"));
+        if !state_path.is_file() {
+            return Ok(None);
+        }
+        let state: TrainState = serde_json::from_slice(&std::fs::read(&state_path)?)
+            .with_context(|| format!("{}", state_path.display()))?;
+        let (path, optim_path) = self.checkpoint_files(tag, state.step);
+        let model = load_weights(model, &path)?;
+        let optimizer = optimizer
+            .load(&optim_path)
+            .map_err(|e| anyhow::anyhow!("{}: {e:?}", optim_path.display()))?;
+        Ok(Some((model, optimizer, state)))
+    }
+}
+
+/// Loads the burnpack checkpoint at `path` into `model`, refusing one that does not fit it.
+pub fn load_weights<M: ModuleSnapshot>(mut model: M, path: &Path) -> Result<M> {
+    if !path.is_file() {
+        bail!("{}: no such checkpoint file", path.display());
+    }
+    let mut store = BurnpackStore::from_file(path).auto_extension(false);
+    let applied = model
+        .load_from(&mut store)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    if !applied.missing.is_empty() || !applied.errors.is_empty() || applied.applied.is_empty() {
+        bail!(
+            "{}: the checkpoint does not fit the network ({} tensors missing, {} errors)",
+            path.display(),
+            applied.missing.len(),
+            applied.errors.len()
+        );
+    }
+    Ok(model)
+}
+
+/// A trained run's network: its config, and the checkpoint it was read from.
+pub struct TrainedNetwork {
+    /// The run's config (with any overrides).
+    pub config: TrainConfig,
+    /// The network, on the config's device.
+    pub model: Network,
+    /// `best` or `latest`.
+    pub tag: &'static str,
+    /// Step of the checkpoint.
+    pub step: usize,
+}
+
+/// The network of the run in `run_dir` at its `best` checkpoint, else `latest`.
+pub fn trained_network(run_dir: &Path, overrides: &[String]) -> Result<TrainedNetwork> {
+    let config = TrainConfig::read(&run_dir.join("config.toml"), overrides)?;
+    let run = RunDir {
+        root: run_dir.to_path_buf(),
+    };
+    let device = config.device()?;
+    let fresh = || Network::new(&config.model, &device);
+    let optimizer = || FusedAdamW::new(1e-4).init();
+    for tag in ["best", "latest"] {
+        if let Some((model, _, state)) = run.read_checkpoint(tag, fresh(), optimizer())? {
+            return Ok(TrainedNetwork {
+                config,
+                model,
+                tag,
+                step: state.step,
+            });
+        }
+    }
+    bail!("{}: no checkpoint (best or latest)", run_dir.display())
+}

@@ -1,0 +1,336 @@
+//! Evaluation of a network on picked keyframes: MSE against the labels and `gt/` (split into
+//! labelled and unlabelled pixels and those with a depth return), MAE per terrain, the mean-COT
+//! baseline, inference time, and `cotnav eval`.
+
+use crate::batch::Batch;
+use crate::checkpoint::{trained_network, TrainedNetwork};
+use crate::config::TrainConfig;
+use crate::metrics::MaskedMse;
+use crate::network::Network;
+use crate::samples::fit;
+use crate::samples::load_sample;
+use crate::samples::Sample;
+use crate::samples::{crop_offset, crop_plane};
+use crate::sources::{depth_scale, held_out_source, picks, run_sources, RunSource};
+use crate::terrain_error::{TerrainMae, TerrainRow};
+use anyhow::Result;
+use burn::module::Module;
+use cotnav_data::Dataset;
+use cotnav_model::CotNetwork;
+use cotnav_synth::render::Sunlight;
+use cotnav_synth::surface::NO_SURFACE;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::Path;
+
+/// Figures of `cotnav eval`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EvalSummary {
+    /// Keyframes evaluated.
+    pub keyframes: usize,
+    /// MSE against the run's label set in that dataset, where it exists.
+    pub mse_labels: Option<f64>,
+    /// MSE against `gt/`, where it exists.
+    pub mse_gt: Option<f64>,
+    /// MSE against `gt/` on the pixels the run's label set labels, and on those it leaves
+    /// unknown (where the dataset has that label set).
+    pub mse_gt_labelled: Option<f64>,
+    pub mse_gt_unlabelled: Option<f64>,
+    /// MSE against `gt/` on the pixels with a depth return.
+    pub mse_gt_with_depth: Option<f64>,
+    /// MAE against `gt/` per surface class, where `gt/class/` exists.
+    pub mae_per_terrain: Vec<TerrainRow>,
+}
+
+/// Re-evaluates the `best` checkpoint of the run in `run_dir` (else `latest`): on the run's own
+/// recordings their test splits (and held-out recordings whole), on any other `dataset` every
+/// keyframe; `overrides` change the saved config first (`data.label_set=c-sam` evaluates
+/// against another label set).
+pub fn evaluate_run(
+    run_dir: &Path,
+    dataset: Option<&Path>,
+    overrides: &[String],
+) -> Result<EvalSummary> {
+    let TrainedNetwork { config, model, .. } = trained_network(run_dir, overrides)?;
+    let sources = match dataset {
+        Some(root) => vec![held_out_source(
+            Dataset::open(root)?,
+            config.data.label_set,
+        )?],
+        None => run_sources(&config)?,
+    };
+    let tests = picks(&sources, |s| &s.test);
+    let found = evaluate_picks(&model, &sources, &tests, &config, true)?;
+    let against_labels = sources
+        .iter()
+        .filter(|s| !s.split.test.is_empty())
+        .all(|s| s.has_label_set);
+    Ok(EvalSummary {
+        keyframes: tests.len(),
+        mse_labels: found.labels.value().filter(|_| against_labels),
+        mse_gt: found.gt.value(),
+        mse_gt_labelled: found.gt_labelled.value(),
+        mse_gt_unlabelled: found.gt_unlabelled.value(),
+        mse_gt_with_depth: found.gt_with_depth.value(),
+        mae_per_terrain: found.terrain.rows(),
+    })
+}
+
+/// Keyframe `k` of `source`'s `gt/` as a sample (its label is the true COT), if it has one.
+pub(crate) fn ground_truth(
+    source: &RunSource,
+    k: usize,
+    config: &TrainConfig,
+) -> Result<Option<Sample>> {
+    let dataset = &source.dataset;
+    let keyframe = &dataset.keyframes[k];
+    if !dataset.gt_path(keyframe).is_file() {
+        return Ok(None);
+    }
+    let gt_dir = dataset.root.join(cotnav_data::dataset::files::GT);
+    Ok(Some(fit(
+        &load_sample(dataset, keyframe, &gt_dir)?,
+        config.height,
+        config.width,
+        None,
+    )))
+}
+
+/// Keyframe `k` of `source`, centre-cropped to the input size.
+pub(crate) fn centred_sample(source: &RunSource, k: usize, config: &TrainConfig) -> Result<Sample> {
+    Ok(fit(
+        &load_sample(
+            &source.dataset,
+            &source.dataset.keyframes[k],
+            &source.labels,
+        )?,
+        config.height,
+        config.width,
+        None,
+    ))
+}
+
+/// One keyframe alone, centre-cropped to the input size, as a batch on the run's device.
+pub(crate) fn centred_batch(
+    sources: &[RunSource],
+    (i, k): (usize, usize),
+    config: &TrainConfig,
+) -> Result<Batch> {
+    let sample = centred_sample(&sources[i], k, config)?;
+    Ok(Batch::from_samples(
+        &[sample],
+        depth_scale(sources),
+        &config.device()?,
+    ))
+}
+
+/// The predicted COT of one keyframe on the paper's colour scale (0.5 to 2.0), as an RGB image
+/// (bytes, width, height).
+pub(crate) fn prediction_image(
+    model: &Network,
+    sources: &[RunSource],
+    pick: (usize, usize),
+    config: &TrainConfig,
+) -> Result<(Vec<u8>, u32, u32)> {
+    let model = model.valid();
+    let batch = centred_batch(sources, pick, config)?;
+    let cot: Vec<f32> = model
+        .cot(batch.rgb, batch.depth)
+        .into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let rgb = cot
+        .iter()
+        .flat_map(|&c| cotnav_data::colormap::cot_color(c as f64, 0.5, 2.0))
+        .collect();
+    Ok((rgb, config.width as u32, config.height as u32))
+}
+
+/// What `evaluate_picks` measures.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Evaluation {
+    /// Masked MSE against the labels.
+    pub(crate) labels: MaskedMse,
+    /// MSE against `gt/` (pixels with gt != 0).
+    pub(crate) gt: MaskedMse,
+    /// MSE against `gt/` on the pixels the label set labels, and on those it leaves unknown
+    /// (recordings with a label set only).
+    pub(crate) gt_labelled: MaskedMse,
+    pub(crate) gt_unlabelled: MaskedMse,
+    /// MSE against `gt/` on the pixels with a depth return: those a map can place.
+    pub(crate) gt_with_depth: MaskedMse,
+    /// MAE against `gt/` per surface class, where `gt/class/` exists.
+    pub(crate) terrain: TerrainMae,
+    /// MSE against `gt/` of the mean-COT baseline (filled by the caller).
+    pub(crate) baseline: MaskedMse,
+}
+
+impl Evaluation {
+    /// Adds another recording's figures.
+    pub(crate) fn merge(&mut self, other: &Evaluation) {
+        self.labels.merge(&other.labels);
+        self.gt.merge(&other.gt);
+        self.gt_labelled.merge(&other.gt_labelled);
+        self.gt_unlabelled.merge(&other.gt_unlabelled);
+        self.gt_with_depth.merge(&other.gt_with_depth);
+        self.terrain.merge(&other.terrain);
+        self.baseline.merge(&other.baseline);
+    }
+}
+
+/// A per-pixel `gt/<layer>/` image of keyframe `k` (`class`: surface; `shadow`: sunlight),
+/// cropped like `fit` does (padding with `fill`).
+pub(crate) fn gt_layer(
+    dataset: &Dataset,
+    k: usize,
+    config: &TrainConfig,
+    layer: &str,
+    fill: u8,
+) -> Result<Option<Vec<u8>>> {
+    let keyframe = &dataset.keyframes[k];
+    let path = dataset
+        .root
+        .join(cotnav_data::dataset::files::GT)
+        .join(layer)
+        .join(format!("{}.png", keyframe.file_stem()));
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let image = cotnav_data::images::read_gray8(&path, Some(dataset.image_size()))?;
+    let size = (image.width() as usize, image.height() as usize);
+    let target = (config.height, config.width);
+    Ok(Some(crop_plane(
+        image.as_raw(),
+        (size.0, size.1, 1),
+        target,
+        crop_offset(size, target, None),
+        fill,
+    )))
+}
+
+/// Evaluates `model` on keyframes of the run's recordings: masked MSE against their labels and,
+/// with `against_gt`, MSE against `gt/` and MAE per surface class (in sun and in shadow).
+pub(crate) fn evaluate_picks(
+    model: &Network,
+    sources: &[RunSource],
+    picks: &[(usize, usize)],
+    config: &TrainConfig,
+    against_gt: bool,
+) -> Result<Evaluation> {
+    let model = model.valid();
+    let device = config.device()?;
+    let max_depth = depth_scale(sources);
+    let mut out = Evaluation::default();
+    for chunk in picks.chunks(config.optim.batch_size.max(1)) {
+        let samples = chunk
+            .par_iter()
+            .map(|&(i, k)| centred_sample(&sources[i], k, config))
+            .collect::<Result<Vec<_>>>()?;
+        let batch = Batch::from_samples(&samples, max_depth, &device);
+        let prediction = model.cot(batch.rgb.clone(), batch.depth.clone());
+        out.labels.add(prediction.clone(), batch.label.clone());
+        if !against_gt {
+            continue;
+        }
+        let gts: Vec<Sample> = chunk
+            .iter()
+            .map(|&(i, k)| ground_truth(&sources[i], k, config))
+            .collect::<Result<Option<Vec<_>>>>()?
+            .unwrap_or_default();
+        if gts.len() != chunk.len() {
+            continue;
+        }
+        let gt = Batch::from_samples(&gts, max_depth, &device).label;
+        if chunk.iter().all(|&(i, _)| sources[i].has_label_set) {
+            let known = batch.label.clone().not_equal_elem(0.0).float();
+            let labelled = gt.clone() * known.clone();
+            out.gt_labelled.add(prediction.clone(), labelled);
+            out.gt_unlabelled
+                .add(prediction.clone(), gt.clone() * (known.neg() + 1.0));
+        }
+        let returns = batch.depth.clone().greater_elem(0.0).float();
+        out.gt_with_depth
+            .add(prediction.clone(), gt.clone() * returns);
+        out.gt.add(prediction.clone(), gt);
+        let predicted: Vec<f32> = prediction
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let pixels = config.height * config.width;
+        for (n, (&(i, k), gt)) in chunk.iter().zip(&gts).enumerate() {
+            let dataset = &sources[i].dataset;
+            if let Some(class) = gt_layer(dataset, k, config, "class", NO_SURFACE)? {
+                let sunlight = gt_layer(dataset, k, config, "shadow", Sunlight::Sky as u8)?;
+                out.terrain.add(
+                    &predicted[n * pixels..(n + 1) * pixels],
+                    &gt.label,
+                    &class,
+                    sunlight.as_deref(),
+                );
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Median milliseconds of one forward pass at batch 1 (after two warm-up passes), the
+/// inference figure of a run.
+pub(crate) fn inference_ms(
+    model: &Network,
+    sources: &[RunSource],
+    pick: (usize, usize),
+    config: &TrainConfig,
+) -> Result<f64> {
+    let model = model.valid();
+    let batch = centred_batch(sources, pick, config)?;
+    let mut times: Vec<f64> = (0..12)
+        .map(|_| {
+            let start = std::time::Instant::now();
+            let _ = model
+                .cot(batch.rgb.clone(), batch.depth.clone())
+                .into_data();
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .skip(2)
+        .collect();
+    times.sort_by(f64::total_cmp);
+    Ok(times[times.len() / 2])
+}
+
+/// The mean COT of the training labels of every recording, the baseline's one prediction.
+pub(crate) fn training_mean(sources: &[RunSource]) -> Result<Option<f64>> {
+    let (mut sum, mut count) = (0.0f64, 0.0f64);
+    for source in sources {
+        for &k in &source.split.train {
+            let s = load_sample(
+                &source.dataset,
+                &source.dataset.keyframes[k],
+                &source.labels,
+            )?;
+            for &l in s.label.iter().filter(|&&l| l > 0.0) {
+                sum += l as f64;
+                count += 1.0;
+            }
+        }
+    }
+    Ok((count > 0.0).then(|| sum / count))
+}
+
+/// Squared errors against `gt/` on `source`'s test keyframes of predicting `mean` everywhere
+/// (nothing where a keyframe lacks gt).
+pub(crate) fn baseline_error(
+    source: &RunSource,
+    mean: f64,
+    config: &TrainConfig,
+) -> Result<MaskedMse> {
+    let mut out = MaskedMse::default();
+    for &k in &source.split.test {
+        let Some(gt) = ground_truth(source, k, config)? else {
+            return Ok(MaskedMse::default());
+        };
+        for &g in gt.label.iter().filter(|&&g| g > 0.0) {
+            out.add_squared_error((g as f64 - mean).powi(2));
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,151 @@
+//! The recordings a run trains and tests on: the configured dataset folders (or the synthetic
+//! world generated and labelled on first use), each with its seeded split and label set, and
+//! those held out whole.
+
+use crate::config::TrainConfig;
+use crate::samples::label_set_dir;
+use crate::split::{split_keyframes, Split};
+use anyhow::{bail, Result};
+use cotnav_data::Dataset;
+use cotnav_labels::LabelSet;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// One recording of a run: its dataset, the labels it is trained or tested on, and the split of
+/// its keyframes.
+#[derive(Debug, Clone)]
+pub struct RunSource {
+    /// The recording.
+    pub dataset: Arc<Dataset>,
+    /// Folder of the run's label set (for a held-out recording without it, `gt/`).
+    pub labels: PathBuf,
+    /// Whether `labels` is the run's label set (not `gt/` standing in for it).
+    pub has_label_set: bool,
+    /// Its keyframes' split; a held-out recording has every keyframe in `test`.
+    pub split: Split,
+    /// Held out whole (`data.test_datasets`).
+    pub held_out: bool,
+}
+
+/// Where a run's dataset lives: `data.dataset`, else the synthetic world's cache folder.
+pub fn dataset_root(config: &TrainConfig) -> PathBuf {
+    match &config.data.dataset {
+        Some(root) => root.clone(),
+        None => config.data.cache_dir.join(format!(
+            "{}-seed{}",
+            config.data.synthetic_preset, config.data.synthetic_seed
+        )),
+    }
+}
+
+/// The dataset of a run: the configured folder, or the synthetic world generated (and labelled
+/// with the configured set) into the cache on first use.
+pub fn run_dataset(config: &TrainConfig) -> Result<Dataset> {
+    if let Some(root) = &config.data.dataset {
+        return Ok(Dataset::open(root)?);
+    }
+    let preset: cotnav_synth::Preset = config
+        .data
+        .synthetic_preset
+        .parse()
+        .map_err(|e: String| anyhow::anyhow!("data.synthetic_preset: {e}"))?;
+    let root = dataset_root(config);
+    if !root.join("dataset.toml").is_file() {
+        let synth = cotnav_synth::SynthConfig::preset(preset, config.data.synthetic_seed);
+        cotnav_synth::SynthPlan::new(&synth, None)?.write(&root, true, &|| {})?;
+    }
+    let dataset = Dataset::open(&root)?;
+    let set = config.data.label_set;
+    if label_set_dir(&dataset, set).is_err() {
+        if set.needs_model() {
+            bail!(
+                "data.label_set: `{set}` comes from `cotnav confidence {}` (a trained autoencoder); run it first",
+                root.display()
+            );
+        }
+        let labeller =
+            cotnav_labels::Labeller::new(&dataset, cotnav_labels::LabelParams::default())?;
+        labeller.write_set(set, cotnav_labels::MaskSource::Builtin, false, &|| {})?;
+    }
+    Ok(dataset)
+}
+
+/// A recording held out whole: every keyframe is a test keyframe, evaluated against the run's
+/// label set or, without it, `gt/`.
+pub(crate) fn held_out_source(dataset: Dataset, label_set: LabelSet) -> Result<RunSource> {
+    let (labels, has_label_set) = match label_set_dir(&dataset, label_set) {
+        Ok(labels) => (labels, true),
+        Err(_) => {
+            let gt = dataset.root.join(cotnav_data::dataset::files::GT);
+            if !gt.is_dir() {
+                bail!(
+                    "{}: neither `{label_set}` labels nor gt/ to evaluate against",
+                    dataset.root.display()
+                );
+            }
+            (gt, false)
+        }
+    };
+    let n = dataset.keyframes.len();
+    Ok(RunSource {
+        dataset: Arc::new(dataset),
+        labels,
+        has_label_set,
+        split: Split {
+            train: Vec::new(),
+            validation: Vec::new(),
+            test: (0..n).collect(),
+        },
+        held_out: true,
+    })
+}
+
+/// The recordings of a run: `data.dataset` and `data.datasets` (or, without any, the synthetic
+/// world), each split 80/10/10 by keyframe (the first by the run's seed, the others by seeds
+/// derived from it), then `data.test_datasets` held out whole.
+pub fn run_sources(config: &TrainConfig) -> Result<Vec<RunSource>> {
+    let data = &config.data;
+    let roots: Vec<&PathBuf> = data.dataset.iter().chain(&data.datasets).collect();
+    let trained: Vec<Dataset> = if roots.is_empty() {
+        vec![run_dataset(config)?]
+    } else {
+        roots
+            .iter()
+            .map(|r| Dataset::open(r))
+            .collect::<std::result::Result<_, _>>()?
+    };
+    let mut sources = Vec::new();
+    for (i, dataset) in trained.into_iter().enumerate() {
+        let labels = label_set_dir(&dataset, data.label_set)?;
+        let seed = match i {
+            0 => config.seed,
+            i => cotnav_synth::noise::hash(config.seed, i as i64, 0x5350),
+        };
+        sources.push(RunSource {
+            split: split_keyframes(dataset.keyframes.len(), seed),
+            dataset: Arc::new(dataset),
+            labels,
+            has_label_set: true,
+            held_out: false,
+        });
+    }
+    for root in &data.test_datasets {
+        sources.push(held_out_source(Dataset::open(root)?, data.label_set)?);
+    }
+    Ok(sources)
+}
+
+/// The depth a run's network sees as 1: the first recording's camera range (the export writes
+/// it into the ONNX metadata).
+pub(crate) fn depth_scale(sources: &[RunSource]) -> f32 {
+    sources[0].dataset.spec.camera.max_depth_m as f32
+}
+
+/// (recording, keyframe) of one part of every recording's split.
+pub(crate) fn picks(sources: &[RunSource], part: fn(&Split) -> &Vec<usize>) -> Vec<(usize, usize)> {
+    sources
+        .iter()
+        .enumerate()
+        .flat_map(|(i, s)| part(&s.split).iter().map(move |&k| (i, k)))
+        .collect()
+}
