@@ -6,52 +6,50 @@ use cotnav_model::asymformer::AsymFormerConfig;
 use cotnav_model::autoencoder::NestedAutoencoderConfig;
 use cotnav_model::encoders::resnet::ResNetDepth;
 use cotnav_model::params::learnable_parameters;
-use cotnav_model::{ModelKind, UNetResNetConfig};
+use cotnav_model::{ModelKind, ModelSize, UNetResNetConfig};
+
+/// Learnable parameters of a freshly initialised module.
+fn count<M: burn::module::Module>(module: M) -> usize {
+    learnable_parameters(&module)
+}
 
 /// Every model and config: (name, config, learnable parameters).
 pub fn catalogue(device: &Device) -> Vec<(ModelKind, &'static str, usize)> {
-    vec![
-        (
-            ModelKind::UNetResNet,
-            "small (ResNet-18, quarter width)",
-            learnable_parameters(&UNetResNetConfig::small().init(device)),
-        ),
-        (
-            ModelKind::UNetResNet,
-            "tiny (ResNet-18)",
-            learnable_parameters(&UNetResNetConfig::tiny().init(device)),
-        ),
-        (
-            ModelKind::UNetResNet,
-            "ResNet-34",
-            learnable_parameters(&UNetResNetConfig::new(ResNetDepth::R34).init(device)),
-        ),
-        (
-            ModelKind::UNetResNet,
-            "paper (ResNet-50)",
-            learnable_parameters(&UNetResNetConfig::paper().init(device)),
-        ),
-        (
-            ModelKind::AsymFormer,
-            "tiny",
-            learnable_parameters(&AsymFormerConfig::tiny().init(device)),
-        ),
-        (
-            ModelKind::AsymFormer,
-            "paper (B0_T)",
-            learnable_parameters(&AsymFormerConfig::b0_t().init(device)),
-        ),
-        (
-            ModelKind::NestedAutoencoder,
-            "tiny",
-            learnable_parameters(&NestedAutoencoderConfig::tiny().init(device)),
-        ),
-        (
-            ModelKind::NestedAutoencoder,
-            "paper",
-            learnable_parameters(&NestedAutoencoderConfig::paper().init(device)),
-        ),
-    ]
+    use ModelKind::{AsymFormer as Asym, NestedAutoencoder as Nested, UNetResNet as UNet};
+    use ModelSize::{Paper, Small, Tiny};
+    let mut rows = Vec::new();
+    for kind in ModelKind::ALL {
+        for &size in kind.sizes() {
+            if (kind, size) == (UNet, Paper) {
+                // Not a `model.size`, but its torchvision weights import (`cotnav_model::weights`).
+                let r34 = UNetResNetConfig::new(ResNetDepth::R34).init(device);
+                rows.push((kind, "ResNet-34", count(r34)));
+            }
+            let (config, params) = match (kind, size) {
+                (UNet, Small) => (
+                    "small (ResNet-18, quarter width)",
+                    count(UNetResNetConfig::small().init(device)),
+                ),
+                (UNet, Tiny) => (
+                    "tiny (ResNet-18)",
+                    count(UNetResNetConfig::tiny().init(device)),
+                ),
+                (UNet, Paper) => (
+                    "paper (ResNet-50)",
+                    count(UNetResNetConfig::paper().init(device)),
+                ),
+                (Asym, Paper) => ("paper (B0_T)", count(AsymFormerConfig::b0_t().init(device))),
+                (Asym, _) => ("tiny", count(AsymFormerConfig::tiny().init(device))),
+                (Nested, Paper) => (
+                    "paper",
+                    count(NestedAutoencoderConfig::paper().init(device)),
+                ),
+                (Nested, _) => ("tiny", count(NestedAutoencoderConfig::tiny().init(device))),
+            };
+            rows.push((kind, config, params));
+        }
+    }
+    rows
 }
 
 /// Runs `cotnav models`.
