@@ -1,0 +1,130 @@
+//! Helpers of the end-to-end tests: running the binaries, reading their output, tiny worlds,
+//! the reference Python. Each test file uses a part of them.
+#![allow(dead_code)]
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn cotnav(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cotnav"))
+        .args(args)
+        .output()
+        .expect("cotnav runs")
+}
+
+pub fn text(output: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    )
+}
+
+pub fn synth(out: &Path, seed: &str, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "synth",
+        "--preset",
+        "tiny",
+        "--seed",
+        seed,
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    cotnav(&args)
+}
+
+/// Every file under `root` with its bytes, by relative path.
+pub fn files(root: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut found = BTreeMap::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                found.insert(
+                    path.strip_prefix(root).unwrap().to_path_buf(),
+                    std::fs::read(&path).unwrap(),
+                );
+            }
+        }
+    }
+    found
+}
+
+/// The reference Python: `COTNAV_PYTHON`, else the environment `scripts/setup-python.sh` makes.
+pub fn python() -> PathBuf {
+    if let Ok(python) = std::env::var("COTNAV_PYTHON") {
+        return PathBuf::from(python);
+    }
+    let venv = std::env::var("COTNAV_VENV")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| {
+            PathBuf::from(std::env::var("HOME").expect("HOME is set")).join(".cache/cotnav-venv")
+        });
+    venv.join("bin/python")
+}
+
+pub fn train_bin(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_train"))
+        .args(args)
+        .output()
+        .expect("train runs")
+}
+
+/// Runs `cotnav export ARGS --out OUT --verify`, asserts that ONNX Runtime matched burn on every
+/// input it printed, and checks the file's boundaries and metadata as ONNX Runtime sees them.
+pub fn export_verifies(
+    args: &[&str],
+    out: &Path,
+    inputs: &[&str],
+    outputs: &[&str],
+    kind: &str,
+) -> String {
+    let mut all = vec!["export"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--out", out.to_str().unwrap(), "--verify"]);
+    let output = cotnav(&all);
+    assert!(output.status.success(), "{}", text(&output));
+    let printed = text(&output);
+    let diffs: Vec<f64> = printed
+        .lines()
+        .filter_map(|l| l.split("max abs diff ").nth(1))
+        .map(|d| d.trim().parse().unwrap())
+        .collect();
+    assert!(!diffs.is_empty(), "{printed}");
+    let spread = printed
+        .lines()
+        .filter_map(|l| l.split("burn range ").nth(1)?.split(',').next())
+        .map(|r| {
+            let (lo, hi) = r.split_once("..").unwrap();
+            hi.parse::<f64>().unwrap() - lo.parse::<f64>().unwrap()
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        spread > 1e-3,
+        "burn's outputs are flat, the comparison shows nothing: {printed}"
+    );
+    assert!(diffs.iter().all(|d| *d <= 1e-4), "{printed}");
+    assert!(
+        printed.contains("every operator is in TensorRT's ONNX support list"),
+        "{printed}"
+    );
+    let view = cotnav_export::verify::run(out, &[]).unwrap().view;
+    assert_eq!(view.opset[0].version, 17);
+    let names = |b: &[cotnav_export::verify::Boundary]| {
+        b.iter().map(|b| b.name.clone()).collect::<Vec<_>>()
+    };
+    assert_eq!(names(&view.inputs), inputs);
+    assert_eq!(names(&view.outputs), outputs);
+    assert_eq!(view.metadata["model_kind"], kind);
+    assert_eq!(view.metadata["cotnav_version"], env!("CARGO_PKG_VERSION"));
+    let normalisation: serde_json::Value =
+        serde_json::from_str(&view.metadata["input_normalisation"]).unwrap();
+    assert_eq!(normalisation["rgb_mean"][0], 0.485f32 as f64);
+    assert!(view.metadata["max_depth_m"].parse::<f64>().unwrap() > 0.0);
+    printed
+}

@@ -1,0 +1,121 @@
+//! End-to-end: `cotnav map` and `cotnav plan` on a synthetic world.
+
+mod common;
+
+use common::*;
+
+#[test]
+fn map_and_plan_a_synthetic_world_and_refuse_bad_ends() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "2", &[]).status.success());
+    let maps = dir.path().join("map");
+    let made = cotnav(&[
+        "map",
+        world.to_str().unwrap(),
+        "--gt",
+        "--out",
+        maps.to_str().unwrap(),
+    ]);
+    assert!(made.status.success(), "{}", text(&made));
+    let info: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(maps.join("map.json")).unwrap()).unwrap();
+    let mae = info["truth"]["mae"].as_f64().unwrap();
+    assert!(mae <= 0.05, "MAE against the true raster {mae}");
+    let (rows, cols) = (
+        info["rows"].as_u64().unwrap(),
+        info["cols"].as_u64().unwrap(),
+    );
+    let observed = info["observed_cells"].as_u64().unwrap();
+    // numpy reads the 2 x rows x cols map: NaN COT exactly where the distance is infinite.
+    let check = std::process::Command::new(python())
+        .args([
+            "-c",
+            "import sys, numpy as np; m = np.load(sys.argv[1]); assert m.dtype == np.float32; print(m.shape[0], m.shape[1], m.shape[2], int(np.isfinite(m[0]).sum()), int((np.isnan(m[0]) == np.isinf(m[1])).all()))",
+            maps.join("cot.npy").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(check.status.success(), "{}", text(&check));
+    assert_eq!(
+        String::from_utf8_lossy(&check.stdout).trim(),
+        format!("2 {rows} {cols} {observed} 1")
+    );
+    let picture = image::open(maps.join("cot.png")).unwrap();
+    assert_eq!(picture.height() as u64, rows);
+    // Start and goal at the camera positions of the keyframes a quarter and three quarters in.
+    let dataset = cotnav_data::Dataset::open(&world).unwrap();
+    let at = |f: f64| {
+        let k = &dataset.keyframes[(f * dataset.keyframes.len() as f64) as usize];
+        let t = k.world_t_camera.translation();
+        format!("{:.3},{:.3}", t.x, t.y)
+    };
+    let (start, goal) = (at(0.25), at(0.75));
+    let planned = cotnav(&[
+        "plan",
+        maps.to_str().unwrap(),
+        "--start",
+        &start,
+        "--goal",
+        &goal,
+        "--unknown-cost",
+        "1.5",
+        "--truth",
+        world.join("world").to_str().unwrap(),
+    ]);
+    assert!(planned.status.success(), "{}", text(&planned));
+    let plan: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(maps.join("plan.json")).unwrap()).unwrap();
+    let figure = |path: &str, key: &str| plan[path][key].as_f64().unwrap();
+    assert!(
+        figure("energy_optimal", "energy_over_mg_m")
+            <= figure("shortest", "energy_over_mg_m") + 1e-9
+    );
+    assert!(figure("shortest", "length_m") <= figure("energy_optimal", "length_m") + 1e-9);
+    let first = &plan["energy_optimal"]["points_m"][0];
+    let start_x: f64 = start.split(',').next().unwrap().parse().unwrap();
+    assert!((first[0].as_f64().unwrap() - start_x).abs() <= 0.1);
+    assert!(
+        plan["true_energy_over_mg_m"]["energy_optimal"]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
+    assert!(image::open(maps.join("plan.png")).is_ok());
+    let outside = cotnav(&[
+        "plan",
+        maps.to_str().unwrap(),
+        "--start",
+        "1e4,0",
+        "--goal",
+        &goal,
+    ]);
+    assert!(!outside.status.success());
+    assert!(
+        text(&outside).contains("start (10000.00, 0.00) is outside the map"),
+        "{}",
+        text(&outside)
+    );
+    let garbled = cotnav(&[
+        "plan",
+        maps.to_str().unwrap(),
+        "--start",
+        "abc",
+        "--goal",
+        &goal,
+    ]);
+    assert!(
+        text(&garbled).contains("`abc`: expected x,y in metres"),
+        "{}",
+        text(&garbled)
+    );
+    let missing = cotnav(&[
+        "plan",
+        dir.path().to_str().unwrap(),
+        "--start",
+        &start,
+        "--goal",
+        &goal,
+    ]);
+    assert!(text(&missing).contains("map.json"), "{}", text(&missing));
+}

@@ -1,0 +1,37 @@
+//! End-to-end: `cotnav models`: every network with its parameter count.
+
+mod common;
+
+use common::*;
+
+#[test]
+fn models_lists_every_network_with_its_parameter_count() {
+    let output = cotnav(&["models"]);
+    assert!(output.status.success(), "{}", text(&output));
+    let out = text(&output);
+    // segmentation_models_pytorch's Unet(resnet50, in_channels=4, classes=1) has 32,524,241.
+    assert!(
+        out.contains("| unet-resnet | paper (ResNet-50) | 32524241 |"),
+        "{out}"
+    );
+    // The official AsymFormer B0_T with one output class has 33,049,553.
+    assert!(
+        out.contains("| asymformer | paper (B0_T) | 33049553 |"),
+        "{out}"
+    );
+    assert_eq!(
+        out.lines()
+            .filter(|l| l.starts_with("| ") && !l.starts_with("| model"))
+            .count(),
+        8,
+        "{out}"
+    );
+    // The small U-Net is the genuinely small CPU network: at most 2 M parameters.
+    let small: usize = out
+        .lines()
+        .find(|l| l.starts_with("| unet-resnet | small"))
+        .and_then(|l| l.trim_end_matches(" |").rsplit("| ").next())
+        .and_then(|n| n.trim().parse().ok())
+        .expect("a small U-Net row");
+    assert!((500_000..=2_000_000).contains(&small), "{small}");
+}

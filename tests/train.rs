@@ -1,0 +1,274 @@
+//! End-to-end: `train` and `cotnav eval`: a tiny run, refused configs, resume after a kill, `cotnav
+//! bench train`.
+
+mod common;
+
+use common::*;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+#[test]
+fn train_runs_a_tiny_config_and_refuses_bad_ones_before_training() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("tiny.toml");
+    // lr 1e-2: after two steps at 1e-4 the AsymFormer's COT is still ReLU-zero everywhere, and
+    // the export check below would compare zeros with zeros.
+    let root = dir.path().display().to_string();
+    std::fs::write(
+        &config,
+        format!(
+            "name = \"tiny\"\noutput_dir = \"{root}/runs\"\nheight = 32\nwidth = 64\n[data]\nsynthetic_preset = \"tiny\"\ncache_dir = \"{root}/cache\"\nlabel_set = \"sl\"\n[model]\nkind = \"asymformer\"\n[optim]\nbatch_size = 2\nsteps = 2\nlr = 1e-2\n"
+        ),
+    )
+    .unwrap();
+    let output = train_bin(&["--config", config.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", text(&output));
+    assert!(text(&output).contains("2 steps"), "{}", text(&output));
+    assert!(dir
+        .path()
+        .join("runs/tiny/latest-00000002.model.bpk")
+        .is_file());
+    export_verifies(
+        &[
+            "--run",
+            dir.path().join("runs/tiny").to_str().unwrap(),
+            "--height",
+            "32",
+            "--width",
+            "64",
+        ],
+        &dir.path().join("asymformer.onnx"),
+        &["rgb", "depth"],
+        &["cot"],
+        "asymformer tiny",
+    );
+    let reader = r#"
+import sys
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+acc = EventAccumulator(sys.argv[1], size_guidance={"images": 0, "scalars": 0})
+acc.Reload()
+tags = acc.Tags()
+loss = acc.Scalars("train/loss")
+assert [e.step for e in loss] == [1, 2], loss
+assert len(acc.Scalars("validation/mse")) == 1 and len(acc.Scalars("train/lr")) == 2
+image = acc.Images("validation/prediction")[0]
+assert (image.width, image.height) == (64, 32), (image.width, image.height)
+import io
+from PIL import Image
+png = Image.open(io.BytesIO(image.encoded_image_string))
+assert png.size == (64, 32), png.size
+print("tensorboard ok", sorted(tags["scalars"]))
+"#;
+    let read = Command::new(python())
+        .args([
+            "-c",
+            reader,
+            dir.path().join("runs/tiny/logs").to_str().unwrap(),
+        ])
+        .output()
+        .expect("the reference Python runs");
+    assert!(read.status.success(), "{}", text(&read));
+    assert!(text(&read).contains("tensorboard ok"), "{}", text(&read));
+    let run = dir.path().join("runs/tiny");
+    let eval = cotnav(&["eval", "--run", run.to_str().unwrap()]);
+    assert!(eval.status.success(), "{}", text(&eval));
+    let metrics: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("metrics.json")).unwrap()).unwrap();
+    let expected = format!(
+        "MSE vs labels {:.4}",
+        metrics["test_mse_labels"].as_f64().unwrap()
+    );
+    assert!(
+        text(&eval).contains(&expected),
+        "{} vs {expected}",
+        text(&eval)
+    );
+    // The gt figure splits into the pixels the labels cover and those they leave unknown: the
+    // whole is a pixel-weighted mean of the two parts, so it lies between them.
+    let figure = |key: &str| metrics[key].as_f64().unwrap();
+    let (all, labelled, unlabelled) = (
+        figure("test_mse_gt"),
+        figure("test_mse_gt_labelled"),
+        figure("test_mse_gt_unlabelled"),
+    );
+    assert!(
+        labelled.min(unlabelled) <= all
+            && all <= labelled.max(unlabelled)
+            && labelled != unlabelled,
+        "{all} {labelled} {unlabelled}"
+    );
+    let parts = format!(
+        "(on labelled pixels {labelled:.4}, on unlabelled {unlabelled:.4}; on pixels with depth {:.4})",
+        figure("test_mse_gt_with_depth")
+    );
+    assert!(text(&eval).contains(&parts), "{} vs {parts}", text(&eval));
+    let bad = train_bin(&[
+        "--config",
+        config.to_str().unwrap(),
+        "--set",
+        "optim.learning_rate=1",
+    ]);
+    assert!(!bad.status.success());
+    assert!(
+        text(&bad).contains("unknown field `learning_rate`"),
+        "{}",
+        text(&bad)
+    );
+    let size = train_bin(&["--config", config.to_str().unwrap(), "--set", "height=30"]);
+    assert!(
+        text(&size).contains("height/width: input of 30x64"),
+        "{}",
+        text(&size)
+    );
+    let missing = train_bin(&[
+        "--config",
+        config.to_str().unwrap(),
+        "--set",
+        "data.dataset=\"/nonexistent\"",
+    ]);
+    assert!(
+        text(&missing).contains("data.dataset: /nonexistent is not a dataset folder"),
+        "{}",
+        text(&missing)
+    );
+    let world = dir.path().join("world");
+    assert!(synth(&world, "3", &[]).status.success());
+    let unlabelled = train_bin(&[
+        "--config",
+        config.to_str().unwrap(),
+        "--set",
+        &format!("data.dataset=\"{}\"", world.display()),
+        "--set",
+        "name=unlabelled",
+    ]);
+    assert!(!unlabelled.status.success());
+    assert!(
+        text(&unlabelled).contains("expected the `sl` labels (run `cotnav label"),
+        "{}",
+        text(&unlabelled)
+    );
+    assert!(
+        !dir.path().join("runs/unlabelled").exists(),
+        "nothing is written before the checks pass"
+    );
+}
+
+/// The config of the kill-and-resume test: the tiny U-Net on the tiny world, a checkpoint every
+/// second step.
+fn resumable_config(dir: &Path, name: &str) -> PathBuf {
+    let root = dir.display().to_string();
+    let config = dir.join(format!("{name}.toml"));
+    std::fs::write(
+        &config,
+        format!(
+            "name = \"{name}\"\noutput_dir = \"{root}/runs\"\nheight = 32\nwidth = 64\n[data]\nsynthetic_preset = \"tiny\"\ncache_dir = \"{root}/cache\"\nlabel_set = \"sl\"\n[optim]\nbatch_size = 2\nsteps = 16\nlr = 1e-3\ncheckpoint_every = 2\n"
+        ),
+    )
+    .unwrap();
+    config
+}
+
+/// The tensors of a run's `latest` checkpoint by name.
+fn latest_weights(run: &Path) -> Vec<(String, Vec<u8>)> {
+    let run = cotnav_train::checkpoint::RunDir {
+        root: run.to_path_buf(),
+    };
+    run.weights("latest").unwrap()
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_weights_of_an_uninterrupted_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = resumable_config(dir.path(), "full");
+    let output = train_bin(&["--config", full.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", text(&output));
+    let killed = resumable_config(dir.path(), "killed");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_train"))
+        .args(["--config", killed.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let state = dir.path().join("runs/killed/latest.state.json");
+    while !state.is_file() {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    assert!(
+        !child.wait().unwrap().success(),
+        "the run was killed (SIGKILL), not finished"
+    );
+    let at: serde_json::Value = serde_json::from_slice(&std::fs::read(&state).unwrap()).unwrap();
+    let step = at["step"].as_u64().unwrap();
+    assert!((2..16).contains(&step), "killed at step {step}");
+    eprintln!("killed after the checkpoint of step {step}");
+    let resumed = train_bin(&["--config", killed.to_str().unwrap(), "--resume"]);
+    assert!(resumed.status.success(), "{}", text(&resumed));
+    assert!(text(&resumed).contains("16 steps"), "{}", text(&resumed));
+    let (a, b) = (
+        latest_weights(&dir.path().join("runs/killed")),
+        latest_weights(&dir.path().join("runs/full")),
+    );
+    assert!(a.len() > 50 && a.len() == b.len());
+    for ((name, x), (other, y)) in a.iter().zip(&b) {
+        assert_eq!(name, other);
+        assert!(
+            x == y,
+            "{name} differs between the resumed and the uninterrupted run"
+        );
+    }
+}
+
+#[test]
+fn bench_train_prints_ms_per_step_beside_the_pytorch_twin() {
+    let output = Command::new(env!("CARGO_BIN_EXE_cotnav"))
+        .args([
+            "bench",
+            "train",
+            "--size",
+            "tiny",
+            "--steps",
+            "1",
+            "--batch",
+            "1",
+            "--height",
+            "32",
+            "--width",
+            "64",
+            "--backend",
+            "flex",
+        ])
+        .env("COTNAV_PYTHON", python())
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", text(&output));
+    let out = text(&output);
+    assert!(
+        out.contains("kernels on flex: convolution im2col + GEMM"),
+        "{out}"
+    );
+    assert!(
+        out.lines()
+            .any(|l| l.starts_with("| asymformer | tiny | flex | ")),
+        "{out}"
+    );
+    let row = out
+        .lines()
+        .find(|l| l.starts_with("| unet-resnet | tiny | flex | "))
+        .unwrap_or_else(|| panic!("{out}"));
+    // | unet-resnet | tiny | flex | step | forward | backward | optimizer | PyTorch step (f / b
+    // / o) | ratio |
+    let cells: Vec<f64> = row
+        .split('|')
+        .skip(4)
+        .take(6)
+        .map(|c| c.split_whitespace().next().unwrap().parse().unwrap())
+        .collect();
+    assert!(cells.iter().all(|&v| v > 0.0), "{row}");
+    let phases = cells[1] + cells[2] + cells[3];
+    assert!(
+        (phases / cells[0] - 1.0).abs() < 0.02,
+        "the phases make the step: {row}"
+    );
+    assert!((cells[0] / cells[4] / cells[5] - 1.0).abs() < 0.05, "{row}");
+}
