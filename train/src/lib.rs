@@ -13,6 +13,7 @@ pub mod loader;
 pub mod loss;
 pub mod metrics;
 pub mod network;
+pub mod predict;
 pub mod report;
 pub mod samples;
 pub mod sources;

@@ -2,17 +2,15 @@
 //! predictions, a label set or the ground truth.
 
 use anyhow::{bail, Context, Result};
-use burn::tensor::Tensor;
 use cotnav_data::Dataset;
+use cotnav_labels::stats::LabelStats;
 use cotnav_labels::LabelSet;
 use cotnav_map::build::{build_map, map_from_pngs, Frame};
 use cotnav_map::local_bev::ceiling_m;
 use cotnav_map::map_files::write;
 use cotnav_map::true_raster::{accuracy, read};
-use cotnav_model::CotNetwork;
-use cotnav_train::batch::Batch;
 use cotnav_train::checkpoint::trained_network;
-use cotnav_train::samples::fit;
+use cotnav_train::predict::predict_keyframes;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
@@ -47,7 +45,6 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     let dataset = Dataset::open(&args.dataset)?;
-    let size = dataset.image_size();
     let bar = ProgressBar::new(dataset.keyframes.len() as u64).with_style(
         ProgressStyle::with_template("mapping [{bar:30}] {pos}/{len} keyframes, ETA {eta}")
             .expect("valid template")
@@ -57,34 +54,14 @@ pub fn run(args: Args) -> Result<()> {
     let (map, source, non_traversable) = if let Some(run) = &args.run {
         let trained = trained_network(run, &[])?;
         let device = trained.config.device()?;
-        let (w, h) = (size.0 as usize, size.1 as usize);
-        let (ph, pw) = (h.div_ceil(32) * 32, w.div_ceil(32) * 32);
-        let max_depth = dataset.spec.camera.max_depth_m as f32;
         let mut predict = |chunk: &[usize]| -> cotnav_data::error::Result<Vec<Frame>> {
-            let mut cots = Vec::with_capacity(chunk.len());
-            for batch in chunk.chunks(trained.config.optim.batch_size.max(1)) {
-                let samples = batch
-                    .iter()
-                    .map(|&k| cotnav_train::samples::load_rgbd(&dataset, &dataset.keyframes[k]))
-                    .collect::<cotnav_data::error::Result<Vec<_>>>()?;
-                let padded: Vec<_> = samples
-                    .iter()
-                    .map(|s| fit(s, ph, pw, Some((0, 0))))
-                    .collect();
-                let input = Batch::from_samples(&padded, max_depth, &device);
-                let cot: Tensor<4> = trained.model.cot(input.rgb, input.depth);
-                let values: Vec<f32> = cot.into_data().try_to_vec().expect("float predictions");
-                for (b, sample) in samples.into_iter().enumerate() {
-                    let image = &values[b * ph * pw..(b + 1) * ph * pw];
-                    cots.push(Frame {
-                        cot: (0..h)
-                            .flat_map(|y| image[y * pw..y * pw + w].iter().copied())
-                            .collect(),
-                        depth: sample.depth,
-                    });
-                }
-            }
-            Ok(cots)
+            Ok(predict_keyframes(&trained, &dataset, chunk, &device)?
+                .into_iter()
+                .map(|p| Frame {
+                    cot: p.cot,
+                    depth: p.depth,
+                })
+                .collect())
         };
         let poses: Vec<_> = dataset.keyframes.iter().map(|k| k.world_t_camera).collect();
         let map = build_map(
@@ -150,13 +127,9 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// The non-traversable COT of a label set (its stats.json params), else 2.0.
+/// The non-traversable COT of a label set (its stats.json params), else 2.0 (`gt/`).
 fn non_traversable_cot(dir: &Path) -> f64 {
-    std::fs::read(dir.join("stats.json"))
-        .ok()
-        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
-        .and_then(|v| v["params"]["non_traversable_cot"].as_f64())
-        .unwrap_or(2.0)
+    LabelStats::read(&dir.join("stats.json")).map_or(2.0, |s| s.params.non_traversable_cot)
 }
 
 /// Parses "x,y" in metres.

@@ -1,0 +1,63 @@
+//! A trained network's COT for a dataset's keyframes at their own image size (the input of the
+//! BEV map, paper §III-G): each keyframe padded to a multiple of 32 at its bottom-right, run in
+//! batches of the run's batch size, and cropped back.
+
+use crate::batch::Batch;
+use crate::checkpoint::TrainedNetwork;
+use crate::samples::{fit, load_rgbd};
+use burn::tensor::Tensor;
+use cotnav_data::error::{DataError, Result};
+use cotnav_data::Dataset;
+use cotnav_model::CotNetwork;
+
+/// The prediction for one keyframe, row-major at the dataset's image size.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KeyframePrediction {
+    /// Predicted COT per pixel.
+    pub cot: Vec<f32>,
+    /// The keyframe's depth in metres (0 = no return), for projecting the COT.
+    pub depth: Vec<f32>,
+}
+
+/// Predicts keyframes `picks` (indices into `dataset.keyframes`) with `trained` on `device`.
+pub fn predict_keyframes(
+    trained: &TrainedNetwork,
+    dataset: &Dataset,
+    picks: &[usize],
+    device: &burn::tensor::Device,
+) -> Result<Vec<KeyframePrediction>> {
+    let (w, h) = dataset.image_size();
+    let (w, h) = (w as usize, h as usize);
+    let (ph, pw) = (h.div_ceil(32) * 32, w.div_ceil(32) * 32);
+    let max_depth = dataset.spec.camera.max_depth_m as f32;
+    let mut out = Vec::with_capacity(picks.len());
+    for batch in picks.chunks(trained.config.optim.batch_size.max(1)) {
+        let samples = batch
+            .iter()
+            .map(|&k| load_rgbd(dataset, &dataset.keyframes[k]))
+            .collect::<Result<Vec<_>>>()?;
+        let padded: Vec<_> = samples
+            .iter()
+            .map(|s| fit(s, ph, pw, Some((0, 0))))
+            .collect();
+        let input = Batch::from_samples(&padded, max_depth, device);
+        let cot: Tensor<4> = trained.model.cot(input.rgb, input.depth);
+        let values: Vec<f32> = cot.into_data().try_to_vec().map_err(|e| {
+            DataError::format(
+                &dataset.root,
+                "prediction",
+                format!("not float values: {e:?}"),
+            )
+        })?;
+        for (b, sample) in samples.into_iter().enumerate() {
+            let image = &values[b * ph * pw..(b + 1) * ph * pw];
+            out.push(KeyframePrediction {
+                cot: (0..h)
+                    .flat_map(|y| image[y * pw..y * pw + w].iter().copied())
+                    .collect(),
+                depth: sample.depth,
+            });
+        }
+    }
+    Ok(out)
+}
