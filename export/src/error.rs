@@ -19,4 +19,10 @@ pub enum ExportError {
     /// The model could not be serialised.
     #[error("ONNX serialisation failed: {0}")]
     Serialization(String),
+    /// The ONNX checker or ONNX Runtime could not run the file.
+    #[error("{0}")]
+    Runtime(String),
+    /// ONNX Runtime's outputs do not match burn's.
+    #[error("{0}")]
+    Mismatch(String),
 }

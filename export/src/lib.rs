@@ -5,6 +5,7 @@ pub mod capture;
 pub mod error;
 pub mod exporter;
 pub mod lowering;
+pub mod networks;
 pub mod proto;
 pub mod tensorrt;
 pub mod verify;

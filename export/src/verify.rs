@@ -107,7 +107,11 @@ fn read_npy(path: &Path) -> Result<(Vec<usize>, Vec<f32>), String> {
 
 /// Checks the model at `model` and runs it on `feeds` in ONNX Runtime (CPU, graph
 /// optimisations off, so the file's own operators run).
-pub fn run(model: &Path, feeds: &[Feed]) -> Result<RuntimeRun, String> {
+pub fn run(model: &Path, feeds: &[Feed]) -> Result<RuntimeRun, crate::ExportError> {
+    run_in_python(model, feeds).map_err(crate::ExportError::Runtime)
+}
+
+fn run_in_python(model: &Path, feeds: &[Feed]) -> Result<RuntimeRun, String> {
     let dir = tempfile::tempdir().map_err(|e| format!("temporary folder: {e}"))?;
     let script = dir.path().join("onnx_check.py");
     std::fs::write(&script, SCRIPT).map_err(|e| format!("{}: {e}", script.display()))?;

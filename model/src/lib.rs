@@ -19,5 +19,5 @@ pub mod weights;
 
 pub use error::ModelError;
 pub use kind::{ModelKind, ModelSize};
-pub use network::CotNetwork;
+pub use network::{CotNetwork, Network, IMAGENET_MEAN, IMAGENET_STD};
 pub use unet_resnet::{UNetResNet, UNetResNetConfig};

@@ -20,3 +20,52 @@ impl CotNetwork for crate::asymformer::AsymFormer {
         self.forward(rgb, depth)
     }
 }
+
+/// ImageNet mean of R, G, B: the networks' RGB input is `(value / 255 - mean) / std`.
+pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
+/// ImageNet standard deviation of R, G, B.
+pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
+
+/// One of cotnav's COT networks, chosen by kind and size (a run's `model.kind`, `model.size`).
+#[derive(burn::module::Module, Debug)]
+pub enum Network {
+    /// U-Net-ResNet baseline.
+    UNet(crate::UNetResNet),
+    /// AsymFormer-like network.
+    AsymFormer(crate::asymformer::AsymFormer),
+}
+
+impl Network {
+    /// A freshly initialised network of `kind` and `size`; `None` for the autoencoder (not a COT
+    /// network) and for a size the kind does not have.
+    pub fn new(
+        kind: crate::ModelKind,
+        size: crate::ModelSize,
+        device: &burn::tensor::Device,
+    ) -> Option<Self> {
+        use crate::asymformer::AsymFormerConfig;
+        use crate::{ModelKind, ModelSize, UNetResNetConfig};
+        kind.check_size(size).ok()?;
+        Some(match (kind, size) {
+            (ModelKind::AsymFormer, ModelSize::Paper) => {
+                Network::AsymFormer(AsymFormerConfig::b0_t().init(device))
+            }
+            (ModelKind::AsymFormer, _) => {
+                Network::AsymFormer(AsymFormerConfig::tiny().init(device))
+            }
+            (ModelKind::NestedAutoencoder, _) => return None,
+            (_, ModelSize::Paper) => Network::UNet(UNetResNetConfig::paper().init(device)),
+            (_, ModelSize::Small) => Network::UNet(UNetResNetConfig::small().init(device)),
+            (_, ModelSize::Tiny) => Network::UNet(UNetResNetConfig::tiny().init(device)),
+        })
+    }
+}
+
+impl CotNetwork for Network {
+    fn cot(&self, rgb: Tensor<4>, depth: Tensor<4>) -> Tensor<4> {
+        match self {
+            Network::UNet(m) => m.cot(rgb, depth),
+            Network::AsymFormer(m) => m.cot(rgb, depth),
+        }
+    }
+}

@@ -5,10 +5,7 @@
 use crate::samples::Sample;
 use burn::tensor::{Device, Tensor, TensorData};
 
-/// ImageNet mean of R, G, B.
-pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
-/// ImageNet standard deviation of R, G, B.
-pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
+pub use cotnav_model::{IMAGENET_MEAN, IMAGENET_STD};
 
 /// A batch on a device.
 #[derive(Debug, Clone)]

@@ -175,7 +175,7 @@ pub fn trained_network(run_dir: &Path, overrides: &[String]) -> Result<TrainedNe
         root: run_dir.to_path_buf(),
     };
     let device = config.device()?;
-    let fresh = || Network::new(&config.model, &device);
+    let fresh = || crate::network::network(&config.model, &device);
     let optimizer = || FusedAdamW::new(1e-4).init();
     for tag in ["best", "latest"] {
         if let Some((model, _, state)) = run.read_checkpoint(tag, fresh(), optimizer())? {

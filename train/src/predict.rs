@@ -61,3 +61,23 @@ pub fn predict_keyframes(
     }
     Ok(out)
 }
+
+/// `keyframe` of `dataset` as a network's normalised input, batch 1, centre-cropped or padded to
+/// `height` x `width` as evaluation does: the values of `rgb [1, 3, H, W]` and
+/// `depth [1, 1, H, W]` (depth divided by `max_depth_m`).
+pub fn keyframe_input(
+    dataset: &Dataset,
+    keyframe: &cotnav_data::Keyframe,
+    height: usize,
+    width: usize,
+    max_depth_m: f32,
+) -> Result<(Vec<f32>, Vec<f32>)> {
+    let sample = fit(&load_rgbd(dataset, keyframe)?, height, width, None);
+    let batch = Batch::from_samples(&[sample], max_depth_m, &burn::tensor::Device::default());
+    let values = |t: Tensor<4>| {
+        t.into_data().try_to_vec::<f32>().map_err(|e| {
+            DataError::format(&dataset.root, "input", format!("not float values: {e:?}"))
+        })
+    };
+    Ok((values(batch.rgb)?, values(batch.depth)?))
+}

@@ -88,7 +88,7 @@ pub struct DatasetFigures {
 /// statistics update that burn merges lazily, over the statistics a resumed run loads.
 fn initial_network(config: &TrainConfig, device: &Device) -> Network {
     seeded(device, config.seed, || {
-        let model = Network::new(&config.model, device);
+        let model = crate::network::network(&config.model, device);
         let zeros = |c: usize| {
             burn::tensor::Tensor::<4>::zeros([1, c, config.height, config.width], device)
         };

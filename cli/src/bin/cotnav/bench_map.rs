@@ -12,7 +12,6 @@ use cotnav_map::cot_map::CotMap;
 use cotnav_map::planner::{plan, search, CostGrid, Objective, PlanOptions};
 use cotnav_model::CotNetwork;
 use cotnav_train::config::ModelConfig;
-use cotnav_train::network::Network;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::time::Instant;
 
@@ -133,7 +132,7 @@ pub fn map(frames: usize, model_frames: usize) -> Result<()> {
     );
     if model_frames > 0 {
         let device = Device::default();
-        let network = Network::new(&ModelConfig::default(), &device);
+        let network = cotnav_train::network::network(&ModelConfig::default(), &device);
         let poses = &poses[..model_frames.min(frames)];
         let started = Instant::now();
         let mut predicted = |chunk: &[usize]| {

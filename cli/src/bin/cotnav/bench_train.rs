@@ -11,7 +11,6 @@ use cotnav_train::batch::Batch;
 use cotnav_train::config::ModelConfig;
 use cotnav_train::loss::masked_mae;
 use cotnav_train::network::seeded;
-use cotnav_train::network::Network;
 use cotnav_train::step::train_step;
 use std::path::Path;
 use std::process::Command;
@@ -63,7 +62,7 @@ fn time_steps(options: &Options, kind: &str, size: &str, backend: &str) -> Resul
     };
     let shape = |c: usize| [options.batch, c, options.height, options.width];
     let (model, batch) = seeded(&device, 1, || {
-        let model = Network::new(&config, &device);
+        let model = cotnav_train::network::network(&config, &device);
         let batch = Batch {
             rgb: Tensor::random(shape(3), Distribution::Normal(0.0, 1.0), &device),
             depth: Tensor::random(shape(1), Distribution::Uniform(0.0, 1.0), &device),

@@ -3,25 +3,21 @@
 
 use anyhow::{bail, Context, Result};
 use burn::module::Module;
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::Device;
 use cotnav_data::Dataset;
-use cotnav_export::verify::{max_abs_diff, Feed};
-use cotnav_export::{export, tensorrt, ExportSpec};
-use cotnav_model::autoencoder::{NestedAutoencoder, NestedAutoencoderConfig};
-use cotnav_model::{CotNetwork, ModelKind, ModelSize};
-use cotnav_train::batch::{Batch, IMAGENET_MEAN, IMAGENET_STD};
+use cotnav_export::networks::{
+    random_inputs, verify_file, worst, ExportPlan, Exportable, TOLERANCE,
+};
+use cotnav_export::verify::Feed;
+use cotnav_export::{tensorrt, ExportSpec};
+use cotnav_model::autoencoder::NestedAutoencoderConfig;
+use cotnav_model::{ModelKind, ModelSize};
 use cotnav_train::checkpoint::{load_weights, trained_network};
 use cotnav_train::config::ModelConfig;
 use cotnav_train::network::seeded;
-use cotnav_train::network::Network;
-use cotnav_train::samples::fit;
+use cotnav_train::predict::keyframe_input;
 use cotnav_train::sources::dataset_root;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use std::path::PathBuf;
-
-/// Largest ONNX Runtime − burn difference `--verify` accepts.
-const TOLERANCE: f32 = 1e-4;
 
 /// Arguments of `cotnav export`.
 #[derive(clap::Args)]
@@ -66,24 +62,17 @@ pub struct Args {
     verify: bool,
 }
 
-/// What is exported.
-enum Source {
-    Network(Box<Network>),
-    Autoencoder(Box<NestedAutoencoder>),
-}
-
-/// A trained run's dataset, where it can be opened, with the label set it trained on.
+/// A trained run's dataset, where it can be opened and holds the label set it trained on.
 struct RunData {
     dataset: Dataset,
-    labels: PathBuf,
 }
 
-fn fresh(kind: ModelKind, size: ModelSize, seed: u64, device: &Device) -> Result<Source> {
+fn fresh(kind: ModelKind, size: ModelSize, seed: u64, device: &Device) -> Result<Exportable> {
     if let Err(e) = kind.check_size(size) {
         bail!("--size {e}");
     }
     Ok(if kind == ModelKind::NestedAutoencoder {
-        Source::Autoencoder(Box::new(seeded(device, seed, || {
+        Exportable::Autoencoder(Box::new(seeded(device, seed, || {
             if size == ModelSize::Paper {
                 NestedAutoencoderConfig::paper()
             } else {
@@ -93,14 +82,14 @@ fn fresh(kind: ModelKind, size: ModelSize, seed: u64, device: &Device) -> Result
         })))
     } else {
         let config = ModelConfig { kind, size };
-        Source::Network(Box::new(seeded(device, seed, || {
-            Network::new(&config, device)
+        Exportable::Network(Box::new(seeded(device, seed, || {
+            cotnav_train::network::network(&config, device)
         })))
     })
 }
 
-/// The model, a description of its weights, its kind and size, and the run's data if any.
-fn source(args: &Args, device: &Device) -> Result<(Source, String, String, Option<RunData>)> {
+/// The model, its name, a description of its weights, and the run's data if any.
+fn source(args: &Args, device: &Device) -> Result<(Exportable, String, String, Option<RunData>)> {
     if let Some(run) = &args.run {
         let trained = trained_network(run, &[])?;
         let model = trained.model.to_device(device);
@@ -108,14 +97,14 @@ fn source(args: &Args, device: &Device) -> Result<(Source, String, String, Optio
         let data = Dataset::open(&root).ok().and_then(|dataset| {
             cotnav_train::samples::label_set_dir(&dataset, trained.config.data.label_set)
                 .ok()
-                .map(|labels| RunData { dataset, labels })
+                .map(|_| RunData { dataset })
         });
         let kind = format!(
             "{} {}",
             trained.config.model.kind, trained.config.model.size
         );
         let weights = format!("{} {} step {}", run.display(), trained.tag, trained.step);
-        return Ok((Source::Network(Box::new(model)), kind, weights, data));
+        return Ok((Exportable::Network(Box::new(model)), kind, weights, data));
     }
     let Some(kind) = args.model else {
         bail!("give --run DIR, or --model KIND (with --checkpoint FILE for trained weights)");
@@ -125,8 +114,10 @@ fn source(args: &Args, device: &Device) -> Result<(Source, String, String, Optio
     Ok(match &args.checkpoint {
         Some(path) => {
             let model = match model {
-                Source::Network(n) => Source::Network(Box::new(load_weights(*n, path)?)),
-                Source::Autoencoder(a) => Source::Autoencoder(Box::new(load_weights(*a, path)?)),
+                Exportable::Network(n) => Exportable::Network(Box::new(load_weights(*n, path)?)),
+                Exportable::Autoencoder(a) => {
+                    Exportable::Autoencoder(Box::new(load_weights(*a, path)?))
+                }
             };
             (model, name, path.display().to_string(), None)
         }
@@ -143,7 +134,7 @@ pub fn run(args: Args) -> Result<()> {
         bail!("--batch 0; expected at least 1");
     }
     let device = Device::default();
-    let (model, kind, weights, data) = source(&args, &device)?;
+    let (model, name, weights, data) = source(&args, &device)?;
     let max_depth = args
         .max_depth
         .or_else(|| data.as_ref().map(|d| d.dataset.spec.camera.max_depth_m))
@@ -151,28 +142,23 @@ pub fn run(args: Args) -> Result<()> {
     if !(max_depth.is_finite() && max_depth > 0.0) {
         bail!("--max-depth {max_depth}; expected a positive number of metres");
     }
-    let (b, h, w) = (args.batch, args.height, args.width);
-    let autoencoder = matches!(model, Source::Autoencoder(_));
-    let mut spec = ExportSpec {
-        inputs: if autoencoder {
-            vec![("rgbd".into(), [b, 4, h, w])]
-        } else {
-            vec![("rgb".into(), [b, 3, h, w]), ("depth".into(), [b, 1, h, w])]
-        },
-        outputs: vec![if autoencoder { "reconstruction" } else { "cot" }.into()],
+    let plan = ExportPlan {
+        name: name.clone(),
+        weights: weights.clone(),
+        batch: args.batch,
+        height: args.height,
+        width: args.width,
         dynamic_batch: args.dynamic_batch,
-        metadata: vec![],
+        max_depth_m: max_depth,
     };
-    spec.metadata = metadata(&kind, &weights, max_depth, autoencoder);
-    let exported = match &model {
-        Source::Network(n) => export(n.as_ref(), &spec, &network_forward),
-        Source::Autoencoder(a) => export(a.as_ref(), &spec, &autoencoder_forward),
-    }
-    .with_context(|| format!("exporting {kind} ({weights})"))?;
+    let spec = model.spec(&plan);
+    let exported = model
+        .export(&spec)
+        .with_context(|| format!("exporting {name} ({weights})"))?;
     cotnav_data::atomic::write_file_atomic(&args.out, &exported.bytes)?;
     let outside = tensorrt::unsupported(&exported.op_types);
     println!(
-        "wrote {}: {kind} ({weights}), {:.1} MB, opset {}, inputs {}, operators {}",
+        "wrote {}: {name} ({weights}), {:.1} MB, opset {}, inputs {}, operators {}",
         args.out.display(),
         exported.bytes.len() as f64 / 1e6,
         cotnav_export::exporter::OPSET,
@@ -208,188 +194,76 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-fn network_forward(model: &Network, mut x: Vec<Tensor<4>>) -> Vec<Tensor<4>> {
-    let depth = x.pop().expect("rgb and depth");
-    let rgb = x.pop().expect("rgb and depth");
-    vec![model.cot(rgb, depth)]
-}
-
-fn autoencoder_forward(model: &NestedAutoencoder, mut x: Vec<Tensor<4>>) -> Vec<Tensor<4>> {
-    vec![model.forward(x.pop().expect("rgbd")).reconstruction]
-}
-
-/// The `metadata_props` the robot side needs: producer, model, weights, input normalisation.
-fn metadata(kind: &str, weights: &str, max_depth: f64, autoencoder: bool) -> Vec<(String, String)> {
-    let normalisation = serde_json::json!({
-        "rgb": "RGB order, value / 255, then (x - mean) / std per channel",
-        "rgb_mean": IMAGENET_MEAN,
-        "rgb_std": IMAGENET_STD,
-        "depth": "metres / max_depth_m, 0 where the camera has no return",
-        "max_depth_m": max_depth,
-        "layout": if autoencoder { "rgbd [B, 4, H, W]: the normalised rgb then depth" } else { "rgb [B, 3, H, W], depth [B, 1, H, W]" },
-    });
-    let output = if autoencoder {
-        "reconstruction [B, 4, H, W] of the normalised input"
-    } else {
-        "cot [B, 1, H, W]: cost of transport, energy / (m g distance), >= 0"
-    };
-    [
-        ("cotnav_version", env!("CARGO_PKG_VERSION").to_string()),
-        ("model_kind", kind.to_string()),
-        ("weights", weights.to_string()),
-        ("input_normalisation", normalisation.to_string()),
-        ("max_depth_m", max_depth.to_string()),
-        ("output", output.to_string()),
-    ]
-    .into_iter()
-    .map(|(k, v)| (k.to_string(), v))
-    .collect()
-}
-
-/// Random inputs in the normalised ranges: rgb within ImageNet normalisation of [0, 1], depth
-/// in [0, 1] with some pixels without return.
-fn random_inputs(spec: &ExportSpec, batch: usize, seed: u64) -> Vec<Feed> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    spec.inputs
-        .iter()
-        .map(|(name, shape)| {
-            let shape = vec![batch, shape[1], shape[2], shape[3]];
-            let plane = shape[2] * shape[3];
-            let values = (0..shape.iter().product::<usize>())
-                .map(|i| {
-                    let channel = (i / plane) % shape[1];
-                    if name == "depth" || (name == "rgbd" && channel == 3) {
-                        if rng.random::<f32>() < 0.1 {
-                            0.0
-                        } else {
-                            rng.random::<f32>()
-                        }
-                    } else {
-                        let c = channel % 3;
-                        (rng.random::<f32>() - IMAGENET_MEAN[c]) / IMAGENET_STD[c]
-                    }
-                })
-                .collect();
-            Feed {
-                name: name.clone(),
-                shape,
-                values,
-            }
-        })
-        .collect()
-}
-
-/// The first keyframe of the run's dataset, cropped or padded to the export size.
-fn real_inputs(
-    spec: &ExportSpec,
-    data: &RunData,
-    max_depth: f64,
-    device: &Device,
-) -> Result<Vec<Feed>> {
-    let [_, _, h, w] = spec.inputs[0].1;
-    let keyframe = data
-        .dataset
-        .keyframes
-        .first()
-        .with_context(|| format!("{}: no keyframes", data.dataset.root.display()))?;
-    let sample = cotnav_train::samples::load_sample(&data.dataset, keyframe, &data.labels)?;
-    let batch = Batch::from_samples(&[fit(&sample, h, w, None)], max_depth as f32, device);
-    let values = |t: Tensor<4>| -> Result<Vec<f32>> {
-        t.into_data()
-            .try_to_vec()
-            .map_err(|e| anyhow::anyhow!("{e:?}"))
-    };
-    let (rgb, depth) = (values(batch.rgb)?, values(batch.depth)?);
-    let feed = |name: &str, channels: usize, values: Vec<f32>| Feed {
-        name: name.into(),
-        shape: vec![1, channels, h, w],
-        values,
-    };
-    Ok(if spec.inputs[0].0 == "rgbd" {
-        vec![feed("rgbd", 4, [rgb, depth].concat())]
-    } else {
-        vec![feed("rgb", 3, rgb), feed("depth", 1, depth)]
-    })
-}
-
-fn burn_outputs(model: &Source, inputs: &[Feed], device: &Device) -> Result<Vec<Vec<f32>>> {
-    let tensors = inputs
-        .iter()
-        .map(|Feed { shape, values, .. }| {
-            Tensor::<4>::from_data(
-                TensorData::new(values.clone(), [shape[0], shape[1], shape[2], shape[3]]),
-                device,
-            )
-        })
-        .collect();
-    let outputs = match model {
-        Source::Network(n) => network_forward(&n.valid(), tensors),
-        Source::Autoencoder(a) => autoencoder_forward(&a.valid(), tensors),
-    };
-    outputs
-        .into_iter()
-        .map(|t| {
-            t.into_data()
-                .try_to_vec()
-                .map_err(|e| anyhow::anyhow!("{e:?}"))
-        })
-        .collect()
-}
-
-fn verify(
+/// The verification cases: random inputs (at a second batch size with --dynamic-batch) and,
+/// for a run at batch 1 or a dynamic batch, the first keyframe of its dataset.
+fn cases(
     args: &Args,
-    model: &Source,
     spec: &ExportSpec,
     data: Option<&RunData>,
     max_depth: f64,
-) -> Result<()> {
-    let device = Device::default();
+) -> Result<Vec<(String, Vec<Feed>)>> {
+    let batch = spec.inputs[0].1[0];
     let mut cases = vec![(
-        format!("random, batch {}", spec.inputs[0].1[0]),
-        random_inputs(spec, spec.inputs[0].1[0], args.seed),
+        format!("random, batch {batch}"),
+        random_inputs(spec, batch, args.seed),
     )];
     if spec.dynamic_batch {
-        let b = spec.inputs[0].1[0] + 2;
+        let b = batch + 2;
         cases.push((
             format!("random, batch {b}"),
             random_inputs(spec, b, args.seed + 1),
         ));
     }
     match data {
-        Some(data) => {
-            if spec.inputs[0].1[0] == 1 || spec.dynamic_batch {
-                cases.push((
-                    format!(
-                        "keyframe {} of {}",
-                        data.dataset.keyframes[0].id,
-                        data.dataset.root.display()
-                    ),
-                    real_inputs(spec, data, max_depth, &device)?,
-                ));
-            }
+        Some(data) if batch == 1 || spec.dynamic_batch => {
+            let keyframe = data
+                .dataset
+                .keyframes
+                .first()
+                .with_context(|| format!("{}: no keyframes", data.dataset.root.display()))?;
+            let [_, _, h, w] = spec.inputs[0].1;
+            let (rgb, depth) = keyframe_input(&data.dataset, keyframe, h, w, max_depth as f32)?;
+            let feed = |name: &str, channels: usize, values: Vec<f32>| Feed {
+                name: name.into(),
+                shape: vec![1, channels, h, w],
+                values,
+            };
+            let feeds = if spec.inputs[0].0 == "rgbd" {
+                vec![feed("rgbd", 4, [rgb, depth].concat())]
+            } else {
+                vec![feed("rgb", 3, rgb), feed("depth", 1, depth)]
+            };
+            let label = format!(
+                "keyframe {} of {}",
+                keyframe.id,
+                data.dataset.root.display()
+            );
+            cases.push((label, feeds));
         }
+        Some(_) => {}
         None => println!("no dataset with this model: verifying on random inputs only"),
     }
-    let mut worst = 0f32;
-    for (label, feeds) in cases {
-        let ran = cotnav_export::verify::run(&args.out, &feeds).map_err(anyhow::Error::msg)?;
-        let expected = burn_outputs(model, &feeds, &device)?;
-        for ((name, _, got), want) in ran.outputs.iter().zip(&expected) {
-            let diff = max_abs_diff(got, want);
-            let (lo, hi) = want
-                .iter()
-                .fold((f32::MAX, f32::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-            println!(
-                "verify {label}: `{name}` burn range {lo:.4}..{hi:.4}, ONNX Runtime vs burn max abs diff {diff:.2e}"
-            );
-            worst = if diff.is_nan() {
-                f32::NAN
-            } else {
-                worst.max(diff)
-            };
-        }
+    Ok(cases)
+}
+
+fn verify(
+    args: &Args,
+    model: &Exportable,
+    spec: &ExportSpec,
+    data: Option<&RunData>,
+    max_depth: f64,
+) -> Result<()> {
+    let cases = cases(args, spec, data, max_depth)?;
+    let outputs = verify_file(&args.out, model, &cases, &Device::default())?;
+    for o in &outputs {
+        let (lo, hi) = o.burn_range;
+        println!(
+            "verify {}: `{}` burn range {lo:.4}..{hi:.4}, ONNX Runtime vs burn max abs diff {:.2e}",
+            o.case, o.output, o.max_abs_diff
+        );
     }
-    if worst.is_nan() || worst > TOLERANCE {
+    let (worst, within) = worst(&outputs);
+    if !within {
         bail!(
             "{}: ONNX Runtime differs from burn by {worst:.2e} (> {TOLERANCE:.0e})",
             args.out.display()

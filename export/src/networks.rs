@@ -1,0 +1,242 @@
+//! cotnav's networks as ONNX files: the input and output names the robot side reads (`rgb`,
+//! `depth` → `cot`; the autoencoder `rgbd` → `reconstruction`), the metadata it needs
+//! (normalisation, depth range, weights), and the check of a written file in ONNX Runtime
+//! against burn on random and given inputs.
+
+use crate::exporter::{export, ExportSpec, OnnxModel};
+use crate::verify::{max_abs_diff, Feed};
+use crate::ExportError;
+use burn::module::Module;
+use burn::tensor::{Device, Tensor, TensorData};
+use cotnav_model::autoencoder::NestedAutoencoder;
+use cotnav_model::{CotNetwork, Network, IMAGENET_MEAN, IMAGENET_STD};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+
+/// Largest ONNX Runtime − burn difference a verification accepts.
+pub const TOLERANCE: f32 = 1e-4;
+
+/// A network to export.
+pub enum Exportable {
+    /// A COT network: `rgb [B, 3, H, W]`, `depth [B, 1, H, W]` → `cot [B, 1, H, W]`.
+    Network(Box<Network>),
+    /// C-SAM's nested autoencoder: `rgbd [B, 4, H, W]` → `reconstruction [B, 4, H, W]`.
+    Autoencoder(Box<NestedAutoencoder>),
+}
+
+/// The export's inputs, outputs and metadata.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExportPlan {
+    /// `kind size` of the network, as `cotnav models` names it.
+    pub name: String,
+    /// Where the weights come from (a run and checkpoint, a file, or fresh).
+    pub weights: String,
+    /// Batch, height, width of the inputs.
+    pub batch: usize,
+    /// Input height.
+    pub height: usize,
+    /// Input width.
+    pub width: usize,
+    /// Leave the batch axis symbolic.
+    pub dynamic_batch: bool,
+    /// Depth normalisation in metres.
+    pub max_depth_m: f64,
+}
+
+impl Exportable {
+    fn is_autoencoder(&self) -> bool {
+        matches!(self, Exportable::Autoencoder(_))
+    }
+
+    /// The capture's spec for `plan`: names, shapes and metadata.
+    pub fn spec(&self, plan: &ExportPlan) -> ExportSpec {
+        let (b, h, w) = (plan.batch, plan.height, plan.width);
+        let autoencoder = self.is_autoencoder();
+        ExportSpec {
+            inputs: if autoencoder {
+                vec![("rgbd".into(), [b, 4, h, w])]
+            } else {
+                vec![("rgb".into(), [b, 3, h, w]), ("depth".into(), [b, 1, h, w])]
+            },
+            outputs: vec![if autoencoder { "reconstruction" } else { "cot" }.into()],
+            dynamic_batch: plan.dynamic_batch,
+            metadata: metadata(plan, autoencoder),
+        }
+    }
+
+    /// The ONNX model of `spec`.
+    pub fn export(&self, spec: &ExportSpec) -> Result<OnnxModel, ExportError> {
+        match self {
+            Exportable::Network(n) => export(n.as_ref(), spec, &network_forward),
+            Exportable::Autoencoder(a) => export(a.as_ref(), spec, &autoencoder_forward),
+        }
+    }
+
+    /// burn's outputs on `inputs` (the network in inference mode).
+    pub fn outputs(&self, inputs: &[Feed], device: &Device) -> Result<Vec<Vec<f32>>, ExportError> {
+        let tensors = inputs
+            .iter()
+            .map(|Feed { shape, values, .. }| {
+                Tensor::<4>::from_data(
+                    TensorData::new(values.clone(), [shape[0], shape[1], shape[2], shape[3]]),
+                    device,
+                )
+            })
+            .collect();
+        let outputs = match self {
+            Exportable::Network(n) => network_forward(&n.valid(), tensors),
+            Exportable::Autoencoder(a) => autoencoder_forward(&a.valid(), tensors),
+        };
+        outputs
+            .into_iter()
+            .map(|t| {
+                t.into_data()
+                    .try_to_vec()
+                    .map_err(|e| ExportError::Runtime(format!("burn output: {e:?}")))
+            })
+            .collect()
+    }
+}
+
+fn network_forward(model: &Network, mut x: Vec<Tensor<4>>) -> Vec<Tensor<4>> {
+    let depth = x.pop().expect("rgb and depth");
+    let rgb = x.pop().expect("rgb and depth");
+    vec![model.cot(rgb, depth)]
+}
+
+fn autoencoder_forward(model: &NestedAutoencoder, mut x: Vec<Tensor<4>>) -> Vec<Tensor<4>> {
+    vec![model.forward(x.pop().expect("rgbd")).reconstruction]
+}
+
+/// The `metadata_props` the robot side needs: producer, model, weights, input normalisation.
+fn metadata(plan: &ExportPlan, autoencoder: bool) -> Vec<(String, String)> {
+    let normalisation = serde_json::json!({
+        "rgb": "RGB order, value / 255, then (x - mean) / std per channel",
+        "rgb_mean": IMAGENET_MEAN,
+        "rgb_std": IMAGENET_STD,
+        "depth": "metres / max_depth_m, 0 where the camera has no return",
+        "max_depth_m": plan.max_depth_m,
+        "layout": if autoencoder { "rgbd [B, 4, H, W]: the normalised rgb then depth" } else { "rgb [B, 3, H, W], depth [B, 1, H, W]" },
+    });
+    let output = if autoencoder {
+        "reconstruction [B, 4, H, W] of the normalised input"
+    } else {
+        "cot [B, 1, H, W]: cost of transport, energy / (m g distance), >= 0"
+    };
+    [
+        ("cotnav_version", env!("CARGO_PKG_VERSION").to_string()),
+        ("model_kind", plan.name.clone()),
+        ("weights", plan.weights.clone()),
+        ("input_normalisation", normalisation.to_string()),
+        ("max_depth_m", plan.max_depth_m.to_string()),
+        ("output", output.to_string()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect()
+}
+
+/// Random inputs of `spec` at `batch` in the normalised ranges: rgb within ImageNet
+/// normalisation of [0, 1], depth in [0, 1] with a tenth of the pixels without return.
+pub fn random_inputs(spec: &ExportSpec, batch: usize, seed: u64) -> Vec<Feed> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    spec.inputs
+        .iter()
+        .map(|(name, shape)| {
+            let shape = vec![batch, shape[1], shape[2], shape[3]];
+            let plane = shape[2] * shape[3];
+            let values = (0..shape.iter().product::<usize>())
+                .map(|i| {
+                    let channel = (i / plane) % shape[1];
+                    if name == "depth" || (name == "rgbd" && channel == 3) {
+                        if rng.random::<f32>() < 0.1 {
+                            0.0
+                        } else {
+                            rng.random::<f32>()
+                        }
+                    } else {
+                        let c = channel % 3;
+                        (rng.random::<f32>() - IMAGENET_MEAN[c]) / IMAGENET_STD[c]
+                    }
+                })
+                .collect();
+            Feed {
+                name: name.clone(),
+                shape,
+                values,
+            }
+        })
+        .collect()
+}
+
+/// One output of one verification case.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaseOutput {
+    /// The case: `random, batch 1`, a keyframe, ...
+    pub case: String,
+    /// The output's name.
+    pub output: String,
+    /// burn's smallest and largest value.
+    pub burn_range: (f32, f32),
+    /// Largest |ONNX Runtime − burn| (NaN where either is NaN).
+    pub max_abs_diff: f32,
+}
+
+/// Runs the ONNX file `onnx` (ONNX checker with full_check, then ONNX Runtime) on every case and
+/// compares each output with burn's: the same number of outputs, the same shapes, values within
+/// [`TOLERANCE`]. Returns the comparison of every output, or the first mismatch as an error.
+pub fn verify_file(
+    onnx: &Path,
+    model: &Exportable,
+    cases: &[(String, Vec<Feed>)],
+    device: &Device,
+) -> Result<Vec<CaseOutput>, ExportError> {
+    let mut found = Vec::new();
+    for (case, feeds) in cases {
+        let ran = crate::verify::run(onnx, feeds)?;
+        let expected = model.outputs(feeds, device)?;
+        if ran.outputs.len() != expected.len() {
+            return Err(ExportError::Mismatch(format!(
+                "{}: {case}: ONNX Runtime gave {} outputs, burn {}",
+                onnx.display(),
+                ran.outputs.len(),
+                expected.len()
+            )));
+        }
+        let batch = feeds.first().map_or(0, |f| f.shape[0]);
+        for ((name, shape, got), want) in ran.outputs.iter().zip(&expected) {
+            if shape.first() != Some(&batch) || shape.iter().product::<usize>() != want.len() {
+                return Err(ExportError::Mismatch(format!(
+                    "{}: {case}: `{name}` has shape {shape:?}; expected batch {batch} and {} values",
+                    onnx.display(),
+                    want.len()
+                )));
+            }
+            let diff = max_abs_diff(got, want);
+            let burn_range = want
+                .iter()
+                .fold((f32::MAX, f32::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+            found.push(CaseOutput {
+                case: case.clone(),
+                output: name.clone(),
+                burn_range,
+                max_abs_diff: diff,
+            });
+        }
+    }
+    Ok(found)
+}
+
+/// The largest difference over `outputs` (NaN if any is NaN), and whether it is within
+/// [`TOLERANCE`].
+pub fn worst(outputs: &[CaseOutput]) -> (f32, bool) {
+    let worst = outputs.iter().fold(0f32, |w, o| {
+        if o.max_abs_diff.is_nan() || w.is_nan() {
+            f32::NAN
+        } else {
+            w.max(o.max_abs_diff)
+        }
+    });
+    (worst, !worst.is_nan() && worst <= TOLERANCE)
+}
