@@ -2,10 +2,10 @@
 //! and what was expected (DESIGN.md §Dataset directory).
 
 use crate::csv_table::Line;
-use crate::dataset::{files, RawTables};
 use crate::error::DataError;
 use crate::images;
 use crate::pose::{TumPose, UNIT_QUATERNION_TOLERANCE};
+use crate::tables::{files, RawTables};
 use rayon::prelude::*;
 use std::fmt;
 use std::path::{Path, PathBuf};

@@ -2,64 +2,16 @@
 //! parsed and validated, and writing its tables.
 
 use crate::check::{self, Problem};
-use crate::csv_table::{read_table, write_table, Line};
+use crate::csv_table::write_table;
 use crate::error::{DataError, Result};
 use crate::images::{self, Gray16Image, RgbImage};
-use crate::keyframe::{Keyframe, KeyframeRow, KEYFRAME_COLUMNS};
-use crate::power::{PowerSample, POWER_COLUMNS, POWER_OPTIONAL_COLUMNS};
+use crate::keyframe::{Keyframe, KeyframeRow};
+use crate::power::PowerSample;
 use crate::spec::DatasetSpec;
-use crate::trajectory::{TrajectoryRow, TrajectorySample, TRAJECTORY_COLUMNS};
+pub use crate::tables::{files, RawTables};
+use crate::trajectory::{TrajectoryRow, TrajectorySample};
 use crate::PointCloud;
 use std::path::{Path, PathBuf};
-
-/// File names of dataset v1, relative to its folder.
-pub mod files {
-    /// Robot, camera and conventions.
-    pub const SPEC: &str = "dataset.toml";
-    /// Keyframe table.
-    pub const KEYFRAMES: &str = "keyframes.csv";
-    /// Base trajectory table.
-    pub const TRAJECTORY: &str = "trajectory.csv";
-    /// Battery log.
-    pub const POWER: &str = "power.csv";
-    /// World-frame point cloud.
-    pub const CLOUD: &str = "cloud.ply";
-    /// Folder of synthetic ground truth COT images.
-    pub const GT: &str = "gt";
-    /// Folder of SAM mask files.
-    pub const MASKS: &str = "masks";
-    /// Folder of generated label sets.
-    pub const LABELS: &str = "labels";
-}
-
-/// The tables of a dataset as written, each row with its line, before semantic checks.
-#[derive(Debug, Clone)]
-pub struct RawTables {
-    /// `dataset.toml`.
-    pub spec: DatasetSpec,
-    /// `keyframes.csv` rows.
-    pub keyframes: Vec<Line<KeyframeRow>>,
-    /// `trajectory.csv` rows.
-    pub trajectory: Vec<Line<TrajectoryRow>>,
-    /// `power.csv` rows.
-    pub power: Vec<Line<PowerSample>>,
-}
-
-impl RawTables {
-    /// Parses the four tables of the dataset in `root`.
-    pub fn read(root: &Path) -> Result<Self> {
-        Ok(RawTables {
-            spec: DatasetSpec::read(&root.join(files::SPEC))?,
-            keyframes: read_table(&root.join(files::KEYFRAMES), &KEYFRAME_COLUMNS, &[])?,
-            trajectory: read_table(&root.join(files::TRAJECTORY), &TRAJECTORY_COLUMNS, &[])?,
-            power: read_table(
-                &root.join(files::POWER),
-                &POWER_COLUMNS,
-                &POWER_OPTIONAL_COLUMNS,
-            )?,
-        })
-    }
-}
 
 /// A validated dataset: robot and camera, keyframes, trajectory and battery log; images and the
 /// cloud are read on demand.
@@ -157,7 +109,9 @@ impl Problem {
 mod tests {
     use super::*;
     use crate::camera::{Camera, Mounting};
+    use crate::csv_table::{read_table, Line};
     use crate::images::{read_gray16, read_gray8, read_rgb, write_gray16, write_gray8, write_rgb};
+    use crate::power::{POWER_COLUMNS, POWER_OPTIONAL_COLUMNS};
     use crate::spec::{Robot, FORMAT_VERSION};
     use crate::Pose;
     use nalgebra::{UnitQuaternion, Vector3};

@@ -17,6 +17,7 @@ pub mod keyframe;
 pub mod pose;
 pub mod power;
 pub mod spec;
+pub mod tables;
 pub mod trajectory;
 
 pub use camera::{Camera, Mounting};

@@ -6,7 +6,7 @@
 
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{backend_extension, Autodiff, AutodiffBackend, Backend, Capture, Flex, Scalar};
+use burn::backend::{backend_extension, Autodiff, AutodiffBackend, Backend, Capture, Scalar};
 use burn::optim::{AdamWState, AdaptiveMomentumState, LearningRate, ModuleOptimizer, Optimizer};
 use burn::tensor::{Device, Tensor};
 
@@ -82,18 +82,6 @@ pub fn reference<B: Backend>(
 }
 
 impl AdamWKernels for Capture {}
-
-impl AdamWKernels for Flex {
-    fn adamw_step(
-        param: FloatTensor<Self>,
-        grad: FloatTensor<Self>,
-        moment_1: FloatTensor<Self>,
-        moment_2: FloatTensor<Self>,
-        step: AdamWStep,
-    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
-        crate::flex::adamw_step(param, grad, moment_1, moment_2, step)
-    }
-}
 
 impl<B: AdamWKernels, C: CheckpointStrategy> AdamWKernels for Autodiff<B, C> {
     fn adamw_step(

@@ -20,5 +20,6 @@ pub mod sources;
 pub mod split;
 pub mod step;
 pub mod suite;
+pub mod summary;
 pub mod terrain_error;
 pub mod trainer;

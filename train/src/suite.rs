@@ -9,8 +9,9 @@
 use crate::confidence::config::ConfidenceConfig;
 use crate::confidence::pipeline::ConfidenceSummary;
 use crate::config::{LrSchedule, OptimConfig, TrainConfig};
+use crate::summary::{DatasetFigures, TrainSummary};
 use crate::terrain_error::TerrainRow;
-use crate::trainer::{train, DatasetFigures, TrainSummary};
+use crate::trainer::train;
 use anyhow::{bail, Context, Result};
 use cotnav_data::Dataset;
 use cotnav_labels::ceiling::labels_alone_ratio;

@@ -17,71 +17,12 @@ use crate::network::seeded;
 use crate::network::Network;
 use crate::sources::{depth_scale, picks, run_sources};
 use crate::step::train_step;
-use crate::terrain_error::TerrainRow;
+use crate::summary::{DatasetFigures, TrainSummary};
 use anyhow::{bail, Result};
 use burn::module::Module;
 use burn::tensor::Device;
 use cotnav_kernels::FusedAdamW;
 use cotnav_model::CotNetwork;
-use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
-
-/// Figures of a finished run (its `metrics.json`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrainSummary {
-    /// Steps done.
-    pub steps: usize,
-    /// Wall time of this invocation's training loop, validation and checkpoints included (s).
-    pub train_seconds: f64,
-    /// Step of the checkpoint the test figures are of: the best by validation MSE (the last
-    /// step when there was no validation split).
-    pub evaluated_step: usize,
-    /// Loss of each step.
-    pub losses: Vec<f32>,
-    /// Test-split MSE against the labels.
-    pub test_mse_labels: Option<f64>,
-    /// Test-split MSE against `gt/` (all pixels with gt != 0).
-    pub test_mse_gt: Option<f64>,
-    /// MSE against `gt/` of predicting the training labels' mean COT everywhere.
-    pub baseline_mse_gt: Option<f64>,
-    /// Test-split MSE against `gt/` on the pixels the label set labels: how well the labels
-    /// were learnt.
-    #[serde(default)]
-    pub test_mse_gt_labelled: Option<f64>,
-    /// Test-split MSE against `gt/` on the pixels the label set leaves unknown: how well the
-    /// network extrapolates past its labels (no loss ever reaches them).
-    #[serde(default)]
-    pub test_mse_gt_unlabelled: Option<f64>,
-    /// Test-split MSE against `gt/` on the pixels with a depth return, the only ones a BEV map
-    /// can place (the far field beyond the camera's range has none).
-    #[serde(default)]
-    pub test_mse_gt_with_depth: Option<f64>,
-    /// Test-split MAE against `gt/` per surface class, where the dataset has `gt/class/`.
-    pub test_mae_per_terrain: Vec<TerrainRow>,
-    /// Median ms of one forward pass at batch 1 on the run's backend.
-    pub inference_ms_per_frame: Option<f64>,
-    /// The test figures of each recording (with one recording, the figures above again).
-    pub per_dataset: Vec<DatasetFigures>,
-}
-
-/// Test figures of one recording of a run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct DatasetFigures {
-    /// The recording's folder.
-    pub dataset: PathBuf,
-    /// Held out whole (`data.test_datasets`) rather than split by keyframe.
-    pub held_out: bool,
-    /// Test keyframes.
-    pub test_keyframes: usize,
-    /// MSE against the labels.
-    pub test_mse_labels: Option<f64>,
-    /// MSE against `gt/`.
-    pub test_mse_gt: Option<f64>,
-    /// MSE against `gt/` of predicting the training labels' mean COT.
-    pub baseline_mse_gt: Option<f64>,
-    /// MAE against `gt/` per surface class.
-    pub test_mae_per_terrain: Vec<TerrainRow>,
-}
 
 /// The run's network, initialised from the seed alone and materialised by one forward pass.
 /// The pass runs on a validation copy: a training pass would leave a pending batch-norm

@@ -177,6 +177,19 @@ pub fn batch_norm_eval(
     )
 }
 
+/// AdamW's step on flex: [`adamw_step`] in place of burn's passes.
+impl crate::adamw::AdamWKernels for Flex {
+    fn adamw_step(
+        param: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+        moment_1: FloatTensor<Self>,
+        moment_2: FloatTensor<Self>,
+        step: crate::adamw::AdamWStep,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        adamw_step(param, grad, moment_1, moment_2, step)
+    }
+}
+
 /// One fused AdamW pass over f32 buffers, written into the parameter's and moments' own
 /// buffers where flex owns them alone (else into new ones); burn's formula otherwise.
 pub fn adamw_step(

@@ -1,0 +1,59 @@
+//! Dataset v1's file names and its four tables as written (DESIGN.md §Dataset directory),
+//! each row with its line, before the checks of [`crate::check`] and [`crate::dataset`].
+
+use crate::csv_table::{read_table, Line};
+use crate::error::Result;
+use crate::keyframe::{KeyframeRow, KEYFRAME_COLUMNS};
+use crate::power::{PowerSample, POWER_COLUMNS, POWER_OPTIONAL_COLUMNS};
+use crate::spec::DatasetSpec;
+use crate::trajectory::{TrajectoryRow, TRAJECTORY_COLUMNS};
+use std::path::Path;
+
+/// File names of dataset v1, relative to its folder.
+pub mod files {
+    /// Robot, camera and conventions.
+    pub const SPEC: &str = "dataset.toml";
+    /// Keyframe table.
+    pub const KEYFRAMES: &str = "keyframes.csv";
+    /// Base trajectory table.
+    pub const TRAJECTORY: &str = "trajectory.csv";
+    /// Battery log.
+    pub const POWER: &str = "power.csv";
+    /// World-frame point cloud.
+    pub const CLOUD: &str = "cloud.ply";
+    /// Folder of synthetic ground truth COT images.
+    pub const GT: &str = "gt";
+    /// Folder of SAM mask files.
+    pub const MASKS: &str = "masks";
+    /// Folder of generated label sets.
+    pub const LABELS: &str = "labels";
+}
+
+/// The tables of a dataset as written, each row with its line, before semantic checks.
+#[derive(Debug, Clone)]
+pub struct RawTables {
+    /// `dataset.toml`.
+    pub spec: DatasetSpec,
+    /// `keyframes.csv` rows.
+    pub keyframes: Vec<Line<KeyframeRow>>,
+    /// `trajectory.csv` rows.
+    pub trajectory: Vec<Line<TrajectoryRow>>,
+    /// `power.csv` rows.
+    pub power: Vec<Line<PowerSample>>,
+}
+
+impl RawTables {
+    /// Parses the four tables of the dataset in `root`.
+    pub fn read(root: &Path) -> Result<Self> {
+        Ok(RawTables {
+            spec: DatasetSpec::read(&root.join(files::SPEC))?,
+            keyframes: read_table(&root.join(files::KEYFRAMES), &KEYFRAME_COLUMNS, &[])?,
+            trajectory: read_table(&root.join(files::TRAJECTORY), &TRAJECTORY_COLUMNS, &[])?,
+            power: read_table(
+                &root.join(files::POWER),
+                &POWER_COLUMNS,
+                &POWER_OPTIONAL_COLUMNS,
+            )?,
+        })
+    }
+}
