@@ -13,11 +13,7 @@ fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {
     let d = world.to_str().unwrap();
     let missing = cotnav(&["confidence", d, "--set", "steps=1"]);
     assert!(!missing.status.success());
-    assert!(
-        text(&missing).contains("expected the `sl-sam` labels (run `cotnav label"),
-        "{}",
-        text(&missing)
-    );
+    says(&missing, "expected the `sl-sam` labels (run `cotnav label");
     assert!(cotnav(&["label", d, "--set", "sl-sam"]).status.success());
     let c_sam = world.join("labels/c-sam");
     // SL-SAM without a single path pixel: no traversable mask, so σ is undefined.
@@ -36,20 +32,12 @@ fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {
     }
     let none = cotnav(&["confidence", d, "--set", "steps=1"]);
     assert!(!none.status.success());
-    assert!(
-        text(&none).contains("no traversable mask in any keyframe"),
-        "{}",
-        text(&none)
-    );
+    says(&none, "no traversable mask in any keyframe");
     std::fs::remove_dir_all(&sl_sam).unwrap();
     std::fs::rename(&saved, &sl_sam).unwrap();
     let sam = cotnav(&["confidence", d, "--set", "steps=1", "--set", "masks=sam"]);
     assert!(!sam.status.success());
-    assert!(
-        text(&sam).contains("no masks for keyframe"),
-        "{}",
-        text(&sam)
-    );
+    says(&sam, "no masks for keyframe");
     assert!(!c_sam.exists(), "nothing written on bad input");
     // The paper's settings (the defaults are reconstruction and lognormal): c(e) on SE below.
     let ok = cotnav(&[
@@ -139,18 +127,14 @@ fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {
     assert_eq!(count, total);
     assert_eq!(turned_count, masks["turned"].as_u64().unwrap());
     let model = cotnav(&["confidence", d, "--set", "error_model=\"gamma\""]);
-    assert!(
-        text(&model)
-            .contains("error_model: unknown variant `gamma`, expected `normal` or `lognormal`"),
-        "{}",
-        text(&model)
+    says(
+        &model,
+        "error_model: unknown variant `gamma`, expected `normal` or `lognormal`",
     );
     let bogus = cotnav(&["confidence", d, "--set", "score=bogus"]);
-    assert!(
-        text(&bogus)
-            .contains("score: unknown variant `bogus`, expected `latent` or `reconstruction`"),
-        "{}",
-        text(&bogus)
+    says(
+        &bogus,
+        "score: unknown variant `bogus`, expected `latent` or `reconstruction`",
     );
     let reconstruction = cotnav(&[
         "confidence",
@@ -278,11 +262,7 @@ fn ablate_writes_a_table_ii_row_per_label_set() {
         old_name.to_str().unwrap(),
     ]);
     assert!(exported.status.success(), "{}", text(&exported));
-    assert!(
-        text(&exported).contains("nested-autoencoder tiny"),
-        "{}",
-        text(&exported)
-    );
+    says(&exported, "nested-autoencoder tiny");
     // An unwritable output (its parent is a file) fails and leaves nothing; so does a bad size.
     let blocked = dir.path().join("ablation.toml/model.onnx");
     let refused = cotnav(&[
@@ -297,11 +277,7 @@ fn ablate_writes_a_table_ii_row_per_label_set() {
         blocked.to_str().unwrap(),
     ]);
     assert!(!refused.status.success());
-    assert!(
-        text(&refused).contains("ablation.toml"),
-        "{}",
-        text(&refused)
-    );
+    says(&refused, "ablation.toml");
     assert!(std::fs::read_dir(dir.path()).unwrap().all(|e| {
         !e.unwrap()
             .file_name()
@@ -317,11 +293,7 @@ fn ablate_writes_a_table_ii_row_per_label_set() {
         "--out",
         "x.onnx",
     ]);
-    assert!(
-        text(&size).contains("--height/--width: input of 30x640"),
-        "{}",
-        text(&size)
-    );
+    says(&size, "--height/--width: input of 30x640");
     assert_eq!(
         md.lines().filter(|l| l.starts_with("| ")).count(),
         5,

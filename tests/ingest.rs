@@ -102,11 +102,7 @@ fn a_bag_written_by_rosbags_ingests_back_to_the_dataset_it_came_from() {
         let out = dir.path().join(name);
         let done = ingest(&bag, &out, &world, &[]);
         assert!(done.status.success(), "{name}: {}", text(&done));
-        assert!(
-            text(&done).contains("read 30 entries of /camera/color/image_raw"),
-            "{}",
-            text(&done)
-        );
+        says(&done, "read 30 entries of /camera/color/image_raw");
         let back = cotnav_data::Dataset::open(&out).unwrap();
         assert_eq!(back.spec.robot, original.spec.robot);
         let (a, b) = (&original.spec.camera, &back.spec.camera);
@@ -246,11 +242,7 @@ fn a_broken_bag_or_a_wrong_topic_is_refused_by_name() {
     let out = dir.path().join("out");
     let refused = ingest(&unindexed, &out, &world, &[]);
     assert!(!refused.status.success());
-    assert!(
-        text(&refused).contains("index_pos is 0: the recording was interrupted"),
-        "{}",
-        text(&refused)
-    );
+    says(&refused, "index_pos is 0: the recording was interrupted");
     let truncated = dir.path().join("truncated.bag");
     dataset_to_bag(&world, &truncated, &["--truncate", "200000"]);
     let cut = ingest(&truncated, &out, &world, &[]);
@@ -258,18 +250,12 @@ fn a_broken_bag_or_a_wrong_topic_is_refused_by_name() {
     let bag = dir.path().join("ok.bag");
     dataset_to_bag(&world, &bag, &[]);
     let wrong = ingest(&bag, &out, &world, &["--battery", "/odom"]);
-    assert!(
-        text(&wrong)
-            .contains("topic /odom: of type sensor_msgs/BatteryState, found nav_msgs/Odometry"),
-        "{}",
-        text(&wrong)
+    says(
+        &wrong,
+        "topic /odom: of type sensor_msgs/BatteryState, found nav_msgs/Odometry",
     );
     let missing = ingest(&bag, &out, &world, &["--rgb", "/nope"]);
-    assert!(
-        text(&missing).contains("topic /nope: present in the bag; it has /battery"),
-        "{}",
-        text(&missing)
-    );
+    says(&missing, "topic /nope: present in the bag; it has /battery");
     assert!(!out.exists(), "nothing written on bad input");
 }
 
@@ -350,10 +336,6 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
     let other = dir.path().join("nan");
     let refused = ingest_tum(&other, &[]);
     assert!(!refused.status.success());
-    assert!(
-        text(&refused).contains("power.csv: line 4"),
-        "{}",
-        text(&refused)
-    );
+    says(&refused, "power.csv: line 4");
     assert!(!other.exists());
 }

@@ -12,17 +12,9 @@ fn label_writes_each_set_with_stats_and_previews() {
     let d = ds.to_str().unwrap();
     let sl = cotnav(&["label", d, "--set", "sl", "--preview"]);
     assert!(sl.status.success(), "{}", text(&sl));
-    assert!(
-        text(&sl).contains("labels/sl: 6 keyframes"),
-        "{}",
-        text(&sl)
-    );
+    says(&sl, "labels/sl: 6 keyframes");
     let sam = cotnav(&["label", d, "--set", "sl-sam", "--masks", "builtin"]);
-    assert!(
-        text(&sam).contains("masks from the built-in segmenter"),
-        "{}",
-        text(&sam)
-    );
+    says(&sam, "masks from the built-in segmenter");
     let un = cotnav(&["label", d, "--set", "un-sam"]);
     assert!(text(&un).contains("100.00% labelled"), "{}", text(&un));
     for set in ["sl", "sl-sam", "un-sam"] {
@@ -64,14 +56,7 @@ fn label_refuses_a_power_log_that_does_not_cover_the_drive() {
     std::fs::write(&power, lines[..lines.len() / 2].join("\n") + "\n").unwrap();
     let output = cotnav(&["label", ds.to_str().unwrap(), "--set", "sl"]);
     assert!(!output.status.success());
-    let out = text(&output);
-    assert!(
-        out.contains("power.csv: timestamps: the log covers"),
-        "{out}"
-    );
-    assert!(
-        out.contains("expected the battery log to cover the drive"),
-        "{out}"
-    );
+    says(&output, "power.csv: timestamps: the log covers");
+    says(&output, "expected the battery log to cover the drive");
     assert!(!ds.join("labels").exists(), "nothing is written");
 }

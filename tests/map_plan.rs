@@ -91,11 +91,7 @@ fn map_and_plan_a_synthetic_world_and_refuse_bad_ends() {
         &goal,
     ]);
     assert!(!outside.status.success());
-    assert!(
-        text(&outside).contains("start (10000.00, 0.00) is outside the map"),
-        "{}",
-        text(&outside)
-    );
+    says(&outside, "start (10000.00, 0.00) is outside the map");
     let garbled = cotnav(&[
         "plan",
         maps.to_str().unwrap(),
@@ -104,11 +100,7 @@ fn map_and_plan_a_synthetic_world_and_refuse_bad_ends() {
         "--goal",
         &goal,
     ]);
-    assert!(
-        text(&garbled).contains("`abc`: expected x,y in metres"),
-        "{}",
-        text(&garbled)
-    );
+    says(&garbled, "`abc`: expected x,y in metres");
     let missing = cotnav(&[
         "plan",
         dir.path().to_str().unwrap(),

@@ -10,15 +10,9 @@ fn models_lists_every_network_with_its_parameter_count() {
     assert!(output.status.success(), "{}", text(&output));
     let out = text(&output);
     // segmentation_models_pytorch's Unet(resnet50, in_channels=4, classes=1) has 32,524,241.
-    assert!(
-        out.contains("| unet-resnet | paper (ResNet-50) | 32524241 |"),
-        "{out}"
-    );
+    says(&output, "| unet-resnet | paper (ResNet-50) | 32524241 |");
     // The official AsymFormer B0_T with one output class has 33,049,553.
-    assert!(
-        out.contains("| asymformer | paper (B0_T) | 33049553 |"),
-        "{out}"
-    );
+    says(&output, "| asymformer | paper (B0_T) | 33049553 |");
     assert_eq!(
         out.lines()
             .filter(|l| l.starts_with("| ") && !l.starts_with("| model"))

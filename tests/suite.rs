@@ -33,10 +33,9 @@ fn suite_trains_a_recipe_on_each_world_and_on_worlds_held_out_whole() {
     bad[10] = "3";
     let refused = cotnav(&bad);
     assert!(!refused.status.success());
-    assert!(
-        text(&refused).contains("cross 3: expected to train on 1 to 2 of the 3 worlds"),
-        "{}",
-        text(&refused)
+    says(
+        &refused,
+        "cross 3: expected to train on 1 to 2 of the 3 worlds",
     );
     assert!(!out.exists(), "nothing written on bad input");
     let output = cotnav(&args);

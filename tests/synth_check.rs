@@ -17,18 +17,10 @@ fn synth_is_deterministic_per_seed_and_check_passes() {
     for (out, seed) in [(&a, "1"), (&b, "1"), (&c, "2")] {
         let output = synth(out, seed, &[]);
         assert!(output.status.success(), "{}", text(&output));
-        assert!(
-            text(&output).contains("30 keyframes 80x60"),
-            "{}",
-            text(&output)
-        );
+        says(&output, "30 keyframes 80x60");
         let check = cotnav(&["check", out.to_str().unwrap()]);
         assert!(check.status.success(), "{}", text(&check));
-        assert!(
-            text(&check).contains(": ok, 30 keyframes 80x60"),
-            "{}",
-            text(&check)
-        );
+        says(&check, ": ok, 30 keyframes 80x60");
     }
     let (fa, fb, fc) = (files(&a), files(&b), files(&c));
     assert!(fa.len() >= 30 * 4 + 8, "{} files", fa.len());
@@ -68,16 +60,12 @@ fn check_lists_problems_with_file_and_line_and_fails() {
     std::fs::remove_file(ds.join("depth/000004.png")).unwrap();
     let output = cotnav(&["check", ds.to_str().unwrap()]);
     assert!(!output.status.success());
-    let out = text(&output);
-    assert!(
-        out.contains("power.csv: line 8, field voltage_v: found NaN"),
-        "{out}"
+    says(&output, "power.csv: line 8, field voltage_v: found NaN");
+    says(
+        &output,
+        "keyframes.csv: line 5, field depth: depth/000004.png does not exist",
     );
-    assert!(
-        out.contains("keyframes.csv: line 5, field depth: depth/000004.png does not exist"),
-        "{out}"
-    );
-    assert!(out.contains("2 problem(s)"), "{out}");
+    says(&output, "2 problem(s)");
 }
 
 #[test]
@@ -116,10 +104,9 @@ fn an_unknown_preset_is_refused() {
         dir.path().join("x").to_str().unwrap(),
     ]);
     assert!(!output.status.success());
-    assert!(
-        text(&output).contains("unknown preset `huge`; expected tiny, demo or paper"),
-        "{}",
-        text(&output)
+    says(
+        &output,
+        "unknown preset `huge`; expected tiny, demo or paper",
     );
     assert!(!dir.path().join("x").exists());
 }
@@ -168,11 +155,7 @@ fn an_existing_output_is_kept_unless_forced() {
     let before = files(&out);
     let refused = synth(&out, "2", &["--frames", "3"]);
     assert!(!refused.status.success());
-    assert!(
-        text(&refused).contains("already exists"),
-        "{}",
-        text(&refused)
-    );
+    says(&refused, "already exists");
     assert!(files(&out) == before);
     assert!(synth(&out, "2", &["--frames", "3", "--force"])
         .status

@@ -109,27 +109,18 @@ print("tensorboard ok", sorted(tags["scalars"]))
         "optim.learning_rate=1",
     ]);
     assert!(!bad.status.success());
-    assert!(
-        text(&bad).contains("unknown field `learning_rate`"),
-        "{}",
-        text(&bad)
-    );
+    says(&bad, "unknown field `learning_rate`");
     let size = train_bin(&["--config", config.to_str().unwrap(), "--set", "height=30"]);
-    assert!(
-        text(&size).contains("height/width: input of 30x64"),
-        "{}",
-        text(&size)
-    );
+    says(&size, "height/width: input of 30x64");
     let missing = train_bin(&[
         "--config",
         config.to_str().unwrap(),
         "--set",
         "data.dataset=\"/nonexistent\"",
     ]);
-    assert!(
-        text(&missing).contains("data.dataset: /nonexistent is not a dataset folder"),
-        "{}",
-        text(&missing)
+    says(
+        &missing,
+        "data.dataset: /nonexistent is not a dataset folder",
     );
     let world = dir.path().join("world");
     assert!(synth(&world, "3", &[]).status.success());
@@ -142,11 +133,7 @@ print("tensorboard ok", sorted(tags["scalars"]))
         "name=unlabelled",
     ]);
     assert!(!unlabelled.status.success());
-    assert!(
-        text(&unlabelled).contains("expected the `sl` labels (run `cotnav label"),
-        "{}",
-        text(&unlabelled)
-    );
+    says(&unlabelled, "expected the `sl` labels (run `cotnav label");
     assert!(
         !dir.path().join("runs/unlabelled").exists(),
         "nothing is written before the checks pass"
@@ -243,10 +230,7 @@ fn bench_train_prints_ms_per_step_beside_the_pytorch_twin() {
         .unwrap();
     assert!(output.status.success(), "{}", text(&output));
     let out = text(&output);
-    assert!(
-        out.contains("kernels on flex: convolution im2col + GEMM"),
-        "{out}"
-    );
+    says(&output, "kernels on flex: convolution im2col + GEMM");
     assert!(
         out.lines()
             .any(|l| l.starts_with("| asymformer | tiny | flex | ")),

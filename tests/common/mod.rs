@@ -13,6 +13,11 @@ pub fn cotnav(args: &[&str]) -> Output {
         .expect("cotnav runs")
 }
 
+/// Asserts that `output` (stdout and stderr) contains `what`, showing all of it otherwise.
+pub fn says(output: &Output, what: &str) {
+    assert!(text(output).contains(what), "{}", text(output));
+}
+
 pub fn text(output: &Output) -> String {
     format!(
         "{}{}",

@@ -153,7 +153,7 @@ pub fn ablate(config: &AblationConfig, on_run: &dyn Fn(LabelSet, &str)) -> Resul
             let summary = train(&run, false, &|_, _, _| {})?;
             let run_dir = run.output_dir.join(&run.name);
             let mse = if has_gt {
-                summary.test_mse_gt
+                summary.figures.test_mse_gt
             } else {
                 evaluate_run(&run_dir, None, &["data.label_set=c-sam".to_string()])?.mse_labels
             };

@@ -12,6 +12,7 @@ use crate::samples::load_sample;
 use crate::samples::Sample;
 use crate::samples::{crop_offset, crop_plane};
 use crate::sources::{depth_scale, held_out_source, picks, run_sources, RunSource};
+use crate::summary::TestFigures;
 use crate::terrain_error::{TerrainMae, TerrainRow};
 use anyhow::Result;
 use burn::module::Module;
@@ -166,6 +167,19 @@ pub(crate) struct Evaluation {
 }
 
 impl Evaluation {
+    /// The figures as a run reports them.
+    pub(crate) fn figures(&self) -> TestFigures {
+        TestFigures {
+            test_mse_labels: self.labels.value(),
+            test_mse_gt: self.gt.value(),
+            baseline_mse_gt: self.baseline.value(),
+            test_mse_gt_labelled: self.gt_labelled.value(),
+            test_mse_gt_unlabelled: self.gt_unlabelled.value(),
+            test_mse_gt_with_depth: self.gt_with_depth.value(),
+            test_mae_per_terrain: self.terrain.rows(),
+        }
+    }
+
     /// Adds another recording's figures.
     pub(crate) fn merge(&mut self, other: &Evaluation) {
         self.labels.merge(&other.labels);

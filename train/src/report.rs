@@ -133,7 +133,7 @@ pub fn dataset_table(rows: &[DatasetFigures]) -> String {
         "\n| recording | test keyframes | MSE vs labels | MSE vs ground truth | baseline | ratio |\n|---|---:|---:|---:|---:|---:|\n",
     );
     for row in rows {
-        let ratio = match (row.test_mse_gt, row.baseline_mse_gt) {
+        let ratio = match (row.figures.test_mse_gt, row.figures.baseline_mse_gt) {
             (Some(m), Some(b)) if b > 0.0 => format!("{:.2}", m / b),
             _ => "-".into(),
         };
@@ -142,9 +142,9 @@ pub fn dataset_table(rows: &[DatasetFigures]) -> String {
             row.dataset.display(),
             if row.held_out { " (held out)" } else { "" },
             row.test_keyframes,
-            show(row.test_mse_labels),
-            show(row.test_mse_gt),
-            show(row.baseline_mse_gt),
+            show(row.figures.test_mse_labels),
+            show(row.figures.test_mse_gt),
+            show(row.figures.baseline_mse_gt),
         );
     }
     text
@@ -159,7 +159,7 @@ pub fn write_report(
 ) -> Result<()> {
     cotnav_data::images::write_rgb(&run_dir.join("report.png"), grid)?;
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
-    let ratio = match (summary.test_mse_gt, summary.baseline_mse_gt) {
+    let ratio = match (summary.figures.test_mse_gt, summary.figures.baseline_mse_gt) {
         (Some(m), Some(b)) if b > 0.0 => format!("{:.2}", m / b),
         _ => "-".into(),
     };
@@ -183,18 +183,18 @@ pub fn write_report(
         summary.steps,
         config.seed,
         summary.evaluated_step,
-        show(summary.test_mse_labels),
-        show(summary.test_mse_gt),
-        show(summary.test_mse_gt_labelled),
-        show(summary.test_mse_gt_unlabelled),
-        show(summary.test_mse_gt_with_depth),
-        show(summary.baseline_mse_gt),
+        show(summary.figures.test_mse_labels),
+        show(summary.figures.test_mse_gt),
+        show(summary.figures.test_mse_gt_labelled),
+        show(summary.figures.test_mse_gt_unlabelled),
+        show(summary.figures.test_mse_gt_with_depth),
+        show(summary.figures.baseline_mse_gt),
         ratio,
         config.backend,
         summary
             .inference_ms_per_frame
             .map_or("-".to_string(), |v| format!("{v:.1}")),
-        terrain_table(&summary.test_mae_per_terrain),
+        terrain_table(&summary.figures.test_mae_per_terrain),
     ) + &dataset_table(&summary.per_dataset);
     cotnav_data::atomic::write_file_atomic(&run_dir.join("report.md"), text.as_bytes())?;
     Ok(())

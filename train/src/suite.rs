@@ -392,10 +392,10 @@ fn suite_run(
         seed,
         steps: result.steps,
         train_seconds: result.train_seconds,
-        test_mse_gt: figures.test_mse_gt,
-        baseline_mse_gt: figures.baseline_mse_gt,
-        test_mse_labels: figures.test_mse_labels,
-        terrain: figures.test_mae_per_terrain.clone(),
+        test_mse_gt: figures.figures.test_mse_gt,
+        baseline_mse_gt: figures.figures.baseline_mse_gt,
+        test_mse_labels: figures.figures.test_mse_labels,
+        terrain: figures.figures.test_mae_per_terrain.clone(),
     }
 }
 

@@ -17,26 +17,9 @@ pub struct TrainSummary {
     pub evaluated_step: usize,
     /// Loss of each step.
     pub losses: Vec<f32>,
-    /// Test-split MSE against the labels.
-    pub test_mse_labels: Option<f64>,
-    /// Test-split MSE against `gt/` (all pixels with gt != 0).
-    pub test_mse_gt: Option<f64>,
-    /// MSE against `gt/` of predicting the training labels' mean COT everywhere.
-    pub baseline_mse_gt: Option<f64>,
-    /// Test-split MSE against `gt/` on the pixels the label set labels: how well the labels
-    /// were learnt.
-    #[serde(default)]
-    pub test_mse_gt_labelled: Option<f64>,
-    /// Test-split MSE against `gt/` on the pixels the label set leaves unknown: how well the
-    /// network extrapolates past its labels (no loss ever reaches them).
-    #[serde(default)]
-    pub test_mse_gt_unlabelled: Option<f64>,
-    /// Test-split MSE against `gt/` on the pixels with a depth return, the only ones a BEV map
-    /// can place (the far field beyond the camera's range has none).
-    #[serde(default)]
-    pub test_mse_gt_with_depth: Option<f64>,
-    /// Test-split MAE against `gt/` per surface class, where the dataset has `gt/class/`.
-    pub test_mae_per_terrain: Vec<TerrainRow>,
+    /// The test figures, pooled over every recording's test keyframes.
+    #[serde(flatten)]
+    pub figures: TestFigures,
     /// Median ms of one forward pass at batch 1 on the run's backend.
     pub inference_ms_per_frame: Option<f64>,
     /// The test figures of each recording (with one recording, the figures above again).
@@ -52,12 +35,31 @@ pub struct DatasetFigures {
     pub held_out: bool,
     /// Test keyframes.
     pub test_keyframes: usize,
+    /// Its test figures.
+    #[serde(flatten)]
+    pub figures: TestFigures,
+}
+
+/// The test figures of a run's best checkpoint on some test keyframes.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TestFigures {
     /// MSE against the labels.
     pub test_mse_labels: Option<f64>,
-    /// MSE against `gt/`.
+    /// MSE against `gt/` (all pixels with gt != 0).
     pub test_mse_gt: Option<f64>,
-    /// MSE against `gt/` of predicting the training labels' mean COT.
+    /// MSE against `gt/` of predicting the training labels' mean COT everywhere.
     pub baseline_mse_gt: Option<f64>,
-    /// MAE against `gt/` per surface class.
+    /// MSE against `gt/` on the pixels the label set labels: how well the labels were learnt.
+    #[serde(default)]
+    pub test_mse_gt_labelled: Option<f64>,
+    /// MSE against `gt/` on the pixels the label set leaves unknown: how well the network
+    /// extrapolates past its labels (no loss ever reaches them).
+    #[serde(default)]
+    pub test_mse_gt_unlabelled: Option<f64>,
+    /// MSE against `gt/` on the pixels with a depth return, the only ones a BEV map can place
+    /// (the far field beyond the camera's range has none).
+    #[serde(default)]
+    pub test_mse_gt_with_depth: Option<f64>,
+    /// MAE against `gt/` per surface class, where the dataset has `gt/class/`.
     pub test_mae_per_terrain: Vec<TerrainRow>,
 }

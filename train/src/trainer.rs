@@ -151,10 +151,7 @@ pub fn train(
             dataset: source.dataset.root.clone(),
             held_out: source.held_out,
             test_keyframes: test.len(),
-            test_mse_labels: found.labels.value(),
-            test_mse_gt: found.gt.value(),
-            baseline_mse_gt: found.baseline.value(),
-            test_mae_per_terrain: found.terrain.rows(),
+            figures: found.figures(),
         });
         pooled.merge(&found);
     }
@@ -168,13 +165,7 @@ pub fn train(
         train_seconds,
         evaluated_step,
         losses,
-        test_mse_labels: pooled.labels.value(),
-        test_mse_gt: pooled.gt.value(),
-        baseline_mse_gt: pooled.baseline.value(),
-        test_mse_gt_labelled: pooled.gt_labelled.value(),
-        test_mse_gt_unlabelled: pooled.gt_unlabelled.value(),
-        test_mse_gt_with_depth: pooled.gt_with_depth.value(),
-        test_mae_per_terrain: pooled.terrain.rows(),
+        figures: pooled.figures(),
         inference_ms_per_frame: probe
             .map(|pick| inference_ms(&model, &sources, pick, config))
             .transpose()?,
@@ -239,7 +230,7 @@ mod tests {
         for ((name, a), (_, b)) in resumed_weights.iter().zip(&full_weights) {
             assert!(a == b, "{name} differs after resume");
         }
-        assert!(full.test_mse_gt.is_some() && full.baseline_mse_gt.is_some());
+        assert!(full.figures.test_mse_gt.is_some() && full.figures.baseline_mse_gt.is_some());
         let best: TrainState = serde_json::from_slice(
             &std::fs::read(dir.path().join("runs/full/best.state.json")).unwrap(),
         )
@@ -264,13 +255,18 @@ mod tests {
         let text = std::fs::read_to_string(run.join("report.md")).unwrap();
         let gt = format!(
             "| MSE vs ground truth | {:.4} |",
-            summary.test_mse_gt.unwrap()
+            summary.figures.test_mse_gt.unwrap()
         );
         assert!(text.contains(&gt), "{text}");
-        let first = &summary.test_mae_per_terrain[0];
+        let first = &summary.figures.test_mae_per_terrain[0];
         let row = format!("| {} | ", first.surface);
         assert!(text.contains(&row), "{text}");
-        let pixels: u64 = summary.test_mae_per_terrain.iter().map(|r| r.pixels).sum();
+        let pixels: u64 = summary
+            .figures
+            .test_mae_per_terrain
+            .iter()
+            .map(|r| r.pixels)
+            .sum();
         assert!(pixels > 0 && first.mae.is_finite());
         assert!(summary.inference_ms_per_frame.unwrap() > 0.0);
         let grid = cotnav_data::images::read_rgb(&run.join("report.png"), None).unwrap();
@@ -334,17 +330,19 @@ mod tests {
         assert_eq!(per, [(false, 3), (false, 3), (true, 30)]);
         let held = &summary.per_dataset[2];
         assert_eq!(
-            held.test_mse_labels, None,
+            held.figures.test_mse_labels, None,
             "gt/ stands in for the missing labels"
         );
-        assert!(held.test_mse_gt.unwrap() > 0.0 && held.baseline_mse_gt.unwrap() > 0.0);
+        assert!(
+            held.figures.test_mse_gt.unwrap() > 0.0 && held.figures.baseline_mse_gt.unwrap() > 0.0
+        );
         // The pooled figure lies between the recordings' own.
         let gts: Vec<f64> = summary
             .per_dataset
             .iter()
-            .filter_map(|d| d.test_mse_gt)
+            .filter_map(|d| d.figures.test_mse_gt)
             .collect();
-        let pooled = summary.test_mse_gt.unwrap();
+        let pooled = summary.figures.test_mse_gt.unwrap();
         let (lo, hi) = gts
             .iter()
             .fold((f64::MAX, 0.0f64), |(a, b), &g| (a.min(g), b.max(g)));

@@ -58,9 +58,9 @@ fn run(args: Args) -> Result<()> {
         summary.steps,
         summary.losses.last().copied().unwrap_or(f32::NAN),
         summary.evaluated_step,
-        show(summary.test_mse_labels),
-        show(summary.test_mse_gt),
-        show(summary.baseline_mse_gt)
+        show(summary.figures.test_mse_labels),
+        show(summary.figures.test_mse_gt),
+        show(summary.figures.baseline_mse_gt)
     );
     Ok(())
 }
