@@ -82,24 +82,20 @@ fn map_and_plan_a_synthetic_world_and_refuse_bad_ends() {
             > 0.0
     );
     assert!(image::open(maps.join("plan.png")).is_ok());
-    let outside = cotnav(&[
-        "plan",
-        maps.to_str().unwrap(),
-        "--start",
-        "1e4,0",
-        "--goal",
-        &goal,
-    ]);
+    let plan_from = |start: &str| {
+        cotnav(&[
+            "plan",
+            maps.to_str().unwrap(),
+            "--start",
+            start,
+            "--goal",
+            &goal,
+        ])
+    };
+    let outside = plan_from("1e4,0");
     assert!(!outside.status.success());
     says(&outside, "start (10000.00, 0.00) is outside the map");
-    let garbled = cotnav(&[
-        "plan",
-        maps.to_str().unwrap(),
-        "--start",
-        "abc",
-        "--goal",
-        &goal,
-    ]);
+    let garbled = plan_from("abc");
     says(&garbled, "`abc`: expected x,y in metres");
     let missing = cotnav(&[
         "plan",

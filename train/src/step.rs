@@ -30,23 +30,40 @@ mod tests {
     use cotnav_kernels::FusedAdamW;
     use cotnav_model::asymformer::AsymFormerConfig;
 
+    /// Two `w` x `h` samples: RGB value `rgb(i, k)` of value index `i` in sample `k`, (depth,
+    /// label) `pixel(i)` of pixel `i`.
+    fn patterned(
+        w: usize,
+        h: usize,
+        rgb: impl Fn(usize, usize) -> f32,
+        pixel: impl Fn(usize) -> (f32, f32),
+    ) -> Vec<Sample> {
+        (0..2)
+            .map(|k| Sample {
+                width: w,
+                height: h,
+                rgb: (0..w * h * 3).map(|i| rgb(i, k)).collect(),
+                depth: (0..w * h).map(|i| pixel(i).0).collect(),
+                label: (0..w * h).map(|i| pixel(i).1).collect(),
+            })
+            .collect()
+    }
+
     #[test]
     fn adamw_steps_on_a_fixed_batch_reduce_the_loss() {
         let device = Device::default().autodiff();
         let (w, h) = (64, 32);
-        let samples: Vec<Sample> = (0..2)
-            .map(|k| Sample {
-                width: w,
-                height: h,
-                rgb: (0..w * h * 3)
-                    .map(|i| ((i * 7 + k) % 13) as f32 / 13.0)
-                    .collect(),
-                depth: (0..w * h).map(|i| 1.0 + (i / w) as f32 * 0.2).collect(),
-                label: (0..w * h)
-                    .map(|i| if (i % w) < w / 2 { 0.6 } else { 1.4 })
-                    .collect(),
-            })
-            .collect();
+        let samples = patterned(
+            w,
+            h,
+            |i, k| ((i * 7 + k) % 13) as f32 / 13.0,
+            |i| {
+                (
+                    1.0 + (i / w) as f32 * 0.2,
+                    if (i % w) < w / 2 { 0.6 } else { 1.4 },
+                )
+            },
+        );
         let batch = Batch::from_samples(&samples, 10.0, &device);
         let mut model = crate::network::seeded(&device, 7, || {
             let model = AsymFormerConfig::tiny().init(&device);
@@ -78,19 +95,17 @@ mod tests {
         let flex = Device::flex().autodiff();
         let tch = crate::backend::device("tch", "cpu").unwrap().autodiff();
         let (w, h) = (64, 32);
-        let samples: Vec<Sample> = (0..2)
-            .map(|k| Sample {
-                width: w,
-                height: h,
-                rgb: (0..w * h * 3)
-                    .map(|i| ((i * 5 + k) % 11) as f32 / 11.0)
-                    .collect(),
-                depth: (0..w * h).map(|i| 1.0 + (i % w) as f32 * 0.1).collect(),
-                label: (0..w * h)
-                    .map(|i| if i % 3 == 0 { 0.0 } else { 0.8 })
-                    .collect(),
-            })
-            .collect();
+        let samples = patterned(
+            w,
+            h,
+            |i, k| ((i * 5 + k) % 11) as f32 / 11.0,
+            |i| {
+                (
+                    1.0 + (i % w) as f32 * 0.1,
+                    if i % 3 == 0 { 0.0 } else { 0.8 },
+                )
+            },
+        );
         let model = crate::network::seeded(&flex, 3, || {
             let model = UNetResNetConfig::tiny().init(&flex);
             let zeros = |c| burn::tensor::Tensor::<4>::zeros([1, c, h, w], &flex);

@@ -574,18 +574,8 @@ pub fn tables(plan: &SuitePlan, summary: &SuiteSummary) -> (String, String) {
             "| {name} | {} | {} | {} | {} | {} | {} |\n",
             show(sl.and_then(|g| g.path_within_0_25_pct), 1),
             show(sl.and_then(|g| g.path_median_abs_error), 3),
-            labels
-                .labelled_pct
-                .iter()
-                .map(|(s, p)| format!("{s} {p:.1}"))
-                .collect::<Vec<_>>()
-                .join(", "),
-            labels
-                .labels_alone_ratio
-                .iter()
-                .map(|(s, r)| format!("{s} {r:.3}"))
-                .collect::<Vec<_>>()
-                .join(", "),
+            per_set(&labels.labelled_pct, 1),
+            per_set(&labels.labels_alone_ratio, 3),
             show(labels.c_sam_turned_on_gt_obstacles_pct, 1),
             labels
                 .c_sam_turned_masks
@@ -646,6 +636,15 @@ pub fn tables(plan: &SuitePlan, summary: &SuiteSummary) -> (String, String) {
         );
     }
     (md, csv)
+}
+
+/// "sl 15.7, sl-sam 50.2": a figure per label set with `digits` decimals.
+fn per_set(figures: &[(LabelSet, f64)], digits: usize) -> String {
+    figures
+        .iter()
+        .map(|(set, v)| format!("{set} {v:.digits$}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// ", cosine schedule, 20 warm-up steps" and the like; empty for the paper's constant rate.
