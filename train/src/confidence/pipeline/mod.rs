@@ -10,8 +10,8 @@
 //! the Fig. 6-style `confidence.png`.
 
 use crate::batch::Batch;
-use crate::confidence::aux_loss::{aux_loss, main_loss, mask_errors, mask_means};
-use crate::confidence::config::{ConfidenceConfig, ErrorDistribution, MaskScore};
+use crate::confidence::aux_loss::{aux_loss, main_loss};
+use crate::confidence::config::ConfidenceConfig;
 use crate::confidence::mask_weights::{dense_weights, mask_cells};
 use crate::confidence::score::{mask_kind, ErrorModel, MaskKind};
 use crate::network::seeded;
@@ -21,19 +21,16 @@ use crate::samples::{label_set_dir, load_sample};
 use anyhow::{bail, Context, Result};
 use burn::module::Module;
 use burn::optim::GradientsParams;
-use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::{Device, Tensor, TensorData};
 use cotnav_data::dataset::files;
-use cotnav_data::images::{encode_cot, Gray16Image};
 use cotnav_data::Dataset;
 use cotnav_kernels::FusedAdamW;
-use cotnav_labels::extend::{KeyframeLabels, LabelKind};
 use cotnav_labels::masks::felzenszwalb::segment_keyframe;
 use cotnav_labels::masks::sam::{mask_source, read_masks};
 use cotnav_labels::masks::Mask;
-use cotnav_labels::stats::{GtAgreement, GtSummary, KeyframeStats, LabelStats};
+use cotnav_labels::stats::{GtSummary, KeyframeStats, LabelStats};
 use cotnav_labels::{LabelParams, LabelSet, MaskSource};
-use cotnav_model::autoencoder::{NestedAutoencoder, NestedAutoencoderConfig};
+use cotnav_model::autoencoder::NestedAutoencoderConfig;
 use cotnav_model::ModelSize;
 use cotnav_synth::noise::hash;
 use rand::seq::SliceRandom;
@@ -42,6 +39,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::Path;
+use turn::score_and_write;
+
+mod turn;
 
 /// The trained autoencoder's weights in `labels/c-sam/` (burnpack; `cotnav export --checkpoint`
 /// reads them).
@@ -110,36 +110,36 @@ pub struct ConfidenceSummary {
 /// One row of `labels/c-sam/masks.csv`: a scored mask, what the extension did with it and, on a
 /// synthetic world, what it covers in truth.
 #[derive(Debug, Clone, Serialize)]
-struct MaskRow {
-    keyframe: u32,
-    mask: usize,
-    pixels: usize,
-    kind: MaskKind,
-    error: f64,
-    confidence: f64,
-    turned: bool,
-    gt_obstacle_pct: Option<f64>,
-    gt_unknown_pct: Option<f64>,
+pub(super) struct MaskRow {
+    pub(super) keyframe: u32,
+    pub(super) mask: usize,
+    pub(super) pixels: usize,
+    pub(super) kind: MaskKind,
+    pub(super) error: f64,
+    pub(super) confidence: f64,
+    pub(super) turned: bool,
+    pub(super) gt_obstacle_pct: Option<f64>,
+    pub(super) gt_unknown_pct: Option<f64>,
 }
 
 /// One keyframe's masks (at least `min_mask_share` of the image) with their SL-SAM kinds.
-struct KeyframeMasks {
-    masks: Vec<Mask>,
-    kinds: Vec<MaskKind>,
-    too_small: usize,
+pub(super) struct KeyframeMasks {
+    pub(super) masks: Vec<Mask>,
+    pub(super) kinds: Vec<MaskKind>,
+    pub(super) too_small: usize,
 }
 
 /// The inputs of a run: the dataset, its SL-SAM labels and the masks' source and parameters.
-struct Inputs {
-    dataset: Dataset,
-    sl_sam: std::path::PathBuf,
-    params: LabelParams,
-    sam: bool,
-    padded: (usize, usize),
+pub(super) struct Inputs {
+    pub(super) dataset: Dataset,
+    pub(super) sl_sam: std::path::PathBuf,
+    pub(super) params: LabelParams,
+    pub(super) sam: bool,
+    pub(super) padded: (usize, usize),
 }
 
 impl Inputs {
-    fn open(root: &Path, config: &ConfidenceConfig) -> Result<Self> {
+    pub(super) fn open(root: &Path, config: &ConfidenceConfig) -> Result<Self> {
         let dataset = Dataset::open(root)?;
         let sl_sam = label_set_dir(&dataset, LabelSet::SlSam)?;
         let stats = LabelStats::read(&sl_sam.join("stats.json"))?;
@@ -156,12 +156,17 @@ impl Inputs {
         })
     }
 
-    fn nt(&self) -> f32 {
+    pub(super) fn nt(&self) -> f32 {
         self.params.non_traversable_cot as f32
     }
 
     /// The masks of keyframe `k` and their kinds under its SL-SAM labels.
-    fn masks(&self, k: usize, labels: &[f32], config: &ConfidenceConfig) -> Result<KeyframeMasks> {
+    pub(super) fn masks(
+        &self,
+        k: usize,
+        labels: &[f32],
+        config: &ConfidenceConfig,
+    ) -> Result<KeyframeMasks> {
         let keyframe = &self.dataset.keyframes[k];
         let (w, h) = self.dataset.image_size();
         let (w, h) = (w as usize, h as usize);
@@ -208,7 +213,7 @@ impl Inputs {
     }
 
     /// Keyframe `k` as a sample (SL-SAM labels), zero-padded to the network's size.
-    fn sample(&self, k: usize) -> Result<(Sample, Vec<f32>)> {
+    pub(super) fn sample(&self, k: usize) -> Result<(Sample, Vec<f32>)> {
         let sample = load_sample(&self.dataset, &self.dataset.keyframes[k], &self.sl_sam)?;
         let labels = sample.label.clone();
         let (ph, pw) = self.padded;
@@ -217,7 +222,7 @@ impl Inputs {
 
     /// RGB-D `[B, 4, H, W]`, traversable-pixel mask `[B, 1, H, W]` and mask weights
     /// `[B, K, H/4, W/4]` of some keyframes.
-    fn batch(
+    pub(super) fn batch(
         &self,
         samples: &[Sample],
         masks: &[Vec<Vec<(u32, f32)>>],
@@ -237,7 +242,12 @@ impl Inputs {
     }
 
     /// Mask weights `[B, K, H/stride, W/stride]` of some keyframes' cell lists.
-    fn weights(&self, masks: &[Vec<Vec<(u32, f32)>>], stride: usize, device: &Device) -> Tensor<4> {
+    pub(super) fn weights(
+        &self,
+        masks: &[Vec<Vec<(u32, f32)>>],
+        stride: usize,
+        device: &Device,
+    ) -> Tensor<4> {
         let (ph, pw) = self.padded;
         let (rows, cols) = (ph / stride, pw / stride);
         let slots = masks.iter().map(Vec::len).max().unwrap_or(0).max(1);
@@ -252,7 +262,7 @@ impl Inputs {
     }
 
     /// The masks as cells of a grid at 1/`stride` of the padded input.
-    fn cells_at(&self, masks: &[Mask], stride: usize) -> Vec<Vec<(u32, f32)>> {
+    pub(super) fn cells_at(&self, masks: &[Mask], stride: usize) -> Vec<Vec<(u32, f32)>> {
         let (w, _) = self.dataset.image_size();
         masks
             .iter()
@@ -260,7 +270,7 @@ impl Inputs {
             .collect()
     }
 
-    fn cells(&self, masks: &[Mask]) -> Vec<Vec<(u32, f32)>> {
+    pub(super) fn cells(&self, masks: &[Mask]) -> Vec<Vec<(u32, f32)>> {
         self.cells_at(masks, STRIDE)
     }
 }
@@ -378,289 +388,9 @@ pub fn run(
     )
 }
 
-/// One keyframe after scoring: SL-SAM labels, masks, kinds and SE per mask.
-struct Scored {
-    labels: Vec<f32>,
-    masks: KeyframeMasks,
-    errors: Vec<f64>,
-}
-
-fn score_and_write(
-    inputs: &Inputs,
-    model: &NestedAutoencoder,
-    config: &ConfidenceConfig,
-    device: &Device,
-    losses: Vec<f32>,
-    calibration: &[usize],
-) -> Result<ConfidenceSummary> {
-    let n = inputs.dataset.keyframes.len();
-    let mut scored: Vec<Scored> = Vec::with_capacity(n);
-    let keyframes: Vec<usize> = (0..n).collect();
-    for chunk in keyframes.chunks(config.batch_size.max(1)) {
-        let prepared = chunk
-            .par_iter()
-            .map(|&k| {
-                let (sample, labels) = inputs.sample(k)?;
-                let masks = inputs.masks(k, &labels, config)?;
-                Ok((sample, labels, masks))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let samples: Vec<Sample> = prepared.iter().map(|p| p.0.clone()).collect();
-        // Each mask is scored on its pixels with a depth return: the autoencoder learnt RGB-D
-        // of terrain, which always has depth, so a missing return alone would read as novelty.
-        let (w, _) = inputs.dataset.image_size();
-        let pw = inputs.padded.1;
-        let with_depth: Vec<Vec<Mask>> = prepared
-            .iter()
-            .map(|p| {
-                p.2.masks
-                    .iter()
-                    .map(|m| with_depth_return(m, &p.0.depth, w as usize, pw))
-                    .collect()
-            })
-            .collect();
-        let cells: Vec<_> = with_depth.iter().map(|m| inputs.cells(m)).collect();
-        let (rgbd, _, weights) = inputs.batch(&samples, &cells, device);
-        let out = model.forward(rgbd.clone());
-        let errors = if config.score == MaskScore::Reconstruction {
-            let full: Vec<_> = with_depth.iter().map(|m| inputs.cells_at(m, 1)).collect();
-            let squared = (out.reconstruction - rgbd).powi_scalar(2);
-            mask_means(squared, inputs.weights(&full, 1, device))
-        } else {
-            mask_errors(out.l1, out.l2, weights)
-        };
-        let errors: Vec<f32> = errors
-            .into_data()
-            .try_to_vec()
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        let slots = errors.len() / chunk.len();
-        let (iw, ih) = inputs.dataset.image_size();
-        let min_area = (config.min_mask_share * (iw * ih) as f64).ceil() as usize;
-        for (i, (_, labels, masks)) in prepared.into_iter().enumerate() {
-            // Masks with too few depth returns to score are left unscored (NaN).
-            let errors = errors[i * slots..i * slots + masks.masks.len()]
-                .iter()
-                .zip(&with_depth[i])
-                .map(|(&e, m)| {
-                    if m.area() >= min_area.max(1) {
-                        e as f64
-                    } else {
-                        f64::NAN
-                    }
-                })
-                .collect();
-            scored.push(Scored {
-                labels,
-                masks,
-                errors,
-            });
-        }
-    }
-    if scored.iter().all(|s| s.masks.masks.is_empty()) {
-        bail!(
-            "{}: no masks of at least {} % of the image in any keyframe; nothing written",
-            inputs.dataset.root.display(),
-            100.0 * config.min_mask_share
-        );
-    }
-    let of_kind = |kind: MaskKind, only: Option<&[usize]>| -> Vec<f64> {
-        scored
-            .iter()
-            .enumerate()
-            .filter(|(k, _)| only.is_none_or(|keep| keep.contains(k)))
-            .flat_map(|(_, s)| {
-                s.masks
-                    .kinds
-                    .iter()
-                    .zip(&s.errors)
-                    .filter(move |(k, e)| **k == kind && e.is_finite())
-                    .map(|(_, &e)| e)
-            })
-            .collect()
-    };
-    let (labelled_errors, unlabelled_errors) = (
-        of_kind(MaskKind::Traversable, Some(calibration)),
-        of_kind(MaskKind::Unlabelled, None),
-    );
-    let model_fit = ErrorModel::fit(
-        &labelled_errors,
-        config.error_model == ErrorDistribution::Lognormal,
-    )
-    .with_context(|| format!("{}: nothing written", inputs.dataset.root.display()))?;
-    let boundary = model_fit.boundary(config.confidence_threshold);
-    let target = inputs.dataset.root.join(files::LABELS).join("c-sam");
-    let staged = cotnav_data::atomic::StagedDir::create(&target, true)?;
-    let nt = inputs.nt();
-    let (w, h) = inputs.dataset.image_size();
-    let has_gt = inputs.dataset.root.join(files::GT).is_dir();
-    let mut counts = MaskCounts {
-        traversable: of_kind(MaskKind::Traversable, None).len(),
-        calibration_traversable: labelled_errors.len(),
-        unlabelled: unlabelled_errors.len(),
-        other: of_kind(MaskKind::Other, None).len(),
-        unscored: scored
-            .iter()
-            .flat_map(|s| &s.errors)
-            .filter(|e| !e.is_finite())
-            .count(),
-        ..MaskCounts::default()
-    };
-    let (mut turned_pixels, mut turned_on_obstacles, mut turned_without_gt) = (0u64, 0u64, 0u64);
-    let mut agreement = GtAgreement::default();
-    let mut per_keyframe = Vec::with_capacity(n);
-    let mut sl_sam_labelled = 0.0;
-    let wall = encode_cot(nt as f64);
-    let mut rows = csv::Writer::from_writer(Vec::new());
-    for (k, s) in scored.iter().enumerate() {
-        let keyframe = &inputs.dataset.keyframes[k];
-        counts.too_small += s.masks.too_small;
-        let gt = if has_gt {
-            Some(inputs.dataset.read_gt(keyframe)?)
-        } else {
-            None
-        };
-        let mut cot = s.labels.clone();
-        for (i, ((mask, kind), &e)) in s
-            .masks
-            .masks
-            .iter()
-            .zip(&s.masks.kinds)
-            .zip(&s.errors)
-            .enumerate()
-        {
-            let confidence = model_fit.confidence(e);
-            let turn = *kind == MaskKind::Unlabelled
-                && e.is_finite()
-                && confidence <= config.confidence_threshold;
-            let share = |f: &dyn Fn(u16) -> bool| {
-                gt.as_ref().map(|gt| {
-                    let hits = mask.pixels.iter().filter(|&&p| f(gt.as_raw()[p as usize]));
-                    100.0 * hits.count() as f64 / mask.pixels.len().max(1) as f64
-                })
-            };
-            rows.serialize(MaskRow {
-                keyframe: keyframe.id,
-                mask: i,
-                pixels: mask.pixels.len(),
-                kind: *kind,
-                error: e,
-                confidence,
-                turned: turn,
-                gt_obstacle_pct: share(&|g| g == wall),
-                gt_unknown_pct: share(&|g| g == 0),
-            })?;
-            if !turn {
-                continue;
-            }
-            counts.turned += 1;
-            for &p in &mask.pixels {
-                if cot[p as usize] == 0.0 {
-                    cot[p as usize] = nt;
-                    turned_pixels += 1;
-                    if let Some(gt) = &gt {
-                        let g = gt.as_raw()[p as usize];
-                        turned_on_obstacles += u64::from(g == wall);
-                        turned_without_gt += u64::from(g == 0);
-                    }
-                }
-            }
-        }
-        let labels = labels_of(&cot, w as usize, h as usize, nt);
-        let before = labels_of(&s.labels, w as usize, h as usize, nt);
-        sl_sam_labelled += 100.0 * before.shares().0;
-        if let Some(gt) = &gt {
-            agreement.add(&labels, gt.as_raw(), nt as f64);
-        }
-        per_keyframe.push(KeyframeStats::of(keyframe.id, &labels));
-        let image =
-            Gray16Image::from_raw(w, h, cot.iter().map(|&c| encode_cot(c as f64)).collect())
-                .expect("buffer of image size");
-        cotnav_data::images::write_gray16(
-            &staged.path().join(format!("{}.png", keyframe.file_stem())),
-            &image,
-        )?;
-    }
-    let mean = |f: fn(&KeyframeStats) -> f64| per_keyframe.iter().map(f).sum::<f64>() / n as f64;
-    let summary = ConfidenceSummary {
-        keyframes: n,
-        steps: losses.len(),
-        losses,
-        error_model: model_fit,
-        decision_boundary: boundary,
-        masks: counts,
-        turned_pixels,
-        turned_on_gt_obstacles_pct: (has_gt && turned_pixels > turned_without_gt).then(|| {
-            100.0 * turned_on_obstacles as f64 / (turned_pixels - turned_without_gt) as f64
-        }),
-        turned_without_gt_pixels: turned_without_gt,
-        sl_sam_labelled_pct: sl_sam_labelled / n as f64,
-        labelled_pct: mean(|k| k.labelled_pct),
-        traversable_pct: mean(|k| k.traversable_pct),
-        non_traversable_pct: mean(|k| k.non_traversable_pct),
-        ground_truth: has_gt.then(|| agreement.summary()),
-        config: config.clone(),
-        per_keyframe,
-    };
-    cotnav_data::atomic::write_file_atomic(
-        &staged.path().join("stats.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
-    let rows = rows
-        .into_inner()
-        .map_err(|e| anyhow::anyhow!("masks.csv: {e}"))?;
-    cotnav_data::atomic::write_file_atomic(&staged.path().join("masks.csv"), &rows)?;
-    let picture = crate::confidence::histogram::draw(
-        &labelled_errors,
-        &unlabelled_errors,
-        &model_fit,
-        config.confidence_threshold,
-    );
-    cotnav_data::images::write_rgb(&staged.path().join("confidence.png"), &picture)?;
-    let weights = staged.path().join(AUTOENCODER_FILE);
-    let mut store = BurnpackStore::from_file(&weights)
-        .overwrite(true)
-        .auto_extension(false);
-    model
-        .save_into(&mut store)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", weights.display()))?;
-    staged.commit()?;
-    Ok(summary)
-}
-
-/// The pixels of `mask` (indices in an image `width` wide) where `depth` (of an image zero-padded
-/// to `padded_width` columns) has a return.
-fn with_depth_return(mask: &Mask, depth: &[f32], width: usize, padded_width: usize) -> Mask {
-    Mask {
-        pixels: mask
-            .pixels
-            .iter()
-            .copied()
-            .filter(|&i| {
-                let (x, y) = (i as usize % width, i as usize / width);
-                depth[y * padded_width + x] > 0.0
-            })
-            .collect(),
-    }
-}
-
-/// Kinds of a COT label image: 0 unknown, the non-traversable COT an obstacle, else a path.
-fn labels_of(cot: &[f32], width: usize, height: usize, nt: f32) -> KeyframeLabels {
-    let mut labels = KeyframeLabels::unknown(width, height);
-    for ((kind, c), &v) in labels.kind.iter_mut().zip(labels.cot.iter_mut()).zip(cot) {
-        *c = v;
-        *kind = if v == 0.0 {
-            LabelKind::Unknown
-        } else if v >= nt {
-            LabelKind::Obstacle
-        } else {
-            LabelKind::Path
-        };
-    }
-    labels
-}
-
 #[cfg(test)]
 mod tests {
+    use super::turn::with_depth_return;
     use super::*;
 
     #[test]

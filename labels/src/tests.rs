@@ -1,0 +1,201 @@
+//! Unit tests of the labeller on tiny synthetic worlds: every set against gt, SAM and built-in masks.
+
+use super::*;
+use cotnav_data::images::{decode_cot, read_gray16, read_gray8, write_gray8};
+use cotnav_synth::surface::NO_SURFACE;
+use cotnav_synth::{Preset, SynthConfig, SynthPlan};
+
+fn tiny(seed: u64, dir: &std::path::Path) -> Dataset {
+    let out = dir.join("ds");
+    SynthPlan::new(&SynthConfig::preset(Preset::Tiny, seed), None)
+        .unwrap()
+        .write(&out, false, &|| {})
+        .unwrap();
+    Dataset::open(&out).unwrap()
+}
+
+/// (path pixels' |label - gt| sorted, share of non-traversable labels on gt obstacles), over
+/// pixels whose ground truth is known (in the depth range).
+fn accuracy(dataset: &Dataset, set: LabelSet) -> (Vec<f64>, f64) {
+    let (mut errors, mut walls, mut walls_right) = (Vec::new(), 0usize, 0usize);
+    for k in &dataset.keyframes {
+        let labels = read_gray16(
+            &dataset
+                .root
+                .join("labels")
+                .join(set.name())
+                .join(format!("{}.png", k.file_stem())),
+            Some(dataset.image_size()),
+        )
+        .unwrap();
+        let gt = dataset.read_gt(k).unwrap();
+        for (l, g) in labels.as_raw().iter().zip(gt.as_raw()) {
+            match (decode_cot(*l), decode_cot(*g)) {
+                (Some(l), Some(g)) if l < 2.0 => errors.push((l - g).abs()),
+                (Some(_), Some(g)) => {
+                    walls += 1;
+                    walls_right += usize::from(g == 2.0);
+                }
+                _ => {}
+            }
+        }
+    }
+    errors.sort_by(f64::total_cmp);
+    (errors, walls_right as f64 / walls.max(1) as f64)
+}
+
+#[test]
+fn sl_labels_agree_with_ground_truth_and_coverage_grows_with_each_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let dataset = tiny(21, dir.path());
+    let labeller = Labeller::new(&dataset, LabelParams::default()).unwrap();
+    let sl = labeller
+        .write_set(LabelSet::Sl, MaskSource::Builtin, true, &|| {})
+        .unwrap();
+    let sl_sam = labeller
+        .write_set(LabelSet::SlSam, MaskSource::Builtin, false, &|| {})
+        .unwrap();
+    let un_sam = labeller
+        .write_set(LabelSet::UnSam, MaskSource::Builtin, false, &|| {})
+        .unwrap();
+    let (errors, walls_right) = accuracy(&dataset, LabelSet::Sl);
+    assert!(errors.len() > 2000, "{} path pixels", errors.len());
+    let median = errors[errors.len() / 2];
+    let within = errors.iter().filter(|e| **e <= 0.25).count() as f64 / errors.len() as f64;
+    assert!(median <= 0.10, "median |error| {median}");
+    assert!(within >= 0.90, "{:.1}% within 0.25", 100.0 * within);
+    assert!(
+        walls_right >= 0.95,
+        "{:.1}% of non-traversable labels on gt obstacles",
+        100.0 * walls_right
+    );
+    let reported = sl.ground_truth.as_ref().unwrap();
+    assert_eq!(
+        reported.path_pixels as usize,
+        errors.len(),
+        "stats.json counts the same pixels"
+    );
+    assert!((reported.path_median_abs_error.unwrap() - median).abs() < 1.5e-3);
+    assert!((reported.path_within_0_25_pct.unwrap() - 100.0 * within).abs() < 0.5);
+    assert!(
+        sl.labelled_pct > 1.0 && sl.labelled_pct < sl_sam.labelled_pct,
+        "{} vs {}",
+        sl.labelled_pct,
+        sl_sam.labelled_pct
+    );
+    assert!(sl_sam.labelled_pct < un_sam.labelled_pct);
+    assert_eq!(un_sam.labelled_pct, 100.0);
+    let stats: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(labeller.set_dir(LabelSet::Sl).join("stats.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(stats["keyframes"], 30);
+    assert_eq!(stats["per_keyframe"].as_array().unwrap().len(), 30);
+    assert_eq!(stats["params"]["path"]["window_ahead_m"], 0.5);
+    assert!(labeller
+        .set_dir(LabelSet::Sl)
+        .join("preview/000001.png")
+        .is_file());
+    for k in &dataset.keyframes {
+        let un = read_gray16(
+            &labeller
+                .set_dir(LabelSet::UnSam)
+                .join(format!("{}.png", k.file_stem())),
+            None,
+        )
+        .unwrap();
+        assert!(
+            un.as_raw().iter().all(|&v| v > 0),
+            "UN-SAM leaves nothing unknown"
+        );
+    }
+}
+
+/// Writes SAM-layout masks (PNG folder) with one mask per surface seen, from `gt/class/`.
+fn oracle_masks(dataset: &Dataset) {
+    for k in &dataset.keyframes {
+        let class = read_gray8(
+            &dataset
+                .root
+                .join("gt/class")
+                .join(format!("{}.png", k.file_stem())),
+            None,
+        )
+        .unwrap();
+        let folder = dataset.root.join("masks").join(k.file_stem());
+        std::fs::create_dir_all(&folder).unwrap();
+        let mut metadata = String::from("id,area\n");
+        let mut id = 0;
+        for surface in 0..=NO_SURFACE {
+            let mask = image::GrayImage::from_fn(class.width(), class.height(), |x, y| {
+                image::Luma([if class.get_pixel(x, y).0[0] == surface {
+                    255
+                } else {
+                    0
+                }])
+            });
+            let area = mask.as_raw().iter().filter(|&&v| v != 0).count();
+            if area > 0 {
+                write_gray8(&folder.join(format!("{id}.png")), &mask).unwrap();
+                metadata += &format!("{id},{area}\n");
+                id += 1;
+            }
+        }
+        std::fs::write(folder.join("metadata.csv"), metadata).unwrap();
+    }
+}
+
+#[test]
+fn sam_masks_extend_labels_and_a_corrupt_one_fails_leaving_other_labels_intact() {
+    let dir = tempfile::tempdir().unwrap();
+    let dataset = tiny(22, dir.path());
+    oracle_masks(&dataset);
+    let labeller = Labeller::new(&dataset, LabelParams::default()).unwrap();
+    let stats = labeller
+        .write_set(LabelSet::SlSam, MaskSource::Sam, false, &|| {})
+        .unwrap();
+    let sl_pct = labeller
+        .write_set(LabelSet::Sl, MaskSource::Sam, false, &|| {})
+        .unwrap()
+        .labelled_pct;
+    assert!(
+        stats.labelled_pct > 2.0 * sl_pct,
+        "{} vs SL {sl_pct}",
+        stats.labelled_pct
+    );
+    let (_, walls_right) = accuracy(&dataset, LabelSet::SlSam);
+    assert!(walls_right > 0.95, "{walls_right}");
+    let set_dir = labeller.set_dir(LabelSet::SlSam);
+    let before: Vec<Vec<u8>> = dataset
+        .keyframes
+        .iter()
+        .map(|k| std::fs::read(set_dir.join(format!("{}.png", k.file_stem()))).unwrap())
+        .collect();
+    std::fs::write(
+        dataset.root.join("masks/000007/0.png"),
+        b"\x89PNG\r\n\x1a\nbroken",
+    )
+    .unwrap();
+    let err = labeller
+        .write_set(LabelSet::SlSam, MaskSource::Sam, false, &|| {})
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("masks/000007/0.png: image data"), "{err}");
+    for (k, bytes) in dataset.keyframes.iter().zip(&before) {
+        assert_eq!(
+            &std::fs::read(set_dir.join(format!("{}.png", k.file_stem()))).unwrap(),
+            bytes,
+            "labels of {} changed",
+            k.id
+        );
+    }
+    std::fs::remove_dir_all(dataset.root.join("masks/000007")).unwrap();
+    let err = labeller
+        .write_set(LabelSet::SlSam, MaskSource::Sam, false, &|| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("masks/000007.json: file: does not exist"),
+        "{err}"
+    );
+}
