@@ -60,17 +60,10 @@ pub fn files(root: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     found
 }
 
-/// The reference Python: `COTNAV_PYTHON`, else the environment `scripts/setup-python.sh` makes.
+/// The reference Python (`COTNAV_PYTHON`, else the environment `scripts/setup-python.sh` makes).
 pub fn python() -> PathBuf {
-    if let Ok(python) = std::env::var("COTNAV_PYTHON") {
-        return PathBuf::from(python);
-    }
-    let venv = std::env::var("COTNAV_VENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| {
-            PathBuf::from(std::env::var("HOME").expect("HOME is set")).join(".cache/cotnav-venv")
-        });
-    venv.join("bin/python")
+    cotnav_export::verify::test_python()
+        .expect("the test Python: run scripts/setup-python.sh or set COTNAV_PYTHON")
 }
 
 pub fn train_bin(args: &[&str]) -> Output {
