@@ -206,15 +206,23 @@ pub(crate) fn parse_with_overrides<T: serde::de::DeserializeOwned>(
             .with_context(|| format!("--set {o}: expected section.key=value"))?;
         set_key(&mut table, key.trim(), value.trim())?;
     }
-    // The path of the offending key (`model.kind`) goes into the message, whether it came from
-    // the file or from `--set`.
+    // The path of the offending key (`model.kind`) goes into the message, and the blame goes to
+    // the `--set` that wrote the key when one did, else to the file.
     serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
         let path = e.path().to_string();
         let message = e.inner().message().trim().to_string();
-        if path == "." {
-            anyhow::anyhow!("{origin}: {message}")
-        } else {
-            anyhow::anyhow!("{origin}: {path}: {message}")
+        let set_key = overrides
+            .iter()
+            .filter_map(|o| o.split_once('=').map(|(k, _)| k.trim()))
+            .find(|key| {
+                let (parent, last) = key.rsplit_once('.').unwrap_or((".", key));
+                *key == path
+                    || (parent == path && message.contains(&format!("unknown field `{last}`")))
+            });
+        match (set_key, path.as_str()) {
+            (Some(key), _) => anyhow::anyhow!("--set {key}: {message}"),
+            (None, ".") => anyhow::anyhow!("{origin}: {message}"),
+            (None, _) => anyhow::anyhow!("{origin}: {path}: {message}"),
         }
     })
 }
@@ -397,6 +405,23 @@ mod tests {
         assert!(err("backend = \"torch\"\n").contains("backend: `torch` is not built in"));
         assert!(
             err("[augment]\nflip_p = \"often\"\n").contains("c.toml: augment.flip_p: invalid type")
+        );
+        // A bad `--set` is blamed on the flag, not on the file.
+        let typo = TrainConfig::parse("", "c.toml", &["optim.step=3".to_string()]).unwrap_err();
+        assert!(
+            typo.to_string()
+                .starts_with("--set optim.step: unknown field `step`"),
+            "{typo}"
+        );
+        let kind = TrainConfig::parse("", "c.toml", &["model.kind=resnet".to_string()]);
+        assert!(kind
+            .unwrap_err()
+            .to_string()
+            .starts_with("--set model.kind: unknown variant `resnet`"));
+        let top = TrainConfig::parse("", "c.toml", &["heigth=96".to_string()]).unwrap_err();
+        assert!(
+            top.to_string().starts_with("--set heigth: unknown field"),
+            "{top}"
         );
         let set = TrainConfig::parse("", "c.toml", &["optim.lr".to_string()])
             .unwrap_err()
