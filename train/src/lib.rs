@@ -4,6 +4,7 @@ pub mod ablation;
 pub mod augment;
 pub mod backend;
 pub mod batch;
+pub mod bench;
 pub mod checkpoint;
 pub mod confidence;
 pub mod config;

@@ -183,7 +183,7 @@ pub fn run(bench: Bench) -> Result<()> {
             model,
             asymformer_src,
             no_pytorch,
-        } => crate::bench_train::run(&crate::bench_train::Options {
+        } => crate::bench_train::run(&cotnav_train::bench::Options {
             steps,
             batch,
             height,
