@@ -27,6 +27,27 @@ pub struct Robot {
 }
 
 impl Robot {
+    /// The `[robot]` table of the TOML file at `path` (a `dataset.toml`, or a file of the
+    /// robot's own for `cotnav ingest --robot`).
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| DataError::io(path, e))?;
+        let value: toml::Value = toml::from_str(&text)
+            .map_err(|e| DataError::format(path, "file", format!("not TOML: {}", e.message())))?;
+        let table = value
+            .get("robot")
+            .ok_or_else(|| DataError::format(path, "[robot]", "no [robot] table; expected one"))?;
+        table.clone().try_into().map_err(|e: toml::de::Error| {
+            DataError::format(
+                path,
+                "[robot]",
+                format!(
+                    "{}; expected mass_kg, width_m, length_m, height_m, base_height_m",
+                    e.message().trim()
+                ),
+            )
+        })
+    }
+
     /// Mass times gravity, the denominator's m g of COT (N).
     pub fn weight_n(&self) -> f64 {
         self.mass_kg * crate::GRAVITY_MPS2
@@ -120,5 +141,31 @@ impl DatasetSpec {
             ));
         }
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_robot_file_is_read_and_a_bad_one_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let good = dir.path().join("robot.toml");
+        std::fs::write(
+            &good,
+            "[robot]\nmass_kg = 3.0\nwidth_m = 0.34\nlength_m = 0.7\nheight_m = 0.33\nbase_height_m = 0.08\n",
+        )
+        .unwrap();
+        let robot = Robot::read(&good).unwrap();
+        assert_eq!((robot.mass_kg, robot.base_height_m), (3.0, 0.08));
+        let bad = dir.path().join("bad.toml");
+        std::fs::write(&bad, "[robot]\nmass_kg = 3.0\n").unwrap();
+        let err = Robot::read(&bad).unwrap_err().to_string();
+        assert!(err.contains("bad.toml: [robot]: missing field"), "{err}");
+        assert!(err.contains("expected mass_kg, width_m"), "{err}");
+        std::fs::write(&bad, "[camera]\nwidth = 1\n").unwrap();
+        let err = Robot::read(&bad).unwrap_err().to_string();
+        assert!(err.contains("bad.toml: [robot]: no [robot] table"), "{err}");
     }
 }

@@ -123,22 +123,6 @@ pub struct BagArgs {
     force: bool,
 }
 
-fn robot(path: &PathBuf) -> Result<Robot> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("{}: cannot be read", path.display()))?;
-    let value: toml::Value =
-        toml::from_str(&text).with_context(|| format!("{}: not TOML", path.display()))?;
-    let table = value
-        .get("robot")
-        .with_context(|| format!("{}: no [robot] table", path.display()))?;
-    table.clone().try_into().with_context(|| {
-        format!(
-            "{}: [robot] needs mass_kg, width_m, length_m, height_m, base_height_m",
-            path.display()
-        )
-    })
-}
-
 fn mounting(text: &str) -> Result<Mounting> {
     let v: Vec<f64> = text
         .split(',')
@@ -179,7 +163,7 @@ fn tum(args: TumArgs) -> Result<()> {
         intrinsics: [numbers[0], numbers[1], numbers[2], numbers[3]],
         depth_factor: args.depth_factor,
         base_t_camera: mounting(&args.common.base_frame_offset)?,
-        robot: robot(&args.common.robot)?,
+        robot: Robot::read(&args.common.robot)?,
         rules: args.common.rules(),
         min_depth_m: args.common.min_depth,
         max_depth_m: args.common.max_depth,
@@ -218,7 +202,7 @@ fn bag(args: BagArgs) -> Result<()> {
         speed: args.speed.clone(),
         rules: args.common.rules(),
         base_t_camera: mounting(&args.common.base_frame_offset)?,
-        robot: robot(&args.common.robot)?,
+        robot: Robot::read(&args.common.robot)?,
         min_depth_m: args.common.min_depth,
         max_depth_m: args.common.max_depth,
         cloud: args.cloud.as_ref().map(|c| {
