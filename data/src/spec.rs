@@ -151,21 +151,24 @@ mod tests {
     #[test]
     fn a_robot_file_is_read_and_a_bad_one_named() {
         let dir = tempfile::tempdir().unwrap();
-        let good = dir.path().join("robot.toml");
-        std::fs::write(
-            &good,
-            "[robot]\nmass_kg = 3.0\nwidth_m = 0.34\nlength_m = 0.7\nheight_m = 0.33\nbase_height_m = 0.08\n",
-        )
-        .unwrap();
-        let robot = Robot::read(&good).unwrap();
+        let path = dir.path().join("robot.toml");
+        let read = |text: &str| {
+            std::fs::write(&path, text).unwrap();
+            Robot::read(&path).map_err(|e| e.to_string())
+        };
+        let full = "[robot]\nmass_kg = 3.0\nwidth_m = 0.34\nlength_m = 0.7\nheight_m = 0.33\nbase_height_m = 0.08\n";
+        let robot = read(full).unwrap();
         assert_eq!((robot.mass_kg, robot.base_height_m), (3.0, 0.08));
-        let bad = dir.path().join("bad.toml");
-        std::fs::write(&bad, "[robot]\nmass_kg = 3.0\n").unwrap();
-        let err = Robot::read(&bad).unwrap_err().to_string();
-        assert!(err.contains("bad.toml: [robot]: missing field"), "{err}");
-        assert!(err.contains("expected mass_kg, width_m"), "{err}");
-        std::fs::write(&bad, "[camera]\nwidth = 1\n").unwrap();
-        let err = Robot::read(&bad).unwrap_err().to_string();
-        assert!(err.contains("bad.toml: [robot]: no [robot] table"), "{err}");
+        let partial = read("[robot]\nmass_kg = 3.0\n").unwrap_err();
+        assert!(
+            partial.contains("robot.toml: [robot]: missing field"),
+            "{partial}"
+        );
+        assert!(partial.contains("expected mass_kg, width_m"), "{partial}");
+        let none = read("[camera]\nwidth = 1\n").unwrap_err();
+        assert!(
+            none.contains("robot.toml: [robot]: no [robot] table"),
+            "{none}"
+        );
     }
 }
