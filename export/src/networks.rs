@@ -231,12 +231,8 @@ pub fn verify_file(
 /// The largest difference over `outputs` (NaN if any is NaN), and whether it is within
 /// [`TOLERANCE`].
 pub fn worst(outputs: &[CaseOutput]) -> (f32, bool) {
-    let worst = outputs.iter().fold(0f32, |w, o| {
-        if o.max_abs_diff.is_nan() || w.is_nan() {
-            f32::NAN
-        } else {
-            w.max(o.max_abs_diff)
-        }
-    });
+    let worst = outputs
+        .iter()
+        .fold(0f32, |w, o| crate::verify::nan_max(w, o.max_abs_diff));
     (worst, !worst.is_nan() && worst <= TOLERANCE)
 }

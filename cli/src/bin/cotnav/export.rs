@@ -62,11 +62,6 @@ pub struct Args {
     verify: bool,
 }
 
-/// A trained run's dataset, where it can be opened and holds the label set it trained on.
-struct RunData {
-    dataset: Dataset,
-}
-
 fn fresh(kind: ModelKind, size: ModelSize, seed: u64, device: &Device) -> Result<Exportable> {
     if let Err(e) = kind.check_size(size) {
         bail!("--size {e}");
@@ -88,8 +83,9 @@ fn fresh(kind: ModelKind, size: ModelSize, seed: u64, device: &Device) -> Result
     })
 }
 
-/// The model, its name, a description of its weights, and the run's data if any.
-fn source(args: &Args, device: &Device) -> Result<(Exportable, String, String, Option<RunData>)> {
+/// The model, its name, a description of its weights, and the run's dataset if it opens and
+/// holds the label set the run trained on.
+fn source(args: &Args, device: &Device) -> Result<(Exportable, String, String, Option<Dataset>)> {
     if let Some(run) = &args.run {
         let trained = trained_network(run, &[])?;
         let model = trained.model.to_device(device);
@@ -97,7 +93,7 @@ fn source(args: &Args, device: &Device) -> Result<(Exportable, String, String, O
         let data = Dataset::open(&root).ok().and_then(|dataset| {
             cotnav_train::samples::label_set_dir(&dataset, trained.config.data.label_set)
                 .ok()
-                .map(|_| RunData { dataset })
+                .map(|_| dataset)
         });
         let kind = format!(
             "{} {}",
@@ -137,7 +133,7 @@ pub fn run(args: Args) -> Result<()> {
     let (model, name, weights, data) = source(&args, &device)?;
     let max_depth = args
         .max_depth
-        .or_else(|| data.as_ref().map(|d| d.dataset.spec.camera.max_depth_m))
+        .or_else(|| data.as_ref().map(|d| d.spec.camera.max_depth_m))
         .unwrap_or(10.0);
     if !(max_depth.is_finite() && max_depth > 0.0) {
         bail!("--max-depth {max_depth}; expected a positive number of metres");
@@ -199,7 +195,7 @@ pub fn run(args: Args) -> Result<()> {
 fn cases(
     args: &Args,
     spec: &ExportSpec,
-    data: Option<&RunData>,
+    data: Option<&Dataset>,
     max_depth: f64,
 ) -> Result<Vec<(String, Vec<Feed>)>> {
     let batch = spec.inputs[0].1[0];
@@ -217,12 +213,11 @@ fn cases(
     match data {
         Some(data) if batch == 1 || spec.dynamic_batch => {
             let keyframe = data
-                .dataset
                 .keyframes
                 .first()
-                .with_context(|| format!("{}: no keyframes", data.dataset.root.display()))?;
+                .with_context(|| format!("{}: no keyframes", data.root.display()))?;
             let [_, _, h, w] = spec.inputs[0].1;
-            let (rgb, depth) = keyframe_input(&data.dataset, keyframe, h, w, max_depth as f32)?;
+            let (rgb, depth) = keyframe_input(data, keyframe, h, w, max_depth as f32)?;
             let feed = |name: &str, channels: usize, values: Vec<f32>| Feed {
                 name: name.into(),
                 shape: vec![1, channels, h, w],
@@ -233,11 +228,7 @@ fn cases(
             } else {
                 vec![feed("rgb", 3, rgb), feed("depth", 1, depth)]
             };
-            let label = format!(
-                "keyframe {} of {}",
-                keyframe.id,
-                data.dataset.root.display()
-            );
+            let label = format!("keyframe {} of {}", keyframe.id, data.root.display());
             cases.push((label, feeds));
         }
         Some(_) => {}
@@ -250,7 +241,7 @@ fn verify(
     args: &Args,
     model: &Exportable,
     spec: &ExportSpec,
-    data: Option<&RunData>,
+    data: Option<&Dataset>,
     max_depth: f64,
 ) -> Result<()> {
     let cases = cases(args, spec, data, max_depth)?;
