@@ -3,6 +3,7 @@
 
 pub mod bag;
 pub mod bag_ingest;
+pub mod bench;
 pub mod keyframes;
 pub mod output;
 pub mod ros_msgs;

@@ -3,6 +3,7 @@
 //! (SL-SAM with unknown as non-traversable), written as `labels/<set>/<id>.png` (COT x 1000,
 //! 0 unknown) with `stats.json`.
 
+pub mod bench;
 pub mod ceiling;
 pub mod error;
 pub mod extend;

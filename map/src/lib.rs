@@ -1,5 +1,6 @@
 //! Bird's-eye-view COT maps (paper §III-G heuristic merger) and energy-optimal A* planning.
 
+pub mod bench;
 pub mod build;
 pub mod cells;
 pub mod cot_map;

@@ -5,6 +5,7 @@
 
 pub mod asymformer;
 pub mod autoencoder;
+pub mod bench;
 pub mod blocks;
 pub mod decoders;
 pub mod encoders;

@@ -122,6 +122,16 @@ pub struct SynthConfig {
 }
 
 impl SynthConfig {
+    /// The config of a preset with `seed` and, where given, `keyframes` instead of the preset's
+    /// count ([`SynthConfig::set_keyframes`]).
+    pub fn preset_with(preset: Preset, seed: u64, keyframes: Option<usize>) -> Self {
+        let mut config = Self::preset(preset, seed);
+        if let Some(keyframes) = keyframes {
+            config.set_keyframes(keyframes);
+        }
+        config
+    }
+
     /// The config of a preset with `seed`.
     pub fn preset(preset: Preset, seed: u64) -> Self {
         let (width, height, keyframes) = match preset {
@@ -280,6 +290,21 @@ impl SynthPlan {
             keyframes,
             textures,
         })
+    }
+
+    /// Generates the world and drive of `config` ([`SynthPlan::new`]) and writes it
+    /// ([`SynthPlan::write`]); the summary's `total_seconds` includes the world's generation.
+    pub fn generate(
+        config: &SynthConfig,
+        textures_dir: Option<&Path>,
+        out: &Path,
+        replace: bool,
+        tick: &(dyn Fn() + Sync),
+    ) -> Result<SynthSummary> {
+        let started = Instant::now();
+        let mut summary = Self::new(config, textures_dir)?.write(out, replace, tick)?;
+        summary.total_seconds = started.elapsed().as_secs_f64();
+        Ok(summary)
     }
 
     fn sample(

@@ -11,7 +11,7 @@ use anyhow::{bail, Context, Result};
 use burn::optim::GradientsParams;
 use burn::tensor::{Distribution, Tensor};
 use cotnav_kernels::FusedAdamW;
-use cotnav_model::CotNetwork;
+use cotnav_model::{CotNetwork, ModelKind, ModelSize};
 use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
@@ -27,9 +27,9 @@ pub struct Options {
     /// Input width.
     pub width: usize,
     /// Model sizes.
-    pub sizes: Vec<String>,
-    /// Networks (`model.kind`).
-    pub kinds: Vec<String>,
+    pub sizes: Vec<ModelSize>,
+    /// Networks.
+    pub kinds: Vec<ModelKind>,
     /// A checkout of the official AsymFormer, for the B0_T twin.
     pub asymformer_src: Option<std::path::PathBuf>,
     /// Backends.
@@ -54,12 +54,14 @@ pub struct StepTimes {
 /// Times `options.steps` training steps of `size` on `backend` after two warm-up steps. The
 /// backends run eagerly on the CPU, so a phase ends when its last operation returns; the loss
 /// is read back to close the forward phase.
-pub fn time_steps(options: &Options, kind: &str, size: &str, backend: &str) -> Result<StepTimes> {
+pub fn time_steps(
+    options: &Options,
+    kind: ModelKind,
+    size: ModelSize,
+    backend: &str,
+) -> Result<StepTimes> {
     let device = crate::backend::device(backend, "cpu")?.autodiff();
-    let config = ModelConfig {
-        kind: kind.parse().map_err(anyhow::Error::msg)?,
-        size: size.parse().map_err(anyhow::Error::msg)?,
-    };
+    let config = ModelConfig { kind, size };
     let shape = |c: usize| [options.batch, c, options.height, options.width];
     let (model, batch) = seeded(&device, 1, || {
         let model = crate::network::network(&config, &device);
@@ -111,7 +113,12 @@ pub fn pytorch_steps(options: &Options, python: &Path) -> Result<Vec<(String, St
         "--width",
         &options.width.to_string(),
         "--sizes",
-        &options.sizes.join(","),
+        &options
+            .sizes
+            .iter()
+            .map(|s| s.name())
+            .collect::<Vec<_>>()
+            .join(","),
     ]);
     if let Some(src) = &options.asymformer_src {
         command.arg("--asymformer-src").arg(src);
@@ -149,6 +156,49 @@ pub fn pytorch_steps(options: &Options, python: &Path) -> Result<Vec<(String, St
             ))
         })
         .collect()
+}
+
+/// The default model config's network, untrained, predicting COT per pixel for a black image
+/// and a depth frame: the inference `cotnav bench map` adds per keyframe.
+pub struct DepthInference {
+    network: cotnav_model::Network,
+    device: burn::tensor::Device,
+    size: [usize; 2],
+}
+
+impl DepthInference {
+    /// The network on the default device for `height` x `width` frames.
+    pub fn new(height: usize, width: usize) -> Self {
+        let device = burn::tensor::Device::default();
+        DepthInference {
+            network: crate::network::network(&ModelConfig::default(), &device),
+            device,
+            size: [height, width],
+        }
+    }
+
+    /// The device it runs on.
+    pub fn device(&self) -> &burn::tensor::Device {
+        &self.device
+    }
+
+    /// COT per pixel (row-major) for `depth` in metres, normalised by a 10 m maximum depth.
+    pub fn cot(&self, depth: &[f32]) -> Vec<f32> {
+        let [h, w] = self.size;
+        let rgb = Tensor::<4>::zeros([1, 3, h, w], &self.device);
+        let depth = Tensor::<4>::from_data(
+            burn::tensor::TensorData::new(
+                depth.iter().map(|d| d / 10.0).collect::<Vec<f32>>(),
+                [1, 1, h, w],
+            ),
+            &self.device,
+        );
+        self.network
+            .cot(rgb, depth)
+            .into_data()
+            .try_to_vec()
+            .expect("the network's output is f32")
+    }
 }
 
 /// The kernels a training step runs on `backend` (cotnav-kernels' backend extensions).

@@ -1,11 +1,13 @@
 //! `cotnav bench`: prints the figure that matters for a capability.
 
-use anyhow::Result;
+use anyhow::{bail, Context, Result};
 use cotnav_data::Dataset;
-use cotnav_labels::{LabelSet, Labeller, MaskSource};
-use cotnav_synth::Preset;
+use cotnav_labels::{LabelSet, MaskSource};
+use cotnav_map::bench::{time_planning, MapScene};
+use cotnav_map::build::Frame;
+use cotnav_model::{ModelKind, ModelSize};
+use cotnav_synth::{Preset, SynthConfig, SynthPlan};
 use std::path::PathBuf;
-use std::time::Instant;
 
 /// Benchmarks.
 #[derive(clap::Subcommand)]
@@ -53,13 +55,13 @@ pub enum Bench {
         width: usize,
         /// Only this size (tiny or paper).
         #[arg(long)]
-        size: Option<String>,
+        size: Option<ModelSize>,
         /// Only this backend (flex, tch).
         #[arg(long)]
         backend: Option<String>,
         /// Only this network (unet-resnet or asymformer).
         #[arg(long)]
-        model: Option<String>,
+        model: Option<ModelKind>,
         /// A checkout of the official AsymFormer (Fourier7754/AsymFormer), for the B0_T twin.
         #[arg(long)]
         asymformer_src: Option<std::path::PathBuf>,
@@ -117,61 +119,93 @@ pub enum Bench {
 
 /// Runs a benchmark.
 pub fn run(bench: Bench) -> Result<()> {
+    let threads = rayon::current_num_threads();
     match bench {
         Bench::Synth {
             preset,
             frames,
             seed,
         } => {
-            let config = crate::synth::config(preset, seed, frames);
-            let dir =
-                std::env::temp_dir().join(format!("cotnav-bench-synth-{}", std::process::id()));
-            let summary = crate::synth::generate(&config, &dir, None, true)?;
-            std::fs::remove_dir_all(&dir)?;
+            let config = SynthConfig::preset_with(preset, seed, frames);
+            let dir = tempfile::tempdir()?;
+            let summary =
+                SynthPlan::generate(&config, None, &dir.path().join("world"), false, &|| {})?;
             println!(
-                "synth {preset:?} {}x{}: {} keyframes in {:.1} s = {:.2} keyframes/s (render + sensors + PNG, {} threads); whole dataset {:.1} s",
+                "synth {preset:?} {}x{}: {} keyframes in {:.1} s = {:.2} keyframes/s (render + sensors + PNG, {threads} threads); whole dataset {:.1} s",
                 config.width,
                 config.height,
                 summary.keyframes,
                 summary.keyframe_seconds,
                 summary.keyframes as f64 / summary.keyframe_seconds,
-                rayon::current_num_threads(),
                 summary.total_seconds
             );
-            Ok(())
         }
         Bench::Map {
             frames,
             model_frames,
-        } => crate::bench_map::map(frames, model_frames),
-        Bench::Plan { size } => crate::bench_map::plan_time(size),
+        } => {
+            let scene = MapScene::new(frames);
+            let t = scene.time_mapping()?;
+            println!(
+                "map 640x480, projection + merge: {frames} keyframes in {:.2} s = {:.1} keyframes/s ({threads} threads; {} cells observed)",
+                t.in_memory_s,
+                frames as f64 / t.in_memory_s,
+                t.observed_cells
+            );
+            println!(
+                "map 640x480, COT and depth PNG decoding + projection + merge (cotnav map --labels): {:.1} keyframes/s",
+                frames as f64 / t.decoded_s
+            );
+            if model_frames > 0 {
+                let n = model_frames.min(frames);
+                let network = cotnav_train::bench::DepthInference::new(480, 640);
+                let seconds = scene.time_sequential(n, &mut |ground| {
+                    Ok(Frame {
+                        cot: network.cot(&ground.depth),
+                        depth: ground.depth.clone(),
+                    })
+                })?;
+                println!(
+                    "map 640x480 with the tiny U-Net's inference ({:?}): {n} keyframes in {seconds:.1} s = {:.2} keyframes/s",
+                    network.device(),
+                    n as f64 / seconds
+                );
+            }
+        }
+        Bench::Plan { size } => {
+            let t = time_planning(size)?;
+            println!(
+                "plan on {size} x {size} cells: energy-optimal path alone {:.0} ms, shortest alone {:.0} ms (1 thread each)",
+                t.energy_alone_ms, t.shortest_alone_ms
+            );
+            println!(
+                "plan on {size} x {size} cells, corner to corner: energy-optimal and shortest path in {:.0} ms ({:.1} m, energy / m g {:.1} m; shortest {:.1} m, {:.1} m)",
+                t.both_ms,
+                t.energy.length_m,
+                t.energy.energy_m,
+                t.shortest.length_m,
+                t.shortest.energy_m
+            );
+        }
         Bench::Ingest {
             frames,
             compression,
-        } => ingest(frames, &compression),
+        } => ingest(frames, &compression)?,
         Bench::Model {
             runs,
             batch,
             backend,
         } => {
             let device = cotnav_train::backend::device(&backend, "cpu")?;
-            let threads = std::env::var("OMP_NUM_THREADS")
-                .unwrap_or_else(|_| rayon::current_num_threads().to_string());
+            let threads = std::env::var("OMP_NUM_THREADS").unwrap_or_else(|_| threads.to_string());
             println!("| model | config | input | ms/frame | backend |");
             println!("|---|---|---|---:|---|");
-            for (name, config, [h, w], forward) in model_runs(&device, batch) {
-                forward();
-                let started = Instant::now();
-                for _ in 0..runs {
-                    forward();
-                }
-                let ms = started.elapsed().as_secs_f64() * 1000.0 / (runs * batch) as f64;
+            for t in cotnav_model::bench::time_inference(&device, batch, runs) {
                 println!(
-                    "| {name} | {config} | {h}x{w} | {ms:.1} | {:?}, {threads} threads |",
-                    device
+                    "| {} | {} | {}x{} | {:.1} | {device:?}, {threads} threads |",
+                    t.kind, t.config, t.height, t.width, t.ms_per_frame
                 );
             }
-            Ok(())
         }
         Bench::Train {
             steps,
@@ -188,7 +222,7 @@ pub fn run(bench: Bench) -> Result<()> {
             batch,
             height,
             width,
-            sizes: size.map_or(vec!["tiny".into(), "paper".into()], |s| vec![s]),
+            sizes: size.map_or(vec![ModelSize::Tiny, ModelSize::Paper], |s| vec![s]),
             backends: backend.map_or_else(
                 || {
                     cotnav_train::backend::built_in()
@@ -198,10 +232,12 @@ pub fn run(bench: Bench) -> Result<()> {
                 },
                 |b| vec![b],
             ),
-            kinds: model.map_or(vec!["unet-resnet".into(), "asymformer".into()], |m| vec![m]),
+            kinds: model.map_or(vec![ModelKind::UNetResNet, ModelKind::AsymFormer], |m| {
+                vec![m]
+            }),
             asymformer_src,
             pytorch: !no_pytorch,
-        }),
+        })?,
         Bench::Label {
             set,
             masks,
@@ -209,126 +245,45 @@ pub fn run(bench: Bench) -> Result<()> {
             preset,
             frames,
         } => {
-            let scratch =
-                std::env::temp_dir().join(format!("cotnav-bench-label-{}", std::process::id()));
+            let scratch = tempfile::tempdir()?;
             let root = match dataset {
                 Some(root) => root,
                 None => {
-                    let config = crate::synth::config(preset, 1, frames);
-                    crate::synth::generate(&config, &scratch, None, true)?.path
+                    let config = SynthConfig::preset_with(preset, 1, frames);
+                    SynthPlan::generate(
+                        &config,
+                        None,
+                        &scratch.path().join("world"),
+                        false,
+                        &|| {},
+                    )?
+                    .path
                 }
             };
             let dataset = Dataset::open(&root)?;
-            let started = Instant::now();
-            let labeller = Labeller::new(&dataset, cotnav_labels::LabelParams::default())?;
-            let setup = started.elapsed().as_secs_f64();
-            let started = Instant::now();
-            let stats = labeller.write_set(set, masks, false, &|| {})?;
-            let seconds = started.elapsed().as_secs_f64();
+            let t = cotnav_labels::bench::time_labelling(&dataset, set, masks)?;
             let (w, h) = dataset.image_size();
             println!(
-                "label {} {}x{}{}: {} keyframes in {:.2} s = {:.1} keyframes/s ({} threads; {:.2}% labelled); path COT, ribbon and cloud index {:.2} s once",
-                set.name(),
-                w,
-                h,
+                "label {set} {w}x{h}{}: {} keyframes in {:.2} s = {:.1} keyframes/s ({threads} threads; {:.2}% labelled); path COT, ribbon and cloud index {:.2} s once",
                 if set == LabelSet::Sl { String::new() } else { format!(" --masks {masks:?}").to_lowercase() },
-                stats.keyframes,
-                seconds,
-                stats.keyframes as f64 / seconds,
-                rayon::current_num_threads(),
-                stats.labelled_pct,
-                setup
+                t.stats.keyframes,
+                t.label_s,
+                t.stats.keyframes as f64 / t.label_s,
+                t.stats.labelled_pct,
+                t.setup_s
             );
-            if scratch.exists() {
-                std::fs::remove_dir_all(&scratch)?;
-            }
-            Ok(())
         }
     }
+    Ok(())
 }
 
-type Forward = Box<dyn Fn()>;
-
-/// The timed networks: (model, config, [height, width], one inference of `batch` frames).
-fn model_runs(
-    device: &burn::tensor::Device,
-    batch: usize,
-) -> Vec<(&'static str, &'static str, [usize; 2], Forward)> {
-    use burn::tensor::{Distribution, Tensor};
-    use cotnav_model::asymformer::AsymFormerConfig;
-    use cotnav_model::autoencoder::NestedAutoencoderConfig;
-    use cotnav_model::UNetResNetConfig;
-    let input = move |h: usize, w: usize, c: usize| {
-        Tensor::<4>::random([batch, c, h, w], Distribution::Normal(0.0, 1.0), device)
-    };
-    let unet = |config: UNetResNetConfig, h: usize, w: usize| -> Forward {
-        let model = config.init(device);
-        let (rgb, depth) = (input(h, w, 3), input(h, w, 1));
-        Box::new(move || {
-            let _ = model.forward(rgb.clone(), depth.clone()).into_data();
-        })
-    };
-    let asymformer = |config: AsymFormerConfig, h: usize, w: usize| -> Forward {
-        let model = config.init(device);
-        let (rgb, depth) = (input(h, w, 3), input(h, w, 1));
-        Box::new(move || {
-            let _ = model.forward(rgb.clone(), depth.clone()).into_data();
-        })
-    };
-    let autoencoder = |config: NestedAutoencoderConfig, h: usize, w: usize| -> Forward {
-        let model = config.init(device);
-        let rgbd = input(h, w, 4);
-        Box::new(move || {
-            let _ = model.forward(rgbd.clone()).reconstruction.into_data();
-        })
-    };
-    vec![
-        (
-            "unet-resnet",
-            "tiny (ResNet-18)",
-            [128, 160],
-            unet(UNetResNetConfig::tiny(), 128, 160),
-        ),
-        (
-            "unet-resnet",
-            "paper (ResNet-50)",
-            [480, 640],
-            unet(UNetResNetConfig::paper(), 480, 640),
-        ),
-        (
-            "asymformer",
-            "tiny",
-            [128, 160],
-            asymformer(AsymFormerConfig::tiny(), 128, 160),
-        ),
-        (
-            "asymformer",
-            "paper (B0_T)",
-            [480, 640],
-            asymformer(AsymFormerConfig::b0_t(), 480, 640),
-        ),
-        (
-            "nested-autoencoder",
-            "tiny",
-            [128, 160],
-            autoencoder(NestedAutoencoderConfig::tiny(), 128, 160),
-        ),
-        (
-            "nested-autoencoder",
-            "paper",
-            [480, 640],
-            autoencoder(NestedAutoencoderConfig::paper(), 480, 640),
-        ),
-    ]
-}
-
-/// `cotnav bench ingest`.
+/// `cotnav bench ingest`: a paper world written as a bag by scripts/reference/dataset_to_bag.py
+/// (not timed), then ingested.
 fn ingest(frames: usize, compression: &str) -> Result<()> {
-    use cotnav_ingest::bag_ingest::{ingest_bag, BagOptions, PoseSource};
     let dir = tempfile::tempdir()?;
     let world = dir.path().join("world");
-    let config = crate::synth::config(Preset::Paper, 1, Some(frames));
-    crate::synth::generate(&config, &world, None, true)?;
+    let config = SynthConfig::preset_with(Preset::Paper, 1, Some(frames));
+    SynthPlan::generate(&config, None, &world, false, &|| {})?;
     let bag = dir.path().join("bench.bag");
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../scripts/reference/dataset_to_bag.py");
@@ -338,45 +293,27 @@ fn ingest(frames: usize, compression: &str) -> Result<()> {
         .arg(&world)
         .arg(&bag)
         .args(["--compression", compression])
-        .output()?;
+        .output()
+        .with_context(|| format!("{}: cannot run", python.display()))?;
     if !made.status.success() {
-        anyhow::bail!(
+        bail!(
             "{} {}: {} (run scripts/setup-python.sh for rosbags)",
             python.display(),
             script.display(),
             String::from_utf8_lossy(&made.stderr).trim()
         );
     }
-    let dataset = Dataset::open(&world)?;
-    let options = BagOptions {
-        rgb: "/camera/color/image_raw".into(),
-        depth: "/camera/depth/image_rect_raw".into(),
-        camera_info: "/camera/color/camera_info".into(),
-        poses: PoseSource::Topic("/odom".into()),
-        battery: "/battery".into(),
-        speed: None,
-        rules: cotnav_ingest::keyframes::KeyframeRules {
-            distance_m: 0.0,
-            angle_deg: 0.0,
-            max_gap_s: 0.02,
-        },
-        base_t_camera: dataset.spec.camera.base_t_camera,
-        robot: dataset.spec.robot.clone(),
-        min_depth_m: dataset.spec.camera.min_depth_m,
-        max_depth_m: dataset.spec.camera.max_depth_m,
-        cloud: None,
-    };
-    let started = Instant::now();
-    let summary = ingest_bag(&bag, &dir.path().join("ingested"), &options, false, &|_| {})?;
-    let seconds = started.elapsed().as_secs_f64();
+    let world = Dataset::open(&world)?;
+    let t = cotnav_ingest::bench::time_ingest(&bag, &world, &dir.path().join("ingested"))?;
+    let mb = t.summary.bytes as f64 / 1e6;
     println!(
-        "ingest bag ({compression}), {}x{}: {:.1} MB, {} keyframes in {seconds:.2} s = {:.1} MB/s ({:.1} keyframes/s; PNG encoding included, {} threads)",
-        dataset.spec.camera.width,
-        dataset.spec.camera.height,
-        summary.bytes as f64 / 1e6,
-        summary.keyframes,
-        summary.bytes as f64 / 1e6 / seconds,
-        summary.keyframes as f64 / seconds,
+        "ingest bag ({compression}), {}x{}: {mb:.1} MB, {} keyframes in {:.2} s = {:.1} MB/s ({:.1} keyframes/s; PNG encoding included, {} threads)",
+        world.spec.camera.width,
+        world.spec.camera.height,
+        t.summary.keyframes,
+        t.seconds,
+        mb / t.seconds,
+        t.summary.keyframes as f64 / t.seconds,
         rayon::current_num_threads()
     );
     Ok(())

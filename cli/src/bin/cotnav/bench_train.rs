@@ -3,6 +3,7 @@
 //! on the same machine, with the kernels each backend ran (`cotnav_train::bench`).
 
 use anyhow::{Context, Result};
+use cotnav_model::ModelKind;
 use cotnav_train::bench::{kernels_of, pytorch_steps, time_steps, Options};
 
 /// Runs the benchmark and prints its table.
@@ -33,13 +34,13 @@ pub fn run(options: &Options) -> Result<()> {
         .iter()
         .flat_map(|k| options.sizes.iter().map(move |s| (k, s)))
     {
-        let twin = match kind.as_str() {
-            "asymformer" => format!("asymformer-{size}"),
-            _ => size.clone(),
+        let twin = match kind {
+            ModelKind::AsymFormer => format!("asymformer-{size}"),
+            _ => size.to_string(),
         };
         let torch = reference.iter().find(|(s, _)| *s == twin).map(|(_, t)| *t);
         for backend in &options.backends {
-            let t = time_steps(options, kind, size, backend)?;
+            let t = time_steps(options, *kind, *size, backend)?;
             let (reference, ratio) = torch.map_or(("-".into(), "-".into()), |p| {
                 (
                     format!(

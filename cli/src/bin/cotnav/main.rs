@@ -3,7 +3,6 @@
 
 mod ablate;
 mod bench;
-mod bench_map;
 mod bench_train;
 mod check;
 mod confidence;

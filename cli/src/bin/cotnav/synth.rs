@@ -28,18 +28,9 @@ pub struct Args {
     force: bool,
 }
 
-/// The config a preset, seed and optional frame count give.
-pub fn config(preset: Preset, seed: u64, frames: Option<usize>) -> SynthConfig {
-    let mut config = SynthConfig::preset(preset, seed);
-    if let Some(frames) = frames {
-        config.set_keyframes(frames);
-    }
-    config
-}
-
 /// Generates and writes a dataset with a progress bar; the summary's `total_seconds` includes
 /// world generation.
-pub fn generate(
+fn generate(
     config: &SynthConfig,
     out: &Path,
     textures: Option<&Path>,
@@ -63,7 +54,7 @@ pub fn generate(
 
 /// Runs `cotnav synth`.
 pub fn run(args: Args) -> Result<()> {
-    let config = config(args.preset, args.seed, args.frames);
+    let config = SynthConfig::preset_with(args.preset, args.seed, args.frames);
     let summary = generate(&config, &args.out, args.textures.as_deref(), args.force)?;
     println!(
         "wrote {}: {} keyframes {}x{}, route {:.1} m, {} obstacles, cloud {} points, in {:.1} s",

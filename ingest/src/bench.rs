@@ -1,0 +1,52 @@
+//! The figure of `cotnav bench ingest`: MB/s of ingesting a ROS1 bag that
+//! `scripts/reference/dataset_to_bag.py` wrote from a dataset (its topics below).
+
+use crate::bag_ingest::{ingest_bag, BagOptions, IngestSummary, PoseSource};
+use crate::keyframes::KeyframeRules;
+use cotnav_data::error::Result;
+use cotnav_data::Dataset;
+use std::path::Path;
+use std::time::Instant;
+
+/// Time and output of one bag ingest.
+#[derive(Debug, Clone)]
+pub struct IngestTimes {
+    /// What was read and written.
+    pub summary: IngestSummary,
+    /// Seconds of the ingest, PNG encoding included.
+    pub seconds: f64,
+}
+
+/// The options that read back a bag written by `dataset_to_bag.py` from `world`: its topic
+/// names, the world's mounting, robot and depth range, and every RGB frame a keyframe.
+pub fn reference_bag_options(world: &Dataset) -> BagOptions {
+    BagOptions {
+        rgb: "/camera/color/image_raw".into(),
+        depth: "/camera/depth/image_rect_raw".into(),
+        camera_info: "/camera/color/camera_info".into(),
+        poses: PoseSource::Topic("/odom".into()),
+        battery: "/battery".into(),
+        speed: None,
+        rules: KeyframeRules {
+            distance_m: 0.0,
+            angle_deg: 0.0,
+            max_gap_s: 0.02,
+        },
+        base_t_camera: world.spec.camera.base_t_camera,
+        robot: world.spec.robot.clone(),
+        min_depth_m: world.spec.camera.min_depth_m,
+        max_depth_m: world.spec.camera.max_depth_m,
+        cloud: None,
+    }
+}
+
+/// Ingests `bag` (written from `world`) into `out`, timed.
+pub fn time_ingest(bag: &Path, world: &Dataset, out: &Path) -> Result<IngestTimes> {
+    let options = reference_bag_options(world);
+    let started = Instant::now();
+    let summary = ingest_bag(bag, out, &options, false, &|_| {})?;
+    Ok(IngestTimes {
+        summary,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
