@@ -12,13 +12,16 @@ pub mod csv_table;
 pub mod dataset;
 pub mod error;
 pub mod fusion;
+pub mod gt;
 pub mod images;
 pub mod keyframe;
 pub mod pose;
 pub mod power;
+pub mod seed;
 pub mod spec;
 pub mod tables;
 pub mod trajectory;
+pub mod worlds;
 
 pub use camera::{Camera, Mounting};
 pub use cloud::PointCloud;

@@ -23,6 +23,12 @@ pub mod files {
     pub const CLOUD: &str = "cloud.ply";
     /// Folder of synthetic ground truth COT images.
     pub const GT: &str = "gt";
+    /// Folder of synthetic surface class images ([`crate::gt::Surface`]).
+    pub const GT_CLASS: &str = "gt/class";
+    /// Folder of synthetic sunlight images ([`crate::gt::Sunlight`]).
+    pub const GT_SHADOW: &str = "gt/shadow";
+    /// Folder of the synthetic world's true rasters (COT, classes, heights).
+    pub const WORLD: &str = "world";
     /// Folder of SAM mask files.
     pub const MASKS: &str = "masks";
     /// Folder of generated label sets.

@@ -1,8 +1,8 @@
 //! Unit tests of the labeller on tiny synthetic worlds: every set against gt, SAM and built-in masks.
 
 use super::*;
+use cotnav_data::gt::NO_SURFACE;
 use cotnav_data::images::{decode_cot, read_gray16, read_gray8, write_gray8};
-use cotnav_synth::surface::NO_SURFACE;
 use cotnav_synth::{Preset, SynthConfig, SynthPlan};
 
 fn tiny(seed: u64, dir: &std::path::Path) -> Dataset {

@@ -18,7 +18,6 @@ pub mod power_model;
 pub mod render;
 pub mod route;
 pub mod sensor;
-pub mod surface;
 pub mod terrain;
 pub mod texture;
 pub mod world;
@@ -29,13 +28,15 @@ use cotnav_data::camera::{Camera, Mounting};
 use cotnav_data::dataset::{files, Dataset};
 use cotnav_data::error::{DataError, Result};
 use cotnav_data::fusion::{keyframe_voxels, CloudFusion};
+use cotnav_data::gt::Surface;
 use cotnav_data::images;
 use cotnav_data::keyframe::Keyframe;
 use cotnav_data::pose::Pose;
+use cotnav_data::seed::hash;
 use cotnav_data::spec::{DatasetSpec, Robot, FORMAT_VERSION};
 use cotnav_data::trajectory::TrajectorySample;
+use cotnav_data::worlds::{WorldError, WorldLook, WorldRequest, WorldSource};
 use drive::{select_keyframes, Drive};
-use noise::hash;
 use power_model::PowerParams;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -46,7 +47,6 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::time::Instant;
-use surface::Surface;
 use texture::Texture;
 use world::{World, WorldParams};
 
@@ -345,7 +345,13 @@ impl SynthPlan {
         let started = Instant::now();
         let staged = StagedDir::create(out, replace)?;
         let root = staged.path().to_path_buf();
-        for dir in ["rgb", "depth", "gt/class", "gt/shadow", "world"] {
+        for dir in [
+            "rgb",
+            "depth",
+            files::GT_CLASS,
+            files::GT_SHADOW,
+            files::WORLD,
+        ] {
             let path = root.join(dir);
             std::fs::create_dir_all(&path).map_err(|e| DataError::io(&path, e))?;
         }
@@ -393,7 +399,7 @@ impl SynthPlan {
         let cloud = fusion.into_cloud();
         cloud.write(&root.join(files::CLOUD))?;
         world_raster::write(
-            &root.join("world"),
+            &root.join(files::WORLD),
             &self.world,
             config.raster_resolution_m,
             config.robot.base_height_m + config.robot.height_m,
@@ -429,10 +435,12 @@ impl SynthPlan {
         images::write_rgb(&root.join(&keyframe.rgb), &rgb)?;
         images::write_gray16(&root.join(&keyframe.depth), &depth)?;
         images::write_gray16(&root.join(files::GT).join(format!("{stem}.png")), &gt)?;
-        let gt_dir = root.join(files::GT);
-        images::write_gray8(&gt_dir.join("class").join(format!("{stem}.png")), &class)?;
         images::write_gray8(
-            &gt_dir.join("shadow").join(format!("{stem}.png")),
+            &root.join(files::GT_CLASS).join(format!("{stem}.png")),
+            &class,
+        )?;
+        images::write_gray8(
+            &root.join(files::GT_SHADOW).join(format!("{stem}.png")),
             &sensor::sunlight(&frame),
         )?;
         Ok(keyframe_voxels(
@@ -443,6 +451,34 @@ impl SynthPlan {
             config.cloud_voxel_m,
             config.cloud_stride,
         ))
+    }
+}
+
+/// The world generator as training and the suite ask for it ([`WorldSource`]): the preset by
+/// name, variant texture sets written under the scratch folder.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SynthWorlds;
+
+impl WorldSource for SynthWorlds {
+    fn write_world(
+        &self,
+        request: &WorldRequest,
+        out: &Path,
+        scratch: &Path,
+    ) -> std::result::Result<(), WorldError> {
+        let preset: Preset = request.preset.parse()?;
+        let textures = match &request.look {
+            WorldLook::Procedural => None,
+            WorldLook::Variant(n) => {
+                let dir = scratch.join("textures").join(request.look.label());
+                texture::write_variant_set(*n, &dir)?;
+                Some(dir)
+            }
+            WorldLook::Folder(dir) => Some(dir.clone()),
+        };
+        let config = SynthConfig::preset(preset, request.seed);
+        SynthPlan::new(&config, textures.as_deref())?.write(out, true, &|| {})?;
+        Ok(())
     }
 }
 

@@ -2,15 +2,7 @@
 //! textures. Lattice values come from a hash of (seed, cell), so no table is stored and any
 //! region can be evaluated in any order; `period` makes a texture tile seamless.
 
-/// A 64-bit mix of a seed and two lattice coordinates (splitmix64 finaliser).
-pub fn hash(seed: u64, x: i64, y: i64) -> u64 {
-    let mut z = seed
-        ^ (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
+use cotnav_data::seed::hash;
 
 /// A uniform value in [-1, 1] for a lattice point.
 pub fn lattice(seed: u64, x: i64, y: i64) -> f64 {

@@ -1,7 +1,7 @@
 //! Non-traversable obstacles of the synthetic world (paper assumption 2: what stands above the
 //! robot's body): trees, rocks, bushes and walls, built from primitives a ray can hit.
 
-use super::surface::Surface;
+use cotnav_data::gt::Surface;
 use nalgebra::{Point3, Vector3};
 
 /// A solid a ray can hit.

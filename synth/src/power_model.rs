@@ -141,9 +141,9 @@ fn round_to(value: f64, decimals: i32) -> f64 {
 mod tests {
     use super::*;
     use crate::route::Route;
-    use crate::surface::Surface;
     use crate::terrain::{Grid, Layout, Relief};
     use crate::{Preset, SynthConfig};
+    use cotnav_data::gt::Surface;
     use cotnav_data::Robot;
     use rand::SeedableRng;
 

@@ -4,10 +4,10 @@
 
 use super::noise::signal;
 use super::obstacle::Primitive;
-use super::surface::{Surface, NO_SURFACE};
 use super::texture::Texture;
 use super::world::World;
 use cotnav_data::camera::Camera;
+use cotnav_data::gt::{Sunlight, Surface, NO_SURFACE};
 use cotnav_data::pose::Pose;
 use nalgebra::{Point3, Vector3};
 use std::collections::BTreeMap;
@@ -93,38 +93,6 @@ pub struct Frame {
     pub surface: Vec<u8>,
     /// Whether the sun lights the surface seen ([`Sunlight::Sky`] for sky).
     pub sunlight: Vec<Sunlight>,
-}
-
-/// Whether direct sunlight reaches the surface a pixel sees: `gt/shadow/` stores the
-/// discriminant (0 sky, 1 sun, 2 shadow).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-#[repr(u8)]
-pub enum Sunlight {
-    /// No surface: the pixel sees the sky.
-    Sky = 0,
-    /// Lit by the sun.
-    Sun = 1,
-    /// In a cast shadow, or facing away from the sun.
-    Shadow = 2,
-}
-
-impl Sunlight {
-    /// Every value in `gt/shadow/` order.
-    pub const ALL: [Sunlight; 3] = [Sunlight::Sky, Sunlight::Sun, Sunlight::Shadow];
-
-    /// The value of a `gt/shadow/` pixel, if valid.
-    pub fn from_index(index: u8) -> Option<Self> {
-        Self::ALL.get(index as usize).copied()
-    }
-
-    /// The name in reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            Sunlight::Sky => "sky",
-            Sunlight::Sun => "sun",
-            Sunlight::Shadow => "shadow",
-        }
-    }
 }
 
 /// Renders keyframes of one world.

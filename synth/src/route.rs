@@ -1,8 +1,8 @@
 //! The route the robot drives: waypoints that seek a different terrain class at each leg, joined
 //! by a Catmull-Rom spline and resampled by arc length.
 
-use super::surface::Surface;
 use super::terrain::Layout;
+use cotnav_data::gt::Surface;
 use rand::Rng;
 use std::f64::consts::PI;
 

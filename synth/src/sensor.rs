@@ -1,10 +1,10 @@
 //! Sensor models turning a rendered [`Frame`] into what a D455-like camera records: RGB with
 //! noise, depth with range-dependent noise, edge and grazing dropouts and no return beyond range;
-//! and the ground truth `gt/` images (true COT, surface class; [`super::surface::NO_SURFACE`] for sky).
+//! and the ground truth `gt/` images (true COT, surface class; [`cotnav_data::gt::NO_SURFACE`] for sky).
 
 use super::render::Frame;
-use super::surface::Surface;
 use cotnav_data::camera::Camera;
+use cotnav_data::gt::Surface;
 use cotnav_data::images::{encode_cot, Gray16Image, Gray8Image, RgbImage};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
@@ -93,7 +93,7 @@ pub fn sense_depth(
     Gray16Image::from_raw(w as u32, h as u32, raw).expect("buffer of frame size")
 }
 
-/// The `gt/shadow/` image of a frame: [`super::render::Sunlight`] per pixel.
+/// The `gt/shadow/` image of a frame: [`cotnav_data::gt::Sunlight`] per pixel.
 pub fn sunlight(frame: &Frame) -> Gray8Image {
     let values = frame.sunlight.iter().map(|&s| s as u8).collect();
     Gray8Image::from_raw(frame.width as u32, frame.height as u32, values)
@@ -102,7 +102,7 @@ pub fn sunlight(frame: &Frame) -> Gray8Image {
 
 /// The ground truth of a frame: true COT per pixel (terrain COT on the ground,
 /// `non_traversable_cot` on obstacles, 0 where the surface is outside the depth range or sky) and
-/// the surface index per pixel wherever a surface is seen, at any range ([`super::surface::NO_SURFACE`] for sky).
+/// the surface index per pixel wherever a surface is seen, at any range ([`cotnav_data::gt::NO_SURFACE`] for sky).
 pub fn ground_truth(
     frame: &Frame,
     camera: &Camera,

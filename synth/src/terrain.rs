@@ -2,7 +2,7 @@
 //! paths and organically bounded patches, cached in a raster for rendering.
 
 use super::noise::{fbm, value_noise};
-use super::surface::Surface;
+use cotnav_data::gt::Surface;
 use rand::Rng;
 use rayon::prelude::*;
 use std::f64::consts::TAU;

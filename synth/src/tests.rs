@@ -1,8 +1,8 @@
 //! Unit tests of the synthetic world: determinism, the layout of the written dataset, gt.
 
 use super::*;
+use cotnav_data::gt::{Sunlight, NO_SURFACE};
 use cotnav_data::images::{decode_cot, read_gray16, read_gray8, read_rgb};
-use surface::NO_SURFACE;
 
 fn tiny(seed: u64, frames: usize) -> SynthConfig {
     let mut config = SynthConfig::preset(Preset::Tiny, seed);
@@ -86,13 +86,13 @@ fn the_shadow_layer_marks_sky_sun_and_shadow_and_shadowed_ground_is_darker() {
         let shadow = read_gray8(&out.join("gt/shadow").join(&stem), None).unwrap();
         let rgb = read_rgb(&out.join("rgb").join(&stem), None).unwrap();
         for ((c, s), p) in class.pixels().zip(shadow.pixels()).zip(rgb.pixels()) {
-            let light = render::Sunlight::from_index(s.0[0]).expect("0, 1 or 2");
+            let light = Sunlight::from_index(s.0[0]).expect("0, 1 or 2");
             assert_eq!(
-                light == render::Sunlight::Sky,
+                light == Sunlight::Sky,
                 c.0[0] == NO_SURFACE,
                 "sky exactly where no surface is seen"
             );
-            let Some(slot) = [render::Sunlight::Sun, render::Sunlight::Shadow]
+            let Some(slot) = [Sunlight::Sun, Sunlight::Shadow]
                 .iter()
                 .position(|&l| l == light)
             else {

@@ -3,9 +3,10 @@
 //! variant texture sets of other colours and patterns ([`write_variant_set`]), written as PNGs
 //! for `--textures`, so that a suite of worlds differs in look and not only in layout.
 
-use super::noise::{fbm, hash, lattice, value_noise};
-use super::surface::Surface;
+use super::noise::{fbm, lattice, value_noise};
 use cotnav_data::error::{DataError, Result};
+use cotnav_data::gt::Surface;
+use cotnav_data::seed::hash;
 use std::collections::BTreeMap;
 use std::path::Path;
 

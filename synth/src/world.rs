@@ -1,11 +1,11 @@
 //! The synthetic world: terrain plus obstacles, generated around a route, with a spatial index
 //! of the obstacles and the world's true BEV COT raster.
 
-use super::noise::hash;
 use super::obstacle::{Primitive, Shape};
 use super::route::{terrain_seeking_waypoints, Route};
-use super::surface::Surface;
 use super::terrain::{Band, Grid, Layout, Patches, Relief, Terrain};
+use cotnav_data::gt::Surface;
+use cotnav_data::seed::hash;
 use nalgebra::{Point3, Vector3};
 use rand::Rng;
 use rayon::prelude::*;

@@ -2,11 +2,11 @@
 //! its surface raster (`classes.npy`, uint8) and `map.json` saying how cells map to the world;
 //! the reference the BEV map of paper §III-G is measured against.
 
-use super::surface::Surface;
 use super::terrain::Grid;
 use super::world::World;
 use cotnav_data::atomic::write_file_atomic;
 use cotnav_data::error::{DataError, Result};
+use cotnav_data::gt::Surface;
 use npyz::WriterBuilder;
 use std::path::Path;
 

@@ -10,6 +10,7 @@ use crate::samples::label_set_dir;
 use crate::sources::run_dataset;
 use crate::trainer::train;
 use anyhow::{bail, Context, Result};
+use cotnav_data::worlds::WorldSource;
 use cotnav_labels::{LabelParams, LabelSet, Labeller, MaskSource};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -114,12 +115,17 @@ fn labelled_pct(dataset: &cotnav_data::Dataset, set: LabelSet) -> Result<f64> {
     Ok(stats.labelled_pct)
 }
 
-/// Runs the sweep; `on_run(set, model)` is called before each training.
-pub fn ablate(config: &AblationConfig, on_run: &dyn Fn(LabelSet, &str)) -> Result<AblationSummary> {
+/// Runs the sweep (on the synthetic world `worlds` writes where the config names no dataset);
+/// `on_run(set, model)` is called before each training.
+pub fn ablate(
+    config: &AblationConfig,
+    worlds: &dyn WorldSource,
+    on_run: &dyn Fn(LabelSet, &str),
+) -> Result<AblationSummary> {
     let root = config.output_dir.join(&config.name);
     let mut base = config.train.clone();
     base.data.label_set = LabelSet::Sl;
-    let dataset = run_dataset(&base)?;
+    let dataset = run_dataset(&base, worlds)?;
     let masks = config.masks;
     let labeller = Labeller::new(&dataset, LabelParams::default())?;
     // C-SAM extends SL-SAM, so SL-SAM is made whenever C-SAM is asked for.
@@ -150,12 +156,18 @@ pub fn ablate(config: &AblationConfig, on_run: &dyn Fn(LabelSet, &str)) -> Resul
             run.model = model.clone();
             run.output_dir = root.join("runs");
             run.name = format!("{set}-{}-{}", model.kind, model.size);
-            let summary = train(&run, false, &|_, _, _| {})?;
+            let summary = train(&run, worlds, false, &|_, _, _| {})?;
             let run_dir = run.output_dir.join(&run.name);
             let mse = if has_gt {
                 summary.figures.test_mse_gt
             } else {
-                evaluate_run(&run_dir, None, &["data.label_set=c-sam".to_string()])?.mse_labels
+                evaluate_run(
+                    &run_dir,
+                    None,
+                    &["data.label_set=c-sam".to_string()],
+                    worlds,
+                )?
+                .mse_labels
             };
             cells.push(AblationCell {
                 set,

@@ -16,10 +16,12 @@ use crate::summary::TestFigures;
 use crate::terrain_error::{TerrainMae, TerrainRow};
 use anyhow::Result;
 use burn::module::Module;
+use cotnav_data::dataset::files;
+use cotnav_data::gt::Sunlight;
+use cotnav_data::gt::NO_SURFACE;
+use cotnav_data::worlds::WorldSource;
 use cotnav_data::Dataset;
 use cotnav_model::CotNetwork;
-use cotnav_synth::render::Sunlight;
-use cotnav_synth::surface::NO_SURFACE;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::Path;
@@ -46,11 +48,13 @@ pub struct EvalSummary {
 /// Re-evaluates the `best` checkpoint of the run in `run_dir` (else `latest`): on the run's own
 /// recordings their test splits (and held-out recordings whole), on any other `dataset` every
 /// keyframe; `overrides` change the saved config first (`data.label_set=c-sam` evaluates
-/// against another label set).
+/// against another label set); a run on the synthetic world whose cached copy is gone gets it
+/// back from `worlds`.
 pub fn evaluate_run(
     run_dir: &Path,
     dataset: Option<&Path>,
     overrides: &[String],
+    worlds: &dyn WorldSource,
 ) -> Result<EvalSummary> {
     let TrainedNetwork { config, model, .. } = trained_network(run_dir, overrides)?;
     let sources = match dataset {
@@ -58,7 +62,7 @@ pub fn evaluate_run(
             Dataset::open(root)?,
             config.data.label_set,
         )?],
-        None => run_sources(&config)?,
+        None => run_sources(&config, worlds)?,
     };
     let tests = picks(&sources, |s| &s.test);
     let found = evaluate_picks(&model, &sources, &tests, &config, true)?;
@@ -192,8 +196,8 @@ impl Evaluation {
     }
 }
 
-/// A per-pixel `gt/<layer>/` image of keyframe `k` (`class`: surface; `shadow`: sunlight),
-/// cropped like `fit` does (padding with `fill`).
+/// A per-pixel image of keyframe `k` in the gt folder `layer` ([`files::GT_CLASS`]: surface;
+/// [`files::GT_SHADOW`]: sunlight), cropped like `fit` does (padding with `fill`).
 pub(crate) fn gt_layer(
     dataset: &Dataset,
     k: usize,
@@ -204,7 +208,6 @@ pub(crate) fn gt_layer(
     let keyframe = &dataset.keyframes[k];
     let path = dataset
         .root
-        .join(cotnav_data::dataset::files::GT)
         .join(layer)
         .join(format!("{}.png", keyframe.file_stem()));
     if !path.is_file() {
@@ -273,8 +276,8 @@ pub(crate) fn evaluate_picks(
         let pixels = config.height * config.width;
         for (n, (&(i, k), gt)) in chunk.iter().zip(&gts).enumerate() {
             let dataset = &sources[i].dataset;
-            if let Some(class) = gt_layer(dataset, k, config, "class", NO_SURFACE)? {
-                let sunlight = gt_layer(dataset, k, config, "shadow", Sunlight::Sky as u8)?;
+            if let Some(class) = gt_layer(dataset, k, config, files::GT_CLASS, NO_SURFACE)? {
+                let sunlight = gt_layer(dataset, k, config, files::GT_SHADOW, Sunlight::Sky as u8)?;
                 out.terrain.add(
                     &predicted[n * pixels..(n + 1) * pixels],
                     &gt.label,

@@ -10,8 +10,8 @@ use crate::samples::load_sample;
 use crate::samples::Sample;
 use burn::data::dataset::Dataset as BurnDataset;
 use cotnav_data::error::DataError;
+use cotnav_data::seed::hash;
 use cotnav_data::Dataset;
-use cotnav_synth::noise::hash;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -180,7 +180,7 @@ mod tests {
         config.data.label_set = cotnav_labels::LabelSet::Sl;
         config.height = 32;
         config.width = 64;
-        let dataset = crate::sources::run_dataset(&config).unwrap();
+        let dataset = crate::sources::run_dataset(&config, &cotnav_synth::SynthWorlds).unwrap();
         let labels = crate::samples::label_set_dir(&dataset, cotnav_labels::LabelSet::Sl).unwrap();
         let train = crate::split::split_keyframes(dataset.keyframes.len(), 1)
             .train

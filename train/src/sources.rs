@@ -6,6 +6,8 @@ use crate::config::TrainConfig;
 use crate::samples::label_set_dir;
 use crate::split::{split_keyframes, Split};
 use anyhow::{bail, Result};
+use cotnav_data::dataset::files;
+use cotnav_data::worlds::{WorldLook, WorldRequest, WorldSource};
 use cotnav_data::Dataset;
 use cotnav_labels::LabelSet;
 use std::path::PathBuf;
@@ -38,21 +40,28 @@ pub fn dataset_root(config: &TrainConfig) -> PathBuf {
     }
 }
 
-/// The dataset of a run: the configured folder, or the synthetic world generated (and labelled
-/// with the configured set) into the cache on first use.
-pub fn run_dataset(config: &TrainConfig) -> Result<Dataset> {
+/// The dataset of a run: the configured folder, or the synthetic world `worlds` writes (and
+/// labelled with the configured set) into the cache on first use.
+pub fn run_dataset(config: &TrainConfig, worlds: &dyn WorldSource) -> Result<Dataset> {
     if let Some(root) = &config.data.dataset {
         return Ok(Dataset::open(root)?);
     }
-    let preset: cotnav_synth::Preset = config
-        .data
-        .synthetic_preset
-        .parse()
-        .map_err(|e: String| anyhow::anyhow!("data.synthetic_preset: {e}"))?;
     let root = dataset_root(config);
-    if !root.join("dataset.toml").is_file() {
-        let synth = cotnav_synth::SynthConfig::preset(preset, config.data.synthetic_seed);
-        cotnav_synth::SynthPlan::new(&synth, None)?.write(&root, true, &|| {})?;
+    if !root.join(files::SPEC).is_file() {
+        let request = WorldRequest {
+            preset: config.data.synthetic_preset.clone(),
+            seed: config.data.synthetic_seed,
+            look: WorldLook::Procedural,
+        };
+        worlds
+            .write_world(&request, &root, &config.data.cache_dir)
+            .map_err(|e| {
+                anyhow::anyhow!(
+                    "data.synthetic_preset = \"{}\", data.synthetic_seed = {}: {e}",
+                    request.preset,
+                    request.seed
+                )
+            })?;
     }
     let dataset = Dataset::open(&root)?;
     let set = config.data.label_set;
@@ -76,7 +85,7 @@ pub(crate) fn held_out_source(dataset: Dataset, label_set: LabelSet) -> Result<R
     let (labels, has_label_set) = match label_set_dir(&dataset, label_set) {
         Ok(labels) => (labels, true),
         Err(_) => {
-            let gt = dataset.root.join(cotnav_data::dataset::files::GT);
+            let gt = dataset.root.join(files::GT);
             if !gt.is_dir() {
                 bail!(
                     "{}: neither `{label_set}` labels nor gt/ to evaluate against",
@@ -103,11 +112,11 @@ pub(crate) fn held_out_source(dataset: Dataset, label_set: LabelSet) -> Result<R
 /// The recordings of a run: `data.dataset` and `data.datasets` (or, without any, the synthetic
 /// world), each split 80/10/10 by keyframe (the first by the run's seed, the others by seeds
 /// derived from it), then `data.test_datasets` held out whole.
-pub fn run_sources(config: &TrainConfig) -> Result<Vec<RunSource>> {
+pub fn run_sources(config: &TrainConfig, worlds: &dyn WorldSource) -> Result<Vec<RunSource>> {
     let data = &config.data;
     let roots: Vec<&PathBuf> = data.dataset.iter().chain(&data.datasets).collect();
     let trained: Vec<Dataset> = if roots.is_empty() {
-        vec![run_dataset(config)?]
+        vec![run_dataset(config, worlds)?]
     } else {
         roots
             .iter()
@@ -119,7 +128,7 @@ pub fn run_sources(config: &TrainConfig) -> Result<Vec<RunSource>> {
         let labels = label_set_dir(&dataset, data.label_set)?;
         let seed = match i {
             0 => config.seed,
-            i => cotnav_synth::noise::hash(config.seed, i as i64, 0x5350),
+            i => cotnav_data::seed::hash(config.seed, i as i64, 0x5350),
         };
         sources.push(RunSource {
             split: split_keyframes(dataset.keyframes.len(), seed),

@@ -4,8 +4,8 @@
 //! `gt/shadow/` exists, also in sun and in cast shadow apart, so a model that reads shadows as
 //! terrain shows it.
 
-use cotnav_synth::render::Sunlight;
-use cotnav_synth::surface::{Surface, NO_SURFACE};
+use cotnav_data::gt::Sunlight;
+use cotnav_data::gt::{Surface, NO_SURFACE};
 use serde::{Deserialize, Serialize};
 
 /// Mean absolute error of one surface class.

@@ -21,6 +21,7 @@ use crate::summary::{DatasetFigures, TrainSummary};
 use anyhow::{bail, Result};
 use burn::module::Module;
 use burn::tensor::Device;
+use cotnav_data::worlds::WorldSource;
 use cotnav_kernels::FusedAdamW;
 use cotnav_model::CotNetwork;
 
@@ -38,15 +39,17 @@ fn initial_network(config: &TrainConfig, device: &Device) -> Network {
     })
 }
 
-/// Trains a run; with `resume`, continues from the run's latest checkpoint. `on_step(step,
-/// total, loss)` reports progress.
+/// Trains a run (a config without a dataset trains on the synthetic world `worlds` writes);
+/// with `resume`, continues from the run's latest checkpoint. `on_step(step, total, loss)`
+/// reports progress.
 pub fn train(
     config: &TrainConfig,
+    worlds: &dyn WorldSource,
     resume: bool,
     on_step: &dyn Fn(usize, usize, f32),
 ) -> Result<TrainSummary> {
     config.check()?;
-    let sources = run_sources(config)?;
+    let sources = run_sources(config, worlds)?;
     let train_picks = picks(&sources, |s| &s.train);
     if train_picks.is_empty() {
         bail!(
@@ -209,13 +212,37 @@ mod tests {
     #[test]
     fn a_run_is_reproducible_and_a_resumed_run_ends_with_the_same_weights() {
         let dir = tempfile::tempdir().unwrap();
-        let full = train(&tiny(dir.path(), "full", 6), false, &|_, _, _| {}).unwrap();
-        let again = train(&tiny(dir.path(), "again", 6), false, &|_, _, _| {}).unwrap();
+        let full = train(
+            &tiny(dir.path(), "full", 6),
+            &cotnav_synth::SynthWorlds,
+            false,
+            &|_, _, _| {},
+        )
+        .unwrap();
+        let again = train(
+            &tiny(dir.path(), "again", 6),
+            &cotnav_synth::SynthWorlds,
+            false,
+            &|_, _, _| {},
+        )
+        .unwrap();
         assert_eq!(full.losses, again.losses, "same config, same loss curve");
         assert_eq!(full.steps, 6);
-        let first = train(&tiny(dir.path(), "split", 3), false, &|_, _, _| {}).unwrap();
+        let first = train(
+            &tiny(dir.path(), "split", 3),
+            &cotnav_synth::SynthWorlds,
+            false,
+            &|_, _, _| {},
+        )
+        .unwrap();
         assert_eq!(first.losses[..], full.losses[..3]);
-        let resumed = train(&tiny(dir.path(), "split", 6), true, &|_, _, _| {}).unwrap();
+        let resumed = train(
+            &tiny(dir.path(), "split", 6),
+            &cotnav_synth::SynthWorlds,
+            true,
+            &|_, _, _| {},
+        )
+        .unwrap();
         assert_eq!(
             resumed.losses[..],
             full.losses[3..],
@@ -250,7 +277,13 @@ mod tests {
     #[test]
     fn the_report_has_a_metrics_table_and_a_five_column_grid() {
         let dir = tempfile::tempdir().unwrap();
-        let summary = train(&tiny(dir.path(), "report", 2), false, &|_, _, _| {}).unwrap();
+        let summary = train(
+            &tiny(dir.path(), "report", 2),
+            &cotnav_synth::SynthWorlds,
+            false,
+            &|_, _, _| {},
+        )
+        .unwrap();
         let run = dir.path().join("runs/report");
         let text = std::fs::read_to_string(run.join("report.md")).unwrap();
         let gt = format!(
@@ -321,7 +354,7 @@ mod tests {
         let mut config = tiny(dir.path(), "three", 2);
         config.data.datasets = vec![world(2, true), world(3, true)];
         config.data.test_datasets = vec![world(4, false)];
-        let summary = train(&config, false, &|_, _, _| {}).unwrap();
+        let summary = train(&config, &cotnav_synth::SynthWorlds, false, &|_, _, _| {}).unwrap();
         let per: Vec<(bool, usize)> = summary
             .per_dataset
             .iter()
@@ -357,9 +390,14 @@ mod tests {
     #[test]
     fn resuming_without_a_checkpoint_is_refused() {
         let dir = tempfile::tempdir().unwrap();
-        let err = train(&tiny(dir.path(), "none", 2), true, &|_, _, _| {})
-            .unwrap_err()
-            .to_string();
+        let err = train(
+            &tiny(dir.path(), "none", 2),
+            &cotnav_synth::SynthWorlds,
+            true,
+            &|_, _, _| {},
+        )
+        .unwrap_err()
+        .to_string();
         assert!(err.contains("no checkpoint to resume from"), "{err}");
     }
 }

@@ -3,6 +3,7 @@
 
 use anyhow::Result;
 use clap::Parser;
+use cotnav_synth::SynthWorlds;
 use cotnav_train::config::TrainConfig;
 use cotnav_train::trainer::train;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -44,7 +45,7 @@ fn run(args: Args) -> Result<()> {
             .progress_chars("=> "),
     );
     bar.set_message("training");
-    let summary = train(&config, args.resume, &|step, total, loss| {
+    let summary = train(&config, &SynthWorlds, args.resume, &|step, total, loss| {
         bar.set_length(total as u64);
         bar.set_position(step as u64);
         bar.set_message(format!("loss {loss:.4}"));

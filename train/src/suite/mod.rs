@@ -13,40 +13,14 @@ use crate::summary::{DatasetFigures, TrainSummary};
 use crate::terrain_error::TerrainRow;
 use crate::trainer::train;
 use anyhow::{bail, Context, Result};
+use cotnav_data::worlds::WorldLook;
+use cotnav_data::worlds::{WorldRequest, WorldSource};
 use cotnav_data::Dataset;
 use cotnav_labels::ceiling::labels_alone_ratio;
 use cotnav_labels::stats::{GtSummary, LabelStats};
 use cotnav_labels::{LabelParams, LabelSet, Labeller, MaskSource};
-use cotnav_synth::{Preset, SynthConfig, SynthPlan};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-
-/// Where a world's surfaces get their look.
-#[derive(Debug, Clone, PartialEq)]
-pub enum WorldLook {
-    /// The built-in procedural textures of the world's seed.
-    Procedural,
-    /// Variant texture set `n` ([`cotnav_synth::texture::write_variant_set`]).
-    Variant(u64),
-    /// A folder of the user's `<surface>.png` textures.
-    Folder(PathBuf),
-}
-
-impl WorldLook {
-    /// A short name for folder names and tables.
-    pub fn label(&self) -> String {
-        match self {
-            WorldLook::Procedural => "procedural".into(),
-            WorldLook::Variant(n) => format!("variant-{n}"),
-            WorldLook::Folder(dir) => format!(
-                "textures-{}",
-                dir.file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default()
-            ),
-        }
-    }
-}
 
 /// One world of the suite.
 #[derive(Debug, Clone, PartialEq)]
@@ -180,20 +154,21 @@ pub trait SuiteProgress {
     fn run(&self, name: &str, index: usize, total: usize);
 }
 
-fn world_dataset(plan: &SuitePlan, world: &SuiteWorld, preset: Preset) -> Result<Dataset> {
+fn world_dataset(
+    plan: &SuitePlan,
+    world: &SuiteWorld,
+    worlds: &dyn WorldSource,
+) -> Result<Dataset> {
     let root = plan.out.join("worlds").join(world.name());
-    if !root.join("dataset.toml").is_file() {
-        let textures = match &world.look {
-            WorldLook::Procedural => None,
-            WorldLook::Variant(n) => {
-                let dir = plan.out.join("textures").join(world.look.label());
-                cotnav_synth::texture::write_variant_set(*n, &dir)?;
-                Some(dir)
-            }
-            WorldLook::Folder(dir) => Some(dir.clone()),
+    if !root.join(cotnav_data::dataset::files::SPEC).is_file() {
+        let request = WorldRequest {
+            preset: plan.recipe.data.synthetic_preset.clone(),
+            seed: world.seed,
+            look: world.look.clone(),
         };
-        let config = SynthConfig::preset(preset, world.seed);
-        SynthPlan::new(&config, textures.as_deref())?.write(&root, true, &|| {})?;
+        worlds
+            .write_world(&request, &root, &plan.out)
+            .map_err(|e| anyhow::anyhow!("world {}: {e}", world.name()))?;
     }
     Ok(Dataset::open(&root)?)
 }
@@ -285,7 +260,11 @@ fn finished_run(dir: &Path, config: &TrainConfig) -> Option<TrainSummary> {
 /// Runs the suite: worlds generated (or reused), labelled, every recipe run trained (a run
 /// whose folder holds the figures of the same config on unchanged labels is reused, so a killed
 /// suite continues), and `suite.md` / `suite.csv` written.
-pub fn run_suite(plan: &SuitePlan, progress: &dyn SuiteProgress) -> Result<SuiteSummary> {
+pub fn run_suite(
+    plan: &SuitePlan,
+    worlds: &dyn WorldSource,
+    progress: &dyn SuiteProgress,
+) -> Result<SuiteSummary> {
     if plan.worlds.is_empty() || plan.run_seeds.is_empty() || plan.label_sets.is_empty() {
         bail!("the suite needs at least one world, one run seed and one label set");
     }
@@ -297,12 +276,6 @@ pub fn run_suite(plan: &SuitePlan, progress: &dyn SuiteProgress) -> Result<Suite
         );
     }
     plan.recipe.check()?;
-    let preset: Preset = plan
-        .recipe
-        .data
-        .synthetic_preset
-        .parse()
-        .map_err(|e: String| anyhow::anyhow!("data.synthetic_preset: {e}"))?;
     std::fs::create_dir_all(&plan.out)
         .with_context(|| format!("{}: cannot be created", plan.out.display()))?;
     let cross = plan.cross;
@@ -319,7 +292,7 @@ pub fn run_suite(plan: &SuitePlan, progress: &dyn SuiteProgress) -> Result<Suite
     for world in &plan.worlds {
         let name = world.name();
         progress.world(&name, "generating");
-        let dataset = world_dataset(plan, world, preset)?;
+        let dataset = world_dataset(plan, world, worlds)?;
         let (labels, written) = world_labels(plan, &dataset, progress, &name)?;
         summary.worlds.push((name, labels));
         roots.push(dataset.root.clone());
@@ -332,7 +305,7 @@ pub fn run_suite(plan: &SuitePlan, progress: &dyn SuiteProgress) -> Result<Suite
         let dir = config.output_dir.join(&config.name);
         match finished_run(&dir, config).filter(|_| !fresh) {
             Some(result) => Ok(result),
-            None => train(config, false, &|_, _, _| {}),
+            None => train(config, worlds, false, &|_, _, _| {}),
         }
     };
     let run_config = |set: LabelSet, seed: u64, name: String| {

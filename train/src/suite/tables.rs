@@ -280,7 +280,8 @@ mod tests {
     use super::*;
     use crate::confidence::config::ConfidenceConfig;
     use crate::config::TrainConfig;
-    use crate::suite::{SuiteWorld, WorldLabels, WorldLook};
+    use crate::suite::{SuiteWorld, WorldLabels};
+    use cotnav_data::worlds::WorldLook;
     use std::path::PathBuf;
 
     #[test]

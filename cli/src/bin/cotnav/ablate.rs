@@ -1,6 +1,7 @@
 //! `cotnav ablate`: the label-set ablation of the paper's Table II.
 
 use anyhow::Result;
+use cotnav_synth::SynthWorlds;
 use cotnav_train::ablation::{ablate, AblationConfig};
 use std::path::PathBuf;
 
@@ -15,7 +16,7 @@ pub struct Args {
 /// Runs `cotnav ablate`.
 pub fn run(args: Args) -> Result<()> {
     let config = AblationConfig::read(&args.config)?;
-    let summary = ablate(&config, &|set, model| {
+    let summary = ablate(&config, &SynthWorlds, &|set, model| {
         eprintln!("training {model} on {set} labels");
     })?;
     let root = config.output_dir.join(&config.name);

@@ -1,6 +1,7 @@
 //! `cotnav eval`: re-evaluates a trained run on its test split or on any dataset.
 
 use anyhow::Result;
+use cotnav_synth::SynthWorlds;
 use cotnav_train::evaluate::evaluate_run;
 use std::path::PathBuf;
 
@@ -17,7 +18,7 @@ pub struct Args {
 
 /// Runs `cotnav eval`.
 pub fn run(args: Args) -> Result<()> {
-    let summary = evaluate_run(&args.run, args.dataset.as_deref(), &[])?;
+    let summary = evaluate_run(&args.run, args.dataset.as_deref(), &[], &SynthWorlds)?;
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
     println!(
         "{}: {} keyframes, MSE vs labels {}, vs gt {} (on labelled pixels {}, on unlabelled {}; on pixels with depth {})",

@@ -93,7 +93,7 @@ pub fn run(args: Args) -> Result<()> {
         (map, source, non_traversable_cot(&dir))
     };
     bar.finish_and_clear();
-    let world = dataset.root.join("world");
+    let world = dataset.root.join(cotnav_data::dataset::files::WORLD);
     let truth = if world.join("cot.npy").is_file() {
         let raster = read(&world)?;
         ((raster.resolution - args.resolution).abs() < 1e-9).then(|| accuracy(&map, &raster))

@@ -3,6 +3,7 @@
 
 use anyhow::Result;
 use cotnav_labels::LabelSet;
+use cotnav_synth::SynthWorlds;
 use cotnav_train::confidence::config::ConfidenceConfig;
 use cotnav_train::config::TrainConfig;
 use cotnav_train::suite::{run_suite, tables, SuitePlan, SuiteProgress};
@@ -82,7 +83,7 @@ pub fn run(args: Args) -> Result<()> {
         out: args.out,
         recipe,
     };
-    let summary = run_suite(&plan, &Printer)?;
+    let summary = run_suite(&plan, &SynthWorlds, &Printer)?;
     let (markdown, _) = tables(&plan, &summary);
     print!("{markdown}");
     println!(

@@ -1,5 +1,8 @@
-//! The surfaces of the synthetic world: six terrain classes with a true COT inside the paper's
-//! 0.5–2.0 colour scale (Fig. 2, Fig. 4), and the obstacle materials that are non-traversable.
+//! The synthetic world's ground truth beside its COT images (`gt/<id>.png`): the surface class
+//! per pixel (`gt/class/<id>.png`, 8-bit [`Surface::index`], [`NO_SURFACE`] for sky), whether
+//! the sun lights it (`gt/shadow/<id>.png`, [`Sunlight`]), and the true COT of each terrain
+//! class, inside the paper's 0.5-2.0 colour scale (Fig. 2, Fig. 4); obstacle materials are
+//! non-traversable.
 
 /// A surface of the synthetic world: what a pixel sees and, for terrain, what the robot drives on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -94,3 +97,35 @@ impl Surface {
 
 /// Value marking "no surface" (sky, or beyond the depth range) in class images.
 pub const NO_SURFACE: u8 = 255;
+
+/// Whether direct sunlight reaches the surface a pixel sees: `gt/shadow/` stores the
+/// discriminant (0 sky, 1 sun, 2 shadow).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[repr(u8)]
+pub enum Sunlight {
+    /// No surface: the pixel sees the sky.
+    Sky = 0,
+    /// Lit by the sun.
+    Sun = 1,
+    /// In a cast shadow, or facing away from the sun.
+    Shadow = 2,
+}
+
+impl Sunlight {
+    /// Every value in `gt/shadow/` order.
+    pub const ALL: [Sunlight; 3] = [Sunlight::Sky, Sunlight::Sun, Sunlight::Shadow];
+
+    /// The value of a `gt/shadow/` pixel, if valid.
+    pub fn from_index(index: u8) -> Option<Self> {
+        Self::ALL.get(index as usize).copied()
+    }
+
+    /// The name in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Sunlight::Sky => "sky",
+            Sunlight::Sun => "sun",
+            Sunlight::Shadow => "shadow",
+        }
+    }
+}
