@@ -15,6 +15,7 @@ pub mod fusion;
 pub mod gt;
 pub mod images;
 pub mod keyframe;
+pub mod names;
 pub mod pose;
 pub mod power;
 pub mod seed;

@@ -25,7 +25,7 @@ struct Names {
 }
 
 impl Names {
-    fn record(&mut self, primitive: Result<TensorId, String>) {
+    fn record<E: std::fmt::Debug>(&mut self, primitive: Result<TensorId, E>) {
         match primitive {
             Ok(id) => {
                 let name = self.path.join(".");
@@ -33,7 +33,8 @@ impl Names {
             }
             Err(e) => {
                 let at = self.path.join(".");
-                self.failed.get_or_insert(format!("parameter {at}: {e}"));
+                self.failed
+                    .get_or_insert(format!("parameter {at}: not on the capture device: {e:?}"));
             }
         }
     }
@@ -45,7 +46,6 @@ macro_rules! capture_id {
         $tensor
             .try_into_primitive::<CaptureBackend>()
             .map(|t| t.id())
-            .map_err(|e| format!("not on the capture device: {e:?}"))
     };
 }
 
@@ -72,7 +72,8 @@ impl ModuleVisitor for Names {
 }
 
 fn id<const D: usize>(tensor: &Tensor<D>) -> Result<TensorId, ExportError> {
-    capture_id!(tensor.clone()).map_err(ExportError::Capture)
+    capture_id!(tensor.clone())
+        .map_err(|e| ExportError::Capture(format!("not on the capture device: {e:?}")))
 }
 
 /// Runs `forward(module, inputs)` once on a fresh capture device and returns what it recorded.

@@ -118,12 +118,7 @@ pub fn export<M: Module>(
     }
     for (id, data) in &main.graph.values {
         if !graph.inputs.contains(id) {
-            g.initializer(*id, data)
-                .map_err(|reason| ExportError::Unsupported {
-                    index: 0,
-                    op: format!("value {}", g.name(*id)),
-                    reason,
-                })?;
+            g.initializer(*id, data)?;
         }
     }
     let twin_ops = twin.as_ref().map(|t| &t.graph.graph.operations);
@@ -131,9 +126,7 @@ pub fn export<M: Module>(
         lower(&mut g, index, op, twin_ops.map(|ops| &ops[index]))?;
     }
     let op_types = g.op_types();
-    let bytes = g
-        .finish(OPSET, &spec.metadata)
-        .map_err(ExportError::Serialization)?;
+    let bytes = g.finish(OPSET, &spec.metadata)?;
     Ok(OnnxModel {
         bytes,
         op_types,

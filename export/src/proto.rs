@@ -1,6 +1,7 @@
 //! Writing an ONNX model (the protobuf messages of onnx-ir): tensor names, initialisers and
 //! constants, nodes with attributes, graph inputs and outputs with symbolic axes, metadata.
 
+use crate::ExportError;
 use burn::backend::ir::TensorId;
 use burn::tensor::{DType, TensorData};
 use onnx_ir::{AttributeProto, AttributeType, GraphProto, Message, ModelProto, NodeProto};
@@ -81,16 +82,24 @@ impl GraphBuilder {
     }
 
     /// Embeds a captured value as an initialiser under its tensor's name.
-    pub fn initializer(&mut self, id: TensorId, data: &TensorData) -> Result<(), String> {
+    pub fn initializer(&mut self, id: TensorId, data: &TensorData) -> Result<(), ExportError> {
+        let name = self.name(id);
+        let unsupported = |reason: String| ExportError::Unsupported {
+            index: 0,
+            op: format!("value {name}"),
+            reason,
+        };
         let data_type = elem_type(data.dtype())
-            .ok_or_else(|| format!("initialiser of dtype {:?}", data.dtype()))?;
+            .ok_or_else(|| unsupported(format!("initialiser of dtype {:?}", data.dtype())))?;
         let mut tensor = TensorProto::new();
-        tensor.name = self.name(id);
+        tensor.name = name.clone();
         tensor.data_type = data_type;
         tensor.dims = data.shape().iter().map(|&d| d as i64).collect();
         tensor.raw_data = match data.dtype() {
             DType::Bool(_) => {
-                let values: Vec<bool> = data.try_to_vec().map_err(|e| format!("{e:?}"))?;
+                let values: Vec<bool> = data
+                    .try_to_vec()
+                    .map_err(|e| unsupported(format!("{e:?}")))?;
                 values.into_iter().map(u8::from).collect::<Vec<u8>>().into()
             }
             _ => data.as_bytes().to_vec().into(),
@@ -206,7 +215,7 @@ impl GraphBuilder {
     }
 
     /// The finished model: opset `opset`, producer cotnav, `metadata` as `metadata_props`.
-    pub fn finish(self, opset: i64, metadata: &[(String, String)]) -> Result<Vec<u8>, String> {
+    pub fn finish(self, opset: i64, metadata: &[(String, String)]) -> Result<Vec<u8>, ExportError> {
         let mut model = ModelProto::new();
         model.ir_version = 8;
         model.producer_name = "cotnav".into();
@@ -222,6 +231,8 @@ impl GraphBuilder {
             entry.value = value.clone();
         }
         *model.graph.mut_or_insert_default() = self.graph;
-        model.write_to_bytes().map_err(|e| e.to_string())
+        model
+            .write_to_bytes()
+            .map_err(|e| ExportError::Serialization(e.to_string()))
     }
 }

@@ -79,7 +79,12 @@ pub fn python() -> PathBuf {
     test_python().unwrap_or_else(|| PathBuf::from("python3"))
 }
 
-fn write_npy(path: &Path, shape: &[usize], values: &[f32]) -> Result<(), String> {
+/// A [`crate::ExportError::Runtime`] error naming `path`.
+fn on_path(path: &Path, e: impl std::fmt::Display) -> crate::ExportError {
+    crate::ExportError::Runtime(format!("{}: {e}", path.display()))
+}
+
+fn write_npy(path: &Path, shape: &[usize], values: &[f32]) -> Result<(), crate::ExportError> {
     let mut bytes = Vec::new();
     let shape: Vec<u64> = shape.iter().map(|&d| d as u64).collect();
     let mut writer = npyz::WriteOptions::new()
@@ -87,34 +92,29 @@ fn write_npy(path: &Path, shape: &[usize], values: &[f32]) -> Result<(), String>
         .shape(&shape)
         .writer(&mut bytes)
         .begin_nd()
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| on_path(path, e))?;
     writer
         .extend(values.iter().copied())
-        .map_err(|e| e.to_string())?;
-    writer.finish().map_err(|e| e.to_string())?;
-    std::fs::write(path, bytes).map_err(|e| format!("{}: {e}", path.display()))
+        .map_err(|e| on_path(path, e))?;
+    writer.finish().map_err(|e| on_path(path, e))?;
+    std::fs::write(path, bytes).map_err(|e| on_path(path, e))
 }
 
-fn read_npy(path: &Path) -> Result<(Vec<usize>, Vec<f32>), String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let file = npyz::NpyFile::new(&bytes[..]).map_err(|e| format!("{}: {e}", path.display()))?;
+fn read_npy(path: &Path) -> Result<(Vec<usize>, Vec<f32>), crate::ExportError> {
+    let bytes = std::fs::read(path).map_err(|e| on_path(path, e))?;
+    let file = npyz::NpyFile::new(&bytes[..]).map_err(|e| on_path(path, e))?;
     let shape = file.shape().iter().map(|&d| d as usize).collect();
-    let values = file
-        .into_vec::<f32>()
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let values = file.into_vec::<f32>().map_err(|e| on_path(path, e))?;
     Ok((shape, values))
 }
 
 /// Checks the model at `model` and runs it on `feeds` in ONNX Runtime (CPU, graph
 /// optimisations off, so the file's own operators run).
 pub fn run(model: &Path, feeds: &[Feed]) -> Result<RuntimeRun, crate::ExportError> {
-    run_in_python(model, feeds).map_err(crate::ExportError::Runtime)
-}
-
-fn run_in_python(model: &Path, feeds: &[Feed]) -> Result<RuntimeRun, String> {
-    let dir = tempfile::tempdir().map_err(|e| format!("temporary folder: {e}"))?;
+    use crate::ExportError::Runtime;
+    let dir = tempfile::tempdir().map_err(|e| Runtime(format!("temporary folder: {e}")))?;
     let script = dir.path().join("onnx_check.py");
-    std::fs::write(&script, SCRIPT).map_err(|e| format!("{}: {e}", script.display()))?;
+    std::fs::write(&script, SCRIPT).map_err(|e| on_path(&script, e))?;
     let mut args = vec![
         script.display().to_string(),
         model.display().to_string(),
@@ -127,21 +127,21 @@ fn run_in_python(model: &Path, feeds: &[Feed]) -> Result<RuntimeRun, String> {
     }
     let python = python();
     let output = Command::new(&python).args(&args).output().map_err(|e| {
-        format!(
+        Runtime(format!(
             "{}: {e}; install onnx and onnxruntime (scripts/setup-python.sh) or set COTNAV_PYTHON",
             python.display()
-        )
+        ))
     })?;
     if !output.status.success() {
-        return Err(format!(
+        return Err(Runtime(format!(
             "the ONNX checker or ONNX Runtime rejected {}:\n{}",
             model.display(),
             String::from_utf8_lossy(&output.stderr).trim()
-        ));
+        )));
     }
     let stdout = String::from_utf8_lossy(&output.stdout);
     let view: RuntimeView = serde_json::from_str(stdout.trim())
-        .map_err(|e| format!("onnx_check.py printed `{}`: {e}", stdout.trim()))?;
+        .map_err(|e| Runtime(format!("onnx_check.py printed `{}`: {e}", stdout.trim())))?;
     let mut outputs = Vec::new();
     if !feeds.is_empty() {
         for boundary in &view.outputs {

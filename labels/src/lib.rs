@@ -25,6 +25,7 @@ use cotnav_data::dataset::{files, Dataset};
 use cotnav_data::error::DataError;
 use cotnav_data::images::{encode_cot, Gray16Image};
 use cotnav_data::keyframe::Keyframe;
+use cotnav_data::names::UnknownName;
 use cotnav_data::pose::Pose;
 pub use error::{LabelError, Result};
 use extend::{extend_with_masks, unknown_as_non_traversable, KeyframeLabels, LabelKind};
@@ -86,13 +87,17 @@ impl std::fmt::Display for LabelSet {
 }
 
 impl FromStr for LabelSet {
-    type Err = String;
+    type Err = UnknownName;
 
     fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
         LabelSet::ALL
             .into_iter()
             .find(|set| set.name() == s)
-            .ok_or_else(|| format!("unknown label set `{s}`; expected sl, sl-sam, un-sam or c-sam"))
+            .ok_or_else(|| UnknownName {
+                what: "label set",
+                given: s.into(),
+                expected: "sl, sl-sam, un-sam or c-sam",
+            })
     }
 }
 
@@ -107,15 +112,17 @@ pub enum MaskSource {
 }
 
 impl FromStr for MaskSource {
-    type Err = String;
+    type Err = UnknownName;
 
     fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
         match s {
             "sam" => Ok(MaskSource::Sam),
             "builtin" => Ok(MaskSource::Builtin),
-            other => Err(format!(
-                "unknown mask source `{other}`; expected sam or builtin"
-            )),
+            other => Err(UnknownName {
+                what: "mask source",
+                given: other.into(),
+                expected: "sam or builtin",
+            }),
         }
     }
 }

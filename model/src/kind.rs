@@ -1,6 +1,7 @@
 //! The networks cotnav builds and their sizes, by name: one spelling each in configs, the
 //! command line, reports, ONNX metadata and file names.
 
+use crate::ModelError;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
@@ -66,15 +67,11 @@ impl ModelKind {
     }
 
     /// `Err` naming the sizes of this kind when `size` is not one of them.
-    pub fn check_size(self, size: ModelSize) -> Result<(), String> {
+    pub fn check_size(self, size: ModelSize) -> Result<(), ModelError> {
         if self.sizes().contains(&size) {
             return Ok(());
         }
-        let names: Vec<&str> = self.sizes().iter().map(|s| s.name()).collect();
-        Err(format!(
-            "`{size}`; expected {} for {self}",
-            names.join(", ")
-        ))
+        Err(ModelError::Size { kind: self, size })
     }
 }
 
@@ -102,7 +99,7 @@ impl fmt::Display for ModelSize {
 }
 
 impl FromStr for ModelKind {
-    type Err = String;
+    type Err = ModelError;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         if s == "autoencoder" {
@@ -111,22 +108,26 @@ impl FromStr for ModelKind {
         ModelKind::ALL
             .into_iter()
             .find(|k| k.name() == s)
-            .ok_or_else(|| {
-                format!(
-                    "unknown model `{s}`; expected unet-resnet, asymformer or nested-autoencoder"
-                )
+            .ok_or_else(|| ModelError::UnknownName {
+                what: "model",
+                given: s.into(),
+                expected: "unet-resnet, asymformer or nested-autoencoder",
             })
     }
 }
 
 impl FromStr for ModelSize {
-    type Err = String;
+    type Err = ModelError;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         [ModelSize::Small, ModelSize::Tiny, ModelSize::Paper]
             .into_iter()
             .find(|k| k.name() == s)
-            .ok_or_else(|| format!("unknown size `{s}`; expected small, tiny or paper"))
+            .ok_or_else(|| ModelError::UnknownName {
+                what: "size",
+                given: s.into(),
+                expected: "small, tiny or paper",
+            })
     }
 }
 
@@ -137,34 +138,41 @@ mod tests {
     #[test]
     fn each_name_parses_back_and_serialises_the_same() {
         for kind in ModelKind::ALL {
-            assert_eq!(kind.name().parse::<ModelKind>(), Ok(kind));
+            assert_eq!(kind.name().parse::<ModelKind>().unwrap(), kind);
             let json = serde_json::to_string(&kind).unwrap();
             assert_eq!(json, format!("\"{kind}\""));
             assert_eq!(serde_json::from_str::<ModelKind>(&json).unwrap(), kind);
         }
         for size in [ModelSize::Small, ModelSize::Tiny, ModelSize::Paper] {
-            assert_eq!(size.name().parse::<ModelSize>(), Ok(size));
+            assert_eq!(size.name().parse::<ModelSize>().unwrap(), size);
             assert_eq!(serde_json::to_string(&size).unwrap(), format!("\"{size}\""));
         }
     }
 
     #[test]
     fn the_old_autoencoder_spelling_is_still_read() {
-        assert_eq!("autoencoder".parse(), Ok(ModelKind::NestedAutoencoder));
+        assert_eq!(
+            "autoencoder".parse::<ModelKind>().unwrap(),
+            ModelKind::NestedAutoencoder
+        );
         let old: ModelKind = serde_json::from_str("\"autoencoder\"").unwrap();
         assert_eq!(old, ModelKind::NestedAutoencoder);
         assert!("unet"
             .parse::<ModelKind>()
             .unwrap_err()
+            .to_string()
             .contains("unet-resnet"));
     }
 
     #[test]
     fn sizes_are_checked_per_kind() {
-        assert_eq!(ModelKind::UNetResNet.check_size(ModelSize::Small), Ok(()));
+        assert!(ModelKind::UNetResNet.check_size(ModelSize::Small).is_ok());
         assert_eq!(
-            ModelKind::AsymFormer.check_size(ModelSize::Small),
-            Err("`small`; expected tiny, paper for asymformer".into())
+            ModelKind::AsymFormer
+                .check_size(ModelSize::Small)
+                .unwrap_err()
+                .to_string(),
+            "`small`; expected tiny, paper for asymformer"
         );
     }
 }

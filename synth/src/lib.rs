@@ -62,16 +62,18 @@ pub enum Preset {
 }
 
 impl FromStr for Preset {
-    type Err = String;
+    type Err = cotnav_data::names::UnknownName;
 
     fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
         match s {
             "tiny" => Ok(Preset::Tiny),
             "demo" => Ok(Preset::Demo),
             "paper" => Ok(Preset::Paper),
-            other => Err(format!(
-                "unknown preset `{other}`; expected tiny, demo or paper"
-            )),
+            other => Err(cotnav_data::names::UnknownName {
+                what: "preset",
+                given: other.into(),
+                expected: "tiny, demo or paper",
+            }),
         }
     }
 }

@@ -5,11 +5,11 @@
 
 use crate::confidence::config::ConfidenceConfig;
 use crate::config::{ModelConfig, TrainConfig};
+use crate::error::{OnFile, Result, TrainError};
 use crate::evaluate::evaluate_run;
 use crate::samples::label_set_dir;
 use crate::sources::run_dataset;
 use crate::trainer::train;
-use anyhow::{bail, Context, Result};
 use cotnav_data::worlds::WorldSource;
 use cotnav_labels::{LabelParams, LabelSet, Labeller, MaskSource};
 use serde::{Deserialize, Serialize};
@@ -53,22 +53,22 @@ impl Default for AblationConfig {
 impl AblationConfig {
     /// Reads and checks a sweep config.
     pub fn read(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("{}: cannot be read", path.display()))?;
-        let config: AblationConfig = toml::from_str(&text)
-            .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message().trim()))?;
+        let text = std::fs::read_to_string(path).on_file(path, "cannot be read")?;
+        let config: AblationConfig = toml::from_str(&text).map_err(|e| {
+            TrainError::Config(format!("{}: {}", path.display(), e.message().trim()))
+        })?;
         if config.models.is_empty() || config.sets.is_empty() {
-            bail!(
+            return Err(TrainError::Config(format!(
                 "{}: expected at least one model and one label set",
                 path.display()
-            );
+            )));
         }
         for model in &config.models {
             let mut probe = config.train.clone();
             probe.model = model.clone();
             probe
                 .check()
-                .with_context(|| format!("{}: models", path.display()))?;
+                .map_err(|e| TrainError::Config(format!("{}: models: {e}", path.display())))?;
         }
         config.train.check()?;
         Ok(config)
@@ -108,10 +108,9 @@ struct Labelled {
 
 fn labelled_pct(dataset: &cotnav_data::Dataset, set: LabelSet) -> Result<f64> {
     let path = label_set_dir(dataset, set)?.join("stats.json");
-    let bytes =
-        std::fs::read(&path).with_context(|| format!("{}: cannot be read", path.display()))?;
-    let stats: Labelled = serde_json::from_slice(&bytes)
-        .with_context(|| format!("{}: expected a label set's stats.json", path.display()))?;
+    let bytes = std::fs::read(&path).on_file(&path, "cannot be read")?;
+    let stats: Labelled =
+        serde_json::from_slice(&bytes).on_file(&path, "expected a label set's stats.json")?;
     Ok(stats.labelled_pct)
 }
 
@@ -187,7 +186,7 @@ pub fn ablate(
         labelled_pct: labelled,
         cells,
     };
-    std::fs::create_dir_all(&root)?;
+    std::fs::create_dir_all(&root).on_file(&root, "cannot be created")?;
     let (markdown, csv) = tables(config, &summary);
     cotnav_data::atomic::write_file_atomic(&root.join("ablation.md"), markdown.as_bytes())?;
     cotnav_data::atomic::write_file_atomic(&root.join("ablation.csv"), csv.as_bytes())?;

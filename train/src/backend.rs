@@ -3,7 +3,7 @@
 //! burn's CubeCL `cuda` backend is not offered: its build downloads an LLVM bundle
 //! (tracel-llvm-bundler), which an offline build machine cannot.
 
-use anyhow::{bail, Result};
+use crate::error::{Result, TrainError};
 use burn::tensor::Device;
 
 /// The backends this build has, by config name.
@@ -22,21 +22,27 @@ pub fn device(backend: &str, device: &str) -> Result<Device> {
         "cuda" => Some(0),
         other => match other.strip_prefix("cuda:").and_then(|i| i.parse().ok()) {
             Some(i) => Some(i),
-            None => bail!("device: `{other}`; expected cpu, cuda or cuda:N"),
+            None => {
+                return Err(TrainError::Config(format!(
+                    "device: `{other}`; expected cpu, cuda or cuda:N"
+                )))
+            }
         },
     };
     match backend {
         "flex" if cuda.is_none() => Ok(Device::flex()),
-        "flex" => bail!("device: flex runs on the CPU only; use backend = \"tch\""),
+        "flex" => Err(TrainError::Config(
+            "device: flex runs on the CPU only; use backend = \"tch\"".to_string(),
+        )),
         #[cfg(feature = "tch")]
         // burn deprecates burn-tch in favour of CubeCL, but LibTorch is the fast CPU path.
         #[allow(deprecated)]
         "tch" => Ok(cuda.map_or_else(Device::libtorch, Device::libtorch_cuda)),
-        _ => bail!(
+        _ => Err(TrainError::Config(format!(
             "backend: `{backend}` is not built in (this build has {}); `tch` needs \
              scripts/setup-libtorch.sh and `--features tch`",
             built_in().join(", ")
-        ),
+        ))),
     }
 }
 

@@ -4,10 +4,10 @@
 
 use crate::batch::Batch;
 use crate::config::ModelConfig;
+use crate::error::{OnFile, Result, TrainError};
 use crate::loss::masked_mae;
 use crate::network::seeded;
 use crate::step::train_step;
-use anyhow::{bail, Context, Result};
 use burn::optim::GradientsParams;
 use burn::tensor::{Distribution, Tensor};
 use cotnav_kernels::FusedAdamW;
@@ -123,15 +123,13 @@ pub fn pytorch_steps(options: &Options, python: &Path) -> Result<Vec<(String, St
     if let Some(src) = &options.asymformer_src {
         command.arg("--asymformer-src").arg(src);
     }
-    let output = command
-        .output()
-        .with_context(|| format!("{}: cannot run", python.display()))?;
+    let output = command.output().on_file(python, "cannot run")?;
     if !output.status.success() {
-        bail!(
+        return Err(TrainError::Reference(format!(
             "{}: {}",
             script.display(),
             String::from_utf8_lossy(&output.stderr).trim()
-        );
+        )));
     }
     String::from_utf8_lossy(&output.stdout)
         .lines()
@@ -139,11 +137,12 @@ pub fn pytorch_steps(options: &Options, python: &Path) -> Result<Vec<(String, St
         .map(|l| {
             let fields: Vec<&str> = l.split_whitespace().collect();
             let number = |i: usize| -> Result<f64> {
-                fields
-                    .get(i)
-                    .context("expected `ms/step SIZE STEP FORWARD BACKWARD OPTIMIZER`")?
-                    .parse()
-                    .with_context(|| format!("{}: `{l}`", script.display()))
+                fields.get(i).and_then(|f| f.parse().ok()).ok_or_else(|| {
+                    TrainError::Reference(format!(
+                        "{}: `{l}`: expected `ms/step SIZE STEP FORWARD BACKWARD OPTIMIZER`",
+                        script.display()
+                    ))
+                })
             };
             Ok((
                 fields[0].to_string(),

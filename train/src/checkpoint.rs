@@ -2,8 +2,8 @@
 //! atomically as `best` and `latest`), and the trained network read back from it.
 
 use crate::config::TrainConfig;
+use crate::error::{OnFile, Result, TrainError};
 use crate::network::Network;
-use anyhow::{bail, Context, Result};
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use burn::store::{BurnpackStore, ModuleSnapshot};
@@ -59,24 +59,27 @@ impl RunDir {
         model
             .valid()
             .save_into(&mut store)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
-        std::fs::rename(&tmp, &model_path)?;
+            .on_file(&tmp, "the model cannot be saved")?;
+        rename(&tmp, &model_path)?;
         let tmp = self.file(&format!(".{tag}.optim.bpk.tmp"));
         optimizer
             .save(&tmp)
-            .map_err(|e| anyhow::anyhow!("{}: {e:?}", tmp.display()))?;
-        std::fs::rename(&tmp, &optim_path)?;
+            .map_err(|e| TrainError::Checkpoint(format!("{}: {e:?}", tmp.display())))?;
+        rename(&tmp, &optim_path)?;
         cotnav_data::atomic::write_file_atomic(
             &self.file(&format!("{tag}.state.json")),
-            serde_json::to_string_pretty(state)?.as_bytes(),
+            serde_json::to_string_pretty(state)
+                .expect("the training state serialises")
+                .as_bytes(),
         )?;
         let keep = [model_path, optim_path];
         let prefix = format!("{tag}-");
-        for entry in std::fs::read_dir(&self.root)? {
-            let path = entry?.path();
+        let entries = std::fs::read_dir(&self.root).on_file(&self.root, "cannot be listed")?;
+        for entry in entries {
+            let path = entry.on_file(&self.root, "cannot be listed")?.path();
             let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
             if name.starts_with(&prefix) && name.ends_with(".bpk") && !keep.contains(&path) {
-                std::fs::remove_file(&path)?;
+                std::fs::remove_file(&path).on_file(&path, "cannot be removed")?;
             }
         }
         Ok(())
@@ -88,8 +91,7 @@ impl RunDir {
         if !state_path.is_file() {
             return Ok(None);
         }
-        let state: TrainState = serde_json::from_slice(&std::fs::read(&state_path)?)
-            .with_context(|| format!("{}", state_path.display()))?;
+        let state = read_state(&state_path)?;
         Ok(Some(self.checkpoint_files(tag, state.step).0))
     }
 
@@ -97,19 +99,17 @@ impl RunDir {
     /// are random, so runs compare by name).
     pub fn weights(&self, tag: &str) -> Result<Vec<(String, Vec<u8>)>> {
         use burn::store::ModuleStore;
-        let path = self
-            .model_file(tag)?
-            .with_context(|| format!("{}: no `{tag}` checkpoint", self.root.display()))?;
+        let path = self.model_file(tag)?.ok_or_else(|| {
+            TrainError::Checkpoint(format!("{}: no `{tag}` checkpoint", self.root.display()))
+        })?;
         let mut store = BurnpackStore::from_file(&path).auto_extension(false);
         let tensors = store
             .get_all_tensors()
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            .on_file(&path, "cannot be read as a burnpack")?;
         tensors
             .iter()
             .map(|(k, t)| {
-                let bytes = t
-                    .to_bytes()
-                    .map_err(|e| anyhow::anyhow!("{}: {k}: {e:?}", path.display()))?;
+                let bytes = t.to_bytes().on_file(&path, &format!("tensor {k}"))?;
                 Ok((k.clone(), bytes.to_vec()))
             })
             .collect()
@@ -125,33 +125,46 @@ impl RunDir {
         if !state_path.is_file() {
             return Ok(None);
         }
-        let state: TrainState = serde_json::from_slice(&std::fs::read(&state_path)?)
-            .with_context(|| format!("{}", state_path.display()))?;
+        let state = read_state(&state_path)?;
         let (path, optim_path) = self.checkpoint_files(tag, state.step);
         let model = load_weights(model, &path)?;
         let optimizer = optimizer
             .load(&optim_path)
-            .map_err(|e| anyhow::anyhow!("{}: {e:?}", optim_path.display()))?;
+            .map_err(|e| TrainError::Checkpoint(format!("{}: {e:?}", optim_path.display())))?;
         Ok(Some((model, optimizer, state)))
     }
+}
+
+/// A checkpoint's `{tag}.state.json`.
+fn read_state(path: &Path) -> Result<TrainState> {
+    let bytes = std::fs::read(path).on_file(path, "cannot be read")?;
+    serde_json::from_slice(&bytes).on_file(path, "expected a checkpoint's training state")
+}
+
+/// Renames a finished temporary file into place.
+fn rename(from: &Path, to: &Path) -> Result<()> {
+    std::fs::rename(from, to).on_file(to, "cannot be renamed into place")
 }
 
 /// Loads the burnpack checkpoint at `path` into `model`, refusing one that does not fit it.
 pub fn load_weights<M: ModuleSnapshot>(mut model: M, path: &Path) -> Result<M> {
     if !path.is_file() {
-        bail!("{}: no such checkpoint file", path.display());
+        return Err(TrainError::Checkpoint(format!(
+            "{}: no such checkpoint file",
+            path.display()
+        )));
     }
     let mut store = BurnpackStore::from_file(path).auto_extension(false);
     let applied = model
         .load_from(&mut store)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        .on_file(path, "cannot be read as a burnpack")?;
     if !applied.missing.is_empty() || !applied.errors.is_empty() || applied.applied.is_empty() {
-        bail!(
+        return Err(TrainError::Checkpoint(format!(
             "{}: the checkpoint does not fit the network ({} tensors missing, {} errors)",
             path.display(),
             applied.missing.len(),
             applied.errors.len()
-        );
+        )));
     }
     Ok(model)
 }
@@ -187,5 +200,8 @@ pub fn trained_network(run_dir: &Path, overrides: &[String]) -> Result<TrainedNe
             });
         }
     }
-    bail!("{}: no checkpoint (best or latest)", run_dir.display())
+    Err(TrainError::Checkpoint(format!(
+        "{}: no checkpoint (best or latest)",
+        run_dir.display()
+    )))
 }

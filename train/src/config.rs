@@ -2,7 +2,7 @@
 //! rejected) and `--set section.key=value` overrides from the command line.
 
 use crate::augment::AugmentParams;
-use anyhow::{bail, Context, Result};
+use crate::error::{OnFile, Result, TrainError};
 use cotnav_labels::LabelSet;
 use cotnav_model::{ModelKind, ModelSize};
 use serde::{Deserialize, Serialize};
@@ -59,13 +59,13 @@ impl ModelConfig {
     /// Refuses a kind or size cotnav does not train, naming the config key.
     pub fn check(&self) -> Result<()> {
         if !self.kind.predicts_cot() {
-            bail!(
+            return Err(TrainError::Config(format!(
                 "model.kind: `{}` is C-SAM's autoencoder (trained by `cotnav confidence`); expected unet-resnet or asymformer",
                 self.kind
-            );
+            )));
         }
         if let Err(e) = self.kind.check_size(self.size) {
-            bail!("model.size: {e}");
+            return Err(TrainError::Config(format!("model.size: {e}")));
         }
         Ok(())
     }
@@ -197,13 +197,13 @@ pub(crate) fn parse_with_overrides<T: serde::de::DeserializeOwned>(
     origin: &str,
     overrides: &[String],
 ) -> Result<T> {
-    let mut table: toml::Table = text
-        .parse()
-        .with_context(|| format!("{origin}: not valid TOML"))?;
+    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+        TrainError::Config(format!("{origin}: not valid TOML: {}", e.message().trim()))
+    })?;
     for o in overrides {
         let (key, value) = o
             .split_once('=')
-            .with_context(|| format!("--set {o}: expected section.key=value"))?;
+            .ok_or_else(|| TrainError::Config(format!("--set {o}: expected section.key=value")))?;
         set_key(&mut table, key.trim(), value.trim())?;
     }
     // The path of the offending key (`model.kind`) goes into the message, and the blame goes to
@@ -220,9 +220,9 @@ pub(crate) fn parse_with_overrides<T: serde::de::DeserializeOwned>(
                     || (parent == path && message.contains(&format!("unknown field `{last}`")))
             });
         match (set_key, path.as_str()) {
-            (Some(key), _) => anyhow::anyhow!("--set {key}: {message}"),
-            (None, ".") => anyhow::anyhow!("{origin}: {message}"),
-            (None, _) => anyhow::anyhow!("{origin}: {path}: {message}"),
+            (Some(key), _) => TrainError::Config(format!("--set {key}: {message}")),
+            (None, ".") => TrainError::Config(format!("{origin}: {message}")),
+            (None, _) => TrainError::Config(format!("{origin}: {path}: {message}")),
         }
     })
 }
@@ -236,17 +236,16 @@ fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<()> {
         .and_then(|mut t| t.remove("v"))
         .unwrap_or_else(|| toml::Value::String(value.to_string()));
     let mut parts: Vec<&str> = key.split('.').collect();
-    let last = parts
-        .pop()
-        .filter(|k| !k.is_empty())
-        .with_context(|| format!("--set {key}={value}: expected section.key=value"))?;
+    let last = parts.pop().filter(|k| !k.is_empty()).ok_or_else(|| {
+        TrainError::Config(format!("--set {key}={value}: expected section.key=value"))
+    })?;
     let mut current = table;
     for part in parts {
         current = current
             .entry(part)
             .or_insert_with(|| toml::Value::Table(toml::Table::new()))
             .as_table_mut()
-            .with_context(|| format!("--set {key}: `{part}` is not a section"))?;
+            .ok_or_else(|| TrainError::Config(format!("--set {key}: `{part}` is not a section")))?;
     }
     current.insert(last.to_string(), parsed);
     Ok(())
@@ -263,19 +262,20 @@ impl TrainConfig {
 
     /// Reads a config file with overrides.
     pub fn read(path: &Path, overrides: &[String]) -> Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("{}: cannot be read", path.display()))?;
+        let text = std::fs::read_to_string(path).on_file(path, "cannot be read")?;
         Self::parse(&text, &path.display().to_string(), overrides)
     }
 
     /// The checks that need no data: sizes, names, numbers.
     pub fn check(&self) -> Result<()> {
         if let Some(e) = cotnav_model::unet_resnet::input_error(self.height, self.width) {
-            bail!("height/width: {e}");
+            return Err(TrainError::Config(format!("height/width: {e}")));
         }
         self.model.check()?;
         if self.optim.batch_size == 0 || self.optim.lr.is_nan() || self.optim.lr <= 0.0 {
-            bail!("optim: expected batch_size >= 1 and lr > 0");
+            return Err(TrainError::Config(
+                "optim: expected batch_size >= 1 and lr > 0".into(),
+            ));
         }
         crate::backend::device(&self.backend, &self.device)?;
         let folders = [
@@ -285,11 +285,11 @@ impl TrainConfig {
         ];
         for (key, roots) in folders {
             for d in roots {
-                if !d.join("dataset.toml").is_file() {
-                    bail!(
+                if !d.join(cotnav_data::dataset::files::SPEC).is_file() {
+                    return Err(TrainError::Config(format!(
                         "{key}: {} is not a dataset folder (no dataset.toml)",
                         d.display()
-                    );
+                    )));
                 }
             }
         }
@@ -303,7 +303,8 @@ impl TrainConfig {
 
     /// The config as TOML, every default spelled out (saved in the run folder).
     pub fn to_toml(&self) -> Result<String> {
-        Ok(toml::to_string_pretty(self)?)
+        toml::to_string_pretty(self)
+            .map_err(|e| TrainError::Config(format!("the config cannot be written as TOML: {e}")))
     }
 }
 

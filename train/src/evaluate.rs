@@ -5,6 +5,7 @@
 use crate::batch::Batch;
 use crate::checkpoint::{trained_network, TrainedNetwork};
 use crate::config::TrainConfig;
+use crate::error::Result;
 use crate::metrics::MaskedMse;
 use crate::network::Network;
 use crate::samples::fit;
@@ -14,7 +15,6 @@ use crate::samples::{crop_offset, crop_plane};
 use crate::sources::{depth_scale, held_out_source, picks, run_sources, RunSource};
 use crate::summary::TestFigures;
 use crate::terrain_error::{TerrainMae, TerrainRow};
-use anyhow::Result;
 use burn::module::Module;
 use cotnav_data::dataset::files;
 use cotnav_data::gt::Sunlight;
@@ -142,8 +142,7 @@ pub(crate) fn prediction_image(
     let cot: Vec<f32> = model
         .cot(batch.rgb, batch.depth)
         .into_data()
-        .try_to_vec::<f32>()
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        .try_to_vec::<f32>()?;
     let rgb = cot
         .iter()
         .flat_map(|&c| cotnav_data::colormap::cot_color(c as f64, 0.5, 2.0))
@@ -269,10 +268,7 @@ pub(crate) fn evaluate_picks(
         out.gt_with_depth
             .add(prediction.clone(), gt.clone() * returns);
         out.gt.add(prediction.clone(), gt);
-        let predicted: Vec<f32> = prediction
-            .into_data()
-            .try_to_vec::<f32>()
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let predicted: Vec<f32> = prediction.into_data().try_to_vec::<f32>()?;
         let pixels = config.height * config.width;
         for (n, (&(i, k), gt)) in chunk.iter().zip(&gts).enumerate() {
             let dataset = &sources[i].dataset;

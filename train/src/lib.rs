@@ -8,6 +8,7 @@ pub mod bench;
 pub mod checkpoint;
 pub mod confidence;
 pub mod config;
+pub mod error;
 pub mod evaluate;
 pub mod event_log;
 pub mod loader;
@@ -24,3 +25,5 @@ pub mod suite;
 pub mod summary;
 pub mod terrain_error;
 pub mod trainer;
+
+pub use error::{Result, TrainError};

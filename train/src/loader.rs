@@ -161,10 +161,10 @@ impl BatchLoader {
     }
 
     /// The next batch, or the error that stopped the worker.
-    pub fn next_batch(&self) -> anyhow::Result<Vec<Sample>> {
+    pub fn next_batch(&self) -> crate::Result<Vec<Sample>> {
         match self.batches.recv() {
             Ok(batch) => Ok(batch?),
-            Err(_) => anyhow::bail!("the data loader stopped: no batch left"),
+            Err(_) => Err(crate::TrainError::LoaderStopped),
         }
     }
 }

@@ -3,6 +3,7 @@
 
 use crate::batch::Batch;
 use crate::config::TrainConfig;
+use crate::error::Result;
 use crate::network::Network;
 use crate::samples::fit;
 use crate::samples::load_sample;
@@ -10,7 +11,6 @@ use crate::samples::Sample;
 use crate::sources::RunSource;
 use crate::summary::{DatasetFigures, TrainSummary};
 use crate::terrain_error::TerrainRow;
-use anyhow::Result;
 use burn::module::Module;
 use cotnav_data::colormap::cot_color;
 use cotnav_model::CotNetwork;
@@ -66,8 +66,7 @@ pub fn grid(
         let prediction: Vec<f32> = model
             .cot(batch.rgb, batch.depth)
             .into_data()
-            .try_to_vec::<f32>()
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            .try_to_vec::<f32>()?;
         let rgb = RgbImage::from_fn(w, h, |x, y| {
             let i = ((y * w + x) * 3) as usize;
             image::Rgb([0, 1, 2].map(|c| (sample.rgb[i + c] * 255.0).round() as u8))

@@ -3,9 +3,9 @@
 //! those held out whole.
 
 use crate::config::TrainConfig;
+use crate::error::{Result, TrainError};
 use crate::samples::label_set_dir;
 use crate::split::{split_keyframes, Split};
-use anyhow::{bail, Result};
 use cotnav_data::dataset::files;
 use cotnav_data::worlds::{WorldLook, WorldRequest, WorldSource};
 use cotnav_data::Dataset;
@@ -55,22 +55,22 @@ pub fn run_dataset(config: &TrainConfig, worlds: &dyn WorldSource) -> Result<Dat
         };
         worlds
             .write_world(&request, &root, &config.data.cache_dir)
-            .map_err(|e| {
-                anyhow::anyhow!(
-                    "data.synthetic_preset = \"{}\", data.synthetic_seed = {}: {e}",
-                    request.preset,
-                    request.seed
-                )
+            .map_err(|source| TrainError::World {
+                what: format!(
+                    "data.synthetic_preset = \"{}\", data.synthetic_seed = {}",
+                    request.preset, request.seed
+                ),
+                source,
             })?;
     }
     let dataset = Dataset::open(&root)?;
     let set = config.data.label_set;
     if label_set_dir(&dataset, set).is_err() {
         if set.needs_model() {
-            bail!(
+            return Err(TrainError::Input(format!(
                 "data.label_set: `{set}` comes from `cotnav confidence {}` (a trained autoencoder); run it first",
                 root.display()
-            );
+            )));
         }
         let labeller =
             cotnav_labels::Labeller::new(&dataset, cotnav_labels::LabelParams::default())?;
@@ -87,10 +87,10 @@ pub(crate) fn held_out_source(dataset: Dataset, label_set: LabelSet) -> Result<R
         Err(_) => {
             let gt = dataset.root.join(files::GT);
             if !gt.is_dir() {
-                bail!(
+                return Err(TrainError::Input(format!(
                     "{}: neither `{label_set}` labels nor gt/ to evaluate against",
                     dataset.root.display()
-                );
+                )));
             }
             (gt, false)
         }

@@ -7,6 +7,7 @@
 use crate::batch::Batch;
 use crate::checkpoint::{RunDir, TrainState};
 use crate::config::TrainConfig;
+use crate::error::{OnFile, Result, TrainError};
 use crate::evaluate::{
     baseline_error, evaluate_picks, inference_ms, prediction_image, training_mean, Evaluation,
 };
@@ -18,7 +19,6 @@ use crate::network::Network;
 use crate::sources::{depth_scale, picks, run_sources};
 use crate::step::train_step;
 use crate::summary::{DatasetFigures, TrainSummary};
-use anyhow::{bail, Result};
 use burn::module::Module;
 use burn::tensor::Device;
 use cotnav_data::worlds::WorldSource;
@@ -52,15 +52,15 @@ pub fn train(
     let sources = run_sources(config, worlds)?;
     let train_picks = picks(&sources, |s| &s.train);
     if train_picks.is_empty() {
-        bail!(
+        return Err(TrainError::Input(format!(
             "{}: too few keyframes to train on",
             sources[0].dataset.root.display()
-        );
+        )));
     }
     let run = RunDir {
         root: config.output_dir.join(&config.name),
     };
-    std::fs::create_dir_all(&run.root)?;
+    std::fs::create_dir_all(&run.root).on_file(&run.root, "cannot be created")?;
     cotnav_data::atomic::write_file_atomic(&run.file("config.toml"), config.to_toml()?.as_bytes())?;
     let device = config.device()?.autodiff();
     let mut model = initial_network(config, &device);
@@ -70,7 +70,10 @@ pub fn train(
         if let Some((m, o, s)) = run.read_checkpoint("latest", model, optimizer)? {
             (model, optimizer, state) = (m, o, s);
         } else {
-            bail!("{}: no checkpoint to resume from", run.root.display());
+            return Err(TrainError::Input(format!(
+                "{}: no checkpoint to resume from",
+                run.root.display()
+            )));
         }
     }
     let plan = BatchPlan {
@@ -176,7 +179,9 @@ pub fn train(
     };
     cotnav_data::atomic::write_file_atomic(
         &run.file("metrics.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
+        serde_json::to_string_pretty(&summary)
+            .expect("the run summary serialises")
+            .as_bytes(),
     )?;
     let shown: Vec<(usize, usize)> = all_tests.iter().take(4).copied().collect();
     let picture = crate::report::grid(&model, &sources, &shown, config)?;

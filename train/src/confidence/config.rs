@@ -1,7 +1,7 @@
 //! The config of `cotnav confidence` (TOML, unknown keys refused; defaults from the paper §IV-B
 //! and DESIGN.md §Labels).
 
-use anyhow::{bail, Context, Result};
+use crate::error::{OnFile, Result, TrainError};
 use cotnav_labels::MaskSource;
 use cotnav_model::{ModelKind, ModelSize};
 use serde::{Deserialize, Serialize};
@@ -95,24 +95,25 @@ impl ConfidenceConfig {
     /// Reads a config file (or the defaults without one), with `section.key=value` overrides.
     pub fn read(path: Option<&Path>, overrides: &[String]) -> Result<Self> {
         let text = match path {
-            Some(p) => std::fs::read_to_string(p)
-                .with_context(|| format!("{}: cannot be read", p.display()))?,
+            Some(p) => std::fs::read_to_string(p).on_file(p, "cannot be read")?,
             None => String::new(),
         };
         let origin = path.map_or("the defaults".to_string(), |p| p.display().to_string());
         let config: ConfidenceConfig =
             crate::config::parse_with_overrides(&text, &origin, overrides)?;
         if let Err(e) = ModelKind::NestedAutoencoder.check_size(config.size) {
-            bail!("size: {e}");
+            return Err(TrainError::Config(format!("size: {e}")));
         }
         if config.batch_size == 0 || config.lr <= 0.0 || config.lr.is_nan() {
-            bail!("expected batch_size >= 1 and lr > 0");
+            return Err(TrainError::Config(
+                "expected batch_size >= 1 and lr > 0".to_string(),
+            ));
         }
         if !(0.0..1.0).contains(&config.confidence_threshold) {
-            bail!(
+            return Err(TrainError::Config(format!(
                 "confidence_threshold: {}; expected 0 <= threshold < 1",
                 config.confidence_threshold
-            );
+            )));
         }
         crate::backend::device(&config.backend, &config.device)?;
         Ok(config)

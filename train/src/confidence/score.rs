@@ -2,7 +2,7 @@
 //! deviation of SE over the traversable-labelled masks, c(e) = exp(-(e - μ)² / (2σ²)) for e > μ and
 //! 1 otherwise; an unlabelled mask with c ≤ the threshold is taken as non-traversable.
 
-use anyhow::{bail, Result};
+use crate::error::{Result, TrainError};
 use serde::Serialize;
 
 /// What SL-SAM says of a mask.
@@ -65,7 +65,7 @@ impl ErrorModel {
         };
         let n = traversable_errors.len();
         if n == 0 {
-            bail!("no traversable mask: σ of the traversable masks' errors is undefined (are there SL-SAM path labels and masks covering them?)");
+            return Err(TrainError::Undefined("no traversable mask: σ of the traversable masks' errors is undefined (are there SL-SAM path labels and masks covering them?)".to_string()));
         }
         let mean = traversable_errors.iter().sum::<f64>() / n as f64;
         let var = traversable_errors
@@ -74,7 +74,9 @@ impl ErrorModel {
             .sum::<f64>()
             / n as f64;
         if var.sqrt() <= 0.0 || !var.is_finite() {
-            bail!("the {n} traversable masks' errors have no spread: σ is undefined");
+            return Err(TrainError::Undefined(format!(
+                "the {n} traversable masks' errors have no spread: σ is undefined"
+            )));
         }
         Ok(ErrorModel {
             mean,

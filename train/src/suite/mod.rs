@@ -9,10 +9,10 @@
 use crate::confidence::config::ConfidenceConfig;
 use crate::confidence::pipeline::ConfidenceSummary;
 use crate::config::TrainConfig;
+use crate::error::{OnFile, Result, TrainError};
 use crate::summary::{DatasetFigures, TrainSummary};
 use crate::terrain_error::TerrainRow;
 use crate::trainer::train;
-use anyhow::{bail, Context, Result};
 use cotnav_data::worlds::WorldLook;
 use cotnav_data::worlds::{WorldRequest, WorldSource};
 use cotnav_data::Dataset;
@@ -168,7 +168,10 @@ fn world_dataset(
         };
         worlds
             .write_world(&request, &root, &plan.out)
-            .map_err(|e| anyhow::anyhow!("world {}: {e}", world.name()))?;
+            .map_err(|source| TrainError::World {
+                what: format!("world {}", world.name()),
+                source,
+            })?;
     }
     Ok(Dataset::open(&root)?)
 }
@@ -266,18 +269,19 @@ pub fn run_suite(
     progress: &dyn SuiteProgress,
 ) -> Result<SuiteSummary> {
     if plan.worlds.is_empty() || plan.run_seeds.is_empty() || plan.label_sets.is_empty() {
-        bail!("the suite needs at least one world, one run seed and one label set");
+        return Err(TrainError::Config(
+            "the suite needs at least one world, one run seed and one label set".to_string(),
+        ));
     }
     if let Some(n) = plan.cross.filter(|&n| n == 0 || n >= plan.worlds.len()) {
-        bail!(
+        return Err(TrainError::Config(format!(
             "cross {n}: expected to train on 1 to {} of the {} worlds and hold out the rest",
             plan.worlds.len().saturating_sub(1),
             plan.worlds.len()
-        );
+        )));
     }
     plan.recipe.check()?;
-    std::fs::create_dir_all(&plan.out)
-        .with_context(|| format!("{}: cannot be created", plan.out.display()))?;
+    std::fs::create_dir_all(&plan.out).on_file(&plan.out, "cannot be created")?;
     let cross = plan.cross;
     let per_world = if plan.per_world { plan.worlds.len() } else { 0 };
     let total =

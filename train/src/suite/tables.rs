@@ -4,8 +4,8 @@
 
 use super::{SuitePlan, SuiteRun, SuiteSummary};
 use crate::config::{LrSchedule, OptimConfig};
+use crate::error::Result;
 use crate::terrain_error::TerrainRow;
-use anyhow::Result;
 use cotnav_labels::LabelSet;
 
 /// Mean, median (the lower middle value) and largest of `values`.

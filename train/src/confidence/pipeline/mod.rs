@@ -14,11 +14,11 @@ use crate::confidence::aux_loss::{aux_loss, main_loss};
 use crate::confidence::config::ConfidenceConfig;
 use crate::confidence::mask_weights::{dense_weights, mask_cells};
 use crate::confidence::score::{mask_kind, ErrorModel, MaskKind};
+use crate::error::{Result, TrainError};
 use crate::network::seeded;
 use crate::samples::fit;
 use crate::samples::Sample;
 use crate::samples::{label_set_dir, load_sample};
-use anyhow::{bail, Context, Result};
 use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -173,12 +173,12 @@ impl Inputs {
         let set = if self.sam {
             let dir = self.dataset.root.join(files::MASKS);
             let stem = keyframe.file_stem();
-            let path = mask_source(&dir, &stem).with_context(|| {
-                format!(
+            let path = mask_source(&dir, &stem).ok_or_else(|| {
+                TrainError::Input(format!(
                     "{}: no masks for keyframe {} (expected {stem}.json or {stem}/metadata.csv); run segment-anything or use masks = \"builtin\"",
                     dir.display(),
                     keyframe.id
-                )
+                ))
             })?;
             read_masks(&path, w, h)?
         } else {
@@ -285,7 +285,10 @@ pub fn run(
     let inputs = Inputs::open(root, config)?;
     let n = inputs.dataset.keyframes.len();
     if n == 0 {
-        bail!("{}: no keyframes", root.display());
+        return Err(TrainError::Input(format!(
+            "{}: no keyframes",
+            root.display()
+        )));
     }
     // Traversable masks of every keyframe, as latent cells (what training needs of them).
     let traversable: Vec<Vec<Vec<(u32, f32)>>> = (0..n)
@@ -304,12 +307,12 @@ pub fn run(
         })
         .collect::<Result<_>>()?;
     if traversable.iter().all(Vec::is_empty) {
-        bail!(
+        return Err(TrainError::Input(format!(
             "{}: no traversable mask in any keyframe (masks of at least {} % of the image with {} % SL-SAM path pixels): σ is undefined, nothing written",
             root.display(),
             100.0 * config.min_mask_share,
             100.0 * config.min_traversable_share
-        );
+        )));
     }
     let device = crate::backend::device(&config.backend, &config.device)?;
     let train_device = device.clone().autodiff();
@@ -368,10 +371,10 @@ pub fn run(
         let loss = main_loss(out.reconstruction, rgbd, mask) + aux_loss(out.l1, out.l2, weights);
         let value = loss.clone().into_scalar::<f32>();
         if !value.is_finite() {
-            bail!(
+            return Err(TrainError::Input(format!(
                 "confidence training diverged at step {}: loss {value}",
                 step + 1
-            );
+            )));
         }
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optimizer.step(config.lr, model, grads);

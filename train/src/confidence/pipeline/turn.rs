@@ -7,8 +7,8 @@ use super::{ConfidenceSummary, Inputs, KeyframeMasks, MaskCounts, MaskRow, AUTOE
 use crate::confidence::aux_loss::{mask_errors, mask_means};
 use crate::confidence::config::{ConfidenceConfig, ErrorDistribution, MaskScore};
 use crate::confidence::score::{ErrorModel, MaskKind};
+use crate::error::{OnFile, Result, TrainError};
 use crate::samples::Sample;
-use anyhow::{bail, Context, Result};
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::Device;
 use cotnav_data::dataset::files;
@@ -70,10 +70,7 @@ pub(super) fn score_and_write(
         } else {
             mask_errors(out.l1, out.l2, weights)
         };
-        let errors: Vec<f32> = errors
-            .into_data()
-            .try_to_vec()
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let errors: Vec<f32> = errors.into_data().try_to_vec()?;
         let slots = errors.len() / chunk.len();
         let (iw, ih) = inputs.dataset.image_size();
         let min_area = (config.min_mask_share * (iw * ih) as f64).ceil() as usize;
@@ -98,11 +95,11 @@ pub(super) fn score_and_write(
         }
     }
     if scored.iter().all(|s| s.masks.masks.is_empty()) {
-        bail!(
+        return Err(TrainError::Input(format!(
             "{}: no masks of at least {} % of the image in any keyframe; nothing written",
             inputs.dataset.root.display(),
             100.0 * config.min_mask_share
-        );
+        )));
     }
     let of_kind = |kind: MaskKind, only: Option<&[usize]>| -> Vec<f64> {
         scored
@@ -127,7 +124,12 @@ pub(super) fn score_and_write(
         &labelled_errors,
         config.error_model == ErrorDistribution::Lognormal,
     )
-    .with_context(|| format!("{}: nothing written", inputs.dataset.root.display()))?;
+    .map_err(|e| {
+        TrainError::Undefined(format!(
+            "{}: nothing written: {e}",
+            inputs.dataset.root.display()
+        ))
+    })?;
     let boundary = model_fit.boundary(config.confidence_threshold);
     let target = inputs.dataset.root.join(files::LABELS).join("c-sam");
     let staged = cotnav_data::atomic::StagedDir::create(&target, true)?;
@@ -189,7 +191,8 @@ pub(super) fn score_and_write(
                 turned: turn,
                 gt_obstacle_pct: share(&|g| g == wall),
                 gt_unknown_pct: share(&|g| g == 0),
-            })?;
+            })
+            .expect("a mask row serialises into memory");
             if !turn {
                 continue;
             }
@@ -244,11 +247,11 @@ pub(super) fn score_and_write(
     };
     cotnav_data::atomic::write_file_atomic(
         &staged.path().join("stats.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
+        serde_json::to_string_pretty(&summary)
+            .expect("the confidence summary serialises")
+            .as_bytes(),
     )?;
-    let rows = rows
-        .into_inner()
-        .map_err(|e| anyhow::anyhow!("masks.csv: {e}"))?;
+    let rows = rows.into_inner().expect("masks.csv is written into memory");
     cotnav_data::atomic::write_file_atomic(&staged.path().join("masks.csv"), &rows)?;
     let picture = crate::confidence::histogram::draw(
         &labelled_errors,
@@ -263,7 +266,7 @@ pub(super) fn score_and_write(
         .auto_extension(false);
     model
         .save_into(&mut store)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", weights.display()))?;
+        .on_file(&weights, "the autoencoder cannot be saved")?;
     staged.commit()?;
     Ok(summary)
 }
