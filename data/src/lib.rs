@@ -2,6 +2,18 @@
 //! readers, writers and validation, the geometry types (camera, pose, keyframe) and point-cloud
 //! fusion. Every other crate builds on it; it depends on none of them. No burn here: geometry and
 //! I/O only.
+//!
+//! # Example
+//!
+//! A folder that is not a dataset is reported by `check`, and `Dataset::open` says which file it
+//! lacks:
+//! ```
+//! let dir = tempfile::tempdir().unwrap();
+//! let problems = cotnav_data::check::check_dataset(dir.path());
+//! assert!(problems.iter().any(|p| p.file.ends_with("dataset.toml")));
+//! let err = cotnav_data::Dataset::open(dir.path()).unwrap_err();
+//! assert!(err.to_string().contains("dataset.toml"), "{err}");
+//! ```
 
 pub mod atomic;
 pub mod camera;

@@ -170,6 +170,58 @@ pub fn random_inputs(spec: &ExportSpec, batch: usize, seed: u64) -> Vec<Feed> {
         .collect()
 }
 
+/// A recorded keyframe as the network's input, for a verification case on real data.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KeyframeFeed {
+    /// The case's name (`keyframe 1 of DATASET`).
+    pub label: String,
+    /// ImageNet-normalised RGB, channel planes at the spec's height and width.
+    pub rgb: Vec<f32>,
+    /// Depth over the maximum depth, one plane.
+    pub depth: Vec<f32>,
+}
+
+/// Whether a keyframe (batch 1) is a verification case of `spec`: at batch 1 or a dynamic batch.
+pub fn takes_keyframe(spec: &ExportSpec) -> bool {
+    spec.inputs[0].1[0] == 1 || spec.dynamic_batch
+}
+
+/// The verification cases of `spec`: random inputs at its batch (and at two more with a
+/// dynamic batch) drawn from `seed`, and `keyframe` when given and [`takes_keyframe`].
+pub fn verification_cases(
+    spec: &ExportSpec,
+    seed: u64,
+    keyframe: Option<KeyframeFeed>,
+) -> Vec<(String, Vec<Feed>)> {
+    let batch = spec.inputs[0].1[0];
+    let mut cases = vec![(
+        format!("random, batch {batch}"),
+        random_inputs(spec, batch, seed),
+    )];
+    if spec.dynamic_batch {
+        let b = batch + 2;
+        cases.push((
+            format!("random, batch {b}"),
+            random_inputs(spec, b, seed + 1),
+        ));
+    }
+    if let Some(k) = keyframe.filter(|_| takes_keyframe(spec)) {
+        let [_, _, h, w] = spec.inputs[0].1;
+        let feed = |name: &str, channels: usize, values: Vec<f32>| Feed {
+            name: name.into(),
+            shape: vec![1, channels, h, w],
+            values,
+        };
+        let feeds = if spec.inputs[0].0 == "rgbd" {
+            vec![feed("rgbd", 4, [k.rgb, k.depth].concat())]
+        } else {
+            vec![feed("rgb", 3, k.rgb), feed("depth", 1, k.depth)]
+        };
+        cases.push((k.label, feeds));
+    }
+    cases
+}
+
 /// One output of one verification case.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CaseOutput {

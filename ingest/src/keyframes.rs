@@ -49,6 +49,8 @@ pub fn pose_at(trajectory: &[TrajectorySample], t: f64) -> Option<Pose> {
     Some(Pose(a.world_t_base.0.lerp_slerp(&b.world_t_base.0, f)))
 }
 
+/// The pose of a position and an orientation quaternion (x, y, z, w), as ROS messages and TUM
+/// files give them.
 pub fn pose_of(position: [f64; 3], orientation: [f64; 4]) -> Pose {
     let [x, y, z, w] = orientation;
     Pose(Isometry3::from_parts(

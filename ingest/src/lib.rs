@@ -1,5 +1,19 @@
 //! Ingesting real recordings into dataset v1: ROS1 bags (`cotnav ingest bag`) and TUM RGB-D
 //! folders (`cotnav ingest tum`).
+//!
+//! # Example
+//!
+//! A pose file in the TUM format, read and interpolated between its stamps:
+//! ```
+//! use cotnav_ingest::keyframes::{pose_at, read_tum};
+//! let dir = tempfile::tempdir().unwrap();
+//! let path = dir.path().join("poses.txt");
+//! std::fs::write(&path, "# t tx ty tz qx qy qz qw\n0.0 0 0 0 0 0 0 1\n1.0 2 0 0 0 0 0 1\n").unwrap();
+//! let trajectory = read_tum(&path).unwrap();
+//! let halfway = pose_at(&trajectory, 0.5).unwrap();
+//! assert!((halfway.0.translation.vector.x - 1.0).abs() < 1e-12);
+//! assert!(pose_at(&trajectory, 1.5).is_none());
+//! ```
 
 pub mod bag;
 pub mod bag_ingest;

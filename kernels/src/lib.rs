@@ -4,6 +4,24 @@
 //! so each backend runs its fastest kernel: flex an im2col + GEMM convolution, LibTorch ATen's
 //! native kernels, every other backend (the ONNX exporter's capture backend among them) burn's
 //! own operations.
+//!
+//! # Example
+//!
+//! The kernels' convolution gives burn's result on any backend:
+//! ```
+//! use burn::tensor::module::conv2d as burn_conv2d;
+//! use burn::tensor::ops::ConvOptions;
+//! use burn::tensor::{Device, Distribution, Tensor};
+//! let device = Device::default();
+//! let x = Tensor::<4>::random([2, 3, 9, 11], Distribution::Normal(0.0, 1.0), &device);
+//! let w = Tensor::<4>::random([4, 3, 3, 3], Distribution::Normal(0.0, 1.0), &device);
+//! let options = ConvOptions::new([2, 1], [1, 1], [1, 1], 1);
+//! let ours = cotnav_kernels::conv2d(x.clone(), w.clone(), None, options.clone());
+//! let burns = burn_conv2d(x, w, None, options);
+//! assert_eq!(ours.dims(), [2, 4, 5, 11]);
+//! let diff = (ours - burns).abs().max().into_scalar::<f32>();
+//! assert!(diff < 1e-4, "{diff}");
+//! ```
 
 // burn deprecates burn-tch in favour of CubeCL, but LibTorch is cotnav's GPU and fast CPU path
 // (CubeCL's backends cannot build offline); every extension trait names it.

@@ -2,6 +2,25 @@
 //! extended over segmentation masks: SAM's or the built-in segmenter's, [`masks`]) and UN-SAM
 //! (SL-SAM with unknown as non-traversable), written as `labels/<set>/<id>.png` (COT x 1000,
 //! 0 unknown) with `stats.json`.
+//!
+//! # Example
+//!
+//! The SL labels of a tiny synthetic world: path COT where the robot drove, non-traversable where
+//! the cloud rises above the ground:
+//! ```
+//! use cotnav_labels::{LabelParams, LabelSet, Labeller, MaskSource};
+//! use cotnav_synth::{Preset, SynthConfig, SynthPlan};
+//! let dir = tempfile::tempdir().unwrap();
+//! let config = SynthConfig::preset(Preset::Tiny, 1);
+//! let root = SynthPlan::new(&config, None).unwrap()
+//!     .write(&dir.path().join("world"), false, &|| {}).unwrap().path;
+//! let dataset = cotnav_data::Dataset::open(&root).unwrap();
+//! let labeller = Labeller::new(&dataset, LabelParams::default()).unwrap();
+//! let stats = labeller.write_set(LabelSet::Sl, MaskSource::Builtin, false, &|| {}).unwrap();
+//! assert_eq!(stats.keyframes, dataset.keyframes.len());
+//! assert!(stats.labelled_pct > 0.0 && stats.labelled_pct < 100.0);
+//! assert!(root.join("labels/sl/stats.json").is_file());
+//! ```
 
 pub mod bench;
 pub mod ceiling;

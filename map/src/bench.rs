@@ -3,7 +3,7 @@
 //! decoded as `cotnav map --labels` does; with a caller's per-frame COT, e.g. a network's) and
 //! the time of planning on a large map.
 
-use crate::build::{build_map, Frame};
+use crate::build::{build_map, Frame, FrameSource};
 use crate::cot_map::CotMap;
 use crate::planner::{plan, search, CostGrid, Objective, PlanError, PlanOptions};
 use cotnav_data::camera::{Camera, Mounting};
@@ -87,26 +87,16 @@ impl MapScene {
         }
     }
 
-    /// Seconds to map the first `n` keyframes with `frame(ground)` giving each keyframe's frame,
-    /// and the map.
-    pub fn time(
-        &self,
-        n: usize,
-        frame: &(dyn Fn(&Frame) -> Result<Frame> + Sync),
-    ) -> Result<(f64, CotMap)> {
-        let mut source = |chunk: &[usize]| {
-            chunk
-                .par_iter()
-                .map(|_| frame(&self.ground))
-                .collect::<Result<Vec<_>>>()
-        };
+    /// Seconds to map the first `n` keyframes, `frames(chunk)` giving each chunk's frames, and
+    /// the map.
+    pub fn time(&self, n: usize, frames: &mut FrameSource) -> Result<(f64, CotMap)> {
         let started = Instant::now();
         let map = build_map(
             &self.camera,
             &self.poses[..n.min(self.poses.len())],
             RESOLUTION_M,
             CEILING_M,
-            &mut source,
+            frames,
             &|_| {},
         )?;
         Ok((started.elapsed().as_secs_f64(), map))
@@ -119,23 +109,30 @@ impl MapScene {
         n: usize,
         frame: &mut dyn FnMut(&Frame) -> Result<Frame>,
     ) -> Result<f64> {
-        let mut source = |chunk: &[usize]| chunk.iter().map(|_| frame(&self.ground)).collect();
-        let started = Instant::now();
-        build_map(
-            &self.camera,
-            &self.poses[..n.min(self.poses.len())],
-            RESOLUTION_M,
-            CEILING_M,
-            &mut source,
-            &|_| {},
-        )?;
-        Ok(started.elapsed().as_secs_f64())
+        let mut frames = |chunk: &[usize]| chunk.iter().map(|_| frame(&self.ground)).collect();
+        Ok(self.time(n, &mut frames)?.0)
+    }
+
+    /// Seconds to map the first `n` keyframes with `frame(ground)` called for the keyframes of a
+    /// chunk in parallel, and the map.
+    fn time_parallel(
+        &self,
+        n: usize,
+        frame: &(dyn Fn(&Frame) -> Result<Frame> + Sync),
+    ) -> Result<(f64, CotMap)> {
+        let mut frames = |chunk: &[usize]| {
+            chunk
+                .par_iter()
+                .map(|_| frame(&self.ground))
+                .collect::<Result<Vec<_>>>()
+        };
+        self.time(n, &mut frames)
     }
 
     /// Times every keyframe from memory, then with its PNGs decoded.
     pub fn time_mapping(&self) -> Result<MappingTimes> {
         let n = self.poses.len();
-        let (in_memory_s, map) = self.time(n, &|g| {
+        let (in_memory_s, map) = self.time_parallel(n, &|g| {
             Ok(Frame {
                 cot: g.cot.clone(),
                 depth: g.depth.clone(),
@@ -144,7 +141,7 @@ impl MapScene {
         let camera = &self.camera;
         let cot_png = png16(&self.ground.cot, camera, |c| encode_cot(c as f64));
         let depth_png = png16(&self.ground.depth, camera, |d| camera.depth_raw(d as f64));
-        let (decoded_s, _) = self.time(n, &|_| {
+        let (decoded_s, _) = self.time_parallel(n, &|_| {
             Ok(Frame {
                 cot: decode16(&cot_png)
                     .iter()

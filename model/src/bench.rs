@@ -3,7 +3,7 @@
 
 use crate::asymformer::AsymFormerConfig;
 use crate::autoencoder::NestedAutoencoderConfig;
-use crate::{ModelKind, UNetResNetConfig};
+use crate::{CotNetwork, ModelKind, UNetResNetConfig};
 use burn::tensor::{Device, Distribution, Tensor};
 use std::time::Instant;
 
@@ -57,29 +57,32 @@ fn timed(device: &Device, batch: usize) -> Vec<Timed> {
     let input = move |[h, w]: [usize; 2], c: usize| {
         Tensor::<4>::random([batch, c, h, w], Distribution::Normal(0.0, 1.0), device)
     };
-    let unet = |config: UNetResNetConfig, name, size| {
-        let model = config.init(device);
+    let network = |kind, model: Box<dyn CotNetwork>, config, size| {
         let (rgb, depth) = (input(size, 3), input(size, 1));
         Timed {
-            kind: ModelKind::UNetResNet,
-            config: name,
+            kind,
+            config,
             size,
             forward: Box::new(move || {
-                let _ = model.forward(rgb.clone(), depth.clone()).into_data();
+                let _ = model.cot(rgb.clone(), depth.clone()).into_data();
             }),
         }
     };
-    let asymformer = |config: AsymFormerConfig, name, size| {
-        let model = config.init(device);
-        let (rgb, depth) = (input(size, 3), input(size, 1));
-        Timed {
-            kind: ModelKind::AsymFormer,
-            config: name,
+    let unet = |config: UNetResNetConfig, name, size| {
+        network(
+            ModelKind::UNetResNet,
+            Box::new(config.init(device)),
+            name,
             size,
-            forward: Box::new(move || {
-                let _ = model.forward(rgb.clone(), depth.clone()).into_data();
-            }),
-        }
+        )
+    };
+    let asymformer = |config: AsymFormerConfig, name, size| {
+        network(
+            ModelKind::AsymFormer,
+            Box::new(config.init(device)),
+            name,
+            size,
+        )
     };
     let autoencoder = |config: NestedAutoencoderConfig, name, size| {
         let model = config.init(device);

@@ -2,6 +2,22 @@
 //! segmentation_models_pytorch's layer layout, and its parts. Models take `rgb [B,3,H,W]`
 //! (ImageNet-normalised) and `depth [B,1,H,W]` (metres / max depth) and return `cot [B,1,H,W]`
 //! through a final ReLU (COT is unbounded above and never negative).
+//!
+//! # Example
+//!
+//! A network by its typed kind and size, as configs and the command line name it:
+//! ```
+//! use burn::tensor::{Device, Tensor};
+//! use cotnav_model::{CotNetwork, ModelKind, ModelSize, Network};
+//! let device = Device::default();
+//! let kind: ModelKind = "unet-resnet".parse().unwrap();
+//! let network = Network::new(kind, ModelSize::Small, &device).unwrap();
+//! let rgb = Tensor::<4>::zeros([1, 3, 32, 64], &device);
+//! let depth = Tensor::<4>::zeros([1, 1, 32, 64], &device);
+//! let cot = network.cot(rgb, depth);
+//! assert_eq!(cot.dims(), [1, 1, 32, 64]);
+//! assert!(cot.min().into_scalar::<f32>() >= 0.0);
+//! ```
 
 pub mod asymformer;
 pub mod autoencoder;

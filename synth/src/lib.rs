@@ -4,11 +4,17 @@
 //! `gt/class/` (surface per pixel), `gt/shadow/` (sun or cast shadow per pixel) and `world/`
 //! (the true BEV COT raster).
 //!
-//! ```no_run
+//! # Example
+//!
+//! ```
 //! use cotnav_synth::{Preset, SynthConfig, SynthPlan};
+//! let dir = tempfile::tempdir().unwrap();
 //! let config = SynthConfig::preset(Preset::Tiny, 1);
 //! let plan = SynthPlan::new(&config, None).unwrap();
-//! plan.write(std::path::Path::new("/tmp/tiny"), false, &|| {}).unwrap();
+//! let summary = plan.write(&dir.path().join("tiny"), false, &|| {}).unwrap();
+//! let dataset = cotnav_data::Dataset::open(&summary.path).unwrap();
+//! assert_eq!(dataset.keyframes.len(), summary.keyframes);
+//! assert_eq!(dataset.image_size(), (80, 60));
 //! ```
 
 pub mod drive;

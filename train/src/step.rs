@@ -2,8 +2,9 @@
 
 use crate::batch::Batch;
 use crate::loss::masked_mae;
+use crate::training_loop::descend;
 use burn::module::Module;
-use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::optim::ModuleOptimizer;
 use cotnav_model::CotNetwork;
 
 /// Runs one step on `batch` (whose tensors live on an autodiff device, as the model) at learning
@@ -14,11 +15,16 @@ pub fn train_step<M: Module + CotNetwork>(
     batch: &Batch,
     lr: f64,
 ) -> (M, f32) {
-    let prediction = model.cot(batch.rgb.clone(), batch.depth.clone());
-    let loss = masked_mae(prediction, batch.label.clone());
-    let value = loss.clone().into_scalar::<f32>();
-    let grads = GradientsParams::from_grads(loss.backward(), &model);
-    (optimizer.step(lr, model, grads), value)
+    let loss = cot_loss(&model, batch);
+    descend(model, optimizer, loss, lr)
+}
+
+/// The loss of a COT network on `batch`: masked MAE of its prediction against the labels.
+pub fn cot_loss<M: CotNetwork>(model: &M, batch: &Batch) -> burn::tensor::Tensor<1> {
+    masked_mae(
+        model.cot(batch.rgb.clone(), batch.depth.clone()),
+        batch.label.clone(),
+    )
 }
 
 #[cfg(test)]

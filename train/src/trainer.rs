@@ -17,8 +17,9 @@ use crate::metrics::MaskedMse;
 use crate::network::seeded;
 use crate::network::Network;
 use crate::sources::{depth_scale, picks, run_sources};
-use crate::step::train_step;
+use crate::step::cot_loss;
 use crate::summary::{DatasetFigures, TrainSummary};
+use crate::training_loop::{run_steps, Objective};
 use burn::module::Module;
 use burn::tensor::Device;
 use cotnav_data::worlds::WorldSource;
@@ -37,6 +38,34 @@ fn initial_network(config: &TrainConfig, device: &Device) -> Network {
         let _ = model.valid().cot(zeros(3), zeros(1)).into_data();
         model
     })
+}
+
+/// A COT network's training: batches from the loader's threads, masked MAE, the configured
+/// learning-rate schedule.
+struct CotObjective<'a> {
+    loader: BatchLoader,
+    max_depth: f32,
+    device: Device,
+    config: &'a TrainConfig,
+    total: usize,
+}
+
+impl Objective for CotObjective<'_> {
+    type Model = Network;
+    type Batch = Batch;
+
+    fn batch(&mut self, _step: usize) -> Result<Batch> {
+        let samples = self.loader.next_batch()?;
+        Ok(Batch::from_samples(&samples, self.max_depth, &self.device))
+    }
+
+    fn loss(&self, model: &Network, batch: &Batch) -> burn::tensor::Tensor<1> {
+        cot_loss(model, batch)
+    }
+
+    fn lr(&self, step: usize) -> f64 {
+        self.config.optim.lr_at(step, self.total)
+    }
 }
 
 /// Trains a run (a config without a dataset trains on the synthetic world `worlds` writes);
@@ -99,41 +128,50 @@ pub fn train(
     let validation = picks(&sources, |s| &s.validation);
     let mut losses = Vec::new();
     let mut log = EventLog::new(&run.file("logs"));
-    let loader = BatchLoader::new(plan, state.step, total);
+    let mut objective = CotObjective {
+        loader: BatchLoader::new(plan, state.step, total),
+        max_depth,
+        device: device.clone(),
+        config,
+        total,
+    };
     let started = std::time::Instant::now();
-    while state.step < total {
-        let samples = loader.next_batch()?;
-        let batch = Batch::from_samples(&samples, max_depth, &device);
-        let lr = config.optim.lr_at(state.step, total);
-        let (m, loss) = train_step(model, &mut optimizer, &batch, lr);
-        model = m;
-        losses.push(loss);
-        state.step += 1;
-        log.scalar("train/loss", loss, state.step);
-        log.scalar("train/lr", lr as f32, state.step);
-        on_step(state.step, total, loss);
-        let epoch_end = state.step % per_epoch == 0 || state.step == total;
-        if epoch_end || state.step % config.optim.checkpoint_every == 0 {
-            if epoch_end {
-                let mse = evaluate_picks(&model, &sources, &validation, config, false)?
-                    .labels
-                    .value();
-                if let Some(&pick) = validation.first() {
-                    let (rgb, w, h) = prediction_image(&model, &sources, pick, config)?;
-                    log.image("validation/prediction", &rgb, w, h, state.step);
-                }
-                if let Some(mse) = mse {
-                    log.scalar("validation/mse", mse as f32, state.step);
-                    if state.best_validation_mse.is_none_or(|best| mse < best) {
-                        state.best_validation_mse = Some(mse);
-                        run.write_checkpoint("best", &model, &optimizer, &state)?;
+    let steps = state.step..total;
+    model = run_steps(
+        &mut objective,
+        model,
+        &mut optimizer,
+        steps,
+        &mut |done, model, optimizer, loss| {
+            losses.push(loss);
+            state.step = done;
+            log.scalar("train/loss", loss, done);
+            log.scalar("train/lr", config.optim.lr_at(done - 1, total) as f32, done);
+            on_step(done, total, loss);
+            let epoch_end = done % per_epoch == 0 || done == total;
+            if epoch_end || done % config.optim.checkpoint_every == 0 {
+                if epoch_end {
+                    let mse = evaluate_picks(model, &sources, &validation, config, false)?
+                        .labels
+                        .value();
+                    if let Some(&pick) = validation.first() {
+                        let (rgb, w, h) = prediction_image(model, &sources, pick, config)?;
+                        log.image("validation/prediction", &rgb, w, h, done);
+                    }
+                    if let Some(mse) = mse {
+                        log.scalar("validation/mse", mse as f32, done);
+                        if state.best_validation_mse.is_none_or(|best| mse < best) {
+                            state.best_validation_mse = Some(mse);
+                            run.write_checkpoint("best", model, optimizer, &state)?;
+                        }
                     }
                 }
+                run.write_checkpoint("latest", model, optimizer, &state)?;
+                log.flush();
             }
-            run.write_checkpoint("latest", &model, &optimizer, &state)?;
-            log.flush();
-        }
-    }
+            Ok(())
+        },
+    )?;
     let train_seconds = started.elapsed().as_secs_f64();
     // The test figures are those of the best validation checkpoint, as `cotnav eval` reports.
     let mut evaluated_step = state.step;
@@ -214,40 +252,26 @@ mod tests {
         config
     }
 
+    /// Trains (or, with `resume`, resumes) the tiny run `name` of `steps` steps under `dir`.
+    fn run(dir: &Path, name: &str, steps: usize, resume: bool) -> Result<TrainSummary> {
+        train(
+            &tiny(dir, name, steps),
+            &cotnav_synth::SynthWorlds,
+            resume,
+            &|_, _, _| {},
+        )
+    }
+
     #[test]
     fn a_run_is_reproducible_and_a_resumed_run_ends_with_the_same_weights() {
         let dir = tempfile::tempdir().unwrap();
-        let full = train(
-            &tiny(dir.path(), "full", 6),
-            &cotnav_synth::SynthWorlds,
-            false,
-            &|_, _, _| {},
-        )
-        .unwrap();
-        let again = train(
-            &tiny(dir.path(), "again", 6),
-            &cotnav_synth::SynthWorlds,
-            false,
-            &|_, _, _| {},
-        )
-        .unwrap();
+        let full = run(dir.path(), "full", 6, false).unwrap();
+        let again = run(dir.path(), "again", 6, false).unwrap();
         assert_eq!(full.losses, again.losses, "same config, same loss curve");
         assert_eq!(full.steps, 6);
-        let first = train(
-            &tiny(dir.path(), "split", 3),
-            &cotnav_synth::SynthWorlds,
-            false,
-            &|_, _, _| {},
-        )
-        .unwrap();
+        let first = run(dir.path(), "split", 3, false).unwrap();
         assert_eq!(first.losses[..], full.losses[..3]);
-        let resumed = train(
-            &tiny(dir.path(), "split", 6),
-            &cotnav_synth::SynthWorlds,
-            true,
-            &|_, _, _| {},
-        )
-        .unwrap();
+        let resumed = run(dir.path(), "split", 6, true).unwrap();
         assert_eq!(
             resumed.losses[..],
             full.losses[3..],
@@ -282,13 +306,7 @@ mod tests {
     #[test]
     fn the_report_has_a_metrics_table_and_a_five_column_grid() {
         let dir = tempfile::tempdir().unwrap();
-        let summary = train(
-            &tiny(dir.path(), "report", 2),
-            &cotnav_synth::SynthWorlds,
-            false,
-            &|_, _, _| {},
-        )
-        .unwrap();
+        let summary = run(dir.path(), "report", 2, false).unwrap();
         let run = dir.path().join("runs/report");
         let text = std::fs::read_to_string(run.join("report.md")).unwrap();
         let gt = format!(
@@ -395,14 +413,7 @@ mod tests {
     #[test]
     fn resuming_without_a_checkpoint_is_refused() {
         let dir = tempfile::tempdir().unwrap();
-        let err = train(
-            &tiny(dir.path(), "none", 2),
-            &cotnav_synth::SynthWorlds,
-            true,
-            &|_, _, _| {},
-        )
-        .unwrap_err()
-        .to_string();
+        let err = run(dir.path(), "none", 2, true).unwrap_err().to_string();
         assert!(err.contains("no checkpoint to resume from"), "{err}");
     }
 }

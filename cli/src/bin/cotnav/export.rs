@@ -6,9 +6,9 @@ use burn::module::Module;
 use burn::tensor::Device;
 use cotnav_data::Dataset;
 use cotnav_export::networks::{
-    random_inputs, verify_file, worst, ExportPlan, Exportable, TOLERANCE,
+    takes_keyframe, verification_cases, verify_file, worst, ExportPlan, Exportable, KeyframeFeed,
+    TOLERANCE,
 };
-use cotnav_export::verify::Feed;
 use cotnav_export::{tensorrt, ExportSpec};
 use cotnav_model::autoencoder::NestedAutoencoderConfig;
 use cotnav_model::{ModelKind, ModelSize};
@@ -190,51 +190,19 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// The verification cases: random inputs (at a second batch size with --dynamic-batch) and,
-/// for a run at batch 1 or a dynamic batch, the first keyframe of its dataset.
-fn cases(
-    args: &Args,
-    spec: &ExportSpec,
-    data: Option<&Dataset>,
-    max_depth: f64,
-) -> Result<Vec<(String, Vec<Feed>)>> {
-    let batch = spec.inputs[0].1[0];
-    let mut cases = vec![(
-        format!("random, batch {batch}"),
-        random_inputs(spec, batch, args.seed),
-    )];
-    if spec.dynamic_batch {
-        let b = batch + 2;
-        cases.push((
-            format!("random, batch {b}"),
-            random_inputs(spec, b, args.seed + 1),
-        ));
-    }
-    match data {
-        Some(data) if batch == 1 || spec.dynamic_batch => {
-            let keyframe = data
-                .keyframes
-                .first()
-                .with_context(|| format!("{}: no keyframes", data.root.display()))?;
-            let [_, _, h, w] = spec.inputs[0].1;
-            let (rgb, depth) = keyframe_input(data, keyframe, h, w, max_depth as f32)?;
-            let feed = |name: &str, channels: usize, values: Vec<f32>| Feed {
-                name: name.into(),
-                shape: vec![1, channels, h, w],
-                values,
-            };
-            let feeds = if spec.inputs[0].0 == "rgbd" {
-                vec![feed("rgbd", 4, [rgb, depth].concat())]
-            } else {
-                vec![feed("rgb", 3, rgb), feed("depth", 1, depth)]
-            };
-            let label = format!("keyframe {} of {}", keyframe.id, data.root.display());
-            cases.push((label, feeds));
-        }
-        Some(_) => {}
-        None => println!("no dataset with this model: verifying on random inputs only"),
-    }
-    Ok(cases)
+/// The first keyframe of the run's dataset as the network's input, for the verification.
+fn first_keyframe(data: &Dataset, spec: &ExportSpec, max_depth: f64) -> Result<KeyframeFeed> {
+    let keyframe = data
+        .keyframes
+        .first()
+        .with_context(|| format!("{}: no keyframes", data.root.display()))?;
+    let [_, _, h, w] = spec.inputs[0].1;
+    let (rgb, depth) = keyframe_input(data, keyframe, h, w, max_depth as f32)?;
+    Ok(KeyframeFeed {
+        label: format!("keyframe {} of {}", keyframe.id, data.root.display()),
+        rgb,
+        depth,
+    })
 }
 
 fn verify(
@@ -244,7 +212,15 @@ fn verify(
     data: Option<&Dataset>,
     max_depth: f64,
 ) -> Result<()> {
-    let cases = cases(args, spec, data, max_depth)?;
+    let keyframe = match data {
+        Some(data) if takes_keyframe(spec) => Some(first_keyframe(data, spec, max_depth)?),
+        Some(_) => None,
+        None => {
+            println!("no dataset with this model: verifying on random inputs only");
+            None
+        }
+    };
+    let cases = verification_cases(spec, args.seed, keyframe);
     let outputs = verify_file(&args.out, model, &cases, &Device::default())?;
     for o in &outputs {
         let (lo, hi) = o.burn_range;

@@ -19,8 +19,8 @@ use crate::network::seeded;
 use crate::samples::fit;
 use crate::samples::Sample;
 use crate::samples::{label_set_dir, load_sample};
+use crate::training_loop::{run_steps, Objective};
 use burn::module::Module;
-use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
 use cotnav_data::dataset::files;
 use cotnav_data::seed::hash;
@@ -31,7 +31,7 @@ use cotnav_labels::masks::sam::{mask_source, read_masks};
 use cotnav_labels::masks::Mask;
 use cotnav_labels::stats::{GtSummary, KeyframeStats, LabelStats};
 use cotnav_labels::{LabelParams, LabelSet, MaskSource};
-use cotnav_model::autoencoder::NestedAutoencoderConfig;
+use cotnav_model::autoencoder::{NestedAutoencoder, NestedAutoencoderConfig};
 use cotnav_model::ModelSize;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -275,6 +275,56 @@ impl Inputs {
     }
 }
 
+/// The nested autoencoder's training (paper eq. 4-5): batches of the training split's RGB-D in
+/// an order shuffled per epoch by the seed, the reconstruction loss over the traversable masks'
+/// pixels plus the auxiliary loss of their latent cells, a constant learning rate.
+struct AutoencoderObjective<'a> {
+    inputs: &'a Inputs,
+    traversable: &'a [Vec<Vec<(u32, f32)>>],
+    fitted: Vec<usize>,
+    batch_size: usize,
+    per_epoch: usize,
+    config: &'a ConfidenceConfig,
+    device: Device,
+}
+
+impl Objective for AutoencoderObjective<'_> {
+    type Model = NestedAutoencoder;
+    type Batch = (Tensor<4>, Tensor<4>, Tensor<4>);
+
+    fn batch(&mut self, step: usize) -> Result<Self::Batch> {
+        let mut order = self.fitted.clone();
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(hash(
+            self.config.seed,
+            (step / self.per_epoch) as i64,
+            0x4345,
+        )));
+        let picks: Vec<usize> = order
+            .iter()
+            .cycle()
+            .skip((step % self.per_epoch) * self.batch_size)
+            .take(self.batch_size)
+            .copied()
+            .collect();
+        let samples = picks
+            .par_iter()
+            .map(|&k| Ok(self.inputs.sample(k)?.0))
+            .collect::<Result<Vec<_>>>()?;
+        let cells: Vec<_> = picks.iter().map(|&k| self.traversable[k].clone()).collect();
+        Ok(self.inputs.batch(&samples, &cells, &self.device))
+    }
+
+    fn loss(&self, model: &NestedAutoencoder, (rgbd, mask, weights): &Self::Batch) -> Tensor<1> {
+        let out = model.forward(rgbd.clone());
+        main_loss(out.reconstruction, rgbd.clone(), mask.clone())
+            + aux_loss(out.l1, out.l2, weights.clone())
+    }
+
+    fn lr(&self, _step: usize) -> f64 {
+        self.config.lr
+    }
+}
+
 /// Runs the confidence extension on the dataset at `root`; `on_step(step, total, loss)` reports
 /// training progress.
 pub fn run(
@@ -317,7 +367,7 @@ pub fn run(
     let device = crate::backend::device(&config.backend, &config.device)?;
     let train_device = device.clone().autodiff();
     let (ph, pw) = inputs.padded;
-    let mut model = seeded(&train_device, config.seed, || {
+    let model = seeded(&train_device, config.seed, || {
         let model = if config.size == ModelSize::Paper {
             NestedAutoencoderConfig::paper()
         } else {
@@ -347,40 +397,26 @@ pub fn run(
     let per_epoch = fitted.len().div_ceil(b);
     let total = config.steps.unwrap_or(config.epochs * per_epoch);
     let mut losses = Vec::with_capacity(total);
-    for step in 0..total {
-        let mut order = fitted.clone();
-        order.shuffle(&mut ChaCha8Rng::seed_from_u64(hash(
-            config.seed,
-            (step / per_epoch) as i64,
-            0x4345,
-        )));
-        let picks: Vec<usize> = order
-            .iter()
-            .cycle()
-            .skip((step % per_epoch) * b)
-            .take(b)
-            .copied()
-            .collect();
-        let samples = picks
-            .par_iter()
-            .map(|&k| Ok(inputs.sample(k)?.0))
-            .collect::<Result<Vec<_>>>()?;
-        let cells: Vec<_> = picks.iter().map(|&k| traversable[k].clone()).collect();
-        let (rgbd, mask, weights) = inputs.batch(&samples, &cells, &train_device);
-        let out = model.forward(rgbd.clone());
-        let loss = main_loss(out.reconstruction, rgbd, mask) + aux_loss(out.l1, out.l2, weights);
-        let value = loss.clone().into_scalar::<f32>();
-        if !value.is_finite() {
-            return Err(TrainError::Input(format!(
-                "confidence training diverged at step {}: loss {value}",
-                step + 1
-            )));
-        }
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        model = optimizer.step(config.lr, model, grads);
-        losses.push(value);
-        on_step(step + 1, total, value);
-    }
+    let mut objective = AutoencoderObjective {
+        inputs: &inputs,
+        traversable: &traversable,
+        fitted,
+        batch_size: b,
+        per_epoch,
+        config,
+        device: train_device.clone(),
+    };
+    let model = run_steps(
+        &mut objective,
+        model,
+        &mut optimizer,
+        0..total,
+        &mut |done, _, _, loss| {
+            losses.push(loss);
+            on_step(done, total, loss);
+            Ok(())
+        },
+    )?;
     score_and_write(
         &inputs,
         &model.valid(),
