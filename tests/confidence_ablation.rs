@@ -143,6 +143,7 @@ fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {
         "steps=1",
         "--set",
         "score=reconstruction",
+        "--force",
     ]);
     assert!(reconstruction.status.success(), "{}", text(&reconstruction));
     let stats: serde_json::Value =

@@ -107,3 +107,73 @@ fn map_and_plan_a_synthetic_world_and_refuse_bad_ends() {
     ]);
     assert!(text(&missing).contains("map.json"), "{}", text(&missing));
 }
+
+#[test]
+fn plan_from_where_the_robot_stood_and_refuse_bad_costs_by_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "5", &[]).status.success());
+    let maps = dir.path().join("map");
+    let made = cotnav(&[
+        "map",
+        world.to_str().unwrap(),
+        "--gt",
+        "--out",
+        maps.to_str().unwrap(),
+    ]);
+    assert!(made.status.success(), "{}", text(&made));
+    // The first and last base positions of the drive: the robot stood there, so both are known
+    // cells although no camera saw the ground under the robot at the start.
+    let mut rows = csv::Reader::from_path(world.join("trajectory.csv")).unwrap();
+    let xy: Vec<String> = rows
+        .records()
+        .map(|r| {
+            let r = r.unwrap();
+            format!("{},{}", &r[1], &r[2])
+        })
+        .collect();
+    let (start, goal) = (xy[0].as_str(), xy[xy.len() - 1].as_str());
+    let m = maps.to_str().unwrap();
+    let planned = cotnav(&["plan", m, "--start", start, "--goal", goal]);
+    assert!(planned.status.success(), "{}", text(&planned));
+    says(&planned, "energy-optimal: ");
+
+    // In the map's corner, far from anything observed, the message says where the passable
+    // cells are.
+    let info: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(maps.join("map.json")).unwrap()).unwrap();
+    let origin = &info["origin_m"];
+    let aside = format!(
+        "{},{}",
+        origin[0].as_f64().unwrap() + 0.05,
+        origin[1].as_f64().unwrap() + 0.05
+    );
+    let blocked = cotnav(&["plan", m, "--start", &aside, "--goal", goal]);
+    assert!(!blocked.status.success());
+    says(&blocked, "passable cells span x ");
+    for bad in ["0", "-1", "nan"] {
+        let refused = cotnav(&[
+            "plan",
+            m,
+            "--start",
+            start,
+            "--goal",
+            goal,
+            "--unknown-cost",
+            bad,
+        ]);
+        assert!(!refused.status.success(), "{}", text(&refused));
+        says(&refused, "--unknown-cost");
+        says(&refused, "expected a COT above 0");
+    }
+    let nomap = cotnav(&[
+        "plan",
+        world.to_str().unwrap(),
+        "--start",
+        start,
+        "--goal",
+        goal,
+    ]);
+    assert!(!nomap.status.success());
+    says(&nomap, "make the map first with `cotnav map");
+}

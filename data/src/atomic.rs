@@ -1,5 +1,11 @@
 //! Atomic outputs: a file or a folder is written under a temporary name and renamed into place,
 //! so a killed run leaves either the old output or the new one, never a half-written one.
+//!
+//! One policy for existing outputs in every command: an existing output is refused unless the
+//! user passes `--force` ([`Existing::Replace`]), and even then only an output that cotnav wrote
+//! is replaced: a folder holding the [`MARKER`] file that every staged folder gets, or a file
+//! the caller recognises as its own. The replacement is one rename (on Linux an atomic
+//! exchange of the two folders), so a killed run leaves the old output or the new one.
 
 use crate::error::{DataError, Result};
 use std::fs;
@@ -21,6 +27,95 @@ pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     })
 }
 
+/// The file every output folder of cotnav holds: its presence is what lets `--force` replace the
+/// folder. It names the command that wrote it.
+pub const MARKER: &str = ".cotnav-output";
+
+/// What to do with an output that already exists.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Existing {
+    /// Refuse to write (the default of every command).
+    Refuse,
+    /// Replace it if cotnav wrote it (`--force`).
+    Replace,
+}
+
+impl Existing {
+    /// [`Existing::Replace`] with `force`, else [`Existing::Refuse`].
+    pub fn from_force(force: bool) -> Self {
+        if force {
+            Existing::Replace
+        } else {
+            Existing::Refuse
+        }
+    }
+}
+
+/// Checks that the output folder `target` may be written under `existing`: it does not exist,
+/// or it is a folder holding [`MARKER`] and `existing` is [`Existing::Replace`].
+pub fn check_output_folder(target: &Path, existing: Existing) -> Result<()> {
+    let Ok(meta) = fs::symlink_metadata(target) else {
+        return Ok(());
+    };
+    if existing == Existing::Refuse {
+        return Err(DataError::format(
+            target,
+            "output",
+            "already exists; choose another path, or pass --force to replace it",
+        ));
+    }
+    if !meta.is_dir() {
+        return Err(DataError::format(
+            target,
+            "output",
+            "is a file, not an output folder of cotnav; refusing to replace it even with --force",
+        ));
+    }
+    if !target.join(MARKER).is_file() {
+        return Err(DataError::format(
+            target,
+            "output",
+            format!(
+                "was not written by cotnav (no {MARKER} in it); refusing to replace it even with --force"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks that the output file `target` may be written under `existing`: it does not exist, or
+/// `existing` is [`Existing::Replace`] and `ours(bytes)` recognises its content as cotnav's.
+pub fn check_output_file(
+    target: &Path,
+    existing: Existing,
+    what: &str,
+    ours: impl Fn(&[u8]) -> bool,
+) -> Result<()> {
+    let Ok(meta) = fs::symlink_metadata(target) else {
+        return Ok(());
+    };
+    if existing == Existing::Refuse {
+        return Err(DataError::format(
+            target,
+            "output",
+            "already exists; choose another path, or pass --force to replace it",
+        ));
+    }
+    let bytes = if meta.is_file() {
+        fs::read(target).map_err(|e| DataError::io(target, e))?
+    } else {
+        Vec::new()
+    };
+    if !meta.is_file() || !ours(&bytes) {
+        return Err(DataError::format(
+            target,
+            "output",
+            format!("is not {what} written by cotnav; refusing to replace it even with --force"),
+        ));
+    }
+    Ok(())
+}
+
 /// A folder being written under a temporary name beside its final path; [`StagedDir::commit`]
 /// renames it into place, and dropping it uncommitted removes it.
 #[derive(Debug)]
@@ -31,20 +126,17 @@ pub struct StagedDir {
 }
 
 impl StagedDir {
-    /// Creates the temporary folder for `target`. Fails if `target` exists and `replace` is false.
-    pub fn create(target: &Path, replace: bool) -> Result<Self> {
-        if target.exists() && !replace {
-            return Err(DataError::format(
-                target,
-                "output folder",
-                "already exists; choose another folder or pass --force to replace it",
-            ));
-        }
+    /// Creates the temporary folder for `target`, with the [`MARKER`] naming `command`, after
+    /// [`check_output_folder`] allowed `target` under `existing`.
+    pub fn create(target: &Path, existing: Existing, command: &str) -> Result<Self> {
+        check_output_folder(target, existing)?;
         let staging = temporary_sibling(target);
         if staging.exists() {
             fs::remove_dir_all(&staging).map_err(|e| DataError::io(&staging, e))?;
         }
         fs::create_dir_all(&staging).map_err(|e| DataError::io(&staging, e))?;
+        let marker = staging.join(MARKER);
+        fs::write(&marker, format!("{command}\n")).map_err(|e| DataError::io(&marker, e))?;
         Ok(StagedDir {
             staging,
             target: target.to_path_buf(),
@@ -57,18 +149,21 @@ impl StagedDir {
         &self.staging
     }
 
-    /// Moves the finished folder to its final path, replacing an older one only after the new one
-    /// is complete.
+    /// Moves the finished folder to its final path. An older folder there is replaced in one
+    /// step: exchanged with the new one (Linux `renameat2(RENAME_EXCHANGE)`), then removed from
+    /// the temporary name; elsewhere it is renamed aside first.
     pub fn commit(mut self) -> Result<PathBuf> {
-        let backup = self.target.with_extension("old-cotnav");
-        if self.target.exists() {
+        if fs::symlink_metadata(&self.target).is_err() {
+            fs::rename(&self.staging, &self.target).map_err(|e| DataError::io(&self.target, e))?;
+        } else if exchange(&self.staging, &self.target).is_ok() {
+            fs::remove_dir_all(&self.staging).map_err(|e| DataError::io(&self.staging, e))?;
+        } else {
+            let backup = self.target.with_extension("old-cotnav");
             if backup.exists() {
                 fs::remove_dir_all(&backup).map_err(|e| DataError::io(&backup, e))?;
             }
             fs::rename(&self.target, &backup).map_err(|e| DataError::io(&self.target, e))?;
-        }
-        fs::rename(&self.staging, &self.target).map_err(|e| DataError::io(&self.target, e))?;
-        if backup.exists() {
+            fs::rename(&self.staging, &self.target).map_err(|e| DataError::io(&self.target, e))?;
             fs::remove_dir_all(&backup).map_err(|e| DataError::io(&backup, e))?;
         }
         self.committed = true;
@@ -84,10 +179,107 @@ impl Drop for StagedDir {
     }
 }
 
+/// Swaps the two paths in one system call.
+#[cfg(target_os = "linux")]
+fn exchange(a: &Path, b: &Path) -> std::io::Result<()> {
+    use std::os::unix::ffi::OsStrExt;
+    let c = |p: &Path| {
+        std::ffi::CString::new(p.as_os_str().as_bytes())
+            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, e))
+    };
+    let (a, b) = (c(a)?, c(b)?);
+    // SAFETY: both are valid NUL-terminated paths that live across the call.
+    let done = unsafe {
+        libc::renameat2(
+            libc::AT_FDCWD,
+            a.as_ptr(),
+            libc::AT_FDCWD,
+            b.as_ptr(),
+            libc::RENAME_EXCHANGE,
+        )
+    };
+    if done == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// Without an exchange call, [`StagedDir::commit`] renames the old folder aside first.
+#[cfg(not(target_os = "linux"))]
+fn exchange(_: &Path, _: &Path) -> std::io::Result<()> {
+    Err(std::io::Error::new(
+        std::io::ErrorKind::Unsupported,
+        "no atomic exchange",
+    ))
+}
+
 fn temporary_sibling(path: &Path) -> PathBuf {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "output".into());
     path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stage(target: &Path, existing: Existing, content: &str) -> Result<PathBuf> {
+        let staged = StagedDir::create(target, existing, "test")?;
+        fs::write(staged.path().join("a.txt"), content).unwrap();
+        staged.commit()
+    }
+
+    #[test]
+    fn an_existing_output_is_replaced_only_with_force_and_only_if_cotnav_wrote_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out");
+        stage(&out, Existing::Refuse, "first").unwrap();
+        assert_eq!(fs::read_to_string(out.join(MARKER)).unwrap(), "test\n");
+        let refused = stage(&out, Existing::Refuse, "second")
+            .unwrap_err()
+            .to_string();
+        assert!(refused.contains("pass --force"), "{refused}");
+        assert_eq!(fs::read_to_string(out.join("a.txt")).unwrap(), "first");
+        stage(&out, Existing::Replace, "second").unwrap();
+        assert_eq!(fs::read_to_string(out.join("a.txt")).unwrap(), "second");
+        let leftovers: Vec<_> = fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(leftovers.len(), 1, "only the output remains: {leftovers:?}");
+
+        let notes = dir.path().join("notes");
+        fs::create_dir(&notes).unwrap();
+        fs::write(notes.join("todo.txt"), "mine").unwrap();
+        let refused = stage(&notes, Existing::Replace, "x")
+            .unwrap_err()
+            .to_string();
+        assert!(refused.contains("not written by cotnav"), "{refused}");
+        assert_eq!(fs::read_to_string(notes.join("todo.txt")).unwrap(), "mine");
+
+        let file = dir.path().join("afile.txt");
+        fs::write(&file, "keep").unwrap();
+        let refused = stage(&file, Existing::Replace, "x")
+            .unwrap_err()
+            .to_string();
+        assert!(refused.contains("is a file"), "{refused}");
+        assert_eq!(fs::read_to_string(&file).unwrap(), "keep");
+    }
+
+    #[test]
+    fn a_file_output_is_replaced_only_if_recognised() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("model.onnx");
+        check_output_file(&out, Existing::Refuse, "an ONNX model", |_| true).unwrap();
+        fs::write(&out, b"ours").unwrap();
+        assert!(check_output_file(&out, Existing::Refuse, "an ONNX model", |_| true).is_err());
+        check_output_file(&out, Existing::Replace, "an ONNX model", |b| b == b"ours").unwrap();
+        let refused = check_output_file(&out, Existing::Replace, "an ONNX model", |b| b == b"x")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            refused.contains("is not an ONNX model written by cotnav"),
+            "{refused}"
+        );
+    }
 }

@@ -236,3 +236,9 @@ impl GraphBuilder {
             .map_err(|e| ExportError::Serialization(e.to_string()))
     }
 }
+
+/// Whether `bytes` are an ONNX model that cotnav wrote (its `producer_name`), so `--force` may
+/// replace the file.
+pub fn written_by_cotnav(bytes: &[u8]) -> bool {
+    ModelProto::parse_from_bytes(bytes).is_ok_and(|m| m.producer_name == "cotnav")
+}

@@ -2,7 +2,7 @@
 //! from 1; at the end the tables, `dataset.toml` and `cloud.ply`, and the rename into place.
 
 use super::keyframes::Chosen;
-use cotnav_data::atomic::StagedDir;
+use cotnav_data::atomic::{Existing, StagedDir};
 use cotnav_data::cloud::PointCloud;
 use cotnav_data::dataset::{files, Dataset};
 use cotnav_data::error::{DataError, Result};
@@ -12,7 +12,7 @@ use std::path::Path;
 /// A staged folder for `out` (replacing it only if `replace`) and the keyframes of `chosen`,
 /// with their images at the conventional paths.
 pub fn stage(out: &Path, replace: bool, chosen: &[Chosen]) -> Result<(StagedDir, Vec<Keyframe>)> {
-    let staged = StagedDir::create(out, replace)?;
+    let staged = StagedDir::create(out, Existing::from_force(replace), "cotnav ingest")?;
     for dir in ["rgb", "depth"] {
         let path = staged.path().join(dir);
         std::fs::create_dir_all(&path).map_err(|e| DataError::io(&path, e))?;

@@ -3,6 +3,7 @@
 
 use crate::stats::LabelStats;
 use crate::{LabelParams, LabelSet, Labeller, MaskSource, Result};
+use cotnav_data::atomic::Existing;
 use cotnav_data::Dataset;
 use std::time::Instant;
 
@@ -17,14 +18,14 @@ pub struct LabelTimes {
     pub stats: LabelStats,
 }
 
-/// Writes `set` of `dataset` (replacing it) with the default parameters and masks from `source`,
+/// Writes `set` of `dataset` (replacing one cotnav wrote) with the default parameters and masks from `source`,
 /// timed.
 pub fn time_labelling(dataset: &Dataset, set: LabelSet, source: MaskSource) -> Result<LabelTimes> {
     let started = Instant::now();
     let labeller = Labeller::new(dataset, LabelParams::default())?;
     let setup_s = started.elapsed().as_secs_f64();
     let started = Instant::now();
-    let stats = labeller.write_set(set, source, false, &|| {})?;
+    let stats = labeller.write_set(set, source, false, Existing::Replace, &|| {})?;
     Ok(LabelTimes {
         setup_s,
         label_s: started.elapsed().as_secs_f64(),

@@ -8,6 +8,7 @@
 //! The SL labels of a tiny synthetic world: path COT where the robot drove, non-traversable where
 //! the cloud rises above the ground:
 //! ```
+//! use cotnav_data::atomic::Existing;
 //! use cotnav_labels::{LabelParams, LabelSet, Labeller, MaskSource};
 //! use cotnav_synth::{Preset, SynthConfig, SynthPlan};
 //! let dir = tempfile::tempdir().unwrap();
@@ -16,13 +17,14 @@
 //!     .write(&dir.path().join("world"), false, &|| {}).unwrap().path;
 //! let dataset = cotnav_data::Dataset::open(&root).unwrap();
 //! let labeller = Labeller::new(&dataset, LabelParams::default()).unwrap();
-//! let stats = labeller.write_set(LabelSet::Sl, MaskSource::Builtin, false, &|| {}).unwrap();
+//! let stats = labeller.write_set(LabelSet::Sl, MaskSource::Builtin, false, Existing::Refuse, &|| {}).unwrap();
 //! assert_eq!(stats.keyframes, dataset.keyframes.len());
 //! assert!(stats.labelled_pct > 0.0 && stats.labelled_pct < 100.0);
 //! assert!(root.join("labels/sl/stats.json").is_file());
 //! ```
 
 pub mod bench;
+pub mod c_sam;
 pub mod ceiling;
 pub mod error;
 pub mod extend;
@@ -36,13 +38,15 @@ pub mod ribbon;
 pub mod stats;
 #[cfg(test)]
 mod testing;
+pub mod writer;
 
 use crate::masks::felzenszwalb::{segment_keyframe, FelzenszwalbParams};
 use crate::masks::sam::{mask_source, read_masks};
 use crate::masks::MaskSet;
+use cotnav_data::atomic::{Existing, StagedDir};
 use cotnav_data::dataset::{files, Dataset};
 use cotnav_data::error::DataError;
-use cotnav_data::images::{encode_cot, Gray16Image};
+use cotnav_data::images::Gray16Image;
 use cotnav_data::keyframe::Keyframe;
 use cotnav_data::names::UnknownName;
 use cotnav_data::pose::Pose;
@@ -370,23 +374,33 @@ impl<'a> Labeller<'a> {
         })
     }
 
-    /// Labels every keyframe with `set`, writing `labels/<set>/<id>.png` (each atomically, so a
-    /// failure leaves labels of other keyframes intact), `stats.json`, and with `preview` the
-    /// overlays of `labels/<set>/preview/`. `tick` is called per keyframe.
+    /// Labels every keyframe with `set`, writing `labels/<set>/<id>.png`, `stats.json`, and with
+    /// `preview` the overlays of `labels/<set>/preview/`, all into a staged folder renamed into
+    /// place at the end (an existing set is replaced only under [`Existing::Replace`], and a
+    /// failure leaves it intact). `tick` is called per keyframe.
     pub fn write_set(
         &self,
         set: LabelSet,
         source: MaskSource,
         preview: bool,
+        existing: Existing,
         tick: &(dyn Fn() + Sync),
     ) -> Result<stats::LabelStats> {
         if set.needs_model() {
             return Err(LabelError::NeedsModel { set });
         }
-        let dir = self.dataset.root.join(files::LABELS).join(set.name());
+        let labels = self.dataset.root.join(files::LABELS);
+        std::fs::create_dir_all(&labels).map_err(|e| DataError::io(&labels, e))?;
+        let staged = StagedDir::create(
+            &self.set_dir(set),
+            existing,
+            &format!("cotnav label --set {set}"),
+        )?;
+        let dir = staged.path().to_path_buf();
         let preview_dir = dir.join("preview");
-        let create = if preview { &preview_dir } else { &dir };
-        std::fs::create_dir_all(create).map_err(|e| DataError::io(create, e))?;
+        if preview {
+            std::fs::create_dir_all(&preview_dir).map_err(|e| DataError::io(&preview_dir, e))?;
+        }
         let camera = &self.dataset.spec.camera;
         let (w, h) = (camera.width as usize, camera.height as usize);
         let has_gt = self.dataset.root.join(files::GT).is_dir();
@@ -399,28 +413,24 @@ impl<'a> Labeller<'a> {
                 || ZBuffer::new(w, h),
                 |buffer, keyframe| {
                     let labels = self.label(keyframe, set, source, buffer)?;
-                    let image = Gray16Image::from_raw(
-                        w as u32,
-                        h as u32,
-                        labels.cot.iter().map(|&c| encode_cot(c as f64)).collect(),
-                    )
-                    .expect("buffer of image size");
-                    let stem = keyframe.file_stem();
-                    cotnav_data::images::write_gray16(&dir.join(format!("{stem}.png")), &image)?;
+                    let gt = has_gt.then(|| self.dataset.read_gt(keyframe)).transpose()?;
+                    let figures = writer::write_keyframe(
+                        &dir,
+                        keyframe,
+                        &labels,
+                        gt.as_ref().map(|g| g.as_raw().as_slice()),
+                        nt,
+                    )?;
                     if preview {
                         let rgb = self.dataset.read_rgb(keyframe)?;
                         let overlay = preview::overlay(&rgb, &labels, nt);
                         cotnav_data::images::write_rgb(
-                            &preview_dir.join(format!("{stem}.png")),
+                            &preview_dir.join(format!("{}.png", keyframe.file_stem())),
                             &overlay,
                         )?;
                     }
-                    let mut agreement = stats::GtAgreement::default();
-                    if has_gt {
-                        agreement.add(&labels, self.dataset.read_gt(keyframe)?.as_raw(), nt);
-                    }
                     tick();
-                    Ok((stats::KeyframeStats::of(keyframe.id, &labels), agreement))
+                    Ok(figures)
                 },
             )
             .collect::<Result<_>>()?;
@@ -440,6 +450,7 @@ impl<'a> Labeller<'a> {
             &self.params,
         );
         stats.write(&dir.join("stats.json"))?;
+        staged.commit()?;
         Ok(stats)
     }
 

@@ -81,10 +81,69 @@ impl PathCot {
         self.cot.get(i).copied().flatten()
     }
 
+    /// COT of every trajectory sample, a sample without one taking that of the nearest sample
+    /// along the path that has one (the robot's standstill at the start gets the COT of its
+    /// first metres); `None` when no sample has a COT.
+    pub fn filled(&self) -> Option<Vec<f64>> {
+        let known: Vec<(f64, f64)> = self
+            .arc_m
+            .iter()
+            .zip(&self.cot)
+            .filter_map(|(&s, c)| c.map(|c| (s, c)))
+            .collect();
+        if known.is_empty() {
+            return None;
+        }
+        Some(
+            self.arc_m
+                .iter()
+                .zip(&self.cot)
+                .map(|(&s, c)| {
+                    c.unwrap_or_else(|| {
+                        let i = known.partition_point(|k| k.0 < s);
+                        let near = |j: usize| (known[j].0 - s).abs();
+                        match i {
+                            0 => known[0].1,
+                            i if i == known.len() => known[i - 1].1,
+                            i if near(i - 1) <= near(i) => known[i - 1].1,
+                            i => known[i].1,
+                        }
+                    })
+                })
+                .collect(),
+        )
+    }
+
     /// Share of trajectory samples with a COT.
     pub fn coverage(&self) -> f64 {
         self.cot.iter().filter(|c| c.is_some()).count() as f64 / self.cot.len().max(1) as f64
     }
+}
+
+/// Where the robot of `dataset` drove and what it cost: each trajectory sample's base position
+/// (world x, y) with its path COT ([`PathCot::filled`]); empty when no sample has a COT.
+pub fn driven_cot(
+    dataset: &cotnav_data::Dataset,
+    params: &PathCotParams,
+) -> Result<Vec<([f64; 2], f64)>> {
+    let path = path_cot(
+        &dataset.trajectory,
+        &dataset.power,
+        &dataset.spec.robot,
+        params,
+        &dataset.root.join(cotnav_data::dataset::files::POWER),
+    )?;
+    Ok(path.filled().map_or_else(Vec::new, |cot| {
+        dataset
+            .trajectory
+            .iter()
+            .zip(cot)
+            .map(|(s, c)| {
+                let t = s.world_t_base.0.translation.vector;
+                ([t.x, t.y], c)
+            })
+            .collect()
+    }))
 }
 
 fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
@@ -193,6 +252,23 @@ pub fn path_cot(
 
 #[cfg(test)]
 mod tests {
+    use super::PathCot;
+
+    #[test]
+    fn gaps_take_the_nearest_known_cot_along_the_path() {
+        let path = PathCot {
+            arc_m: vec![0.0, 0.0, 1.0, 2.0, 2.9, 4.0],
+            cot: vec![None, None, Some(0.7), None, Some(1.2), None],
+            timestamps: vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0],
+        };
+        assert_eq!(path.filled().unwrap(), vec![0.7, 0.7, 0.7, 1.2, 1.2, 1.2]);
+        let none = PathCot {
+            cot: vec![None; 6],
+            ..path
+        };
+        assert_eq!(none.filled(), None);
+    }
+
     use super::*;
     use crate::testing::{battery_log, robot, straight_drive};
 

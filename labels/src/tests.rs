@@ -50,13 +50,31 @@ fn sl_labels_agree_with_ground_truth_and_coverage_grows_with_each_set() {
     let dataset = tiny(21, dir.path());
     let labeller = Labeller::new(&dataset, LabelParams::default()).unwrap();
     let sl = labeller
-        .write_set(LabelSet::Sl, MaskSource::Builtin, true, &|| {})
+        .write_set(
+            LabelSet::Sl,
+            MaskSource::Builtin,
+            true,
+            cotnav_data::atomic::Existing::Replace,
+            &|| {},
+        )
         .unwrap();
     let sl_sam = labeller
-        .write_set(LabelSet::SlSam, MaskSource::Builtin, false, &|| {})
+        .write_set(
+            LabelSet::SlSam,
+            MaskSource::Builtin,
+            false,
+            cotnav_data::atomic::Existing::Replace,
+            &|| {},
+        )
         .unwrap();
     let un_sam = labeller
-        .write_set(LabelSet::UnSam, MaskSource::Builtin, false, &|| {})
+        .write_set(
+            LabelSet::UnSam,
+            MaskSource::Builtin,
+            false,
+            cotnav_data::atomic::Existing::Replace,
+            &|| {},
+        )
         .unwrap();
     let (errors, walls_right) = accuracy(&dataset, LabelSet::Sl);
     assert!(errors.len() > 2000, "{} path pixels", errors.len());
@@ -152,10 +170,22 @@ fn sam_masks_extend_labels_and_a_corrupt_one_fails_leaving_other_labels_intact()
     oracle_masks(&dataset);
     let labeller = Labeller::new(&dataset, LabelParams::default()).unwrap();
     let stats = labeller
-        .write_set(LabelSet::SlSam, MaskSource::Sam, false, &|| {})
+        .write_set(
+            LabelSet::SlSam,
+            MaskSource::Sam,
+            false,
+            cotnav_data::atomic::Existing::Replace,
+            &|| {},
+        )
         .unwrap();
     let sl_pct = labeller
-        .write_set(LabelSet::Sl, MaskSource::Sam, false, &|| {})
+        .write_set(
+            LabelSet::Sl,
+            MaskSource::Sam,
+            false,
+            cotnav_data::atomic::Existing::Replace,
+            &|| {},
+        )
         .unwrap()
         .labelled_pct;
     assert!(
@@ -177,7 +207,13 @@ fn sam_masks_extend_labels_and_a_corrupt_one_fails_leaving_other_labels_intact()
     )
     .unwrap();
     let err = labeller
-        .write_set(LabelSet::SlSam, MaskSource::Sam, false, &|| {})
+        .write_set(
+            LabelSet::SlSam,
+            MaskSource::Sam,
+            false,
+            cotnav_data::atomic::Existing::Replace,
+            &|| {},
+        )
         .unwrap_err()
         .to_string();
     assert!(err.contains("masks/000007/0.png: image data"), "{err}");
@@ -191,7 +227,13 @@ fn sam_masks_extend_labels_and_a_corrupt_one_fails_leaving_other_labels_intact()
     }
     std::fs::remove_dir_all(dataset.root.join("masks/000007")).unwrap();
     let err = labeller
-        .write_set(LabelSet::SlSam, MaskSource::Sam, false, &|| {})
+        .write_set(
+            LabelSet::SlSam,
+            MaskSource::Sam,
+            false,
+            cotnav_data::atomic::Existing::Replace,
+            &|| {},
+        )
         .unwrap_err()
         .to_string();
     assert!(

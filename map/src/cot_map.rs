@@ -6,6 +6,10 @@
 use crate::cells::{centre_of, Cell};
 use crate::local_bev::LocalBev;
 
+/// The "camera distance" of a cell known only because the robot drove over it: finite (the cell
+/// counts as observed) and farther than any camera observation, which replaces it.
+pub const DRIVEN: f32 = f32::MAX;
+
 /// Cells added on a side when the map grows (amortises re-allocation).
 const GROWTH: i64 = 128;
 
@@ -154,6 +158,33 @@ impl CotMap {
         }
     }
 
+    /// Marks the cells the robot's body covered as observed where no camera saw them: `driven`
+    /// gives each pose's base position (world x, y) and the COT measured there (the path COT of
+    /// the power log), `half_width_m` half the robot's width. The robot stood on them, so the
+    /// start of a drive is on a known cell; a camera observation always wins over this one.
+    pub fn mark_driven(&mut self, driven: &[([f64; 2], f64)], half_width_m: f64) {
+        let reach = (half_width_m / self.resolution).ceil() as i64;
+        for &([x, y], cot) in driven {
+            let centre = crate::cells::cell_of(x, y, self.resolution);
+            let low = (centre.0 - reach, centre.1 - reach);
+            let high = (centre.0 + reach, centre.1 + reach);
+            self.cover(low, high);
+            for row in low.1..=high.1 {
+                for col in low.0..=high.0 {
+                    let (cx, cy) = centre_of((col, row), self.resolution);
+                    if (cx - x).hypot(cy - y) > half_width_m {
+                        continue;
+                    }
+                    let k = self.index((col, row)).expect("covered");
+                    if !self.distance[k].is_finite() {
+                        self.distance[k] = DRIVEN;
+                        self.cot[k] = cot as f32;
+                    }
+                }
+            }
+        }
+    }
+
     /// Cells observed.
     pub fn observed(&self) -> usize {
         self.distance.iter().filter(|d| d.is_finite()).count()
@@ -162,6 +193,20 @@ impl CotMap {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn driven_cells_are_known_unless_a_camera_saw_them() {
+        let mut map = CotMap::new(0.1);
+        map.merge(&local((0, 0), &[((0, 0), 1.5, 2.0)]));
+        map.mark_driven(&[([0.05, 0.05], 0.7), ([0.45, 0.05], 0.9)], 0.11);
+        let at = |c: Cell| map.cot[map.index(c).unwrap()];
+        assert_eq!(at((0, 0)), 1.5, "the camera's observation stays");
+        assert_eq!(at((1, 0)), 0.7);
+        assert_eq!(at((4, 0)), 0.9);
+        assert_eq!(at((4, 1)), 0.9);
+        assert!(at((2, 1)).is_nan(), "beyond the robot's half width");
+        assert_eq!(map.observed(), 1 + 4 + 5);
+    }
+
     use super::*;
 
     fn local(origin: Cell, cells: &[(Cell, f32, f32)]) -> LocalBev {

@@ -4,7 +4,7 @@
 use crate::cot_map::CotMap;
 use crate::render::map_image;
 use crate::true_raster::MapAccuracy;
-use cotnav_data::atomic::write_file_atomic;
+use cotnav_data::atomic::{write_file_atomic, Existing, StagedDir};
 use cotnav_data::error::{DataError, Result};
 use npyz::WriterBuilder;
 use serde::{Deserialize, Serialize};
@@ -42,14 +42,16 @@ pub const LAYOUT: &str = "cot.npy[0, row, col] is the COT (NaN: unobserved) and 
 
 /// Writes `cot.npy`, `map.json` and `cot.png` of `map` into `dir` (each atomically).
 pub fn write(
-    dir: &Path,
+    out: &Path,
+    existing: Existing,
     map: &CotMap,
     source: &str,
     keyframes: usize,
     non_traversable_cot: f64,
     truth: Option<MapAccuracy>,
 ) -> Result<MapInfo> {
-    std::fs::create_dir_all(dir).map_err(|e| DataError::io(dir, e))?;
+    let staged = StagedDir::create(out, existing, "cotnav map")?;
+    let dir = staged.path();
     let path = dir.join("cot.npy");
     let mut bytes = Vec::new();
     let io = |e: std::io::Error| DataError::io(&path, e);
@@ -83,6 +85,7 @@ pub fn write(
         .map_err(|e| DataError::format(&json, "serialisation", e.to_string()))?;
     write_file_atomic(&json, text.as_bytes())?;
     cotnav_data::images::write_rgb(&dir.join("cot.png"), &map_image(map, &[]))?;
+    staged.commit()?;
     Ok(info)
 }
 

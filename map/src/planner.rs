@@ -4,7 +4,7 @@
 //! cells unless given a cost, are blocked. The shortest-distance path uses the same search with
 //! unit COT.
 
-use crate::cells::cell_of;
+use crate::cells::{cell_of, centre_of};
 use crate::cot_map::CotMap;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -62,7 +62,7 @@ pub enum PlanError {
         y1: f64,
     },
     /// A point on a blocked cell.
-    #[error("{what} ({x:.2}, {y:.2}) is on a blocked cell ({why})")]
+    #[error("{what} ({x:.2}, {y:.2}) is on a blocked cell ({why}){hint}")]
     Blocked {
         /// `start` or `goal`.
         what: &'static str,
@@ -72,6 +72,8 @@ pub enum PlanError {
         y: f64,
         /// COT of the cell or "unobserved".
         why: String,
+        /// Where to look instead: the observed area and its nearest passable cell.
+        hint: String,
     },
     /// No passable path joins them.
     #[error("the goal cannot be reached from the start: no path through cells with COT below {max_cot}{unknown}")]
@@ -256,6 +258,41 @@ pub fn search(
     })
 }
 
+/// Where the passable cells of `grid` lie (their extent) and which is nearest to `p`, for a
+/// message.
+fn passable_hint(map: &CotMap, grid: &CostGrid, p: (f64, f64)) -> String {
+    let mut extent = [
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    let mut nearest: Option<(f64, (f64, f64))> = None;
+    for (k, cost) in grid.cost.iter().enumerate() {
+        if !cost.is_finite() {
+            continue;
+        }
+        let (x, y) = centre_of(map.cell_at(k % map.cols, k / map.cols), map.resolution);
+        extent = [
+            extent[0].min(x),
+            extent[1].max(x),
+            extent[2].min(y),
+            extent[3].max(y),
+        ];
+        let d = (x - p.0).hypot(y - p.1);
+        if nearest.is_none_or(|(best, _)| d < best) {
+            nearest = Some((d, (x, y)));
+        }
+    }
+    match nearest {
+        None => "; the map has no passable cell".into(),
+        Some((_, (x, y))) => format!(
+            "; passable cells span x {:.2}..{:.2}, y {:.2}..{:.2}, the nearest is ({x:.2}, {y:.2}); or pass --unknown-cost to cross unobserved cells",
+            extent[0], extent[1], extent[2], extent[3]
+        ),
+    }
+}
+
 /// The grid cell of world point `p` on `map`, checked to be inside and passable.
 fn locate(
     map: &CotMap,
@@ -287,6 +324,7 @@ fn locate(
             } else {
                 "unobserved".into()
             },
+            hint: passable_hint(map, grid, p),
         });
     }
     Ok((k % map.cols, k / map.cols))

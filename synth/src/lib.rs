@@ -29,7 +29,7 @@ pub mod texture;
 pub mod world;
 mod world_raster;
 
-use cotnav_data::atomic::StagedDir;
+use cotnav_data::atomic::{Existing, StagedDir};
 use cotnav_data::camera::{Camera, Mounting};
 use cotnav_data::dataset::{files, Dataset};
 use cotnav_data::error::{DataError, Result};
@@ -351,7 +351,7 @@ impl SynthPlan {
         tick: &(dyn Fn() + Sync),
     ) -> Result<SynthSummary> {
         let started = Instant::now();
-        let staged = StagedDir::create(out, replace)?;
+        let staged = StagedDir::create(out, Existing::from_force(replace), "cotnav synth")?;
         let root = staged.path().to_path_buf();
         for dir in [
             "rgb",

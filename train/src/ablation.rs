@@ -9,7 +9,8 @@ use crate::error::{OnFile, Result, TrainError};
 use crate::evaluate::evaluate_run;
 use crate::samples::label_set_dir;
 use crate::sources::run_dataset;
-use crate::trainer::train;
+use crate::trainer::{train, RunStart};
+use cotnav_data::atomic::Existing;
 use cotnav_data::worlds::WorldSource;
 use cotnav_labels::{LabelParams, LabelSet, Labeller, MaskSource};
 use serde::{Deserialize, Serialize};
@@ -132,13 +133,18 @@ pub fn ablate(
     for set in [LabelSet::Sl, LabelSet::SlSam, LabelSet::UnSam] {
         let wanted = config.sets.contains(&set) || (set == LabelSet::SlSam && c_sam);
         if wanted && label_set_dir(&dataset, set).is_err() {
-            labeller.write_set(set, masks, false, &|| {})?;
+            labeller.write_set(set, masks, false, Existing::Replace, &|| {})?;
         }
     }
     if c_sam && label_set_dir(&dataset, LabelSet::CSam).is_err() {
         let mut confidence = config.confidence.clone();
         confidence.masks = Some(config.masks);
-        crate::confidence::pipeline::run(&dataset.root, &confidence, &|_, _, _| {})?;
+        crate::confidence::pipeline::run(
+            &dataset.root,
+            &confidence,
+            Existing::Replace,
+            &|_, _, _| {},
+        )?;
     }
     let has_gt = dataset
         .keyframes
@@ -155,7 +161,7 @@ pub fn ablate(
             run.model = model.clone();
             run.output_dir = root.join("runs");
             run.name = format!("{set}-{}-{}", model.kind, model.size);
-            let summary = train(&run, worlds, false, &|_, _, _| {})?;
+            let summary = train(&run, worlds, RunStart::Replace, &|_, _, _| {})?;
             let run_dir = run.output_dir.join(&run.name);
             let mse = if has_gt {
                 summary.figures.test_mse_gt

@@ -188,7 +188,13 @@ mod tests {
         );
         Labeller::new(&dataset, LabelParams::default())
             .unwrap()
-            .write_set(LabelSet::Sl, MaskSource::Builtin, false, &|| {})
+            .write_set(
+                LabelSet::Sl,
+                MaskSource::Builtin,
+                false,
+                cotnav_data::atomic::Existing::Replace,
+                &|| {},
+            )
             .unwrap();
         let labels = label_set_dir(&dataset, LabelSet::Sl).unwrap();
         let k = &dataset.keyframes[1];

@@ -6,6 +6,7 @@ use crate::config::TrainConfig;
 use crate::error::{Result, TrainError};
 use crate::samples::label_set_dir;
 use crate::split::{split_keyframes, Split};
+use cotnav_data::atomic::Existing;
 use cotnav_data::dataset::files;
 use cotnav_data::worlds::{WorldLook, WorldRequest, WorldSource};
 use cotnav_data::Dataset;
@@ -74,7 +75,13 @@ pub fn run_dataset(config: &TrainConfig, worlds: &dyn WorldSource) -> Result<Dat
         }
         let labeller =
             cotnav_labels::Labeller::new(&dataset, cotnav_labels::LabelParams::default())?;
-        labeller.write_set(set, cotnav_labels::MaskSource::Builtin, false, &|| {})?;
+        labeller.write_set(
+            set,
+            cotnav_labels::MaskSource::Builtin,
+            false,
+            Existing::Replace,
+            &|| {},
+        )?;
     }
     Ok(dataset)
 }

@@ -22,6 +22,7 @@ use crate::summary::{DatasetFigures, TrainSummary};
 use crate::training_loop::{run_steps, Objective};
 use burn::module::Module;
 use burn::tensor::Device;
+use cotnav_data::atomic::{check_output_folder, Existing, StagedDir, MARKER};
 use cotnav_data::worlds::WorldSource;
 use cotnav_kernels::FusedAdamW;
 use cotnav_model::CotNetwork;
@@ -68,13 +69,24 @@ impl Objective for CotObjective<'_> {
     }
 }
 
-/// Trains a run (a config without a dataset trains on the synthetic world `worlds` writes);
-/// with `resume`, continues from the run's latest checkpoint. `on_step(step, total, loss)`
-/// reports progress.
+/// How a run starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunStart {
+    /// In a folder that does not exist yet (it gets the output marker; a killed run resumes).
+    New,
+    /// From the run folder's latest checkpoint.
+    Resume,
+    /// Replacing a run folder cotnav wrote (`--force`): the new run trains in a staged folder
+    /// that replaces the old one in one rename when it finishes; a killed run leaves the old.
+    Replace,
+}
+
+/// Trains a run (a config without a dataset trains on the synthetic world `worlds` writes),
+/// started as `start` says. `on_step(step, total, loss)` reports progress.
 pub fn train(
     config: &TrainConfig,
     worlds: &dyn WorldSource,
-    resume: bool,
+    start: RunStart,
     on_step: &dyn Fn(usize, usize, f32),
 ) -> Result<TrainSummary> {
     config.check()?;
@@ -86,16 +98,43 @@ pub fn train(
             sources[0].dataset.root.display()
         )));
     }
-    let run = RunDir {
-        root: config.output_dir.join(&config.name),
+    let target = config.output_dir.join(&config.name);
+    let staged = match start {
+        RunStart::New => {
+            check_output_folder(&target, Existing::Refuse).map_err(|e| {
+                TrainError::Input(format!(
+                    "{e} (pass --resume to continue it, or --force to train it anew)"
+                ))
+            })?;
+            std::fs::create_dir_all(&target).on_file(&target, "cannot be created")?;
+            let marker = target.join(MARKER);
+            std::fs::write(&marker, "train\n").on_file(&marker, "cannot be written")?;
+            None
+        }
+        RunStart::Resume if !target.is_dir() => {
+            return Err(TrainError::Input(format!(
+                "{}: no checkpoint to resume from",
+                target.display()
+            )));
+        }
+        RunStart::Resume => None,
+        RunStart::Replace => {
+            std::fs::create_dir_all(&config.output_dir)
+                .on_file(&config.output_dir, "cannot be created")?;
+            Some(StagedDir::create(&target, Existing::Replace, "train")?)
+        }
     };
-    std::fs::create_dir_all(&run.root).on_file(&run.root, "cannot be created")?;
+    let run = RunDir {
+        root: staged
+            .as_ref()
+            .map_or(target.clone(), |s| s.path().to_path_buf()),
+    };
     cotnav_data::atomic::write_file_atomic(&run.file("config.toml"), config.to_toml()?.as_bytes())?;
     let device = config.device()?.autodiff();
     let mut model = initial_network(config, &device);
     let mut optimizer = FusedAdamW::new(config.optim.weight_decay as f32).init();
     let mut state = TrainState::default();
-    if resume {
+    if start == RunStart::Resume {
         if let Some((m, o, s)) = run.read_checkpoint("latest", model, optimizer)? {
             (model, optimizer, state) = (m, o, s);
         } else {
@@ -224,6 +263,9 @@ pub fn train(
     let shown: Vec<(usize, usize)> = all_tests.iter().take(4).copied().collect();
     let picture = crate::report::grid(&model, &sources, &shown, config)?;
     crate::report::write_report(&run.root, config, &summary, &picture)?;
+    if let Some(staged) = staged {
+        staged.commit()?;
+    }
     Ok(summary)
 }
 
@@ -253,11 +295,11 @@ mod tests {
     }
 
     /// Trains (or, with `resume`, resumes) the tiny run `name` of `steps` steps under `dir`.
-    fn run(dir: &Path, name: &str, steps: usize, resume: bool) -> Result<TrainSummary> {
+    fn run(dir: &Path, name: &str, steps: usize, start: RunStart) -> Result<TrainSummary> {
         train(
             &tiny(dir, name, steps),
             &cotnav_synth::SynthWorlds,
-            resume,
+            start,
             &|_, _, _| {},
         )
     }
@@ -265,13 +307,13 @@ mod tests {
     #[test]
     fn a_run_is_reproducible_and_a_resumed_run_ends_with_the_same_weights() {
         let dir = tempfile::tempdir().unwrap();
-        let full = run(dir.path(), "full", 6, false).unwrap();
-        let again = run(dir.path(), "again", 6, false).unwrap();
+        let full = run(dir.path(), "full", 6, RunStart::New).unwrap();
+        let again = run(dir.path(), "again", 6, RunStart::New).unwrap();
         assert_eq!(full.losses, again.losses, "same config, same loss curve");
         assert_eq!(full.steps, 6);
-        let first = run(dir.path(), "split", 3, false).unwrap();
+        let first = run(dir.path(), "split", 3, RunStart::New).unwrap();
         assert_eq!(first.losses[..], full.losses[..3]);
-        let resumed = run(dir.path(), "split", 6, true).unwrap();
+        let resumed = run(dir.path(), "split", 6, RunStart::Resume).unwrap();
         assert_eq!(
             resumed.losses[..],
             full.losses[3..],
@@ -306,7 +348,7 @@ mod tests {
     #[test]
     fn the_report_has_a_metrics_table_and_a_five_column_grid() {
         let dir = tempfile::tempdir().unwrap();
-        let summary = run(dir.path(), "report", 2, false).unwrap();
+        let summary = run(dir.path(), "report", 2, RunStart::New).unwrap();
         let run = dir.path().join("runs/report");
         let text = std::fs::read_to_string(run.join("report.md")).unwrap();
         let gt = format!(
@@ -368,6 +410,7 @@ mod tests {
                         cotnav_labels::LabelSet::Sl,
                         cotnav_labels::MaskSource::Builtin,
                         false,
+                        cotnav_data::atomic::Existing::Replace,
                         &|| {},
                     )
                     .unwrap();
@@ -377,7 +420,13 @@ mod tests {
         let mut config = tiny(dir.path(), "three", 2);
         config.data.datasets = vec![world(2, true), world(3, true)];
         config.data.test_datasets = vec![world(4, false)];
-        let summary = train(&config, &cotnav_synth::SynthWorlds, false, &|_, _, _| {}).unwrap();
+        let summary = train(
+            &config,
+            &cotnav_synth::SynthWorlds,
+            RunStart::New,
+            &|_, _, _| {},
+        )
+        .unwrap();
         let per: Vec<(bool, usize)> = summary
             .per_dataset
             .iter()
@@ -413,7 +462,9 @@ mod tests {
     #[test]
     fn resuming_without_a_checkpoint_is_refused() {
         let dir = tempfile::tempdir().unwrap();
-        let err = run(dir.path(), "none", 2, true).unwrap_err().to_string();
+        let err = run(dir.path(), "none", 2, RunStart::Resume)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("no checkpoint to resume from"), "{err}");
     }
 }

@@ -5,7 +5,7 @@ use anyhow::Result;
 use clap::Parser;
 use cotnav_synth::SynthWorlds;
 use cotnav_train::config::TrainConfig;
-use cotnav_train::trainer::train;
+use cotnav_train::trainer::{train, RunStart};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
@@ -22,6 +22,10 @@ struct Args {
     /// Continue the run from its latest checkpoint.
     #[arg(long)]
     resume: bool,
+    /// Replace an existing run folder of this name that cotnav wrote: the new run trains in a
+    /// staged folder that replaces the old one when it finishes.
+    #[arg(long, conflicts_with = "resume")]
+    force: bool,
     /// Override a config key: --set optim.lr=3e-4 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
@@ -45,7 +49,12 @@ fn run(args: Args) -> Result<()> {
             .progress_chars("=> "),
     );
     bar.set_message("training");
-    let summary = train(&config, &SynthWorlds, args.resume, &|step, total, loss| {
+    let start = match (args.resume, args.force) {
+        (true, _) => RunStart::Resume,
+        (false, true) => RunStart::Replace,
+        (false, false) => RunStart::New,
+    };
+    let summary = train(&config, &SynthWorlds, start, &|step, total, loss| {
         bar.set_length(total as u64);
         bar.set_position(step as u64);
         bar.set_message(format!("loss {loss:.4}"));

@@ -12,7 +12,8 @@ use crate::config::TrainConfig;
 use crate::error::{OnFile, Result, TrainError};
 use crate::summary::{DatasetFigures, TrainSummary};
 use crate::terrain_error::TerrainRow;
-use crate::trainer::train;
+use crate::trainer::{train, RunStart};
+use cotnav_data::atomic::Existing;
 use cotnav_data::worlds::WorldLook;
 use cotnav_data::worlds::{WorldRequest, WorldSource};
 use cotnav_data::Dataset;
@@ -204,7 +205,7 @@ fn world_labels(
             _ => {
                 progress.world(name, &format!("labelling {}", set.name()));
                 written.push(set);
-                labeller.write_set(set, MaskSource::Builtin, false, &|| {})?
+                labeller.write_set(set, MaskSource::Builtin, false, Existing::Replace, &|| {})?
             }
         };
         if set == LabelSet::Sl {
@@ -227,7 +228,12 @@ fn world_labels(
             _ => {
                 progress.world(name, "training the autoencoder for c-sam");
                 written.push(LabelSet::CSam);
-                crate::confidence::pipeline::run(&dataset.root, &plan.confidence, &|_, _, _| {})?
+                crate::confidence::pipeline::run(
+                    &dataset.root,
+                    &plan.confidence,
+                    Existing::Replace,
+                    &|_, _, _| {},
+                )?
             }
         };
         turned_share = summary.turned_on_gt_obstacles_pct;
@@ -309,7 +315,7 @@ pub fn run_suite(
         let dir = config.output_dir.join(&config.name);
         match finished_run(&dir, config).filter(|_| !fresh) {
             Some(result) => Ok(result),
-            None => train(config, worlds, false, &|_, _, _| {}),
+            None => train(config, worlds, RunStart::Replace, &|_, _, _| {}),
         }
     };
     let run_config = |set: LabelSet, seed: u64, name: String| {

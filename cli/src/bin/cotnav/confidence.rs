@@ -1,6 +1,7 @@
 //! `cotnav confidence`: the C-SAM labels of a dataset (paper §III-D).
 
 use anyhow::Result;
+use cotnav_data::atomic::Existing;
 use cotnav_train::confidence::config::ConfidenceConfig;
 use cotnav_train::confidence::pipeline::run as run_confidence;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -17,6 +18,9 @@ pub struct Args {
     /// Override a config key: --set epochs=10 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
+    /// Replace an existing labels/c-sam/ that cotnav wrote (checked before training).
+    #[arg(long)]
+    force: bool,
 }
 
 /// Runs `cotnav confidence`.
@@ -27,7 +31,8 @@ pub fn run(args: Args) -> Result<()> {
             .expect("valid template")
             .progress_chars("=> "),
     );
-    let summary = run_confidence(&args.dataset, &config, &|step, total, loss| {
+    let existing = Existing::from_force(args.force);
+    let summary = run_confidence(&args.dataset, &config, existing, &|step, total, loss| {
         bar.set_length(total as u64);
         bar.set_position(step as u64);
         bar.set_message(format!("autoencoder loss {loss:.4}"));

@@ -4,11 +4,13 @@
 use anyhow::{bail, Context, Result};
 use burn::module::Module;
 use burn::tensor::Device;
+use cotnav_data::atomic::{check_output_file, Existing};
 use cotnav_data::Dataset;
 use cotnav_export::networks::{
     takes_keyframe, verification_cases, verify_file, worst, ExportPlan, Exportable, KeyframeFeed,
     TOLERANCE,
 };
+use cotnav_export::proto::written_by_cotnav;
 use cotnav_export::{tensorrt, ExportSpec};
 use cotnav_model::autoencoder::NestedAutoencoderConfig;
 use cotnav_model::{ModelKind, ModelSize};
@@ -56,6 +58,9 @@ pub struct Args {
     /// Output file.
     #[arg(long)]
     out: PathBuf,
+    /// Replace an existing ONNX file that cotnav wrote.
+    #[arg(long)]
+    force: bool,
     /// Check the file with the ONNX checker and compare ONNX Runtime with burn on random and
     /// (for a run) real inputs.
     #[arg(long)]
@@ -148,6 +153,12 @@ pub fn run(args: Args) -> Result<()> {
         max_depth_m: max_depth,
     };
     let spec = model.spec(&plan);
+    check_output_file(
+        &args.out,
+        Existing::from_force(args.force),
+        "an ONNX model",
+        written_by_cotnav,
+    )?;
     let exported = model
         .export(&spec)
         .with_context(|| format!("exporting {name} ({weights})"))?;

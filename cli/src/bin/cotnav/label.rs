@@ -1,6 +1,7 @@
 //! `cotnav label`: writes a self-supervised label set of a dataset.
 
 use anyhow::{Context, Result};
+use cotnav_data::atomic::Existing;
 use cotnav_data::dataset::files;
 use cotnav_data::Dataset;
 use cotnav_labels::stats::LabelStats;
@@ -28,6 +29,9 @@ pub struct Args {
     /// TOML file of label parameters (see LabelParams; unknown keys are rejected).
     #[arg(long)]
     params: Option<PathBuf>,
+    /// Replace an existing labels/<set>/ that cotnav wrote.
+    #[arg(long)]
+    force: bool,
 }
 
 /// Reads label parameters from a TOML file, or the defaults.
@@ -58,6 +62,7 @@ pub fn label(
     set: LabelSet,
     source: MaskSource,
     preview: bool,
+    existing: Existing,
 ) -> Result<LabelStats> {
     let bar = ProgressBar::new(labeller.dataset.keyframes.len() as u64).with_style(
         ProgressStyle::with_template(
@@ -67,7 +72,7 @@ pub fn label(
         .progress_chars("=> "),
     );
     bar.set_message(format!("labelling {}", set.name()));
-    let stats = labeller.write_set(set, source, preview, &|| bar.inc(1))?;
+    let stats = labeller.write_set(set, source, preview, existing, &|| bar.inc(1))?;
     bar.finish_and_clear();
     Ok(stats)
 }
@@ -79,7 +84,8 @@ pub fn run(args: Args) -> Result<()> {
     params.all_visible_path |= args.all_visible_path;
     let source = mask_source(&dataset, args.masks);
     let labeller = Labeller::new(&dataset, params)?;
-    let stats = label(&labeller, args.set, source, args.preview)?;
+    let existing = Existing::from_force(args.force);
+    let stats = label(&labeller, args.set, source, args.preview, existing)?;
     println!(
         "wrote {}: {} keyframes, {:.2}% labelled ({:.2}% traversable, {:.2}% non-traversable){}",
         labeller.set_dir(args.set).display(),

@@ -2,7 +2,9 @@
 //! predictions, a label set or the ground truth.
 
 use anyhow::{bail, Context, Result};
+use cotnav_data::atomic::Existing;
 use cotnav_data::Dataset;
+use cotnav_labels::path_cot::driven_cot;
 use cotnav_labels::stats::LabelStats;
 use cotnav_labels::LabelSet;
 use cotnav_map::build::{build_map, map_from_pngs, Frame};
@@ -31,9 +33,13 @@ pub struct Args {
     /// Cell size in metres.
     #[arg(long, default_value_t = 0.1)]
     resolution: f64,
-    /// Output folder (cot.npy, map.json, cot.png).
+    /// Output folder (cot.npy, map.json, cot.png), written whole: a plan of an older map there
+    /// goes with it.
     #[arg(long)]
     out: PathBuf,
+    /// Replace an existing map folder that cotnav wrote.
+    #[arg(long)]
+    force: bool,
 }
 
 /// Runs `cotnav map`.
@@ -51,7 +57,7 @@ pub fn run(args: Args) -> Result<()> {
             .progress_chars("=> "),
     );
     let progress = |done: usize| bar.set_position(done as u64);
-    let (map, source, non_traversable) = if let Some(run) = &args.run {
+    let (mut map, source, non_traversable) = if let Some(run) = &args.run {
         let trained = trained_network(run, &[])?;
         let device = trained.config.device()?;
         let mut predict = |chunk: &[usize]| -> cotnav_data::error::Result<Vec<Frame>> {
@@ -93,6 +99,8 @@ pub fn run(args: Args) -> Result<()> {
         (map, source, non_traversable_cot(&dir))
     };
     bar.finish_and_clear();
+    let driven = driven_cot(&dataset, &cotnav_labels::LabelParams::default().path)?;
+    map.mark_driven(&driven, dataset.spec.robot.width_m / 2.0);
     let world = dataset.root.join(cotnav_data::dataset::files::WORLD);
     let truth = if world.join("cot.npy").is_file() {
         let raster = read(&world)?;
@@ -102,6 +110,7 @@ pub fn run(args: Args) -> Result<()> {
     };
     let info = write(
         &args.out,
+        Existing::from_force(args.force),
         &map,
         &source,
         dataset.keyframes.len(),

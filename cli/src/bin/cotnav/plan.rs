@@ -27,15 +27,24 @@ pub struct Args {
     /// Goal, world x,y in metres.
     #[arg(long, allow_hyphen_values = true)]
     goal: String,
-    /// COT assumed for unobserved cells (default: they are blocked).
-    #[arg(long)]
+    /// COT assumed for unobserved cells, a positive number (default: they are blocked).
+    #[arg(long, value_parser = positive_cot, allow_hyphen_values = true)]
     unknown_cost: Option<f32>,
-    /// Cells at or above this COT are blocked (default: the map's non-traversable COT).
-    #[arg(long)]
+    /// Cells at or above this COT are blocked, a positive number (default: the map's
+    /// non-traversable COT).
+    #[arg(long, value_parser = positive_cot, allow_hyphen_values = true)]
     max_cot: Option<f32>,
     /// A synthetic world's `world/` folder: also report each path's true energy on its raster.
     #[arg(long)]
     truth: Option<PathBuf>,
+}
+
+/// A COT given on the command line: finite and above 0.
+fn positive_cot(text: &str) -> std::result::Result<f32, String> {
+    match text.parse::<f32>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{text}`: expected a COT above 0 (e.g. 1.5)")),
+    }
 }
 
 fn describe(map: &CotMap, path: &GridPath) -> serde_json::Value {
@@ -78,6 +87,13 @@ fn true_energy(map: &CotMap, truth: &CotMap, path: &GridPath) -> Option<f64> {
 
 /// Runs `cotnav plan`.
 pub fn run(args: Args) -> Result<()> {
+    if !args.map.join("map.json").is_file() {
+        anyhow::bail!(
+            "{}: no map.json here; make the map first with `cotnav map DATASET --out {}`",
+            args.map.display(),
+            args.map.display()
+        );
+    }
     let (map, info) = read(&args.map)?;
     let options = PlanOptions {
         max_cot: args.max_cot.unwrap_or(info.non_traversable_cot as f32),

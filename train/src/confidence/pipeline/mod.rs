@@ -22,6 +22,7 @@ use crate::samples::{label_set_dir, load_sample};
 use crate::training_loop::{run_steps, Objective};
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
+use cotnav_data::atomic::Existing;
 use cotnav_data::dataset::files;
 use cotnav_data::seed::hash;
 use cotnav_data::Dataset;
@@ -325,14 +326,22 @@ impl Objective for AutoencoderObjective<'_> {
     }
 }
 
-/// Runs the confidence extension on the dataset at `root`; `on_step(step, total, loss)` reports
-/// training progress.
+/// Where the C-SAM labels of the dataset at `root` go.
+pub fn c_sam_dir(root: &Path) -> std::path::PathBuf {
+    root.join(files::LABELS).join(LabelSet::CSam.name())
+}
+
+/// Runs the confidence extension on the dataset at `root`; an existing `labels/c-sam/` is
+/// replaced only under [`Existing::Replace`] (checked before training); `on_step(step, total,
+/// loss)` reports training progress.
 pub fn run(
     root: &Path,
     config: &ConfidenceConfig,
+    existing: Existing,
     on_step: &dyn Fn(usize, usize, f32),
 ) -> Result<ConfidenceSummary> {
     let inputs = Inputs::open(root, config)?;
+    cotnav_data::atomic::check_output_folder(&c_sam_dir(root), existing)?;
     let n = inputs.dataset.keyframes.len();
     if n == 0 {
         return Err(TrainError::Input(format!(
@@ -424,6 +433,7 @@ pub fn run(
         &device,
         losses,
         &calibration,
+        existing,
     )
 }
 

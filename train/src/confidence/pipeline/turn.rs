@@ -11,11 +11,13 @@ use crate::error::{OnFile, Result, TrainError};
 use crate::samples::Sample;
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::Device;
+use cotnav_data::atomic::{Existing, StagedDir};
 use cotnav_data::dataset::files;
-use cotnav_data::images::{encode_cot, Gray16Image};
-use cotnav_labels::extend::{KeyframeLabels, LabelKind};
+use cotnav_data::images::encode_cot;
+use cotnav_labels::c_sam::{labels_of, turn_masks};
 use cotnav_labels::masks::Mask;
 use cotnav_labels::stats::{GtAgreement, KeyframeStats};
+use cotnav_labels::writer::write_keyframe;
 use cotnav_model::autoencoder::NestedAutoencoder;
 use rayon::prelude::*;
 
@@ -33,6 +35,7 @@ pub(super) fn score_and_write(
     device: &Device,
     losses: Vec<f32>,
     calibration: &[usize],
+    existing: Existing,
 ) -> Result<ConfidenceSummary> {
     let n = inputs.dataset.keyframes.len();
     let mut scored: Vec<Scored> = Vec::with_capacity(n);
@@ -131,8 +134,8 @@ pub(super) fn score_and_write(
         ))
     })?;
     let boundary = model_fit.boundary(config.confidence_threshold);
-    let target = inputs.dataset.root.join(files::LABELS).join("c-sam");
-    let staged = cotnav_data::atomic::StagedDir::create(&target, true)?;
+    let target = super::c_sam_dir(&inputs.dataset.root);
+    let staged = StagedDir::create(&target, existing, "cotnav confidence")?;
     let nt = inputs.nt();
     let (w, h) = inputs.dataset.image_size();
     let has_gt = inputs.dataset.root.join(files::GT).is_dir();
@@ -162,7 +165,7 @@ pub(super) fn score_and_write(
         } else {
             None
         };
-        let mut cot = s.labels.clone();
+        let mut turned = Vec::new();
         for (i, ((mask, kind), &e)) in s
             .masks
             .masks
@@ -193,36 +196,21 @@ pub(super) fn score_and_write(
                 gt_unknown_pct: share(&|g| g == 0),
             })
             .expect("a mask row serialises into memory");
-            if !turn {
-                continue;
-            }
-            counts.turned += 1;
-            for &p in &mask.pixels {
-                if cot[p as usize] == 0.0 {
-                    cot[p as usize] = nt;
-                    turned_pixels += 1;
-                    if let Some(gt) = &gt {
-                        let g = gt.as_raw()[p as usize];
-                        turned_on_obstacles += u64::from(g == wall);
-                        turned_without_gt += u64::from(g == 0);
-                    }
-                }
+            if turn {
+                turned.push(mask);
             }
         }
-        let labels = labels_of(&cot, w as usize, h as usize, nt);
-        let before = labels_of(&s.labels, w as usize, h as usize, nt);
-        sl_sam_labelled += 100.0 * before.shares().0;
-        if let Some(gt) = &gt {
-            agreement.add(&labels, gt.as_raw(), nt as f64);
-        }
-        per_keyframe.push(KeyframeStats::of(keyframe.id, &labels));
-        let image =
-            Gray16Image::from_raw(w, h, cot.iter().map(|&c| encode_cot(c as f64)).collect())
-                .expect("buffer of image size");
-        cotnav_data::images::write_gray16(
-            &staged.path().join(format!("{}.png", keyframe.file_stem())),
-            &image,
-        )?;
+        counts.turned += turned.len();
+        let gt = gt.as_ref().map(|g| g.as_raw().as_slice());
+        let size = (w as usize, h as usize);
+        let t = turn_masks(&s.labels, size, &turned, nt, gt);
+        turned_pixels += t.pixels;
+        turned_on_obstacles += t.on_obstacles;
+        turned_without_gt += t.without_gt;
+        sl_sam_labelled += 100.0 * labels_of(&s.labels, size.0, size.1, nt).shares().0;
+        let (stats, agrees) = write_keyframe(staged.path(), keyframe, &t.labels, gt, nt as f64)?;
+        agreement = agreement.merge(agrees);
+        per_keyframe.push(stats);
     }
     let mean = |f: fn(&KeyframeStats) -> f64| per_keyframe.iter().map(f).sum::<f64>() / n as f64;
     let summary = ConfidenceSummary {
@@ -290,20 +278,4 @@ pub(super) fn with_depth_return(
             })
             .collect(),
     }
-}
-
-/// Kinds of a COT label image: 0 unknown, the non-traversable COT an obstacle, else a path.
-fn labels_of(cot: &[f32], width: usize, height: usize, nt: f32) -> KeyframeLabels {
-    let mut labels = KeyframeLabels::unknown(width, height);
-    for ((kind, c), &v) in labels.kind.iter_mut().zip(labels.cot.iter_mut()).zip(cot) {
-        *c = v;
-        *kind = if v == 0.0 {
-            LabelKind::Unknown
-        } else if v >= nt {
-            LabelKind::Obstacle
-        } else {
-            LabelKind::Path
-        };
-    }
-    labels
 }
