@@ -252,10 +252,13 @@ fn a_broken_bag_or_a_wrong_topic_is_refused_by_name() {
     let wrong = ingest(&bag, &out, &world, &["--battery", "/odom"]);
     says(
         &wrong,
-        "topic /odom: of type sensor_msgs/BatteryState, found nav_msgs/Odometry",
+        "--battery /odom: the topic is a nav_msgs/Odometry; --battery expects a sensor_msgs/BatteryState topic",
     );
     let missing = ingest(&bag, &out, &world, &["--rgb", "/nope"]);
-    says(&missing, "topic /nope: present in the bag; it has /battery");
+    says(
+        &missing,
+        "--rgb /nope: no such topic in the bag; it has /battery",
+    );
     assert!(!out.exists(), "nothing written on bad input");
 }
 

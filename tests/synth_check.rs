@@ -68,6 +68,36 @@ fn check_lists_problems_with_file_and_line_and_fails() {
     says(&output, "2 problem(s)");
 }
 
+/// Problems that stop a file from being read (a row that does not parse, a missing file) are all
+/// listed in one run, not one per run.
+#[test]
+fn check_lists_three_unreadable_rows_and_files_in_one_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = dir.path().join("ds");
+    assert!(synth(&ds, "3", &["--frames", "5"]).status.success());
+    let spoil = |file: &str, line: usize, field: usize, value: &str| {
+        let path = ds.join(file);
+        let mut lines: Vec<String> = std::fs::read_to_string(&path)
+            .unwrap()
+            .lines()
+            .map(String::from)
+            .collect();
+        let mut fields: Vec<String> = lines[line].split(',').map(String::from).collect();
+        fields[field] = value.into();
+        lines[line] = fields.join(",");
+        std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+    };
+    spoil("keyframes.csv", 2, 1, "soon");
+    spoil("trajectory.csv", 4, 3, "high");
+    std::fs::remove_file(ds.join("cloud.ply")).unwrap();
+    let output = cotnav(&["check", ds.to_str().unwrap()]);
+    assert!(!output.status.success());
+    says(&output, "keyframes.csv: line 3, field `timestamp`");
+    says(&output, "trajectory.csv: line 5, field `tz`");
+    says(&output, "cloud.ply");
+    says(&output, "3 problem(s)");
+}
+
 #[test]
 fn world_rasters_are_readable_by_numpy() {
     let dir = tempfile::tempdir().unwrap();

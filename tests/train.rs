@@ -24,6 +24,9 @@ fn train_runs_a_tiny_config_and_refuses_bad_ones_before_training() {
     let output = train_bin(&["--config", config.to_str().unwrap()]);
     assert!(output.status.success(), "{}", text(&output));
     assert!(text(&output).contains("2 steps"), "{}", text(&output));
+    // stderr is a pipe here, as under nohup or CI: plain progress lines instead of a bar.
+    says(&output, "training: 1/2 steps, loss ");
+    says(&output, "training: 2/2 steps, loss ");
     assert!(dir
         .path()
         .join("runs/tiny/latest-00000002.model.bpk")

@@ -1,5 +1,5 @@
 //! `cotnav check`: every problem of a dataset folder, each naming the file, the line or field,
-//! and what was expected (DESIGN.md §Dataset directory).
+//! and what was expected (docs/architecture.md §Dataset directory).
 
 use crate::csv_table::Line;
 use crate::error::DataError;
@@ -41,10 +41,10 @@ impl Problem {
             DataError::Format { path, at, expected } => {
                 Problem::new(relative(root, &path), at, expected)
             }
-            DataError::Io { path, source } => Problem::new(
+            DataError::Io { path, error } => Problem::new(
                 relative(root, &path),
                 "file",
-                format!("cannot be read: {source}"),
+                format!("cannot be read: {error}"),
             ),
         }
     }
@@ -56,12 +56,15 @@ fn relative(root: &Path, path: &Path) -> PathBuf {
 
 /// Every problem of the dataset in `root`: tables, images, ground truth and the cloud.
 pub fn check_dataset(root: &Path) -> Vec<Problem> {
-    let raw = match RawTables::read(root) {
-        Ok(raw) => raw,
-        Err(e) => return vec![Problem::from_error(root, e)],
-    };
-    let mut problems = table_problems(&raw);
-    problems.extend(image_problems(root, &raw));
+    let (raw, errors) = RawTables::read_all(root);
+    let mut problems: Vec<Problem> = errors
+        .into_iter()
+        .map(|e| Problem::from_error(root, e))
+        .collect();
+    if let Some(raw) = &raw {
+        problems.extend(table_problems(raw));
+        problems.extend(image_problems(root, raw));
+    }
     if let Err(e) = crate::PointCloud::read(&root.join(files::CLOUD)) {
         problems.push(Problem::from_error(root, e));
     }

@@ -16,12 +16,26 @@ pub struct Line<T> {
 }
 
 /// Reads a CSV table whose header must contain `required` (in any order; `optional` columns may
-/// also appear, nothing else may).
+/// also appear, nothing else may); the first bad row is the error.
 pub fn read_table<T: DeserializeOwned>(
     path: &Path,
     required: &[&str],
     optional: &[&str],
 ) -> Result<Vec<Line<T>>> {
+    let (rows, mut bad) = read_rows(path, required, optional)?;
+    match bad.is_empty() {
+        true => Ok(rows),
+        false => Err(bad.swap_remove(0)),
+    }
+}
+
+/// Like [`read_table`], but every bad row is kept as an error beside the rows that parsed (the
+/// file and its header must still be readable): what `cotnav check` lists.
+pub fn read_rows<T: DeserializeOwned>(
+    path: &Path,
+    required: &[&str],
+    optional: &[&str],
+) -> Result<(Vec<Line<T>>, Vec<DataError>)> {
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .from_path(path)
@@ -48,10 +62,17 @@ pub fn read_table<T: DeserializeOwned>(
         ));
     }
     let mut rows = Vec::new();
+    let mut bad = Vec::new();
     for record in reader.records() {
-        let record = record.map_err(|e| csv_error(path, e))?;
+        let record = match record {
+            Ok(record) => record,
+            Err(e) => {
+                bad.push(csv_error(path, e));
+                continue;
+            }
+        };
         let line = record.position().map(|p| p.line()).unwrap_or(0);
-        let value: T = record.deserialize(Some(&headers)).map_err(|e| {
+        let value: Result<T> = record.deserialize(Some(&headers)).map_err(|e| {
             let field = match e.kind() {
                 csv::ErrorKind::Deserialize { err, .. } => err
                     .field()
@@ -65,10 +86,13 @@ pub fn read_table<T: DeserializeOwned>(
                 other => format!("{other:?}"),
             };
             DataError::format(path, format!("line {line}{field}"), message)
-        })?;
-        rows.push(Line { line, value });
+        });
+        match value {
+            Ok(value) => rows.push(Line { line, value }),
+            Err(e) => bad.push(e),
+        }
     }
-    Ok(rows)
+    Ok((rows, bad))
 }
 
 /// Writes `rows` as a CSV table with a header, atomically.

@@ -1,4 +1,4 @@
-//! A dataset folder, version 1 (DESIGN.md §Dataset directory): opening it with every table
+//! A dataset folder, version 1 (docs/architecture.md §Dataset directory): opening it with every table
 //! parsed and validated, and writing its tables.
 
 use crate::check::{self, Problem};

@@ -2,16 +2,17 @@
 
 use std::path::{Path, PathBuf};
 
-/// An error reading or writing part of a dataset (DESIGN.md §Dataset directory).
+/// An error reading or writing part of a dataset (docs/architecture.md §Dataset directory).
 #[derive(Debug, thiserror::Error)]
 pub enum DataError {
-    /// The operating system refused a file operation.
-    #[error("{}: {source}", path.display())]
+    /// The operating system refused a file operation. Its message is part of this one (and not
+    /// a separate cause), so an error report says it once.
+    #[error("{}: {error}", path.display())]
     Io {
         /// The file or folder the operation was on.
         path: PathBuf,
         /// What the operating system said.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A file was read but its content is not what dataset v1 expects.
     #[error("{}: {at}: {expected}", path.display())]
@@ -30,7 +31,7 @@ impl DataError {
     pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
         DataError::Io {
             path: path.as_ref().to_path_buf(),
-            source,
+            error: source,
         }
     }
 

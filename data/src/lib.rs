@@ -1,4 +1,4 @@
-//! cotnav's data layer: dataset format v1 (DESIGN.md §Dataset directory), its file names,
+//! cotnav's data layer: dataset format v1 (docs/architecture.md §Dataset directory), its file names,
 //! readers, writers and validation, the geometry types (camera, pose, keyframe) and point-cloud
 //! fusion. Every other crate builds on it; it depends on none of them. No burn here: geometry and
 //! I/O only.

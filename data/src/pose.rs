@@ -1,5 +1,5 @@
 //! Rigid poses in the TUM convention (translation, then quaternion x y z w), as RTAB-Map and
-//! TUM RGB-D export them (DESIGN.md §Dataset directory).
+//! TUM RGB-D export them (docs/architecture.md §Dataset directory).
 
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};

@@ -1,4 +1,4 @@
-//! `dataset.toml`: the robot, the camera and the frame conventions of a dataset (DESIGN.md
+//! `dataset.toml`: the robot, the camera and the frame conventions of a dataset (docs/architecture.md
 //! §Dataset directory, schema version 1).
 
 use crate::camera::Camera;

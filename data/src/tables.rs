@@ -1,8 +1,8 @@
-//! Dataset v1's file names and its four tables as written (DESIGN.md §Dataset directory),
+//! Dataset v1's file names and its four tables as written (docs/architecture.md §Dataset directory),
 //! each row with its line, before the checks of [`crate::check`] and [`crate::dataset`].
 
-use crate::csv_table::{read_table, Line};
-use crate::error::Result;
+use crate::csv_table::{read_rows, read_table, Line};
+use crate::error::{DataError, Result};
 use crate::keyframe::{KeyframeRow, KEYFRAME_COLUMNS};
 use crate::power::{PowerSample, POWER_COLUMNS, POWER_OPTIONAL_COLUMNS};
 use crate::spec::DatasetSpec;
@@ -48,7 +48,62 @@ pub struct RawTables {
     pub power: Vec<Line<PowerSample>>,
 }
 
+/// The rows of the table at `path` if every one parsed; its errors go to `errors`.
+fn rows<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    required: &[&str],
+    optional: &[&str],
+    errors: &mut Vec<DataError>,
+) -> Option<Vec<Line<T>>> {
+    match read_rows(path, required, optional) {
+        Ok((rows, bad)) if bad.is_empty() => Some(rows),
+        Ok((_, bad)) => {
+            errors.extend(bad);
+            None
+        }
+        Err(e) => {
+            errors.push(e);
+            None
+        }
+    }
+}
+
 impl RawTables {
+    /// Parses the four tables of the dataset in `root`, each file read whatever the others hold:
+    /// the tables if every one parsed, and every error met (each unreadable file, each bad row).
+    pub fn read_all(root: &Path) -> (Option<Self>, Vec<DataError>) {
+        let mut errors = Vec::new();
+        let keyframes = rows(
+            &root.join(files::KEYFRAMES),
+            &KEYFRAME_COLUMNS,
+            &[],
+            &mut errors,
+        );
+        let trajectory = rows(
+            &root.join(files::TRAJECTORY),
+            &TRAJECTORY_COLUMNS,
+            &[],
+            &mut errors,
+        );
+        let power = rows(
+            &root.join(files::POWER),
+            &POWER_COLUMNS,
+            &POWER_OPTIONAL_COLUMNS,
+            &mut errors,
+        );
+        let spec = DatasetSpec::read(&root.join(files::SPEC)).map_err(|e| errors.insert(0, e));
+        let tables = match (spec, keyframes, trajectory, power) {
+            (Ok(spec), Some(keyframes), Some(trajectory), Some(power)) => Some(RawTables {
+                spec,
+                keyframes,
+                trajectory,
+                power,
+            }),
+            _ => None,
+        };
+        (tables, errors)
+    }
+
     /// Parses the four tables of the dataset in `root`.
     pub fn read(root: &Path) -> Result<Self> {
         Ok(RawTables {

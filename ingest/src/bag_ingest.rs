@@ -120,26 +120,27 @@ pub fn ingest_bag(
         PoseSource::Topic(t) => Some(t.clone()),
         PoseSource::Tum(_) => None,
     };
+    // Each topic with the flag that named it, so a message points at the flag to change.
     let mut wanted = vec![
-        (&options.rgb, vec![IMAGE]),
-        (&options.depth, vec![IMAGE]),
-        (&options.camera_info, vec![CAMERA_INFO]),
-        (&options.battery, vec![BATTERY]),
+        ("--rgb", &options.rgb, vec![IMAGE]),
+        ("--depth", &options.depth, vec![IMAGE]),
+        ("--camera-info", &options.camera_info, vec![CAMERA_INFO]),
+        ("--battery", &options.battery, vec![BATTERY]),
     ];
     if let Some(t) = &pose_topic {
-        wanted.push((t, vec![ODOMETRY, POSE_STAMPED]));
+        wanted.push(("--odom", t, vec![ODOMETRY, POSE_STAMPED]));
     }
     if let Some(t) = &options.speed {
-        wanted.push((t, vec![ODOMETRY, TWIST_STAMPED]));
+        wanted.push(("--speed", t, vec![ODOMETRY, TWIST_STAMPED]));
     }
     let cloud_topic = match &options.cloud {
         Some(CloudSource::Topic(t)) => Some(t.clone()),
         _ => None,
     };
     if let Some(t) = &cloud_topic {
-        wanted.push((t, vec![POINT_CLOUD2]));
+        wanted.push(("--cloud", t, vec![POINT_CLOUD2]));
     }
-    for (topic, types) in &wanted {
+    for (flag, topic, types) in &wanted {
         match topics.get(topic.as_str()) {
             None => {
                 let have: Vec<String> = topics
@@ -148,15 +149,19 @@ pub fn ingest_bag(
                     .collect();
                 return Err(DataError::format(
                     path,
-                    format!("topic {topic}"),
-                    format!("present in the bag; it has {}", have.join(", ")),
+                    format!("{flag} {topic}"),
+                    format!("no such topic in the bag; it has {}", have.join(", ")),
                 ));
             }
             Some(found) if !types.contains(&found.msgtype.as_str()) => {
                 return Err(DataError::format(
                     path,
-                    format!("topic {topic}"),
-                    format!("of type {}, found {}", types.join(" or "), found.msgtype),
+                    format!("{flag} {topic}"),
+                    format!(
+                        "the topic is a {}; {flag} expects a {} topic",
+                        found.msgtype,
+                        types.join(" or ")
+                    ),
                 ));
             }
             Some(_) => {}

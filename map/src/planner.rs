@@ -4,8 +4,10 @@
 //! cells unless given a cost, are blocked. The shortest-distance path uses the same search with
 //! unit COT.
 
-use crate::cells::{cell_of, centre_of};
+use crate::cells::cell_of;
 use crate::cot_map::CotMap;
+use crate::plan_error::passable_hint;
+pub use crate::plan_error::PlanError;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
@@ -38,51 +40,6 @@ pub struct Path {
     pub energy_m: f64,
     /// Σ COT over the path's cells (the paper's "aggregate COT" of Fig. 2).
     pub aggregate_cot: f64,
-}
-
-/// Why there is no path.
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub enum PlanError {
-    /// A point outside the map.
-    #[error("{what} ({x:.2}, {y:.2}) is outside the map (x {x0:.2}..{x1:.2}, y {y0:.2}..{y1:.2})")]
-    Outside {
-        /// `start` or `goal`.
-        what: &'static str,
-        /// World x.
-        x: f64,
-        /// World y.
-        y: f64,
-        /// Map x range.
-        x0: f64,
-        /// Map x range.
-        x1: f64,
-        /// Map y range.
-        y0: f64,
-        /// Map y range.
-        y1: f64,
-    },
-    /// A point on a blocked cell.
-    #[error("{what} ({x:.2}, {y:.2}) is on a blocked cell ({why}){hint}")]
-    Blocked {
-        /// `start` or `goal`.
-        what: &'static str,
-        /// World x.
-        x: f64,
-        /// World y.
-        y: f64,
-        /// COT of the cell or "unobserved".
-        why: String,
-        /// Where to look instead: the observed area and its nearest passable cell.
-        hint: String,
-    },
-    /// No passable path joins them.
-    #[error("the goal cannot be reached from the start: no path through cells with COT below {max_cot}{unknown}")]
-    Unreachable {
-        /// The blocking threshold.
-        max_cot: f32,
-        /// What was assumed of unobserved cells.
-        unknown: String,
-    },
 }
 
 /// The passable cells of a map: COT per cell, infinite where blocked.
@@ -256,41 +213,6 @@ pub fn search(
         energy_m,
         aggregate_cot,
     })
-}
-
-/// Where the passable cells of `grid` lie (their extent) and which is nearest to `p`, for a
-/// message.
-fn passable_hint(map: &CotMap, grid: &CostGrid, p: (f64, f64)) -> String {
-    let mut extent = [
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    ];
-    let mut nearest: Option<(f64, (f64, f64))> = None;
-    for (k, cost) in grid.cost.iter().enumerate() {
-        if !cost.is_finite() {
-            continue;
-        }
-        let (x, y) = centre_of(map.cell_at(k % map.cols, k / map.cols), map.resolution);
-        extent = [
-            extent[0].min(x),
-            extent[1].max(x),
-            extent[2].min(y),
-            extent[3].max(y),
-        ];
-        let d = (x - p.0).hypot(y - p.1);
-        if nearest.is_none_or(|(best, _)| d < best) {
-            nearest = Some((d, (x, y)));
-        }
-    }
-    match nearest {
-        None => "; the map has no passable cell".into(),
-        Some((_, (x, y))) => format!(
-            "; passable cells span x {:.2}..{:.2}, y {:.2}..{:.2}, the nearest is ({x:.2}, {y:.2}); or pass --unknown-cost to cross unobserved cells",
-            extent[0], extent[1], extent[2], extent[3]
-        ),
-    }
 }
 
 /// The grid cell of world point `p` on `map`, checked to be inside and passable.
@@ -476,9 +398,11 @@ mod tests {
             "{unreachable}"
         );
         let on_wall = plan(&map, (3.05, 0.15), (5.85, 0.15), &options).unwrap_err();
-        assert_eq!(
-            on_wall.to_string(),
-            "start (3.05, 0.15) is on a blocked cell (COT 2.00)"
+        assert!(
+            on_wall.to_string().starts_with(
+                "start (3.05, 0.15) is on a blocked cell (COT 2.00); passable cells span x 0.05..5.95, y 0.05.."
+            ),
+            "{on_wall}"
         );
         let outside = plan(&map, (0.15, 0.15), (9.0, 0.15), &options).unwrap_err();
         assert!(

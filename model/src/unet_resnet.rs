@@ -99,9 +99,9 @@ pub fn input_error(height: usize, width: usize) -> Option<ModelError> {
         height,
         width,
         expected: format!(
-            "expected both sides to be positive multiples of the encoder's output stride {OUTPUT_STRIDE} (e.g. {}x{}); crop or pad the images",
-            (height / OUTPUT_STRIDE).max(1) * OUTPUT_STRIDE,
-            (width / OUTPUT_STRIDE).max(1) * OUTPUT_STRIDE
+            "expected both sides to be positive multiples of the encoder's output stride {OUTPUT_STRIDE}; the nearest above is {}x{}",
+            height.div_ceil(OUTPUT_STRIDE).max(1) * OUTPUT_STRIDE,
+            width.div_ceil(OUTPUT_STRIDE).max(1) * OUTPUT_STRIDE
         ),
     })
 }
@@ -161,7 +161,7 @@ mod tests {
         let message = input_error(60, 80).unwrap().to_string();
         assert_eq!(
             message,
-            "input of 60x80 (height x width): expected both sides to be positive multiples of the encoder's output stride 32 (e.g. 32x64); crop or pad the images"
+            "input of 60x80 (height x width): expected both sides to be positive multiples of the encoder's output stride 32; the nearest above is 64x96"
         );
         assert!(input_error(480, 640).is_none());
     }

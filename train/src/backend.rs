@@ -1,4 +1,4 @@
-//! The execution backend of a run (DESIGN.md §Training): `flex`, burn's pure-Rust CPU backend,
+//! The execution backend of a run (docs/architecture.md §Training): `flex`, burn's pure-Rust CPU backend,
 //! always; `tch`, LibTorch (PyTorch 2.9.0) on CPU or CUDA, when built with `--features tch`.
 //! burn's CubeCL `cuda` backend is not offered: its build downloads an LLVM bundle
 //! (tracel-llvm-bundler), which an offline build machine cannot.

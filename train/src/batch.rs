@@ -1,4 +1,4 @@
-//! Batches of training samples as tensors, normalised as the networks expect (DESIGN.md
+//! Batches of training samples as tensors, normalised as the networks expect (docs/architecture.md
 //! §Models): RGB with ImageNet mean and standard deviation, depth in metres / max depth, labels
 //! as COT (0 unknown).
 

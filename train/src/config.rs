@@ -269,7 +269,9 @@ impl TrainConfig {
     /// The checks that need no data: sizes, names, numbers.
     pub fn check(&self) -> Result<()> {
         if let Some(e) = cotnav_model::unet_resnet::input_error(self.height, self.width) {
-            return Err(TrainError::Config(format!("height/width: {e}")));
+            return Err(TrainError::Config(format!(
+                "height/width: {e} (each keyframe is cropped or padded with zeros to it, so any such size trains)"
+            )));
         }
         self.model.check()?;
         if self.optim.batch_size == 0 || self.optim.lr.is_nan() || self.optim.lr <= 0.0 {

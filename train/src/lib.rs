@@ -1,4 +1,4 @@
-//! Training, evaluation and the `cotnav` command line (DESIGN.md §Training, §CLI).
+//! Training, evaluation and the `cotnav` command line (docs/architecture.md §Training, §CLI).
 //!
 //! # Example
 //!

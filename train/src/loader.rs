@@ -1,4 +1,4 @@
-//! The training data pipeline (DESIGN.md §Training, paper §IV-B): the keyframes of a dataset
+//! The training data pipeline (docs/architecture.md §Training, paper §IV-B): the keyframes of a dataset
 //! as a burn [`Dataset`] of samples (RGB, depth, label, decoded once per use), and a loader whose
 //! worker thread prepares (decodes, crops, augments) the batches of the coming steps while the
 //! current step trains. A batch depends only on the seed and its step number, so the batches,

@@ -1,4 +1,4 @@
-//! The training loop (DESIGN.md §Training): seeded 80/10/10 split, per-epoch shuffles and
+//! The training loop (docs/architecture.md §Training): seeded 80/10/10 split, per-epoch shuffles and
 //! per-step augmentation RNGs derived from the seed (so a resumed run takes exactly the batches
 //! of an uninterrupted one), AdamW on the masked MAE, validation MSE per epoch, checkpoints
 //! ([`crate::checkpoint`]) and the run's test figures ([`crate::evaluate`]) in `metrics.json`

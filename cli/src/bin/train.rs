@@ -3,10 +3,11 @@
 
 use anyhow::Result;
 use clap::Parser;
+use cotnav_cli::keys::keys_help;
+use cotnav_cli::progress::Progress;
 use cotnav_synth::SynthWorlds;
 use cotnav_train::config::TrainConfig;
 use cotnav_train::trainer::{train, RunStart};
-use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -16,8 +17,8 @@ use std::path::PathBuf;
     about = "Train a COT network from a config file"
 )]
 struct Args {
-    /// Config file (TOML); without it, the documented defaults.
-    #[arg(long, required_unless_present = "print_config")]
+    /// Config file (TOML); `--help` lists every key.
+    #[arg(long, required_unless_present = "print_config", long_help = keys_help("Config file (TOML) of a training run.", &TrainConfig::default()))]
     config: Option<PathBuf>,
     /// Continue the run from its latest checkpoint.
     #[arg(long)]
@@ -43,23 +44,16 @@ fn run(args: Args) -> Result<()> {
         print!("{}", config.to_toml()?);
         return Ok(());
     }
-    let bar = ProgressBar::new(0).with_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} steps, {per_sec}, ETA {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    bar.set_message("training");
+    let progress = Progress::new("training", "steps");
     let start = match (args.resume, args.force) {
         (true, _) => RunStart::Resume,
         (false, true) => RunStart::Replace,
         (false, false) => RunStart::New,
     };
     let summary = train(&config, &SynthWorlds, start, &|step, total, loss| {
-        bar.set_length(total as u64);
-        bar.set_position(step as u64);
-        bar.set_message(format!("loss {loss:.4}"));
+        progress.at(step, total, &format!("loss {loss:.4}"))
     })?;
-    bar.finish_and_clear();
+    progress.finish();
     let run = config.output_dir.join(&config.name);
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
     println!(

@@ -1,5 +1,5 @@
 //! The config of `cotnav confidence` (TOML, unknown keys refused; defaults from the paper §IV-B
-//! and DESIGN.md §Labels).
+//! and docs/architecture.md §Labels).
 
 use crate::error::{OnFile, Result, TrainError};
 use cotnav_labels::MaskSource;

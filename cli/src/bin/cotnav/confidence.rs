@@ -1,10 +1,11 @@
 //! `cotnav confidence`: the C-SAM labels of a dataset (paper §III-D).
 
 use anyhow::Result;
+use cotnav_cli::keys::keys_help;
+use cotnav_cli::progress::Progress;
 use cotnav_data::atomic::Existing;
 use cotnav_train::confidence::config::ConfidenceConfig;
 use cotnav_train::confidence::pipeline::run as run_confidence;
-use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
 /// Arguments of `cotnav confidence`.
@@ -12,8 +13,8 @@ use std::path::PathBuf;
 pub struct Args {
     /// Dataset folder (with labels/sl-sam/ from `cotnav label --set sl-sam`).
     dataset: PathBuf,
-    /// Config file (TOML; keys of train/src/confidence/config.rs).
-    #[arg(long)]
+    /// Config file (TOML); `--help` lists every key.
+    #[arg(long, long_help = keys_help("Config file (TOML) of the confidence extension.", &ConfidenceConfig::default()))]
     config: Option<PathBuf>,
     /// Override a config key: --set epochs=10 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -26,18 +27,12 @@ pub struct Args {
 /// Runs `cotnav confidence`.
 pub fn run(args: Args) -> Result<()> {
     let config = ConfidenceConfig::read(args.config.as_deref(), &args.overrides)?;
-    let bar = ProgressBar::new(0).with_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} steps, ETA {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
+    let progress = Progress::new("confidence training", "steps");
     let existing = Existing::from_force(args.force);
     let summary = run_confidence(&args.dataset, &config, existing, &|step, total, loss| {
-        bar.set_length(total as u64);
-        bar.set_position(step as u64);
-        bar.set_message(format!("autoencoder loss {loss:.4}"));
+        progress.at(step, total, &format!("autoencoder loss {loss:.4}"))
     })?;
-    bar.finish_and_clear();
+    progress.finish();
     let on_obstacles = summary
         .turned_on_gt_obstacles_pct
         .map_or(String::new(), |p| {

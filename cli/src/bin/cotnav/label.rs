@@ -1,6 +1,7 @@
 //! `cotnav label`: writes a self-supervised label set of a dataset.
 
 use anyhow::{Context, Result};
+use cotnav_cli::keys::keys_help;
 use cotnav_data::atomic::Existing;
 use cotnav_data::dataset::files;
 use cotnav_data::Dataset;
@@ -26,8 +27,8 @@ pub struct Args {
     /// Draw every part of the trajectory in view, not only the stretch around each keyframe.
     #[arg(long)]
     all_visible_path: bool,
-    /// TOML file of label parameters (see LabelParams; unknown keys are rejected).
-    #[arg(long)]
+    /// TOML file of label parameters; `--help` lists every key.
+    #[arg(long, long_help = keys_help("TOML file of label parameters.", &LabelParams::default()))]
     params: Option<PathBuf>,
     /// Replace an existing labels/<set>/ that cotnav wrote.
     #[arg(long)]

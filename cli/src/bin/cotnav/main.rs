@@ -1,4 +1,4 @@
-//! `cotnav`: the command line of cotnav (DESIGN.md §CLI). It parses arguments and calls the
+//! `cotnav`: the command line of cotnav (docs/architecture.md §CLI). It parses arguments and calls the
 //! library crates; every command prints what it wrote and exits non-zero on bad input.
 
 mod ablate;

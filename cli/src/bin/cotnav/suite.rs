@@ -2,6 +2,7 @@
 //! mean, median and worst world (`suite.md`, `suite.csv`).
 
 use anyhow::Result;
+use cotnav_cli::keys::keys_help;
 use cotnav_labels::LabelSet;
 use cotnav_synth::SynthWorlds;
 use cotnav_train::confidence::config::ConfidenceConfig;
@@ -44,8 +45,8 @@ pub struct Args {
     /// Skip the runs on one world each (with --cross: only the held-out runs).
     #[arg(long)]
     no_per_world: bool,
-    /// Config of C-SAM (TOML; keys of train/src/confidence/config.rs).
-    #[arg(long)]
+    /// Config of C-SAM (TOML); `--help` lists every key.
+    #[arg(long, long_help = keys_help("Config (TOML) of C-SAM's confidence extension.", &cotnav_train::confidence::config::ConfidenceConfig::default()))]
     confidence: Option<PathBuf>,
     /// Suite folder.
     #[arg(long, default_value = "runs/suite")]
