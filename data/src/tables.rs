@@ -33,6 +33,14 @@ pub mod files {
     pub const MASKS: &str = "masks";
     /// Folder of generated label sets.
     pub const LABELS: &str = "labels";
+    /// A label set's figures, in its folder.
+    pub const LABEL_STATS: &str = "stats.json";
+    /// A label set's overlay pictures, in its folder.
+    pub const PREVIEW: &str = "preview";
+    /// C-SAM's scored masks, in `labels/c-sam/`.
+    pub const C_SAM_MASKS: &str = "masks.csv";
+    /// C-SAM's error histogram and decision boundary, in `labels/c-sam/`.
+    pub const C_SAM_PICTURE: &str = "confidence.png";
 }
 
 /// The tables of a dataset as written, each row with its line, before semantic checks.

@@ -397,7 +397,7 @@ impl<'a> Labeller<'a> {
             &format!("cotnav label --set {set}"),
         )?;
         let dir = staged.path().to_path_buf();
-        let preview_dir = dir.join("preview");
+        let preview_dir = dir.join(files::PREVIEW);
         if preview {
             std::fs::create_dir_all(&preview_dir).map_err(|e| DataError::io(&preview_dir, e))?;
         }
@@ -449,7 +449,7 @@ impl<'a> Labeller<'a> {
             ground_truth,
             &self.params,
         );
-        stats.write(&dir.join("stats.json"))?;
+        stats.write(&dir.join(files::LABEL_STATS))?;
         staged.commit()?;
         Ok(stats)
     }

@@ -3,11 +3,12 @@
 //! decoded as `cotnav map --labels` does; with a caller's per-frame COT, e.g. a network's) and
 //! the time of planning on a large map.
 
-use crate::build::{build_map, Frame, FrameSource};
+use crate::build::{build_map, FrameSource};
 use crate::cot_map::CotMap;
 use crate::planner::{plan, search, CostGrid, Objective, PlanError, PlanOptions};
 use cotnav_data::camera::{Camera, Mounting};
 use cotnav_data::error::Result;
+use cotnav_data::frame::Frame;
 use cotnav_data::images::{encode_cot, Gray16Image};
 use cotnav_data::pose::Pose;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};

@@ -6,6 +6,7 @@ use crate::cot_map::CotMap;
 use crate::local_bev::LocalBev;
 use cotnav_data::camera::Camera;
 use cotnav_data::error::Result;
+use cotnav_data::frame::Frame;
 use cotnav_data::images::{decode_cot, read_gray16};
 use cotnav_data::pose::Pose;
 use cotnav_data::Dataset;
@@ -14,14 +15,6 @@ use std::path::Path;
 
 /// Keyframes per chunk: enough to keep every core busy, few enough to bound memory.
 pub const CHUNK: usize = 32;
-
-/// One keyframe's per-pixel COT (0 = unknown) and metric depth (0 = no return), row-major.
-pub struct Frame {
-    /// COT per pixel.
-    pub cot: Vec<f32>,
-    /// Depth per pixel, metres along the optical axis.
-    pub depth: Vec<f32>,
-}
 
 /// The frames of a chunk of keyframe indices, in order.
 pub type FrameSource<'a> = dyn FnMut(&[usize]) -> Result<Vec<Frame>> + 'a;
@@ -97,6 +90,17 @@ pub fn map_from_pngs(
             })
             .collect()
     };
+    map_dataset(dataset, resolution, &mut frames, on_chunk)
+}
+
+/// The map at `resolution` of every keyframe of `dataset`, `frames(chunk)` giving their COT and
+/// depth (a network's predictions, label images), from the keyframes' camera poses.
+pub fn map_dataset(
+    dataset: &Dataset,
+    resolution: f64,
+    frames: &mut FrameSource,
+    on_chunk: &dyn Fn(usize),
+) -> Result<CotMap> {
     let poses: Vec<Pose> = dataset.keyframes.iter().map(|k| k.world_t_camera).collect();
     let ceiling = crate::local_bev::ceiling_m(&dataset.spec);
     build_map(
@@ -104,7 +108,7 @@ pub fn map_from_pngs(
         &poses,
         resolution,
         ceiling,
-        &mut frames,
+        frames,
         on_chunk,
     )
 }

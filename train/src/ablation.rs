@@ -108,7 +108,7 @@ struct Labelled {
 }
 
 fn labelled_pct(dataset: &cotnav_data::Dataset, set: LabelSet) -> Result<f64> {
-    let path = label_set_dir(dataset, set)?.join("stats.json");
+    let path = label_set_dir(dataset, set)?.join(cotnav_data::dataset::files::LABEL_STATS);
     let bytes = std::fs::read(&path).on_file(&path, "cannot be read")?;
     let stats: Labelled =
         serde_json::from_slice(&bytes).on_file(&path, "expected a label set's stats.json")?;

@@ -7,17 +7,9 @@ use crate::checkpoint::TrainedNetwork;
 use crate::samples::{fit, load_rgbd};
 use burn::tensor::Tensor;
 use cotnav_data::error::{DataError, Result};
+use cotnav_data::frame::Frame;
 use cotnav_data::Dataset;
 use cotnav_model::CotNetwork;
-
-/// The prediction for one keyframe, row-major at the dataset's image size.
-#[derive(Debug, Clone, PartialEq)]
-pub struct KeyframePrediction {
-    /// Predicted COT per pixel.
-    pub cot: Vec<f32>,
-    /// The keyframe's depth in metres (0 = no return), for projecting the COT.
-    pub depth: Vec<f32>,
-}
 
 /// Predicts keyframes `picks` (indices into `dataset.keyframes`) with `trained` on `device`.
 pub fn predict_keyframes(
@@ -25,7 +17,7 @@ pub fn predict_keyframes(
     dataset: &Dataset,
     picks: &[usize],
     device: &burn::tensor::Device,
-) -> Result<Vec<KeyframePrediction>> {
+) -> Result<Vec<Frame>> {
     let (w, h) = dataset.image_size();
     let (w, h) = (w as usize, h as usize);
     let (ph, pw) = (h.div_ceil(32) * 32, w.div_ceil(32) * 32);
@@ -51,7 +43,7 @@ pub fn predict_keyframes(
         })?;
         for (b, sample) in samples.into_iter().enumerate() {
             let image = &values[b * ph * pw..(b + 1) * ph * pw];
-            out.push(KeyframePrediction {
+            out.push(Frame {
                 cot: (0..h)
                     .flat_map(|y| image[y * pw..y * pw + w].iter().copied())
                     .collect(),

@@ -14,6 +14,7 @@ use crate::summary::{DatasetFigures, TrainSummary};
 use crate::terrain_error::TerrainRow;
 use crate::trainer::{train, RunStart};
 use cotnav_data::atomic::Existing;
+use cotnav_data::dataset::files;
 use cotnav_data::worlds::WorldLook;
 use cotnav_data::worlds::{WorldRequest, WorldSource};
 use cotnav_data::Dataset;
@@ -161,7 +162,7 @@ fn world_dataset(
     worlds: &dyn WorldSource,
 ) -> Result<Dataset> {
     let root = plan.out.join("worlds").join(world.name());
-    if !root.join(cotnav_data::dataset::files::SPEC).is_file() {
+    if !root.join(files::SPEC).is_file() {
         let request = WorldRequest {
             preset: plan.recipe.data.synthetic_preset.clone(),
             seed: world.seed,
@@ -188,7 +189,7 @@ fn world_labels(
     let wants = |set: LabelSet| plan.label_sets.contains(&set);
     let c_sam = plan.c_sam || wants(LabelSet::CSam);
     let params = LabelParams::default();
-    let labels_dir = dataset.root.join(cotnav_data::dataset::files::LABELS);
+    let labels_dir = dataset.root.join(files::LABELS);
     let mut written = Vec::new();
     let mut labelled_pct = Vec::new();
     let mut alone = Vec::new();
@@ -199,7 +200,7 @@ fn world_labels(
         if !needed {
             continue;
         }
-        let stats_path = labels_dir.join(set.name()).join("stats.json");
+        let stats_path = labels_dir.join(set.name()).join(files::LABEL_STATS);
         let stats = match LabelStats::read(&stats_path) {
             Ok(stats) if stats.params == params => stats,
             _ => {
@@ -218,7 +219,9 @@ fn world_labels(
     }
     let (mut turned_share, mut turned_masks) = (None, None);
     if c_sam {
-        let stats_path = labels_dir.join(LabelSet::CSam.name()).join("stats.json");
+        let stats_path = labels_dir
+            .join(LabelSet::CSam.name())
+            .join(files::LABEL_STATS);
         let read = || -> Option<ConfidenceSummary> {
             serde_json::from_slice(&std::fs::read(&stats_path).ok()?).ok()
         };

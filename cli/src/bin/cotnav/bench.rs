@@ -1,10 +1,10 @@
 //! `cotnav bench`: prints the figure that matters for a capability.
 
 use anyhow::{bail, Context, Result};
+use cotnav_data::frame::Frame;
 use cotnav_data::Dataset;
 use cotnav_labels::{LabelSet, MaskSource};
 use cotnav_map::bench::{time_planning, MapScene};
-use cotnav_map::build::Frame;
 use cotnav_model::{ModelKind, ModelSize};
 use cotnav_synth::{Preset, SynthConfig, SynthPlan};
 use std::path::PathBuf;

@@ -7,8 +7,7 @@ use cotnav_data::Dataset;
 use cotnav_labels::path_cot::driven_cot;
 use cotnav_labels::stats::LabelStats;
 use cotnav_labels::LabelSet;
-use cotnav_map::build::{build_map, map_from_pngs, Frame};
-use cotnav_map::local_bev::ceiling_m;
+use cotnav_map::build::{map_dataset, map_from_pngs};
 use cotnav_map::map_files::write;
 use cotnav_map::true_raster::{accuracy, read};
 use cotnav_train::checkpoint::trained_network;
@@ -60,24 +59,8 @@ pub fn run(args: Args) -> Result<()> {
     let (mut map, source, non_traversable) = if let Some(run) = &args.run {
         let trained = trained_network(run, &[])?;
         let device = trained.config.device()?;
-        let mut predict = |chunk: &[usize]| -> cotnav_data::error::Result<Vec<Frame>> {
-            Ok(predict_keyframes(&trained, &dataset, chunk, &device)?
-                .into_iter()
-                .map(|p| Frame {
-                    cot: p.cot,
-                    depth: p.depth,
-                })
-                .collect())
-        };
-        let poses: Vec<_> = dataset.keyframes.iter().map(|k| k.world_t_camera).collect();
-        let map = build_map(
-            &dataset.spec.camera,
-            &poses,
-            args.resolution,
-            ceiling_m(&dataset.spec),
-            &mut predict,
-            &progress,
-        )?;
+        let mut predict = |chunk: &[usize]| predict_keyframes(&trained, &dataset, chunk, &device);
+        let map = map_dataset(&dataset, args.resolution, &mut predict, &progress)?;
         (map, format!("run {}", run.display()), 2.0)
     } else {
         let dir = match (args.labels, args.gt) {
@@ -138,7 +121,8 @@ pub fn run(args: Args) -> Result<()> {
 
 /// The non-traversable COT of a label set (its stats.json params), else 2.0 (`gt/`).
 fn non_traversable_cot(dir: &Path) -> f64 {
-    LabelStats::read(&dir.join("stats.json")).map_or(2.0, |s| s.params.non_traversable_cot)
+    LabelStats::read(&dir.join(cotnav_data::dataset::files::LABEL_STATS))
+        .map_or(2.0, |s| s.params.non_traversable_cot)
 }
 
 /// Parses "x,y" in metres.

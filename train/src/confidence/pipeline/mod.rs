@@ -143,7 +143,7 @@ impl Inputs {
     pub(super) fn open(root: &Path, config: &ConfidenceConfig) -> Result<Self> {
         let dataset = Dataset::open(root)?;
         let sl_sam = label_set_dir(&dataset, LabelSet::SlSam)?;
-        let stats = LabelStats::read(&sl_sam.join("stats.json"))?;
+        let stats = LabelStats::read(&sl_sam.join(files::LABEL_STATS))?;
         let params = stats.params;
         let sam = config.masks.or(stats.masks).unwrap_or(MaskSource::Builtin) == MaskSource::Sam;
         let (w, h) = dataset.image_size();

@@ -234,20 +234,20 @@ pub(super) fn score_and_write(
         per_keyframe,
     };
     cotnav_data::atomic::write_file_atomic(
-        &staged.path().join("stats.json"),
+        &staged.path().join(files::LABEL_STATS),
         serde_json::to_string_pretty(&summary)
             .expect("the confidence summary serialises")
             .as_bytes(),
     )?;
     let rows = rows.into_inner().expect("masks.csv is written into memory");
-    cotnav_data::atomic::write_file_atomic(&staged.path().join("masks.csv"), &rows)?;
+    cotnav_data::atomic::write_file_atomic(&staged.path().join(files::C_SAM_MASKS), &rows)?;
     let picture = crate::confidence::histogram::draw(
         &labelled_errors,
         &unlabelled_errors,
         &model_fit,
         config.confidence_threshold,
     );
-    cotnav_data::images::write_rgb(&staged.path().join("confidence.png"), &picture)?;
+    cotnav_data::images::write_rgb(&staged.path().join(files::C_SAM_PICTURE), &picture)?;
     let weights = staged.path().join(AUTOENCODER_FILE);
     let mut store = BurnpackStore::from_file(&weights)
         .overwrite(true)
