@@ -4,12 +4,11 @@ mod common;
 
 use common::*;
 
-#[test]
-fn map_and_plan_a_synthetic_world_and_refuse_bad_ends() {
-    let dir = tempfile::tempdir().unwrap();
-    let world = dir.path().join("world");
-    assert!(synth(&world, "2", &[]).status.success());
-    let maps = dir.path().join("map");
+/// A tiny world of `seed` under `dir` and its map from `gt/`: (world, map folder).
+fn gt_map(dir: &std::path::Path, seed: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let world = dir.join("world");
+    assert!(synth(&world, seed, &[]).status.success());
+    let maps = dir.join("map");
     let made = cotnav(&[
         "map",
         world.to_str().unwrap(),
@@ -18,6 +17,13 @@ fn map_and_plan_a_synthetic_world_and_refuse_bad_ends() {
         maps.to_str().unwrap(),
     ]);
     assert!(made.status.success(), "{}", text(&made));
+    (world, maps)
+}
+
+#[test]
+fn map_and_plan_a_synthetic_world_and_refuse_bad_ends() {
+    let dir = tempfile::tempdir().unwrap();
+    let (world, maps) = gt_map(dir.path(), "2");
     let info: serde_json::Value =
         serde_json::from_slice(&std::fs::read(maps.join("map.json")).unwrap()).unwrap();
     let mae = info["truth"]["mae"].as_f64().unwrap();
@@ -111,17 +117,7 @@ fn map_and_plan_a_synthetic_world_and_refuse_bad_ends() {
 #[test]
 fn plan_from_where_the_robot_stood_and_refuse_bad_costs_by_flag() {
     let dir = tempfile::tempdir().unwrap();
-    let world = dir.path().join("world");
-    assert!(synth(&world, "5", &[]).status.success());
-    let maps = dir.path().join("map");
-    let made = cotnav(&[
-        "map",
-        world.to_str().unwrap(),
-        "--gt",
-        "--out",
-        maps.to_str().unwrap(),
-    ]);
-    assert!(made.status.success(), "{}", text(&made));
+    let (world, maps) = gt_map(dir.path(), "5");
     // The first and last base positions of the drive: the robot stood there, so both are known
     // cells although no camera saw the ground under the robot at the start.
     let mut rows = csv::Reader::from_path(world.join("trajectory.csv")).unwrap();

@@ -13,6 +13,18 @@ fn refused(output: &std::process::Output, what: &str) {
     says(output, what);
 }
 
+/// `output` was refused for an existing output and `root` holds what it held before.
+fn refused_keeps(output: &std::process::Output, root: &Path, before: &FileMap) {
+    refused(output, "pass --force");
+    assert!(
+        &files(root) == before,
+        "the refused run changed {}",
+        root.display()
+    );
+}
+
+type FileMap = std::collections::BTreeMap<std::path::PathBuf, Vec<u8>>;
+
 fn ok(output: &std::process::Output) {
     assert!(output.status.success(), "{}", text(output));
 }
@@ -27,8 +39,7 @@ fn synth_label_and_map_refuse_to_overwrite_and_force_replaces_only_their_own_out
     let world = dir.path().join("world");
     ok(&synth(&world, "3", &[]));
     let before = files(&world);
-    refused(&synth(&world, "4", &[]), "pass --force");
-    assert_eq!(files(&world), before, "the refused run changed the world");
+    refused_keeps(&synth(&world, "4", &[]), &world, &before);
 
     // --force does not touch what cotnav did not write: a plain file, a folder of notes.
     let afile = dir.path().join("afile.txt");
@@ -55,12 +66,7 @@ fn synth_label_and_map_refuse_to_overwrite_and_force_replaces_only_their_own_out
     let labels = world.join("labels/sl");
     let first = files(&labels);
     assert!(first.keys().any(|p| p.starts_with("preview")));
-    refused(&label(&[]), "pass --force");
-    assert_eq!(
-        files(&labels),
-        first,
-        "the refused rerun changed the labels"
-    );
+    refused_keeps(&label(&[]), &labels, &first);
     ok(&label(&["--force"]));
     let second = files(&labels);
     assert!(
@@ -83,8 +89,7 @@ fn synth_label_and_map_refuse_to_overwrite_and_force_replaces_only_their_own_out
     ok(&map(&[]));
     std::fs::write(maps.join("plan.json"), "{}").unwrap();
     let before = files(&maps);
-    refused(&map(&[]), "pass --force");
-    assert_eq!(files(&maps), before);
+    refused_keeps(&map(&[]), &maps, &before);
     ok(&map(&["--force"]));
     assert!(maps.join("map.json").is_file());
     assert!(!maps.join("plan.json").exists(), "the old plan survived");
@@ -151,12 +156,8 @@ fn export_and_train_refuse_to_overwrite_and_force_replaces_only_their_own_output
     ok(&train(&[]));
     let run = dir.path().join("runs/tiny");
     let before = files(&run);
-    refused(&train(&[]), "--resume to continue it, or --force");
-    assert_eq!(
-        files(&run),
-        before,
-        "the refused run changed the run folder"
-    );
+    refused_keeps(&train(&[]), &run, &before);
+    says(&train(&[]), "--resume to continue it, or --force");
     ok(&train(&["--force"]));
     let events: Vec<_> = files(&run.join("logs"))
         .into_keys()

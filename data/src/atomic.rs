@@ -51,11 +51,10 @@ impl Existing {
     }
 }
 
-/// Checks that the output folder `target` may be written under `existing`: it does not exist,
-/// or it is a folder holding [`MARKER`] and `existing` is [`Existing::Replace`].
-pub fn check_output_folder(target: &Path, existing: Existing) -> Result<()> {
+/// What is at `target`, if anything; an error if something is and `existing` refuses it.
+fn existing_output(target: &Path, existing: Existing) -> Result<Option<fs::Metadata>> {
     let Ok(meta) = fs::symlink_metadata(target) else {
-        return Ok(());
+        return Ok(None);
     };
     if existing == Existing::Refuse {
         return Err(DataError::format(
@@ -64,6 +63,15 @@ pub fn check_output_folder(target: &Path, existing: Existing) -> Result<()> {
             "already exists; choose another path, or pass --force to replace it",
         ));
     }
+    Ok(Some(meta))
+}
+
+/// Checks that the output folder `target` may be written under `existing`: it does not exist,
+/// or it is a folder holding [`MARKER`] and `existing` is [`Existing::Replace`].
+pub fn check_output_folder(target: &Path, existing: Existing) -> Result<()> {
+    let Some(meta) = existing_output(target, existing)? else {
+        return Ok(());
+    };
     if !meta.is_dir() {
         return Err(DataError::format(
             target,
@@ -91,16 +99,9 @@ pub fn check_output_file(
     what: &str,
     ours: impl Fn(&[u8]) -> bool,
 ) -> Result<()> {
-    let Ok(meta) = fs::symlink_metadata(target) else {
+    let Some(meta) = existing_output(target, existing)? else {
         return Ok(());
     };
-    if existing == Existing::Refuse {
-        return Err(DataError::format(
-            target,
-            "output",
-            "already exists; choose another path, or pass --force to replace it",
-        ));
-    }
     let bytes = if meta.is_file() {
         fs::read(target).map_err(|e| DataError::io(target, e))?
     } else {

@@ -44,38 +44,30 @@ fn accuracy(dataset: &Dataset, set: LabelSet) -> (Vec<f64>, f64) {
     (errors, walls_right as f64 / walls.max(1) as f64)
 }
 
+/// Writes `set` with masks from `source` (replacing an earlier run's), with `preview`.
+fn write(
+    labeller: &Labeller,
+    set: LabelSet,
+    source: MaskSource,
+    preview: bool,
+) -> crate::Result<crate::stats::LabelStats> {
+    labeller.write_set(
+        set,
+        source,
+        preview,
+        cotnav_data::atomic::Existing::Replace,
+        &|| {},
+    )
+}
+
 #[test]
 fn sl_labels_agree_with_ground_truth_and_coverage_grows_with_each_set() {
     let dir = tempfile::tempdir().unwrap();
     let dataset = tiny(21, dir.path());
     let labeller = Labeller::new(&dataset, LabelParams::default()).unwrap();
-    let sl = labeller
-        .write_set(
-            LabelSet::Sl,
-            MaskSource::Builtin,
-            true,
-            cotnav_data::atomic::Existing::Replace,
-            &|| {},
-        )
-        .unwrap();
-    let sl_sam = labeller
-        .write_set(
-            LabelSet::SlSam,
-            MaskSource::Builtin,
-            false,
-            cotnav_data::atomic::Existing::Replace,
-            &|| {},
-        )
-        .unwrap();
-    let un_sam = labeller
-        .write_set(
-            LabelSet::UnSam,
-            MaskSource::Builtin,
-            false,
-            cotnav_data::atomic::Existing::Replace,
-            &|| {},
-        )
-        .unwrap();
+    let sl = write(&labeller, LabelSet::Sl, MaskSource::Builtin, true).unwrap();
+    let sl_sam = write(&labeller, LabelSet::SlSam, MaskSource::Builtin, false).unwrap();
+    let un_sam = write(&labeller, LabelSet::UnSam, MaskSource::Builtin, false).unwrap();
     let (errors, walls_right) = accuracy(&dataset, LabelSet::Sl);
     assert!(errors.len() > 2000, "{} path pixels", errors.len());
     let median = errors[errors.len() / 2];
@@ -169,23 +161,8 @@ fn sam_masks_extend_labels_and_a_corrupt_one_fails_leaving_other_labels_intact()
     let dataset = tiny(22, dir.path());
     oracle_masks(&dataset);
     let labeller = Labeller::new(&dataset, LabelParams::default()).unwrap();
-    let stats = labeller
-        .write_set(
-            LabelSet::SlSam,
-            MaskSource::Sam,
-            false,
-            cotnav_data::atomic::Existing::Replace,
-            &|| {},
-        )
-        .unwrap();
-    let sl_pct = labeller
-        .write_set(
-            LabelSet::Sl,
-            MaskSource::Sam,
-            false,
-            cotnav_data::atomic::Existing::Replace,
-            &|| {},
-        )
+    let stats = write(&labeller, LabelSet::SlSam, MaskSource::Sam, false).unwrap();
+    let sl_pct = write(&labeller, LabelSet::Sl, MaskSource::Sam, false)
         .unwrap()
         .labelled_pct;
     assert!(
@@ -206,14 +183,7 @@ fn sam_masks_extend_labels_and_a_corrupt_one_fails_leaving_other_labels_intact()
         b"\x89PNG\r\n\x1a\nbroken",
     )
     .unwrap();
-    let err = labeller
-        .write_set(
-            LabelSet::SlSam,
-            MaskSource::Sam,
-            false,
-            cotnav_data::atomic::Existing::Replace,
-            &|| {},
-        )
+    let err = write(&labeller, LabelSet::SlSam, MaskSource::Sam, false)
         .unwrap_err()
         .to_string();
     assert!(err.contains("masks/000007/0.png: image data"), "{err}");
@@ -226,14 +196,7 @@ fn sam_masks_extend_labels_and_a_corrupt_one_fails_leaving_other_labels_intact()
         );
     }
     std::fs::remove_dir_all(dataset.root.join("masks/000007")).unwrap();
-    let err = labeller
-        .write_set(
-            LabelSet::SlSam,
-            MaskSource::Sam,
-            false,
-            cotnav_data::atomic::Existing::Replace,
-            &|| {},
-        )
+    let err = write(&labeller, LabelSet::SlSam, MaskSource::Sam, false)
         .unwrap_err()
         .to_string();
     assert!(
