@@ -154,13 +154,21 @@ pub fn load_weights<M: ModuleSnapshot>(mut model: M, path: &Path) -> Result<M> {
             path.display()
         )));
     }
-    let mut store = BurnpackStore::from_file(path).auto_extension(false);
+    // burn's own check lists every missing tensor (tens of KB for a wrong network); this one
+    // counts them and names the first.
+    let mut store = BurnpackStore::from_file(path)
+        .auto_extension(false)
+        .allow_partial(true)
+        .validate(false);
     let applied = model
         .load_from(&mut store)
         .on_file(path, "cannot be read as a burnpack")?;
     if !applied.missing.is_empty() || !applied.errors.is_empty() || applied.applied.is_empty() {
+        let first = applied.missing.first().map_or(String::new(), |(name, _)| {
+            format!(", the first missing `{name}`")
+        });
         return Err(TrainError::Checkpoint(format!(
-            "{}: the checkpoint does not fit the network ({} tensors missing, {} errors)",
+            "{}: the checkpoint does not fit the network ({} tensors missing{first}, {} errors); it was written for another network or size: give the --model and --size it was trained with (its run's config.toml names them)",
             path.display(),
             applied.missing.len(),
             applied.errors.len()
@@ -204,4 +212,36 @@ pub fn trained_network(run_dir: &Path, overrides: &[String]) -> Result<TrainedNe
         "{}: no checkpoint (best or latest)",
         run_dir.display()
     )))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::Device;
+    use cotnav_model::{ModelKind, ModelSize};
+
+    /// A U-Net checkpoint loaded into the AsymFormer is refused in one short line naming the
+    /// count, the first missing tensor and what to do, not burn's list of every tensor.
+    #[test]
+    fn a_checkpoint_of_another_network_is_refused_in_one_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("unet.bpk");
+        let device = Device::default();
+        let unet = Network::new(ModelKind::UNetResNet, ModelSize::Small, &device).unwrap();
+        let mut store = BurnpackStore::from_file(&path).auto_extension(false);
+        unet.save_into(&mut store).unwrap();
+        let fits = Network::new(ModelKind::UNetResNet, ModelSize::Small, &device).unwrap();
+        assert!(load_weights(fits, &path).is_ok());
+        let other = Network::new(ModelKind::AsymFormer, ModelSize::Tiny, &device).unwrap();
+        let err = load_weights(other, &path).err().unwrap().to_string();
+        assert!(err.len() < 600, "{} bytes: {err}", err.len());
+        assert!(
+            err.contains("tensors missing, the first missing `"),
+            "{err}"
+        );
+        assert!(
+            err.contains("give the --model and --size it was trained with"),
+            "{err}"
+        );
+    }
 }
