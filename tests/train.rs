@@ -167,6 +167,31 @@ fn latest_weights(run: &Path) -> Vec<(String, Vec<u8>)> {
 }
 
 #[test]
+fn ctrl_c_says_how_to_resume_and_exits_130() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = resumable_config(dir.path(), "stopped");
+    let child = Command::new(env!("CARGO_BIN_EXE_train"))
+        .args(["--config", config.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let state = dir.path().join("runs/stopped/latest.state.json");
+    while !state.is_file() {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let sent = Command::new("kill")
+        .args(["-s", "INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let output = child.wait_with_output().unwrap();
+    assert_eq!(output.status.code(), Some(130), "{}", text(&output));
+    says(&output, "interrupted; `train --config ");
+    says(&output, "--resume` continues");
+}
+
+#[test]
 fn a_killed_run_resumes_to_the_weights_of_an_uninterrupted_one() {
     let dir = tempfile::tempdir().unwrap();
     let full = resumable_config(dir.path(), "full");
@@ -195,6 +220,34 @@ fn a_killed_run_resumes_to_the_weights_of_an_uninterrupted_one() {
     let resumed = train_bin(&["--config", killed.to_str().unwrap(), "--resume"]);
     assert!(resumed.status.success(), "{}", text(&resumed));
     assert!(text(&resumed).contains("16 steps"), "{}", text(&resumed));
+    says(
+        &resumed,
+        &format!("from its latest checkpoint, step {step} of 16"),
+    );
+    // The resumed run's curve is the whole run's, the same as the uninterrupted one's.
+    let losses = |run: &str| -> Vec<f64> {
+        let m: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(dir.path().join(format!("runs/{run}/metrics.json"))).unwrap(),
+        )
+        .unwrap();
+        m["losses"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    assert_eq!(losses("killed"), losses("full"));
+    let k = killed.to_str().unwrap();
+    let again = train_bin(&["--config", k, "--resume"]);
+    assert!(again.status.success(), "{}", text(&again));
+    says(&again, "no step trained (the run had finished)");
+    let changed = train_bin(&["--config", k, "--resume", "--set", "height=64"]);
+    assert!(!changed.status.success());
+    says(
+        &changed,
+        "--resume with another height than the run was trained with",
+    );
     let (a, b) = (
         latest_weights(&dir.path().join("runs/killed")),
         latest_weights(&dir.path().join("runs/full")),

@@ -12,12 +12,16 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Progress of a run, saved with each checkpoint.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct TrainState {
     /// Steps done.
     pub step: usize,
     /// Best validation MSE so far.
     pub best_validation_mse: Option<f64>,
+    /// The training loss of every step done, so a resumed run reports its whole curve
+    /// (checkpoints written before this field read as empty).
+    #[serde(default)]
+    pub losses: Vec<f32>,
 }
 
 /// A run folder `output_dir/name` with its checkpoint files.
@@ -132,6 +136,15 @@ impl RunDir {
             .load(&optim_path)
             .map_err(|e| TrainError::Checkpoint(format!("{}: {e:?}", optim_path.display())))?;
         Ok(Some((model, optimizer, state)))
+    }
+}
+
+/// The step of the `latest` checkpoint of the run folder `root`, if it has one.
+pub fn latest_step(root: &Path) -> Result<Option<usize>> {
+    let path = root.join("latest.state.json");
+    match path.is_file() {
+        true => Ok(Some(read_state(&path)?.step)),
+        false => Ok(None),
     }
 }
 

@@ -274,6 +274,11 @@ impl TrainConfig {
             )));
         }
         self.model.check()?;
+        if self.optim.steps == Some(0) || (self.optim.steps.is_none() && self.optim.epochs == 0) {
+            return Err(TrainError::Config(
+                "optim.steps / optim.epochs: expected at least 1 step".into(),
+            ));
+        }
         if self.optim.batch_size == 0 || self.optim.lr.is_nan() || self.optim.lr <= 0.0 {
             return Err(TrainError::Config(
                 "optim: expected batch_size >= 1 and lr > 0".into(),

@@ -81,6 +81,52 @@ pub enum RunStart {
     Replace,
 }
 
+/// Keys a resumed run may change: how long it trains.
+const RESUMABLE_CHANGES: [&str; 2] = ["optim.steps", "optim.epochs"];
+
+/// Refuses to resume the run whose config is saved at `saved` under `config` when they differ
+/// in anything but [`RESUMABLE_CHANGES`], naming the keys.
+fn refuse_changed_config(saved: &std::path::Path, config: &TrainConfig) -> Result<()> {
+    let Ok(text) = std::fs::read_to_string(saved) else {
+        return Ok(());
+    };
+    let parse = |t: &str| t.parse::<toml::Table>().ok();
+    let (Some(old), Some(new)) = (parse(&text), parse(&config.to_toml()?)) else {
+        return Ok(());
+    };
+    let mut changed = Vec::new();
+    differing_keys("", &old, &new, &mut changed);
+    changed.retain(|k| !RESUMABLE_CHANGES.contains(&k.as_str()));
+    if changed.is_empty() {
+        return Ok(());
+    }
+    Err(TrainError::Config(format!(
+        "{}: --resume with another {} than the run was trained with; only {} may change (or train anew with --force)",
+        saved.display(),
+        changed.join(", "),
+        RESUMABLE_CHANGES.join(" and ")
+    )))
+}
+
+/// The dotted keys whose values differ between two TOML tables.
+fn differing_keys(prefix: &str, a: &toml::Table, b: &toml::Table, out: &mut Vec<String>) {
+    let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+    for key in keys {
+        let path = if prefix.is_empty() {
+            key.clone()
+        } else {
+            format!("{prefix}.{key}")
+        };
+        match (a.get(key), b.get(key)) {
+            (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) => {
+                differing_keys(&path, x, y, out)
+            }
+            (x, y) if x != y => out.push(path),
+            _ => {}
+        }
+    }
+}
+
 /// Trains a run (a config without a dataset trains on the synthetic world `worlds` writes),
 /// started as `start` says. `on_step(step, total, loss)` reports progress.
 pub fn train(
@@ -129,6 +175,9 @@ pub fn train(
             .as_ref()
             .map_or(target.clone(), |s| s.path().to_path_buf()),
     };
+    if start == RunStart::Resume {
+        refuse_changed_config(&run.file("config.toml"), config)?;
+    }
     cotnav_data::atomic::write_file_atomic(&run.file("config.toml"), config.to_toml()?.as_bytes())?;
     let device = config.device()?.autodiff();
     let mut model = initial_network(config, &device);
@@ -165,7 +214,6 @@ pub fn train(
         .unwrap_or(config.optim.epochs * per_epoch);
     let max_depth = depth_scale(&sources);
     let validation = picks(&sources, |s| &s.validation);
-    let mut losses = Vec::new();
     let mut log = EventLog::new(&run.file("logs"));
     let mut objective = CotObjective {
         loader: BatchLoader::new(plan, state.step, total),
@@ -182,7 +230,7 @@ pub fn train(
         &mut optimizer,
         steps,
         &mut |done, model, optimizer, loss| {
-            losses.push(loss);
+            state.losses.push(loss);
             state.step = done;
             log.scalar("train/loss", loss, done);
             log.scalar("train/lr", config.optim.lr_at(done - 1, total) as f32, done);
@@ -247,7 +295,7 @@ pub fn train(
         steps: state.step,
         train_seconds,
         evaluated_step,
-        losses,
+        losses: state.losses.clone(),
         figures: pooled.figures(),
         inference_ms_per_frame: probe
             .map(|pick| inference_ms(&model, &sources, pick, config))
@@ -315,9 +363,8 @@ mod tests {
         assert_eq!(first.losses[..], full.losses[..3]);
         let resumed = run(dir.path(), "split", 6, RunStart::Resume).unwrap();
         assert_eq!(
-            resumed.losses[..],
-            full.losses[3..],
-            "the resumed steps see the same batches"
+            resumed.losses, full.losses,
+            "the resumed steps see the same batches, and the curve keeps the steps before"
         );
         let tensors = |run: &str| {
             let root = dir.path().join("runs").join(run);

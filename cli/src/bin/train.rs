@@ -6,6 +6,7 @@ use clap::Parser;
 use cotnav_cli::keys::keys_help;
 use cotnav_cli::progress::Progress;
 use cotnav_synth::SynthWorlds;
+use cotnav_train::checkpoint::latest_step;
 use cotnav_train::config::TrainConfig;
 use cotnav_train::trainer::{train, RunStart};
 use std::path::PathBuf;
@@ -44,6 +45,24 @@ fn run(args: Args) -> Result<()> {
         print!("{}", config.to_toml()?);
         return Ok(());
     }
+    let run = config.output_dir.join(&config.name);
+    let total = config.optim.steps;
+    let resumed_from = if args.resume {
+        latest_step(&run)?
+    } else {
+        None
+    };
+    if args.resume {
+        match resumed_from {
+            Some(step) => eprintln!(
+                "resuming {} from its latest checkpoint, step {step}{}",
+                run.display(),
+                total.map_or(String::new(), |t| format!(" of {t}"))
+            ),
+            None => eprintln!("{}: no checkpoint to resume from", run.display()),
+        }
+    }
+    interrupt_hint(&run, args.config.as_deref())?;
     let progress = Progress::new("training", "steps");
     let start = match (args.resume, args.force) {
         (true, _) => RunStart::Resume,
@@ -54,13 +73,16 @@ fn run(args: Args) -> Result<()> {
         progress.at(step, total, &format!("loss {loss:.4}"))
     })?;
     progress.finish();
-    let run = config.output_dir.join(&config.name);
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+    let last = match summary.losses.last() {
+        _ if resumed_from == Some(summary.steps) => "no step trained (the run had finished)".into(),
+        Some(loss) => format!("last loss {loss:.4}"),
+        None => "no step trained".into(),
+    };
     println!(
-        "wrote {}: {} steps, last loss {:.4}; best checkpoint (step {}): test MSE vs labels {}, vs gt {} (mean-COT baseline vs gt {})",
+        "wrote {}: {} steps, {last}; best checkpoint (step {}): test MSE vs labels {}, vs gt {} (mean-COT baseline vs gt {})",
         run.display(),
         summary.steps,
-        summary.losses.last().copied().unwrap_or(f32::NAN),
         summary.evaluated_step,
         show(summary.figures.test_mse_labels),
         show(summary.figures.test_mse_gt),
@@ -74,4 +96,28 @@ fn main() {
         eprintln!("error: {error:#}");
         std::process::exit(1);
     }
+}
+
+/// On Ctrl-C (or SIGTERM), says how to continue before exiting with 130: checkpoints are written
+/// atomically, so the run resumes from its latest one.
+fn interrupt_hint(run: &std::path::Path, config: Option<&std::path::Path>) -> Result<()> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM])?;
+    let run = run.to_path_buf();
+    let config = config.map_or("CONFIG".into(), |c| c.display().to_string());
+    std::thread::spawn(move || {
+        if signals.forever().next().is_some() {
+            let at = latest_step(&run).ok().flatten();
+            eprintln!(
+                "\ninterrupted; {} continues {} from its latest checkpoint{}",
+                format_args!("`train --config {config} --resume`"),
+                run.display(),
+                at.map_or(" (none written yet: train anew)".into(), |s| format!(
+                    " (step {s})"
+                ))
+            );
+            std::process::exit(130);
+        }
+    });
+    Ok(())
 }
