@@ -51,6 +51,7 @@ fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {
         "score=latent",
         "--set",
         "error_model=normal",
+        "--preview",
     ]);
     assert!(ok.status.success(), "{}", text(&ok));
     let stats: serde_json::Value =
@@ -86,8 +87,28 @@ fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {
             assert!(*a == b || (*a == 0 && b == 2000), "{name:?}: {a} -> {b}");
         }
     }
+    // The plot (640 x 360) framed by its title, axes and legend.
     let picture = image::open(c_sam.join("confidence.png")).unwrap();
-    assert_eq!((picture.width(), picture.height()), (640, 360));
+    assert!(
+        picture.width() > 640 + 200 && picture.height() == 360 + 45,
+        "{:?}",
+        (picture.width(), picture.height())
+    );
+    // The previews: each keyframe's image (80 x 60) above its legend strip.
+    let preview = image::open(c_sam.join("preview/000001.png")).unwrap();
+    assert!(
+        preview.width() >= 200 && preview.height() > 60 + 40,
+        "{:?}",
+        (preview.width(), preview.height())
+    );
+    // Settings that turn mostly terrain are warned about (judged on gt), others are not.
+    let on_obstacles = stats["turned_on_gt_obstacles_pct"].as_f64();
+    assert_eq!(
+        text(&ok).contains("warning: only"),
+        on_obstacles.is_some_and(|p| p < 50.0),
+        "{on_obstacles:?}: {}",
+        text(&ok)
+    );
     // masks.csv: one row per scored mask, the confidence of eq. c(e) and the turned ones.
     let mut rows = csv::Reader::from_path(c_sam.join("masks.csv")).unwrap();
     let header = rows.headers().unwrap().clone();

@@ -330,6 +330,24 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
         assert!((s.world_t_base.translation() - o.world_t_base.translation()).norm() < 1e-9);
     }
     assert_eq!(back.power, original.power);
+    // Without --intrinsics, TUM's 640x480 default is refused for these 80x60 images.
+    let guessed = dir.path().join("guessed");
+    let refused = cotnav(&[
+        "ingest",
+        "tum",
+        tum.to_str().unwrap(),
+        "--out",
+        guessed.to_str().unwrap(),
+        "--power",
+        power.to_str().unwrap(),
+        "--robot",
+        robot.to_str().unwrap(),
+        &offset,
+    ]);
+    assert!(!refused.status.success());
+    says(&refused, "found 80x60; the TUM default intrinsics");
+    says(&refused, "give --intrinsics fx,fy,cx,cy");
+    assert!(!guessed.exists());
     // A NaN in the battery log is refused with its line; nothing is written.
     let log = std::fs::read_to_string(tum.join("power.csv")).unwrap();
     let mut lines: Vec<String> = log.lines().map(String::from).collect();

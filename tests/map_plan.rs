@@ -47,8 +47,13 @@ fn map_and_plan_a_synthetic_world_and_refuse_bad_ends() {
         String::from_utf8_lossy(&check.stdout).trim(),
         format!("2 {rows} {cols} {observed} 1")
     );
+    // One block of pixels per cell, and the colour bar with its legend beside the map.
     let picture = image::open(maps.join("cot.png")).unwrap();
-    assert_eq!(picture.height() as u64, rows);
+    assert!(
+        picture.height() as u64 >= rows && picture.width() as u64 > cols + 60,
+        "{:?} for {cols} x {rows} cells",
+        (picture.width(), picture.height())
+    );
     // Start and goal at the camera positions of the keyframes a quarter and three quarters in.
     let dataset = cotnav_data::Dataset::open(&world).unwrap();
     let at = |f: f64| {
@@ -87,7 +92,14 @@ fn map_and_plan_a_synthetic_world_and_refuse_bad_ends() {
             .unwrap()
             > 0.0
     );
-    assert!(image::open(maps.join("plan.png")).is_ok());
+    // plan.png marks the start (green) and the goal (white) with ringed discs.
+    let plan_png = image::open(maps.join("plan.png")).unwrap().into_rgb8();
+    for colour in [[40, 200, 60], [250, 250, 250], [230, 30, 30]] {
+        assert!(
+            plan_png.pixels().filter(|p| p.0 == colour).count() > 20,
+            "{colour:?} missing from plan.png"
+        );
+    }
     let plan_from = |start: &str| {
         cotnav(&[
             "plan",

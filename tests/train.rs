@@ -31,20 +31,15 @@ fn train_runs_a_tiny_config_and_refuses_bad_ones_before_training() {
         .path()
         .join("runs/tiny/latest-00000002.model.bpk")
         .is_file());
-    export_verifies(
-        &[
-            "--run",
-            dir.path().join("runs/tiny").to_str().unwrap(),
-            "--height",
-            "32",
-            "--width",
-            "64",
-        ],
+    // Without --height/--width a run exports at the size it was trained at.
+    let exported = export_verifies(
+        &["--run", dir.path().join("runs/tiny").to_str().unwrap()],
         &dir.path().join("asymformer.onnx"),
         &["rgb", "depth"],
         &["cot"],
         "asymformer tiny",
     );
+    assert!(exported.contains("inputs rgb [1, 3, 32, 64]"), "{exported}");
     let reader = r#"
 import sys
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
@@ -141,6 +136,43 @@ print("tensorboard ok", sorted(tags["scalars"]))
         !dir.path().join("runs/unlabelled").exists(),
         "nothing is written before the checks pass"
     );
+    // C-SAM labels come from `cotnav confidence`, and the hint says so.
+    let c_sam = train_bin(&[
+        "--config",
+        config.to_str().unwrap(),
+        "--set",
+        &format!("data.dataset=\"{}\"", world.display()),
+        "--set",
+        "data.label_set=\"c-sam\"",
+        "--set",
+        "name=c-sam",
+    ]);
+    assert!(!c_sam.status.success());
+    says(
+        &c_sam,
+        &format!("(run `cotnav confidence {}`)", world.display()),
+    );
+    // One keyframe cannot be split into train, validation and test: refused before training,
+    // not after it when the report finds no test keyframe.
+    let single = dir.path().join("single");
+    assert!(synth(&single, "3", &["--frames", "1"]).status.success());
+    let labelled = cotnav(&["label", single.to_str().unwrap(), "--set", "sl"]);
+    assert!(labelled.status.success(), "{}", text(&labelled));
+    let one = train_bin(&[
+        "--config",
+        config.to_str().unwrap(),
+        "--set",
+        &format!("data.dataset=\"{}\"", single.display()),
+        "--set",
+        "name=one",
+    ]);
+    assert!(!one.status.success());
+    says(&one, "1 keyframe(s); a trained recording needs at least 3");
+    assert!(!dir.path().join("runs/one").exists());
+    let zero = synth(&dir.path().join("zero"), "3", &["--frames", "0"]);
+    assert!(!zero.status.success());
+    says(&zero, "--frames 0; expected at least 1 keyframe");
+    assert!(!dir.path().join("zero").exists());
 }
 
 /// The config of the kill-and-resume test: the tiny U-Net on the tiny world, a checkpoint every

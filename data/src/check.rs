@@ -62,11 +62,43 @@ pub fn check_dataset(root: &Path) -> Vec<Problem> {
         .map(|e| Problem::from_error(root, e))
         .collect();
     if let Some(raw) = &raw {
+        problems.extend(camera_problems(&raw.spec.camera));
         problems.extend(table_problems(raw));
         problems.extend(image_problems(root, raw));
     }
     if let Err(e) = crate::PointCloud::read(&root.join(files::CLOUD)) {
         problems.push(Problem::from_error(root, e));
+    }
+    problems
+}
+
+/// Problems of `dataset.toml`'s `[camera]`: positive focal lengths, and a principal point inside
+/// the image (intrinsics of another image size, such as TUM's 640x480 default on smaller
+/// images, put it outside and every label after it would be wrong).
+pub fn camera_problems(camera: &crate::Camera) -> Vec<Problem> {
+    let mut problems = Vec::new();
+    for (field, value) in [("fx", camera.fx), ("fy", camera.fy)] {
+        if !(value.is_finite() && value > 0.0) {
+            problems.push(Problem::new(
+                files::SPEC,
+                format!("[camera] {field}"),
+                format!("found {value}; expected a positive focal length in pixels"),
+            ));
+        }
+    }
+    for (field, value, side, name) in [
+        ("cx", camera.cx, camera.width, "width"),
+        ("cy", camera.cy, camera.height, "height"),
+    ] {
+        if !(value.is_finite() && value >= 0.0 && value <= side as f64) {
+            problems.push(Problem::new(
+                files::SPEC,
+                format!("[camera] {field}"),
+                format!(
+                    "found {value}, outside the image's {name} of {side} px; expected the principal point inside the image (intrinsics of this image size)"
+                ),
+            ));
+        }
     }
     problems
 }

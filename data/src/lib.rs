@@ -23,6 +23,7 @@ pub mod colormap;
 pub mod csv_table;
 pub mod dataset;
 pub mod error;
+pub mod figure;
 pub mod frame;
 pub mod fusion;
 pub mod gt;

@@ -21,13 +21,19 @@ use std::path::{Path, PathBuf};
 /// Depth PNG units per metre of the TUM RGB-D benchmark.
 pub const TUM_DEPTH_FACTOR: f64 = 5000.0;
 
+/// fx, fy, cx, cy of the TUM RGB-D benchmark's ROS default calibration, for its 640x480 images.
+pub const TUM_INTRINSICS: [f64; 4] = [525.0, 525.0, 319.5, 239.5];
+/// The image size (width, height) [`TUM_INTRINSICS`] belong to.
+pub const TUM_IMAGE_SIZE: (u32, u32) = (640, 480);
+
 /// How to read a TUM folder.
 #[derive(Debug, Clone)]
 pub struct TumOptions {
     /// Battery log: a CSV with `timestamp,voltage_v,current_a[,speed_mps]` (cotnav's power.csv).
     pub power: PathBuf,
-    /// Pinhole intrinsics fx, fy, cx, cy of the (registered) images.
-    pub intrinsics: [f64; 4],
+    /// Pinhole intrinsics fx, fy, cx, cy of the (registered) images; `None` takes
+    /// [`TUM_INTRINSICS`], which only 640x480 images may.
+    pub intrinsics: Option<[f64; 4]>,
     /// Depth PNG units per metre (5000 in the benchmark).
     pub depth_factor: f64,
     /// The camera's optical frame on the base: groundtruth.txt's camera poses become base poses.
@@ -122,8 +128,25 @@ pub fn ingest_tum(
             "at least one RGB frame with a depth image within the gap and a pose",
         )
     })?;
-    let probe = read_rgb(&dir.join(&rgb[first.rgb].1), None)?;
-    let [fx, fy, cx, cy] = options.intrinsics;
+    let probe_path = dir.join(&rgb[first.rgb].1);
+    let probe = read_rgb(&probe_path, None)?;
+    let [fx, fy, cx, cy] = match options.intrinsics {
+        Some(given) => given,
+        None if probe.dimensions() == TUM_IMAGE_SIZE => TUM_INTRINSICS,
+        None => {
+            return Err(DataError::format(
+                probe_path,
+                "image size",
+                format!(
+                    "found {}x{}; the TUM default intrinsics {TUM_INTRINSICS:?} are for {}x{} images: give --intrinsics fx,fy,cx,cy of this camera",
+                    probe.width(),
+                    probe.height(),
+                    TUM_IMAGE_SIZE.0,
+                    TUM_IMAGE_SIZE.1
+                ),
+            ))
+        }
+    };
     let camera = Camera {
         width: probe.width(),
         height: probe.height(),

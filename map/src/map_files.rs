@@ -84,7 +84,7 @@ pub fn write(
     let text = serde_json::to_string_pretty(&info)
         .map_err(|e| DataError::format(&json, "serialisation", e.to_string()))?;
     write_file_atomic(&json, text.as_bytes())?;
-    cotnav_data::images::write_rgb(&dir.join("cot.png"), &map_image(map, &[]))?;
+    cotnav_data::images::write_rgb(&dir.join("cot.png"), &map_image(map, &[], &[]))?;
     staged.commit()?;
     Ok(info)
 }

@@ -212,3 +212,24 @@ fn open_fails_with_the_first_problem() {
         .to_string();
     assert!(err.contains("power.csv: line 4, field current_a"), "{err}");
 }
+
+#[test]
+fn a_principal_point_outside_the_image_names_the_camera_field() {
+    // TUM's 640x480 default intrinsics on the tiny world's 80x60 images.
+    let dir = broken("dataset.toml", |t| {
+        t.lines()
+            .map(|l| match l.split('=').next().map(str::trim) {
+                Some("cx") => "cx = 319.5".to_string(),
+                _ => l.to_string(),
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+            + "\n"
+    });
+    assert_one_problem(
+        dir.path(),
+        "dataset.toml",
+        "[camera] cx",
+        "found 319.5, outside the image's width of 80 px",
+    );
+}

@@ -142,7 +142,10 @@ pub fn ablate(
         crate::confidence::pipeline::run(
             &dataset.root,
             &confidence,
-            Existing::Replace,
+            crate::confidence::pipeline::Outputs {
+                existing: Existing::Replace,
+                preview: false,
+            },
             &|_, _, _| {},
         )?;
     }

@@ -116,6 +116,9 @@ pub(crate) fn held_out_source(dataset: Dataset, label_set: LabelSet) -> Result<R
     })
 }
 
+/// Fewest keyframes of a recording that is split for training.
+pub const MIN_KEYFRAMES: usize = 3;
+
 /// The recordings of a run: `data.dataset` and `data.datasets` (or, without any, the synthetic
 /// world), each split 80/10/10 by keyframe (the first by the run's seed, the others by seeds
 /// derived from it), then `data.test_datasets` held out whole.
@@ -132,6 +135,13 @@ pub fn run_sources(config: &TrainConfig, worlds: &dyn WorldSource) -> Result<Vec
     };
     let mut sources = Vec::new();
     for (i, dataset) in trained.into_iter().enumerate() {
+        let n = dataset.keyframes.len();
+        if n < MIN_KEYFRAMES {
+            return Err(TrainError::Input(format!(
+                "{}: {n} keyframe(s); a trained recording needs at least {MIN_KEYFRAMES} (one each for the train, validation and test splits): record longer, or give it in data.test_datasets to only test on it",
+                dataset.root.display()
+            )));
+        }
         let labels = label_set_dir(&dataset, data.label_set)?;
         let seed = match i {
             0 => config.seed,

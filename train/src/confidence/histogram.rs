@@ -1,14 +1,22 @@
 //! `confidence.png`, the paper's Fig. 6: histograms of SE(S_i) for the traversable-labelled masks
 //! (orange) and the unlabelled ones (blue) on a log SE axis, the confidence curve c(e) (red, full
-//! height = 1) and the decision boundary where c reaches the threshold (black).
+//! height = 1) and the decision boundary where c reaches the threshold (black), with a log SE
+//! axis, a confidence axis and a legend around the plot.
 
 use crate::confidence::score::ErrorModel;
+use cotnav_data::figure::{self, Entry, GLYPH, INK, ROW};
 use image::{Rgb, RgbImage};
 
-/// Width of the picture.
+/// Width of the plot area.
 pub const WIDTH: u32 = 640;
-/// Height of the picture.
+/// Height of the plot area.
 pub const HEIGHT: u32 = 360;
+/// Margins of the figure around the plot: title above, confidence axis left, SE axis below.
+pub const TOP: u32 = ROW + 4;
+/// Left margin, room for the confidence numbers.
+pub const LEFT: u32 = 5 * GLYPH;
+/// Bottom margin, room for the SE numbers and the axis name.
+pub const BOTTOM: u32 = 2 * ROW + 8;
 /// Histogram bins.
 const BINS: usize = 64;
 /// Labelled masks' colour.
@@ -48,9 +56,94 @@ pub fn column(e: f64, (lo, hi): (f64, f64)) -> u32 {
     (t * (WIDTH - 1) as f64).clamp(0.0, (WIDTH - 1) as f64) as u32
 }
 
-/// Draws the figure; each histogram is scaled to its own tallest bin (the unlabelled masks
-/// usually outnumber the labelled ones).
+/// The figure: the plot of [`plot`] framed by its axes (SE on a log scale below, confidence 0-1
+/// on the left), a title and a legend on the right.
 pub fn draw(labelled: &[f64], unlabelled: &[f64], model: &ErrorModel, threshold: f64) -> RgbImage {
+    let inner = plot(labelled, unlabelled, model, threshold);
+    let boundary = model.boundary(threshold);
+    let (lo, hi) = x_range(labelled, unlabelled, model, boundary);
+    let threshold_label = format!("boundary, c = {threshold}");
+    let entries = [
+        Entry {
+            colour: LABELLED,
+            label: "traversable masks",
+        },
+        Entry {
+            colour: UNLABELLED,
+            label: "unlabelled masks",
+        },
+        Entry {
+            colour: CURVE,
+            label: "confidence c(e)",
+        },
+        Entry {
+            colour: BOUNDARY,
+            label: &threshold_label,
+        },
+    ];
+    let right = figure::legend_width(&entries) + 16;
+    let mut image =
+        RgbImage::from_pixel(LEFT + WIDTH + right, TOP + HEIGHT + BOTTOM, figure::PAPER);
+    image::imageops::replace(&mut image, &inner, LEFT as i64, TOP as i64);
+    let (left, top, bottom) = (LEFT as i64, TOP as i64, (TOP + HEIGHT) as i64);
+    figure::fill(&mut image, left - 1, top, 1, HEIGHT + 1, INK);
+    figure::fill(&mut image, left - 1, bottom, WIDTH + 1, 1, INK);
+    figure::draw_text(
+        &mut image,
+        left,
+        2,
+        "error e of each mask (histograms scaled to their tallest bin)",
+        INK,
+    );
+    for (c, label) in [(1.0, "1.0"), (0.5, "0.5"), (0.0, "0.0")] {
+        let y = top + ((1.0 - c) * (HEIGHT - 1) as f64).round() as i64;
+        figure::fill(&mut image, left - 4, y, 3, 1, INK);
+        let x = left - 6 - figure::text_width(label) as i64;
+        figure::draw_text(&mut image, x, y - GLYPH as i64 / 2, label, INK);
+    }
+    for e in se_ticks((lo, hi)) {
+        let x = left + column(e, (lo, hi)) as i64;
+        figure::fill(&mut image, x, bottom + 1, 1, 3, INK);
+        let label = format!("{e:.0e}");
+        let half = figure::text_width(&label) as i64 / 2;
+        figure::draw_text(&mut image, x - half, bottom + 5, &label, INK);
+    }
+    figure::draw_text(
+        &mut image,
+        left,
+        bottom + 5 + ROW as i64,
+        "e (SE or reconstruction error, log scale); left axis: c(e)",
+        INK,
+    );
+    figure::legend(&mut image, left + WIDTH as i64 + 12, top, &entries);
+    image
+}
+
+/// The powers of ten inside `range` at which the SE axis is numbered, at least
+/// [`MIN_TICK_GAP`] pixels apart; the range's ends when it holds fewer than two.
+pub fn se_ticks((lo, hi): (f64, f64)) -> Vec<f64> {
+    let mut ticks: Vec<f64> = Vec::new();
+    for k in lo.log10().ceil() as i32..=hi.log10().floor() as i32 {
+        let e = 10f64.powi(k);
+        let far = ticks
+            .last()
+            .is_none_or(|&t| column(e, (lo, hi)) >= column(t, (lo, hi)) + MIN_TICK_GAP);
+        if far {
+            ticks.push(e);
+        }
+    }
+    if ticks.len() < 2 {
+        ticks = vec![lo, hi];
+    }
+    ticks
+}
+
+/// Fewest pixels between two numbered SE ticks.
+const MIN_TICK_GAP: u32 = 6 * GLYPH;
+
+/// The plot area alone; each histogram is scaled to its own tallest bin (the unlabelled masks
+/// usually outnumber the labelled ones).
+pub fn plot(labelled: &[f64], unlabelled: &[f64], model: &ErrorModel, threshold: f64) -> RgbImage {
     let mut image = RgbImage::from_pixel(WIDTH, HEIGHT, Rgb([255, 255, 255]));
     let boundary = model.boundary(threshold);
     let range = x_range(labelled, unlabelled, model, boundary);
@@ -92,7 +185,7 @@ mod tests {
     fn the_figure_shows_both_histograms_the_curve_and_the_boundary() {
         let model = ErrorModel::fit(&[1.0, 3.0], false).unwrap();
         let (labelled, unlabelled) = ([1.0, 3.0, 2.0], [2.0, 90.0, 95.0]);
-        let picture = draw(&labelled, &unlabelled, &model, 0.1);
+        let picture = plot(&labelled, &unlabelled, &model, 0.1);
         assert_eq!(picture.dimensions(), (WIDTH, HEIGHT));
         let boundary = model.boundary(0.1);
         let range = x_range(&labelled, &unlabelled, &model, boundary);
@@ -110,5 +203,17 @@ mod tests {
         assert_eq!(*picture.get_pixel(column(1.5, range), 0), CURVE);
         let count = |c: Rgb<u8>| picture.pixels().filter(|p| **p == c).count();
         assert!(count(LABELLED) > 0 && count(UNLABELLED) > 0);
+        // The figure holds the plot at (LEFT, TOP), framed by the axes.
+        let figure = draw(&labelled, &unlabelled, &model, 0.1);
+        assert!(figure.width() > LEFT + WIDTH && figure.height() == TOP + HEIGHT + BOTTOM);
+        assert_eq!(*figure.get_pixel(LEFT + x, TOP + HEIGHT / 2), BOUNDARY);
+        assert_eq!(*figure.get_pixel(LEFT - 1, TOP + 10), INK);
+        assert_eq!(*figure.get_pixel(LEFT + 10, TOP + HEIGHT), INK);
+        // Decade ticks 1 and 10 lie inside [1, 95]; a tick mark below each.
+        assert_eq!(se_ticks(range), vec![1.0, 10.0]);
+        let x10 = LEFT + column(10.0, range);
+        assert_eq!(*figure.get_pixel(x10, TOP + HEIGHT + 2), INK);
+        // Under a decade wide: the range's ends.
+        assert_eq!(se_ticks((2.0, 5.0)), vec![2.0, 5.0]);
     }
 }

@@ -234,7 +234,10 @@ fn world_labels(
                 crate::confidence::pipeline::run(
                     &dataset.root,
                     &plan.confidence,
-                    Existing::Replace,
+                    crate::confidence::pipeline::Outputs {
+                        existing: Existing::Replace,
+                        preview: false,
+                    },
                     &|_, _, _| {},
                 )?
             }

@@ -5,7 +5,7 @@ use cotnav_cli::keys::keys_help;
 use cotnav_cli::progress::Progress;
 use cotnav_data::atomic::Existing;
 use cotnav_train::confidence::config::ConfidenceConfig;
-use cotnav_train::confidence::pipeline::run as run_confidence;
+use cotnav_train::confidence::pipeline::{run as run_confidence, turned_terrain_warning, Outputs};
 use std::path::PathBuf;
 
 /// Arguments of `cotnav confidence`.
@@ -22,14 +22,21 @@ pub struct Args {
     /// Replace an existing labels/c-sam/ that cotnav wrote (checked before training).
     #[arg(long)]
     force: bool,
+    /// Also write labels/c-sam/preview/: each keyframe's C-SAM labels over its RGB image, with
+    /// a legend.
+    #[arg(long)]
+    preview: bool,
 }
 
 /// Runs `cotnav confidence`.
 pub fn run(args: Args) -> Result<()> {
     let config = ConfidenceConfig::read(args.config.as_deref(), &args.overrides)?;
     let progress = Progress::new("confidence training", "steps");
-    let existing = Existing::from_force(args.force);
-    let summary = run_confidence(&args.dataset, &config, existing, &|step, total, loss| {
+    let outputs = Outputs {
+        existing: Existing::from_force(args.force),
+        preview: args.preview,
+    };
+    let summary = run_confidence(&args.dataset, &config, outputs, &|step, total, loss| {
         progress.at(step, total, &format!("autoencoder loss {loss:.4}"))
     })?;
     progress.finish();
@@ -55,5 +62,8 @@ pub fn run(args: Args) -> Result<()> {
         summary.labelled_pct,
         summary.sl_sam_labelled_pct
     );
+    if let Some(warning) = turned_terrain_warning(&summary) {
+        eprintln!("warning: {warning}");
+    }
     Ok(())
 }

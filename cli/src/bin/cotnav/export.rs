@@ -37,12 +37,12 @@ pub struct Args {
     /// small (unet-resnet), tiny or paper (with --model).
     #[arg(long, default_value = "tiny")]
     size: ModelSize,
-    /// Input height (a multiple of 32).
-    #[arg(long, default_value_t = 480)]
-    height: usize,
-    /// Input width (a multiple of 32).
-    #[arg(long, default_value_t = 640)]
-    width: usize,
+    /// Input height, a multiple of 32 (default: the run's training height, else 480).
+    #[arg(long)]
+    height: Option<usize>,
+    /// Input width, a multiple of 32 (default: the run's training width, else 640).
+    #[arg(long)]
+    width: Option<usize>,
     /// Batch size of the inputs (ignored with --dynamic-batch).
     #[arg(long, default_value_t = 1)]
     batch: usize,
@@ -88,9 +88,17 @@ fn fresh(kind: ModelKind, size: ModelSize, seed: u64, device: &Device) -> Result
     })
 }
 
-/// The model, its name, a description of its weights, and the run's dataset if it opens and
-/// holds the label set the run trained on.
-fn source(args: &Args, device: &Device) -> Result<(Exportable, String, String, Option<Dataset>)> {
+/// What is exported: the model, its name, a description of its weights, the run's dataset if it
+/// opens and holds the label set the run trained on, and the run's input size (height, width).
+struct Source {
+    model: Exportable,
+    name: String,
+    weights: String,
+    data: Option<Dataset>,
+    trained_size: Option<(usize, usize)>,
+}
+
+fn source(args: &Args, device: &Device) -> Result<Source> {
     if let Some(run) = &args.run {
         let trained = trained_network(run, &[])?;
         let model = trained.model.to_device(device);
@@ -105,14 +113,20 @@ fn source(args: &Args, device: &Device) -> Result<(Exportable, String, String, O
             trained.config.model.kind, trained.config.model.size
         );
         let weights = format!("{} {} step {}", run.display(), trained.tag, trained.step);
-        return Ok((Exportable::Network(Box::new(model)), kind, weights, data));
+        return Ok(Source {
+            model: Exportable::Network(Box::new(model)),
+            name: kind,
+            weights,
+            data,
+            trained_size: Some((trained.config.height, trained.config.width)),
+        });
     }
     let Some(kind) = args.model else {
         bail!("give --run DIR, or --model KIND (with --checkpoint FILE for trained weights)");
     };
     let model = fresh(kind, args.size, args.seed, device)?;
     let name = format!("{kind} {}", args.size);
-    Ok(match &args.checkpoint {
+    let (model, weights) = match &args.checkpoint {
         Some(path) => {
             let model = match model {
                 Exportable::Network(n) => Exportable::Network(Box::new(load_weights(*n, path)?)),
@@ -120,22 +134,40 @@ fn source(args: &Args, device: &Device) -> Result<(Exportable, String, String, O
                     Exportable::Autoencoder(Box::new(load_weights(*a, path)?))
                 }
             };
-            (model, name, path.display().to_string(), None)
+            (model, path.display().to_string())
         }
-        None => (model, name, format!("fresh (seed {})", args.seed), None),
+        None => (model, format!("fresh (seed {})", args.seed)),
+    };
+    Ok(Source {
+        model,
+        name,
+        weights,
+        data: None,
+        trained_size: None,
     })
 }
 
 /// Runs `cotnav export`.
 pub fn run(args: Args) -> Result<()> {
-    if let Some(e) = cotnav_model::unet_resnet::input_error(args.height, args.width) {
-        bail!("--height/--width: {e}");
-    }
     if args.batch == 0 {
         bail!("--batch 0; expected at least 1");
     }
     let device = Device::default();
-    let (model, name, weights, data) = source(&args, &device)?;
+    let Source {
+        model,
+        name,
+        weights,
+        data,
+        trained_size,
+    } = source(&args, &device)?;
+    let (default_height, default_width) = trained_size.unwrap_or((480, 640));
+    let (height, width) = (
+        args.height.unwrap_or(default_height),
+        args.width.unwrap_or(default_width),
+    );
+    if let Some(e) = cotnav_model::unet_resnet::input_error(height, width) {
+        bail!("--height/--width: {e}");
+    }
     let max_depth = args
         .max_depth
         .or_else(|| data.as_ref().map(|d| d.spec.camera.max_depth_m))
@@ -147,8 +179,8 @@ pub fn run(args: Args) -> Result<()> {
         name: name.clone(),
         weights: weights.clone(),
         batch: args.batch,
-        height: args.height,
-        width: args.width,
+        height,
+        width,
         dynamic_batch: args.dynamic_batch,
         max_depth_m: max_depth,
     };

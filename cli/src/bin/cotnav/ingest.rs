@@ -67,9 +67,10 @@ pub struct TumArgs {
     /// Battery log CSV: timestamp,voltage_v,current_a[,speed_mps].
     #[arg(long)]
     power: PathBuf,
-    /// fx,fy,cx,cy of the images (default: the TUM benchmark's ROS default).
-    #[arg(long, default_value = "525,525,319.5,239.5")]
-    intrinsics: String,
+    /// fx,fy,cx,cy of the images (default: the TUM benchmark's ROS default 525,525,319.5,239.5,
+    /// accepted for 640x480 images only).
+    #[arg(long)]
+    intrinsics: Option<String>,
     /// Depth PNG units per metre.
     #[arg(long, default_value_t = cotnav_ingest::tum::TUM_DEPTH_FACTOR)]
     depth_factor: f64,
@@ -149,18 +150,22 @@ pub fn run(ingest: Ingest) -> Result<()> {
     }
 }
 
-fn tum(args: TumArgs) -> Result<()> {
-    let numbers: Vec<f64> = args
-        .intrinsics
+/// The four numbers of `--intrinsics`.
+fn intrinsics(text: &str) -> Result<[f64; 4]> {
+    let numbers: Vec<f64> = text
         .split(',')
         .map(|s| s.trim().parse::<f64>())
         .collect::<Result<_, _>>()
         .ok()
         .filter(|v: &Vec<f64>| v.len() == 4 && v.iter().all(|x| x.is_finite() && *x > 0.0))
-        .with_context(|| format!("--intrinsics `{}`: expected fx,fy,cx,cy", args.intrinsics))?;
+        .with_context(|| format!("--intrinsics `{text}`: expected fx,fy,cx,cy"))?;
+    Ok([numbers[0], numbers[1], numbers[2], numbers[3]])
+}
+
+fn tum(args: TumArgs) -> Result<()> {
     let options = TumOptions {
         power: args.power.clone(),
-        intrinsics: [numbers[0], numbers[1], numbers[2], numbers[3]],
+        intrinsics: args.intrinsics.as_deref().map(intrinsics).transpose()?,
         depth_factor: args.depth_factor,
         base_t_camera: mounting(&args.common.base_frame_offset)?,
         robot: Robot::read(&args.common.robot)?,

@@ -7,7 +7,7 @@ use cotnav_map::cells::centre_of;
 use cotnav_map::cot_map::CotMap;
 use cotnav_map::map_files::read;
 use cotnav_map::planner::{plan, CostGrid, Path as GridPath, PlanOptions};
-use cotnav_map::render::{map_image, Stroke};
+use cotnav_map::render::{map_image, Marker, Stroke};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -15,6 +15,10 @@ use std::path::PathBuf;
 const ENERGY: [u8; 3] = [230, 30, 30];
 /// Colour of the shortest path (yellow, as in Fig. 2).
 const SHORTEST: [u8; 3] = [255, 210, 0];
+/// Colour of the start marker.
+const START: [u8; 3] = [40, 200, 60];
+/// Colour of the goal marker.
+const GOAL: [u8; 3] = [250, 250, 250];
 
 /// Arguments of `cotnav plan`.
 #[derive(clap::Args)]
@@ -136,18 +140,28 @@ pub fn run(args: Args) -> Result<()> {
         &path,
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;
+    let ends: Vec<Marker> = [
+        (energy.cells.first(), START, "start"),
+        (energy.cells.last(), GOAL, "goal"),
+    ]
+    .into_iter()
+    .filter_map(|(cell, color, label)| cell.map(|&cell| Marker { cell, color, label }))
+    .collect();
     let picture = map_image(
         &map,
         &[
             Stroke {
                 cells: &shortest.cells,
                 color: SHORTEST,
+                label: "shortest path",
             },
             Stroke {
                 cells: &energy.cells,
                 color: ENERGY,
+                label: "energy-optimal path",
             },
         ],
+        &ends,
     );
     cotnav_data::images::write_rgb(&args.map.join("plan.png"), &picture)?;
     println!("wrote {} and plan.png", path.display());

@@ -54,6 +54,9 @@ fn generate(
 
 /// Runs `cotnav synth`.
 pub fn run(args: Args) -> Result<()> {
+    if args.frames == Some(0) {
+        anyhow::bail!("--frames 0; expected at least 1 keyframe");
+    }
     let config = SynthConfig::preset_with(args.preset, args.seed, args.frames);
     let summary = generate(&config, &args.out, args.textures.as_deref(), args.force)?;
     println!(

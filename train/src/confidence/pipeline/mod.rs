@@ -331,17 +331,44 @@ pub fn c_sam_dir(root: &Path) -> std::path::PathBuf {
     root.join(files::LABELS).join(LabelSet::CSam.name())
 }
 
-/// Runs the confidence extension on the dataset at `root`; an existing `labels/c-sam/` is
-/// replaced only under [`Existing::Replace`] (checked before training); `on_step(step, total,
-/// loss)` reports training progress.
+/// Below this share of gt obstacles among the pixels C-SAM turned non-traversable, the turned
+/// pixels are mostly terrain and `cotnav confidence` warns.
+pub const TURNED_OBSTACLE_WARNING_PCT: f64 = 50.0;
+
+/// The warning for C-SAM settings that turn mostly terrain non-traversable, judged on the
+/// ground truth of a synthetic world (`turned_on_gt_obstacles_pct`); `None` when most turned
+/// pixels are gt obstacles or there is no ground truth to judge by.
+pub fn turned_terrain_warning(summary: &ConfidenceSummary) -> Option<String> {
+    let pct = summary.turned_on_gt_obstacles_pct?;
+    (pct < TURNED_OBSTACLE_WARNING_PCT).then(|| {
+        format!(
+            "only {pct:.1} % of the {} pixels C-SAM turned non-traversable are gt obstacles: these settings mark terrain as obstacles; compare settings with `cotnav ablate` (e.g. score, error_model, confidence_threshold) before training on c-sam",
+            summary.turned_pixels - summary.turned_without_gt_pixels
+        )
+    })
+}
+
+/// What `labels/c-sam/` is written as: whether an existing one may be replaced, and whether the
+/// label previews (`preview/`, as `cotnav label --preview` writes them) go with it.
+#[derive(Debug, Clone, Copy)]
+pub struct Outputs {
+    /// An existing `labels/c-sam/` is replaced only under [`Existing::Replace`].
+    pub existing: Existing,
+    /// Write a preview overlay per keyframe.
+    pub preview: bool,
+}
+
+/// Runs the confidence extension on the dataset at `root`, writing `labels/c-sam/` as `outputs`
+/// says (an existing one is checked before training); `on_step(step, total, loss)` reports
+/// training progress.
 pub fn run(
     root: &Path,
     config: &ConfidenceConfig,
-    existing: Existing,
+    outputs: Outputs,
     on_step: &dyn Fn(usize, usize, f32),
 ) -> Result<ConfidenceSummary> {
     let inputs = Inputs::open(root, config)?;
-    cotnav_data::atomic::check_output_folder(&c_sam_dir(root), existing)?;
+    cotnav_data::atomic::check_output_folder(&c_sam_dir(root), outputs.existing)?;
     let n = inputs.dataset.keyframes.len();
     if n == 0 {
         return Err(TrainError::Input(format!(
@@ -433,7 +460,7 @@ pub fn run(
         &device,
         losses,
         &calibration,
-        existing,
+        outputs,
     )
 }
 

@@ -1,7 +1,8 @@
 //! C-SAM's decision and output: every mask of every keyframe scored with the trained
 //! autoencoder, the error model fitted on the held-out traversable masks, the unlabelled masks
 //! at or below the confidence threshold turned non-traversable, and `labels/c-sam/` written
-//! (staged, then renamed) with `masks.csv`, `stats.json`, `confidence.png` and the weights.
+//! (staged, then renamed) with `masks.csv`, `stats.json`, `confidence.png`, the weights and, on
+//! request, the previews.
 
 use super::{ConfidenceSummary, Inputs, KeyframeMasks, MaskCounts, MaskRow, AUTOENCODER_FILE};
 use crate::confidence::aux_loss::{mask_errors, mask_means};
@@ -11,11 +12,13 @@ use crate::error::{OnFile, Result, TrainError};
 use crate::samples::Sample;
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::Device;
-use cotnav_data::atomic::{Existing, StagedDir};
+use cotnav_data::atomic::StagedDir;
 use cotnav_data::dataset::files;
-use cotnav_data::images::encode_cot;
+use cotnav_data::images::{encode_cot, write_rgb};
+use cotnav_data::DataError;
 use cotnav_labels::c_sam::{labels_of, turn_masks};
 use cotnav_labels::masks::Mask;
+use cotnav_labels::preview;
 use cotnav_labels::stats::{GtAgreement, KeyframeStats};
 use cotnav_labels::writer::write_keyframe;
 use cotnav_model::autoencoder::NestedAutoencoder;
@@ -35,7 +38,7 @@ pub(super) fn score_and_write(
     device: &Device,
     losses: Vec<f32>,
     calibration: &[usize],
-    existing: Existing,
+    outputs: super::Outputs,
 ) -> Result<ConfidenceSummary> {
     let n = inputs.dataset.keyframes.len();
     let mut scored: Vec<Scored> = Vec::with_capacity(n);
@@ -135,7 +138,7 @@ pub(super) fn score_and_write(
     })?;
     let boundary = model_fit.boundary(config.confidence_threshold);
     let target = super::c_sam_dir(&inputs.dataset.root);
-    let staged = StagedDir::create(&target, existing, "cotnav confidence")?;
+    let staged = StagedDir::create(&target, outputs.existing, "cotnav confidence")?;
     let nt = inputs.nt();
     let (w, h) = inputs.dataset.image_size();
     let has_gt = inputs.dataset.root.join(files::GT).is_dir();
@@ -209,6 +212,13 @@ pub(super) fn score_and_write(
         turned_without_gt += t.without_gt;
         sl_sam_labelled += 100.0 * labels_of(&s.labels, size.0, size.1, nt).shares().0;
         let (stats, agrees) = write_keyframe(staged.path(), keyframe, &t.labels, gt, nt as f64)?;
+        if outputs.preview {
+            let dir = staged.path().join(files::PREVIEW);
+            std::fs::create_dir_all(&dir).map_err(|e| DataError::io(&dir, e))?;
+            let overlay =
+                preview::overlay(&inputs.dataset.read_rgb(keyframe)?, &t.labels, nt as f64);
+            write_rgb(&dir.join(format!("{}.png", keyframe.file_stem())), &overlay)?;
+        }
         agreement = agreement.merge(agrees);
         per_keyframe.push(stats);
     }
