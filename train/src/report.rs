@@ -1,5 +1,6 @@
 //! `report.md` of a run: the metrics table and a grid like the paper's Fig. 4 (RGB, depth,
-//! label, ground truth, prediction for a few test keyframes, COT on the 0.5-2.0 scale).
+//! label, ground truth, prediction for a few test keyframes, COT on the 0.5-2.0 scale), headed by
+//! the column names and footed by the COT ramp with its numbers.
 
 use crate::batch::Batch;
 use crate::config::TrainConfig;
@@ -13,6 +14,7 @@ use crate::summary::{DatasetFigures, TrainSummary};
 use crate::terrain_error::TerrainRow;
 use burn::module::Module;
 use cotnav_data::colormap::cot_color;
+use cotnav_data::figure::{self, ROW};
 use cotnav_model::CotNetwork;
 use image::RgbImage;
 use std::path::Path;
@@ -28,8 +30,15 @@ fn cot_tile(values: &[f32], w: u32, h: u32) -> RgbImage {
     })
 }
 
+/// Height of the grid's header (column names), pixels.
+pub const HEADER: u32 = ROW + 2;
+/// Height of the grid's footer (the COT ramp, numbered; black is unknown), pixels.
+pub const FOOTER: u32 = 4 + figure::GLYPH + 2 + ROW + 2;
+/// The grid's column names.
+const COLUMNS: [&str; 5] = ["RGB", "depth", "label", "gt", "prediction"];
+
 /// The Fig. 4-style grid of `picks` (recording, keyframe): one row each, columns RGB, depth,
-/// label, gt, prediction.
+/// label, gt, prediction, below a header of the column names and above the COT ramp.
 pub fn grid(
     model: &Network,
     sources: &[RunSource],
@@ -39,7 +48,24 @@ pub fn grid(
     let model = model.valid();
     let device = config.device()?;
     let (w, h) = (config.width as u32, config.height as u32);
-    let mut out = RgbImage::new(5 * w, picks.len() as u32 * h);
+    let mut out = RgbImage::from_pixel(
+        5 * w,
+        HEADER + picks.len() as u32 * h + FOOTER,
+        figure::PAPER,
+    );
+    for (col, name) in COLUMNS.iter().enumerate() {
+        figure::draw_text(&mut out, (col as u32 * w + 2) as i64, 1, name, figure::INK);
+    }
+    let ramp_top = (HEADER + picks.len() as u32 * h + 4) as i64;
+    let ramp = (5 * w / 2).min(240);
+    figure::cot_ramp(&mut out, (2, ramp_top), ramp, (0.5, 2.0));
+    figure::draw_text(
+        &mut out,
+        (ramp + 8) as i64,
+        ramp_top,
+        "COT (black: unknown)",
+        figure::INK,
+    );
     let max_depth = sources[0].dataset.spec.camera.max_depth_m as f32;
     for (row, &(i, k)) in picks.iter().enumerate() {
         let (dataset, labels) = (&sources[i].dataset, &sources[i].labels);
@@ -88,7 +114,7 @@ pub fn grid(
                 &mut out,
                 tile,
                 (col as u32 * w) as i64,
-                (row as u32 * h) as i64,
+                (HEADER + row as u32 * h) as i64,
             );
         }
     }

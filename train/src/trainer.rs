@@ -416,7 +416,8 @@ mod tests {
         assert!(summary.inference_ms_per_frame.unwrap() > 0.0);
         let grid = cotnav_data::images::read_rgb(&run.join("report.png"), None).unwrap();
         let tests = split_keyframes(30, 1).test.len().min(4) as u32;
-        assert_eq!(grid.dimensions(), (5 * 64, tests * 32));
+        let (header, footer) = (crate::report::HEADER, crate::report::FOOTER);
+        assert_eq!(grid.dimensions(), (5 * 64, header + tests * 32 + footer));
     }
 
     #[test]
