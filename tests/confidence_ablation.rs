@@ -83,7 +83,9 @@ fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {
                 .into_luma16()
                 .into_raw()
         };
-        for (a, b) in read("sl-sam").iter().zip(read("c-sam")) {
+        let (before, after) = (read("sl-sam"), read("c-sam"));
+        assert_eq!(before.len(), after.len());
+        for (a, b) in before.iter().zip(after) {
             assert!(*a == b || (*a == 0 && b == 2000), "{name:?}: {a} -> {b}");
         }
     }

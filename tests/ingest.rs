@@ -172,35 +172,49 @@ fn a_bag_written_by_rosbags_ingests_back_to_the_dataset_it_came_from() {
     assert!(done.status.success(), "{}", text(&done));
     let power = cotnav_data::Dataset::open(&with_speed).unwrap().power;
     assert!(original.power.iter().any(|p| p.speed_mps.unwrap() > 0.1));
+    assert_eq!(power.len(), original.power.len());
     for (p, o) in power.iter().zip(&original.power) {
         assert!((p.speed_mps.unwrap() - o.speed_mps.unwrap()).abs() < 1e-9);
     }
-    // A given cloud is taken as it is.
+    // A given cloud is taken as it is, not fused again from the images: every third point of
+    // the world's cloud (the fused cloud of the plain ingest is the world's own).
+    let read = |p: &Path| cotnav_data::cloud::PointCloud::read(p).unwrap();
+    let fused = read(&dir.path().join("plain/cloud.ply"));
+    let mut thinned = read(&world.join("cloud.ply"));
+    thinned.points = thinned.points.into_iter().step_by(3).collect();
+    thinned.colors = thinned.colors.map(|c| c.into_iter().step_by(3).collect());
+    assert!(thinned.len() < fused.len() / 2);
+    let given = dir.path().join("thinned.ply");
+    thinned.write(&given).unwrap();
     let with_cloud = dir.path().join("with-cloud");
-    let cloud = world.join("cloud.ply");
     let done = ingest(
         &dir.path().join("plain.bag"),
         &with_cloud,
         &world,
-        &["--cloud", cloud.to_str().unwrap()],
+        &["--cloud", given.to_str().unwrap()],
     );
     assert!(done.status.success(), "{}", text(&done));
-    let read = |p: &Path| cotnav_data::cloud::PointCloud::read(p).unwrap();
     assert!(
-        read(&with_cloud.join("cloud.ply")) == read(&cloud),
+        read(&with_cloud.join("cloud.ply")) == thinned,
         "the given cloud is kept"
     );
-    // So is the cloud of a PointCloud2 topic (the script writes cloud.ply on /cloud_map).
+    // So is the cloud of a PointCloud2 topic: a bag whose /cloud_map holds the thinned cloud.
+    let original_cloud = dir.path().join("world-cloud.ply");
+    std::fs::rename(world.join("cloud.ply"), &original_cloud).unwrap();
+    std::fs::copy(&given, world.join("cloud.ply")).unwrap();
+    dataset_to_bag(&world, &dir.path().join("cloud.bag"), &[]);
+    std::fs::rename(&original_cloud, world.join("cloud.ply")).unwrap();
     let from_topic = dir.path().join("cloud-topic");
     let done = ingest(
-        &dir.path().join("plain.bag"),
+        &dir.path().join("cloud.bag"),
         &from_topic,
         &world,
         &["--cloud", "/cloud_map"],
     );
     assert!(done.status.success(), "{}", text(&done));
-    assert!(
-        read(&from_topic.join("cloud.ply")) == read(&cloud),
+    let topic_cloud = read(&from_topic.join("cloud.ply"));
+    assert_eq!(
+        topic_cloud.points, thinned.points,
         "the topic's cloud is kept"
     );
     // The SL labels of the ingested dataset equal the original's.
@@ -318,6 +332,12 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
     for (k, o) in back.keyframes.iter().zip(&original.keyframes) {
         assert!((k.timestamp - o.timestamp).abs() < 1e-6);
         assert!((k.world_t_camera.translation() - o.world_t_camera.translation()).norm() < 1e-6);
+        let turned = k
+            .world_t_camera
+            .0
+            .rotation
+            .angle_to(&o.world_t_camera.0.rotation);
+        assert!(turned < 1e-6, "keyframe {}: {turned} rad", k.id);
         assert_eq!(back.read_rgb(k).unwrap(), original.read_rgb(o).unwrap());
         let (d1, d0) = (back.read_depth(k).unwrap(), original.read_depth(o).unwrap());
         assert!(d1
@@ -326,8 +346,15 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
             .zip(d0.as_raw())
             .all(|(x, y)| x.abs_diff(*y) <= 1));
     }
+    assert_eq!(back.trajectory.len(), original.trajectory.len());
     for (s, o) in back.trajectory.iter().zip(&original.trajectory) {
-        assert!((s.world_t_base.translation() - o.world_t_base.translation()).norm() < 1e-9);
+        let moved = (s.world_t_base.translation() - o.world_t_base.translation()).norm();
+        let turned = s
+            .world_t_base
+            .0
+            .rotation
+            .angle_to(&o.world_t_base.0.rotation);
+        assert!(moved < 1e-9 && turned < 1e-6, "{moved} m, {turned} rad");
     }
     assert_eq!(back.power, original.power);
     // Without --intrinsics, TUM's 640x480 default is refused for these 80x60 images.

@@ -83,9 +83,21 @@ fn map_and_plan_a_synthetic_world_and_refuse_bad_ends() {
             <= figure("shortest", "energy_over_mg_m") + 1e-9
     );
     assert!(figure("shortest", "length_m") <= figure("energy_optimal", "length_m") + 1e-9);
-    let first = &plan["energy_optimal"]["points_m"][0];
-    let start_x: f64 = start.split(',').next().unwrap().parse().unwrap();
-    assert!((first[0].as_f64().unwrap() - start_x).abs() <= 0.1);
+    // Both paths run from the start's cell to the goal's: each end within half a cell
+    // diagonal (0.1 m cells) of the point asked for.
+    let xy = |p: &str| -> Vec<f64> { p.split(',').map(|v| v.parse().unwrap()).collect() };
+    for path in ["energy_optimal", "shortest"] {
+        let points = plan[path]["points_m"].as_array().unwrap();
+        assert_eq!(points.len() as u64, plan[path]["cells"].as_u64().unwrap());
+        for (end, asked) in [
+            (&points[0], xy(&start)),
+            (points.last().unwrap(), xy(&goal)),
+        ] {
+            let d =
+                (end[0].as_f64().unwrap() - asked[0]).hypot(end[1].as_f64().unwrap() - asked[1]);
+            assert!(d <= 0.0708, "{path}: an end {d} m from {asked:?}");
+        }
+    }
     assert!(
         plan["true_energy_over_mg_m"]["energy_optimal"]
             .as_f64()

@@ -181,6 +181,7 @@ mod tests {
             .iter()
             .map(|r| r.value.to_keyframe())
             .collect();
+        assert_eq!(back.len(), dataset.keyframes.len());
         for (a, b) in back.iter().zip(&dataset.keyframes) {
             assert_eq!(
                 (a.id, a.timestamp, &a.rgb, &a.depth),
@@ -189,6 +190,7 @@ mod tests {
             assert_eq!(a.world_t_camera.to_tum(), b.world_t_camera.to_tum());
         }
         let trajectory: Vec<_> = raw.trajectory.iter().map(|r| r.value.to_sample()).collect();
+        assert_eq!(trajectory.len(), dataset.trajectory.len());
         for (a, b) in trajectory.iter().zip(&dataset.trajectory) {
             assert_eq!(a.timestamp, b.timestamp);
             assert_eq!(a.world_t_base.to_tum(), b.world_t_base.to_tum());

@@ -371,8 +371,9 @@ mod tests {
             RunDir { root }.weights("latest").unwrap()
         };
         let (resumed_weights, full_weights) = (tensors("split"), tensors("full"));
-        assert!(resumed_weights.len() > 100);
-        for ((name, a), (_, b)) in resumed_weights.iter().zip(&full_weights) {
+        assert!(resumed_weights.len() > 100 && resumed_weights.len() == full_weights.len());
+        for ((name, a), (other, b)) in resumed_weights.iter().zip(&full_weights) {
+            assert_eq!(name, other);
             assert!(a == b, "{name} differs after resume");
         }
         assert!(full.figures.test_mse_gt.is_some() && full.figures.baseline_mse_gt.is_some());

@@ -307,11 +307,12 @@ mod tests {
             let (scale, sigma, min_size) = params[name];
             let ours = felzenszwalb(&rgb, w, h, 3, scale, sigma, min_size);
             let theirs = reference(name);
-            let ari = adjusted_rand_index(&ours, &theirs);
+            // The README promises identical labels: the same segment number on every pixel.
             let count = |l: &[u32]| l.iter().max().unwrap() + 1;
             assert!(
-                ari >= 0.99,
-                "{name}: ARI {ari}, {} segments vs scikit-image's {}",
+                ours == theirs,
+                "{name}: ARI {}, {} segments vs scikit-image's {}",
+                adjusted_rand_index(&ours, &theirs),
                 count(&ours),
                 count(&theirs)
             );
@@ -328,8 +329,12 @@ mod tests {
             rgbd.push(*d as f64 / 65535.0);
         }
         let ours = felzenszwalb(&rgbd, w, h, 4, 50.0, 0.8, 20);
-        let ari = adjusted_rand_index(&ours, &reference("rgbd"));
-        assert!(ari >= 0.99, "ARI {ari}");
+        let theirs = reference("rgbd");
+        assert!(
+            ours == theirs,
+            "ARI {}",
+            adjusted_rand_index(&ours, &theirs)
+        );
     }
 
     #[test]

@@ -172,11 +172,22 @@ mod tests {
     fn rle_decoding_equals_pycocotools() {
         let json = read_masks(&fixtures().join("000001.json"), 53, 37).unwrap();
         let plain = read_masks(&fixtures().join("000002.json"), 53, 37).unwrap();
-        let png = read_masks(&mask_source(&fixtures(), "000001").unwrap(), 53, 37).unwrap();
-        assert!(
-            fixtures().join("000001.json").is_file()
-                && mask_source(&fixtures(), "000001").unwrap().is_file()
+        // The fixture holds both layouts of image 000001: the JSON is preferred.
+        assert_eq!(
+            mask_source(&fixtures(), "000001"),
+            Some(fixtures().join("000001.json"))
         );
+        // With the PNG folder alone, the folder is the source.
+        let only_png = tempfile::tempdir().unwrap();
+        let copy = only_png.path().join("000001");
+        std::fs::create_dir(&copy).unwrap();
+        for entry in std::fs::read_dir(fixtures().join("000001")).unwrap() {
+            let entry = entry.unwrap();
+            std::fs::copy(entry.path(), copy.join(entry.file_name())).unwrap();
+        }
+        assert_eq!(mask_source(only_png.path(), "000001"), Some(copy.clone()));
+        assert_eq!(mask_source(only_png.path(), "000002"), None);
+        let png = read_masks(&copy, 53, 37).unwrap();
         let folder = read_masks(&fixtures().join("000001"), 53, 37).unwrap();
         assert_eq!(json.masks.len(), 5);
         assert_eq!(
