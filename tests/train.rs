@@ -107,7 +107,14 @@ print("tensorboard ok", sorted(tags["scalars"]))
         "optim.learning_rate=1",
     ]);
     assert!(!bad.status.success());
-    says(&bad, "unknown field `learning_rate`");
+    says(
+        &bad,
+        "--set optim.learning_rate: unknown field `learning_rate`",
+    );
+    // --help lists every key, an unset one too.
+    let help = train_bin(&["--help"]);
+    says(&help, "lr = ");
+    says(&help, "[optim]");
     let size = train_bin(&["--config", config.to_str().unwrap(), "--set", "height=30"]);
     says(&size, "height/width: input of 30x64");
     let missing = train_bin(&[
