@@ -33,8 +33,8 @@ fn kill_anywhere(args: &[&str], target: &Path, restore: &dyn Fn()) {
     assert!(done.status.success(), "{}", text(&done));
     let new = snapshot(target).unwrap();
     assert_ne!(old, new, "the new output differs from the old one");
-    let (mut saw_old, mut saw_new) = (false, false);
-    for delay_ms in [0u64, 2, 5, 10, 20, 40, 80, 160, 320, 640] {
+    let (mut saw_old, mut saw_new) = (0, 0);
+    for delay_ms in [0u64, 2, 5, 10, 20, 40, 80, 160, 320, 640, 1200, 2400] {
         restore();
         let mut child = Command::new(env!("CARGO_BIN_EXE_cotnav"))
             .args(args)
@@ -47,9 +47,9 @@ fn kill_anywhere(args: &[&str], target: &Path, restore: &dyn Fn()) {
         child.wait().unwrap();
         let now = snapshot(target);
         if now.as_ref() == Some(&old) {
-            saw_old = true;
+            saw_old += 1;
         } else if now.as_ref() == Some(&new) {
-            saw_new = true;
+            saw_new += 1;
         } else {
             panic!(
                 "{}: killed after {delay_ms} ms, the target is neither the old output nor the new one",
@@ -57,8 +57,12 @@ fn kill_anywhere(args: &[&str], target: &Path, restore: &dyn Fn()) {
             );
         }
     }
+    eprintln!(
+        "{}: {saw_old} kills left the old output, {saw_new} the new",
+        args.join(" ")
+    );
     assert!(
-        saw_old,
+        saw_old > 0,
         "{}: no kill landed before the commit",
         args.join(" ")
     );
