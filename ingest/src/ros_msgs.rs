@@ -236,7 +236,9 @@ pub fn point_cloud2(data: &[u8]) -> Result<cotnav_data::cloud::PointCloud, Decod
     let height = f.u32("height")? as usize;
     let width = f.u32("width")? as usize;
     let count = f.u32("fields")? as usize;
-    let mut offsets: Vec<(String, usize, u8)> = Vec::with_capacity(count);
+    // A field takes at least 13 bytes (name length, offset, datatype, count): a damaged count
+    // cannot reserve more than the message could hold.
+    let mut offsets: Vec<(String, usize, u8)> = Vec::with_capacity(count.min(data.len() / 13));
     for _ in 0..count {
         let name = f.string("fields.name")?.to_string();
         let offset = f.u32("fields.offset")? as usize;
@@ -265,7 +267,8 @@ pub fn point_cloud2(data: &[u8]) -> Result<cotnav_data::cloud::PointCloud, Decod
     }
     let rgb = field("rgb").filter(|&(o, t)| (t == FLOAT32 || t == UINT32) && o + 4 <= point_step);
     let n = height * width;
-    if point_step == 0 || points.len() < n * point_step {
+    let needed = n.checked_mul(point_step);
+    if point_step == 0 || needed.is_none_or(|bytes| points.len() < bytes) {
         return Err(f.error(
             "data",
             format!("{} bytes for {n} points of {point_step}", points.len()),
@@ -358,6 +361,18 @@ pub fn battery_state(data: &[u8]) -> Result<BatteryMsg, DecodeError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_damaged_field_count_is_refused_without_reserving_it() {
+        // Found by tests/fuzz.rs: 4 billion fields once reserved 146 GB and aborted.
+        let mut data = Vec::new();
+        header(&mut data, 1, 0, "map");
+        for v in [1u32, 1, u32::MAX] {
+            data.extend(v.to_le_bytes());
+        }
+        let err = point_cloud2(&data).unwrap_err().to_string();
+        assert!(err.contains("fields.name"), "{err}");
+    }
 
     fn header(out: &mut Vec<u8>, sec: u32, nsec: u32, frame: &str) {
         out.extend(7u32.to_le_bytes());

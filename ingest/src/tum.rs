@@ -48,8 +48,8 @@ pub struct TumOptions {
     pub max_depth_m: f64,
 }
 
-/// A `timestamp file` list.
-fn read_list(path: &Path) -> Result<Vec<(f64, PathBuf)>> {
+/// A TUM `timestamp file` list (`rgb.txt`, `depth.txt`).
+pub fn read_list(path: &Path) -> Result<Vec<(f64, PathBuf)>> {
     let text = std::fs::read_to_string(path).map_err(|e| DataError::io(path, e))?;
     let mut out = Vec::new();
     for (n, line) in text.lines().enumerate() {

@@ -256,7 +256,16 @@ impl TrainConfig {
     /// `origin` names the text in errors.
     pub fn parse(text: &str, origin: &str, overrides: &[String]) -> Result<Self> {
         let config: TrainConfig = parse_with_overrides(text, origin, overrides)?;
-        config.check()?;
+        config.check().map_err(|e| match e {
+            TrainError::Config(message) if overrides.is_empty() => {
+                TrainError::Config(format!("{origin}: {message}"))
+            }
+            TrainError::Config(message) => TrainError::Config(format!(
+                "{origin} with --set {}: {message}",
+                overrides.join(" --set ")
+            )),
+            other => other,
+        })?;
         Ok(config)
     }
 

@@ -125,7 +125,14 @@ pub fn read_png_folder(dir: &Path, width: usize, height: usize) -> Result<MaskSe
             )
         })?;
         let path = dir.join(format!("{}.png", record.id));
-        let image = cotnav_data::images::read_gray8(&path, Some((width as u32, height as u32)))?;
+        let image = cotnav_data::images::read_gray8(&path, Some((width as u32, height as u32)))
+            .map_err(|e| {
+                DataError::format(
+                    &metadata,
+                    format!("line {}, field id", row + 2),
+                    format!("mask {} listed, but {e}", record.id),
+                )
+            })?;
         let pixels = image
             .as_raw()
             .iter()

@@ -101,19 +101,25 @@ impl ConfidenceConfig {
         let origin = path.map_or("the defaults".to_string(), |p| p.display().to_string());
         let config: ConfidenceConfig =
             crate::config::parse_with_overrides(&text, &origin, overrides)?;
+        let refuse = |message: String| {
+            let from = if overrides.is_empty() {
+                origin.clone()
+            } else {
+                format!("{origin} with --set {}", overrides.join(" --set "))
+            };
+            Err(TrainError::Config(format!("{from}: {message}")))
+        };
         if let Err(e) = ModelKind::NestedAutoencoder.check_size(config.size) {
-            return Err(TrainError::Config(format!("size: {e}")));
+            return refuse(format!("size: {e}"));
         }
         if config.batch_size == 0 || config.lr <= 0.0 || config.lr.is_nan() {
-            return Err(TrainError::Config(
-                "expected batch_size >= 1 and lr > 0".to_string(),
-            ));
+            return refuse("batch_size, lr: expected batch_size >= 1 and lr > 0".to_string());
         }
         if !(0.0..1.0).contains(&config.confidence_threshold) {
-            return Err(TrainError::Config(format!(
+            return refuse(format!(
                 "confidence_threshold: {}; expected 0 <= threshold < 1",
                 config.confidence_threshold
-            )));
+            ));
         }
         crate::backend::device(&config.backend, &config.device)?;
         Ok(config)
