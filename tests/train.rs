@@ -337,11 +337,14 @@ fn bench_train_prints_ms_per_step_beside_the_pytorch_twin() {
             "flex",
         ])
         .env("COTNAV_PYTHON", python())
+        .env("RAYON_NUM_THREADS", "1")
         .output()
         .unwrap();
     assert!(output.status.success(), "{}", text(&output));
     let out = text(&output);
     says(&output, "kernels on flex: convolution im2col + GEMM");
+    // The two sides run on one thread count (here 1, from RAYON_NUM_THREADS), printed once.
+    says(&output, "1 threads on both sides");
     assert!(
         out.lines()
             .any(|l| l.starts_with("| asymformer | tiny | flex | ")),

@@ -99,10 +99,12 @@ pub fn time_steps(
 }
 
 /// Step times of the PyTorch twins, by size, from scripts/reference/bench_train.py run by
-/// `python` (one with PyTorch).
+/// `python` (one with PyTorch) on as many threads as flex's rayon pool has.
 pub fn pytorch_steps(options: &Options, python: &Path) -> Result<Vec<(String, StepTimes)>> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/bench_train.py");
     let mut command = Command::new(python);
+    // Both sides on the same number of threads: PyTorch's intra-op pool gets flex's rayon pool.
+    command.env("OMP_NUM_THREADS", rayon::current_num_threads().to_string());
     command.arg(&script).args([
         "--steps",
         &options.steps.to_string(),
@@ -131,7 +133,19 @@ pub fn pytorch_steps(options: &Options, python: &Path) -> Result<Vec<(String, St
             String::from_utf8_lossy(&output.stderr).trim()
         )));
     }
-    String::from_utf8_lossy(&output.stdout)
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let threads = format!(", {} threads", rayon::current_num_threads());
+    if !stdout
+        .lines()
+        .any(|l| l.starts_with("torch ") && l.ends_with(&threads))
+    {
+        return Err(TrainError::Reference(format!(
+            "{}: expected PyTorch to report `torch <version>{threads}`, the thread count of flex's side; it printed {}",
+            script.display(),
+            stdout.trim()
+        )));
+    }
+    stdout
         .lines()
         .filter_map(|l| l.strip_prefix("ms/step "))
         .map(|l| {

@@ -8,8 +8,7 @@ use cotnav_train::bench::{kernels_of, pytorch_steps, time_steps, Options};
 
 /// Runs the benchmark and prints its table.
 pub fn run(options: &Options) -> Result<()> {
-    let threads = std::env::var("OMP_NUM_THREADS")
-        .unwrap_or_else(|_| rayon::current_num_threads().to_string());
+    let threads = rayon::current_num_threads();
     let reference = if options.pytorch {
         let python = cotnav_export::verify::test_python().context(
             "no Python with PyTorch: run scripts/setup-python.sh or set COTNAV_PYTHON (or pass --no-pytorch)",
@@ -19,7 +18,7 @@ pub fn run(options: &Options) -> Result<()> {
         Vec::new()
     };
     println!(
-        "train step (forward, masked MAE, backward, AdamW), batch {} at {}x{}, {} threads",
+        "train step (forward, masked MAE, backward, AdamW), batch {} at {}x{}, {} threads on both sides (RAYON_NUM_THREADS sets them)",
         options.batch, options.height, options.width, threads
     );
     for backend in &options.backends {
