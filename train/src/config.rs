@@ -190,6 +190,16 @@ impl Default for TrainConfig {
     }
 }
 
+/// Where a config's values came from, for errors found after parsing: `origin`, and the
+/// `--set` overrides applied on top of it.
+pub(crate) fn source_of(origin: &str, overrides: &[String]) -> String {
+    if overrides.is_empty() {
+        origin.to_string()
+    } else {
+        format!("{origin} with --set {}", overrides.join(" --set "))
+    }
+}
+
 /// Deserialises TOML `text` with `overrides` (`section.key=value`) applied on top; `origin`
 /// names the text in errors.
 pub(crate) fn parse_with_overrides<T: serde::de::DeserializeOwned>(
@@ -257,13 +267,9 @@ impl TrainConfig {
     pub fn parse(text: &str, origin: &str, overrides: &[String]) -> Result<Self> {
         let config: TrainConfig = parse_with_overrides(text, origin, overrides)?;
         config.check().map_err(|e| match e {
-            TrainError::Config(message) if overrides.is_empty() => {
-                TrainError::Config(format!("{origin}: {message}"))
+            TrainError::Config(message) => {
+                TrainError::Config(format!("{}: {message}", source_of(origin, overrides)))
             }
-            TrainError::Config(message) => TrainError::Config(format!(
-                "{origin} with --set {}: {message}",
-                overrides.join(" --set ")
-            )),
             other => other,
         })?;
         Ok(config)

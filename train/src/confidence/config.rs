@@ -102,11 +102,7 @@ impl ConfidenceConfig {
         let config: ConfidenceConfig =
             crate::config::parse_with_overrides(&text, &origin, overrides)?;
         let refuse = |message: String| {
-            let from = if overrides.is_empty() {
-                origin.clone()
-            } else {
-                format!("{origin} with --set {}", overrides.join(" --set "))
-            };
+            let from = crate::config::source_of(&origin, overrides);
             Err(TrainError::Config(format!("{from}: {message}")))
         };
         if let Err(e) = ModelKind::NestedAutoencoder.check_size(config.size) {
