@@ -43,7 +43,8 @@ fn ingest(bag: &Path, out: &Path, dataset: &Path, extra: &[&str]) -> Output {
         ("--odom", "/odom"),
         ("--battery", "/battery"),
     ];
-    // `extra` pairs replace a topic of the same flag; other pairs are passed on.
+    // `extra` pairs replace a topic of the same flag (an empty topic drops the flag); other
+    // pairs are passed on.
     let mut passed = Vec::new();
     for pair in extra.chunks(2) {
         match topics.iter_mut().find(|t| t.0 == pair[0]) {
@@ -58,7 +59,7 @@ fn ingest(bag: &Path, out: &Path, dataset: &Path, extra: &[&str]) -> Output {
         "--out",
         out.to_str().unwrap(),
     ];
-    for (flag, topic) in &topics {
+    for (flag, topic) in topics.iter().filter(|t| !t.1.is_empty()) {
         args.extend([*flag, *topic]);
     }
     args.extend([
@@ -357,6 +358,121 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
         assert!(moved < 1e-9 && turned < 1e-6, "{moved} m, {turned} rad");
     }
     assert_eq!(back.power, original.power);
+    // Keyframe choice: a new keyframe after 2.5 median steps of travel or of turning since the
+    // last one, chosen here from the original camera poses.
+    let poses: Vec<_> = original
+        .keyframes
+        .iter()
+        .map(|k| k.world_t_camera)
+        .collect();
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let steps = |f: &dyn Fn(usize) -> f64| median((1..poses.len()).map(f).collect());
+    let distance = 2.5 * steps(&|i| (poses[i].translation() - poses[i - 1].translation()).norm());
+    let angle = 2.5
+        * steps(&|i| {
+            poses[i]
+                .0
+                .rotation
+                .angle_to(&poses[i - 1].0.rotation)
+                .to_degrees()
+        });
+    let mut expected = vec![0usize];
+    for i in 1..poses.len() {
+        let last = &poses[*expected.last().unwrap()];
+        let moved = (poses[i].translation() - last.translation()).norm();
+        let turned = poses[i].0.rotation.angle_to(&last.0.rotation).to_degrees();
+        if moved >= distance || turned >= angle {
+            expected.push(i);
+        }
+    }
+    assert!(
+        expected.len() > 2 && expected.len() < poses.len() / 2,
+        "{expected:?}"
+    );
+    let sparse = dir.path().join("sparse");
+    let (d, a) = (distance.to_string(), angle.to_string());
+    let done = ingest_tum(
+        &sparse,
+        &["--keyframe-distance", &d, "--keyframe-angle", &a],
+    );
+    assert!(done.status.success(), "{}", text(&done));
+    let chosen: Vec<f64> = cotnav_data::Dataset::open(&sparse)
+        .unwrap()
+        .keyframes
+        .iter()
+        .map(|k| k.timestamp)
+        .collect();
+    let wanted: Vec<f64> = expected
+        .iter()
+        .map(|&i| original.keyframes[i].timestamp)
+        .collect();
+    assert_eq!(chosen, wanted);
+    // --depth-factor: depth PNGs of 1000 units per metre read back to the same depth.
+    let millimetres = dir.path().join("tum-mm");
+    let written = std::process::Command::new(python())
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/dataset_to_tum.py"))
+        .arg(&world)
+        .arg(&millimetres)
+        .arg("1000")
+        .output()
+        .unwrap();
+    assert!(written.status.success(), "{}", text(&written));
+    let from_mm = dir.path().join("from-mm");
+    let mut args = vec![
+        "ingest",
+        "tum",
+        millimetres.to_str().unwrap(),
+        "--out",
+        from_mm.to_str().unwrap(),
+        "--power",
+        power.to_str().unwrap(),
+        "--intrinsics",
+        &intrinsics,
+        "--robot",
+        robot.to_str().unwrap(),
+        &offset,
+        "--keyframe-distance",
+        "0",
+        "--keyframe-angle",
+        "0",
+        "--depth-factor",
+        "1000",
+    ];
+    let done = cotnav(&args);
+    assert!(done.status.success(), "{}", text(&done));
+    let back = cotnav_data::Dataset::open(&from_mm).unwrap();
+    for (k, o) in back.keyframes.iter().zip(&original.keyframes) {
+        let (d1, d0) = (back.read_depth(k).unwrap(), original.read_depth(o).unwrap());
+        assert!(
+            d1.as_raw()
+                .iter()
+                .zip(d0.as_raw())
+                .all(|(x, y)| x.abs_diff(*y) <= 1),
+            "depth of {} at 1000 units per metre",
+            k.id
+        );
+    }
+    args.truncate(args.len() - 2);
+    let tum_units = dir.path().join("tum-units");
+    args[4] = tum_units.to_str().unwrap();
+    assert!(cotnav(&args).status.success());
+    let fifth = cotnav_data::Dataset::open(&tum_units).unwrap();
+    let (k, o) = (&fifth.keyframes[0], &original.keyframes[0]);
+    let (d1, d0) = (
+        fifth.read_depth(k).unwrap(),
+        original.read_depth(o).unwrap(),
+    );
+    assert!(
+        d1.as_raw()
+            .iter()
+            .zip(d0.as_raw())
+            .filter(|(_, y)| **y > 2000)
+            .all(|(x, y)| x.abs_diff(*y / 5) <= 1),
+        "the default 5000 units per metre reads a fifth of the depth"
+    );
     // Without --intrinsics, TUM's 640x480 default is refused for these 80x60 images.
     let guessed = dir.path().join("guessed");
     let refused = cotnav(&[
@@ -386,4 +502,114 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
     assert!(!refused.status.success());
     says(&refused, "power.csv: line 4");
     assert!(!other.exists());
+}
+
+/// `np.interp`: `ys` at `x` linearly between the samples `xs` (sorted), held at the ends.
+fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    let i = xs.iter().take_while(|&&t| t < x).count();
+    if i == 0 {
+        return ys[0];
+    }
+    if i == xs.len() {
+        return ys[xs.len() - 1];
+    }
+    let f = (x - xs[i - 1]) / (xs[i] - xs[i - 1]);
+    ys[i - 1] + f * (ys[i] - ys[i - 1])
+}
+
+#[test]
+fn a_bag_ingest_follows_max_gap_a_tum_pose_file_and_the_odometry_twist() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "7", &[]).status.success());
+    let original = cotnav_data::Dataset::open(&world).unwrap();
+    // Depth 30 ms after each colour image, and the speeds in the odometry's twist.
+    let bag = dir.path().join("late-depth.bag");
+    dataset_to_bag(&world, &bag, &["--depth-delay", "0.03", "--odom-twist"]);
+    let out = dir.path().join("out");
+    let refused = ingest(&bag, &out, &world, &[]);
+    assert!(!refused.status.success());
+    says(&refused, "within --max-gap 0.02 s");
+    says(&refused, "30 skipped: no depth image within the gap");
+    assert!(!out.exists());
+    let done = ingest(
+        &bag,
+        &out,
+        &world,
+        &["--max-gap", "0.04", "--speed", "/odom"],
+    );
+    assert!(done.status.success(), "{}", text(&done));
+    let back = cotnav_data::Dataset::open(&out).unwrap();
+    assert_eq!(back.keyframes.len(), original.keyframes.len());
+    // speed_mps: the twist's norm (the script's power speed at each pose stamp), interpolated
+    // again at each battery stamp.
+    let (pt, pv): (Vec<f64>, Vec<f64>) = original
+        .power
+        .iter()
+        .map(|p| (p.timestamp, p.speed_mps.unwrap()))
+        .unzip();
+    let tt: Vec<f64> = original.trajectory.iter().map(|s| s.timestamp).collect();
+    let twist: Vec<f64> = tt.iter().map(|&t| interp(&pt, &pv, t)).collect();
+    assert_eq!(back.power.len(), original.power.len());
+    let mut moving = 0;
+    for p in &back.power {
+        let want = interp(&tt, &twist, p.timestamp);
+        let got = p.speed_mps.unwrap();
+        assert!(
+            (got - want).abs() < 1e-6,
+            "{got} vs {want} at {}",
+            p.timestamp
+        );
+        moving += usize::from(want > 0.1);
+    }
+    assert!(moving > back.power.len() / 2, "the speeds are not all zero");
+
+    // --poses: base poses from a TUM file instead of the odometry; here the drive moved 1 m
+    // along x, so every camera moves 1 m along x.
+    let poses = dir.path().join("poses.txt");
+    let lines: Vec<String> = original
+        .trajectory
+        .iter()
+        .map(|s| {
+            let t = s.world_t_base.translation();
+            let q = s.world_t_base.0.rotation.coords;
+            format!(
+                "{} {} {} {} {} {} {} {}",
+                s.timestamp,
+                t.x + 1.0,
+                t.y,
+                t.z,
+                q.x,
+                q.y,
+                q.z,
+                q.w
+            )
+        })
+        .collect();
+    std::fs::write(&poses, lines.join("\n") + "\n").unwrap();
+    let moved = dir.path().join("moved");
+    let done = ingest(
+        &bag,
+        &moved,
+        &world,
+        &[
+            "--odom",
+            "",
+            "--poses",
+            poses.to_str().unwrap(),
+            "--max-gap",
+            "0.04",
+        ],
+    );
+    assert!(done.status.success(), "{}", text(&done));
+    let back = cotnav_data::Dataset::open(&moved).unwrap();
+    assert_eq!(back.keyframes.len(), original.keyframes.len());
+    for (k, o) in back.keyframes.iter().zip(&original.keyframes) {
+        let d = k.world_t_camera.translation() - o.world_t_camera.translation();
+        assert!(
+            (d.x - 1.0).hypot(d.y).hypot(d.z) < 1e-6,
+            "keyframe {}: moved by {d:?}",
+            k.id
+        );
+    }
 }

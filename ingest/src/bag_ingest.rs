@@ -5,7 +5,7 @@
 //! decodes only the keyframes' images. The folder is staged and renamed when complete.
 
 use super::bag::Bag;
-use super::keyframes::{pose_of, read_tum, select, KeyframeRules};
+use super::keyframes::{none_chosen, pose_of, read_tum, select, KeyframeRules};
 use super::output::{commit_dataset, stage};
 use super::ros_msgs::{self, DecodeError};
 use cotnav_data::camera::{Camera, Mounting};
@@ -273,10 +273,11 @@ pub fn ingest_bag(
     );
     summary.skipped = skipped;
     if chosen.is_empty() {
-        return Err(DataError::format(
+        return Err(none_chosen(
             path,
             format!("topics {} and {}", options.rgb, options.depth),
-            "at least one RGB frame with a depth image and a pose",
+            &options.rules,
+            &summary.skipped,
         ));
     }
     tick("writing keyframes");

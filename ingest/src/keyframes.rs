@@ -87,6 +87,29 @@ pub fn read_tum(path: &Path) -> Result<Vec<TrajectorySample>> {
     Ok(samples)
 }
 
+/// The error of a recording where [`select`] chose nothing: at `path`, `at`, with the count of
+/// frames skipped by each reason.
+pub fn none_chosen(
+    path: impl AsRef<Path>,
+    at: impl Into<String>,
+    rules: &KeyframeRules,
+    skipped: &BTreeMap<String, u64>,
+) -> DataError {
+    let why: Vec<String> = skipped
+        .iter()
+        .map(|(why, n)| format!("{n} skipped: {why}"))
+        .collect();
+    DataError::format(
+        path,
+        at,
+        format!(
+            "at least one RGB frame with a depth image within --max-gap {} s and a pose ({})",
+            rules.max_gap_s,
+            why.join("; ")
+        ),
+    )
+}
+
 /// Chooses keyframes among RGB frames (`rgb` stamps, any order) with the depth frames `depth`,
 /// the base poses `trajectory` (sorted) and the camera mounting `mount`; returns them in stamp
 /// order and the count of frames skipped by reason.

@@ -3,7 +3,7 @@
 //! 16-bit depth PNGs at 5000 units per metre) plus a battery CSV, into a dataset v1 folder.
 
 use super::bag_ingest::IngestSummary;
-use super::keyframes::{read_tum, select, KeyframeRules};
+use super::keyframes::{none_chosen, read_tum, select, KeyframeRules};
 use super::output::{commit_dataset, stage};
 use cotnav_data::camera::{Camera, Mounting};
 use cotnav_data::csv_table::read_table;
@@ -121,13 +121,9 @@ pub fn ingest_tum(
         &mount,
         &options.rules,
     );
-    let first = chosen.first().ok_or_else(|| {
-        DataError::format(
-            dir.join("rgb.txt"),
-            "frames",
-            "at least one RGB frame with a depth image within the gap and a pose",
-        )
-    })?;
+    let first = chosen
+        .first()
+        .ok_or_else(|| none_chosen(dir.join("rgb.txt"), "frames", &options.rules, &skipped))?;
     let probe_path = dir.join(&rgb[first.rgb].1);
     let probe = read_rgb(&probe_path, None)?;
     let [fx, fy, cx, cy] = match options.intrinsics {

@@ -7,7 +7,12 @@ sensor_msgs/BatteryState, its speed_mps as geometry_msgs/TwistStamped on /wheel_
 cloud.ply as one sensor_msgs/PointCloud2 on /cloud_map.
 
 Usage: dataset_to_bag.py DATASET OUT.bag [--compression none|lz4|bz2] [--rgb-encoding rgb8|bgr8]
-       [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--truncate BYTES] [--unindexed]
+       [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--depth-delay S] [--odom-twist]
+       [--truncate BYTES] [--unindexed]
+
+--depth-delay stamps each depth image S seconds after its colour image; --odom-twist fills the
+Odometry twist with power.csv's speed_mps, linearly interpolated at each pose stamp and split
+0.6 / 0.8 over x and y (zero twist otherwise).
 
 --truncate keeps the first BYTES bytes (a copy cut short); --unindexed zeroes the header's
 index_pos, as a recording interrupted before the bag was closed leaves it.
@@ -63,6 +68,8 @@ def main() -> None:
     parser.add_argument("--rgb-encoding", default="rgb8", choices=["rgb8", "bgr8"])
     parser.add_argument("--depth-encoding", default="16UC1", choices=["16UC1", "32FC1"])
     parser.add_argument("--poses", default="odometry", choices=["odometry", "pose"])
+    parser.add_argument("--depth-delay", type=float, default=0.0)
+    parser.add_argument("--odom-twist", action="store_true")
     parser.add_argument("--truncate", type=int, default=0)
     parser.add_argument("--unindexed", action="store_true")
     args = parser.parse_args()
@@ -99,10 +106,11 @@ def main() -> None:
             else:
                 metres = raw.astype(np.float32) * np.float32(cam["depth_scale"])
                 data, step = metres.astype("<f4").view(np.uint8).reshape(-1), 4 * w
+            td = t + args.depth_delay
             depth = T["sensor_msgs/msg/Image"](
-                header=header(t, "camera_color_optical_frame"), height=h, width=w,
+                header=header(td, "camera_color_optical_frame"), height=h, width=w,
                 encoding=args.depth_encoding, is_bigendian=0, step=step, data=data)
-            msgs.append((t, c_depth, depth))
+            msgs.append((td, c_depth, depth))
             k_matrix = np.array([cam["fx"], 0, cam["cx"], 0, cam["fy"], cam["cy"], 0, 0, 1], dtype=np.float64)
             info = T["sensor_msgs/msg/CameraInfo"](
                 header=header(t, "camera_color_optical_frame"), height=h, width=w,
@@ -111,8 +119,12 @@ def main() -> None:
                 binning_x=0, binning_y=0,
                 roi=T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
             msgs.append((t, c_info, info))
+        power = rows(root / "power.csv")
+        power_t = np.array([float(r["timestamp"]) for r in power])
+        power_v = np.array([float(r["speed_mps"] or "nan") for r in power])
         for r in rows(root / "trajectory.csv"):
             t = float(r["timestamp"])
+            v = float(np.interp(t, power_t, power_v)) if args.odom_twist else 0.0
             pose = T["geometry_msgs/msg/Pose"](
                 position=T["geometry_msgs/msg/Point"](x=float(r["tx"]), y=float(r["ty"]), z=float(r["tz"])),
                 orientation=T["geometry_msgs/msg/Quaternion"](x=float(r["qx"]), y=float(r["qy"]), z=float(r["qz"]), w=float(r["qw"])))
@@ -122,13 +134,13 @@ def main() -> None:
                     pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
                     twist=T["geometry_msgs/msg/TwistWithCovariance"](
                         twist=T["geometry_msgs/msg/Twist"](
-                            linear=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+                            linear=T["geometry_msgs/msg/Vector3"](x=0.6 * v, y=0.8 * v, z=0.0),
                             angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)),
                         covariance=np.zeros(36)))
             else:
                 msg = T["geometry_msgs/msg/PoseStamped"](header=header(t, "map"), pose=pose)
             msgs.append((t, c_pose, msg))
-        for r in rows(root / "power.csv"):
+        for r in power:
             t = float(r["timestamp"])
             nan = float("nan")
             msg = T["sensor_msgs/msg/BatteryState"](

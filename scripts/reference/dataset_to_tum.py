@@ -1,11 +1,11 @@
 """Writes a cotnav dataset v1 folder in the TUM RGB-D benchmark layout (numpy and PIL only).
 
-rgb/<stamp>.png and depth/<stamp>.png (16-bit, 5000 units per metre), rgb.txt and depth.txt
+rgb/<stamp>.png and depth/<stamp>.png (16-bit, 5000 units per metre, or FACTOR), rgb.txt and depth.txt
 (`timestamp file`), groundtruth.txt (camera poses world_T_camera = world_T_base * base_T_camera at
 every trajectory sample, `timestamp tx ty tz qx qy qz qw`), and power.csv copied beside them: the
 independent writer behind the `cotnav ingest tum` test.
 
-Usage: dataset_to_tum.py DATASET OUT
+Usage: dataset_to_tum.py DATASET OUT [FACTOR]
 """
 
 import csv
@@ -37,6 +37,7 @@ def rotate(q, v):
 
 def main() -> None:
     root, out = Path(sys.argv[1]), Path(sys.argv[2])
+    factor = float(sys.argv[3]) if len(sys.argv) > 3 else 5000.0
     (out / "rgb").mkdir(parents=True)
     (out / "depth").mkdir()
     spec = tomllib.loads((root / "dataset.toml").read_text())
@@ -50,7 +51,7 @@ def main() -> None:
         stamp = k["timestamp"]
         Image.open(root / k["rgb"]).convert("RGB").save(out / "rgb" / f"{stamp}.png")
         raw = np.asarray(Image.open(root / k["depth"])).astype(np.float64)
-        tum = np.round(raw * scale * 5000.0).clip(0, 65535).astype(np.uint16)
+        tum = np.round(raw * scale * factor).clip(0, 65535).astype(np.uint16)
         Image.fromarray(tum).save(out / "depth" / f"{stamp}.png")
         rgb_lines.append(f"{stamp} rgb/{stamp}.png")
         depth_lines.append(f"{stamp} depth/{stamp}.png")
