@@ -307,11 +307,11 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
     let intrinsics = format!("{},{},{},{}", c.fx, c.fy, c.cx, c.cy);
     let power = tum.join("power.csv");
     let robot = world.join("dataset.toml");
-    let ingest_tum = |out: &Path, extra: &[&str]| {
+    let ingest_from = |folder: &Path, out: &Path, extra: &[&str]| {
         let mut args = vec![
             "ingest",
             "tum",
-            tum.to_str().unwrap(),
+            folder.to_str().unwrap(),
             "--out",
             out.to_str().unwrap(),
             "--power",
@@ -325,6 +325,7 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
         args.extend_from_slice(extra);
         cotnav(&args)
     };
+    let ingest_tum = |out: &Path, extra: &[&str]| ingest_from(&tum, out, extra);
     let out = dir.path().join("back");
     let done = ingest_tum(&out, &["--keyframe-distance", "0", "--keyframe-angle", "0"]);
     assert!(done.status.success(), "{}", text(&done));
@@ -421,27 +422,12 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
         .unwrap();
     assert!(written.status.success(), "{}", text(&written));
     let from_mm = dir.path().join("from-mm");
-    let mut args = vec![
-        "ingest",
-        "tum",
-        millimetres.to_str().unwrap(),
-        "--out",
-        from_mm.to_str().unwrap(),
-        "--power",
-        power.to_str().unwrap(),
-        "--intrinsics",
-        &intrinsics,
-        "--robot",
-        robot.to_str().unwrap(),
-        &offset,
-        "--keyframe-distance",
-        "0",
-        "--keyframe-angle",
-        "0",
-        "--depth-factor",
-        "1000",
-    ];
-    let done = cotnav(&args);
+    let every = ["--keyframe-distance", "0", "--keyframe-angle", "0"];
+    let done = ingest_from(
+        &millimetres,
+        &from_mm,
+        &[&every[..], &["--depth-factor", "1000"]].concat(),
+    );
     assert!(done.status.success(), "{}", text(&done));
     let back = cotnav_data::Dataset::open(&from_mm).unwrap();
     for (k, o) in back.keyframes.iter().zip(&original.keyframes) {
@@ -455,10 +441,10 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
             k.id
         );
     }
-    args.truncate(args.len() - 2);
     let tum_units = dir.path().join("tum-units");
-    args[4] = tum_units.to_str().unwrap();
-    assert!(cotnav(&args).status.success());
+    assert!(ingest_from(&millimetres, &tum_units, &every)
+        .status
+        .success());
     let fifth = cotnav_data::Dataset::open(&tum_units).unwrap();
     let (k, o) = (&fifth.keyframes[0], &original.keyframes[0]);
     let (d1, d0) = (
