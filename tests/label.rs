@@ -60,3 +60,77 @@ fn label_refuses_a_power_log_that_does_not_cover_the_drive() {
     says(&output, "expected the battery log to cover the drive");
     assert!(!ds.join("labels").exists(), "nothing is written");
 }
+
+/// The label values of every keyframe of `set` under `ds`, 16-bit as written.
+fn label_values(ds: &std::path::Path, set: &str) -> Vec<u16> {
+    let mut values = Vec::new();
+    let mut pngs: Vec<_> = std::fs::read_dir(ds.join("labels").join(set))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "png"))
+        .collect();
+    pngs.sort();
+    for png in pngs {
+        values.extend(image::open(png).unwrap().into_luma16().into_raw());
+    }
+    values
+}
+
+#[test]
+fn label_params_and_all_visible_path_change_the_labels() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = dir.path().join("ds");
+    assert!(synth(&ds, "5", &["--frames", "6"]).status.success());
+    let d = ds.to_str().unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["label", d, "--masks", "builtin", "--force"];
+        args.extend_from_slice(extra);
+        let out = cotnav(&args);
+        assert!(out.status.success(), "{}", text(&out));
+    };
+    // --params with a path stretch of 1 m ahead of each keyframe labels fewer pixels than the
+    // default (the depth range ahead); --all-visible-path lifts the stretch: every part of
+    // the path in view.
+    let params = dir.path().join("params.toml");
+    std::fs::write(&params, "path_ahead_m = 1.0\n").unwrap();
+    let p = params.to_str().unwrap();
+    run(&["--set", "sl"]);
+    let default = label_values(&ds, "sl");
+    run(&["--set", "sl", "--params", p]);
+    let near = label_values(&ds, "sl");
+    run(&["--set", "sl", "--params", p, "--all-visible-path"]);
+    let all = label_values(&ds, "sl");
+    let count = |v: &[u16]| v.iter().filter(|&&x| x != 0).count();
+    let (near, default, all) = (count(&near), count(&default), count(&all));
+    assert!(
+        near + near / 10 < default && default <= all,
+        "labelled pixels: {near} 1 m ahead, {default} by default, {all} with --all-visible-path"
+    );
+    // --params: obstacles of SL-SAM take non_traversable_cot, 2.0 by default, 3.5 here.
+    run(&["--set", "sl-sam"]);
+    let at = |v: &[u16], cot: f64| {
+        let code = (cot * cotnav_data::images::COT_SCALE) as u16;
+        v.iter().filter(|&&x| x == code).count()
+    };
+    let default = label_values(&ds, "sl-sam");
+    std::fs::write(&params, "non_traversable_cot = 3.5\n").unwrap();
+    run(&["--set", "sl-sam", "--params", params.to_str().unwrap()]);
+    let given = label_values(&ds, "sl-sam");
+    let obstacles = at(&default, 2.0);
+    assert!(obstacles > 500, "{obstacles} non-traversable pixels");
+    assert_eq!(at(&given, 3.5), obstacles);
+    assert_eq!(at(&given, 2.0), 0);
+    std::fs::write(&params, "non_traversable = 3.5\n").unwrap();
+    let out = cotnav(&[
+        "label",
+        d,
+        "--set",
+        "sl-sam",
+        "--force",
+        "--params",
+        params.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    says(&out, "params.toml");
+    says(&out, "non_traversable");
+}
