@@ -186,6 +186,59 @@ fn plan_from_where_the_robot_stood_and_refuse_bad_costs_by_flag() {
         says(&refused, "--unknown-cost");
         says(&refused, "expected a COT above 0");
     }
+    // --max-cot: at the energy-optimal path's highest COT, both paths keep below it (or the
+    // goal is out of reach); far below every COT, no cell is passable, said by name.
+    let highest = |m: &std::path::Path| -> Vec<f64> {
+        let check = std::process::Command::new(python())
+            .args([
+                "-c",
+                "import sys, json, numpy as np; m = np.load(sys.argv[1] + '/cot.npy')[0]; i = json.load(open(sys.argv[1] + '/map.json')); p = json.load(open(sys.argv[1] + '/plan.json')); o, r = i['origin_m'], i['resolution_m']\nfor k in ['energy_optimal', 'shortest']: print(max(float(m[int((y - o[1]) // r), int((x - o[0]) // r)]) for x, y in p[k]['points_m']))",
+                m.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap();
+        assert!(check.status.success(), "{}", text(&check));
+        String::from_utf8_lossy(&check.stdout)
+            .lines()
+            .map(|l| l.parse().unwrap())
+            .collect()
+    };
+    let unbounded = highest(&maps);
+    let limit = format!("{}", unbounded[0]);
+    let capped = cotnav(&[
+        "plan",
+        m,
+        "--start",
+        start,
+        "--goal",
+        goal,
+        "--max-cot",
+        &limit,
+    ]);
+    if capped.status.success() {
+        let below = highest(&maps);
+        assert!(
+            below.iter().all(|&c| c < unbounded[0]),
+            "{below:?} with --max-cot {limit}"
+        );
+    } else {
+        says(&capped, "the goal cannot be reached from the start");
+    }
+    let low = cotnav(&[
+        "plan",
+        m,
+        "--start",
+        start,
+        "--goal",
+        goal,
+        "--max-cot",
+        "0.01",
+    ]);
+    assert!(!low.status.success());
+    says(
+        &low,
+        "not below --max-cot 0.01); the map has no passable cell",
+    );
     let nomap = cotnav(&[
         "plan",
         world.to_str().unwrap(),

@@ -219,6 +219,7 @@ pub fn search(
 fn locate(
     map: &CotMap,
     grid: &CostGrid,
+    max_cot: f32,
     what: &'static str,
     p: (f64, f64),
 ) -> Result<(usize, usize), PlanError> {
@@ -242,7 +243,7 @@ fn locate(
             x: p.0,
             y: p.1,
             why: if c.is_finite() {
-                format!("COT {c:.2}")
+                format!("COT {c:.2}, not below --max-cot {max_cot}")
             } else {
                 "unobserved".into()
             },
@@ -260,8 +261,8 @@ pub fn plan(
     options: &PlanOptions,
 ) -> Result<(Path, Path), PlanError> {
     let grid = CostGrid::of(map, options);
-    let s = locate(map, &grid, "start", start)?;
-    let t = locate(map, &grid, "goal", goal)?;
+    let s = locate(map, &grid, options.max_cot, "start", start)?;
+    let t = locate(map, &grid, options.max_cot, "goal", goal)?;
     let unreachable = || PlanError::Unreachable {
         max_cot: options.max_cot,
         unknown: match options.unknown_cost {
@@ -400,7 +401,7 @@ mod tests {
         let on_wall = plan(&map, (3.05, 0.15), (5.85, 0.15), &options).unwrap_err();
         assert!(
             on_wall.to_string().starts_with(
-                "start (3.05, 0.15) is on a blocked cell (COT 2.00); passable cells span x 0.05..5.95, y 0.05.."
+                "start (3.05, 0.15) is on a blocked cell (COT 2.00, not below --max-cot 2); passable cells span x 0.05..5.95, y 0.05.."
             ),
             "{on_wall}"
         );
