@@ -125,6 +125,42 @@ fn map_and_plan_a_synthetic_world_and_refuse_bad_ends() {
     let outside = plan_from("1e4,0");
     assert!(!outside.status.success());
     says(&outside, "start (10000.00, 0.00) is outside the map");
+    // --labels: a map of the SL-SAM labels, whose obstacles were given COT 3.0, holds cells of
+    // 3.0 where the map of gt/ tops out at 2.0, and plans with 3.0 as its blocking COT.
+    let params = dir.path().join("params.toml");
+    std::fs::write(&params, "non_traversable_cot = 3.0\n").unwrap();
+    let w = world.to_str().unwrap();
+    let labelled = cotnav(&[
+        "label",
+        w,
+        "--set",
+        "sl-sam",
+        "--masks",
+        "builtin",
+        "--params",
+        params.to_str().unwrap(),
+    ]);
+    assert!(labelled.status.success(), "{}", text(&labelled));
+    let from_labels = dir.path().join("labels-map");
+    let l = from_labels.to_str().unwrap();
+    let made = cotnav(&["map", w, "--labels", "sl-sam", "--out", l]);
+    assert!(made.status.success(), "{}", text(&made));
+    says(&made, "from labels/sl-sam");
+    let tops = std::process::Command::new(python())
+        .args([
+            "-c",
+            "import sys, numpy as np; print(*(float(np.nanmax(np.load(p)[0])) for p in sys.argv[1:]))",
+            maps.join("cot.npy").to_str().unwrap(),
+            from_labels.join("cot.npy").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(tops.status.success(), "{}", text(&tops));
+    assert_eq!(String::from_utf8_lossy(&tops.stdout).trim(), "2.0 3.0");
+    let info: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(from_labels.join("map.json")).unwrap()).unwrap();
+    assert_eq!(info["source"], "labels/sl-sam");
+    assert_eq!(info["non_traversable_cot"], 3.0);
     let garbled = plan_from("abc");
     says(&garbled, "`abc`: expected x,y in metres");
     let missing = cotnav(&[
