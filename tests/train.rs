@@ -40,6 +40,35 @@ fn train_runs_a_tiny_config_and_refuses_bad_ones_before_training() {
         "asymformer tiny",
     );
     assert!(exported.contains("inputs rgb [1, 3, 32, 64]"), "{exported}");
+    // --max-depth replaces the dataset's depth range as the file's normalisation.
+    let deeper = dir.path().join("deeper.onnx");
+    let made = cotnav(&[
+        "export",
+        "--run",
+        dir.path().join("runs/tiny").to_str().unwrap(),
+        "--max-depth",
+        "7.5",
+        "--out",
+        deeper.to_str().unwrap(),
+    ]);
+    assert!(made.status.success(), "{}", text(&made));
+    let view = cotnav_export::verify::run(&deeper, &[]).unwrap().view;
+    assert_eq!(view.metadata["max_depth_m"], "7.5");
+    // --print-config prints the config with --set applied, and trains nothing.
+    let printed = train_bin(&[
+        "--config",
+        config.to_str().unwrap(),
+        "--set",
+        "name=\"printed\"",
+        "--set",
+        "optim.lr=0.25",
+        "--print-config",
+    ]);
+    assert!(printed.status.success(), "{}", text(&printed));
+    let shown: toml::Value = toml::from_str(&String::from_utf8_lossy(&printed.stdout)).unwrap();
+    assert_eq!(shown["optim"]["lr"].as_float(), Some(0.25));
+    assert_eq!(shown["model"]["kind"].as_str(), Some("asymformer"));
+    assert!(!dir.path().join("runs/printed").exists());
     let reader = r#"
 import sys
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
@@ -142,6 +171,27 @@ print("tensorboard ok", sorted(tags["scalars"]))
     assert!(
         !dir.path().join("runs/unlabelled").exists(),
         "nothing is written before the checks pass"
+    );
+    // eval --dataset: every keyframe of another labelled recording.
+    let labelled = cotnav(&["label", world.to_str().unwrap(), "--set", "sl"]);
+    assert!(labelled.status.success(), "{}", text(&labelled));
+    let elsewhere = cotnav(&[
+        "eval",
+        "--run",
+        run.to_str().unwrap(),
+        "--dataset",
+        world.to_str().unwrap(),
+    ]);
+    assert!(elsewhere.status.success(), "{}", text(&elsewhere));
+    let keyframes = cotnav_data::Dataset::open(&world).unwrap().keyframes.len();
+    says(
+        &elsewhere,
+        &format!(": {keyframes} keyframes, MSE vs labels "),
+    );
+    assert!(
+        !text(&elsewhere).contains(&expected),
+        "{}",
+        text(&elsewhere)
     );
     // C-SAM labels come from `cotnav confidence`, and the hint says so.
     let c_sam = train_bin(&[
