@@ -139,3 +139,64 @@ fn suite_trains_a_recipe_on_each_world_and_on_worlds_held_out_whole() {
     assert!(again.status.success(), "{}", text(&again));
     assert_eq!(std::fs::read_to_string(out.join("suite.csv")).unwrap(), csv);
 }
+
+#[test]
+fn suite_flags_pick_label_sets_c_sam_and_held_out_runs_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let recipe = dir.path().join("recipe.toml");
+    std::fs::write(
+        &recipe,
+        "height = 32\nwidth = 64\n[data]\nsynthetic_preset = \"tiny\"\nlabel_set = \"sl\"\n[model]\nsize = \"small\"\n[optim]\nbatch_size = 2\nsteps = 1\nlr = 1e-3\n",
+    )
+    .unwrap();
+    let confidence = dir.path().join("confidence.toml");
+    std::fs::write(&confidence, "steps = 1\nbatch_size = 2\n").unwrap();
+    let out = dir.path().join("suite");
+    let output = cotnav(&[
+        "suite",
+        "--config",
+        recipe.to_str().unwrap(),
+        "--worlds",
+        "2",
+        "--first-seed",
+        "4",
+        "--run-seeds",
+        "1",
+        "--label-sets",
+        "sl,sl-sam",
+        "--c-sam",
+        "--confidence",
+        confidence.to_str().unwrap(),
+        "--cross",
+        "1",
+        "--no-per-world",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{}", text(&output));
+    let csv = std::fs::read_to_string(out.join("suite.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    // --no-per-world: only the held-out runs, one per label set; --c-sam: C-SAM's figures on
+    // every world although no run trains on its labels.
+    let runs: Vec<(&str, &str, &str)> = rows.iter().map(|r| (r[0], r[1], r[2])).collect();
+    assert_eq!(
+        runs,
+        [
+            ("seed5-variant-1", "held-out", "sl"),
+            ("seed5-variant-1", "held-out", "sl-sam")
+        ],
+        "{csv}"
+    );
+    assert!(rows.iter().all(|r| r[12].parse::<f64>().is_ok()), "{csv}");
+    for world in ["seed4-procedural", "seed5-variant-1"] {
+        assert!(out
+            .join("worlds")
+            .join(world)
+            .join("labels/c-sam/stats.json")
+            .is_file());
+    }
+}
