@@ -36,7 +36,7 @@ fn ingest(bag: &Path, out: &Path, dataset: &Path, extra: &[&str]) -> Output {
         .collect();
     let offset = format!("--base-frame-offset={}", numbers.join(","));
     let robot = dataset.join("dataset.toml");
-    let mut topics = vec![
+    let mut topics = [
         ("--rgb", "/camera/color/image_raw"),
         ("--depth", "/camera/depth/image_rect_raw"),
         ("--camera-info", "/camera/color/camera_info"),

@@ -376,7 +376,7 @@ fn bench_train_prints_ms_per_step_beside_the_pytorch_twin() {
             "--size",
             "tiny",
             "--steps",
-            "1",
+            "3",
             "--batch",
             "1",
             "--height",
@@ -404,16 +404,22 @@ fn bench_train_prints_ms_per_step_beside_the_pytorch_twin() {
         .lines()
         .find(|l| l.starts_with("| unet-resnet | tiny | flex | "))
         .unwrap_or_else(|| panic!("{out}"));
-    // | unet-resnet | tiny | flex | step | forward | backward | optimizer | PyTorch step (f / b
-    // / o) | ratio |
-    let cells: Vec<f64> = row
-        .split('|')
-        .skip(4)
-        .take(6)
-        .map(|c| c.split_whitespace().next().unwrap().parse().unwrap())
-        .collect();
-    assert!(cells.iter().all(|&v| v > 0.0), "{row}");
+    // | unet-resnet | tiny | flex | step [min-max] | forward | backward | optimizer | PyTorch
+    // step [min-max] (f / b / o) | ratio |: medians of the 3 timed steps, within their range.
+    let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+    let bracketed = |cell: &str| -> [f64; 3] {
+        let (median, rest) = cell.split_once(" [").unwrap();
+        let (lo, rest) = rest.split_once('-').unwrap();
+        let hi = rest.split_once(']').unwrap().0;
+        [median, lo, hi].map(|v| v.parse().unwrap())
+    };
+    let (ours, twin) = (bracketed(cells[4]), bracketed(cells[8]));
+    for [m, lo, hi] in [ours, twin] {
+        assert!(lo > 0.0 && lo <= m && m <= hi, "{row}");
+    }
+    says(&output, "medians of 3 timed steps");
     // (The phases summing to the step held by construction and was dropped: the ratio below is
     // the printed figure the bench exists for, recomputed from its two cells.)
-    assert!((cells[0] / cells[4] / cells[5] - 1.0).abs() < 0.05, "{row}");
+    let ratio: f64 = cells[9].parse().unwrap();
+    assert!((ours[0] / twin[0] / ratio - 1.0).abs() < 0.05, "{row}");
 }

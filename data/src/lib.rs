@@ -35,6 +35,7 @@ pub mod power;
 pub mod seed;
 pub mod spec;
 pub mod tables;
+pub mod timing;
 pub mod trajectory;
 pub mod worlds;
 

@@ -4,17 +4,17 @@
 use crate::bag_ingest::{ingest_bag, BagOptions, IngestSummary, PoseSource};
 use crate::keyframes::KeyframeRules;
 use cotnav_data::error::Result;
+use cotnav_data::timing::{repeat, Timing};
 use cotnav_data::Dataset;
 use std::path::Path;
-use std::time::Instant;
 
 /// Time and output of one bag ingest.
 #[derive(Debug, Clone)]
 pub struct IngestTimes {
     /// What was read and written.
     pub summary: IngestSummary,
-    /// Seconds of the ingest, PNG encoding included.
-    pub seconds: f64,
+    /// The ingest, PNG encoding included.
+    pub timing: Timing,
 }
 
 /// The options that read back a bag written by `dataset_to_bag.py` from `world`: its topic
@@ -40,13 +40,20 @@ pub fn reference_bag_options(world: &Dataset) -> BagOptions {
     }
 }
 
-/// Ingests `bag` (written from `world`) into `out`, timed.
-pub fn time_ingest(bag: &Path, world: &Dataset, out: &Path) -> Result<IngestTimes> {
+/// Ingests `bag` (written from `world`) into a new folder under `out` per run, timed `runs`
+/// times after a warm-up run.
+pub fn time_ingest(bag: &Path, world: &Dataset, out: &Path, runs: usize) -> Result<IngestTimes> {
     let options = reference_bag_options(world);
-    let started = Instant::now();
-    let summary = ingest_bag(bag, out, &options, false, &|_| {})?;
-    Ok(IngestTimes {
-        summary,
-        seconds: started.elapsed().as_secs_f64(),
-    })
+    let mut run = 0;
+    let (timing, summary) = repeat(1, runs, || {
+        run += 1;
+        ingest_bag(
+            bag,
+            &out.join(format!("run{run}")),
+            &options,
+            false,
+            &|_| {},
+        )
+    })?;
+    Ok(IngestTimes { summary, timing })
 }

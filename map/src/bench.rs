@@ -11,9 +11,9 @@ use cotnav_data::error::Result;
 use cotnav_data::frame::Frame;
 use cotnav_data::images::{encode_cot, Gray16Image};
 use cotnav_data::pose::Pose;
+use cotnav_data::timing::{repeat, Timing};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
-use std::time::Instant;
 
 /// Map cell size of the benchmarks, metres.
 const RESOLUTION_M: f64 = 0.1;
@@ -39,10 +39,10 @@ pub struct MapScene {
 pub struct MappingTimes {
     /// Keyframes mapped.
     pub keyframes: usize,
-    /// Seconds of projection and merge, frames in memory.
-    pub in_memory_s: f64,
-    /// Seconds with each keyframe's COT and depth PNG decoded first.
-    pub decoded_s: f64,
+    /// Projection and merge of every keyframe, frames in memory.
+    pub in_memory: Timing,
+    /// The same with each keyframe's COT and depth PNG decoded first.
+    pub decoded: Timing,
     /// Cells the map observed.
     pub observed_cells: usize,
 }
@@ -52,12 +52,12 @@ pub struct MappingTimes {
 pub struct PlanTimes {
     /// Map side in cells.
     pub size: usize,
-    /// Milliseconds of the energy-optimal search alone (one thread).
-    pub energy_alone_ms: f64,
-    /// Milliseconds of the shortest-path search alone (one thread).
-    pub shortest_alone_ms: f64,
-    /// Milliseconds of `plan` (both paths, corner to corner).
-    pub both_ms: f64,
+    /// The energy-optimal search alone (one thread).
+    pub energy_alone: Timing,
+    /// The shortest-path search alone (one thread).
+    pub shortest_alone: Timing,
+    /// `plan` (both paths, corner to corner).
+    pub both: Timing,
     /// The energy-optimal path.
     pub energy: crate::planner::Path,
     /// The shortest path.
@@ -88,52 +88,53 @@ impl MapScene {
         }
     }
 
-    /// Seconds to map the first `n` keyframes, `frames(chunk)` giving each chunk's frames, and
-    /// the map.
-    pub fn time(&self, n: usize, frames: &mut FrameSource) -> Result<(f64, CotMap)> {
-        let started = Instant::now();
-        let map = build_map(
+    /// The map of the first `n` keyframes, `frames(chunk)` giving each chunk's frames.
+    pub fn map(&self, n: usize, frames: &mut FrameSource) -> Result<CotMap> {
+        build_map(
             &self.camera,
             &self.poses[..n.min(self.poses.len())],
             RESOLUTION_M,
             CEILING_M,
             frames,
             &|_| {},
-        )?;
-        Ok((started.elapsed().as_secs_f64(), map))
+        )
     }
 
-    /// Seconds to map the first `n` keyframes with `frame(ground)` called once per keyframe in
-    /// order on this thread (a network's inference parallelises itself).
+    /// Mapping the first `n` keyframes with `frame(ground)` called once per keyframe in order
+    /// on this thread (a network's inference parallelises itself), timed `runs` times after a
+    /// warm-up run.
     pub fn time_sequential(
         &self,
         n: usize,
+        runs: usize,
         frame: &mut dyn FnMut(&Frame) -> Result<Frame>,
-    ) -> Result<f64> {
+    ) -> Result<Timing> {
         let mut frames = |chunk: &[usize]| chunk.iter().map(|_| frame(&self.ground)).collect();
-        Ok(self.time(n, &mut frames)?.0)
+        Ok(repeat(1, runs, || self.map(n, &mut frames))?.0)
     }
 
-    /// Seconds to map the first `n` keyframes with `frame(ground)` called for the keyframes of a
-    /// chunk in parallel, and the map.
+    /// Mapping the first `n` keyframes with `frame(ground)` called for the keyframes of a
+    /// chunk in parallel, timed `runs` times after a warm-up run, and the map.
     fn time_parallel(
         &self,
         n: usize,
+        runs: usize,
         frame: &(dyn Fn(&Frame) -> Result<Frame> + Sync),
-    ) -> Result<(f64, CotMap)> {
+    ) -> Result<(Timing, CotMap)> {
         let mut frames = |chunk: &[usize]| {
             chunk
                 .par_iter()
                 .map(|_| frame(&self.ground))
                 .collect::<Result<Vec<_>>>()
         };
-        self.time(n, &mut frames)
+        repeat(1, runs, || self.map(n, &mut frames))
     }
 
-    /// Times every keyframe from memory, then with its PNGs decoded.
-    pub fn time_mapping(&self) -> Result<MappingTimes> {
+    /// Times every keyframe from memory, then with its PNGs decoded, `runs` times each after a
+    /// warm-up run.
+    pub fn time_mapping(&self, runs: usize) -> Result<MappingTimes> {
         let n = self.poses.len();
-        let (in_memory_s, map) = self.time_parallel(n, &|g| {
+        let (in_memory, map) = self.time_parallel(n, runs, &|g| {
             Ok(Frame {
                 cot: g.cot.clone(),
                 depth: g.depth.clone(),
@@ -142,7 +143,7 @@ impl MapScene {
         let camera = &self.camera;
         let cot_png = png16(&self.ground.cot, camera, |c| encode_cot(c as f64));
         let depth_png = png16(&self.ground.depth, camera, |d| camera.depth_raw(d as f64));
-        let (decoded_s, _) = self.time_parallel(n, &|_| {
+        let (decoded, _) = self.time_parallel(n, runs, &|_| {
             Ok(Frame {
                 cot: decode16(&cot_png)
                     .iter()
@@ -156,8 +157,8 @@ impl MapScene {
         })?;
         Ok(MappingTimes {
             keyframes: n,
-            in_memory_s,
-            decoded_s,
+            in_memory,
+            decoded,
             observed_cells: map.observed(),
         })
     }
@@ -239,29 +240,30 @@ pub fn wavy_map(size: usize) -> CotMap {
     )
 }
 
-/// Times planning corner to corner across [`wavy_map`] of `size` cells a side: each search
-/// alone, then `plan` (both paths).
-pub fn time_planning(size: usize) -> std::result::Result<PlanTimes, PlanError> {
+/// Times planning corner to corner across [`wavy_map`] of `size` cells a side, `runs` times
+/// after a warm-up run: `plan` (both paths), then each search alone.
+pub fn time_planning(size: usize, runs: usize) -> std::result::Result<PlanTimes, PlanError> {
     let map = wavy_map(size);
     let options = PlanOptions {
         max_cot: 2.0,
         unknown_cost: None,
     };
     let far = (size as f64 - 0.5) * RESOLUTION_M;
-    let started = Instant::now();
-    let (energy, shortest) = plan(&map, (0.05, 0.05), (far, far), &options)?;
-    let both_ms = started.elapsed().as_secs_f64() * 1000.0;
+    let (both, (energy, shortest)) =
+        repeat(1, runs, || plan(&map, (0.05, 0.05), (far, far), &options))?;
     let grid = CostGrid::of(&map, &options);
     let alone = |objective| {
-        let started = Instant::now();
-        search(&grid, (0, 0), (size - 1, size - 1), objective, true);
-        started.elapsed().as_secs_f64() * 1000.0
+        let once = || {
+            search(&grid, (0, 0), (size - 1, size - 1), objective, true);
+            Ok::<_, PlanError>(())
+        };
+        repeat(1, runs, once).map(|t| t.0)
     };
     Ok(PlanTimes {
         size,
-        energy_alone_ms: alone(Objective::Energy),
-        shortest_alone_ms: alone(Objective::Distance),
-        both_ms,
+        energy_alone: alone(Objective::Energy)?,
+        shortest_alone: alone(Objective::Distance)?,
+        both,
         energy,
         shortest,
     })
@@ -280,8 +282,8 @@ mod tests {
         assert_eq!(scene.ground.depth[0], 0.0, "the top-left pixel sees sky");
         let bottom = scene.ground.depth[(scene.camera.height as usize - 1) * w + w / 2];
         assert!((0.3..10.0).contains(&bottom), "{bottom}");
-        let times = scene.time_mapping().unwrap();
-        assert_eq!(times.keyframes, 3);
+        let times = scene.time_mapping(2).unwrap();
+        assert_eq!((times.keyframes, times.decoded.runs), (3, 2));
         assert!(times.observed_cells > 1000, "{}", times.observed_cells);
         let png = png16(&scene.ground.cot, &scene.camera, |c| encode_cot(c as f64));
         let back = decode16(&png);
@@ -293,7 +295,8 @@ mod tests {
     /// energy than the shortest one.
     #[test]
     fn planning_times_two_paths() {
-        let times = time_planning(60).unwrap();
+        let times = time_planning(60, 3).unwrap();
+        assert_eq!(times.both.runs, 3);
         assert!(times.energy.energy_m <= times.shortest.energy_m + 1e-9);
         assert!(times.shortest.length_m <= times.energy.length_m + 1e-9);
         assert!(times.shortest.length_m >= 59.0 * 0.1 * 2f64.sqrt() - 1e-6);

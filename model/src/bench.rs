@@ -3,7 +3,7 @@
 
 use crate::asymformer::AsymFormerConfig;
 use crate::autoencoder::NestedAutoencoderConfig;
-use crate::{CotNetwork, ModelKind, UNetResNetConfig};
+use crate::{CotNetwork, ModelKind, ModelSize, UNetResNetConfig};
 use burn::tensor::{Device, Distribution, Tensor};
 use std::time::Instant;
 
@@ -18,91 +18,132 @@ pub struct InferenceTime {
     pub height: usize,
     /// Input width.
     pub width: usize,
-    /// Mean milliseconds per frame over the timed runs.
-    pub ms_per_frame: f64,
+    /// Its size.
+    pub size: ModelSize,
+    /// Seconds per frame of each timed run (`cotnav_data::timing::Timing::of` gives their
+    /// median, min and max).
+    pub per_frame_s: Vec<f64>,
 }
 
 /// One timed configuration: what it is and one inference of a batch, read back to the host.
 struct Timed {
     kind: ModelKind,
     config: &'static str,
+    model_size: ModelSize,
     size: [usize; 2],
     forward: Box<dyn Fn()>,
 }
 
-/// Times `runs` inferences of `batch` random frames (after one warm-up run) of each network on
-/// `device`, in the order U-Net-ResNet, AsymFormer, nested autoencoder, tiny before paper.
-pub fn time_inference(device: &Device, batch: usize, runs: usize) -> Vec<InferenceTime> {
-    timed(device, batch)
+/// Times `runs` inferences of `batch` random frames (after one warm-up run) of each network of
+/// `sizes` (tiny and paper; small has no entry) on `device`, in the order U-Net-ResNet, AsymFormer, nested autoencoder, each in the
+/// order of `sizes`.
+pub fn time_inference(
+    device: &Device,
+    batch: usize,
+    runs: usize,
+    sizes: &[ModelSize],
+) -> Vec<InferenceTime> {
+    timed(device, batch, sizes)
         .into_iter()
         .map(|t| {
             (t.forward)();
-            let started = Instant::now();
-            for _ in 0..runs {
-                (t.forward)();
-            }
+            let per_frame_s = (0..runs.max(1))
+                .map(|_| {
+                    let started = Instant::now();
+                    (t.forward)();
+                    started.elapsed().as_secs_f64() / batch as f64
+                })
+                .collect();
             InferenceTime {
                 kind: t.kind,
                 config: t.config,
                 height: t.size[0],
                 width: t.size[1],
-                ms_per_frame: started.elapsed().as_secs_f64() * 1000.0 / (runs * batch) as f64,
+                size: t.model_size,
+                per_frame_s,
             }
         })
         .collect()
 }
 
-/// The timed configurations, each with its input drawn once.
-fn timed(device: &Device, batch: usize) -> Vec<Timed> {
+/// The input of each size: tiny networks at 128x160, the paper's at 480x640.
+fn input_size(size: ModelSize) -> [usize; 2] {
+    match size {
+        ModelSize::Paper => [480, 640],
+        ModelSize::Small | ModelSize::Tiny => [128, 160],
+    }
+}
+
+/// The timed configurations of `sizes` (the networks made only for those), each with its input
+/// drawn once.
+fn timed(device: &Device, batch: usize, sizes: &[ModelSize]) -> Vec<Timed> {
     let input = move |[h, w]: [usize; 2], c: usize| {
         Tensor::<4>::random([batch, c, h, w], Distribution::Normal(0.0, 1.0), device)
     };
-    let network = |kind, model: Box<dyn CotNetwork>, config, size| {
+    let network = |kind, model: Box<dyn CotNetwork>, config, model_size| {
+        let size = input_size(model_size);
         let (rgb, depth) = (input(size, 3), input(size, 1));
         Timed {
             kind,
             config,
+            model_size,
             size,
             forward: Box::new(move || {
                 let _ = model.cot(rgb.clone(), depth.clone()).into_data();
             }),
         }
     };
-    let unet = |config: UNetResNetConfig, name, size| {
-        network(
-            ModelKind::UNetResNet,
-            Box::new(config.init(device)),
-            name,
-            size,
-        )
-    };
-    let asymformer = |config: AsymFormerConfig, name, size| {
-        network(
-            ModelKind::AsymFormer,
-            Box::new(config.init(device)),
-            name,
-            size,
-        )
-    };
-    let autoencoder = |config: NestedAutoencoderConfig, name, size| {
+    let autoencoder = |config: NestedAutoencoderConfig, name, model_size| {
         let model = config.init(device);
+        let size = input_size(model_size);
         let rgbd = input(size, 4);
         Timed {
             kind: ModelKind::NestedAutoencoder,
             config: name,
+            model_size,
             size,
             forward: Box::new(move || {
                 let _ = model.forward(rgbd.clone()).reconstruction.into_data();
             }),
         }
     };
-    let (tiny, paper) = ([128, 160], [480, 640]);
-    vec![
-        unet(UNetResNetConfig::tiny(), "tiny (ResNet-18)", tiny),
-        unet(UNetResNetConfig::paper(), "paper (ResNet-50)", paper),
-        asymformer(AsymFormerConfig::tiny(), "tiny", tiny),
-        asymformer(AsymFormerConfig::b0_t(), "paper (B0_T)", paper),
-        autoencoder(NestedAutoencoderConfig::tiny(), "tiny", tiny),
-        autoencoder(NestedAutoencoderConfig::paper(), "paper", paper),
-    ]
+    let mut all = Vec::new();
+    for kind in ModelKind::ALL {
+        for &size in sizes.iter().filter(|&&s| s != ModelSize::Small) {
+            let paper = size == ModelSize::Paper;
+            all.push(match kind {
+                ModelKind::UNetResNet if paper => network(
+                    kind,
+                    Box::new(UNetResNetConfig::paper().init(device)),
+                    "paper (ResNet-50)",
+                    size,
+                ),
+                ModelKind::UNetResNet => network(
+                    kind,
+                    Box::new(UNetResNetConfig::tiny().init(device)),
+                    "tiny (ResNet-18)",
+                    size,
+                ),
+                ModelKind::AsymFormer if paper => network(
+                    kind,
+                    Box::new(AsymFormerConfig::b0_t().init(device)),
+                    "paper (B0_T)",
+                    size,
+                ),
+                ModelKind::AsymFormer => network(
+                    kind,
+                    Box::new(AsymFormerConfig::tiny().init(device)),
+                    "tiny",
+                    size,
+                ),
+                ModelKind::NestedAutoencoder if paper => {
+                    autoencoder(NestedAutoencoderConfig::paper(), "paper", size)
+                }
+                ModelKind::NestedAutoencoder => {
+                    autoencoder(NestedAutoencoderConfig::tiny(), "tiny", size)
+                }
+            });
+        }
+    }
+    all
 }

@@ -1,14 +1,19 @@
 """PyTorch twins of `cotnav bench model`: inference ms/frame of segmentation_models_pytorch's Unet
 (ResNet-18 at 128x160, ResNet-50 at 480x640) and of a PyTorch copy of cotnav's nested autoencoder,
-on this machine's CPU with one thread per core, in the same table layout.
+on this machine's CPU with one thread per core unless OMP_NUM_THREADS: `cotnav bench model`
+runs it beside its own networks on its own thread count.
 
-    python scripts/reference/bench_models.py [--runs 3] [--batch 1] [--asymformer-src CHECKOUT]
+    python scripts/reference/bench_models.py [--runs 5] [--batch 1] [--sizes tiny,paper]
+                                             [--asymformer-src CHECKOUT]
 
 With --asymformer-src (a checkout of Fourier7754/AsymFormer) the official B0_T is timed too.
+Prints `torch VERSION, N threads`, then one `ms/frame KIND HEIGHT WIDTH MEDIAN MIN MAX` line per
+network (milliseconds per frame over the timed runs, after one warm-up run).
 """
 import argparse
 import os
 import sys
+import statistics
 import time
 
 import torch
@@ -42,35 +47,40 @@ class Autoencoder(torch.nn.Module):
 def main():
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     parser = argparse.ArgumentParser()
-    parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--sizes", default="tiny,paper")
     parser.add_argument("--batch", type=int, default=1)
     parser.add_argument("--asymformer-src", help="checkout of Fourier7754/AsymFormer")
     args = parser.parse_args()
     import segmentation_models_pytorch as smp
     threads = int(os.environ.get("OMP_NUM_THREADS", os.cpu_count()))
     torch.set_num_threads(threads)
+    sizes = args.sizes.split(",")
     models = [
-        ("unet-resnet", "tiny (ResNet-18)", (128, 160), smp.Unet("resnet18", encoder_weights=None, in_channels=4, classes=1)),
-        ("unet-resnet", "paper (ResNet-50)", (480, 640), smp.Unet("resnet50", encoder_weights=None, in_channels=4, classes=1)),
-        ("nested-autoencoder", "tiny", (128, 160), Autoencoder([512, 128, 64, 64], [64, 16, 4])),
-        ("nested-autoencoder", "paper", (480, 640), Autoencoder([512, 256, 128, 64], [64, 32, 4])),
+        ("unet-resnet", "tiny", (128, 160), lambda: smp.Unet("resnet18", encoder_weights=None, in_channels=4, classes=1)),
+        ("unet-resnet", "paper", (480, 640), lambda: smp.Unet("resnet50", encoder_weights=None, in_channels=4, classes=1)),
+        ("nested-autoencoder", "tiny", (128, 160), lambda: Autoencoder([512, 128, 64, 64], [64, 16, 4])),
+        ("nested-autoencoder", "paper", (480, 640), lambda: Autoencoder([512, 256, 128, 64], [64, 32, 4])),
     ]
     if args.asymformer_src:
         from official_asymformer import official_b0_t
-        models.append(("asymformer", "paper (B0_T, official)", (480, 640), official_b0_t(args.asymformer_src)))
-    print("| model | config | input | ms/frame | backend |")
-    print("|---|---|---|---:|---|")
-    for name, config, (h, w), model in models:
+        models.append(("asymformer", "paper", (480, 640), lambda: official_b0_t(args.asymformer_src)))
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads", flush=True)
+    for name, size, (h, w), make in models:
+        if size not in sizes:
+            continue
+        model = make()
         model.eval()
         x = torch.randn(args.batch, 4, h, w)
         inputs = (x[:, :3], x[:, 3:]) if name == "asymformer" else (x,)
+        times = []
         with torch.no_grad():
             model(*inputs)
-            start = time.perf_counter()
-            for _ in range(args.runs):
+            for _ in range(max(args.runs, 1)):
+                start = time.perf_counter()
                 model(*inputs)
-            ms = (time.perf_counter() - start) * 1000 / (args.runs * args.batch)
-        print(f"| {name} | {config} | {h}x{w} | {ms:.1f} | PyTorch {torch.__version__} CPU, {threads} threads |")
+                times.append((time.perf_counter() - start) * 1000 / args.batch)
+        print(f"ms/frame {name} {h} {w} {statistics.median(times):.3f} {min(times):.3f} {max(times):.3f}", flush=True)
 
 
 if __name__ == "__main__":

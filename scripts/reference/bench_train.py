@@ -9,11 +9,13 @@ ResNet-18, paper: ResNet-50), on a random batch, one thread per core unless OMP_
 With --asymformer-src (a checkout of Fourier7754/AsymFormer, not shipped with cotnav) the
 official B0_T, the twin of cotnav's AsymFormer `paper`, is timed too, as size `asymformer-paper`.
 
-Prints one `ms/step SIZE STEP FORWARD BACKWARD OPTIMIZER` line per size (milliseconds; read by
-`cotnav bench train`).
+Prints one `ms/step SIZE STEP FORWARD BACKWARD OPTIMIZER STEP_MIN STEP_MAX` line per size
+(milliseconds: the median of each phase over the timed steps, then the fastest and slowest
+step; read by `cotnav bench train`).
 """
 import argparse
 import os
+import statistics
 import time
 
 import segmentation_models_pytorch as smp
@@ -47,7 +49,7 @@ def step_ms(size, args):
     x = torch.randn(args.batch, 4, args.height, args.width)
     label = torch.rand(args.batch, 1, args.height, args.width) * 1.5 + 0.5
 
-    def step(times):
+    def step():
         started = time.perf_counter()
         optimizer.zero_grad(set_to_none=True)
         prediction = model(x)
@@ -59,15 +61,14 @@ def step_ms(size, args):
         backward = time.perf_counter()
         optimizer.step()
         done = time.perf_counter()
-        for i, (a, b) in enumerate([(started, done), (started, forward), (forward, backward), (backward, done)]):
-            times[i] += (b - a) * 1e3 / args.steps
+        return [(b - a) * 1e3 for a, b in [(started, done), (started, forward), (forward, backward), (backward, done)]]
 
     for _ in range(2):
-        step([0.0] * 4)
-    times = [0.0] * 4
-    for _ in range(args.steps):
-        step(times)
-    return times
+        step()
+    steps = [step() for _ in range(max(args.steps, 1))]
+    medians = [statistics.median(s[i] for s in steps) for i in range(4)]
+    whole = [s[0] for s in steps]
+    return medians + [min(whole), max(whole)]
 
 
 def main():

@@ -10,6 +10,7 @@ use crate::network::seeded;
 use crate::step::train_step;
 use burn::optim::GradientsParams;
 use burn::tensor::{Distribution, Tensor};
+use cotnav_data::timing::Timing;
 use cotnav_kernels::FusedAdamW;
 use cotnav_model::{CotNetwork, ModelKind, ModelSize};
 use std::path::Path;
@@ -38,17 +39,39 @@ pub struct Options {
     pub pytorch: bool,
 }
 
-/// Mean ms of a training step and of its phases.
+/// Median ms of a training step and of its phases over the timed steps, with the fastest and
+/// slowest whole step.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct StepTimes {
-    /// The whole step.
+    /// The whole step (median).
     pub step: f64,
-    /// Forward pass and loss.
+    /// Forward pass and loss (median).
     pub forward: f64,
-    /// Backward pass (gradients by parameter).
+    /// Backward pass, gradients by parameter (median).
     pub backward: f64,
-    /// AdamW update.
+    /// AdamW update (median).
     pub optimizer: f64,
+    /// The fastest whole step.
+    pub step_min: f64,
+    /// The slowest whole step.
+    pub step_max: f64,
+}
+
+impl StepTimes {
+    /// The medians of each phase and the spread of the whole step over `steps`, each
+    /// `[step, forward, backward, optimizer]` in ms.
+    fn of(steps: &[[f64; 4]]) -> StepTimes {
+        let phase = |i: usize| Timing::of(&steps.iter().map(|s| s[i]).collect::<Vec<_>>());
+        let step = phase(0);
+        StepTimes {
+            step: step.median_s,
+            forward: phase(1).median_s,
+            backward: phase(2).median_s,
+            optimizer: phase(3).median_s,
+            step_min: step.min_s,
+            step_max: step.max_s,
+        }
+    }
 }
 
 /// Times `options.steps` training steps of `size` on `backend` after two warm-up steps. The
@@ -77,35 +100,92 @@ pub fn time_steps(
     for _ in 0..2 {
         model = train_step(model, &mut optimizer, &batch, 1e-4).0;
     }
-    let mut times = StepTimes::default();
-    let ms = |since: Instant| since.elapsed().as_secs_f64() * 1e3 / options.steps as f64;
-    for _ in 0..options.steps {
+    let ms = |since: Instant| since.elapsed().as_secs_f64() * 1e3;
+    let mut steps = Vec::with_capacity(options.steps);
+    for _ in 0..options.steps.max(1) {
         let started = Instant::now();
         let loss = masked_mae(
             model.cot(batch.rgb.clone(), batch.depth.clone()),
             batch.label.clone(),
         );
         let _ = loss.clone().into_scalar::<f32>();
-        times.forward += ms(started);
+        let forward = ms(started);
         let phase = Instant::now();
         let grads = GradientsParams::from_grads(loss.backward(), &model);
-        times.backward += ms(phase);
+        let backward = ms(phase);
         let phase = Instant::now();
         model = optimizer.step(1e-4, model, grads);
-        times.optimizer += ms(phase);
-        times.step += ms(started);
+        steps.push([ms(started), forward, backward, ms(phase)]);
     }
-    Ok(times)
+    Ok(StepTimes::of(&steps))
+}
+
+/// Runs the PyTorch twin `script` (under scripts/reference/) with `args` by `python` on as many
+/// threads as flex's rayon pool has (OMP_NUM_THREADS), checks that PyTorch reports that count
+/// (`torch <version>, N threads`), and returns what it printed.
+fn run_twin(python: &Path, script: &str, args: &[String]) -> Result<String> {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scripts/reference")
+        .join(script);
+    let mut command = Command::new(python);
+    command.env("OMP_NUM_THREADS", rayon::current_num_threads().to_string());
+    let output = command
+        .arg(&script)
+        .args(args)
+        .output()
+        .on_file(python, "cannot run")?;
+    if !output.status.success() {
+        return Err(TrainError::Reference(format!(
+            "{}: {}",
+            script.display(),
+            String::from_utf8_lossy(&output.stderr).trim()
+        )));
+    }
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    let threads = format!(", {} threads", rayon::current_num_threads());
+    if !stdout
+        .lines()
+        .any(|l| l.starts_with("torch ") && l.ends_with(&threads))
+    {
+        return Err(TrainError::Reference(format!(
+            "{}: expected PyTorch to report `torch <version>{threads}`, the thread count of flex's side; it printed {}",
+            script.display(),
+            stdout.trim()
+        )));
+    }
+    Ok(stdout)
+}
+
+/// The numbers after `prefix` and `fields` names on each line of `printed` that starts with
+/// `prefix`, or an error quoting the line and the layout `expected`.
+fn twin_lines(
+    printed: &str,
+    prefix: &str,
+    names: usize,
+    numbers: usize,
+    expected: &str,
+) -> Result<Vec<(Vec<String>, Vec<f64>)>> {
+    printed
+        .lines()
+        .filter_map(|l| l.strip_prefix(prefix))
+        .map(|l| {
+            let fields: Vec<&str> = l.split_whitespace().collect();
+            let values: Option<Vec<f64>> = fields
+                .get(names..)
+                .filter(|v| v.len() == numbers)
+                .and_then(|v| v.iter().map(|f| f.parse().ok()).collect());
+            let names = fields.iter().take(names).map(|s| s.to_string()).collect();
+            values.map(|v| (names, v)).ok_or_else(|| {
+                TrainError::Reference(format!("`{prefix}{l}`: expected `{prefix}{expected}`"))
+            })
+        })
+        .collect()
 }
 
 /// Step times of the PyTorch twins, by size, from scripts/reference/bench_train.py run by
 /// `python` (one with PyTorch) on as many threads as flex's rayon pool has.
 pub fn pytorch_steps(options: &Options, python: &Path) -> Result<Vec<(String, StepTimes)>> {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/bench_train.py");
-    let mut command = Command::new(python);
-    // Both sides on the same number of threads: PyTorch's intra-op pool gets flex's rayon pool.
-    command.env("OMP_NUM_THREADS", rayon::current_num_threads().to_string());
-    command.arg(&script).args([
+    let mut args: Vec<String> = [
         "--steps",
         &options.steps.to_string(),
         "--batch",
@@ -121,54 +201,90 @@ pub fn pytorch_steps(options: &Options, python: &Path) -> Result<Vec<(String, St
             .map(|s| s.name())
             .collect::<Vec<_>>()
             .join(","),
-    ]);
+    ]
+    .map(String::from)
+    .to_vec();
     if let Some(src) = &options.asymformer_src {
-        command.arg("--asymformer-src").arg(src);
+        args.extend(["--asymformer-src".to_string(), src.display().to_string()]);
     }
-    let output = command.output().on_file(python, "cannot run")?;
-    if !output.status.success() {
-        return Err(TrainError::Reference(format!(
-            "{}: {}",
-            script.display(),
-            String::from_utf8_lossy(&output.stderr).trim()
-        )));
+    let printed = run_twin(python, "bench_train.py", &args)?;
+    Ok(twin_lines(
+        &printed,
+        "ms/step ",
+        1,
+        6,
+        "SIZE STEP FORWARD BACKWARD OPTIMIZER STEP_MIN STEP_MAX",
+    )?
+    .into_iter()
+    .map(|(names, v)| {
+        (
+            names[0].clone(),
+            StepTimes {
+                step: v[0],
+                forward: v[1],
+                backward: v[2],
+                optimizer: v[3],
+                step_min: v[4],
+                step_max: v[5],
+            },
+        )
+    })
+    .collect())
+}
+
+/// Inference ms per frame of a PyTorch twin of `cotnav bench model`: its network, input height
+/// and width, and median, fastest and slowest run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TwinInference {
+    /// The network's name (`unet-resnet`, `nested-autoencoder`, `asymformer`).
+    pub kind: String,
+    /// Input height.
+    pub height: usize,
+    /// Input width.
+    pub width: usize,
+    /// Median, min and max ms per frame.
+    pub ms: [f64; 3],
+}
+
+/// Inference times of the PyTorch twins (scripts/reference/bench_models.py) of the networks of
+/// `sizes`, `runs` timed runs of `batch` frames each, on flex's thread count.
+pub fn pytorch_inference(
+    python: &Path,
+    runs: usize,
+    batch: usize,
+    sizes: &[ModelSize],
+    asymformer_src: Option<&Path>,
+) -> Result<Vec<TwinInference>> {
+    let names: Vec<&str> = sizes.iter().map(|s| s.name()).collect();
+    let mut args = vec![
+        "--runs".to_string(),
+        runs.to_string(),
+        "--batch".to_string(),
+        batch.to_string(),
+        "--sizes".to_string(),
+        names.join(","),
+    ];
+    if let Some(src) = asymformer_src {
+        args.extend(["--asymformer-src".to_string(), src.display().to_string()]);
     }
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let threads = format!(", {} threads", rayon::current_num_threads());
-    if !stdout
-        .lines()
-        .any(|l| l.starts_with("torch ") && l.ends_with(&threads))
-    {
-        return Err(TrainError::Reference(format!(
-            "{}: expected PyTorch to report `torch <version>{threads}`, the thread count of flex's side; it printed {}",
-            script.display(),
-            stdout.trim()
-        )));
-    }
-    stdout
-        .lines()
-        .filter_map(|l| l.strip_prefix("ms/step "))
-        .map(|l| {
-            let fields: Vec<&str> = l.split_whitespace().collect();
-            let number = |i: usize| -> Result<f64> {
-                fields.get(i).and_then(|f| f.parse().ok()).ok_or_else(|| {
-                    TrainError::Reference(format!(
-                        "{}: `{l}`: expected `ms/step SIZE STEP FORWARD BACKWARD OPTIMIZER`",
-                        script.display()
-                    ))
-                })
-            };
-            Ok((
-                fields[0].to_string(),
-                StepTimes {
-                    step: number(1)?,
-                    forward: number(2)?,
-                    backward: number(3)?,
-                    optimizer: number(4)?,
-                },
-            ))
+    let printed = run_twin(python, "bench_models.py", &args)?;
+    twin_lines(
+        &printed,
+        "ms/frame ",
+        1,
+        5,
+        "KIND HEIGHT WIDTH MEDIAN MIN MAX",
+    )?
+    .into_iter()
+    .map(|(names, v)| {
+        Ok(TwinInference {
+            kind: names[0].clone(),
+            height: v[0] as usize,
+            width: v[1] as usize,
+            ms: [v[2], v[3], v[4]],
         })
-        .collect()
+    })
+    .collect()
 }
 
 /// The default model config's network, untrained, predicting COT per pixel for a black image

@@ -2,6 +2,7 @@
 
 use anyhow::{bail, Context, Result};
 use cotnav_data::frame::Frame;
+use cotnav_data::timing::{repeat, Timing, RUNS};
 use cotnav_data::Dataset;
 use cotnav_labels::{LabelSet, MaskSource};
 use cotnav_map::bench::{time_planning, MapScene};
@@ -23,12 +24,24 @@ pub enum Bench {
         /// World seed.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-    },
-    /// Inference ms/frame of every network: paper configs at 480x640, tiny configs at 128x160.
-    Model {
-        /// Timed runs per network (after one warm-up run).
-        #[arg(long, default_value_t = 3)]
+        /// Timed runs, after one warm-up run: the figure is their median, printed with the
+        /// fastest and slowest.
+        #[arg(long, default_value_t = RUNS)]
         runs: usize,
+    },
+    /// Inference ms/frame of every network (paper configs at 480x640, tiny configs at 128x160)
+    /// beside its PyTorch twin (scripts/reference/bench_models.py) on the same thread count.
+    Model {
+        /// Timed runs per network, after one warm-up run: the figure is their median, printed with the
+        /// fastest and slowest.
+        #[arg(long, default_value_t = RUNS)]
+        runs: usize,
+        /// Only this size (tiny or paper).
+        #[arg(long)]
+        size: Option<ModelSize>,
+        /// Skip the PyTorch twins.
+        #[arg(long)]
+        no_pytorch: bool,
         /// Batch size.
         #[arg(long, default_value_t = 1)]
         batch: usize,
@@ -78,12 +91,20 @@ pub enum Bench {
         /// Keyframes mapped with the model's inference (0: skip).
         #[arg(long, default_value_t = 4)]
         model_frames: usize,
+        /// Timed runs, after one warm-up run: the figure is their median, printed with the
+        /// fastest and slowest.
+        #[arg(long, default_value_t = RUNS)]
+        runs: usize,
     },
     /// Time of planning (energy-optimal and shortest path) across a map of SIZE x SIZE cells.
     Plan {
         /// Map side in cells.
         #[arg(long, default_value_t = 2000)]
         size: usize,
+        /// Timed runs, after one warm-up run: the figure is their median, printed with the
+        /// fastest and slowest.
+        #[arg(long, default_value_t = RUNS)]
+        runs: usize,
     },
     /// MB/s of `cotnav ingest bag` on a bag of 640x480 images: a synthetic paper world of
     /// `--frames` keyframes written as a bag by scripts/reference/dataset_to_bag.py (rosbags; not
@@ -95,6 +116,10 @@ pub enum Bench {
         /// Chunk compression of the bag: none, lz4 or bz2.
         #[arg(long, default_value = "none")]
         compression: String,
+        /// Timed runs, after one warm-up run: the figure is their median, printed with the
+        /// fastest and slowest.
+        #[arg(long, default_value_t = RUNS)]
+        runs: usize,
     },
     /// Keyframes/s of `cotnav label` on a dataset (default: a fresh synthetic paper world).
     Label {
@@ -114,6 +139,10 @@ pub enum Bench {
         /// Keyframes of the generated world (default: the preset's).
         #[arg(long)]
         frames: Option<usize>,
+        /// Timed runs, after one warm-up run: the figure is their median, printed with the
+        /// fastest and slowest.
+        #[arg(long, default_value_t = RUNS)]
+        runs: usize,
     },
 }
 
@@ -125,62 +154,73 @@ pub fn run(bench: Bench) -> Result<()> {
             preset,
             frames,
             seed,
+            runs,
         } => {
             let config = SynthConfig::preset_with(preset, seed, frames);
             let dir = tempfile::tempdir()?;
-            let summary =
-                SynthPlan::generate(&config, None, &dir.path().join("world"), false, &|| {})?;
+            let mut run = 0;
+            let mut rendering = Vec::new();
+            let (whole, summary) = repeat(1, runs, || {
+                run += 1;
+                let world = dir.path().join(format!("world{run}"));
+                let summary = SynthPlan::generate(&config, None, &world, false, &|| {})?;
+                rendering.push(summary.keyframe_seconds);
+                std::fs::remove_dir_all(&world)?;
+                anyhow::Ok(summary)
+            })?;
+            let keyframes = Timing::of(&rendering[1..]);
             println!(
-                "synth {preset:?} {}x{}: {} keyframes in {:.1} s = {:.2} keyframes/s (render + sensors + PNG, {threads} threads); whole dataset {:.1} s",
+                "synth {preset:?} {}x{}, {} keyframes (render + sensors + PNG, {threads} threads): {}; whole dataset {}",
                 config.width,
                 config.height,
                 summary.keyframes,
-                summary.keyframe_seconds,
-                summary.keyframes as f64 / summary.keyframe_seconds,
-                summary.total_seconds
+                keyframes.rate(summary.keyframes as f64, "keyframes"),
+                whole.ms(1.0)
             );
         }
         Bench::Map {
             frames,
             model_frames,
+            runs,
         } => {
             let scene = MapScene::new(frames);
-            let t = scene.time_mapping()?;
+            let t = scene.time_mapping(runs)?;
+            let n = frames as f64;
             println!(
-                "map 640x480, projection + merge: {frames} keyframes in {:.2} s = {:.1} keyframes/s ({threads} threads; {} cells observed)",
-                t.in_memory_s,
-                frames as f64 / t.in_memory_s,
-                t.observed_cells
+                "map 640x480, {frames} keyframes ({threads} threads; {} cells observed): projection + merge {}",
+                t.observed_cells,
+                t.in_memory.rate(n, "keyframes")
             );
             println!(
-                "map 640x480, COT and depth PNG decoding + projection + merge (cotnav map --labels): {:.1} keyframes/s",
-                frames as f64 / t.decoded_s
+                "map 640x480, COT and depth PNG decoding + projection + merge (cotnav map --labels): {}",
+                t.decoded.rate(n, "keyframes")
             );
             if model_frames > 0 {
                 let n = model_frames.min(frames);
                 let network = cotnav_train::bench::DepthInference::new(480, 640);
-                let seconds = scene.time_sequential(n, &mut |ground| {
+                let timing = scene.time_sequential(n, runs, &mut |ground| {
                     Ok(Frame {
                         cot: network.cot(&ground.depth),
                         depth: ground.depth.clone(),
                     })
                 })?;
                 println!(
-                    "map 640x480 with the tiny U-Net's inference ({:?}): {n} keyframes in {seconds:.1} s = {:.2} keyframes/s",
+                    "map 640x480 with the tiny U-Net's inference ({:?}), {n} keyframes: {}",
                     network.device(),
-                    n as f64 / seconds
+                    timing.rate(n as f64, "keyframes")
                 );
             }
         }
-        Bench::Plan { size } => {
-            let t = time_planning(size)?;
+        Bench::Plan { size, runs } => {
+            let t = time_planning(size, runs)?;
             println!(
-                "plan on {size} x {size} cells: energy-optimal path alone {:.0} ms, shortest alone {:.0} ms (1 thread each)",
-                t.energy_alone_ms, t.shortest_alone_ms
+                "plan on {size} x {size} cells, each search alone on 1 thread: energy-optimal path {}, shortest {}",
+                t.energy_alone.ms(1.0),
+                t.shortest_alone.ms(1.0)
             );
             println!(
-                "plan on {size} x {size} cells, corner to corner: energy-optimal and shortest path in {:.0} ms ({:.1} m, energy / m g {:.1} m; shortest {:.1} m, {:.1} m)",
-                t.both_ms,
+                "plan on {size} x {size} cells, corner to corner, both searches side by side ({threads} threads): {} ({:.1} m, energy / m g {:.1} m; shortest {:.1} m, {:.1} m)",
+                t.both.ms(1.0),
                 t.energy.length_m,
                 t.energy.energy_m,
                 t.shortest.length_m,
@@ -190,23 +230,15 @@ pub fn run(bench: Bench) -> Result<()> {
         Bench::Ingest {
             frames,
             compression,
-        } => ingest(frames, &compression)?,
+            runs,
+        } => ingest(frames, &compression, runs)?,
         Bench::Model {
             runs,
             batch,
             backend,
-        } => {
-            let device = cotnav_train::backend::device(&backend, "cpu")?;
-            let threads = std::env::var("OMP_NUM_THREADS").unwrap_or_else(|_| threads.to_string());
-            println!("| model | config | input | ms/frame | backend |");
-            println!("|---|---|---|---:|---|");
-            for t in cotnav_model::bench::time_inference(&device, batch, runs) {
-                println!(
-                    "| {} | {} | {}x{} | {:.1} | {device:?}, {threads} threads |",
-                    t.kind, t.config, t.height, t.width, t.ms_per_frame
-                );
-            }
-        }
+            size,
+            no_pytorch,
+        } => crate::bench_model::run(&backend, batch, runs, size, !no_pytorch)?,
         Bench::Train {
             steps,
             batch,
@@ -244,6 +276,7 @@ pub fn run(bench: Bench) -> Result<()> {
             dataset,
             preset,
             frames,
+            runs,
         } => {
             let scratch = tempfile::tempdir()?;
             let root = match dataset {
@@ -261,16 +294,15 @@ pub fn run(bench: Bench) -> Result<()> {
                 }
             };
             let dataset = Dataset::open(&root)?;
-            let t = cotnav_labels::bench::time_labelling(&dataset, set, masks)?;
+            let t = cotnav_labels::bench::time_labelling(&dataset, set, masks, runs)?;
             let (w, h) = dataset.image_size();
             println!(
-                "label {set} {w}x{h}{}: {} keyframes in {:.2} s = {:.1} keyframes/s ({threads} threads; {:.2}% labelled); path COT, ribbon and cloud index {:.2} s once",
+                "label {set} {w}x{h}{}, {} keyframes ({threads} threads; {:.2}% labelled): {}; path COT, ribbon and cloud index once {}",
                 if set == LabelSet::Sl { String::new() } else { format!(" --masks {masks:?}").to_lowercase() },
                 t.stats.keyframes,
-                t.label_s,
-                t.stats.keyframes as f64 / t.label_s,
                 t.stats.labelled_pct,
-                t.setup_s
+                t.label.rate(t.stats.keyframes as f64, "keyframes"),
+                t.setup.ms(1.0)
             );
         }
     }
@@ -279,7 +311,7 @@ pub fn run(bench: Bench) -> Result<()> {
 
 /// `cotnav bench ingest`: a paper world written as a bag by scripts/reference/dataset_to_bag.py
 /// (not timed), then ingested.
-fn ingest(frames: usize, compression: &str) -> Result<()> {
+fn ingest(frames: usize, compression: &str, runs: usize) -> Result<()> {
     let dir = tempfile::tempdir()?;
     let world = dir.path().join("world");
     let config = SynthConfig::preset_with(Preset::Paper, 1, Some(frames));
@@ -304,17 +336,16 @@ fn ingest(frames: usize, compression: &str) -> Result<()> {
         );
     }
     let world = Dataset::open(&world)?;
-    let t = cotnav_ingest::bench::time_ingest(&bag, &world, &dir.path().join("ingested"))?;
+    let t = cotnav_ingest::bench::time_ingest(&bag, &world, &dir.path().join("ingested"), runs)?;
     let mb = t.summary.bytes as f64 / 1e6;
     println!(
-        "ingest bag ({compression}), {}x{}: {mb:.1} MB, {} keyframes in {:.2} s = {:.1} MB/s ({:.1} keyframes/s; PNG encoding included, {} threads)",
+        "ingest bag ({compression}), {}x{}: {mb:.1} MB, {} keyframes (PNG encoding included, {} threads): {}; {}",
         world.spec.camera.width,
         world.spec.camera.height,
         t.summary.keyframes,
-        t.seconds,
-        mb / t.seconds,
-        t.summary.keyframes as f64 / t.seconds,
-        rayon::current_num_threads()
+        rayon::current_num_threads(),
+        t.timing.rate(mb, "MB"),
+        t.timing.rate(t.summary.keyframes as f64, "keyframes")
     );
     Ok(())
 }

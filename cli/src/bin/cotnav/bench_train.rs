@@ -25,6 +25,10 @@ pub fn run(options: &Options) -> Result<()> {
         println!("kernels on {backend}: {}", kernels_of(backend));
     }
     println!(
+        "medians of {} timed steps after 2 warm-up steps, [fastest-slowest step]",
+        options.steps.max(1)
+    );
+    println!(
         "| model | size | backend | ms/step | forward | backward | optimizer | PyTorch ms/step (fwd / bwd / optim) | ratio |"
     );
     println!("|---|---|---|---:|---:|---:|---:|---:|---:|");
@@ -43,15 +47,15 @@ pub fn run(options: &Options) -> Result<()> {
             let (reference, ratio) = torch.map_or(("-".into(), "-".into()), |p| {
                 (
                     format!(
-                        "{:.1} ({:.1} / {:.1} / {:.1})",
-                        p.step, p.forward, p.backward, p.optimizer
+                        "{:.1} [{:.1}-{:.1}] ({:.1} / {:.1} / {:.1})",
+                        p.step, p.step_min, p.step_max, p.forward, p.backward, p.optimizer
                     ),
                     format!("{:.2}", t.step / p.step),
                 )
             });
             println!(
-                "| {kind} | {size} | {backend} | {:.1} | {:.1} | {:.1} | {:.1} | {reference} | {ratio} |",
-                t.step, t.forward, t.backward, t.optimizer
+                "| {kind} | {size} | {backend} | {:.1} [{:.1}-{:.1}] | {:.1} | {:.1} | {:.1} | {reference} | {ratio} |",
+                t.step, t.step_min, t.step_max, t.forward, t.backward, t.optimizer
             );
         }
     }

@@ -3,6 +3,7 @@
 
 mod ablate;
 mod bench;
+mod bench_model;
 mod bench_train;
 mod check;
 mod confidence;

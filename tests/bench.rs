@@ -1,0 +1,114 @@
+//! Smoke tests of every `cotnav bench` on tiny sizes: each runs, prints its figure as a median
+//! of the asked number of runs with the fastest and slowest, and the thread count.
+
+mod common;
+
+use common::*;
+use std::process::Command;
+
+/// Every "M UNIT (min A, max B; N runs)" of `printed`: (M, A, B, N).
+fn spreads(printed: &str) -> Vec<(f64, f64, f64, usize)> {
+    let pieces: Vec<&str> = printed.split(" (min ").collect();
+    pieces
+        .windows(2)
+        .map(|w| {
+            let before: Vec<&str> = w[0].split_whitespace().collect();
+            let median = before[before.len() - 2].parse().unwrap();
+            let (min, rest) = w[1].split_once(", max ").unwrap();
+            let (max, rest) = rest.split_once("; ").unwrap();
+            let runs = rest.split_once(" runs)").unwrap().0;
+            (
+                median,
+                min.parse().unwrap(),
+                max.parse().unwrap(),
+                runs.parse().unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// Runs `cotnav bench ARGS` on 2 threads and checks that it printed `figures` spreads of
+/// `runs` runs each, the thread count, and nothing out of order.
+fn bench(args: &[&str], figures: usize, runs: usize) -> String {
+    let output = Command::new(env!("CARGO_BIN_EXE_cotnav"))
+        .arg("bench")
+        .args(args)
+        .env("COTNAV_PYTHON", python())
+        .env("RAYON_NUM_THREADS", "2")
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", text(&output));
+    let printed = text(&output);
+    let found = spreads(&printed);
+    assert_eq!(found.len(), figures, "{printed}");
+    for (median, min, max, n) in found {
+        assert!(min > 0.0 && min <= median && median <= max, "{printed}");
+        assert_eq!(n, runs, "{printed}");
+    }
+    assert!(printed.contains("2 threads"), "{printed}");
+    printed
+}
+
+#[test]
+fn bench_synth_map_plan_and_label_print_medians_of_their_runs() {
+    bench(
+        &["synth", "--preset", "tiny", "--frames", "2", "--runs", "2"],
+        2,
+        2,
+    );
+    let map = bench(
+        &["map", "--frames", "3", "--model-frames", "1", "--runs", "2"],
+        3,
+        2,
+    );
+    assert!(map.contains("cells observed"), "{map}");
+    bench(&["plan", "--size", "40", "--runs", "3"], 3, 3);
+    let label = bench(
+        &["label", "--preset", "tiny", "--frames", "3", "--runs", "2"],
+        2,
+        2,
+    );
+    assert!(label.contains("label sl 80x60, 3 keyframes"), "{label}");
+}
+
+#[test]
+fn bench_ingest_times_a_bag_written_by_rosbags() {
+    let printed = bench(&["ingest", "--frames", "2", "--runs", "2"], 2, 2);
+    assert!(printed.contains("2 keyframes"), "{printed}");
+}
+
+#[test]
+fn bench_model_prints_each_network_beside_its_pytorch_twin() {
+    let printed = bench(&["model", "--size", "tiny", "--runs", "2"], 0, 2);
+    assert!(printed.contains("2 threads on both sides"), "{printed}");
+    assert!(printed.contains("medians of 2 runs"), "{printed}");
+    // | model | config | input | ms [min-max] | PyTorch ms [min-max] | ratio | backend |
+    let row = |kind: &str| -> Vec<String> {
+        printed
+            .lines()
+            .find(|l| l.starts_with(&format!("| {kind} | tiny")))
+            .unwrap_or_else(|| panic!("{printed}"))
+            .split('|')
+            .map(|c| c.trim().to_string())
+            .collect()
+    };
+    let bracketed = |cell: &str| -> [f64; 3] {
+        let (median, range) = cell.split_once(" [").unwrap();
+        let (lo, hi) = range.trim_end_matches(']').split_once('-').unwrap();
+        [median, lo, hi].map(|v| v.parse().unwrap())
+    };
+    for kind in ["unet-resnet", "nested-autoencoder"] {
+        let cells = row(kind);
+        let (ours, twin) = (bracketed(&cells[4]), bracketed(&cells[5]));
+        for [m, lo, hi] in [ours, twin] {
+            assert!(lo > 0.0 && lo <= m && m <= hi, "{cells:?}");
+        }
+        let ratio: f64 = cells[6].parse().unwrap();
+        assert!(
+            (ratio - ours[0] / twin[0]).abs() < 0.01 + 0.05 * ratio,
+            "{cells:?}"
+        );
+    }
+    // No twin of cotnav's tiny AsymFormer: its row says so.
+    assert_eq!(row("asymformer")[6], "-");
+}
