@@ -202,9 +202,26 @@ fn ablate_writes_a_table_ii_row_per_label_set() {
         (labelled[2] - 100.0).abs() < 1e-9,
         "UN-SAM labels every pixel"
     );
+    // Each MSE is the test MSE against gt/ of its run: `cotnav eval` of the run's best
+    // checkpoint prints the same figure.
     for row in &rows[1..] {
         let mse: f64 = row[2].parse().unwrap();
-        assert!(mse.is_finite() && mse > 0.0, "{row:?}");
+        let run = dir
+            .path()
+            .join(format!("runs/tiny/runs/{}-unet-resnet-tiny", row[0]));
+        let eval = cotnav(&["eval", "--run", run.to_str().unwrap()]);
+        assert!(eval.status.success(), "{}", text(&eval));
+        let printed = text(&eval);
+        let gt: f64 = printed
+            .split(", vs gt ")
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("{printed}"));
+        assert!(
+            mse > 0.0 && (mse - gt).abs() <= 5e-5,
+            "{row:?}: eval says {gt}"
+        );
     }
     let md = std::fs::read_to_string(dir.path().join("runs/tiny/ablation.md")).unwrap();
     assert!(
@@ -251,7 +268,12 @@ fn ablate_writes_a_table_ii_row_per_label_set() {
     let info: serde_json::Value =
         serde_json::from_slice(&std::fs::read(mapped.join("map.json")).unwrap()).unwrap();
     let mae = info["truth"]["mae"].as_f64().unwrap();
-    assert!(mae.is_finite() && mae > 0.0, "{info}");
+    let (numpy_mae, compared) = map_truth_mae(&mapped, &world.join("world"));
+    assert!(
+        mae > 0.0 && (mae - numpy_mae).abs() < 1e-6,
+        "{mae} vs numpy's {numpy_mae}"
+    );
+    assert_eq!(info["truth"]["compared_cells"], compared);
     assert!(info["source"].as_str().unwrap().starts_with("run "));
     let weights = dir
         .path()

@@ -28,6 +28,12 @@ fn map_and_plan_a_synthetic_world_and_refuse_bad_ends() {
         serde_json::from_slice(&std::fs::read(maps.join("map.json")).unwrap()).unwrap();
     let mae = info["truth"]["mae"].as_f64().unwrap();
     assert!(mae <= 0.05, "MAE against the true raster {mae}");
+    let (numpy_mae, compared) = map_truth_mae(&maps, &world.join("world"));
+    assert!(
+        (mae - numpy_mae).abs() < 1e-6,
+        "{mae} vs numpy's {numpy_mae}"
+    );
+    assert_eq!(info["truth"]["compared_cells"], compared);
     let (rows, cols) = (
         info["rows"].as_u64().unwrap(),
         info["cols"].as_u64().unwrap(),

@@ -145,6 +145,25 @@ impl StagedDir {
         })
     }
 
+    /// A staged copy of the output folder `target` that cotnav wrote (it holds [`MARKER`]), to
+    /// add files to or replace some of them and commit with the rest as one step: every file
+    /// of `target` but those named in `replaced` is hard-linked into the temporary folder
+    /// (copied where the file system cannot link), so the old files are never written to.
+    pub fn update(target: &Path, replaced: &[&str]) -> Result<Self> {
+        check_output_folder(target, Existing::Replace)?;
+        let staging = temporary_sibling(target);
+        if staging.exists() {
+            fs::remove_dir_all(&staging).map_err(|e| DataError::io(&staging, e))?;
+        }
+        let staged = StagedDir {
+            staging,
+            target: target.to_path_buf(),
+            committed: false,
+        };
+        link_tree(target, &staged.staging, replaced)?;
+        Ok(staged)
+    }
+
     /// The temporary folder to write into.
     pub fn path(&self) -> &Path {
         &self.staging
@@ -178,6 +197,23 @@ impl Drop for StagedDir {
             let _ = fs::remove_dir_all(&self.staging);
         }
     }
+}
+
+/// Hard-links (or copies) every file under `from` into `to`, but the top-level files named in
+/// `skipped`.
+fn link_tree(from: &Path, to: &Path, skipped: &[&str]) -> Result<()> {
+    fs::create_dir_all(to).map_err(|e| DataError::io(to, e))?;
+    for entry in fs::read_dir(from).map_err(|e| DataError::io(from, e))? {
+        let entry = entry.map_err(|e| DataError::io(from, e))?;
+        let (source, name) = (entry.path(), entry.file_name());
+        let dest = to.join(&name);
+        if source.is_dir() {
+            link_tree(&source, &dest, &[])?;
+        } else if !skipped.iter().any(|s| name == *s) && fs::hard_link(&source, &dest).is_err() {
+            fs::copy(&source, &dest).map_err(|e| DataError::io(&source, e))?;
+        }
+    }
+    Ok(())
 }
 
 /// Swaps the two paths in one system call.
@@ -231,6 +267,28 @@ mod tests {
         let staged = StagedDir::create(target, existing, "test")?;
         fs::write(staged.path().join("a.txt"), content).unwrap();
         staged.commit()
+    }
+
+    #[test]
+    fn an_update_keeps_the_other_files_and_leaves_the_old_ones_untouched_until_commit() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out");
+        stage(&out, Existing::Refuse, "first").unwrap();
+        fs::write(out.join("b.txt"), "old b").unwrap();
+        let staged = StagedDir::update(&out, &["b.txt"]).unwrap();
+        assert!(!staged.path().join("b.txt").exists());
+        fs::write(staged.path().join("b.txt"), "new b").unwrap();
+        assert_eq!(fs::read_to_string(out.join("b.txt")).unwrap(), "old b");
+        staged.commit().unwrap();
+        assert_eq!(fs::read_to_string(out.join("a.txt")).unwrap(), "first");
+        assert_eq!(fs::read_to_string(out.join("b.txt")).unwrap(), "new b");
+        assert!(out.join(MARKER).is_file());
+        let plain = dir.path().join("plain");
+        fs::create_dir(&plain).unwrap();
+        assert!(
+            StagedDir::update(&plain, &[]).is_err(),
+            "not cotnav's folder"
+        );
     }
 
     #[test]

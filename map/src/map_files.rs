@@ -37,6 +37,12 @@ pub struct MapInfo {
     pub truth: Option<MapAccuracy>,
 }
 
+/// The plan of a map folder (`cotnav plan`): start, goal and both paths.
+pub const PLAN_JSON: &str = "plan.json";
+
+/// The picture of the plan: both paths over the map, start and goal marked.
+pub const PLAN_PNG: &str = "plan.png";
+
 /// The layout sentence written into `map.json`.
 pub const LAYOUT: &str = "cot.npy[0, row, col] is the COT (NaN: unobserved) and cot.npy[1, row, col] the camera distance in metres of the observation it came from, of the cell with x = origin_m[0] + (col + 0.5) * resolution_m, y = origin_m[1] + (row + 0.5) * resolution_m";
 

@@ -126,3 +126,39 @@ pub fn export_verifies(
     assert!(view.metadata["max_depth_m"].parse::<f64>().unwrap() > 0.0);
     printed
 }
+
+/// The MAE of the map in `map_dir` against the true raster of `world_dir` (a synthetic world's
+/// `world/`) over the cells both hold, and their count, computed by numpy from the two
+/// `cot.npy` files and their `map.json` origins.
+pub fn map_truth_mae(map_dir: &Path, world_dir: &Path) -> (f64, usize) {
+    let script = r#"
+import sys, json, numpy as np
+m, w = sys.argv[1], sys.argv[2]
+cot = np.load(m + "/cot.npy")[0]
+info = json.load(open(m + "/map.json"))
+truth = np.load(w + "/cot.npy")
+world = json.load(open(w + "/map.json"))
+r = info["resolution_m"]
+rows, cols = np.nonzero(np.isfinite(cot))
+x = info["origin_m"][0] + (cols + 0.5) * r
+y = info["origin_m"][1] + (rows + 0.5) * r
+tc = np.floor((x - world["origin_m"][0]) / r).astype(int)
+tr = np.floor((y - world["origin_m"][1]) / r).astype(int)
+inside = (tc >= 0) & (tc < truth.shape[1]) & (tr >= 0) & (tr < truth.shape[0])
+errors = np.abs(cot[rows[inside], cols[inside]].astype(np.float64) - truth[tr[inside], tc[inside]])
+print(errors.mean(), int(inside.sum()))
+"#;
+    let out = Command::new(python())
+        .args([
+            "-c",
+            script,
+            map_dir.to_str().unwrap(),
+            world_dir.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let printed = String::from_utf8_lossy(&out.stdout);
+    let (mae, n) = printed.trim().split_once(' ').unwrap();
+    (mae.parse().unwrap(), n.parse().unwrap())
+}

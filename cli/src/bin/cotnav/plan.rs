@@ -3,9 +3,10 @@
 
 use crate::map::point;
 use anyhow::Result;
+use cotnav_data::atomic::StagedDir;
 use cotnav_map::cells::centre_of;
 use cotnav_map::cot_map::CotMap;
-use cotnav_map::map_files::read;
+use cotnav_map::map_files::{read, PLAN_JSON, PLAN_PNG};
 use cotnav_map::planner::{plan, CostGrid, Path as GridPath, PlanOptions};
 use cotnav_map::render::{map_image, Marker, Stroke};
 use serde_json::json;
@@ -135,9 +136,11 @@ pub fn run(args: Args) -> Result<()> {
             );
         }
     }
-    let path = args.map.join("plan.json");
+    // plan.json and plan.png replace an older plan together: the map folder is staged with
+    // its other files linked and committed in one step.
+    let staged = StagedDir::update(&args.map, &[PLAN_JSON, PLAN_PNG])?;
     cotnav_data::atomic::write_file_atomic(
-        &path,
+        &staged.path().join(PLAN_JSON),
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;
     let ends: Vec<Marker> = [
@@ -163,7 +166,11 @@ pub fn run(args: Args) -> Result<()> {
         ],
         &ends,
     );
-    cotnav_data::images::write_rgb(&args.map.join("plan.png"), &picture)?;
-    println!("wrote {} and plan.png", path.display());
+    cotnav_data::images::write_rgb(&staged.path().join(PLAN_PNG), &picture)?;
+    staged.commit()?;
+    println!(
+        "wrote {} and {PLAN_PNG}",
+        args.map.join(PLAN_JSON).display()
+    );
     Ok(())
 }
