@@ -186,14 +186,7 @@ fn plan_from_where_the_robot_stood_and_refuse_bad_costs_by_flag() {
     let (world, maps) = gt_map(dir.path(), "5");
     // The first and last base positions of the drive: the robot stood there, so both are known
     // cells although no camera saw the ground under the robot at the start.
-    let mut rows = csv::Reader::from_path(world.join("trajectory.csv")).unwrap();
-    let xy: Vec<String> = rows
-        .records()
-        .map(|r| {
-            let r = r.unwrap();
-            format!("{},{}", &r[1], &r[2])
-        })
-        .collect();
+    let xy = base_positions(&world);
     let (start, goal) = (xy[0].as_str(), xy[xy.len() - 1].as_str());
     let m = maps.to_str().unwrap();
     let planned = cotnav(&["plan", m, "--start", start, "--goal", goal]);

@@ -252,11 +252,46 @@ fn exchange(_: &Path, _: &Path) -> std::io::Result<()> {
 }
 
 fn temporary_sibling(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
+    remove_abandoned_siblings(path);
+    path.with_file_name(format!(".{}.tmp-{}", output_name(path), std::process::id()))
+}
+
+fn output_name(path: &Path) -> String {
+    path.file_name()
         .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "output".into());
-    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
+        .unwrap_or_else(|| "output".into())
+}
+
+/// Removes the temporary files and folders of `path` that killed runs left (`.NAME.tmp-PID`
+/// whose process is gone), so a rerun after a kill leaves nothing behind. Best effort: Linux only, where
+/// `/proc/PID` tells whether a process lives.
+fn remove_abandoned_siblings(path: &Path) {
+    if !cfg!(target_os = "linux") {
+        return;
+    }
+    let prefix = format!(".{}.tmp-", output_name(path));
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let Ok(entries) = fs::read_dir(parent) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(pid) = name
+            .strip_prefix(&prefix)
+            .and_then(|p| p.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = match entry.file_type() {
+                Ok(t) if t.is_dir() => fs::remove_dir_all(entry.path()),
+                _ => fs::remove_file(entry.path()),
+            };
+        }
+    }
 }
 
 #[cfg(test)]
@@ -267,6 +302,29 @@ mod tests {
         let staged = StagedDir::create(target, existing, "test")?;
         fs::write(staged.path().join("a.txt"), content).unwrap();
         staged.commit()
+    }
+
+    #[test]
+    fn a_killed_runs_temporary_folder_goes_at_the_next_write() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out");
+        // PID 0 is never a process of /proc.
+        let dead = dir.path().join(".out.tmp-0");
+        fs::create_dir(&dead).unwrap();
+        stage(&out, Existing::Refuse, "first").unwrap();
+        assert!(!dead.exists());
+        let file = dir.path().join("f.txt");
+        let half = dir.path().join(".f.txt.tmp-0");
+        fs::write(&half, "half").unwrap();
+        write_file_atomic(&file, b"whole").unwrap();
+        assert!(!half.exists());
+        let other = dir.path().join(".other.tmp-0");
+        fs::create_dir(&other).unwrap();
+        stage(&out, Existing::Replace, "second").unwrap();
+        assert!(
+            other.exists(),
+            "another output's folder is not ours to remove"
+        );
     }
 
     #[test]

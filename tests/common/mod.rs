@@ -162,3 +162,15 @@ print(errors.mean(), int(inside.sum()))
     let (mae, n) = printed.trim().split_once(' ').unwrap();
     (mae.parse().unwrap(), n.parse().unwrap())
 }
+
+/// The base positions of a dataset's drive (`trajectory.csv`), each as the "x,y" that `cotnav
+/// plan` takes.
+pub fn base_positions(dataset: &Path) -> Vec<String> {
+    let mut rows = csv::Reader::from_path(dataset.join("trajectory.csv")).unwrap();
+    rows.records()
+        .map(|r| {
+            let r = r.unwrap();
+            format!("{},{}", &r[1], &r[2])
+        })
+        .collect()
+}

@@ -10,7 +10,7 @@ use crate::evaluate::evaluate_run;
 use crate::samples::label_set_dir;
 use crate::sources::run_dataset;
 use crate::trainer::{train, RunStart};
-use cotnav_data::atomic::Existing;
+use cotnav_data::atomic::{Existing, StagedDir};
 use cotnav_data::worlds::WorldSource;
 use cotnav_labels::{LabelParams, LabelSet, Labeller, MaskSource};
 use serde::{Deserialize, Serialize};
@@ -116,13 +116,19 @@ fn labelled_pct(dataset: &cotnav_data::Dataset, set: LabelSet) -> Result<f64> {
 }
 
 /// Runs the sweep (on the synthetic world `worlds` writes where the config names no dataset);
-/// `on_run(set, model)` is called before each training.
+/// `on_run(set, model)` is called before each training. The sweep's folder (`runs/` and the
+/// tables) is written in a staged folder and committed whole at the end, replacing an older
+/// sweep of the same name only under [`Existing::Replace`]; the labels it makes go into the
+/// dataset as each is done.
 pub fn ablate(
     config: &AblationConfig,
     worlds: &dyn WorldSource,
+    existing: Existing,
     on_run: &dyn Fn(LabelSet, &str),
 ) -> Result<AblationSummary> {
     let root = config.output_dir.join(&config.name);
+    std::fs::create_dir_all(&config.output_dir).on_file(&config.output_dir, "cannot be created")?;
+    let staged = StagedDir::create(&root, existing, "cotnav ablate")?;
     let mut base = config.train.clone();
     base.data.label_set = LabelSet::Sl;
     let dataset = run_dataset(&base, worlds)?;
@@ -162,10 +168,19 @@ pub fn ablate(
             run.data.label_set = set;
             run.data.dataset = Some(dataset.root.clone());
             run.model = model.clone();
-            run.output_dir = root.join("runs");
+            run.output_dir = staged.path().join("runs");
             run.name = format!("{set}-{}-{}", model.kind, model.size);
-            let summary = train(&run, worlds, RunStart::Replace, &|_, _, _| {})?;
+            let summary = train(&run, worlds, RunStart::New, &|_, _, _| {})?;
             let run_dir = run.output_dir.join(&run.name);
+            // The run's config.toml names the folder it will live in once the sweep commits.
+            let recorded = TrainConfig {
+                output_dir: root.join("runs"),
+                ..run.clone()
+            };
+            cotnav_data::atomic::write_file_atomic(
+                &run_dir.join("config.toml"),
+                recorded.to_toml()?.as_bytes(),
+            )?;
             let mse = if has_gt {
                 summary.figures.test_mse_gt
             } else {
@@ -181,7 +196,7 @@ pub fn ablate(
                 set,
                 model: column,
                 mse,
-                run: run_dir,
+                run: root.join("runs").join(&run.name),
             });
         }
     }
@@ -195,10 +210,11 @@ pub fn ablate(
         labelled_pct: labelled,
         cells,
     };
-    std::fs::create_dir_all(&root).on_file(&root, "cannot be created")?;
     let (markdown, csv) = tables(config, &summary);
-    cotnav_data::atomic::write_file_atomic(&root.join("ablation.md"), markdown.as_bytes())?;
-    cotnav_data::atomic::write_file_atomic(&root.join("ablation.csv"), csv.as_bytes())?;
+    let dir = staged.path();
+    cotnav_data::atomic::write_file_atomic(&dir.join("ablation.md"), markdown.as_bytes())?;
+    cotnav_data::atomic::write_file_atomic(&dir.join("ablation.csv"), csv.as_bytes())?;
+    staged.commit()?;
     Ok(summary)
 }
 
