@@ -112,3 +112,55 @@ fn bench_model_prints_each_network_beside_its_pytorch_twin() {
     // No twin of cotnav's tiny AsymFormer: its row says so.
     assert_eq!(row("asymformer")[6], "-");
 }
+
+#[test]
+fn no_pytorch_skips_the_twins_and_asymformer_src_must_be_a_checkout() {
+    // With --no-pytorch no Python is run: a missing one is not even looked for.
+    let without = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_cotnav"))
+            .arg("bench")
+            .args(args)
+            .env("COTNAV_PYTHON", "/nonexistent/python")
+            .output()
+            .unwrap()
+    };
+    let model = without(&["model", "--size", "tiny", "--runs", "1", "--no-pytorch"]);
+    assert!(model.status.success(), "{}", text(&model));
+    let printed = text(&model);
+    let row = printed
+        .lines()
+        .find(|l| l.starts_with("| unet-resnet | tiny"))
+        .unwrap_or_else(|| panic!("{printed}"));
+    assert_eq!(row.split('|').nth(5).unwrap().trim(), "-", "{row}");
+    let small = [
+        "train",
+        "--size",
+        "tiny",
+        "--model",
+        "unet-resnet",
+        "--steps",
+        "1",
+        "--batch",
+        "1",
+        "--height",
+        "32",
+        "--width",
+        "64",
+        "--backend",
+        "flex",
+    ];
+    let train = without(&[&small[..], &["--no-pytorch"]].concat());
+    assert!(train.status.success(), "{}", text(&train));
+    let refused = Command::new(env!("CARGO_BIN_EXE_cotnav"))
+        .arg("bench")
+        .args(small)
+        .args(["--asymformer-src", "/nonexistent/AsymFormer"])
+        .env("COTNAV_PYTHON", python())
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    says(
+        &refused,
+        "--asymformer-src /nonexistent/AsymFormer: no src/AsymFormer.py there",
+    );
+}

@@ -205,6 +205,7 @@ pub fn pytorch_steps(options: &Options, python: &Path) -> Result<Vec<(String, St
     .map(String::from)
     .to_vec();
     if let Some(src) = &options.asymformer_src {
+        official_checkout(src)?;
         args.extend(["--asymformer-src".to_string(), src.display().to_string()]);
     }
     let printed = run_twin(python, "bench_train.py", &args)?;
@@ -230,6 +231,19 @@ pub fn pytorch_steps(options: &Options, python: &Path) -> Result<Vec<(String, St
         )
     })
     .collect())
+}
+
+/// Checks that `src` is a checkout of the official AsymFormer (Fourier7754/AsymFormer): it
+/// holds `src/AsymFormer.py`, which the twins import.
+pub fn official_checkout(src: &Path) -> Result<()> {
+    if src.join("src/AsymFormer.py").is_file() {
+        Ok(())
+    } else {
+        Err(TrainError::Input(format!(
+            "--asymformer-src {}: no src/AsymFormer.py there; expected a checkout of Fourier7754/AsymFormer",
+            src.display()
+        )))
+    }
 }
 
 /// Inference ms per frame of a PyTorch twin of `cotnav bench model`: its network, input height
