@@ -62,7 +62,7 @@ fn bench_synth_map_plan_and_label_print_medians_of_their_runs() {
         2,
     );
     assert!(map.contains("cells observed"), "{map}");
-    bench(&["plan", "--size", "40", "--runs", "3"], 3, 3);
+    bench(&["plan", "--size", "150", "--runs", "3"], 3, 3);
     let label = bench(
         &["label", "--preset", "tiny", "--frames", "3", "--runs", "2"],
         2,
@@ -72,9 +72,20 @@ fn bench_synth_map_plan_and_label_print_medians_of_their_runs() {
 }
 
 #[test]
-fn bench_ingest_times_a_bag_written_by_rosbags() {
-    let printed = bench(&["ingest", "--frames", "2", "--runs", "2"], 2, 2);
+fn bench_ingest_times_ros1_and_ros2_bags_written_by_rosbags() {
+    // The same images as a ROS1 bag and as ROS2 bags of both storages: two figures each.
+    let printed = bench(&["ingest", "--frames", "2", "--runs", "2"], 6, 2);
+    for format in ["ros1, none", "ros2-sqlite3", "ros2-mcap"] {
+        assert!(
+            printed.contains(&format!("ingest bag ({format})")),
+            "{printed}"
+        );
+    }
     assert!(printed.contains("2 keyframes"), "{printed}");
+    assert!(
+        printed.contains("x the time of the first format"),
+        "{printed}"
+    );
 }
 
 #[test]

@@ -1,9 +1,10 @@
 //! Fuzzing every reader on mutated and truncated inputs: PNG (8-bit RGB, 16-bit depth), PLY,
 //! the CSV tables and dataset.toml, the training and confidence configs, SAM masks (RLE JSON and
-//! PNG folders), ROS1 bags with their messages, and TUM lists and trajectories. Each case must
+//! PNG folders), ROS1 bags and ROS2 bags (SQLite and MCAP) with their messages, and TUM lists
+//! and trajectories. Each case must
 //! end in `Ok` or an error naming the file, never a panic, and within a few seconds.
 //!
-//! `COTNAV_FUZZ_CASES` sets the number of cases per reader (default 200, about 2,600 in all);
+//! `COTNAV_FUZZ_CASES` sets the number of cases per reader (default 200, about 3,400 in all);
 //! `COTNAV_FUZZ_CASES=8000 cargo test --release -p cotnav-cli --test fuzz -- --nocapture` is the
 //! long run (over 100,000 cases).
 
@@ -220,39 +221,56 @@ fn every_reader_survives_mutated_and_truncated_inputs() {
                 .map_err(|e| err(&e))
         });
     }
-    let bag = dir.path().join("world.bag");
     let script =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/dataset_to_bag.py");
-    let written = std::process::Command::new(python())
-        .arg(script)
-        .arg(&world)
-        .arg(&bag)
-        .args(["--compression", "lz4"])
-        .output()
-        .unwrap();
-    assert!(written.status.success(), "{}", text(&written));
-    run("ROS1 bag and its messages", &bag, &|| {
-        use cotnav_ingest::ros_msgs;
-        let opened = cotnav_ingest::bag::Bag::open(&bag).map_err(|e| err(&e))?;
-        opened
-            .for_each(&mut |_, msgtype, data| {
-                // The decoders must refuse damaged messages, not panic; a refusal here is fine.
-                let _ = match msgtype {
-                    "sensor_msgs/Image" => ros_msgs::image(data).map(drop),
-                    "sensor_msgs/CameraInfo" => ros_msgs::camera_info(data).map(drop),
-                    "nav_msgs/Odometry" => ros_msgs::odometry(data)
-                        .map(drop)
-                        .and(ros_msgs::odometry_speed(data).map(drop)),
-                    "geometry_msgs/PoseStamped" => ros_msgs::pose_stamped(data).map(drop),
-                    "geometry_msgs/TwistStamped" => ros_msgs::twist_speed(data).map(drop),
-                    "sensor_msgs/BatteryState" => ros_msgs::battery_state(data).map(drop),
-                    "sensor_msgs/PointCloud2" => ros_msgs::point_cloud2(data).map(drop),
-                    _ => Ok(()),
-                };
-                Ok(())
-            })
-            .map_err(|e| err(&e))
-    });
+    let write_bag = |out: &Path, args: &[&str]| {
+        let written = std::process::Command::new(python())
+            .arg(&script)
+            .arg(&world)
+            .arg(out)
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(written.status.success(), "{}", text(&written));
+    };
+    let bag = dir.path().join("world.bag");
+    write_bag(&bag, &["--compression", "lz4"]);
+    let (sqlite, mcap) = (dir.path().join("sqlite"), dir.path().join("mcap"));
+    write_bag(&sqlite, &["--format", "ros2-sqlite3"]);
+    write_bag(&mcap, &["--format", "ros2-mcap"]);
+    for (label, file) in [
+        ("ROS1 bag and its messages", bag),
+        (
+            "ROS2 SQLite bag and its CDR messages",
+            sqlite.join("sqlite.db3"),
+        ),
+        ("ROS2 MCAP bag and its CDR messages", mcap.join("mcap.mcap")),
+    ] {
+        run(label, &file, &|| {
+            use cotnav_ingest::ros_msgs;
+            let opened = cotnav_ingest::recording::Recording::open(&file).map_err(|e| err(&e))?;
+            let wire = opened.wire();
+            opened
+                .for_each(&mut |_, msgtype, data| {
+                    // The decoders must refuse damaged messages, not panic; a refusal here is
+                    // fine.
+                    let _ = match msgtype {
+                        "sensor_msgs/Image" => ros_msgs::image(data, wire).map(drop),
+                        "sensor_msgs/CameraInfo" => ros_msgs::camera_info(data, wire).map(drop),
+                        "nav_msgs/Odometry" => ros_msgs::odometry(data, wire)
+                            .map(drop)
+                            .and(ros_msgs::odometry_speed(data, wire).map(drop)),
+                        "geometry_msgs/PoseStamped" => ros_msgs::pose_stamped(data, wire).map(drop),
+                        "geometry_msgs/TwistStamped" => ros_msgs::twist_speed(data, wire).map(drop),
+                        "sensor_msgs/BatteryState" => ros_msgs::battery_state(data, wire).map(drop),
+                        "sensor_msgs/PointCloud2" => ros_msgs::point_cloud2(data, wire).map(drop),
+                        _ => Ok(()),
+                    };
+                    Ok(())
+                })
+                .map_err(|e| err(&e))
+        });
+    }
     let tum = dir.path().join("tum");
     std::fs::create_dir_all(&tum).unwrap();
     let list = tum.join("rgb.txt");

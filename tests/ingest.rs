@@ -75,6 +75,67 @@ fn ingest(bag: &Path, out: &Path, dataset: &Path, extra: &[&str]) -> Output {
     cotnav(&args)
 }
 
+/// Asserts that `back`, ingested from a recording of `original` (`name`), holds its robot,
+/// camera, keyframes (stamps, poses, RGB equal, depth within 1 mm), trajectory and power.
+fn assert_same_recording(name: &str, original: &cotnav_data::Dataset, back: &cotnav_data::Dataset) {
+    assert_eq!(back.spec.robot, original.spec.robot);
+    let (a, b) = (&original.spec.camera, &back.spec.camera);
+    assert_eq!(
+        (a.width, a.height, a.fx, a.fy, a.cx, a.cy),
+        (b.width, b.height, b.fx, b.fy, b.cx, b.cy)
+    );
+    assert_eq!(back.keyframes.len(), original.keyframes.len(), "{name}");
+    for (k, o) in back.keyframes.iter().zip(&original.keyframes) {
+        assert!(
+            (k.timestamp - o.timestamp).abs() < 1e-6,
+            "{name}: {} vs {}",
+            k.timestamp,
+            o.timestamp
+        );
+        let moved = (k.world_t_camera.translation() - o.world_t_camera.translation()).norm();
+        let turned = k
+            .world_t_camera
+            .0
+            .rotation
+            .angle_to(&o.world_t_camera.0.rotation);
+        assert!(
+            moved < 1e-6 && turned < 1e-6,
+            "{name} keyframe {}: {moved} m, {turned} rad",
+            k.id
+        );
+        assert_eq!(
+            back.read_rgb(k).unwrap(),
+            original.read_rgb(o).unwrap(),
+            "{name}: RGB of {}",
+            k.id
+        );
+        let (d1, d0) = (back.read_depth(k).unwrap(), original.read_depth(o).unwrap());
+        assert!(
+            d1.as_raw()
+                .iter()
+                .zip(d0.as_raw())
+                .all(|(x, y)| x.abs_diff(*y) <= 1),
+            "{name}: depth of {}",
+            k.id
+        );
+    }
+    assert_eq!(back.trajectory.len(), original.trajectory.len());
+    for (s, o) in back.trajectory.iter().zip(&original.trajectory) {
+        assert!((s.world_t_base.translation() - o.world_t_base.translation()).norm() < 1e-9);
+    }
+    assert_eq!(back.power.len(), original.power.len());
+    for (p, o) in back.power.iter().zip(&original.power) {
+        assert!(
+            (p.voltage_v - o.voltage_v).abs() <= 1e-6 * o.voltage_v.abs().max(1.0),
+            "{name}: voltage"
+        );
+        assert!(
+            (p.current_a - o.current_a).abs() <= 1e-6 * o.current_a.abs().max(1.0),
+            "{name}: current"
+        );
+    }
+}
+
 #[test]
 fn a_bag_written_by_rosbags_ingests_back_to_the_dataset_it_came_from() {
     let dir = tempfile::tempdir().unwrap();
@@ -104,63 +165,7 @@ fn a_bag_written_by_rosbags_ingests_back_to_the_dataset_it_came_from() {
         let done = ingest(&bag, &out, &world, &[]);
         assert!(done.status.success(), "{name}: {}", text(&done));
         says(&done, "read 30 entries of /camera/color/image_raw");
-        let back = cotnav_data::Dataset::open(&out).unwrap();
-        assert_eq!(back.spec.robot, original.spec.robot);
-        let (a, b) = (&original.spec.camera, &back.spec.camera);
-        assert_eq!(
-            (a.width, a.height, a.fx, a.fy, a.cx, a.cy),
-            (b.width, b.height, b.fx, b.fy, b.cx, b.cy)
-        );
-        assert_eq!(back.keyframes.len(), original.keyframes.len(), "{name}");
-        for (k, o) in back.keyframes.iter().zip(&original.keyframes) {
-            assert!(
-                (k.timestamp - o.timestamp).abs() < 1e-6,
-                "{name}: {} vs {}",
-                k.timestamp,
-                o.timestamp
-            );
-            let moved = (k.world_t_camera.translation() - o.world_t_camera.translation()).norm();
-            let turned = k
-                .world_t_camera
-                .0
-                .rotation
-                .angle_to(&o.world_t_camera.0.rotation);
-            assert!(
-                moved < 1e-6 && turned < 1e-6,
-                "{name} keyframe {}: {moved} m, {turned} rad",
-                k.id
-            );
-            assert_eq!(
-                back.read_rgb(k).unwrap(),
-                original.read_rgb(o).unwrap(),
-                "{name}: RGB of {}",
-                k.id
-            );
-            let (d1, d0) = (back.read_depth(k).unwrap(), original.read_depth(o).unwrap());
-            assert!(
-                d1.as_raw()
-                    .iter()
-                    .zip(d0.as_raw())
-                    .all(|(x, y)| x.abs_diff(*y) <= 1),
-                "{name}: depth of {}",
-                k.id
-            );
-        }
-        assert_eq!(back.trajectory.len(), original.trajectory.len());
-        for (s, o) in back.trajectory.iter().zip(&original.trajectory) {
-            assert!((s.world_t_base.translation() - o.world_t_base.translation()).norm() < 1e-9);
-        }
-        assert_eq!(back.power.len(), original.power.len());
-        for (p, o) in back.power.iter().zip(&original.power) {
-            assert!(
-                (p.voltage_v - o.voltage_v).abs() <= 1e-6 * o.voltage_v.abs().max(1.0),
-                "{name}: voltage"
-            );
-            assert!(
-                (p.current_a - o.current_a).abs() <= 1e-6 * o.current_a.abs().max(1.0),
-                "{name}: current"
-            );
-        }
+        assert_same_recording(name, &original, &cotnav_data::Dataset::open(&out).unwrap());
     }
     // The wheel speed topic fills power.csv's speed_mps with the logged speeds.
     let with_speed = dir.path().join("with-speed");
@@ -429,18 +434,11 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
         &[&every[..], &["--depth-factor", "1000"]].concat(),
     );
     assert!(done.status.success(), "{}", text(&done));
-    let back = cotnav_data::Dataset::open(&from_mm).unwrap();
-    for (k, o) in back.keyframes.iter().zip(&original.keyframes) {
-        let (d1, d0) = (back.read_depth(k).unwrap(), original.read_depth(o).unwrap());
-        assert!(
-            d1.as_raw()
-                .iter()
-                .zip(d0.as_raw())
-                .all(|(x, y)| x.abs_diff(*y) <= 1),
-            "depth of {} at 1000 units per metre",
-            k.id
-        );
-    }
+    assert_same_recording(
+        "TUM at 1000 depth units per metre",
+        &original,
+        &cotnav_data::Dataset::open(&from_mm).unwrap(),
+    );
     let tum_units = dir.path().join("tum-units");
     assert!(ingest_from(&millimetres, &tum_units, &every)
         .status
@@ -598,4 +596,96 @@ fn a_bag_ingest_follows_max_gap_a_tum_pose_file_and_the_odometry_twist() {
             k.id
         );
     }
+}
+
+#[test]
+fn ros2_bags_in_sqlite_and_mcap_ingest_back_to_the_dataset_they_came_from() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "8", &[]).status.success());
+    let original = cotnav_data::Dataset::open(&world).unwrap();
+    for (format, extra) in [
+        ("ros2-sqlite3", vec![]),
+        (
+            "ros2-mcap",
+            vec![
+                "--rgb-encoding",
+                "bgr8",
+                "--depth-encoding",
+                "32FC1",
+                "--odom-twist",
+            ],
+        ),
+    ] {
+        let bag = dir.path().join(format);
+        dataset_to_bag(&world, &bag, &[&["--format", format][..], &extra].concat());
+        let out = dir.path().join(format!("{format}-dataset"));
+        let done = ingest(&bag, &out, &world, &["--speed", "/odom"]);
+        assert!(done.status.success(), "{format}: {}", text(&done));
+        says(&done, "read 30 entries of /camera/color/image_raw");
+        let back = cotnav_data::Dataset::open(&out).unwrap();
+        assert_same_recording(format, &original, &back);
+        // The one storage file alone reads as the folder does.
+        let storage = std::fs::read_dir(&bag)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|p| p.extension().is_some_and(|x| x == "db3" || x == "mcap"))
+            .unwrap();
+        let alone = dir.path().join(format!("{format}-file"));
+        let done = ingest(&storage, &alone, &world, &[]);
+        assert!(done.status.success(), "{format}: {}", text(&done));
+        assert_eq!(
+            cotnav_data::Dataset::open(&alone).unwrap().keyframes.len(),
+            original.keyframes.len()
+        );
+        // The SL labels of the ingested dataset equal the original's.
+        if format == "ros2-mcap" {
+            for root in [&world, &out] {
+                let labelled = cotnav(&["label", root.to_str().unwrap(), "--set", "sl"]);
+                assert!(labelled.status.success(), "{}", text(&labelled));
+            }
+            for k in &original.keyframes {
+                let read = |root: &Path| {
+                    std::fs::read(
+                        root.join("labels/sl")
+                            .join(format!("{}.png", k.file_stem())),
+                    )
+                    .unwrap()
+                };
+                let (a, b) = (
+                    image::load_from_memory(&read(&world))
+                        .unwrap()
+                        .into_luma16(),
+                    image::load_from_memory(&read(&out)).unwrap().into_luma16(),
+                );
+                assert!(a == b, "SL labels of keyframe {}", k.id);
+            }
+        }
+    }
+    // A file that is no SQLite database, and an MCAP cut short: refused by name, nothing
+    // written.
+    let fake = dir.path().join("fake.db3");
+    std::fs::write(
+        &fake,
+        b"this is not a database, only text that looks like none",
+    )
+    .unwrap();
+    let out = dir.path().join("refused");
+    let refused = ingest(&fake, &out, &world, &[]);
+    assert!(!refused.status.success());
+    says(&refused, "fake.db3");
+    says(&refused, "the file is not an SQLite database");
+    let mcap = std::fs::read_dir(dir.path().join("ros2-mcap"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .unwrap();
+    let bytes = std::fs::read(&mcap).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let refused = ingest(&cut, &out, &world, &[]);
+    assert!(!refused.status.success());
+    says(&refused, "cut.mcap");
+    says(&refused, "the file is damaged or truncated");
+    assert!(!out.exists());
 }

@@ -60,14 +60,23 @@ impl Timing {
         }
     }
 
-    /// "M ms (min A, max B; N runs)" for a run of `per` items.
+    /// "M ms (min A, max B; N runs)" for a run of `per` items (two decimals below 10 ms, one
+    /// above).
     pub fn ms(&self, per: f64) -> String {
         let t = self.per(per);
+        let ms = |s: f64| {
+            let v = s * 1e3;
+            if v < 10.0 {
+                format!("{v:.2}")
+            } else {
+                format!("{v:.1}")
+            }
+        };
         format!(
-            "{:.1} ms (min {:.1}, max {:.1}; {} runs)",
-            t.median_s * 1e3,
-            t.min_s * 1e3,
-            t.max_s * 1e3,
+            "{} ms (min {}, max {}; {} runs)",
+            ms(t.median_s),
+            ms(t.min_s),
+            ms(t.max_s),
             t.runs
         )
     }

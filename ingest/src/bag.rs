@@ -134,20 +134,4 @@ impl Bag {
         }
         Ok(())
     }
-
-    /// The topics with their types and message counts.
-    pub fn topics(&self) -> Result<BTreeMap<String, Topic>> {
-        let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
-        self.for_each(&mut |topic, msgtype, _| {
-            topics
-                .entry(topic.to_string())
-                .or_insert_with(|| Topic {
-                    msgtype: msgtype.to_string(),
-                    messages: 0,
-                })
-                .messages += 1;
-            Ok(())
-        })?;
-        Ok(topics)
-    }
 }

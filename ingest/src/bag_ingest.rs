@@ -4,9 +4,9 @@
 //! `keyframe_angle` degrees of camera motion, with a depth image within `max_gap_s`); the second
 //! decodes only the keyframes' images. The folder is staged and renamed when complete.
 
-use super::bag::Bag;
 use super::keyframes::{none_chosen, pose_of, read_tum, select, KeyframeRules};
 use super::output::{commit_dataset, stage};
+use super::recording::Recording;
 use super::ros_msgs::{self, DecodeError};
 use cotnav_data::camera::{Camera, Mounting};
 use cotnav_data::cloud::PointCloud;
@@ -114,7 +114,8 @@ pub fn ingest_bag(
     replace: bool,
     tick: &dyn Fn(&str),
 ) -> Result<IngestSummary> {
-    let bag = Bag::open(path)?;
+    let bag = Recording::open(path)?;
+    let wire = bag.wire();
     let topics = bag.topics()?;
     let pose_topic = match &options.poses {
         PoseSource::Topic(t) => Some(t.clone()),
@@ -172,7 +173,7 @@ pub fn ingest_bag(
             .iter()
             .map(|(t, v)| (t.clone(), v.messages))
             .collect(),
-        bytes: bag.bytes,
+        bytes: bag.bytes(),
         ..IngestSummary::default()
     };
     tick("scanning");
@@ -181,17 +182,17 @@ pub fn ingest_bag(
         let fail = |e| decode_error(path, topic, e);
         if topic == options.rgb {
             scan.rgb_stamps
-                .push(ros_msgs::image(data).map_err(fail)?.stamp);
+                .push(ros_msgs::image(data, wire).map_err(fail)?.stamp);
         } else if topic == options.depth {
             scan.depth_stamps
-                .push(ros_msgs::image(data).map_err(fail)?.stamp);
+                .push(ros_msgs::image(data, wire).map_err(fail)?.stamp);
         } else if topic == options.camera_info && scan.info.is_none() {
-            scan.info = Some(ros_msgs::camera_info(data).map_err(fail)?);
+            scan.info = Some(ros_msgs::camera_info(data, wire).map_err(fail)?);
         } else if Some(topic) == pose_topic.as_deref() {
             let msg = if msgtype == ODOMETRY {
-                ros_msgs::odometry(data)
+                ros_msgs::odometry(data, wire)
             } else {
-                ros_msgs::pose_stamped(data)
+                ros_msgs::pose_stamped(data, wire)
             }
             .map_err(fail)?;
             scan.trajectory.push(TrajectorySample {
@@ -200,19 +201,19 @@ pub fn ingest_bag(
             });
         }
         if Some(topic) == cloud_topic.as_deref() {
-            scan.cloud = Some(ros_msgs::point_cloud2(data).map_err(fail)?);
+            scan.cloud = Some(ros_msgs::point_cloud2(data, wire).map_err(fail)?);
         }
         if Some(topic) == options.speed.as_deref() {
             let msg = if msgtype == ODOMETRY {
-                ros_msgs::odometry_speed(data)
+                ros_msgs::odometry_speed(data, wire)
             } else {
-                ros_msgs::twist_speed(data)
+                ros_msgs::twist_speed(data, wire)
             }
             .map_err(fail)?;
             scan.speeds.push((msg.stamp, msg.speed));
         }
         if topic == options.battery {
-            let msg = ros_msgs::battery_state(data).map_err(fail)?;
+            let msg = ros_msgs::battery_state(data, wire).map_err(fail)?;
             if msg.voltage.is_finite() && msg.current.is_finite() {
                 scan.power.push(PowerSample {
                     timestamp: msg.stamp,
@@ -320,7 +321,7 @@ pub fn ingest_bag(
             let index = rgb_seen;
             rgb_seen += 1;
             if let Some(&n) = by_rgb.get(&index) {
-                let msg = ros_msgs::image(data).map_err(fail)?;
+                let msg = ros_msgs::image(data, wire).map_err(fail)?;
                 rgb_images[n] = Some(rgb_image(path, topic, &msg, &camera)?);
                 flush(n, &mut rgb_images, &mut depth_images)?;
             }
@@ -328,7 +329,7 @@ pub fn ingest_bag(
             let index = depth_seen;
             depth_seen += 1;
             if let Some(ns) = by_depth.get(&index) {
-                let msg = ros_msgs::image(data).map_err(fail)?;
+                let msg = ros_msgs::image(data, wire).map_err(fail)?;
                 let image = depth_image(path, topic, &msg, &camera)?;
                 for &n in ns {
                     depth_images[n] = Some(image.clone());

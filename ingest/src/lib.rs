@@ -1,5 +1,5 @@
-//! Ingesting real recordings into dataset v1: ROS1 bags (`cotnav ingest bag`) and TUM RGB-D
-//! folders (`cotnav ingest tum`).
+//! Ingesting real recordings into dataset v1: ROS1 and ROS2 bags (`cotnav ingest bag`) and TUM
+//! RGB-D folders (`cotnav ingest tum`).
 //!
 //! # Example
 //!
@@ -20,5 +20,7 @@ pub mod bag_ingest;
 pub mod bench;
 pub mod keyframes;
 pub mod output;
+pub mod recording;
+pub mod ros2_bag;
 pub mod ros_msgs;
 pub mod tum;

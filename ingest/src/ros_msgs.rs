@@ -1,7 +1,17 @@
-//! Decoders of the ROS1 messages a recording holds, reading the serialised bytes in place (ROS1
-//! serialisation: little-endian scalars, u32-length-prefixed strings and arrays). An image's pixel
-//! data stays a slice of the bag: no copy, no per-field allocation (serde decoding of a 640x480
-//! image is about 10x slower).
+//! Decoders of the ROS messages a recording holds, reading the serialised bytes in place: ROS1
+//! serialisation (little-endian scalars, u32-length-prefixed strings and arrays) or ROS2's CDR
+//! (an encapsulation header, scalars aligned to their size, NUL-terminated strings, no header
+//! `seq`). An image's pixel data stays a slice of the bag: no copy, no per-field allocation
+//! (serde decoding of a 640x480 image is about 10x slower).
+
+/// How a recording serialises its messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wire {
+    /// ROS1 bags.
+    Ros1,
+    /// ROS2 bags: OMG CDR (XCDR1) with its 4-byte encapsulation header.
+    Cdr,
+}
 
 /// A message that ended before its fields did, or holds a value out of range.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -17,22 +27,54 @@ pub struct DecodeError {
 struct Fields<'a> {
     data: &'a [u8],
     at: usize,
+    /// Where CDR's alignment counts from (after the encapsulation header).
+    origin: usize,
     message: &'static str,
+    wire: Wire,
+    big_endian: bool,
 }
 
 impl<'a> Fields<'a> {
-    fn new(data: &'a [u8], message: &'static str) -> Self {
-        Fields {
+    fn new(data: &'a [u8], message: &'static str, wire: Wire) -> Result<Self, DecodeError> {
+        let mut f = Fields {
             data,
             at: 0,
+            origin: 0,
             message,
+            wire,
+            big_endian: false,
+        };
+        if wire == Wire::Cdr {
+            let header = f.bytes(4, "CDR encapsulation header")?;
+            f.big_endian = match header[1] {
+                0 => true,
+                1 => false,
+                kind => {
+                    return Err(f.error(
+                        "CDR encapsulation header",
+                        format!("plain CDR (kind 0 or 1), found kind {kind}"),
+                    ))
+                }
+            };
+            f.origin = 4;
         }
+        Ok(f)
     }
 
     fn error(&self, field: &str, reason: String) -> DecodeError {
         DecodeError {
             what: format!("{} field `{field}`", self.message),
             reason,
+        }
+    }
+
+    /// Skips CDR's padding before a `size`-byte scalar (nothing in ROS1).
+    fn align(&mut self, size: usize) {
+        if self.wire == Wire::Cdr && size > 1 {
+            let offset = (self.at - self.origin) % size;
+            if offset != 0 {
+                self.at += size - offset;
+            }
         }
     }
 
@@ -61,8 +103,13 @@ impl<'a> Fields<'a> {
     }
 
     fn u32(&mut self, field: &str) -> Result<u32, DecodeError> {
-        let b = self.bytes(4, field)?;
-        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        self.align(4);
+        let b: [u8; 4] = self.bytes(4, field)?.try_into().expect("4 bytes");
+        Ok(if self.big_endian {
+            u32::from_be_bytes(b)
+        } else {
+            u32::from_le_bytes(b)
+        })
     }
 
     fn f32(&mut self, field: &str) -> Result<f32, DecodeError> {
@@ -70,19 +117,31 @@ impl<'a> Fields<'a> {
     }
 
     fn f64(&mut self, field: &str) -> Result<f64, DecodeError> {
-        let b = self.bytes(8, field)?;
-        Ok(f64::from_le_bytes(b.try_into().expect("8 bytes")))
+        self.align(8);
+        let b: [u8; 8] = self.bytes(8, field)?.try_into().expect("8 bytes");
+        Ok(if self.big_endian {
+            f64::from_be_bytes(b)
+        } else {
+            f64::from_le_bytes(b)
+        })
     }
 
     fn string(&mut self, field: &str) -> Result<&'a str, DecodeError> {
         let n = self.u32(field)? as usize;
-        let b = self.bytes(n, field)?;
+        let mut b = self.bytes(n, field)?;
+        if self.wire == Wire::Cdr {
+            // CDR counts the terminating NUL.
+            b = b.strip_suffix(&[0]).unwrap_or(b);
+        }
         std::str::from_utf8(b).map_err(|e| self.error(field, format!("not UTF-8: {e}")))
     }
 
     /// A variable-length array of `size`-byte elements, as its raw bytes.
     fn array(&mut self, size: usize, field: &str) -> Result<&'a [u8], DecodeError> {
         let n = self.u32(field)? as usize;
+        if n > 0 {
+            self.align(size);
+        }
         let bytes = n
             .checked_mul(size)
             .ok_or_else(|| self.error(field, format!("{n} elements overflow")))?;
@@ -97,13 +156,20 @@ impl<'a> Fields<'a> {
         Ok(out)
     }
 
-    /// std_msgs/Header: seq, stamp, frame_id; returns the stamp in seconds.
+    /// std_msgs/Header: ROS1's seq, stamp (secs, nsecs), frame_id, or ROS2's stamp (sec,
+    /// nanosec), frame_id; returns the stamp in seconds.
     fn header(&mut self) -> Result<f64, DecodeError> {
-        self.u32("header.seq")?;
-        let sec = self.u32("header.stamp.secs")?;
-        let nsec = self.u32("header.stamp.nsecs")?;
+        if self.wire == Wire::Ros1 {
+            self.u32("header.seq")?;
+        }
+        let sec = self.u32("header.stamp.sec")?;
+        let nsec = self.u32("header.stamp.nanosec")?;
         self.string("header.frame_id")?;
-        Ok(sec as f64 + nsec as f64 * 1e-9)
+        let sec = match self.wire {
+            Wire::Ros1 => sec as f64,
+            Wire::Cdr => sec as i32 as f64,
+        };
+        Ok(sec + nsec as f64 * 1e-9)
     }
 
     /// geometry_msgs/Pose: position then orientation (x y z w).
@@ -135,8 +201,8 @@ pub struct ImageMsg<'a> {
 }
 
 /// Decodes sensor_msgs/Image.
-pub fn image(data: &[u8]) -> Result<ImageMsg<'_>, DecodeError> {
-    let mut f = Fields::new(data, "sensor_msgs/Image");
+pub fn image(data: &[u8], wire: Wire) -> Result<ImageMsg<'_>, DecodeError> {
+    let mut f = Fields::new(data, "sensor_msgs/Image", wire)?;
     let stamp = f.header()?;
     let height = f.u32("height")?;
     let width = f.u32("width")?;
@@ -175,8 +241,8 @@ pub struct CameraInfoMsg {
 }
 
 /// Decodes sensor_msgs/CameraInfo (up to K).
-pub fn camera_info(data: &[u8]) -> Result<CameraInfoMsg, DecodeError> {
-    let mut f = Fields::new(data, "sensor_msgs/CameraInfo");
+pub fn camera_info(data: &[u8], wire: Wire) -> Result<CameraInfoMsg, DecodeError> {
+    let mut f = Fields::new(data, "sensor_msgs/CameraInfo", wire)?;
     let stamp = f.header()?;
     let height = f.u32("height")?;
     let width = f.u32("width")?;
@@ -203,8 +269,8 @@ pub struct PoseMsg {
 }
 
 /// Decodes nav_msgs/Odometry (header, child_frame_id, pose.pose; the rest is not read).
-pub fn odometry(data: &[u8]) -> Result<PoseMsg, DecodeError> {
-    let mut f = Fields::new(data, "nav_msgs/Odometry");
+pub fn odometry(data: &[u8], wire: Wire) -> Result<PoseMsg, DecodeError> {
+    let mut f = Fields::new(data, "nav_msgs/Odometry", wire)?;
     let stamp = f.header()?;
     f.string("child_frame_id")?;
     let (position, orientation) = f.pose()?;
@@ -216,8 +282,8 @@ pub fn odometry(data: &[u8]) -> Result<PoseMsg, DecodeError> {
 }
 
 /// Decodes geometry_msgs/PoseStamped.
-pub fn pose_stamped(data: &[u8]) -> Result<PoseMsg, DecodeError> {
-    let mut f = Fields::new(data, "geometry_msgs/PoseStamped");
+pub fn pose_stamped(data: &[u8], wire: Wire) -> Result<PoseMsg, DecodeError> {
+    let mut f = Fields::new(data, "geometry_msgs/PoseStamped", wire)?;
     let stamp = f.header()?;
     let (position, orientation) = f.pose()?;
     Ok(PoseMsg {
@@ -230,8 +296,11 @@ pub fn pose_stamped(data: &[u8]) -> Result<PoseMsg, DecodeError> {
 /// sensor_msgs/PointCloud2 as cotnav's cloud: x, y, z (float32 fields) and, where the cloud has
 /// one, the packed `rgb` field (float32 or uint32 0x00RRGGBB). Points with a non-finite
 /// coordinate are left out.
-pub fn point_cloud2(data: &[u8]) -> Result<cotnav_data::cloud::PointCloud, DecodeError> {
-    let mut f = Fields::new(data, "sensor_msgs/PointCloud2");
+pub fn point_cloud2(
+    data: &[u8],
+    wire: Wire,
+) -> Result<cotnav_data::cloud::PointCloud, DecodeError> {
+    let mut f = Fields::new(data, "sensor_msgs/PointCloud2", wire)?;
     f.header()?;
     let height = f.u32("height")? as usize;
     let width = f.u32("width")? as usize;
@@ -317,8 +386,8 @@ fn speed_of(stamp: f64, linear: [f64; 3]) -> SpeedMsg {
 }
 
 /// The speed of nav_msgs/Odometry's twist.twist.linear (wheel odometry).
-pub fn odometry_speed(data: &[u8]) -> Result<SpeedMsg, DecodeError> {
-    let mut f = Fields::new(data, "nav_msgs/Odometry");
+pub fn odometry_speed(data: &[u8], wire: Wire) -> Result<SpeedMsg, DecodeError> {
+    let mut f = Fields::new(data, "nav_msgs/Odometry", wire)?;
     let stamp = f.header()?;
     f.string("child_frame_id")?;
     f.pose()?;
@@ -327,8 +396,8 @@ pub fn odometry_speed(data: &[u8]) -> Result<SpeedMsg, DecodeError> {
 }
 
 /// The speed of geometry_msgs/TwistStamped's twist.linear.
-pub fn twist_speed(data: &[u8]) -> Result<SpeedMsg, DecodeError> {
-    let mut f = Fields::new(data, "geometry_msgs/TwistStamped");
+pub fn twist_speed(data: &[u8], wire: Wire) -> Result<SpeedMsg, DecodeError> {
+    let mut f = Fields::new(data, "geometry_msgs/TwistStamped", wire)?;
     let stamp = f.header()?;
     Ok(speed_of(stamp, f.f64s::<3>("twist.linear")?))
 }
@@ -345,8 +414,8 @@ pub struct BatteryMsg {
 }
 
 /// Decodes sensor_msgs/BatteryState of ROS noetic (voltage, temperature, current, ...).
-pub fn battery_state(data: &[u8]) -> Result<BatteryMsg, DecodeError> {
-    let mut f = Fields::new(data, "sensor_msgs/BatteryState");
+pub fn battery_state(data: &[u8], wire: Wire) -> Result<BatteryMsg, DecodeError> {
+    let mut f = Fields::new(data, "sensor_msgs/BatteryState", wire)?;
     let stamp = f.header()?;
     let voltage = f.f32("voltage")?;
     f.f32("temperature")?;
@@ -370,7 +439,7 @@ mod tests {
         for v in [1u32, 1, u32::MAX] {
             data.extend(v.to_le_bytes());
         }
-        let err = point_cloud2(&data).unwrap_err().to_string();
+        let err = point_cloud2(&data, Wire::Ros1).unwrap_err().to_string();
         assert!(err.contains("fields.name"), "{err}");
     }
 
@@ -394,7 +463,7 @@ mod tests {
         bytes.extend(2u32.to_le_bytes());
         bytes.extend(2u32.to_le_bytes());
         bytes.extend([9u8, 8]);
-        let msg = image(&bytes).unwrap();
+        let msg = image(&bytes, Wire::Ros1).unwrap();
         assert_eq!(
             (msg.stamp, msg.height, msg.width, msg.encoding),
             (12.5, 1, 2, "mono")
@@ -405,7 +474,7 @@ mod tests {
             bytes[bytes.len() - 2..].as_ptr(),
             "no copy"
         );
-        let short = image(&bytes[..bytes.len() - 1]).unwrap_err();
+        let short = image(&bytes[..bytes.len() - 1], Wire::Ros1).unwrap_err();
         assert_eq!(
             short.to_string(),
             format!(
@@ -414,5 +483,45 @@ mod tests {
                 bytes.len() - 1
             )
         );
+    }
+
+    #[test]
+    fn cdr_aligns_scalars_after_the_encapsulation_header_and_drops_string_nuls() {
+        // geometry_msgs/TwistStamped in CDR, little-endian, laid out by hand: encapsulation
+        // header; stamp sec 5, nanosec 0.5 s; frame_id "ab" (length 3 with its NUL); 3 bytes
+        // of padding to 8-byte alignment (counted from after the header); linear (3, 4, 12).
+        let mut data = vec![0u8, 1, 0, 0];
+        data.extend(5i32.to_le_bytes());
+        data.extend(500_000_000u32.to_le_bytes());
+        data.extend(3u32.to_le_bytes());
+        data.extend(b"ab\0");
+        assert_eq!(data.len() - 4, 15);
+        data.push(0);
+        for v in [3.0f64, 4.0, 12.0] {
+            data.extend(v.to_le_bytes());
+        }
+        let msg = twist_speed(&data, Wire::Cdr).unwrap();
+        assert_eq!((msg.stamp, msg.speed), (5.5, 13.0));
+        // Read as ROS1 the same bytes do not decode to it.
+        assert_ne!(
+            twist_speed(&data, Wire::Ros1).map(|m| m.speed).ok(),
+            Some(13.0)
+        );
+        // A big-endian encapsulation reads its scalars big-endian.
+        let mut big = vec![0u8, 0, 0, 0];
+        big.extend((-1i32).to_be_bytes());
+        big.extend(0u32.to_be_bytes());
+        big.extend(1u32.to_be_bytes());
+        big.push(0);
+        big.extend([0u8; 3]);
+        for v in [0.0f64, 0.0, 2.0] {
+            big.extend(v.to_be_bytes());
+        }
+        let msg = twist_speed(&big, Wire::Cdr).unwrap();
+        assert_eq!((msg.stamp, msg.speed), (-1.0, 2.0));
+        let odd = twist_speed(&[0u8, 7, 0, 0], Wire::Cdr)
+            .unwrap_err()
+            .to_string();
+        assert!(odd.contains("found kind 7"), "{odd}");
     }
 }

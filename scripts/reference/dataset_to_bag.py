@@ -1,4 +1,5 @@
-"""Writes a cotnav dataset v1 folder as a ROS1 bag with the `rosbags` library (noetic typestore).
+"""Writes a cotnav dataset v1 folder as a ROS1 bag (noetic typestore) or a ROS2 bag (humble
+typestore; SQLite 3 or MCAP storage) with the `rosbags` library.
 
 The independent writer behind the `cotnav ingest bag` tests: every keyframe's RGB (rgb8 or bgr8)
 and depth (16UC1 millimetres or 32FC1 metres) as sensor_msgs/Image, a CameraInfo per frame,
@@ -6,7 +7,8 @@ the trajectory as nav_msgs/Odometry (or geometry_msgs/PoseStamped), the battery 
 sensor_msgs/BatteryState, its speed_mps as geometry_msgs/TwistStamped on /wheel_speed, and
 cloud.ply as one sensor_msgs/PointCloud2 on /cloud_map.
 
-Usage: dataset_to_bag.py DATASET OUT.bag [--compression none|lz4|bz2] [--rgb-encoding rgb8|bgr8]
+Usage: dataset_to_bag.py DATASET OUT [--format ros1|ros2-sqlite3|ros2-mcap]
+       [--compression none|lz4|bz2] [--rgb-encoding rgb8|bgr8]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--depth-delay S] [--odom-twist]
        [--truncate BYTES] [--unindexed]
 
@@ -14,7 +16,8 @@ Usage: dataset_to_bag.py DATASET OUT.bag [--compression none|lz4|bz2] [--rgb-enc
 Odometry twist with power.csv's speed_mps, linearly interpolated at each pose stamp and split
 0.6 / 0.8 over x and y (zero twist otherwise).
 
---truncate keeps the first BYTES bytes (a copy cut short); --unindexed zeroes the header's
+OUT is a bag file for ROS1 and a rosbag2 folder for ROS2 (--compression, --truncate and
+--unindexed are ROS1's). --truncate keeps the first BYTES bytes (a copy cut short); --unindexed zeroes the header's
 index_pos, as a recording interrupted before the bag was closed leaves it.
 """
 
@@ -26,10 +29,20 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 from rosbags.rosbag1 import Writer
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_typestore
 
+ROS2 = False
 TS = get_typestore(Stores.ROS1_NOETIC)
 T = TS.types
+
+
+def use_ros2():
+    """Switches the message types to ROS 2 Humble's (no Header.seq, lower-case CameraInfo)."""
+    global ROS2, TS, T
+    ROS2, TS = True, get_typestore(Stores.ROS2_HUMBLE)
+    T = TS.types
 
 
 def stamp(t: float):
@@ -41,6 +54,8 @@ def stamp(t: float):
 
 
 def header(t: float, frame: str):
+    if ROS2:
+        return T["std_msgs/msg/Header"](stamp=stamp(t), frame_id=frame)
     return T["std_msgs/msg/Header"](seq=0, stamp=stamp(t), frame_id=frame)
 
 
@@ -64,6 +79,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("dataset", type=Path)
     parser.add_argument("out", type=Path)
+    parser.add_argument("--format", default="ros1", choices=["ros1", "ros2-sqlite3", "ros2-mcap"])
     parser.add_argument("--compression", default="none", choices=["none", "lz4", "bz2"])
     parser.add_argument("--rgb-encoding", default="rgb8", choices=["rgb8", "bgr8"])
     parser.add_argument("--depth-encoding", default="16UC1", choices=["16UC1", "32FC1"])
@@ -76,9 +92,14 @@ def main() -> None:
     root = args.dataset
     spec = tomllib.loads((root / "dataset.toml").read_text())
     cam = spec["camera"]
-    writer = Writer(args.out)
-    if args.compression != "none":
-        writer.set_compression(Writer.CompressionFormat[args.compression.upper()])
+    if args.format == "ros1":
+        writer = Writer(args.out)
+        if args.compression != "none":
+            writer.set_compression(Writer.CompressionFormat[args.compression.upper()])
+    else:
+        use_ros2()
+        plugin = StoragePlugin.MCAP if args.format == "ros2-mcap" else StoragePlugin.SQLITE3
+        writer = Writer2(args.out, version=9, storage_plugin=plugin)
     msgs = []
     with writer:
         c_rgb = writer.add_connection("/camera/color/image_raw", "sensor_msgs/msg/Image", typestore=TS)
@@ -112,11 +133,13 @@ def main() -> None:
                 encoding=args.depth_encoding, is_bigendian=0, step=step, data=data)
             msgs.append((td, c_depth, depth))
             k_matrix = np.array([cam["fx"], 0, cam["cx"], 0, cam["fy"], cam["cy"], 0, 0, 1], dtype=np.float64)
+            p_matrix = np.array([cam["fx"], 0, cam["cx"], 0, 0, cam["fy"], cam["cy"], 0, 0, 0, 1, 0], dtype=np.float64)
+            matrices = dict(d=np.zeros(5), k=k_matrix, r=np.eye(3).reshape(-1), p=p_matrix)
+            if not ROS2:
+                matrices = {name.upper(): value for name, value in matrices.items()}
             info = T["sensor_msgs/msg/CameraInfo"](
                 header=header(t, "camera_color_optical_frame"), height=h, width=w,
-                distortion_model="plumb_bob", D=np.zeros(5), K=k_matrix, R=np.eye(3).reshape(-1),
-                P=np.array([cam["fx"], 0, cam["cx"], 0, 0, cam["fy"], cam["cy"], 0, 0, 0, 1, 0], dtype=np.float64),
-                binning_x=0, binning_y=0,
+                distortion_model="plumb_bob", **matrices, binning_x=0, binning_y=0,
                 roi=T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
             msgs.append((t, c_info, info))
         power = rows(root / "power.csv")
@@ -172,8 +195,11 @@ def main() -> None:
             data=packed.view(np.uint8).reshape(-1), is_dense=True)
         msgs.append((last, c_cloud, cloud))
         msgs.sort(key=lambda m: m[0])
+        serialize = TS.serialize_cdr if ROS2 else TS.serialize_ros1
         for t, conn, msg in msgs:
-            writer.write(conn, int(round(t * 1e9)), TS.serialize_ros1(msg, conn.msgtype))
+            writer.write(conn, int(round(t * 1e9)), serialize(msg, conn.msgtype))
+    if ROS2:
+        return
     data = bytearray(args.out.read_bytes())
     if args.unindexed:
         at = data.index(b"index_pos=") + len(b"index_pos=")

@@ -113,9 +113,13 @@ pub enum Bench {
         /// Keyframes of the generated world.
         #[arg(long, default_value_t = 60)]
         frames: usize,
-        /// Chunk compression of the bag: none, lz4 or bz2.
+        /// Chunk compression of a ROS1 bag: none, lz4 or bz2.
         #[arg(long, default_value = "none")]
         compression: String,
+        /// Bag formats timed one after the other on the same images, comma-separated: ros1,
+        /// ros2-sqlite3, ros2-mcap.
+        #[arg(long, default_value = "ros1,ros2-sqlite3,ros2-mcap")]
+        format: String,
         /// Timed runs, after one warm-up run: the figure is their median, printed with the
         /// fastest and slowest.
         #[arg(long, default_value_t = RUNS)]
@@ -230,8 +234,9 @@ pub fn run(bench: Bench) -> Result<()> {
         Bench::Ingest {
             frames,
             compression,
+            format,
             runs,
-        } => ingest(frames, &compression, runs)?,
+        } => ingest(frames, &format, &compression, runs)?,
         Bench::Model {
             runs,
             batch,
@@ -311,41 +316,59 @@ pub fn run(bench: Bench) -> Result<()> {
 
 /// `cotnav bench ingest`: a paper world written as a bag by scripts/reference/dataset_to_bag.py
 /// (not timed), then ingested.
-fn ingest(frames: usize, compression: &str, runs: usize) -> Result<()> {
+fn ingest(frames: usize, formats: &str, compression: &str, runs: usize) -> Result<()> {
+    let formats: Vec<&str> = formats.split(',').collect();
+    if let Some(bad) = formats
+        .iter()
+        .find(|f| !["ros1", "ros2-sqlite3", "ros2-mcap"].contains(f))
+    {
+        bail!("--format {bad}; expected ros1, ros2-sqlite3 or ros2-mcap (comma-separated)");
+    }
     let dir = tempfile::tempdir()?;
     let world = dir.path().join("world");
     let config = SynthConfig::preset_with(Preset::Paper, 1, Some(frames));
     SynthPlan::generate(&config, None, &world, false, &|| {})?;
-    let bag = dir.path().join("bench.bag");
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../scripts/reference/dataset_to_bag.py");
     let python = cotnav_export::verify::python();
-    let made = std::process::Command::new(&python)
-        .arg(&script)
-        .arg(&world)
-        .arg(&bag)
-        .args(["--compression", compression])
-        .output()
-        .with_context(|| format!("{}: cannot run", python.display()))?;
-    if !made.status.success() {
-        bail!(
-            "{} {}: {} (run scripts/setup-python.sh for rosbags)",
-            python.display(),
-            script.display(),
-            String::from_utf8_lossy(&made.stderr).trim()
+    let dataset = Dataset::open(&world)?;
+    let mut first: Option<f64> = None;
+    for format in formats {
+        let bag = dir.path().join(format!("{format}.bag"));
+        let made = std::process::Command::new(&python)
+            .arg(&script)
+            .arg(&world)
+            .arg(&bag)
+            .args(["--format", format, "--compression", compression])
+            .output()
+            .with_context(|| format!("{}: cannot run", python.display()))?;
+        if !made.status.success() {
+            bail!(
+                "{} {}: {} (run scripts/setup-python.sh for rosbags)",
+                python.display(),
+                script.display(),
+                String::from_utf8_lossy(&made.stderr).trim()
+            );
+        }
+        let out = dir.path().join(format!("{format}-ingested"));
+        let t = cotnav_ingest::bench::time_ingest(&bag, &dataset, &out, runs)?;
+        let seconds = t.timing.median_s;
+        let against = first.map_or(String::new(), |s| {
+            format!(" ({:.2}x the time of the first format)", seconds / s)
+        });
+        first.get_or_insert(seconds);
+        let mb = t.summary.bytes as f64 / 1e6;
+        println!(
+            "ingest bag ({format}{}), {}x{}: {mb:.1} MB, {} keyframes (PNG encoding included, {} threads): {}; {}{against}",
+            if format == "ros1" { format!(", {compression}") } else { String::new() },
+            dataset.spec.camera.width,
+            dataset.spec.camera.height,
+            t.summary.keyframes,
+            rayon::current_num_threads(),
+            t.timing.rate(mb, "MB"),
+            t.timing.rate(t.summary.keyframes as f64, "keyframes")
         );
+        std::fs::remove_dir_all(&out)?;
     }
-    let world = Dataset::open(&world)?;
-    let t = cotnav_ingest::bench::time_ingest(&bag, &world, &dir.path().join("ingested"), runs)?;
-    let mb = t.summary.bytes as f64 / 1e6;
-    println!(
-        "ingest bag ({compression}), {}x{}: {mb:.1} MB, {} keyframes (PNG encoding included, {} threads): {}; {}",
-        world.spec.camera.width,
-        world.spec.camera.height,
-        t.summary.keyframes,
-        rayon::current_num_threads(),
-        t.timing.rate(mb, "MB"),
-        t.timing.rate(t.summary.keyframes as f64, "keyframes")
-    );
     Ok(())
 }
