@@ -237,14 +237,26 @@ fn every_reader_survives_mutated_and_truncated_inputs() {
     write_bag(&bag, &["--compression", "lz4"]);
     let (sqlite, mcap) = (dir.path().join("sqlite"), dir.path().join("mcap"));
     write_bag(&sqlite, &["--format", "ros2-sqlite3"]);
-    write_bag(&mcap, &["--format", "ros2-mcap"]);
+    write_bag(
+        &mcap,
+        &[
+            "--format",
+            "ros2-mcap",
+            "--compressed-rgb",
+            "jpeg",
+            "--compressed-depth",
+        ],
+    );
     for (label, file) in [
         ("ROS1 bag and its messages", bag),
         (
             "ROS2 SQLite bag and its CDR messages",
             sqlite.join("sqlite.db3"),
         ),
-        ("ROS2 MCAP bag and its CDR messages", mcap.join("mcap.mcap")),
+        (
+            "ROS2 MCAP bag (compressed images) and its CDR messages",
+            mcap.join("mcap.mcap"),
+        ),
     ] {
         run(label, &file, &|| {
             use cotnav_ingest::ros_msgs;
@@ -256,6 +268,9 @@ fn every_reader_survives_mutated_and_truncated_inputs() {
                     // fine.
                     let _ = match msgtype {
                         "sensor_msgs/Image" => ros_msgs::image(data, wire).map(drop),
+                        "sensor_msgs/CompressedImage" => {
+                            ros_msgs::compressed_image(data, wire).map(drop)
+                        }
                         "sensor_msgs/CameraInfo" => ros_msgs::camera_info(data, wire).map(drop),
                         "nav_msgs/Odometry" => ros_msgs::odometry(data, wire)
                             .map(drop)

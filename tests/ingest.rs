@@ -689,3 +689,77 @@ fn ros2_bags_in_sqlite_and_mcap_ingest_back_to_the_dataset_they_came_from() {
     says(&refused, "the file is damaged or truncated");
     assert!(!out.exists());
 }
+
+#[test]
+fn compressed_colour_and_depth_images_ingest_like_raw_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "9", &["--frames", "8"]).status.success());
+    let original = cotnav_data::Dataset::open(&world).unwrap();
+    let topics = [
+        "--rgb",
+        "/camera/color/image_raw/compressed",
+        "--depth",
+        "/camera/depth/image_rect_raw/compressedDepth",
+    ];
+    // PNG colour (lossless) and compressedDepth in a ROS1 bag: the same dataset back.
+    let bag = dir.path().join("png.bag");
+    dataset_to_bag(
+        &world,
+        &bag,
+        &["--compressed-rgb", "png", "--compressed-depth"],
+    );
+    let out = dir.path().join("png");
+    let done = ingest(&bag, &out, &world, &topics);
+    assert!(done.status.success(), "{}", text(&done));
+    assert_same_recording(
+        "CompressedImage png",
+        &original,
+        &cotnav_data::Dataset::open(&out).unwrap(),
+    );
+    // JPEG colour in a ROS2 MCAP bag: depth exact, colour within JPEG's loss.
+    let bag = dir.path().join("jpeg");
+    dataset_to_bag(
+        &world,
+        &bag,
+        &[
+            "--format",
+            "ros2-mcap",
+            "--compressed-rgb",
+            "jpeg",
+            "--compressed-depth",
+        ],
+    );
+    let out = dir.path().join("jpeg-dataset");
+    let done = ingest(&bag, &out, &world, &topics);
+    assert!(done.status.success(), "{}", text(&done));
+    let back = cotnav_data::Dataset::open(&out).unwrap();
+    assert_eq!(back.keyframes.len(), original.keyframes.len());
+    for (k, o) in back.keyframes.iter().zip(&original.keyframes) {
+        assert_eq!(back.read_depth(k).unwrap(), original.read_depth(o).unwrap());
+        let (a, b) = (back.read_rgb(k).unwrap(), original.read_rgb(o).unwrap());
+        let mean = a
+            .as_raw()
+            .iter()
+            .zip(b.as_raw())
+            .map(|(x, y)| x.abs_diff(*y) as f64)
+            .sum::<f64>()
+            / a.as_raw().len() as f64;
+        assert!(
+            mean > 0.0 && mean < 4.0,
+            "keyframe {}: mean |RGB error| {mean}",
+            k.id
+        );
+    }
+    // A raw Image topic named as compressed is still read by its type: no flag to change.
+    let wrong = ingest(
+        &bag,
+        &dir.path().join("refused"),
+        &world,
+        &["--rgb", "/odom"],
+    );
+    says(
+        &wrong,
+        "expects a sensor_msgs/Image or sensor_msgs/CompressedImage topic",
+    );
+}

@@ -83,6 +83,7 @@ pub struct IngestSummary {
 }
 
 const IMAGE: &str = "sensor_msgs/Image";
+const COMPRESSED_IMAGE: &str = "sensor_msgs/CompressedImage";
 const CAMERA_INFO: &str = "sensor_msgs/CameraInfo";
 const ODOMETRY: &str = "nav_msgs/Odometry";
 const POSE_STAMPED: &str = "geometry_msgs/PoseStamped";
@@ -123,8 +124,8 @@ pub fn ingest_bag(
     };
     // Each topic with the flag that named it, so a message points at the flag to change.
     let mut wanted = vec![
-        ("--rgb", &options.rgb, vec![IMAGE]),
-        ("--depth", &options.depth, vec![IMAGE]),
+        ("--rgb", &options.rgb, vec![IMAGE, COMPRESSED_IMAGE]),
+        ("--depth", &options.depth, vec![IMAGE, COMPRESSED_IMAGE]),
         ("--camera-info", &options.camera_info, vec![CAMERA_INFO]),
         ("--battery", &options.battery, vec![BATTERY]),
     ];
@@ -180,12 +181,17 @@ pub fn ingest_bag(
     let mut scan = Scan::default();
     bag.for_each(&mut |topic, msgtype, data| {
         let fail = |e| decode_error(path, topic, e);
+        let stamp_of = |data| -> Result<f64> {
+            Ok(if msgtype == COMPRESSED_IMAGE {
+                ros_msgs::compressed_image(data, wire).map_err(fail)?.stamp
+            } else {
+                ros_msgs::image(data, wire).map_err(fail)?.stamp
+            })
+        };
         if topic == options.rgb {
-            scan.rgb_stamps
-                .push(ros_msgs::image(data, wire).map_err(fail)?.stamp);
+            scan.rgb_stamps.push(stamp_of(data)?);
         } else if topic == options.depth {
-            scan.depth_stamps
-                .push(ros_msgs::image(data, wire).map_err(fail)?.stamp);
+            scan.depth_stamps.push(stamp_of(data)?);
         } else if topic == options.camera_info && scan.info.is_none() {
             scan.info = Some(ros_msgs::camera_info(data, wire).map_err(fail)?);
         } else if Some(topic) == pose_topic.as_deref() {
@@ -315,22 +321,34 @@ pub fn ingest_bag(
         }
         Ok(())
     };
-    bag.for_each(&mut |topic, _, data| {
+    bag.for_each(&mut |topic, msgtype, data| {
         let fail = |e| decode_error(path, topic, e);
+        let compressed = msgtype == COMPRESSED_IMAGE;
         if topic == options.rgb {
             let index = rgb_seen;
             rgb_seen += 1;
             if let Some(&n) = by_rgb.get(&index) {
-                let msg = ros_msgs::image(data, wire).map_err(fail)?;
-                rgb_images[n] = Some(rgb_image(path, topic, &msg, &camera)?);
+                let image = if compressed {
+                    let msg = ros_msgs::compressed_image(data, wire).map_err(fail)?;
+                    compressed_rgb(path, topic, &msg, &camera)?
+                } else {
+                    let msg = ros_msgs::image(data, wire).map_err(fail)?;
+                    rgb_image(path, topic, &msg, &camera)?
+                };
+                rgb_images[n] = Some(image);
                 flush(n, &mut rgb_images, &mut depth_images)?;
             }
         } else if topic == options.depth {
             let index = depth_seen;
             depth_seen += 1;
             if let Some(ns) = by_depth.get(&index) {
-                let msg = ros_msgs::image(data, wire).map_err(fail)?;
-                let image = depth_image(path, topic, &msg, &camera)?;
+                let image = if compressed {
+                    let msg = ros_msgs::compressed_image(data, wire).map_err(fail)?;
+                    compressed_depth(path, topic, &msg, &camera)?
+                } else {
+                    let msg = ros_msgs::image(data, wire).map_err(fail)?;
+                    depth_image(path, topic, &msg, &camera)?
+                };
                 for &n in ns {
                     depth_images[n] = Some(image.clone());
                     flush(n, &mut rgb_images, &mut depth_images)?;
@@ -387,6 +405,95 @@ fn size_error(
             ),
         )
     })
+}
+
+/// An error at `topic` of `path` when a decoded image is not the camera's size.
+fn decoded_size(path: &Path, topic: &str, (w, h): (u32, u32), camera: &Camera) -> Result<()> {
+    if (w, h) == (camera.width, camera.height) {
+        Ok(())
+    } else {
+        Err(DataError::format(
+            path,
+            format!("topic {topic}"),
+            format!(
+                "{}x{} images as the camera info says, found {w}x{h}",
+                camera.width, camera.height
+            ),
+        ))
+    }
+}
+
+/// A JPEG or PNG sensor_msgs/CompressedImage as RGB.
+fn compressed_rgb(
+    path: &Path,
+    topic: &str,
+    msg: &ros_msgs::CompressedImageMsg<'_>,
+    camera: &Camera,
+) -> Result<RgbImage> {
+    let image = image::load_from_memory(msg.data).map_err(|e| {
+        DataError::format(
+            path,
+            format!("topic {topic}"),
+            format!("a JPEG or PNG image (format `{}`): {e}", msg.format),
+        )
+    })?;
+    decoded_size(path, topic, (image.width(), image.height()), camera)?;
+    // image_transport's "bgr8; jpeg compressed bgr8" is encoded from BGR data: the decoder
+    // gives the channels back as they were stored, so swap them.
+    let mut rgb = image.into_rgb8();
+    if msg.format.starts_with("bgr8") {
+        for px in rgb.pixels_mut() {
+            px.0.swap(0, 2);
+        }
+    }
+    Ok(rgb)
+}
+
+/// Bytes before the PNG of compressed_depth_image_transport's `compressedDepth` format: the
+/// compression format (int32) and two float depth-quantisation parameters.
+const COMPRESSED_DEPTH_HEADER: usize = 12;
+
+/// A compressed depth image as cotnav's 16-bit millimetres: a 16-bit PNG of millimetres, plain
+/// (`png`) or after compressed_depth_image_transport's 12-byte header (`16UC1; compressedDepth
+/// png`).
+fn compressed_depth(
+    path: &Path,
+    topic: &str,
+    msg: &ros_msgs::CompressedImageMsg<'_>,
+    camera: &Camera,
+) -> Result<Gray16Image> {
+    let bad = |why: String| DataError::format(path, format!("topic {topic}"), why);
+    let png = if msg.format.contains("compressedDepth") {
+        if !msg.format.starts_with("16UC1") {
+            return Err(bad(format!(
+                "16UC1 compressedDepth images (millimetres), found format `{}`",
+                msg.format
+            )));
+        }
+        msg.data.get(COMPRESSED_DEPTH_HEADER..).ok_or_else(|| {
+            bad(format!(
+                "a {COMPRESSED_DEPTH_HEADER}-byte compressedDepth header, found {} bytes",
+                msg.data.len()
+            ))
+        })?
+    } else {
+        msg.data
+    };
+    let image = image::load_from_memory_with_format(png, image::ImageFormat::Png).map_err(|e| {
+        bad(format!(
+            "a 16-bit PNG depth image (format `{}`): {e}",
+            msg.format
+        ))
+    })?;
+    decoded_size(path, topic, (image.width(), image.height()), camera)?;
+    match image {
+        image::DynamicImage::ImageLuma16(depth) => Ok(depth),
+        other => Err(bad(format!(
+            "16-bit depth in millimetres, found a {:?} PNG (format `{}`)",
+            other.color(),
+            msg.format
+        ))),
+    }
 }
 
 /// An rgb8 or bgr8 image as RGB.

@@ -227,6 +227,31 @@ pub fn image(data: &[u8], wire: Wire) -> Result<ImageMsg<'_>, DecodeError> {
     })
 }
 
+/// sensor_msgs/CompressedImage with its encoded bytes borrowed from the bag.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CompressedImageMsg<'a> {
+    /// header.stamp, seconds.
+    pub stamp: f64,
+    /// `jpeg`, `png`, image_transport's `rgb8; jpeg compressed bgr8`, or
+    /// compressed_depth_image_transport's `16UC1; compressedDepth png`.
+    pub format: &'a str,
+    /// The encoded image (for compressedDepth: a 12-byte configuration header, then the PNG).
+    pub data: &'a [u8],
+}
+
+/// Decodes sensor_msgs/CompressedImage.
+pub fn compressed_image(data: &[u8], wire: Wire) -> Result<CompressedImageMsg<'_>, DecodeError> {
+    let mut f = Fields::new(data, "sensor_msgs/CompressedImage", wire)?;
+    let stamp = f.header()?;
+    let format = f.string("format")?;
+    let data = f.array(1, "data")?;
+    Ok(CompressedImageMsg {
+        stamp,
+        format,
+        data,
+    })
+}
+
 /// What cotnav takes of sensor_msgs/CameraInfo: size and the pinhole intrinsics of K.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CameraInfoMsg {

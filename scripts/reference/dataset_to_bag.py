@@ -10,9 +10,14 @@ cloud.ply as one sensor_msgs/PointCloud2 on /cloud_map.
 Usage: dataset_to_bag.py DATASET OUT [--format ros1|ros2-sqlite3|ros2-mcap]
        [--compression none|lz4|bz2] [--rgb-encoding rgb8|bgr8]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--depth-delay S] [--odom-twist]
+       [--compressed-rgb jpeg|png] [--compressed-depth]
        [--truncate BYTES] [--unindexed]
 
---depth-delay stamps each depth image S seconds after its colour image; --odom-twist fills the
+--compressed-rgb writes the colour images as sensor_msgs/CompressedImage (PIL's JPEG at quality
+95, or PNG) on /camera/color/image_raw/compressed instead; --compressed-depth the depth as
+compressed_depth_image_transport does, on /camera/depth/image_rect_raw/compressedDepth: format
+`16UC1; compressedDepth png`, a 12-byte header (int32 format 0 and two float32 0.0), then a
+16-bit PNG of millimetres. --depth-delay stamps each depth image S seconds after its colour image; --odom-twist fills the
 Odometry twist with power.csv's speed_mps, linearly interpolated at each pose stamp and split
 0.6 / 0.8 over x and y (zero twist otherwise).
 
@@ -23,6 +28,7 @@ index_pos, as a recording interrupted before the bag was closed leaves it.
 
 import argparse
 import csv
+import io
 import tomllib
 from pathlib import Path
 
@@ -86,6 +92,8 @@ def main() -> None:
     parser.add_argument("--poses", default="odometry", choices=["odometry", "pose"])
     parser.add_argument("--depth-delay", type=float, default=0.0)
     parser.add_argument("--odom-twist", action="store_true")
+    parser.add_argument("--compressed-rgb", choices=["jpeg", "png"])
+    parser.add_argument("--compressed-depth", action="store_true")
     parser.add_argument("--truncate", type=int, default=0)
     parser.add_argument("--unindexed", action="store_true")
     args = parser.parse_args()
@@ -102,8 +110,14 @@ def main() -> None:
         writer = Writer2(args.out, version=9, storage_plugin=plugin)
     msgs = []
     with writer:
-        c_rgb = writer.add_connection("/camera/color/image_raw", "sensor_msgs/msg/Image", typestore=TS)
-        c_depth = writer.add_connection("/camera/depth/image_rect_raw", "sensor_msgs/msg/Image", typestore=TS)
+        if args.compressed_rgb:
+            c_rgb = writer.add_connection("/camera/color/image_raw/compressed", "sensor_msgs/msg/CompressedImage", typestore=TS)
+        else:
+            c_rgb = writer.add_connection("/camera/color/image_raw", "sensor_msgs/msg/Image", typestore=TS)
+        if args.compressed_depth:
+            c_depth = writer.add_connection("/camera/depth/image_rect_raw/compressedDepth", "sensor_msgs/msg/CompressedImage", typestore=TS)
+        else:
+            c_depth = writer.add_connection("/camera/depth/image_rect_raw", "sensor_msgs/msg/Image", typestore=TS)
         c_info = writer.add_connection("/camera/color/camera_info", "sensor_msgs/msg/CameraInfo", typestore=TS)
         pose_type = "nav_msgs/msg/Odometry" if args.poses == "odometry" else "geometry_msgs/msg/PoseStamped"
         c_pose = writer.add_connection("/odom", pose_type, typestore=TS)
@@ -113,6 +127,13 @@ def main() -> None:
         for k in rows(root / "keyframes.csv"):
             t = float(k["timestamp"])
             rgb = np.asarray(Image.open(root / k["rgb"]).convert("RGB"))
+            if args.compressed_rgb:
+                encoded = io.BytesIO()
+                Image.fromarray(rgb).save(encoded, format=args.compressed_rgb.upper(), **({"quality": 95} if args.compressed_rgb == "jpeg" else {}))
+                image = T["sensor_msgs/msg/CompressedImage"](
+                    header=header(t, "camera_color_optical_frame"), format=args.compressed_rgb,
+                    data=np.frombuffer(encoded.getvalue(), dtype=np.uint8))
+                msgs.append((t, c_rgb, image))
             if args.rgb_encoding == "bgr8":
                 rgb = rgb[:, :, ::-1]
             h, w = rgb.shape[:2]
@@ -120,7 +141,8 @@ def main() -> None:
                 header=header(t, "camera_color_optical_frame"), height=h, width=w,
                 encoding=args.rgb_encoding, is_bigendian=0, step=3 * w,
                 data=np.ascontiguousarray(rgb).reshape(-1).astype(np.uint8))
-            msgs.append((t, c_rgb, image))
+            if not args.compressed_rgb:
+                msgs.append((t, c_rgb, image))
             raw = np.asarray(Image.open(root / k["depth"])).astype(np.uint16)
             if args.depth_encoding == "16UC1":
                 data, step = raw.astype("<u2").view(np.uint8).reshape(-1), 2 * w
@@ -128,9 +150,17 @@ def main() -> None:
                 metres = raw.astype(np.float32) * np.float32(cam["depth_scale"])
                 data, step = metres.astype("<f4").view(np.uint8).reshape(-1), 4 * w
             td = t + args.depth_delay
-            depth = T["sensor_msgs/msg/Image"](
-                header=header(td, "camera_color_optical_frame"), height=h, width=w,
-                encoding=args.depth_encoding, is_bigendian=0, step=step, data=data)
+            if args.compressed_depth:
+                encoded = io.BytesIO()
+                Image.fromarray(raw.astype(np.uint16)).save(encoded, format="PNG")
+                config = np.array([0], dtype="<i4").tobytes() + np.zeros(2, dtype="<f4").tobytes()
+                depth = T["sensor_msgs/msg/CompressedImage"](
+                    header=header(td, "camera_color_optical_frame"), format="16UC1; compressedDepth png",
+                    data=np.frombuffer(config + encoded.getvalue(), dtype=np.uint8))
+            else:
+                depth = T["sensor_msgs/msg/Image"](
+                    header=header(td, "camera_color_optical_frame"), height=h, width=w,
+                    encoding=args.depth_encoding, is_bigendian=0, step=step, data=data)
             msgs.append((td, c_depth, depth))
             k_matrix = np.array([cam["fx"], 0, cam["cx"], 0, cam["fy"], cam["cy"], 0, 0, 1], dtype=np.float64)
             p_matrix = np.array([cam["fx"], 0, cam["cx"], 0, 0, cam["fy"], cam["cy"], 0, 0, 0, 1, 0], dtype=np.float64)
