@@ -263,7 +263,7 @@ fn every_reader_survives_mutated_and_truncated_inputs() {
             let opened = cotnav_ingest::recording::Recording::open(&file).map_err(|e| err(&e))?;
             let wire = opened.wire();
             opened
-                .for_each(&mut |_, msgtype, data| {
+                .for_each(&mut |_, msgtype, _, data| {
                     // The decoders must refuse damaged messages, not panic; a refusal here is
                     // fine.
                     let _ = match msgtype {

@@ -763,3 +763,95 @@ fn compressed_colour_and_depth_images_ingest_like_raw_ones() {
         "expects a sensor_msgs/Image or sensor_msgs/CompressedImage topic",
     );
 }
+
+#[test]
+fn power_from_plain_voltage_and_current_topics_of_two_drives_adds_up() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "10", &["--frames", "6"]).status.success());
+    let original = cotnav_data::Dataset::open(&world).unwrap();
+    for format in ["ros1", "ros2-sqlite3"] {
+        let bag = dir.path().join(format);
+        dataset_to_bag(
+            &world,
+            &bag,
+            &["--format", format, "--plain-power", "2", "--negate-current"],
+        );
+        let drives = [
+            "--battery",
+            "",
+            "--voltage",
+            "/drive0/battery_voltage",
+            "--current",
+            "/drive0/battery_current",
+            "--voltage",
+            "/drive1/battery_voltage",
+            "--current",
+            "/drive1/battery_current",
+            "--current-sign",
+            "-1",
+        ];
+        let out = dir.path().join(format!("{format}-dataset"));
+        let done = ingest(&bag, &out, &world, &drives);
+        assert!(done.status.success(), "{format}: {}", text(&done));
+        let power = cotnav_data::Dataset::open(&out).unwrap().power;
+        assert_eq!(power.len(), original.power.len());
+        for (p, o) in power.iter().zip(&original.power) {
+            assert!((p.timestamp - o.timestamp).abs() < 1e-6, "{format}");
+            assert!((p.voltage_v - o.voltage_v).abs() < 1e-9, "{format}");
+            assert!(
+                (p.current_a - o.current_a).abs() < 1e-9,
+                "{format}: {} A vs {} A",
+                p.current_a,
+                o.current_a
+            );
+        }
+        // Without the sign the drives' discharge reads as charging: refused with the flag
+        // that fixes it, nothing written.
+        let unsigned = dir.path().join(format!("{format}-unsigned"));
+        let refused = ingest(&bag, &unsigned, &world, &drives[..10]);
+        assert!(!refused.status.success());
+        says(
+            &refused,
+            "are negative (with --current-sign 1): pass --current-sign -1",
+        );
+        assert!(!unsigned.exists());
+    }
+    let bag = dir.path().join("ros1");
+    let out = dir.path().join("refused");
+    let lonely = ingest(
+        &bag,
+        &out,
+        &world,
+        &[
+            "--battery",
+            "",
+            "--voltage",
+            "/drive0/battery_voltage",
+            "--current",
+            "/drive0/battery_current",
+            "--current",
+            "/drive1/battery_current",
+        ],
+    );
+    assert!(!lonely.status.success());
+    says(&lonely, "1 --voltage and 2 --current topics");
+    let wrong = ingest(
+        &bag,
+        &out,
+        &world,
+        &[
+            "--battery",
+            "",
+            "--voltage",
+            "/odom",
+            "--current",
+            "/drive0/battery_current",
+        ],
+    );
+    says(
+        &wrong,
+        "--voltage /odom: the topic is a nav_msgs/Odometry; --voltage expects a std_msgs/Float64 or std_msgs/Float32 topic",
+    );
+    assert!(!out.exists());
+}

@@ -42,8 +42,10 @@ fn index_pos(path: &Path, data: &[u8]) -> Result<u64> {
     Err(bad("an index_pos field"))
 }
 
-/// What [`Bag::for_each`] calls per message: (topic, message type, serialised bytes).
-pub type Visitor<'a> = dyn FnMut(&str, &str, &[u8]) -> Result<()> + 'a;
+/// What [`Bag::for_each`] calls per message: (topic, message type, record time in seconds,
+/// serialised bytes). The record time is when the recorder received the message: the stamp of
+/// a message without a header.
+pub type Visitor<'a> = dyn FnMut(&str, &str, f64, &[u8]) -> Result<()> + 'a;
 
 /// One connection (a topic) of a bag.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -97,7 +99,7 @@ impl Bag {
         })
     }
 
-    /// Every message in file order: `visit(topic, msgtype, data)`.
+    /// Every message in file order: `visit(topic, msgtype, time, data)`.
     pub fn for_each(&self, visit: &mut Visitor) -> Result<()> {
         let mut connections: BTreeMap<u32, (String, String)> = BTreeMap::new();
         let corrupt = |e: rosbag::Error| {
@@ -127,7 +129,7 @@ impl Bag {
                                 ),
                             )
                         })?;
-                        visit(topic, msgtype, m.data)?;
+                        visit(topic, msgtype, m.time as f64 * 1e-9, m.data)?;
                     }
                 }
             }

@@ -39,6 +39,18 @@ pub enum CloudSource {
     Topic(String),
 }
 
+/// Where the battery's voltage and current come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PowerSource {
+    /// sensor_msgs/BatteryState messages on a topic.
+    Battery(String),
+    /// Plain std_msgs/Float32 or Float64 topics, one (voltage, current) pair per motor driver
+    /// (a Warthog's two drives): their powers V·I add. Samples are aligned on the first pair's
+    /// current stamps by the nearest sample of each other topic; a message without a header is
+    /// stamped with its record time in the bag.
+    Topics(Vec<(String, String)>),
+}
+
 /// What to read from the bag and how to make keyframes.
 #[derive(Debug, Clone)]
 pub struct BagOptions {
@@ -50,8 +62,11 @@ pub struct BagOptions {
     pub camera_info: String,
     /// The robot's poses.
     pub poses: PoseSource,
-    /// sensor_msgs/BatteryState.
-    pub battery: String,
+    /// The battery's voltage and current.
+    pub power: PowerSource,
+    /// +1, or -1 for sources that report discharge as negative (ROS's BatteryState convention,
+    /// many motor drivers): power.csv's current is positive while drawing power.
+    pub current_sign: f64,
     /// Speed over ground for power.csv's speed_mps: nav_msgs/Odometry (its twist) or
     /// geometry_msgs/TwistStamped, interpolated to the battery stamps.
     pub speed: Option<String>,
@@ -88,6 +103,8 @@ const CAMERA_INFO: &str = "sensor_msgs/CameraInfo";
 const ODOMETRY: &str = "nav_msgs/Odometry";
 const POSE_STAMPED: &str = "geometry_msgs/PoseStamped";
 const BATTERY: &str = "sensor_msgs/BatteryState";
+const FLOAT32: &str = "std_msgs/Float32";
+const FLOAT64: &str = "std_msgs/Float64";
 const TWIST_STAMPED: &str = "geometry_msgs/TwistStamped";
 const POINT_CLOUD2: &str = "sensor_msgs/PointCloud2";
 
@@ -105,6 +122,8 @@ struct Scan {
     power: Vec<PowerSample>,
     speeds: Vec<(f64, f64)>,
     cloud: Option<cotnav_data::cloud::PointCloud>,
+    /// (record time, value) per plain voltage or current topic.
+    plain: BTreeMap<String, Vec<(f64, f64)>>,
 }
 
 /// Ingests the bag at `path` into a dataset folder `out` (replacing it only if `replace`).
@@ -127,8 +146,18 @@ pub fn ingest_bag(
         ("--rgb", &options.rgb, vec![IMAGE, COMPRESSED_IMAGE]),
         ("--depth", &options.depth, vec![IMAGE, COMPRESSED_IMAGE]),
         ("--camera-info", &options.camera_info, vec![CAMERA_INFO]),
-        ("--battery", &options.battery, vec![BATTERY]),
     ];
+    let pairs: &[(String, String)] = match &options.power {
+        PowerSource::Battery(topic) => {
+            wanted.push(("--battery", topic, vec![BATTERY]));
+            &[]
+        }
+        PowerSource::Topics(pairs) => pairs,
+    };
+    for (voltage, current) in pairs {
+        wanted.push(("--voltage", voltage, vec![FLOAT64, FLOAT32]));
+        wanted.push(("--current", current, vec![FLOAT64, FLOAT32]));
+    }
     if let Some(t) = &pose_topic {
         wanted.push(("--odom", t, vec![ODOMETRY, POSE_STAMPED]));
     }
@@ -179,7 +208,11 @@ pub fn ingest_bag(
     };
     tick("scanning");
     let mut scan = Scan::default();
-    bag.for_each(&mut |topic, msgtype, data| {
+    for (voltage, current) in pairs {
+        scan.plain.insert(voltage.clone(), Vec::new());
+        scan.plain.insert(current.clone(), Vec::new());
+    }
+    bag.for_each(&mut |topic, msgtype, time, data| {
         let fail = |e| decode_error(path, topic, e);
         let stamp_of = |data| -> Result<f64> {
             Ok(if msgtype == COMPRESSED_IMAGE {
@@ -218,15 +251,23 @@ pub fn ingest_bag(
             .map_err(fail)?;
             scan.speeds.push((msg.stamp, msg.speed));
         }
-        if topic == options.battery {
-            let msg = ros_msgs::battery_state(data, wire).map_err(fail)?;
-            if msg.voltage.is_finite() && msg.current.is_finite() {
-                scan.power.push(PowerSample {
-                    timestamp: msg.stamp,
-                    voltage_v: msg.voltage as f64,
-                    current_a: msg.current as f64,
-                    speed_mps: None,
-                });
+        if let PowerSource::Battery(battery) = &options.power {
+            if topic == battery {
+                let msg = ros_msgs::battery_state(data, wire).map_err(fail)?;
+                if msg.voltage.is_finite() && msg.current.is_finite() {
+                    scan.power.push(PowerSample {
+                        timestamp: msg.stamp,
+                        voltage_v: msg.voltage as f64,
+                        current_a: options.current_sign * msg.current as f64,
+                        speed_mps: None,
+                    });
+                }
+            }
+        }
+        if let Some(samples) = scan.plain.get_mut(topic) {
+            let value = ros_msgs::float(data, wire, msgtype == FLOAT64).map_err(fail)?;
+            if value.is_finite() {
+                samples.push((time, value));
             }
         }
         Ok(())
@@ -236,6 +277,30 @@ pub fn ingest_bag(
     }
     scan.trajectory
         .sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
+    if let PowerSource::Topics(pairs) = &options.power {
+        scan.power = plain_power(path, pairs, options.current_sign, &mut scan.plain)?;
+    }
+    let drawing_negative = scan.power.iter().filter(|p| p.current_a < 0.0).count();
+    if drawing_negative > 0 {
+        let topics = match &options.power {
+            PowerSource::Battery(topic) => topic.clone(),
+            PowerSource::Topics(pairs) => pairs
+                .iter()
+                .map(|p| p.1.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+        };
+        return Err(DataError::format(
+            path,
+            format!("topic {topics}"),
+            format!(
+                "currents >= 0 while drawing power; {drawing_negative} of {} samples are negative (with --current-sign {}): pass --current-sign {} if the source reports discharge as negative, as ROS's BatteryState does",
+                scan.power.len(),
+                options.current_sign,
+                -options.current_sign
+            ),
+        ));
+    }
     scan.power
         .sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
     if let Some(topic) = &options.speed {
@@ -321,7 +386,7 @@ pub fn ingest_bag(
         }
         Ok(())
     };
-    bag.for_each(&mut |topic, msgtype, data| {
+    bag.for_each(&mut |topic, msgtype, _, data| {
         let fail = |e| decode_error(path, topic, e);
         let compressed = msgtype == COMPRESSED_IMAGE;
         if topic == options.rgb {
@@ -376,6 +441,56 @@ pub fn ingest_bag(
     commit_dataset(staged, &dataset, &cloud)?;
     summary.keyframes = dataset.keyframes.len();
     Ok(summary)
+}
+
+/// Battery samples from plain voltage and current topics: at each stamp of the first pair's
+/// current, the power of every pair (its voltage and current each the nearest sample in time,
+/// the current times `sign`) added up; written as the first pair's voltage and the current that
+/// gives the summed power at it.
+fn plain_power(
+    path: &Path,
+    pairs: &[(String, String)],
+    sign: f64,
+    samples: &mut BTreeMap<String, Vec<(f64, f64)>>,
+) -> Result<Vec<PowerSample>> {
+    for (topic, values) in samples.iter_mut() {
+        values.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if values.is_empty() {
+            return Err(DataError::format(
+                path,
+                format!("topic {topic}"),
+                "at least one finite Float32 or Float64 message",
+            ));
+        }
+    }
+    let nearest = |topic: &str, t: f64| -> f64 {
+        let values = &samples[topic];
+        let i = values.partition_point(|v| v.0 < t);
+        [i.checked_sub(1), Some(i)]
+            .into_iter()
+            .flatten()
+            .filter_map(|k| values.get(k))
+            .min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs()))
+            .expect("not empty")
+            .1
+    };
+    let (first_voltage, first_current) = &pairs[0];
+    Ok(samples[first_current]
+        .iter()
+        .map(|&(t, _)| {
+            let watts: f64 = pairs
+                .iter()
+                .map(|(v, i)| nearest(v, t) * sign * nearest(i, t))
+                .sum();
+            let voltage = nearest(first_voltage, t);
+            PowerSample {
+                timestamp: t,
+                voltage_v: voltage,
+                current_a: if voltage != 0.0 { watts / voltage } else { 0.0 },
+                speed_mps: None,
+            }
+        })
+        .collect())
 }
 
 /// The speed at `t`, linearly interpolated in `speeds` (sorted, not empty), held at the ends.

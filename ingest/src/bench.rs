@@ -1,7 +1,7 @@
 //! The figure of `cotnav bench ingest`: MB/s of ingesting a ROS1 bag that
 //! `scripts/reference/dataset_to_bag.py` wrote from a dataset (its topics below).
 
-use crate::bag_ingest::{ingest_bag, BagOptions, IngestSummary, PoseSource};
+use crate::bag_ingest::{ingest_bag, BagOptions, IngestSummary, PoseSource, PowerSource};
 use crate::keyframes::KeyframeRules;
 use cotnav_data::error::Result;
 use cotnav_data::timing::{repeat, Timing};
@@ -25,7 +25,8 @@ pub fn reference_bag_options(world: &Dataset) -> BagOptions {
         depth: "/camera/depth/image_rect_raw".into(),
         camera_info: "/camera/color/camera_info".into(),
         poses: PoseSource::Topic("/odom".into()),
-        battery: "/battery".into(),
+        power: PowerSource::Battery("/battery".into()),
+        current_sign: 1.0,
         speed: None,
         rules: KeyframeRules {
             distance_m: 0.0,

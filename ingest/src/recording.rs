@@ -42,7 +42,7 @@ impl Recording {
         }
     }
 
-    /// Every message: `visit(topic, msgtype, data)`, `msgtype` as ROS1 names it.
+    /// Every message: `visit(topic, msgtype, time, data)`, `msgtype` as ROS1 names it.
     pub fn for_each(&self, visit: &mut Visitor) -> Result<()> {
         match self {
             Recording::Ros1(b) => b.for_each(visit),
@@ -53,7 +53,7 @@ impl Recording {
     /// The topics with their types and message counts.
     pub fn topics(&self) -> Result<BTreeMap<String, Topic>> {
         let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
-        self.for_each(&mut |topic, msgtype, _| {
+        self.for_each(&mut |topic, msgtype, _, _| {
             topics
                 .entry(topic.to_string())
                 .or_insert_with(|| Topic {

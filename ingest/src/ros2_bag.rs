@@ -98,8 +98,8 @@ impl Ros2Bag {
         self.storage
     }
 
-    /// Every message, file by file in stamp order: `visit(topic, msgtype, data)`, `data` the
-    /// CDR bytes.
+    /// Every message, file by file in record-time order: `visit(topic, msgtype, time, data)`,
+    /// `data` the CDR bytes.
     pub fn for_each(&self, visit: &mut Visitor) -> Result<()> {
         for file in &self.files {
             match self.storage {
@@ -155,7 +155,7 @@ fn sqlite_messages(file: &Path, visit: &mut Visitor) -> Result<()> {
         topics.insert(row.get(0).map_err(fail)?, (name, ros1_name(&msgtype)));
     }
     let mut query = db
-        .prepare("SELECT topic_id, data FROM messages ORDER BY timestamp, id")
+        .prepare("SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id")
         .map_err(fail)?;
     let mut rows = query.query([]).map_err(fail)?;
     while let Some(row) = rows.next().map_err(fail)? {
@@ -167,10 +167,11 @@ fn sqlite_messages(file: &Path, visit: &mut Visitor) -> Result<()> {
                 format!("topic ids of table topics; found {id}"),
             )
         })?;
-        let data = row.get_ref(1).map_err(fail)?.as_blob().map_err(|e| {
+        let time: i64 = row.get(1).map_err(fail)?;
+        let data = row.get_ref(2).map_err(fail)?.as_blob().map_err(|e| {
             DataError::format(file, format!("topic {topic}"), format!("blob data ({e})"))
         })?;
-        visit(topic, msgtype, data)?;
+        visit(topic, msgtype, time as f64 * 1e-9, data)?;
     }
     Ok(())
 }
@@ -198,7 +199,12 @@ fn mcap_messages(file: &Path, visit: &mut Visitor) -> Result<()> {
             .schema
             .as_ref()
             .map_or_else(String::new, |s| ros1_name(&s.name));
-        visit(&channel.topic, &msgtype, &message.data)?;
+        visit(
+            &channel.topic,
+            &msgtype,
+            message.log_time as f64 * 1e-9,
+            &message.data,
+        )?;
     }
     Ok(())
 }

@@ -427,6 +427,15 @@ pub fn twist_speed(data: &[u8], wire: Wire) -> Result<SpeedMsg, DecodeError> {
     Ok(speed_of(stamp, f.f64s::<3>("twist.linear")?))
 }
 
+/// The value of std_msgs/Float64 (`double` true) or std_msgs/Float32, which have no header.
+pub fn float(data: &[u8], wire: Wire, double: bool) -> Result<f64, DecodeError> {
+    if double {
+        Fields::new(data, "std_msgs/Float64", wire)?.f64("data")
+    } else {
+        Ok(Fields::new(data, "std_msgs/Float32", wire)?.f32("data")? as f64)
+    }
+}
+
 /// What cotnav takes of sensor_msgs/BatteryState (noetic): voltage and current.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BatteryMsg {

@@ -10,9 +10,12 @@ cloud.ply as one sensor_msgs/PointCloud2 on /cloud_map.
 Usage: dataset_to_bag.py DATASET OUT [--format ros1|ros2-sqlite3|ros2-mcap]
        [--compression none|lz4|bz2] [--rgb-encoding rgb8|bgr8]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--depth-delay S] [--odom-twist]
-       [--compressed-rgb jpeg|png] [--compressed-depth]
+       [--compressed-rgb jpeg|png] [--compressed-depth] [--plain-power N [--negate-current]]
        [--truncate BYTES] [--unindexed]
 
+--plain-power N also writes the battery log as N motor drivers would (a Warthog has two):
+std_msgs/Float64 on /drive{k}/battery_voltage and /drive{k}/battery_current (the current split
+evenly, negated with --negate-current), headerless, stamped by their record time.
 --compressed-rgb writes the colour images as sensor_msgs/CompressedImage (PIL's JPEG at quality
 95, or PNG) on /camera/color/image_raw/compressed instead; --compressed-depth the depth as
 compressed_depth_image_transport does, on /camera/depth/image_rect_raw/compressedDepth: format
@@ -94,6 +97,8 @@ def main() -> None:
     parser.add_argument("--odom-twist", action="store_true")
     parser.add_argument("--compressed-rgb", choices=["jpeg", "png"])
     parser.add_argument("--compressed-depth", action="store_true")
+    parser.add_argument("--plain-power", type=int, default=0)
+    parser.add_argument("--negate-current", action="store_true")
     parser.add_argument("--truncate", type=int, default=0)
     parser.add_argument("--unindexed", action="store_true")
     args = parser.parse_args()
@@ -124,6 +129,11 @@ def main() -> None:
         c_battery = writer.add_connection("/battery", "sensor_msgs/msg/BatteryState", typestore=TS)
         c_speed = writer.add_connection("/wheel_speed", "geometry_msgs/msg/TwistStamped", typestore=TS)
         c_cloud = writer.add_connection("/cloud_map", "sensor_msgs/msg/PointCloud2", typestore=TS)
+        drives = [
+            (writer.add_connection(f"/drive{k}/battery_voltage", "std_msgs/msg/Float64", typestore=TS),
+             writer.add_connection(f"/drive{k}/battery_current", "std_msgs/msg/Float64", typestore=TS))
+            for k in range(args.plain_power)
+        ]
         for k in rows(root / "keyframes.csv"):
             t = float(k["timestamp"])
             rgb = np.asarray(Image.open(root / k["rgb"]).convert("RGB"))
@@ -203,6 +213,11 @@ def main() -> None:
                 power_supply_technology=3, present=True, cell_voltage=np.zeros(0, dtype=np.float32),
                 cell_temperature=np.zeros(0, dtype=np.float32), location="", serial_number="")
             msgs.append((t, c_battery, msg))
+            sign = -1.0 if args.negate_current else 1.0
+            for c_voltage, c_current in drives:
+                msgs.append((t, c_voltage, T["std_msgs/msg/Float64"](data=float(r["voltage_v"]))))
+                share = sign * float(r["current_a"]) / args.plain_power
+                msgs.append((t, c_current, T["std_msgs/msg/Float64"](data=share)))
             if r.get("speed_mps"):
                 twist = T["geometry_msgs/msg/TwistStamped"](
                     header=header(t, "base_link"),

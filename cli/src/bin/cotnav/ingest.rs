@@ -3,7 +3,7 @@
 use anyhow::{bail, Context, Result};
 use cotnav_data::camera::Mounting;
 use cotnav_data::spec::Robot;
-use cotnav_ingest::bag_ingest::{ingest_bag, BagOptions, CloudSource, PoseSource};
+use cotnav_ingest::bag_ingest::{ingest_bag, BagOptions, CloudSource, PoseSource, PowerSource};
 use cotnav_ingest::keyframes::KeyframeRules;
 use cotnav_ingest::tum::{ingest_tum, TumOptions};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -106,8 +106,19 @@ pub struct BagArgs {
     #[arg(long)]
     poses: Option<PathBuf>,
     /// sensor_msgs/BatteryState topic.
+    #[arg(long, required_unless_present = "voltage", conflicts_with = "voltage")]
+    battery: Option<String>,
+    /// std_msgs/Float64 or Float32 topic of a motor driver's voltage, instead of --battery
+    /// (repeatable: one per --current, their powers add).
     #[arg(long)]
-    battery: String,
+    voltage: Vec<String>,
+    /// std_msgs/Float64 or Float32 topic of the current beside the --voltage of the same place.
+    #[arg(long)]
+    current: Vec<String>,
+    /// Sign of the current of --battery or the --current topics: -1 for sources that report
+    /// discharge as negative (ROS's BatteryState convention, many motor drivers).
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    current_sign: f64,
     /// Speed over ground: nav_msgs/Odometry (wheel odometry twist) or
     /// geometry_msgs/TwistStamped topic, for power.csv's speed_mps.
     #[arg(long)]
@@ -193,6 +204,30 @@ fn report(summary: &cotnav_ingest::bag_ingest::IngestSummary) {
     }
 }
 
+/// The battery's source: `--battery`, or the `--voltage` / `--current` pairs.
+fn power_source(args: &BagArgs) -> Result<PowerSource> {
+    if args.current_sign != 1.0 && args.current_sign != -1.0 {
+        bail!("--current-sign {}; expected 1 or -1", args.current_sign);
+    }
+    if let Some(topic) = &args.battery {
+        return Ok(PowerSource::Battery(topic.clone()));
+    }
+    if args.voltage.len() != args.current.len() {
+        bail!(
+            "{} --voltage and {} --current topics; expected one --current beside each --voltage",
+            args.voltage.len(),
+            args.current.len()
+        );
+    }
+    Ok(PowerSource::Topics(
+        args.voltage
+            .iter()
+            .cloned()
+            .zip(args.current.iter().cloned())
+            .collect(),
+    ))
+}
+
 fn bag(args: BagArgs) -> Result<()> {
     let options = BagOptions {
         rgb: args.rgb.clone(),
@@ -203,7 +238,8 @@ fn bag(args: BagArgs) -> Result<()> {
             (None, Some(file)) => PoseSource::Tum(file.clone()),
             (None, None) => bail!("give --odom TOPIC or --poses TUM.txt"),
         },
-        battery: args.battery.clone(),
+        power: power_source(&args)?,
+        current_sign: args.current_sign,
         speed: args.speed.clone(),
         rules: args.common.rules(),
         base_t_camera: mounting(&args.common.base_frame_offset)?,
