@@ -248,34 +248,52 @@ pub fn verify_file(
     for (case, feeds) in cases {
         let ran = crate::verify::run(onnx, feeds)?;
         let expected = model.outputs(feeds, device)?;
-        if ran.outputs.len() != expected.len() {
+        let batch = feeds.first().map_or(0, |f| f.shape[0]);
+        found.extend(compare(onnx, case, batch, &ran.outputs, &expected)?);
+    }
+    Ok(found)
+}
+
+/// The comparison of one case: ONNX Runtime's outputs `ran` (name, shape, values) against
+/// burn's `expected`, output by output. The same number of outputs, each of batch `batch` and
+/// of burn's size, or a [`ExportError::Mismatch`] naming the file and the case.
+fn compare(
+    onnx: &Path,
+    case: &str,
+    batch: usize,
+    ran: &[(String, Vec<usize>, Vec<f32>)],
+    expected: &[Vec<f32>],
+) -> Result<Vec<CaseOutput>, ExportError> {
+    if ran.len() != expected.len() {
+        return Err(ExportError::Mismatch(format!(
+            "{}: {case}: ONNX Runtime gave {} outputs, burn {}",
+            onnx.display(),
+            ran.len(),
+            expected.len()
+        )));
+    }
+    let mut found = Vec::new();
+    for ((name, shape, got), want) in ran.iter().zip(expected) {
+        if shape.first() != Some(&batch)
+            || shape.iter().product::<usize>() != want.len()
+            || got.len() != want.len()
+        {
             return Err(ExportError::Mismatch(format!(
-                "{}: {case}: ONNX Runtime gave {} outputs, burn {}",
+                "{}: {case}: `{name}` has shape {shape:?}; expected batch {batch} and {} values",
                 onnx.display(),
-                ran.outputs.len(),
-                expected.len()
+                want.len()
             )));
         }
-        let batch = feeds.first().map_or(0, |f| f.shape[0]);
-        for ((name, shape, got), want) in ran.outputs.iter().zip(&expected) {
-            if shape.first() != Some(&batch) || shape.iter().product::<usize>() != want.len() {
-                return Err(ExportError::Mismatch(format!(
-                    "{}: {case}: `{name}` has shape {shape:?}; expected batch {batch} and {} values",
-                    onnx.display(),
-                    want.len()
-                )));
-            }
-            let diff = max_abs_diff(got, want);
-            let burn_range = want
-                .iter()
-                .fold((f32::MAX, f32::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-            found.push(CaseOutput {
-                case: case.clone(),
-                output: name.clone(),
-                burn_range,
-                max_abs_diff: diff,
-            });
-        }
+        let diff = max_abs_diff(got, want);
+        let burn_range = want
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+        found.push(CaseOutput {
+            case: case.to_string(),
+            output: name.clone(),
+            burn_range,
+            max_abs_diff: diff,
+        });
     }
     Ok(found)
 }
@@ -287,4 +305,41 @@ pub fn worst(outputs: &[CaseOutput]) -> (f32, bool) {
         .iter()
         .fold(0f32, |w, o| crate::verify::nan_max(w, o.max_abs_diff));
     (worst, !worst.is_nan() && worst <= TOLERANCE)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_output_or_a_wrong_shape_is_a_mismatch_not_a_shorter_comparison() {
+        let onnx = Path::new("model.onnx");
+        let want = vec![vec![0.5f32; 6]];
+        let ran = |shape: Vec<usize>, n: usize| vec![("cot".to_string(), shape, vec![0.25f32; n])];
+        let same = compare(onnx, "random", 1, &ran(vec![1, 1, 2, 3], 6), &want).unwrap();
+        assert_eq!(same.len(), 1);
+        assert_eq!(
+            (same[0].max_abs_diff, same[0].burn_range),
+            (0.25, (0.5, 0.5))
+        );
+        let none = compare(onnx, "random", 1, &[], &want)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            none.contains("model.onnx: random: ONNX Runtime gave 0 outputs, burn 1"),
+            "{none}"
+        );
+        let extra = [ran(vec![1, 1, 2, 3], 6), ran(vec![1, 1, 2, 3], 6)].concat();
+        assert!(compare(onnx, "random", 1, &extra, &want).is_err());
+        // Fewer values than burn's (a zip would compare the first 4 and pass).
+        let short = compare(onnx, "random", 1, &ran(vec![1, 1, 2, 2], 4), &want)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            short.contains("`cot` has shape [1, 1, 2, 2]; expected batch 1 and 6 values"),
+            "{short}"
+        );
+        let batch = compare(onnx, "random", 2, &ran(vec![1, 1, 2, 3], 6), &want).unwrap_err();
+        assert!(batch.to_string().contains("expected batch 2"), "{batch}");
+    }
 }
