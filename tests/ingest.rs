@@ -675,6 +675,16 @@ fn ros2_bags_in_sqlite_and_mcap_ingest_back_to_the_dataset_they_came_from() {
     assert!(!refused.status.success());
     says(&refused, "fake.db3");
     says(&refused, "the file is not an SQLite database");
+    let db3 = dir.path().join("ros2-sqlite3/ros2-sqlite3.db3");
+    let bytes = std::fs::read(&db3).unwrap();
+    let half = dir.path().join("half.db3");
+    std::fs::write(&half, &bytes[..bytes.len() / 2]).unwrap();
+    let refused = ingest(&half, &out, &world, &[]);
+    assert!(!refused.status.success());
+    says(
+        &refused,
+        "half.db3: rosbag2 storage: a whole SQLite database; it is damaged or truncated",
+    );
     let mcap = std::fs::read_dir(dir.path().join("ros2-mcap"))
         .unwrap()
         .map(|e| e.unwrap().path())
