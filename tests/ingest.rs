@@ -24,17 +24,7 @@ fn dataset_to_bag(dataset: &Path, bag: &Path, extra: &[&str]) {
 /// `cotnav ingest bag` with the script's topics (`extra`: flag, topic pairs replacing them) and
 /// `dataset`'s robot and camera mounting.
 fn ingest(bag: &Path, out: &Path, dataset: &Path, extra: &[&str]) -> Output {
-    let spec: toml::Value =
-        toml::from_str(&std::fs::read_to_string(dataset.join("dataset.toml")).unwrap()).unwrap();
-    let mount = &spec["camera"]["base_T_camera"];
-    let numbers: Vec<String> = mount["translation"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .chain(mount["quaternion_xyzw"].as_array().unwrap())
-        .map(|v| v.as_float().unwrap().to_string())
-        .collect();
-    let offset = format!("--base-frame-offset={}", numbers.join(","));
+    let offset = base_frame_offset(&cotnav_data::Dataset::open(dataset).unwrap().spec.camera);
     let robot = dataset.join("dataset.toml");
     let mut topics = [
         ("--rgb", "/camera/color/image_raw"),
@@ -299,16 +289,7 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
         .unwrap();
     assert!(written.status.success(), "{}", text(&written));
     let c = &original.spec.camera;
-    let m = &c.base_t_camera;
-    let offset = format!(
-        "--base-frame-offset={}",
-        m.translation
-            .iter()
-            .chain(&m.quaternion_xyzw)
-            .map(|v| v.to_string())
-            .collect::<Vec<_>>()
-            .join(",")
-    );
+    let offset = base_frame_offset(c);
     let intrinsics = format!("{},{},{},{}", c.fx, c.fy, c.cx, c.cy);
     let power = tum.join("power.csv");
     let robot = world.join("dataset.toml");

@@ -271,17 +271,7 @@ fn ingest_confidence_plan_train_and_ablate_leave_the_old_or_the_new_output_when_
     assert!(written.status.success(), "{}", text(&written));
     let spec = cotnav_data::Dataset::open(&world).unwrap().spec;
     let c = &spec.camera;
-    let mount = &c.base_t_camera;
-    let offset = format!(
-        "--base-frame-offset={}",
-        mount
-            .translation
-            .iter()
-            .chain(&mount.quaternion_xyzw)
-            .map(|v| v.to_string())
-            .collect::<Vec<_>>()
-            .join(",")
-    );
+    let offset = base_frame_offset(c);
     let intrinsics = format!("{},{},{},{}", c.fx, c.fy, c.cx, c.cy);
     let ingested = d("ingested");
     let (power, robot) = (tum.join("power.csv"), world.join("dataset.toml"));

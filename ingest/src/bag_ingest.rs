@@ -504,26 +504,8 @@ fn speed_at(speeds: &[(f64, f64)], t: f64) -> f64 {
     }
 }
 
-fn size_error(
-    path: &Path,
-    topic: &str,
-    msg: &ros_msgs::ImageMsg<'_>,
-    camera: &Camera,
-) -> Option<DataError> {
-    (msg.width != camera.width || msg.height != camera.height).then(|| {
-        DataError::format(
-            path,
-            format!("topic {topic}"),
-            format!(
-                "{}x{} images as the camera info says, found {}x{}",
-                camera.width, camera.height, msg.width, msg.height
-            ),
-        )
-    })
-}
-
-/// An error at `topic` of `path` when a decoded image is not the camera's size.
-fn decoded_size(path: &Path, topic: &str, (w, h): (u32, u32), camera: &Camera) -> Result<()> {
+/// An error at `topic` of `path` when an image (raw or decoded) is not the camera's size.
+fn check_size(path: &Path, topic: &str, (w, h): (u32, u32), camera: &Camera) -> Result<()> {
     if (w, h) == (camera.width, camera.height) {
         Ok(())
     } else {
@@ -552,7 +534,7 @@ fn compressed_rgb(
             format!("a JPEG or PNG image (format `{}`): {e}", msg.format),
         )
     })?;
-    decoded_size(path, topic, (image.width(), image.height()), camera)?;
+    check_size(path, topic, (image.width(), image.height()), camera)?;
     // image_transport's "bgr8; jpeg compressed bgr8" is encoded from BGR data: the decoder
     // gives the channels back as they were stored, so swap them.
     let mut rgb = image.into_rgb8();
@@ -600,7 +582,7 @@ fn compressed_depth(
             msg.format
         ))
     })?;
-    decoded_size(path, topic, (image.width(), image.height()), camera)?;
+    check_size(path, topic, (image.width(), image.height()), camera)?;
     match image {
         image::DynamicImage::ImageLuma16(depth) => Ok(depth),
         other => Err(bad(format!(
@@ -618,9 +600,7 @@ fn rgb_image(
     msg: &ros_msgs::ImageMsg<'_>,
     camera: &Camera,
 ) -> Result<RgbImage> {
-    if let Some(e) = size_error(path, topic, msg, camera) {
-        return Err(e);
-    }
+    check_size(path, topic, (msg.width, msg.height), camera)?;
     let swap = match msg.encoding {
         "rgb8" => false,
         "bgr8" => true,
@@ -653,9 +633,7 @@ fn depth_image(
     msg: &ros_msgs::ImageMsg<'_>,
     camera: &Camera,
 ) -> Result<Gray16Image> {
-    if let Some(e) = size_error(path, topic, msg, camera) {
-        return Err(e);
-    }
+    check_size(path, topic, (msg.width, msg.height), camera)?;
     let (w, h, step) = (msg.width as usize, msg.height as usize, msg.step as usize);
     let mut raw = Vec::with_capacity(w * h);
     let read = |b: &[u8]| -> [u8; 4] {

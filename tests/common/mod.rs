@@ -174,3 +174,15 @@ pub fn base_positions(dataset: &Path) -> Vec<String> {
         })
         .collect()
 }
+
+/// `--base-frame-offset=x,y,z,qx,qy,qz,qw` of `camera`'s mounting, as `cotnav ingest` takes it.
+pub fn base_frame_offset(camera: &cotnav_data::Camera) -> String {
+    let m = &camera.base_t_camera;
+    let numbers: Vec<String> = m
+        .translation
+        .iter()
+        .chain(&m.quaternion_xyzw)
+        .map(|v| v.to_string())
+        .collect();
+    format!("--base-frame-offset={}", numbers.join(","))
+}
