@@ -30,16 +30,19 @@ fn ros1_name(msgtype: &str) -> String {
     msgtype.replacen("/msg/", "/", 1)
 }
 
+/// The storage a file's extension names: `.db3` SQLite, `.mcap` MCAP.
+fn storage_of(file: &Path) -> Option<Storage> {
+    match file.extension().and_then(|e| e.to_str()) {
+        Some("db3") => Some(Storage::Sqlite),
+        Some("mcap") => Some(Storage::Mcap),
+        _ => None,
+    }
+}
+
 /// Whether `path` is a rosbag2: a folder with `metadata.yaml` or storage files, or a `.db3` or
 /// `.mcap` file.
 pub fn is_ros2(path: &Path) -> bool {
-    if path.is_dir() {
-        return true;
-    }
-    matches!(
-        path.extension().and_then(|e| e.to_str()),
-        Some("db3" | "mcap")
-    )
+    path.is_dir() || storage_of(path).is_some()
 }
 
 impl Ros2Bag {
@@ -50,10 +53,7 @@ impl Ros2Bag {
             let mut found = Vec::new();
             for entry in entries {
                 let file = entry.map_err(|e| DataError::io(path, e))?.path();
-                if matches!(
-                    file.extension().and_then(|e| e.to_str()),
-                    Some("db3" | "mcap")
-                ) {
+                if storage_of(&file).is_some() {
                     found.push(file);
                 }
             }
@@ -62,10 +62,7 @@ impl Ros2Bag {
             vec![path.to_path_buf()]
         };
         files.sort();
-        let kind = |f: &PathBuf| match f.extension().and_then(|e| e.to_str()) {
-            Some("mcap") => Storage::Mcap,
-            _ => Storage::Sqlite,
-        };
+        let kind = |f: &PathBuf| storage_of(f).unwrap_or(Storage::Sqlite);
         let Some(storage) = files.first().map(kind) else {
             return Err(DataError::format(
                 path,
