@@ -138,6 +138,7 @@ mod tests {
                 max_depth_m: 10.0,
                 base_t_camera: Mounting::looking_forward([0.2, 0.0, 0.6], 0.3),
             },
+            depth: Default::default(),
         }
     }
 

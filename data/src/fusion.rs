@@ -76,6 +76,7 @@ fn voxel_key(p: &Point3<f64>, voxel_m: f64) -> [i32; 3] {
 #[derive(Debug, Default)]
 pub struct CloudFusion {
     voxels: HashMap<[i32; 3], VoxelSum>,
+    colored: bool,
 }
 
 impl CloudFusion {
@@ -86,8 +87,24 @@ impl CloudFusion {
 
     /// Adds one keyframe's voxels; call in keyframe order.
     pub fn add(&mut self, keyframe: &KeyframeVoxels) {
+        self.colored = true;
         for (key, sum) in keyframe {
             self.voxels.entry(*key).or_default().add(sum);
+        }
+    }
+
+    /// Adds world points without colour (a LiDAR scan) into voxels of side `voxel_m`; a fusion
+    /// of such points alone gives a cloud without colours.
+    pub fn add_points(&mut self, points: impl IntoIterator<Item = Point3<f64>>, voxel_m: f64) {
+        for p in points {
+            self.voxels
+                .entry(voxel_key(&p, voxel_m))
+                .or_default()
+                .add(&VoxelSum {
+                    position: [p.x, p.y, p.z],
+                    color: [0; 3],
+                    count: 1,
+                });
         }
     }
 
@@ -109,7 +126,7 @@ impl CloudFusion {
         }
         PointCloud {
             points,
-            colors: Some(colors),
+            colors: self.colored.then_some(colors),
         }
     }
 }

@@ -54,6 +54,45 @@ impl Robot {
     }
 }
 
+/// What measured the depth images.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DepthSource {
+    /// A depth camera registered to the RGB (stereo or time of flight): dense.
+    #[default]
+    Camera,
+    /// A LiDAR's scans projected into the camera (`cotnav ingest bag --depth-from-cloud`).
+    Lidar,
+}
+
+/// The `[depth]` table of `dataset.toml`: where the depth comes from and whether it is sparse
+/// (most pixels without a return, as a projected LiDAR leaves them). Absent means a dense
+/// depth camera.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DepthInfo {
+    /// What measured it.
+    pub source: DepthSource,
+    /// Whether most pixels have no depth: label generation then takes the missing depth from
+    /// the cloud (`cloud.ply`) rendered into the keyframe.
+    pub sparse: bool,
+}
+
+impl DepthInfo {
+    /// Depth from a LiDAR projected into the camera: sparse.
+    pub fn lidar() -> Self {
+        DepthInfo {
+            source: DepthSource::Lidar,
+            sparse: true,
+        }
+    }
+
+    /// Whether this is the default, a dense depth camera (the table is then not written).
+    pub fn is_dense_camera(&self) -> bool {
+        *self == DepthInfo::default()
+    }
+}
+
 /// Everything `dataset.toml` holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -64,6 +103,9 @@ pub struct DatasetSpec {
     pub robot: Robot,
     /// The RGB-D camera: intrinsics, depth encoding and mounting on the base.
     pub camera: Camera,
+    /// Where the depth images come from (absent: a dense depth camera).
+    #[serde(default, skip_serializing_if = "DepthInfo::is_dense_camera")]
+    pub depth: DepthInfo,
 }
 
 impl DatasetSpec {

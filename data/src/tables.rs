@@ -29,6 +29,8 @@ pub mod files {
     pub const GT_SHADOW: &str = "gt/shadow";
     /// Folder of the synthetic world's true rasters (COT, classes, heights).
     pub const WORLD: &str = "world";
+    /// Folder of a synthetic LiDAR's scans (`cotnav synth --lidar`).
+    pub const LIDAR: &str = "lidar";
     /// Folder of SAM mask files.
     pub const MASKS: &str = "masks";
     /// Folder of generated label sets.

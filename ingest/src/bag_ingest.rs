@@ -1,10 +1,13 @@
-//! `cotnav ingest bag`: a ROS1 recording (RGB, depth, camera info, odometry or poses, battery)
-//! into a dataset v1 folder. Two passes over the bag: the first reads stamps, poses, battery and
-//! camera info and picks keyframes (RTAB-Map style: every `keyframe_distance` metres or
-//! `keyframe_angle` degrees of camera motion, with a depth image within `max_gap_s`); the second
-//! decodes only the keyframes' images. The folder is staged and renamed when complete.
+//! `cotnav ingest bag`: a ROS1 or ROS2 recording (RGB, depth or a LiDAR, camera info, odometry
+//! or poses, battery) into a dataset v1 folder. Two passes over the bag: the first reads stamps,
+//! poses, battery and camera info and picks keyframes (RTAB-Map style: every
+//! `keyframe_distance` metres or `keyframe_angle` degrees of camera motion, with a depth image
+//! or scan within `max_gap_s`); the second decodes only the keyframes' images (and, for depth
+//! from a LiDAR, every scan, fused into the cloud). The folder is staged and renamed when
+//! complete.
 
-use super::keyframes::{none_chosen, pose_of, read_tum, select, KeyframeRules};
+use super::keyframes::{none_chosen, pose_at, pose_of, read_tum, select, KeyframeRules};
+use super::lidar_depth::project_scan;
 use super::output::{commit_dataset, stage};
 use super::recording::Recording;
 use super::ros_msgs::{self, DecodeError};
@@ -14,8 +17,9 @@ use cotnav_data::dataset::Dataset;
 use cotnav_data::error::{DataError, Result};
 use cotnav_data::fusion::{keyframe_voxels, CloudFusion};
 use cotnav_data::images::{write_gray16, write_rgb, Gray16Image, RgbImage};
+use cotnav_data::pose::Pose;
 use cotnav_data::power::PowerSample;
-use cotnav_data::spec::{DatasetSpec, Robot, FORMAT_VERSION};
+use cotnav_data::spec::{DatasetSpec, DepthInfo, Robot, FORMAT_VERSION};
 use cotnav_data::trajectory::TrajectorySample;
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -39,6 +43,34 @@ pub enum CloudSource {
     Topic(String),
 }
 
+/// Where the keyframes' depth comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DepthInput {
+    /// sensor_msgs/Image (16UC1 millimetres or 32FC1 metres) or CompressedImage
+    /// (compressedDepth or a 16-bit PNG) registered to the RGB.
+    Image(String),
+    /// sensor_msgs/PointCloud2 scans of a LiDAR, each keyframe's nearest in time projected into
+    /// the camera ([`crate::lidar_depth`]); the scans, fused, make the cloud.
+    Cloud {
+        /// The scans' topic.
+        topic: String,
+        /// camera_T_lidar: the LiDAR's frame in the camera's optical frame.
+        camera_t_lidar: Pose,
+    },
+}
+
+impl DepthInput {
+    /// The topic it is read from.
+    pub fn topic(&self) -> &str {
+        match self {
+            DepthInput::Image(topic) | DepthInput::Cloud { topic, .. } => topic,
+        }
+    }
+}
+
+/// Voxel size of the cloud fused from LiDAR scans.
+const LIDAR_VOXEL_M: f64 = 0.05;
+
 /// Where the battery's voltage and current come from.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PowerSource {
@@ -56,8 +88,8 @@ pub enum PowerSource {
 pub struct BagOptions {
     /// sensor_msgs/Image, rgb8 or bgr8.
     pub rgb: String,
-    /// sensor_msgs/Image, 16UC1 (millimetres) or 32FC1 (metres), registered to the RGB.
-    pub depth: String,
+    /// The depth: registered images, or a LiDAR's scans.
+    pub depth: DepthInput,
     /// sensor_msgs/CameraInfo of the RGB camera.
     pub camera_info: String,
     /// The robot's poses.
@@ -142,9 +174,17 @@ pub fn ingest_bag(
         PoseSource::Tum(_) => None,
     };
     // Each topic with the flag that named it, so a message points at the flag to change.
+    let depth_topic = options.depth.topic().to_string();
+    let from_cloud = match &options.depth {
+        DepthInput::Image(_) => None,
+        DepthInput::Cloud { camera_t_lidar, .. } => Some(*camera_t_lidar),
+    };
     let mut wanted = vec![
         ("--rgb", &options.rgb, vec![IMAGE, COMPRESSED_IMAGE]),
-        ("--depth", &options.depth, vec![IMAGE, COMPRESSED_IMAGE]),
+        match from_cloud {
+            None => ("--depth", &depth_topic, vec![IMAGE, COMPRESSED_IMAGE]),
+            Some(_) => ("--depth-from-cloud", &depth_topic, vec![POINT_CLOUD2]),
+        },
         ("--camera-info", &options.camera_info, vec![CAMERA_INFO]),
     ];
     let pairs: &[(String, String)] = match &options.power {
@@ -223,8 +263,12 @@ pub fn ingest_bag(
         };
         if topic == options.rgb {
             scan.rgb_stamps.push(stamp_of(data)?);
-        } else if topic == options.depth {
-            scan.depth_stamps.push(stamp_of(data)?);
+        } else if topic == depth_topic {
+            scan.depth_stamps.push(if from_cloud.is_some() {
+                ros_msgs::cloud_stamp(data, wire).map_err(fail)?
+            } else {
+                stamp_of(data)?
+            });
         } else if topic == options.camera_info && scan.info.is_none() {
             scan.info = Some(ros_msgs::camera_info(data, wire).map_err(fail)?);
         } else if Some(topic) == pose_topic.as_deref() {
@@ -347,7 +391,7 @@ pub fn ingest_bag(
     if chosen.is_empty() {
         return Err(none_chosen(
             path,
-            format!("topics {} and {}", options.rgb, options.depth),
+            format!("topics {} and {}", options.rgb, depth_topic),
             &options.rules,
             &summary.skipped,
         ));
@@ -365,6 +409,8 @@ pub fn ingest_bag(
     let mut depth_images: Vec<Option<Gray16Image>> = vec![None; chosen.len()];
     let (mut rgb_seen, mut depth_seen) = (0usize, 0usize);
     let mut fusion = CloudFusion::new();
+    let mut lidar_fusion = CloudFusion::new();
+    let mut lidar_pixels = 0usize;
     let mut flush = |n: usize,
                      rgb: &mut Vec<Option<RgbImage>>,
                      depth: &mut Vec<Option<Gray16Image>>|
@@ -373,14 +419,16 @@ pub fn ingest_bag(
             let k = &keyframes[n];
             write_rgb(&root.join(&k.rgb), c)?;
             write_gray16(&root.join(&k.depth), d)?;
-            fusion.add(&keyframe_voxels(
-                &camera,
-                &k.world_t_camera,
-                d,
-                c,
-                0.05,
-                (camera.width / 160).max(1),
-            ));
+            if from_cloud.is_none() {
+                fusion.add(&keyframe_voxels(
+                    &camera,
+                    &k.world_t_camera,
+                    d,
+                    c,
+                    0.05,
+                    (camera.width / 160).max(1),
+                ));
+            }
             rgb[n] = None;
             depth[n] = None;
         }
@@ -403,10 +451,45 @@ pub fn ingest_bag(
                 rgb_images[n] = Some(image);
                 flush(n, &mut rgb_images, &mut depth_images)?;
             }
-        } else if topic == options.depth {
+        } else if topic == depth_topic {
             let index = depth_seen;
             depth_seen += 1;
-            if let Some(ns) = by_depth.get(&index) {
+            if let Some(camera_t_lidar) = from_cloud {
+                let grid = ros_msgs::cloud_grid(data, wire).map_err(fail)?;
+                // world_T_lidar at the scan's stamp (the keyframe's base where the pose log
+                // does not reach it).
+                let base_t_lidar = mount.compose(&camera_t_lidar);
+                let at_scan = pose_at(&scan.trajectory, grid.stamp);
+                if let Some(base) = at_scan {
+                    let world_t_lidar = base.compose(&base_t_lidar);
+                    lidar_fusion.add_points(
+                        grid.points
+                            .iter()
+                            .filter(|p| !p[0].is_nan() && **p != [0.0; 3])
+                            .map(|p| {
+                                world_t_lidar.transform_point(&nalgebra::Point3::new(
+                                    p[0] as f64,
+                                    p[1] as f64,
+                                    p[2] as f64,
+                                ))
+                            }),
+                        LIDAR_VOXEL_M,
+                    );
+                }
+                for &n in by_depth.get(&index).into_iter().flatten() {
+                    let world_t_camera = &keyframes[n].world_t_camera;
+                    let moved = match at_scan {
+                        Some(base) => world_t_camera
+                            .inverse()
+                            .compose(&base.compose(&base_t_lidar)),
+                        None => camera_t_lidar,
+                    };
+                    let (image, filled) = project_scan(&camera, &moved, &grid);
+                    lidar_pixels += filled;
+                    depth_images[n] = Some(image);
+                    flush(n, &mut rgb_images, &mut depth_images)?;
+                }
+            } else if let Some(ns) = by_depth.get(&index) {
                 let image = if compressed {
                     let msg = ros_msgs::compressed_image(data, wire).map_err(fail)?;
                     compressed_depth(path, topic, &msg, &camera)?
@@ -422,12 +505,24 @@ pub fn ingest_bag(
         }
         Ok(())
     })?;
+    if from_cloud.is_some() && lidar_pixels == 0 {
+        return Err(DataError::format(
+            path,
+            format!("--depth-from-cloud {depth_topic}"),
+            "LiDAR points in the camera's view of at least one keyframe; none fell inside the image within the depth range: check --cloud-frame-offset (camera_T_lidar: the LiDAR's frame in the camera's optical frame, x right, y down, z forward)",
+        ));
+    }
     let dataset = Dataset {
         root: root.clone(),
         spec: DatasetSpec {
             format_version: FORMAT_VERSION,
             robot: options.robot.clone(),
             camera: camera.clone(),
+            depth: if from_cloud.is_some() {
+                DepthInfo::lidar()
+            } else {
+                DepthInfo::default()
+            },
         },
         keyframes,
         trajectory: scan.trajectory,
@@ -436,6 +531,7 @@ pub fn ingest_bag(
     let cloud = match (&options.cloud, scan.cloud) {
         (Some(CloudSource::File(file)), _) => PointCloud::read(file)?,
         (Some(CloudSource::Topic(_)), Some(cloud)) => cloud,
+        _ if from_cloud.is_some() => lidar_fusion.into_cloud(),
         _ => fusion.into_cloud(),
     };
     commit_dataset(staged, &dataset, &cloud)?;

@@ -1,7 +1,9 @@
 //! The figure of `cotnav bench ingest`: MB/s of ingesting a ROS1 bag that
 //! `scripts/reference/dataset_to_bag.py` wrote from a dataset (its topics below).
 
-use crate::bag_ingest::{ingest_bag, BagOptions, IngestSummary, PoseSource, PowerSource};
+use crate::bag_ingest::{
+    ingest_bag, BagOptions, DepthInput, IngestSummary, PoseSource, PowerSource,
+};
 use crate::keyframes::KeyframeRules;
 use cotnav_data::error::Result;
 use cotnav_data::timing::{repeat, Timing};
@@ -22,7 +24,7 @@ pub struct IngestTimes {
 pub fn reference_bag_options(world: &Dataset) -> BagOptions {
     BagOptions {
         rgb: "/camera/color/image_raw".into(),
-        depth: "/camera/depth/image_rect_raw".into(),
+        depth: DepthInput::Image("/camera/depth/image_rect_raw".into()),
         camera_info: "/camera/color/camera_info".into(),
         poses: PoseSource::Topic("/odom".into()),
         power: PowerSource::Battery("/battery".into()),

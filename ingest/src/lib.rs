@@ -19,6 +19,7 @@ pub mod bag;
 pub mod bag_ingest;
 pub mod bench;
 pub mod keyframes;
+pub mod lidar_depth;
 pub mod output;
 pub mod recording;
 pub mod ros2_bag;

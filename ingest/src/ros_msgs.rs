@@ -318,15 +318,31 @@ pub fn pose_stamped(data: &[u8], wire: Wire) -> Result<PoseMsg, DecodeError> {
     })
 }
 
-/// sensor_msgs/PointCloud2 as cotnav's cloud: x, y, z (float32 fields) and, where the cloud has
-/// one, the packed `rgb` field (float32 or uint32 0x00RRGGBB). Points with a non-finite
-/// coordinate are left out.
-pub fn point_cloud2(
-    data: &[u8],
-    wire: Wire,
-) -> Result<cotnav_data::cloud::PointCloud, DecodeError> {
+/// A sensor_msgs/PointCloud2 as its grid of points: `height` rows of `width` (one row for an
+/// unorganised cloud; a spinning LiDAR's beams x columns for an organised one).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CloudGrid {
+    /// header.stamp, seconds.
+    pub stamp: f64,
+    /// Rows.
+    pub height: usize,
+    /// Points per row.
+    pub width: usize,
+    /// x, y, z (float32 fields) row-major, NaN where a coordinate is not finite.
+    pub points: Vec<[f32; 3]>,
+    /// The packed `rgb` field (float32 or uint32 0x00RRGGBB) per point, where the cloud has one.
+    pub colors: Option<Vec<[u8; 3]>>,
+}
+
+/// The header stamp of a sensor_msgs/PointCloud2, without decoding its points.
+pub fn cloud_stamp(data: &[u8], wire: Wire) -> Result<f64, DecodeError> {
+    Fields::new(data, "sensor_msgs/PointCloud2", wire)?.header()
+}
+
+/// Decodes a sensor_msgs/PointCloud2 into its grid.
+pub fn cloud_grid(data: &[u8], wire: Wire) -> Result<CloudGrid, DecodeError> {
     let mut f = Fields::new(data, "sensor_msgs/PointCloud2", wire)?;
-    f.header()?;
+    let stamp = f.header()?;
     let height = f.u32("height")? as usize;
     let width = f.u32("width")? as usize;
     let count = f.u32("fields")? as usize;
@@ -360,9 +376,12 @@ pub fn point_cloud2(
         }
     }
     let rgb = field("rgb").filter(|&(o, t)| (t == FLOAT32 || t == UINT32) && o + 4 <= point_step);
-    let n = height * width;
-    let needed = n.checked_mul(point_step);
-    if point_step == 0 || needed.is_none_or(|bytes| points.len() < bytes) {
+    let n = height.checked_mul(width);
+    let needed = n.and_then(|n| n.checked_mul(point_step));
+    let (Some(n), Some(bytes)) = (n, needed) else {
+        return Err(f.error("data", format!("{height} x {width} points overflow")));
+    };
+    if point_step == 0 || points.len() < bytes {
         return Err(f.error(
             "data",
             format!("{} bytes for {n} points of {point_step}", points.len()),
@@ -376,22 +395,50 @@ pub fn point_cloud2(
             u32::from_le_bytes(b)
         }
     };
-    let mut cloud = cotnav_data::cloud::PointCloud {
+    let mut grid = CloudGrid {
+        stamp,
+        height,
+        width,
         points: Vec::with_capacity(n),
         colors: rgb.map(|_| Vec::with_capacity(n)),
     };
     for p in points.chunks_exact(point_step).take(n) {
         let point = xyz.map(|o| f32::from_bits(word(p, o)));
-        if point.iter().any(|v| !v.is_finite()) {
-            continue;
-        }
-        cloud.points.push(point);
-        if let (Some(colors), Some((o, _))) = (cloud.colors.as_mut(), rgb) {
+        grid.points.push(if point.iter().all(|v| v.is_finite()) {
+            point
+        } else {
+            [f32::NAN; 3]
+        });
+        if let (Some(colors), Some((o, _))) = (grid.colors.as_mut(), rgb) {
             let c = word(p, o);
             colors.push([(c >> 16) as u8, (c >> 8) as u8, c as u8]);
         }
     }
-    Ok(cloud)
+    Ok(grid)
+}
+
+/// sensor_msgs/PointCloud2 as cotnav's cloud: x, y, z and the colours where the cloud has them
+/// ([`cloud_grid`]). Points with a non-finite coordinate are left out.
+pub fn point_cloud2(
+    data: &[u8],
+    wire: Wire,
+) -> Result<cotnav_data::cloud::PointCloud, DecodeError> {
+    let grid = cloud_grid(data, wire)?;
+    let keep: Vec<bool> = grid.points.iter().map(|p| !p[0].is_nan()).collect();
+    Ok(cotnav_data::cloud::PointCloud {
+        points: grid
+            .points
+            .iter()
+            .zip(&keep)
+            .filter_map(|(p, &k)| k.then_some(*p))
+            .collect(),
+        colors: grid.colors.map(|c| {
+            c.into_iter()
+                .zip(&keep)
+                .filter_map(|(c, &k)| k.then_some(c))
+                .collect()
+        }),
+    })
 }
 
 /// A stamped speed over ground: the norm of a twist's linear velocity.

@@ -196,6 +196,7 @@ pub fn ingest_tum(
             format_version: FORMAT_VERSION,
             robot: options.robot.clone(),
             camera,
+            depth: Default::default(),
         },
         keyframes,
         trajectory,

@@ -236,7 +236,8 @@ impl<'a> Labeller<'a> {
         );
         let points = dataset.read_cloud()?;
         let cloud = CloudIndex::new(&points, &params.obstacles);
-        let occluder = params.cloud_occlusion.then(|| CloudOccluder::new(&points));
+        let occluder = (params.cloud_occlusion || dataset.spec.depth.sparse)
+            .then(|| CloudOccluder::new(&points));
         Ok(Labeller {
             dataset,
             occluder,
@@ -297,7 +298,7 @@ impl<'a> Labeller<'a> {
             p.depth_tolerance,
             camera.max_depth_m,
         );
-        if let Some(occluder) = &self.occluder {
+        if let Some(occluder) = self.occluder.as_ref().filter(|_| p.cloud_occlusion) {
             let mut cloud_depth = vec![0.0; buffer.depth.len()];
             occluder.depth_buffer(
                 camera,
@@ -313,6 +314,35 @@ impl<'a> Labeller<'a> {
             labels.cot[i] = cot.min(max_cot);
         }
         labels
+    }
+
+    /// The depth labels are made with: the keyframe's `depth` as recorded, and where the
+    /// dataset's depth is sparse (a projected LiDAR, `[depth] sparse` in dataset.toml) the
+    /// pixels without a return filled by the cloud rendered into the keyframe (each point a
+    /// disc of the obstacle point radius, the nearest kept).
+    pub fn label_depth(&self, keyframe: &Keyframe, mut depth: Gray16Image) -> Gray16Image {
+        let camera = &self.dataset.spec.camera;
+        let Some(occluder) = self
+            .occluder
+            .as_ref()
+            .filter(|_| self.dataset.spec.depth.sparse)
+        else {
+            return depth;
+        };
+        let mut cloud_depth = vec![0.0; (camera.width * camera.height) as usize];
+        occluder.depth_buffer(
+            camera,
+            &keyframe.world_t_camera,
+            self.params.obstacles.point_radius_m,
+            camera.max_depth_m,
+            &mut cloud_depth,
+        );
+        for (raw, &z) in depth.iter_mut().zip(&cloud_depth) {
+            if *raw == 0 && z.is_finite() {
+                *raw = camera.depth_raw(z as f64);
+            }
+        }
+        depth
     }
 
     /// The masks of a keyframe from `source`.
@@ -360,7 +390,7 @@ impl<'a> Labeller<'a> {
         if set.needs_model() {
             return Err(LabelError::NeedsModel { set });
         }
-        let depth = self.dataset.read_depth(keyframe)?;
+        let depth = self.label_depth(keyframe, self.dataset.read_depth(keyframe)?);
         let sl = self.sl(keyframe, &depth, buffer);
         if set == LabelSet::Sl {
             return Ok(sl);

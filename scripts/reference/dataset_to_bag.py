@@ -11,7 +11,7 @@ Usage: dataset_to_bag.py DATASET OUT [--format ros1|ros2-sqlite3|ros2-mcap]
        [--compression none|lz4|bz2] [--rgb-encoding rgb8|bgr8]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--depth-delay S] [--odom-twist]
        [--compressed-rgb jpeg|png] [--compressed-depth] [--plain-power N [--negate-current]]
-       [--truncate BYTES] [--unindexed]
+       [--truncate BYTES] [--unindexed] [--layout rellis]
 
 --plain-power N also writes the battery log as N motor drivers would (a Warthog has two):
 std_msgs/Float64 on /drive{k}/battery_voltage and /drive{k}/battery_current (the current split
@@ -23,6 +23,16 @@ compressed_depth_image_transport does, on /camera/depth/image_rect_raw/compresse
 16-bit PNG of millimetres. --depth-delay stamps each depth image S seconds after its colour image; --odom-twist fills the
 Odometry twist with power.csv's speed_mps, linearly interpolated at each pose stamp and split
 0.6 / 0.8 over x and y (zero twist otherwise).
+
+--layout rellis writes the topics and types of RELLIS-3D's full-stack bags (a Clearpath Warthog):
+the colour camera on /pylon_camera_node/image_raw and camera_info, the poses as nav_msgs/Odometry on
+/odometry/filtered, no depth image, no BatteryState and no cloud map, the battery log as the two
+drives' std_msgs/Float64 /left_drive/status/battery_voltage, battery_current and the same for
+/right_drive (the current split evenly, headerless), and the synthetic LiDAR's scans (DATASET/lidar/,
+`cotnav synth --lidar`) as organised sensor_msgs/PointCloud2 on /os1_cloud_node/points the way the
+Ouster driver writes them: 48-byte points (x, y, z, intensity float32; t uint32; reflectivity,
+ring, ambient uint16; range uint32), row 0 the highest beam, x = y = z = 0 where a beam returned
+nothing.
 
 OUT is a bag file for ROS1 and a rosbag2 folder for ROS2 (--compression, --truncate and
 --unindexed are ROS1's). --truncate keeps the first BYTES bytes (a copy cut short); --unindexed zeroes the header's
@@ -101,6 +111,7 @@ def main() -> None:
     parser.add_argument("--negate-current", action="store_true")
     parser.add_argument("--truncate", type=int, default=0)
     parser.add_argument("--unindexed", action="store_true")
+    parser.add_argument("--layout", default="realsense", choices=["realsense", "rellis"])
     args = parser.parse_args()
     root = args.dataset
     spec = tomllib.loads((root / "dataset.toml").read_text())
@@ -113,26 +124,34 @@ def main() -> None:
         use_ros2()
         plugin = StoragePlugin.MCAP if args.format == "ros2-mcap" else StoragePlugin.SQLITE3
         writer = Writer2(args.out, version=9, storage_plugin=plugin)
+    rellis = args.layout == "rellis"
+    if rellis:
+        args.plain_power, args.compressed_rgb, args.compressed_depth = 2, None, False
     msgs = []
     with writer:
-        if args.compressed_rgb:
+        if rellis:
+            c_rgb = writer.add_connection("/pylon_camera_node/image_raw", "sensor_msgs/msg/Image", typestore=TS)
+        elif args.compressed_rgb:
             c_rgb = writer.add_connection("/camera/color/image_raw/compressed", "sensor_msgs/msg/CompressedImage", typestore=TS)
         else:
             c_rgb = writer.add_connection("/camera/color/image_raw", "sensor_msgs/msg/Image", typestore=TS)
         if args.compressed_depth:
             c_depth = writer.add_connection("/camera/depth/image_rect_raw/compressedDepth", "sensor_msgs/msg/CompressedImage", typestore=TS)
-        else:
+        elif not rellis:
             c_depth = writer.add_connection("/camera/depth/image_rect_raw", "sensor_msgs/msg/Image", typestore=TS)
-        c_info = writer.add_connection("/camera/color/camera_info", "sensor_msgs/msg/CameraInfo", typestore=TS)
+        info_topic = "/pylon_camera_node/camera_info" if rellis else "/camera/color/camera_info"
+        c_info = writer.add_connection(info_topic, "sensor_msgs/msg/CameraInfo", typestore=TS)
         pose_type = "nav_msgs/msg/Odometry" if args.poses == "odometry" else "geometry_msgs/msg/PoseStamped"
-        c_pose = writer.add_connection("/odom", pose_type, typestore=TS)
-        c_battery = writer.add_connection("/battery", "sensor_msgs/msg/BatteryState", typestore=TS)
-        c_speed = writer.add_connection("/wheel_speed", "geometry_msgs/msg/TwistStamped", typestore=TS)
-        c_cloud = writer.add_connection("/cloud_map", "sensor_msgs/msg/PointCloud2", typestore=TS)
+        c_pose = writer.add_connection("/odometry/filtered" if rellis else "/odom", pose_type, typestore=TS)
+        if not rellis:
+            c_battery = writer.add_connection("/battery", "sensor_msgs/msg/BatteryState", typestore=TS)
+            c_speed = writer.add_connection("/wheel_speed", "geometry_msgs/msg/TwistStamped", typestore=TS)
+            c_cloud = writer.add_connection("/cloud_map", "sensor_msgs/msg/PointCloud2", typestore=TS)
+        prefixes = ["/left_drive/status", "/right_drive/status"] if rellis else [f"/drive{k}" for k in range(args.plain_power)]
         drives = [
-            (writer.add_connection(f"/drive{k}/battery_voltage", "std_msgs/msg/Float64", typestore=TS),
-             writer.add_connection(f"/drive{k}/battery_current", "std_msgs/msg/Float64", typestore=TS))
-            for k in range(args.plain_power)
+            (writer.add_connection(f"{prefix}/battery_voltage", "std_msgs/msg/Float64", typestore=TS),
+             writer.add_connection(f"{prefix}/battery_current", "std_msgs/msg/Float64", typestore=TS))
+            for prefix in prefixes
         ]
         for k in rows(root / "keyframes.csv"):
             t = float(k["timestamp"])
@@ -153,6 +172,9 @@ def main() -> None:
                 data=np.ascontiguousarray(rgb).reshape(-1).astype(np.uint8))
             if not args.compressed_rgb:
                 msgs.append((t, c_rgb, image))
+            if rellis:
+                msgs.append((t, c_info, camera_info(t, h, w, cam)))
+                continue
             raw = np.asarray(Image.open(root / k["depth"])).astype(np.uint16)
             if args.depth_encoding == "16UC1":
                 data, step = raw.astype("<u2").view(np.uint8).reshape(-1), 2 * w
@@ -172,16 +194,7 @@ def main() -> None:
                     header=header(td, "camera_color_optical_frame"), height=h, width=w,
                     encoding=args.depth_encoding, is_bigendian=0, step=step, data=data)
             msgs.append((td, c_depth, depth))
-            k_matrix = np.array([cam["fx"], 0, cam["cx"], 0, cam["fy"], cam["cy"], 0, 0, 1], dtype=np.float64)
-            p_matrix = np.array([cam["fx"], 0, cam["cx"], 0, 0, cam["fy"], cam["cy"], 0, 0, 0, 1, 0], dtype=np.float64)
-            matrices = dict(d=np.zeros(5), k=k_matrix, r=np.eye(3).reshape(-1), p=p_matrix)
-            if not ROS2:
-                matrices = {name.upper(): value for name, value in matrices.items()}
-            info = T["sensor_msgs/msg/CameraInfo"](
-                header=header(t, "camera_color_optical_frame"), height=h, width=w,
-                distortion_model="plumb_bob", **matrices, binning_x=0, binning_y=0,
-                roi=T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
-            msgs.append((t, c_info, info))
+            msgs.append((t, c_info, camera_info(t, h, w, cam)))
         power = rows(root / "power.csv")
         power_t = np.array([float(r["timestamp"]) for r in power])
         power_v = np.array([float(r["speed_mps"] or "nan") for r in power])
@@ -205,6 +218,13 @@ def main() -> None:
             msgs.append((t, c_pose, msg))
         for r in power:
             t = float(r["timestamp"])
+            sign = -1.0 if args.negate_current else 1.0
+            for c_voltage, c_current in drives:
+                msgs.append((t, c_voltage, T["std_msgs/msg/Float64"](data=float(r["voltage_v"]))))
+                share = sign * float(r["current_a"]) / len(drives)
+                msgs.append((t, c_current, T["std_msgs/msg/Float64"](data=share)))
+            if rellis:
+                continue
             nan = float("nan")
             msg = T["sensor_msgs/msg/BatteryState"](
                 header=header(t, "battery"), voltage=float(r["voltage_v"]), temperature=nan,
@@ -213,11 +233,6 @@ def main() -> None:
                 power_supply_technology=3, present=True, cell_voltage=np.zeros(0, dtype=np.float32),
                 cell_temperature=np.zeros(0, dtype=np.float32), location="", serial_number="")
             msgs.append((t, c_battery, msg))
-            sign = -1.0 if args.negate_current else 1.0
-            for c_voltage, c_current in drives:
-                msgs.append((t, c_voltage, T["std_msgs/msg/Float64"](data=float(r["voltage_v"]))))
-                share = sign * float(r["current_a"]) / args.plain_power
-                msgs.append((t, c_current, T["std_msgs/msg/Float64"](data=share)))
             if r.get("speed_mps"):
                 twist = T["geometry_msgs/msg/TwistStamped"](
                     header=header(t, "base_link"),
@@ -225,20 +240,13 @@ def main() -> None:
                         linear=T["geometry_msgs/msg/Vector3"](x=float(r["speed_mps"]), y=0.0, z=0.0),
                         angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)))
                 msgs.append((t, c_speed, twist))
-        vertices = read_ply(root / "cloud.ply")
-        packed = np.zeros(len(vertices), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("rgb", "<u4")])
-        for axis in "xyz":
-            packed[axis] = vertices[axis]
-        if "red" in vertices.dtype.names:
-            packed["rgb"] = (vertices["red"].astype(np.uint32) << 16) | (vertices["green"].astype(np.uint32) << 8) | vertices["blue"]
-        field = T["sensor_msgs/msg/PointField"]
-        last = max(m[0] for m in msgs)
-        cloud = T["sensor_msgs/msg/PointCloud2"](
-            header=header(last, "map"), height=1, width=len(packed),
-            fields=[field(name=n, offset=4 * i, datatype=7 if n != "rgb" else 6, count=1) for i, n in enumerate(["x", "y", "z", "rgb"])],
-            is_bigendian=False, point_step=16, row_step=16 * len(packed),
-            data=packed.view(np.uint8).reshape(-1), is_dense=True)
-        msgs.append((last, c_cloud, cloud))
+        if rellis:
+            c_lidar = writer.add_connection("/os1_cloud_node/points", "sensor_msgs/msg/PointCloud2", typestore=TS)
+            for r in rows(root / "lidar" / "scans.csv"):
+                t = float(r["timestamp"])
+                msgs.append((t, c_lidar, ouster_cloud(t, np.load(root / "lidar" / r["file"]))))
+        else:
+            msgs.append(cloud_map(root, msgs, c_cloud))
         msgs.sort(key=lambda m: m[0])
         serialize = TS.serialize_cdr if ROS2 else TS.serialize_ros1
         for t, conn, msg in msgs:
@@ -252,6 +260,64 @@ def main() -> None:
     if args.truncate:
         data = data[: args.truncate]
     args.out.write_bytes(bytes(data))
+
+
+def camera_info(t: float, h: int, w: int, cam: dict):
+    k_matrix = np.array([cam["fx"], 0, cam["cx"], 0, cam["fy"], cam["cy"], 0, 0, 1], dtype=np.float64)
+    p_matrix = np.array([cam["fx"], 0, cam["cx"], 0, 0, cam["fy"], cam["cy"], 0, 0, 0, 1, 0], dtype=np.float64)
+    matrices = dict(d=np.zeros(5), k=k_matrix, r=np.eye(3).reshape(-1), p=p_matrix)
+    if not ROS2:
+        matrices = {name.upper(): value for name, value in matrices.items()}
+    return T["sensor_msgs/msg/CameraInfo"](
+        header=header(t, "camera_color_optical_frame"), height=h, width=w,
+        distortion_model="plumb_bob", **matrices, binning_x=0, binning_y=0,
+        roi=T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
+
+
+OUSTER = np.dtype({
+    "names": ["x", "y", "z", "intensity", "t", "reflectivity", "ring", "ambient", "range"],
+    "formats": ["<f4", "<f4", "<f4", "<f4", "<u4", "<u2", "<u2", "<u2", "<u4"],
+    "offsets": [0, 4, 8, 16, 20, 24, 26, 28, 32],
+    "itemsize": 48,
+})
+
+
+def ouster_cloud(t: float, scan: np.ndarray):
+    """A [beams, columns, 3] scan (beam 0 lowest, NaN for no return) as the Ouster driver's
+    organised PointCloud2."""
+    scan = scan[::-1]
+    beams, columns = scan.shape[:2]
+    points = np.zeros((beams, columns), dtype=OUSTER)
+    returned = ~np.isnan(scan[..., 0])
+    for k, axis in enumerate("xyz"):
+        points[axis] = np.where(returned, scan[..., k], 0.0)
+    points["ring"] = np.arange(beams, dtype=np.uint16)[:, None]
+    points["range"] = np.where(returned, np.linalg.norm(np.nan_to_num(scan), axis=2) * 1000.0, 0).astype(np.uint32)
+    field = T["sensor_msgs/msg/PointField"]
+    datatypes = {"<f4": 7, "<u4": 6, "<u2": 4}
+    fields = [field(name=n, offset=OUSTER.fields[n][1], datatype=datatypes[OUSTER.fields[n][0].str], count=1) for n in OUSTER.names]
+    return T["sensor_msgs/msg/PointCloud2"](
+        header=header(t, "os1_lidar"), height=beams, width=columns, fields=fields,
+        is_bigendian=False, point_step=48, row_step=48 * columns,
+        data=points.view(np.uint8).reshape(-1), is_dense=True)
+
+
+def cloud_map(root: Path, msgs: list, c_cloud):
+    """cloud.ply as one PointCloud2 (x, y, z float32, rgb uint32) stamped at the last message."""
+    vertices = read_ply(root / "cloud.ply")
+    packed = np.zeros(len(vertices), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("rgb", "<u4")])
+    for axis in "xyz":
+        packed[axis] = vertices[axis]
+    if "red" in vertices.dtype.names:
+        packed["rgb"] = (vertices["red"].astype(np.uint32) << 16) | (vertices["green"].astype(np.uint32) << 8) | vertices["blue"]
+    field = T["sensor_msgs/msg/PointField"]
+    last = max(m[0] for m in msgs)
+    cloud = T["sensor_msgs/msg/PointCloud2"](
+        header=header(last, "map"), height=1, width=len(packed),
+        fields=[field(name=n, offset=4 * i, datatype=7 if n != "rgb" else 6, count=1) for i, n in enumerate(["x", "y", "z", "rgb"])],
+        is_bigendian=False, point_step=16, row_step=16 * len(packed),
+        data=packed.view(np.uint8).reshape(-1), is_dense=True)
+    return (last, c_cloud, cloud)
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@
 //! ```
 
 pub mod drive;
+pub mod lidar;
 pub mod noise;
 pub mod obstacle;
 pub mod power_model;
@@ -43,6 +44,7 @@ use cotnav_data::spec::{DatasetSpec, Robot, FORMAT_VERSION};
 use cotnav_data::trajectory::TrajectorySample;
 use cotnav_data::worlds::{WorldError, WorldLook, WorldRequest, WorldSource};
 use drive::{select_keyframes, Drive};
+use lidar::LidarParams;
 use power_model::PowerParams;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -127,6 +129,8 @@ pub struct SynthConfig {
     pub raster_resolution_m: f64,
     /// COT of non-traversable pixels in `gt/`.
     pub non_traversable_cot: f64,
+    /// A LiDAR whose scans are written to `lidar/` (none by default).
+    pub lidar: Option<LidarParams>,
 }
 
 impl SynthConfig {
@@ -182,6 +186,7 @@ impl SynthConfig {
             cloud_stride: (width / 160).max(1),
             raster_resolution_m: 0.1,
             non_traversable_cot: 2.0,
+            lidar: None,
         };
         config.set_keyframes(keyframes);
         config
@@ -217,6 +222,7 @@ impl SynthConfig {
             format_version: FORMAT_VERSION,
             robot: self.robot.clone(),
             camera: self.camera(),
+            depth: Default::default(),
         }
     }
 }
@@ -250,6 +256,8 @@ pub struct SynthSummary {
     pub cloud_points: usize,
     /// Obstacles in the world.
     pub obstacles: usize,
+    /// LiDAR scans in `lidar/` (0 without a LiDAR).
+    pub lidar_scans: usize,
     /// Wall time of rendering, sensing and writing the keyframes.
     pub keyframe_seconds: f64,
     /// Wall time of the whole generation.
@@ -413,8 +421,13 @@ impl SynthPlan {
             config.robot.base_height_m + config.robot.height_m,
             config.non_traversable_cot,
         )?;
+        let lidar_scans = match &config.lidar {
+            Some(params) => self.write_lidar(&root.join(files::LIDAR), params)?,
+            None => 0,
+        };
         let path = staged.commit()?;
         Ok(SynthSummary {
+            lidar_scans,
             path,
             keyframes: self.keyframes.len(),
             route_length_m: self.drive.route.length_m(),
@@ -423,6 +436,44 @@ impl SynthPlan {
             keyframe_seconds,
             total_seconds: started.elapsed().as_secs_f64(),
         })
+    }
+
+    /// Scans the drive with the LiDAR at its rate into `dir` ([`lidar`]); returns the count.
+    fn write_lidar(&self, dir: &Path, params: &LidarParams) -> Result<usize> {
+        std::fs::create_dir_all(dir).map_err(|e| DataError::io(dir, e))?;
+        let config = &self.config;
+        let stamps = self.drive.sample_times(params.rate_hz);
+        let base_t_lidar = params.base_t_lidar.pose();
+        stamps
+            .par_iter()
+            .enumerate()
+            .map(|(i, &t)| {
+                let world_t_lidar = self
+                    .drive
+                    .base_pose(&self.world.terrain, &config.robot, self.drive.arc_at(t))
+                    .compose(&base_t_lidar);
+                let mut rng = ChaCha8Rng::seed_from_u64(hash(config.seed, i as i64, 0x4C44));
+                let points = params.scan(&self.world, &world_t_lidar, &mut rng);
+                lidar::write_scan(&dir.join(lidar::scan_file(i)), params, &points)
+            })
+            .collect::<Result<()>>()?;
+        lidar::write_index(dir, params, &stamps)?;
+        Ok(stamps.len())
+    }
+
+    /// The noise-free depth (optical z, m; 0 for sky) the camera sees from `world_t_camera`:
+    /// the truth a depth sensor's image is compared against.
+    pub fn true_depth(&self, world_t_camera: &Pose) -> Vec<f32> {
+        let camera = self.config.camera();
+        let renderer = Renderer {
+            world: &self.world,
+            textures: &self.textures,
+            camera: &camera,
+            seed: self.config.seed,
+        };
+        renderer
+            .render(world_t_camera, &Lighting::at(self.config.seed, 0.0))
+            .depth_m
     }
 
     fn write_keyframe(

@@ -108,11 +108,16 @@ pub struct Renderer<'a> {
     pub seed: u64,
 }
 
-struct SurfaceHit {
-    t: f64,
-    normal: Vector3<f64>,
-    uv: [f64; 2],
-    surface: Surface,
+/// The first surface a ray meets.
+pub(crate) struct SurfaceHit {
+    /// Distance along the (unit) ray.
+    pub t: f64,
+    /// Unit surface normal.
+    pub normal: Vector3<f64>,
+    /// Texture coordinates.
+    pub uv: [f64; 2],
+    /// The surface's material.
+    pub surface: Surface,
 }
 
 impl Renderer<'_> {
@@ -138,7 +143,7 @@ impl Renderer<'_> {
                 let dir = rotation * ray_cam;
                 let candidates = &bins[(v / TILE_PX) * tiles_x + u / TILE_PX];
                 let i = v * w + u;
-                match self.trace(&origin, &dir, candidates) {
+                match cast(self.world, &origin, &dir, candidates, FAR_M) {
                     Some(hit) => {
                         let (color, sunlight) = self.shade(&origin, &dir, &hit, lighting);
                         frame.color[i] = color;
@@ -210,79 +215,6 @@ impl Renderer<'_> {
         bins
     }
 
-    fn trace(
-        &self,
-        origin: &Point3<f64>,
-        dir: &Vector3<f64>,
-        candidates: &[&Primitive],
-    ) -> Option<SurfaceHit> {
-        let mut best: Option<SurfaceHit> = None;
-        let mut limit = FAR_M;
-        for p in candidates {
-            if let Some(hit) = p.shape.intersect(origin, dir, 1e-3, limit) {
-                limit = hit.t;
-                best = Some(SurfaceHit {
-                    t: hit.t,
-                    normal: hit.normal,
-                    uv: hit.uv,
-                    surface: p.surface,
-                });
-            }
-        }
-        if let Some(t) = self.trace_ground(origin, dir, limit) {
-            let q = origin + dir * t;
-            let (gx, gy) = self.world.terrain.relief.gradient(q.x, q.y);
-            best = Some(SurfaceHit {
-                t,
-                normal: Vector3::new(-gx, -gy, 1.0).normalize(),
-                uv: [q.x, q.y],
-                surface: self.world.terrain.surface_at(q.x, q.y),
-            });
-        }
-        best
-    }
-
-    /// Distance to the ground along the ray, if below `limit`: sphere tracing with the relief's
-    /// slope bound, finished by bisection.
-    fn trace_ground(&self, origin: &Point3<f64>, dir: &Vector3<f64>, limit: f64) -> Option<f64> {
-        let relief = &self.world.terrain.relief;
-        let horizontal = dir.x.hypot(dir.y);
-        let closing = relief.max_slope() * horizontal - dir.z;
-        let above = |t: f64| {
-            let q = origin + dir * t;
-            q.z - relief.height(q.x, q.y)
-        };
-        if closing <= 1e-9 {
-            return None;
-        }
-        let mut t = 0.0;
-        let mut f = above(t);
-        if f <= 0.0 {
-            return Some(0.0);
-        }
-        for _ in 0..200 {
-            if f < 1e-4 * (1.0 + t) {
-                return (t < limit).then_some(t);
-            }
-            let step = (f / closing).max(1e-4);
-            let next = t + step;
-            if next >= limit {
-                let fl = above(limit);
-                if fl > 0.0 {
-                    return None;
-                }
-                return Some(bisect(&above, t, limit));
-            }
-            let fn_ = above(next);
-            if fn_ <= 0.0 {
-                return Some(bisect(&above, t, next));
-            }
-            t = next;
-            f = fn_;
-        }
-        (t < limit).then_some(t)
-    }
-
     fn shade(
         &self,
         origin: &Point3<f64>,
@@ -321,6 +253,87 @@ impl Renderer<'_> {
         let sunlight = if lit { Sunlight::Sun } else { Sunlight::Shadow };
         (expose(c, lighting), sunlight)
     }
+}
+
+/// The first surface along the unit ray from `origin` within `far_m`: the `candidates`
+/// among the obstacles, then the ground.
+pub(crate) fn cast(
+    world: &World,
+    origin: &Point3<f64>,
+    dir: &Vector3<f64>,
+    candidates: &[&Primitive],
+    far_m: f64,
+) -> Option<SurfaceHit> {
+    let mut best: Option<SurfaceHit> = None;
+    let mut limit = far_m;
+    for p in candidates {
+        if let Some(hit) = p.shape.intersect(origin, dir, 1e-3, limit) {
+            limit = hit.t;
+            best = Some(SurfaceHit {
+                t: hit.t,
+                normal: hit.normal,
+                uv: hit.uv,
+                surface: p.surface,
+            });
+        }
+    }
+    if let Some(t) = trace_ground(world, origin, dir, limit) {
+        let q = origin + dir * t;
+        let (gx, gy) = world.terrain.relief.gradient(q.x, q.y);
+        best = Some(SurfaceHit {
+            t,
+            normal: Vector3::new(-gx, -gy, 1.0).normalize(),
+            uv: [q.x, q.y],
+            surface: world.terrain.surface_at(q.x, q.y),
+        });
+    }
+    best
+}
+
+/// Distance to the ground along the ray, if below `limit`: sphere tracing with the relief's
+/// slope bound, finished by bisection.
+fn trace_ground(
+    world: &World,
+    origin: &Point3<f64>,
+    dir: &Vector3<f64>,
+    limit: f64,
+) -> Option<f64> {
+    let relief = &world.terrain.relief;
+    let horizontal = dir.x.hypot(dir.y);
+    let closing = relief.max_slope() * horizontal - dir.z;
+    let above = |t: f64| {
+        let q = origin + dir * t;
+        q.z - relief.height(q.x, q.y)
+    };
+    if closing <= 1e-9 {
+        return None;
+    }
+    let mut t = 0.0;
+    let mut f = above(t);
+    if f <= 0.0 {
+        return Some(0.0);
+    }
+    for _ in 0..200 {
+        if f < 1e-4 * (1.0 + t) {
+            return (t < limit).then_some(t);
+        }
+        let step = (f / closing).max(1e-4);
+        let next = t + step;
+        if next >= limit {
+            let fl = above(limit);
+            if fl > 0.0 {
+                return None;
+            }
+            return Some(bisect(&above, t, limit));
+        }
+        let fn_ = above(next);
+        if fn_ <= 0.0 {
+            return Some(bisect(&above, t, next));
+        }
+        t = next;
+        f = fn_;
+    }
+    (t < limit).then_some(t)
 }
 
 fn expose(c: [f64; 3], lighting: &Lighting) -> [f32; 3] {

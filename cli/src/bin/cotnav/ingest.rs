@@ -3,7 +3,9 @@
 use anyhow::{bail, Context, Result};
 use cotnav_data::camera::Mounting;
 use cotnav_data::spec::Robot;
-use cotnav_ingest::bag_ingest::{ingest_bag, BagOptions, CloudSource, PoseSource, PowerSource};
+use cotnav_ingest::bag_ingest::{
+    ingest_bag, BagOptions, CloudSource, DepthInput, PoseSource, PowerSource,
+};
 use cotnav_ingest::keyframes::KeyframeRules;
 use cotnav_ingest::tum::{ingest_tum, TumOptions};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -13,8 +15,8 @@ use std::time::Instant;
 /// Recording formats.
 #[derive(clap::Subcommand)]
 pub enum Ingest {
-    /// A ROS1 bag (uncompressed, LZ4 or BZ2 chunks).
-    Bag(BagArgs),
+    /// A ROS1 bag (uncompressed, LZ4 or BZ2 chunks) or a ROS2 bag (SQLite 3 or MCAP).
+    Bag(Box<BagArgs>),
     /// A TUM RGB-D folder (rgb.txt, depth.txt, groundtruth.txt) plus a battery CSV.
     Tum(TumArgs),
 }
@@ -35,9 +37,10 @@ pub struct Common {
     /// New keyframe after this much camera rotation (degrees).
     #[arg(long, default_value_t = 10.0)]
     keyframe_angle: f64,
-    /// Largest RGB-to-depth stamp difference (s).
-    #[arg(long, default_value_t = 0.02)]
-    max_gap: f64,
+    /// Largest RGB-to-depth stamp difference (s); default 0.02, and 0.1 (one turn of a 10 Hz
+    /// LiDAR, whose scan is moved to the image's instant) with --depth-from-cloud.
+    #[arg(long)]
+    max_gap: Option<f64>,
     /// Valid depth range (m).
     #[arg(long, default_value_t = 0.3)]
     min_depth: f64,
@@ -47,14 +50,20 @@ pub struct Common {
 }
 
 impl Common {
-    fn rules(&self) -> KeyframeRules {
+    /// The keyframe rules, `default_gap_s` where --max-gap is not given.
+    fn rules(&self, default_gap_s: f64) -> KeyframeRules {
         KeyframeRules {
             distance_m: self.keyframe_distance,
             angle_deg: self.keyframe_angle,
-            max_gap_s: self.max_gap,
+            max_gap_s: self.max_gap.unwrap_or(default_gap_s),
         }
     }
 }
+
+/// The default --max-gap for depth images.
+const IMAGE_GAP_S: f64 = 0.02;
+/// The default --max-gap for LiDAR scans.
+const SCAN_GAP_S: f64 = 0.1;
 
 /// Arguments of `cotnav ingest tum`.
 #[derive(clap::Args)]
@@ -93,9 +102,22 @@ pub struct BagArgs {
     /// sensor_msgs/Image topic of the colour camera (rgb8 or bgr8).
     #[arg(long)]
     rgb: String,
-    /// sensor_msgs/Image topic of the depth registered to it (16UC1 mm or 32FC1 m).
-    #[arg(long)]
-    depth: String,
+    /// sensor_msgs/Image topic of the depth registered to it (16UC1 mm or 32FC1 m), or a
+    /// CompressedImage topic (compressedDepth or 16-bit PNG).
+    #[arg(
+        long,
+        required_unless_present = "depth_from_cloud",
+        conflicts_with = "depth_from_cloud"
+    )]
+    depth: Option<String>,
+    /// sensor_msgs/PointCloud2 topic of a LiDAR instead of --depth: each keyframe's nearest
+    /// scan is projected into the camera (sparse depth); the scans make the cloud.
+    #[arg(long, requires = "cloud_frame_offset")]
+    depth_from_cloud: Option<String>,
+    /// camera_T_lidar of --depth-from-cloud, the LiDAR's frame in the camera's optical frame
+    /// (x right, y down, z forward): x,y,z,qx,qy,qz,qw.
+    #[arg(long, allow_hyphen_values = true, requires = "depth_from_cloud")]
+    cloud_frame_offset: Option<String>,
     /// sensor_msgs/CameraInfo topic of the colour camera.
     #[arg(long)]
     camera_info: String,
@@ -135,17 +157,18 @@ pub struct BagArgs {
     force: bool,
 }
 
-fn mounting(text: &str) -> Result<Mounting> {
+/// The transform `x,y,z,qx,qy,qz,qw` given to `flag`.
+fn mounting(flag: &str, text: &str) -> Result<Mounting> {
     let v: Vec<f64> = text
         .split(',')
         .map(|s| s.trim().parse::<f64>())
         .collect::<Result<_, _>>()
         .ok()
         .filter(|v: &Vec<f64>| v.len() == 7 && v.iter().all(|x| x.is_finite()))
-        .with_context(|| format!("--base-frame-offset `{text}`: expected x,y,z,qx,qy,qz,qw"))?;
+        .with_context(|| format!("{flag} `{text}`: expected x,y,z,qx,qy,qz,qw"))?;
     let norm = v[3..].iter().map(|q| q * q).sum::<f64>().sqrt();
     if (norm - 1.0).abs() > 1e-3 {
-        bail!("--base-frame-offset: the quaternion has norm {norm:.4}; expected a unit quaternion");
+        bail!("{flag}: the quaternion has norm {norm:.4}; expected a unit quaternion");
     }
     Ok(Mounting {
         translation: [v[0], v[1], v[2]],
@@ -156,7 +179,7 @@ fn mounting(text: &str) -> Result<Mounting> {
 /// Runs `cotnav ingest`.
 pub fn run(ingest: Ingest) -> Result<()> {
     match ingest {
-        Ingest::Bag(args) => bag(args),
+        Ingest::Bag(args) => bag(*args),
         Ingest::Tum(args) => tum(args),
     }
 }
@@ -178,9 +201,9 @@ fn tum(args: TumArgs) -> Result<()> {
         power: args.power.clone(),
         intrinsics: args.intrinsics.as_deref().map(intrinsics).transpose()?,
         depth_factor: args.depth_factor,
-        base_t_camera: mounting(&args.common.base_frame_offset)?,
+        base_t_camera: mounting("--base-frame-offset", &args.common.base_frame_offset)?,
         robot: Robot::read(&args.common.robot)?,
-        rules: args.common.rules(),
+        rules: args.common.rules(IMAGE_GAP_S),
         min_depth_m: args.common.min_depth,
         max_depth_m: args.common.max_depth,
     };
@@ -228,10 +251,31 @@ fn power_source(args: &BagArgs) -> Result<PowerSource> {
     ))
 }
 
+/// The depth's source: `--depth`, or `--depth-from-cloud` with `--cloud-frame-offset`.
+fn depth_input(args: &BagArgs) -> Result<DepthInput> {
+    match (
+        &args.depth,
+        &args.depth_from_cloud,
+        &args.cloud_frame_offset,
+    ) {
+        (Some(topic), _, _) => Ok(DepthInput::Image(topic.clone())),
+        (None, Some(topic), Some(offset)) => Ok(DepthInput::Cloud {
+            topic: topic.clone(),
+            camera_t_lidar: mounting("--cloud-frame-offset", offset)?.pose(),
+        }),
+        _ => bail!("give --depth TOPIC, or --depth-from-cloud TOPIC with --cloud-frame-offset"),
+    }
+}
+
 fn bag(args: BagArgs) -> Result<()> {
+    let depth = depth_input(&args)?;
+    let gap = match depth {
+        DepthInput::Image(_) => IMAGE_GAP_S,
+        DepthInput::Cloud { .. } => SCAN_GAP_S,
+    };
     let options = BagOptions {
         rgb: args.rgb.clone(),
-        depth: args.depth.clone(),
+        depth,
         camera_info: args.camera_info.clone(),
         poses: match (&args.odom, &args.poses) {
             (Some(topic), _) => PoseSource::Topic(topic.clone()),
@@ -241,8 +285,8 @@ fn bag(args: BagArgs) -> Result<()> {
         power: power_source(&args)?,
         current_sign: args.current_sign,
         speed: args.speed.clone(),
-        rules: args.common.rules(),
-        base_t_camera: mounting(&args.common.base_frame_offset)?,
+        rules: args.common.rules(gap),
+        base_t_camera: mounting("--base-frame-offset", &args.common.base_frame_offset)?,
         robot: Robot::read(&args.common.robot)?,
         min_depth_m: args.common.min_depth,
         max_depth_m: args.common.max_depth,

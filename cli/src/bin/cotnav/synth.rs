@@ -23,6 +23,10 @@ pub struct Args {
     /// Folder of PNG textures named after surfaces (asphalt.png, gravel.png, ...).
     #[arg(long)]
     textures: Option<PathBuf>,
+    /// Also scan the drive with an Ouster OS1-64-like LiDAR (64 beams x 1024 columns, 10 Hz)
+    /// into lidar/ (scans.csv, one .npy per scan, lidar.toml).
+    #[arg(long)]
+    lidar: bool,
     /// Replace an existing output folder once the new one is complete.
     #[arg(long)]
     force: bool,
@@ -57,7 +61,10 @@ pub fn run(args: Args) -> Result<()> {
     if args.frames == Some(0) {
         anyhow::bail!("--frames 0; expected at least 1 keyframe");
     }
-    let config = SynthConfig::preset_with(args.preset, args.seed, args.frames);
+    let mut config = SynthConfig::preset_with(args.preset, args.seed, args.frames);
+    if args.lidar {
+        config.lidar = Some(cotnav_synth::lidar::LidarParams::default());
+    }
     let summary = generate(&config, &args.out, args.textures.as_deref(), args.force)?;
     println!(
         "wrote {}: {} keyframes {}x{}, route {:.1} m, {} obstacles, cloud {} points, in {:.1} s",
@@ -70,5 +77,8 @@ pub fn run(args: Args) -> Result<()> {
         summary.cloud_points,
         summary.total_seconds
     );
+    if summary.lidar_scans > 0 {
+        println!("  lidar: {} scans", summary.lidar_scans);
+    }
     Ok(())
 }
