@@ -846,3 +846,243 @@ fn power_from_plain_voltage_and_current_topics_of_two_drives_adds_up() {
     );
     assert!(!out.exists());
 }
+
+/// `--cloud-frame-offset=x,y,z,qx,qy,qz,qw` of a LiDAR at `base_t_lidar` beside `camera`:
+/// camera_T_lidar = (base_T_camera)⁻¹ · base_T_lidar.
+fn cloud_frame_offset(camera: &cotnav_data::Camera, base_t_lidar: &cotnav_data::Pose) -> String {
+    let t = camera
+        .base_t_camera
+        .pose()
+        .inverse()
+        .compose(base_t_lidar)
+        .to_tum();
+    format!(
+        "--cloud-frame-offset={},{},{},{},{},{},{}",
+        t.tx, t.ty, t.tz, t.qx, t.qy, t.qz, t.qw
+    )
+}
+
+/// base_T_lidar as the synthetic world's `lidar/lidar.toml` gives it.
+fn base_t_lidar(world: &Path) -> cotnav_data::Pose {
+    let text = std::fs::read_to_string(world.join("lidar/lidar.toml")).unwrap();
+    let toml: toml::Value = toml::from_str(&text).unwrap();
+    let mount = &toml["lidar"]["base_T_lidar"];
+    let numbers = |key: &str| -> Vec<f64> {
+        mount[key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_float().unwrap())
+            .collect()
+    };
+    let (t, q) = (numbers("translation"), numbers("quaternion_xyzw"));
+    cotnav_data::pose::TumPose {
+        tx: t[0],
+        ty: t[1],
+        tz: t[2],
+        qx: q[0],
+        qy: q[1],
+        qz: q[2],
+        qw: q[3],
+    }
+    .to_pose()
+}
+
+/// The median of `values` (not empty).
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
+/// The SL labels' path median |error| against gt/ from a `stats.json`.
+fn path_median_error(dataset: &Path, set: &str) -> f64 {
+    let stats = cotnav_labels::stats::LabelStats::read(
+        &dataset.join("labels").join(set).join("stats.json"),
+    )
+    .unwrap();
+    stats
+        .ground_truth
+        .and_then(|g| g.path_median_abs_error)
+        .unwrap()
+}
+
+/// The ingest flags of `dataset_to_bag.py --layout rellis`'s topics (RELLIS-3D's full-stack
+/// bags): the Basler camera, the filtered odometry, both drives' power, no depth image.
+const RELLIS_TOPICS: [(&str, &str); 9] = [
+    ("--rgb", "/pylon_camera_node/image_raw"),
+    ("--camera-info", "/pylon_camera_node/camera_info"),
+    ("--odom", "/odometry/filtered"),
+    ("--depth", ""),
+    ("--battery", ""),
+    ("--voltage", "/left_drive/status/battery_voltage"),
+    ("--current", "/left_drive/status/battery_current"),
+    ("--voltage", "/right_drive/status/battery_voltage"),
+    ("--current", "/right_drive/status/battery_current"),
+];
+
+/// A synthetic world of `frames` keyframes with a LiDAR under `dir`, written as a bag in
+/// RELLIS-3D's layout (`extra`: more flags of the script); returns the world and the bag.
+fn rellis_world(
+    dir: &Path,
+    frames: &str,
+    extra: &[&str],
+) -> (std::path::PathBuf, std::path::PathBuf) {
+    let world = dir.join("world");
+    let made = synth(&world, "2", &["--frames", frames, "--lidar"]);
+    assert!(made.status.success(), "{}", text(&made));
+    let bag = dir.join("rellis.bag");
+    dataset_to_bag(&world, &bag, &[&["--layout", "rellis"][..], extra].concat());
+    (world, bag)
+}
+
+#[test]
+fn a_rellis_layout_bag_with_lidar_depth_ingests_labels_trains_and_maps() {
+    let dir = tempfile::tempdir().unwrap();
+    let (world, bag) = rellis_world(dir.path(), "12", &["--odom-twist"]);
+    let original = cotnav_data::Dataset::open(&world).unwrap();
+    let offset = cloud_frame_offset(&original.spec.camera, &base_t_lidar(&world));
+    let back = dir.path().join("back");
+    let flags: Vec<&str> = RELLIS_TOPICS
+        .iter()
+        .flat_map(|(f, t)| [*f, *t])
+        .chain(["--depth-from-cloud", "/os1_cloud_node/points", &offset])
+        .collect();
+    let output = ingest(&bag, &back, &world, &flags);
+    assert!(output.status.success(), "{}", text(&output));
+    says(&output, "read 117 entries of /os1_cloud_node/points");
+    let ingested = cotnav_data::Dataset::open(&back).unwrap();
+    assert_eq!(ingested.spec.depth, cotnav_data::spec::DepthInfo::lidar());
+    let spec_text = std::fs::read_to_string(back.join("dataset.toml")).unwrap();
+    assert!(
+        spec_text.contains("[depth]\nsource = \"lidar\"\nsparse = true"),
+        "{spec_text}"
+    );
+    assert_eq!(ingested.keyframes.len(), original.keyframes.len());
+    // The two drives' powers add up to the battery's.
+    for (a, b) in ingested.power.iter().zip(&original.power) {
+        let (pa, pb) = (a.voltage_v * a.current_a, b.voltage_v * b.current_a);
+        assert!(
+            (pa - pb).abs() <= 1e-6 * pb.abs().max(1.0),
+            "{pa} W vs {pb} W"
+        );
+    }
+    // The projected depth against the world's noise-free depth, where both exist at <= 10 m.
+    let mut config =
+        cotnav_synth::SynthConfig::preset_with(cotnav_synth::Preset::Tiny, 2, Some(12));
+    config.lidar = Some(Default::default());
+    let plan = cotnav_synth::SynthPlan::new(&config, None).unwrap();
+    let camera = &ingested.spec.camera;
+    let (mut errors, mut filled) = (Vec::new(), 0usize);
+    for k in &ingested.keyframes {
+        let truth = plan.true_depth(&k.world_t_camera);
+        let depth = ingested.read_depth(k).unwrap();
+        for (raw, &z) in depth.as_raw().iter().zip(&truth) {
+            let Some(measured) = camera.depth_m(*raw) else {
+                continue;
+            };
+            filled += 1;
+            if z > 0.0 && z <= 10.0 {
+                errors.push((measured - z as f64).abs());
+            }
+        }
+    }
+    let pixels = ingested.keyframes.len() * (camera.width * camera.height) as usize;
+    let share = filled as f64 / pixels as f64;
+    assert!(
+        (0.05..0.8).contains(&share),
+        "{:.1} % of the pixels have LiDAR depth: sparse, not empty",
+        100.0 * share
+    );
+    assert!(errors.len() > 2000, "{} pixels compared", errors.len());
+    let depth_error = median(errors);
+    assert!(depth_error <= 0.02, "median |depth error| {depth_error} m");
+    // SL labels on the LiDAR depth agree with gt as on the dense depth.
+    let gt = back.join("gt");
+    std::fs::create_dir_all(&gt).unwrap();
+    for k in &ingested.keyframes {
+        let name = format!("{}.png", k.file_stem());
+        std::fs::copy(world.join("gt").join(&name), gt.join(&name)).unwrap();
+    }
+    for dataset in [&world, &back] {
+        let labelled = cotnav(&["label", dataset.to_str().unwrap(), "--set", "sl"]);
+        assert!(labelled.status.success(), "{}", text(&labelled));
+    }
+    let (dense, sparse) = (
+        path_median_error(&world, "sl"),
+        path_median_error(&back, "sl"),
+    );
+    assert!(sparse <= 0.10, "SL on LiDAR depth: median error {sparse}");
+    assert!(dense <= 0.10, "SL on dense depth: median error {dense}");
+    eprintln!("depth median |error| {depth_error:.4} m on {share:.3} of the pixels; SL path median error {sparse:.3} (dense {dense:.3})");
+    // The README's demo recipe trains on it (a few steps here), and the run maps.
+    let labelled = cotnav(&[
+        "label",
+        back.to_str().unwrap(),
+        "--set",
+        "sl-sam",
+        "--masks",
+        "builtin",
+    ]);
+    assert!(labelled.status.success(), "{}", text(&labelled));
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/demo.toml");
+    let runs = dir.path().join("runs");
+    let trained = train_bin(&[
+        "--config",
+        demo.to_str().unwrap(),
+        "--set",
+        &format!("data.dataset=\"{}\"", back.display()),
+        "--set",
+        &format!("output_dir=\"{}\"", runs.display()),
+        "--set",
+        "optim.steps=4",
+        "--set",
+        "height=64",
+        "--set",
+        "width=96",
+    ]);
+    assert!(trained.status.success(), "{}", text(&trained));
+    says(&trained, "4 steps");
+    let map = dir.path().join("map");
+    let mapped = cotnav(&[
+        "map",
+        back.to_str().unwrap(),
+        "--run",
+        runs.join("demo").to_str().unwrap(),
+        "--out",
+        map.to_str().unwrap(),
+    ]);
+    assert!(mapped.status.success(), "{}", text(&mapped));
+    let (_, cells) = map_truth_mae(&map, &world.join("world"));
+    assert!(cells > 500, "{cells} mapped cells");
+}
+
+#[test]
+fn lidar_depth_with_an_offset_that_leaves_no_point_in_view_or_a_wrong_topic_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (world, bag) = rellis_world(dir.path(), "3", &[]);
+    let run = |cloud: &str, offset: &str| {
+        let back = dir.path().join("back");
+        let mut flags: Vec<&str> = RELLIS_TOPICS.iter().flat_map(|(f, t)| [*f, *t]).collect();
+        flags.extend(["--depth-from-cloud", cloud, offset]);
+        let output = ingest(&bag, &back, &world, &flags);
+        assert!(!output.status.success());
+        assert!(!back.exists(), "nothing written");
+        output
+    };
+    // The LiDAR placed 1 km behind the camera: every point is behind it.
+    let behind = run(
+        "/os1_cloud_node/points",
+        "--cloud-frame-offset=0,0,-1000,0,0,0,1",
+    );
+    says(
+        &behind,
+        "rellis.bag: --depth-from-cloud /os1_cloud_node/points",
+    );
+    says(&behind, "none fell inside the image");
+    says(&behind, "check --cloud-frame-offset");
+    let wrong = run("/odometry/filtered", "--cloud-frame-offset=0,0,0,0,0,0,1");
+    says(
+        &wrong,
+        "--depth-from-cloud /odometry/filtered: the topic is a nav_msgs/Odometry; --depth-from-cloud expects a sensor_msgs/PointCloud2 topic",
+    );
+}
