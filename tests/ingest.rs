@@ -666,6 +666,34 @@ fn ros2_bags_in_sqlite_and_mcap_ingest_back_to_the_dataset_they_came_from() {
         &refused,
         "half.db3: rosbag2 storage: a whole SQLite database; it is damaged or truncated",
     );
+    // A database a recorder holds locked (SQLite's exclusive lock, taken by Python's sqlite3
+    // and held while cotnav reads).
+    let locked = dir.path().join("locked.db3");
+    std::fs::write(&locked, &bytes).unwrap();
+    let mut holder = std::process::Command::new(python())
+        .args([
+            "-c",
+            "import sqlite3, sys, time\ndb = sqlite3.connect(sys.argv[1], isolation_level=None)\ndb.execute('BEGIN EXCLUSIVE')\nprint('locked', flush=True)\ntime.sleep(120)",
+            locked.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(holder.stdout.as_mut().unwrap()),
+        &mut line,
+    )
+    .unwrap();
+    assert_eq!(line.trim(), "locked");
+    let refused = ingest(&locked, &out, &world, &[]);
+    holder.kill().unwrap();
+    holder.wait().unwrap();
+    assert!(!refused.status.success());
+    says(
+        &refused,
+        "locked.db3: rosbag2 storage: a database that is not locked (a recorder may still be writing it)",
+    );
     let mcap = std::fs::read_dir(dir.path().join("ros2-mcap"))
         .unwrap()
         .map(|e| e.unwrap().path())
