@@ -1114,3 +1114,68 @@ fn lidar_depth_with_an_offset_that_leaves_no_point_in_view_or_a_wrong_topic_is_r
         "--depth-from-cloud /odometry/filtered: the topic is a nav_msgs/Odometry; --depth-from-cloud expects a sensor_msgs/PointCloud2 topic",
     );
 }
+
+#[test]
+fn power_from_fields_of_a_husky_status_message_in_every_storage() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "10", &["--frames", "6"]).status.success());
+    let original = cotnav_data::Dataset::open(&world).unwrap();
+    let drivers = [
+        "--battery",
+        "",
+        "--voltage",
+        "/status:left_driver_voltage",
+        "--current",
+        "/status:left_driver_current",
+        "--voltage",
+        "/status:right_driver_voltage",
+        "--current",
+        "/status:right_driver_current",
+    ];
+    for format in ["ros1", "ros2-sqlite3", "ros2-mcap"] {
+        let bag = dir.path().join(format);
+        dataset_to_bag(&world, &bag, &["--format", format, "--husky-status"]);
+        let out = dir.path().join(format!("{format}-dataset"));
+        let done = ingest(&bag, &out, &world, &drivers);
+        assert!(done.status.success(), "{format}: {}", text(&done));
+        let power = cotnav_data::Dataset::open(&out).unwrap().power;
+        assert_eq!(power.len(), original.power.len());
+        // The header stamps time the samples (the script records each 50 ms later).
+        for (p, o) in power.iter().zip(&original.power) {
+            assert!((p.timestamp - o.timestamp).abs() < 1e-6, "{format}");
+            assert!((p.voltage_v - o.voltage_v).abs() < 1e-9, "{format}");
+            assert!((p.current_a - o.current_a).abs() < 1e-9, "{format}");
+        }
+    }
+    // A field the message does not have, and one that is no number: refused naming the flag,
+    // the message type and its fields; nothing written.
+    let bag = dir.path().join("ros1");
+    let out = dir.path().join("refused");
+    let missing = ingest(
+        &bag,
+        &out,
+        &world,
+        &[
+            &drivers[..8],
+            &["--current", "/status:right_driver.current"],
+        ]
+        .concat(),
+    );
+    assert!(!missing.status.success());
+    says(
+        &missing,
+        "--current /status:right_driver.current: a field `right_driver` in husky_msgs/HuskyStatus; it has header, uptime,",
+    );
+    let header = ingest(
+        &bag,
+        &out,
+        &world,
+        &[&drivers[..8], &["--current", "/status:header"]].concat(),
+    );
+    says(
+        &header,
+        "`header` of husky_msgs/HuskyStatus to be a number; it is a std_msgs/Header",
+    );
+    assert!(!out.exists());
+}

@@ -3,7 +3,7 @@
 //! end of a truncated file), so the header is checked here first.
 
 use cotnav_data::error::{DataError, Result};
-use rosbag::{ChunkRecord, MessageRecord, RosBag};
+use rosbag::{ChunkRecord, IndexRecord, MessageRecord, RosBag};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -97,6 +97,25 @@ impl Bag {
             path: path.to_path_buf(),
             bytes,
         })
+    }
+
+    /// The message definition of every type in the bag (its connection records' text), by
+    /// type.
+    pub fn definitions(&self) -> Result<BTreeMap<String, String>> {
+        let mut found = BTreeMap::new();
+        for record in self.bag.index_records() {
+            let record = record.map_err(|e| {
+                DataError::format(
+                    &self.path,
+                    "index section",
+                    format!("readable records ({e}); the bag is damaged"),
+                )
+            })?;
+            if let IndexRecord::Connection(c) = record {
+                found.insert(c.tp.to_string(), c.message_definition.to_string());
+            }
+        }
+        Ok(found)
     }
 
     /// Every message in file order: `visit(topic, msgtype, time, data)`.

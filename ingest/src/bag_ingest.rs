@@ -8,6 +8,7 @@
 
 use super::keyframes::{none_chosen, pose_at, pose_of, read_tum, select, KeyframeRules};
 use super::lidar_depth::project_scan;
+use super::msg_def::{Definitions, FieldPath};
 use super::output::{commit_dataset, stage};
 use super::recording::Recording;
 use super::ros_msgs::{self, DecodeError};
@@ -194,9 +195,17 @@ pub fn ingest_bag(
         }
         PowerSource::Topics(pairs) => pairs,
     };
-    for (voltage, current) in pairs {
-        wanted.push(("--voltage", voltage, vec![FLOAT64, FLOAT32]));
-        wanted.push(("--current", current, vec![FLOAT64, FLOAT32]));
+    let selectors: Vec<Selector> = pairs
+        .iter()
+        .flat_map(|(v, i)| [Selector::new("--voltage", v), Selector::new("--current", i)])
+        .collect();
+    for s in &selectors {
+        // A field of a message may be of any type; its definition says below.
+        let types = match s.field {
+            None => vec![FLOAT64, FLOAT32],
+            Some(_) => vec![],
+        };
+        wanted.push((s.flag, &s.topic, types));
     }
     if let Some(t) = &pose_topic {
         wanted.push(("--odom", t, vec![ODOMETRY, POSE_STAMPED]));
@@ -224,7 +233,7 @@ pub fn ingest_bag(
                     format!("no such topic in the bag; it has {}", have.join(", ")),
                 ));
             }
-            Some(found) if !types.contains(&found.msgtype.as_str()) => {
+            Some(found) if !types.is_empty() && !types.contains(&found.msgtype.as_str()) => {
                 return Err(DataError::format(
                     path,
                     format!("{flag} {topic}"),
@@ -238,6 +247,7 @@ pub fn ingest_bag(
             Some(_) => {}
         }
     }
+    let fields = field_decoders(path, &bag, &topics, &selectors)?;
     let mut summary = IngestSummary {
         messages: topics
             .iter()
@@ -308,10 +318,26 @@ pub fn ingest_bag(
                 }
             }
         }
-        if let Some(samples) = scan.plain.get_mut(topic) {
-            let value = ros_msgs::float(data, wire, msgtype == FLOAT64).map_err(fail)?;
+        for (s, field) in selectors.iter().zip(&fields) {
+            if s.topic != topic {
+                continue;
+            }
+            let (value, at) = match field {
+                Some((defs, at)) => {
+                    let (value, stamp) =
+                        ros_msgs::numeric_field(data, wire, defs, at).map_err(fail)?;
+                    (value, stamp.unwrap_or(time))
+                }
+                None => (
+                    ros_msgs::float(data, wire, msgtype == FLOAT64).map_err(fail)?,
+                    time,
+                ),
+            };
             if value.is_finite() {
-                samples.push((time, value));
+                scan.plain
+                    .get_mut(&s.given)
+                    .expect("one series per selector")
+                    .push((at, value));
             }
         }
         Ok(())
@@ -537,6 +563,75 @@ pub fn ingest_bag(
     commit_dataset(staged, &dataset, &cloud)?;
     summary.keyframes = dataset.keyframes.len();
     Ok(summary)
+}
+
+/// A `--voltage` or `--current` source: a whole std_msgs/Float32 or Float64 topic, or one
+/// numeric field of a message of any type, `TOPIC:FIELD.PATH` (ROS topic names hold no `:`).
+struct Selector {
+    /// The flag that gave it.
+    flag: &'static str,
+    /// As given.
+    given: String,
+    /// The topic.
+    topic: String,
+    /// The dotted field path, if one.
+    field: Option<String>,
+}
+
+impl Selector {
+    fn new(flag: &'static str, given: &str) -> Self {
+        let (topic, field) = match given.split_once(':') {
+            Some((topic, field)) => (topic, Some(field.to_string())),
+            None => (given, None),
+        };
+        Selector {
+            flag,
+            given: given.to_string(),
+            topic: topic.to_string(),
+            field,
+        }
+    }
+}
+
+/// Per selector, the definition and path of its field, where it names one: read from the
+/// bag's message definitions, an error naming the flag where the bag holds none or the field
+/// is no number.
+fn field_decoders(
+    path: &Path,
+    bag: &Recording,
+    topics: &BTreeMap<String, crate::bag::Topic>,
+    selectors: &[Selector],
+) -> Result<Vec<Option<(Definitions, FieldPath)>>> {
+    let mut definitions = None;
+    let mut decoders = Vec::new();
+    for s in selectors {
+        let Some(field) = &s.field else {
+            decoders.push(None);
+            continue;
+        };
+        let msgtype = &topics[&s.topic].msgtype;
+        if definitions.is_none() {
+            definitions = Some(bag.definitions()?);
+        }
+        let at = format!("{} {}", s.flag, s.given);
+        let text = definitions
+            .as_ref()
+            .and_then(|d| d.get(msgtype))
+            .ok_or_else(|| {
+                DataError::format(
+                    path,
+                    &at,
+                    format!("the message definition of {msgtype} to find the field in; the bag holds none (ROS1 bags, MCAP files and rosbag2 SQLite since Iron carry them)"),
+                )
+            })?;
+        let defs = Definitions::parse(msgtype, text)
+            .map_err(|e| DataError::format(path, &at, format!("a {msgtype} definition: {e}")))?;
+        let located = defs
+            .locate(field)
+            .map_err(|e| DataError::format(path, &at, e))?;
+        decoders.push(Some((defs, located)));
+    }
+    Ok(decoders)
 }
 
 /// Battery samples from plain voltage and current topics: at each stamp of the first pair's

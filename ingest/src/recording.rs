@@ -50,6 +50,15 @@ impl Recording {
         }
     }
 
+    /// The message definition of every type it holds, by type as ROS1 names it (none for a
+    /// SQLite rosbag2 older than Iron).
+    pub fn definitions(&self) -> Result<BTreeMap<String, String>> {
+        match self {
+            Recording::Ros1(b) => b.definitions(),
+            Recording::Ros2(b) => b.definitions(),
+        }
+    }
+
     /// The topics with their types and message counts.
     pub fn topics(&self) -> Result<BTreeMap<String, Topic>> {
         let mut topics: BTreeMap<String, Topic> = BTreeMap::new();

@@ -108,6 +108,73 @@ impl Ros2Bag {
     }
 }
 
+impl Ros2Bag {
+    /// The message definition of every type its storage files hold (MCAP schemas, the SQLite
+    /// `message_definitions` table of rosbag2 since Iron), by type as ROS1 names it.
+    pub fn definitions(&self) -> Result<BTreeMap<String, String>> {
+        let mut found = BTreeMap::new();
+        for file in &self.files {
+            match self.storage {
+                Storage::Sqlite => sqlite_definitions(file, &mut found)?,
+                Storage::Mcap => mcap_definitions(file, &mut found)?,
+            }
+        }
+        Ok(found)
+    }
+}
+
+fn sqlite_definitions(file: &Path, found: &mut BTreeMap<String, String>) -> Result<()> {
+    use rusqlite::{Connection, OpenFlags};
+    let fail = |e| sqlite_error(file, e);
+    let db = Connection::open_with_flags(file, OpenFlags::SQLITE_OPEN_READ_ONLY).map_err(fail)?;
+    // Bags before rosbag2's version 8 have no such table: no definitions.
+    let Ok(mut query) =
+        db.prepare("SELECT topic_type, encoded_message_definition FROM message_definitions")
+    else {
+        return Ok(());
+    };
+    let mut rows = query.query([]).map_err(fail)?;
+    while let Some(row) = rows.next().map_err(fail)? {
+        let ty: String = row.get(0).map_err(fail)?;
+        found.insert(ros1_name(&ty), row.get(1).map_err(fail)?);
+    }
+    Ok(())
+}
+
+/// The error of an MCAP file whose records cannot be read.
+fn mcap_damaged(file: &Path) -> impl Fn(mcap::McapError) -> DataError + '_ {
+    move |e| {
+        DataError::format(
+            file,
+            "MCAP records",
+            format!("readable records ({e}); the file is damaged or truncated"),
+        )
+    }
+}
+
+fn mcap_definitions(file: &Path, found: &mut BTreeMap<String, String>) -> Result<()> {
+    let bytes = std::fs::read(file).map_err(|e| DataError::io(file, e))?;
+    let damaged = &mcap_damaged(file);
+    let summary = mcap::read::Summary::read(&bytes).map_err(damaged)?;
+    let schemas: Vec<_> = match summary {
+        Some(summary) => summary.schemas.into_values().collect(),
+        None => {
+            let mut schemas = Vec::new();
+            for message in mcap::MessageStream::new(&bytes).map_err(damaged)? {
+                schemas.extend(message.map_err(damaged)?.channel.schema.clone());
+            }
+            schemas
+        }
+    };
+    for schema in schemas {
+        found.insert(
+            ros1_name(&schema.name),
+            String::from_utf8_lossy(&schema.data).into_owned(),
+        );
+    }
+    Ok(())
+}
+
 /// The error of a SQLite file that is no rosbag2 database, or that cannot be read now.
 fn sqlite_error(file: &Path, e: rusqlite::Error) -> DataError {
     let why = match e.sqlite_error_code() {
@@ -175,13 +242,7 @@ fn sqlite_messages(file: &Path, visit: &mut Visitor) -> Result<()> {
 
 fn mcap_messages(file: &Path, visit: &mut Visitor) -> Result<()> {
     let bytes = std::fs::read(file).map_err(|e| DataError::io(file, e))?;
-    let damaged = |e: mcap::McapError| {
-        DataError::format(
-            file,
-            "MCAP records",
-            format!("readable records ({e}); the file is damaged or truncated"),
-        )
-    };
+    let damaged = &mcap_damaged(file);
     for message in mcap::MessageStream::new(&bytes).map_err(damaged)? {
         let message = message.map_err(damaged)?;
         let channel = &message.channel;

@@ -4,6 +4,8 @@
 //! `seq`). An image's pixel data stays a slice of the bag: no copy, no per-field allocation
 //! (serde decoding of a 640x480 image is about 10x slower).
 
+use crate::msg_def::{Count, Definitions, Field, FieldPath, FieldType, Primitive};
+
 /// How a recording serialises its messages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wire {
@@ -483,6 +485,146 @@ pub fn float(data: &[u8], wire: Wire, double: bool) -> Result<f64, DecodeError> 
     }
 }
 
+/// A numeric field of a message of any type, read by its definition ([`Definitions`]): the value
+/// at `path` as f64, and the header stamp where the message begins with a std_msgs/Header.
+pub fn numeric_field(
+    data: &[u8],
+    wire: Wire,
+    defs: &Definitions,
+    path: &FieldPath,
+) -> Result<(f64, Option<f64>), DecodeError> {
+    let stamp = if defs.has_header() {
+        Some(Fields::new(data, "selected message", wire)?.header()?)
+    } else {
+        None
+    };
+    let mut f = Fields::new(data, "selected message", wire)?;
+    let mut ty = defs.root.as_str();
+    for &index in &path.indices {
+        let fields = &defs.types[ty];
+        for field in &fields[..index] {
+            f.skip(defs, field)?;
+        }
+        let field = &fields[index];
+        match &field.ty {
+            FieldType::Message(next) => ty = next,
+            FieldType::Primitive(p) => return Ok((f.number(*p, &field.name)?, stamp)),
+        }
+    }
+    Err(f.error("path", "a field path ending at a number".into()))
+}
+
+impl Fields<'_> {
+    /// `N` bytes of a scalar after its CDR alignment, in little-endian order.
+    fn word<const N: usize>(&mut self, field: &str) -> Result<[u8; N], DecodeError> {
+        self.align(N);
+        let mut b: [u8; N] = self.bytes(N, field)?.try_into().expect("N bytes");
+        if self.big_endian {
+            b.reverse();
+        }
+        Ok(b)
+    }
+
+    /// One number of primitive `p`.
+    fn number(&mut self, p: Primitive, field: &str) -> Result<f64, DecodeError> {
+        Ok(match p {
+            Primitive::Byte { signed } => {
+                let b = self.u8(field)?;
+                if signed {
+                    b as i8 as f64
+                } else {
+                    b as f64
+                }
+            }
+            Primitive::Int16 { signed } => {
+                let b = self.word::<2>(field)?;
+                if signed {
+                    i16::from_le_bytes(b) as f64
+                } else {
+                    u16::from_le_bytes(b) as f64
+                }
+            }
+            Primitive::Int32 { signed } => {
+                let b = self.word::<4>(field)?;
+                if signed {
+                    i32::from_le_bytes(b) as f64
+                } else {
+                    u32::from_le_bytes(b) as f64
+                }
+            }
+            Primitive::Int64 { signed } => {
+                let b = self.word::<8>(field)?;
+                if signed {
+                    i64::from_le_bytes(b) as f64
+                } else {
+                    u64::from_le_bytes(b) as f64
+                }
+            }
+            Primitive::Float32 => f32::from_le_bytes(self.word::<4>(field)?) as f64,
+            Primitive::Float64 => f64::from_le_bytes(self.word::<8>(field)?),
+            Primitive::String | Primitive::Time => {
+                return Err(self.error(field, "a number".into()));
+            }
+        })
+    }
+
+    /// Steps over `field` of a message `defs` describes.
+    fn skip(&mut self, defs: &Definitions, field: &Field) -> Result<(), DecodeError> {
+        let name = field.name.as_str();
+        let n = match field.count {
+            Count::One => 1,
+            Count::Fixed(n) => n,
+            Count::Sequence => {
+                let n = self.u32(name)? as usize;
+                // Every element takes at least one byte: a damaged length cannot loop longer
+                // than the message is.
+                if n > self.data.len() - self.at.min(self.data.len()) {
+                    return Err(self.error(
+                        name,
+                        format!(
+                            "{n} elements in the {} bytes left",
+                            self.data.len() - self.at
+                        ),
+                    ));
+                }
+                n
+            }
+        };
+        match &field.ty {
+            FieldType::Primitive(Primitive::String) => {
+                for _ in 0..n {
+                    self.string(name)?;
+                }
+            }
+            FieldType::Primitive(Primitive::Time) => {
+                for _ in 0..2 * n {
+                    self.u32(name)?;
+                }
+            }
+            FieldType::Primitive(p) => {
+                if n > 0 {
+                    self.align(p.size());
+                }
+                let bytes = n
+                    .checked_mul(p.size())
+                    .ok_or_else(|| self.error(name, format!("{n} elements overflow")))?;
+                self.bytes(bytes, name)?;
+            }
+            FieldType::Message(ty) => {
+                let fields = defs.types.get(ty).ok_or_else(|| {
+                    self.error(name, format!("the definition of {ty} in the bag"))
+                })?;
+                for _ in 0..n {
+                    for sub in fields {
+                        self.skip(defs, sub)?;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// What cotnav takes of sensor_msgs/BatteryState (noetic): voltage and current.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BatteryMsg {
@@ -604,5 +746,46 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(odd.contains("found kind 7"), "{odd}");
+    }
+
+    #[test]
+    fn a_nested_field_is_read_past_cdr_padding_sequences_and_strings() {
+        let defs = Definitions::parse(
+            "test/msg/Outer",
+            "uint8 a\nInner inner\n===\nMSG: test/Inner\nfloat64 x\nfloat32[] ys\nstring name\nfloat64 voltage\n",
+        )
+        .unwrap();
+        let path = defs.locate("inner.voltage").unwrap();
+        // CDR, little-endian: a at 0, x aligned to 8, ys' length and two floats, the name
+        // "ab" with its NUL, voltage aligned to 8 again (offsets after the 4-byte header).
+        let mut cdr = vec![0, 1, 0, 0, 7];
+        cdr.extend([0; 7]);
+        cdr.extend(1.5f64.to_le_bytes());
+        cdr.extend(2u32.to_le_bytes());
+        cdr.extend(0.25f32.to_le_bytes());
+        cdr.extend(0.5f32.to_le_bytes());
+        cdr.extend(3u32.to_le_bytes());
+        cdr.extend(b"ab\0");
+        cdr.extend([0; 5]);
+        cdr.extend(12.5f64.to_le_bytes());
+        assert_eq!(cdr.len(), 4 + 48);
+        let (value, stamp) = numeric_field(&cdr, Wire::Cdr, &defs, &path).unwrap();
+        assert_eq!((value, stamp), (12.5, None));
+        // ROS1: packed, no NUL.
+        let mut ros1 = vec![7];
+        ros1.extend(1.5f64.to_le_bytes());
+        ros1.extend(2u32.to_le_bytes());
+        ros1.extend(0.25f32.to_le_bytes());
+        ros1.extend(0.5f32.to_le_bytes());
+        ros1.extend(2u32.to_le_bytes());
+        ros1.extend(b"ab");
+        ros1.extend((-3.25f64).to_le_bytes());
+        let (value, _) = numeric_field(&ros1, Wire::Ros1, &defs, &path).unwrap();
+        assert_eq!(value, -3.25);
+        // A sequence longer than the message is refused, not looped over.
+        let mut long = ros1.clone();
+        long[9..13].copy_from_slice(&u32::MAX.to_le_bytes());
+        let err = numeric_field(&long, Wire::Ros1, &defs, &path).unwrap_err();
+        assert!(err.to_string().contains("elements in the"), "{err}");
     }
 }

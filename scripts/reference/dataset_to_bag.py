@@ -11,7 +11,7 @@ Usage: dataset_to_bag.py DATASET OUT [--format ros1|ros2-sqlite3|ros2-mcap]
        [--compression none|lz4|bz2] [--rgb-encoding rgb8|bgr8]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--depth-delay S] [--odom-twist]
        [--compressed-rgb jpeg|png] [--compressed-depth] [--plain-power N [--negate-current]]
-       [--truncate BYTES] [--unindexed] [--layout rellis]
+       [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status]
 
 --plain-power N also writes the battery log as N motor drivers would (a Warthog has two):
 std_msgs/Float64 on /drive{k}/battery_voltage and /drive{k}/battery_current (the current split
@@ -34,6 +34,12 @@ Ouster driver writes them: 48-byte points (x, y, z, intensity float32; t uint32;
 ring, ambient uint16; range uint32), row 0 the highest beam, x = y = z = 0 where a beam returned
 nothing.
 
+--husky-status also writes the battery log as a Clearpath Husky reports it (ENAV's rover):
+husky_msgs/HuskyStatus on /status, registered from its message definition (its fields as
+husky_msgs declares them), with the current split evenly over left_driver_current and
+right_driver_current, each driver's voltage the battery's, and the header stamped 50 ms before
+the message is recorded.
+
 OUT is a bag file for ROS1 and a rosbag2 folder for ROS2 (--compression, --truncate and
 --unindexed are ROS1's). --truncate keeps the first BYTES bytes (a copy cut short); --unindexed zeroes the header's
 index_pos, as a recording interrupted before the bag was closed leaves it.
@@ -55,6 +61,49 @@ from rosbags.typesys import Stores, get_typestore
 ROS2 = False
 TS = get_typestore(Stores.ROS1_NOETIC)
 T = TS.types
+
+
+HUSKY_STATUS = """std_msgs/Header header
+uint64 uptime
+float64 ros_control_loop_freq
+float64 mcu_and_user_port_current
+float64 left_driver_current
+float64 right_driver_current
+float64 battery_voltage
+float64 left_driver_voltage
+float64 right_driver_voltage
+float64 left_driver_temp
+float64 right_driver_temp
+float64 left_motor_temp
+float64 right_motor_temp
+uint16 capacity_estimate
+float64 charge_estimate
+bool timeout
+bool lockout
+bool e_stop
+bool ros_pause
+bool no_battery
+bool current_limit
+"""
+
+
+def register_husky_status():
+    """Adds husky_msgs/msg/HuskyStatus to the typestore."""
+    global T
+    from rosbags.typesys import get_types_from_msg
+    TS.register(get_types_from_msg(HUSKY_STATUS, "husky_msgs/msg/HuskyStatus"))
+    T = TS.types
+
+
+def husky_status(t: float, r: dict):
+    volts, amps = float(r["voltage_v"]), float(r["current_a"])
+    return T["husky_msgs/msg/HuskyStatus"](
+        header=header(t, "base_link"), uptime=int(t * 1000) % 2**63, ros_control_loop_freq=10.0,
+        mcu_and_user_port_current=0.5, left_driver_current=amps / 2, right_driver_current=amps / 2,
+        battery_voltage=volts, left_driver_voltage=volts, right_driver_voltage=volts,
+        left_driver_temp=30.0, right_driver_temp=31.0, left_motor_temp=35.0, right_motor_temp=36.0,
+        capacity_estimate=80, charge_estimate=0.8, timeout=False, lockout=False, e_stop=False,
+        ros_pause=False, no_battery=False, current_limit=False)
 
 
 def use_ros2():
@@ -112,6 +161,7 @@ def main() -> None:
     parser.add_argument("--truncate", type=int, default=0)
     parser.add_argument("--unindexed", action="store_true")
     parser.add_argument("--layout", default="realsense", choices=["realsense", "rellis"])
+    parser.add_argument("--husky-status", action="store_true")
     args = parser.parse_args()
     root = args.dataset
     spec = tomllib.loads((root / "dataset.toml").read_text())
@@ -124,6 +174,8 @@ def main() -> None:
         use_ros2()
         plugin = StoragePlugin.MCAP if args.format == "ros2-mcap" else StoragePlugin.SQLITE3
         writer = Writer2(args.out, version=9, storage_plugin=plugin)
+    if args.husky_status:
+        register_husky_status()
     rellis = args.layout == "rellis"
     if rellis:
         args.plain_power, args.compressed_rgb, args.compressed_depth = 2, None, False
@@ -147,6 +199,8 @@ def main() -> None:
             c_battery = writer.add_connection("/battery", "sensor_msgs/msg/BatteryState", typestore=TS)
             c_speed = writer.add_connection("/wheel_speed", "geometry_msgs/msg/TwistStamped", typestore=TS)
             c_cloud = writer.add_connection("/cloud_map", "sensor_msgs/msg/PointCloud2", typestore=TS)
+        if args.husky_status:
+            c_status = writer.add_connection("/status", "husky_msgs/msg/HuskyStatus", typestore=TS)
         prefixes = ["/left_drive/status", "/right_drive/status"] if rellis else [f"/drive{k}" for k in range(args.plain_power)]
         drives = [
             (writer.add_connection(f"{prefix}/battery_voltage", "std_msgs/msg/Float64", typestore=TS),
@@ -223,6 +277,8 @@ def main() -> None:
                 msgs.append((t, c_voltage, T["std_msgs/msg/Float64"](data=float(r["voltage_v"]))))
                 share = sign * float(r["current_a"]) / len(drives)
                 msgs.append((t, c_current, T["std_msgs/msg/Float64"](data=share)))
+            if args.husky_status:
+                msgs.append((t + 0.05, c_status, husky_status(t, r)))
             if rellis:
                 continue
             nan = float("nan")
