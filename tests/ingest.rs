@@ -656,6 +656,23 @@ fn ros2_bags_in_sqlite_and_mcap_ingest_back_to_the_dataset_they_came_from() {
     assert!(!refused.status.success());
     says(&refused, "fake.db3");
     says(&refused, "the file is not an SQLite database");
+    // An SQLite database of something else.
+    let other = dir.path().join("other.db3");
+    let made = std::process::Command::new(python())
+        .args([
+            "-c",
+            "import sqlite3, sys\ndb = sqlite3.connect(sys.argv[1])\ndb.execute('CREATE TABLE readings (t REAL, v REAL)')\ndb.commit()",
+            other.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(made.status.success(), "{}", text(&made));
+    let refused = ingest(&other, &out, &world, &[]);
+    assert!(!refused.status.success());
+    says(
+        &refused,
+        "other.db3: rosbag2 storage: a rosbag2 SQLite database with tables `topics` and `messages` (no such table: topics)",
+    );
     let db3 = dir.path().join("ros2-sqlite3/ros2-sqlite3.db3");
     let bytes = std::fs::read(&db3).unwrap();
     let half = dir.path().join("half.db3");
@@ -855,6 +872,17 @@ fn power_from_plain_voltage_and_current_topics_of_two_drives_adds_up() {
     );
     assert!(!lonely.status.success());
     says(&lonely, "1 --voltage and 2 --current topics");
+    let no_voltage = ingest(
+        &bag,
+        &out,
+        &world,
+        &["--battery", "", "--current", "/drive0/battery_current"],
+    );
+    assert!(!no_voltage.status.success());
+    says(
+        &no_voltage,
+        "0 --voltage and 1 --current topics; expected one --current beside each --voltage",
+    );
     let wrong = ingest(
         &bag,
         &out,

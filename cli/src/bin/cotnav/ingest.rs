@@ -128,7 +128,11 @@ pub struct BagArgs {
     #[arg(long)]
     poses: Option<PathBuf>,
     /// sensor_msgs/BatteryState topic.
-    #[arg(long, required_unless_present = "voltage", conflicts_with = "voltage")]
+    #[arg(
+        long,
+        required_unless_present_any = ["voltage", "current"],
+        conflicts_with_all = ["voltage", "current"]
+    )]
     battery: Option<String>,
     /// std_msgs/Float64 or Float32 topic of a motor driver's voltage, instead of --battery
     /// (repeatable: one per --current, their powers add).
