@@ -1,6 +1,7 @@
 //! Fuzzing every reader on mutated and truncated inputs: PNG (8-bit RGB, 16-bit depth), PLY,
 //! the CSV tables and dataset.toml, the training and confidence configs, SAM masks (RLE JSON and
-//! PNG folders), ROS1 bags and ROS2 bags (SQLite and MCAP) with their messages, and TUM lists
+//! PNG folders), ROS1 bags and ROS2 bags (SQLite and MCAP) with their messages (one read by the
+//! message definition the bag carries), and TUM lists
 //! and trajectories. Each case must
 //! end in `Ok` or an error naming the file, never a panic, and within a few seconds.
 //!
@@ -15,6 +16,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+
+/// The type the bags' `--husky-status` messages have, read by its definition.
+const STATUS: &str = "husky_msgs/HuskyStatus";
 
 /// Tokens that often break parsers of text formats.
 const TOKENS: [&str; 12] = [
@@ -234,9 +238,9 @@ fn every_reader_survives_mutated_and_truncated_inputs() {
         assert!(written.status.success(), "{}", text(&written));
     };
     let bag = dir.path().join("world.bag");
-    write_bag(&bag, &["--compression", "lz4"]);
+    write_bag(&bag, &["--compression", "lz4", "--husky-status"]);
     let (sqlite, mcap) = (dir.path().join("sqlite"), dir.path().join("mcap"));
-    write_bag(&sqlite, &["--format", "ros2-sqlite3"]);
+    write_bag(&sqlite, &["--format", "ros2-sqlite3", "--husky-status"]);
     write_bag(
         &mcap,
         &[
@@ -262,6 +266,23 @@ fn every_reader_survives_mutated_and_truncated_inputs() {
             use cotnav_ingest::ros_msgs;
             let opened = cotnav_ingest::recording::Recording::open(&file).map_err(|e| err(&e))?;
             let wire = opened.wire();
+            // A message read by the definition the bag carries (damaged definitions too).
+            let definitions = opened.definitions().map_err(|e| err(&e))?;
+            let status = definitions
+                .get(STATUS)
+                .and_then(|text| cotnav_ingest::msg_def::Definitions::parse(STATUS, text).ok());
+            let fields: Vec<_> = status
+                .iter()
+                .flat_map(|d| {
+                    [
+                        "left_driver_voltage",
+                        "right_driver_current",
+                        "capacity_estimate",
+                    ]
+                    .map(|f| d.locate(f).ok())
+                })
+                .flatten()
+                .collect();
             opened
                 .for_each(&mut |_, msgtype, _, data| {
                     // The decoders must refuse damaged messages, not panic; a refusal here is
@@ -279,6 +300,11 @@ fn every_reader_survives_mutated_and_truncated_inputs() {
                         "geometry_msgs/TwistStamped" => ros_msgs::twist_speed(data, wire).map(drop),
                         "sensor_msgs/BatteryState" => ros_msgs::battery_state(data, wire).map(drop),
                         "sensor_msgs/PointCloud2" => ros_msgs::point_cloud2(data, wire).map(drop),
+                        STATUS => status.as_ref().map_or(Ok(()), |d| {
+                            fields.iter().try_for_each(|f| {
+                                ros_msgs::numeric_field(data, wire, d, f).map(drop)
+                            })
+                        }),
                         _ => Ok(()),
                     };
                     Ok(())
