@@ -138,31 +138,36 @@ impl CotMap {
     }
 
     /// Merges one keyframe's local BEV: a cell takes the local observation only when it is
-    /// closer to its camera than the one it holds.
-    pub fn merge(&mut self, local: &LocalBev) {
+    /// closer to its camera than the one it holds. Returns the number of cells that took one.
+    pub fn merge(&mut self, local: &LocalBev) -> usize {
         let mut observed = local.observations().peekable();
         if observed.peek().is_none() {
-            return;
+            return 0;
         }
         let high = (
             local.origin.0 + local.cols as i64 - 1,
             local.origin.1 + local.rows as i64 - 1,
         );
         self.cover(local.origin, high);
+        let mut changed = 0;
         for (cell, cot, distance) in observed {
             let k = self.index(cell).expect("covered");
             if distance < self.distance[k] {
                 self.distance[k] = distance;
                 self.cot[k] = cot;
+                changed += 1;
             }
         }
+        changed
     }
 
     /// Marks the cells the robot's body covered as observed where no camera saw them: `driven`
     /// gives each pose's base position (world x, y) and the COT measured there (the path COT of
     /// the power log), `half_width_m` half the robot's width. The robot stood on them, so the
     /// start of a drive is on a known cell; a camera observation always wins over this one.
-    pub fn mark_driven(&mut self, driven: &[([f64; 2], f64)], half_width_m: f64) {
+    /// Returns the number of cells marked.
+    pub fn mark_driven(&mut self, driven: &[([f64; 2], f64)], half_width_m: f64) -> usize {
+        let mut marked = 0;
         let reach = (half_width_m / self.resolution).ceil() as i64;
         for &([x, y], cot) in driven {
             let centre = crate::cells::cell_of(x, y, self.resolution);
@@ -179,10 +184,12 @@ impl CotMap {
                     if !self.distance[k].is_finite() {
                         self.distance[k] = DRIVEN;
                         self.cot[k] = cot as f32;
+                        marked += 1;
                     }
                 }
             }
         }
+        marked
     }
 
     /// Cells observed.

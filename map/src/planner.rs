@@ -260,24 +260,52 @@ pub fn plan(
     goal: (f64, f64),
     options: &PlanOptions,
 ) -> Result<(Path, Path), PlanError> {
-    let grid = CostGrid::of(map, options);
-    let s = locate(map, &grid, options.max_cot, "start", start)?;
-    let t = locate(map, &grid, options.max_cot, "goal", goal)?;
-    let unreachable = || PlanError::Unreachable {
-        max_cot: options.max_cot,
-        unknown: match options.unknown_cost {
-            Some(c) => format!(", unobserved cells at COT {c}"),
-            None => ", unobserved cells blocked (give --unknown-cost to cross them)".into(),
-        },
-    };
+    let (grid, s, t) = ends(map, start, goal, options)?;
     let (energy, shortest) = rayon::join(
         || search(&grid, s, t, Objective::Energy, true),
         || search(&grid, s, t, Objective::Distance, true),
     );
     Ok((
-        energy.ok_or_else(unreachable)?,
-        shortest.ok_or_else(unreachable)?,
+        energy.ok_or_else(|| unreachable(options))?,
+        shortest.ok_or_else(|| unreachable(options))?,
     ))
+}
+
+/// The energy-optimal path alone (what the robot follows), as [`plan`] finds it.
+pub fn energy_plan(
+    map: &CotMap,
+    start: (f64, f64),
+    goal: (f64, f64),
+    options: &PlanOptions,
+) -> Result<Path, PlanError> {
+    let (grid, s, t) = ends(map, start, goal, options)?;
+    search(&grid, s, t, Objective::Energy, true).ok_or_else(|| unreachable(options))
+}
+
+/// A grid cell (col, row).
+type GridCell = (usize, usize);
+
+/// The cost grid of `map` and the grid cells of `start` and `goal`.
+fn ends(
+    map: &CotMap,
+    start: (f64, f64),
+    goal: (f64, f64),
+    options: &PlanOptions,
+) -> Result<(CostGrid, GridCell, GridCell), PlanError> {
+    let grid = CostGrid::of(map, options);
+    let s = locate(map, &grid, options.max_cot, "start", start)?;
+    let t = locate(map, &grid, options.max_cot, "goal", goal)?;
+    Ok((grid, s, t))
+}
+
+fn unreachable(options: &PlanOptions) -> PlanError {
+    PlanError::Unreachable {
+        max_cot: options.max_cot,
+        unknown: match options.unknown_cost {
+            Some(c) => format!(", unobserved cells at COT {c}"),
+            None => ", unobserved cells blocked (give --unknown-cost to cross them)".into(),
+        },
+    }
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 
 use crate::batch::Batch;
 use crate::checkpoint::TrainedNetwork;
-use crate::samples::{fit, load_rgbd};
+use crate::samples::{fit, load_rgbd, Sample};
 use burn::tensor::Tensor;
 use cotnav_data::error::{DataError, Result};
 use cotnav_data::frame::Frame;
@@ -18,9 +18,6 @@ pub fn predict_keyframes(
     picks: &[usize],
     device: &burn::tensor::Device,
 ) -> Result<Vec<Frame>> {
-    let (w, h) = dataset.image_size();
-    let (w, h) = (w as usize, h as usize);
-    let (ph, pw) = (h.div_ceil(32) * 32, w.div_ceil(32) * 32);
     let max_depth = dataset.spec.camera.max_depth_m as f32;
     let mut out = Vec::with_capacity(picks.len());
     for batch in picks.chunks(trained.config.optim.batch_size.max(1)) {
@@ -28,30 +25,48 @@ pub fn predict_keyframes(
             .iter()
             .map(|&k| load_rgbd(dataset, &dataset.keyframes[k]))
             .collect::<Result<Vec<_>>>()?;
-        let padded: Vec<_> = samples
-            .iter()
-            .map(|s| fit(s, ph, pw, Some((0, 0))))
-            .collect();
-        let input = Batch::from_samples(&padded, max_depth, device);
-        let cot: Tensor<4> = trained.model.cot(input.rgb, input.depth);
-        let values: Vec<f32> = cot.into_data().try_to_vec().map_err(|e| {
-            DataError::format(
-                &dataset.root,
-                "prediction",
-                format!("not float values: {e:?}"),
-            )
-        })?;
-        for (b, sample) in samples.into_iter().enumerate() {
-            let image = &values[b * ph * pw..(b + 1) * ph * pw];
-            out.push(Frame {
-                cot: (0..h)
-                    .flat_map(|y| image[y * pw..y * pw + w].iter().copied())
-                    .collect(),
-                depth: sample.depth,
-            });
-        }
+        let cot = predict_samples(trained, &samples, max_depth, device)
+            .map_err(|why| DataError::format(&dataset.root, "prediction", why))?;
+        out.extend(samples.into_iter().zip(cot).map(|(sample, cot)| Frame {
+            cot,
+            depth: sample.depth,
+        }));
     }
     Ok(out)
+}
+
+/// The COT per pixel of each of `samples` (of one size) as one batch, each padded to a multiple
+/// of 32 at its bottom-right and cropped back, depth normalised by `max_depth_m`; the error
+/// says why the network's output could not be read.
+pub fn predict_samples(
+    trained: &TrainedNetwork,
+    samples: &[Sample],
+    max_depth_m: f32,
+    device: &burn::tensor::Device,
+) -> std::result::Result<Vec<Vec<f32>>, String> {
+    let Some(first) = samples.first() else {
+        return Ok(Vec::new());
+    };
+    let (h, w) = (first.height, first.width);
+    let (ph, pw) = (h.div_ceil(32) * 32, w.div_ceil(32) * 32);
+    let padded: Vec<_> = samples
+        .iter()
+        .map(|s| fit(s, ph, pw, Some((0, 0))))
+        .collect();
+    let input = Batch::from_samples(&padded, max_depth_m, device);
+    let cot: Tensor<4> = trained.model.cot(input.rgb, input.depth);
+    let values: Vec<f32> = cot
+        .into_data()
+        .try_to_vec()
+        .map_err(|e| format!("not float values: {e:?}"))?;
+    Ok((0..samples.len())
+        .map(|b| {
+            let image = &values[b * ph * pw..(b + 1) * ph * pw];
+            (0..h)
+                .flat_map(|y| image[y * pw..y * pw + w].iter().copied())
+                .collect()
+        })
+        .collect())
 }
 
 /// `keyframe` of `dataset` as a network's normalised input, batch 1, centre-cropped or padded to

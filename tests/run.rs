@@ -1,0 +1,177 @@
+//! End-to-end: `cotnav run`, the live pipeline, against the batch commands on the same frames:
+//! its final map equals `cotnav map --run` and its last plan `cotnav plan` on that map.
+
+mod common;
+
+use common::*;
+use std::path::Path;
+
+/// The map folder's two layers, as numpy reads them, compared cell by cell: whether both have
+/// the same grid and observed cells, and the largest COT and distance difference.
+fn compare_maps(a: &Path, b: &Path) -> String {
+    let script = r#"
+import sys, json, numpy as np
+a, b = np.load(sys.argv[1] + "/cot.npy"), np.load(sys.argv[2] + "/cot.npy")
+ia, ib = json.load(open(sys.argv[1] + "/map.json")), json.load(open(sys.argv[2] + "/map.json"))
+assert a.shape == b.shape and ia["origin_m"] == ib["origin_m"], (a.shape, b.shape)
+seen = np.isfinite(a[0])
+assert (seen == np.isfinite(b[0])).all(), "observed cells differ"
+print(int(seen.sum()), float(np.abs(a[0] - b[0])[seen].max()), float(np.abs(a[1] - b[1])[seen].max()))
+"#;
+    let out = std::process::Command::new(python())
+        .args(["-c", script, a.to_str().unwrap(), b.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    String::from_utf8_lossy(&out.stdout).trim().to_string()
+}
+
+#[test]
+fn the_live_pipeline_streams_the_batch_map_and_its_last_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "4", &["--frames", "16"]).status.success());
+    let labelled = cotnav(&["label", world.to_str().unwrap(), "--set", "sl"]);
+    assert!(labelled.status.success(), "{}", text(&labelled));
+    let root = dir.path().display().to_string();
+    let config = dir.path().join("tiny.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "name = \"tiny\"\noutput_dir = \"{root}/runs\"\nheight = 64\nwidth = 96\n[data]\ndataset = \"{root}/world\"\nlabel_set = \"sl\"\n[model]\nkind = \"unet-resnet\"\nsize = \"small\"\n[optim]\nbatch_size = 2\nsteps = 12\nlr = 1e-3\n"
+        ),
+    )
+    .unwrap();
+    let trained = train_bin(&["--config", config.to_str().unwrap()]);
+    assert!(trained.status.success(), "{}", text(&trained));
+    let run = dir.path().join("runs/tiny");
+    let batch = dir.path().join("batch-map");
+    let mapped = cotnav(&[
+        "map",
+        world.to_str().unwrap(),
+        "--run",
+        run.to_str().unwrap(),
+        "--out",
+        batch.to_str().unwrap(),
+    ]);
+    assert!(mapped.status.success(), "{}", text(&mapped));
+    // The goal: where the robot was 40 % into its drive, behind it at the end.
+    let positions = base_positions(&world);
+    let goal = &positions[positions.len() * 4 / 10];
+    let live = dir.path().join("live");
+    let streamed = cotnav(&[
+        "run",
+        world.to_str().unwrap(),
+        "--run",
+        run.to_str().unwrap(),
+        &format!("--goal={goal}"),
+        "--replan-every",
+        "3",
+        "--out",
+        live.to_str().unwrap(),
+    ]);
+    assert!(streamed.status.success(), "{}", text(&streamed));
+    says(&streamed, "16 frames at ");
+    let compared = compare_maps(&live.join("map"), &batch);
+    let figures: Vec<f64> = compared.split(' ').map(|v| v.parse().unwrap()).collect();
+    assert!(figures[0] > 500.0, "{compared}: observed cells");
+    assert!(
+        figures[1] <= 1e-6 && figures[2] <= 1e-6,
+        "{compared}: per-cell differences"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(live.join("run.json")).unwrap()).unwrap();
+    let frames = report["per_frame"].as_array().unwrap();
+    assert_eq!(frames.len(), 16);
+    for (n, frame) in frames.iter().enumerate() {
+        let replanned = !frame["plan"].is_null() || !frame["plan_error"].is_null();
+        assert_eq!(replanned, n % 3 == 0 || n == 15, "frame {n} replanned");
+        for stage in ["read", "inference", "projection", "merge", "plan"] {
+            assert!(frame["ms"][stage].as_f64().unwrap() >= 0.0);
+        }
+    }
+    assert!(report["fps"].as_f64().unwrap() > 0.0);
+    // The last plan is what `cotnav plan` finds on the final map from the same start.
+    let last = &report["last_plan"];
+    assert!(!last.is_null(), "{}", text(&streamed));
+    let start = format!(
+        "--start={},{}",
+        last["start_m"][0].as_f64().unwrap(),
+        last["start_m"][1].as_f64().unwrap()
+    );
+    let planned = cotnav(&[
+        "plan",
+        batch.to_str().unwrap(),
+        &start,
+        &format!("--goal={goal}"),
+    ]);
+    assert!(planned.status.success(), "{}", text(&planned));
+    let plan: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(batch.join("plan.json")).unwrap()).unwrap();
+    let optimal = &plan["energy_optimal"];
+    assert_eq!(last["cells"], optimal["cells"]);
+    let (a, b) = (
+        last["energy_over_mg_m"].as_f64().unwrap(),
+        optimal["energy_over_mg_m"].as_f64().unwrap(),
+    );
+    assert!((a - b).abs() <= 1e-9, "energy {a} vs cotnav plan's {b}");
+    // A rerun without --force is refused and leaves the run intact; bad options are refused
+    // before anything is written.
+    let before = files(&live);
+    let again = cotnav(&[
+        "run",
+        world.to_str().unwrap(),
+        "--run",
+        run.to_str().unwrap(),
+        &format!("--goal={goal}"),
+        "--out",
+        live.to_str().unwrap(),
+    ]);
+    assert!(!again.status.success());
+    assert_eq!(files(&live), before);
+    let other = dir.path().join("other");
+    for (flag, value, says_what) in [
+        (
+            "--replan-every",
+            "0",
+            "--replan-every 0; expected at least 1",
+        ),
+        ("--rate", "-2", "--rate -2; expected a positive speed-up"),
+        ("--goal", "north", "`north`: expected x,y in metres"),
+    ] {
+        let mut args = vec![
+            "run",
+            world.to_str().unwrap(),
+            "--run",
+            run.to_str().unwrap(),
+            "--out",
+            other.to_str().unwrap(),
+        ];
+        let goal_flag = format!("--goal={goal}");
+        if flag != "--goal" {
+            args.push(&goal_flag);
+        }
+        let pair = format!("{flag}={value}");
+        args.push(&pair);
+        let refused = cotnav(&args);
+        assert!(!refused.status.success(), "{flag} {value}");
+        says(&refused, says_what);
+        assert!(!other.exists(), "{flag} {value}: nothing written");
+    }
+    // A goal far outside anything the robot saw: the run completes and says why there is no
+    // plan.
+    let far = cotnav(&[
+        "run",
+        world.to_str().unwrap(),
+        "--run",
+        run.to_str().unwrap(),
+        "--goal=500,500",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    assert!(far.status.success(), "{}", text(&far));
+    says(
+        &far,
+        "no plan at the last frame: goal (500.00, 500.00) is outside the map",
+    );
+}
