@@ -91,6 +91,29 @@ fn the_live_pipeline_streams_the_batch_map_and_its_last_plan() {
         }
     }
     assert!(report["fps"].as_f64().unwrap() > 0.0);
+    // The animated view, read by an independent decoder (PIL): a frame per frame, the camera
+    // and COT panels beside the 240-cell map window, the last plan drawn in red.
+    let decoded = std::process::Command::new(python())
+        .args([
+            "-c",
+            "import sys\nfrom PIL import Image\nim = Image.open(sys.argv[1])\nn = im.n_frames\nim.seek(n - 1)\nlast = im.convert('RGB')\nred = sum(1 for p in last.getdata() if p == (230, 30, 30))\nprint(n, im.size[0], im.size[1], red)",
+            live.join("run.gif").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(decoded.status.success(), "{}", text(&decoded));
+    let numbers: Vec<usize> = String::from_utf8_lossy(&decoded.stdout)
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(numbers[..3], [16, 160 + 240, 240], "frames, width, height");
+    // One pixel per plan cell, less those under the robot's and the goal's markers.
+    let cells = report["last_plan"]["cells"].as_u64().unwrap() as usize;
+    assert!(
+        (1..=cells).contains(&numbers[3]),
+        "{} plan pixels in the last frame for a plan of {cells} cells",
+        numbers[3]
+    );
     // The last plan is what `cotnav plan` finds on the final map from the same start.
     let last = &report["last_plan"];
     assert!(!last.is_null(), "{}", text(&streamed));

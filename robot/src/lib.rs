@@ -30,7 +30,7 @@
 //!     plan: PlanOptions { max_cot: 2.0, unknown_cost: None },
 //!     rate: None,
 //! };
-//! let run = run_live(&dataset, &mut Flat, &options, &mut |_| {}).unwrap();
+//! let run = run_live(&dataset, &mut Flat, &options, &mut |_, _| Ok(())).unwrap();
 //! assert_eq!(run.frames.len(), 8);
 //! assert!(run.frames.last().unwrap().plan.is_some(), "the last frame replans");
 //! ```
@@ -38,3 +38,4 @@
 pub mod engine;
 pub mod error;
 pub mod live;
+pub mod view;

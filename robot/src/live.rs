@@ -11,6 +11,7 @@
 
 use crate::engine::CotEngine;
 use crate::error::RobotError;
+use crate::view::ViewInput;
 use cotnav_data::Dataset;
 use cotnav_labels::path_cot::driven_cot;
 use cotnav_map::cells::cell_of;
@@ -100,12 +101,13 @@ fn ms(since: Instant) -> f64 {
     since.elapsed().as_secs_f64() * 1e3
 }
 
-/// Runs the live pipeline over `dataset`'s keyframes with `engine`; `on_frame` sees each record.
+/// Runs the live pipeline over `dataset`'s keyframes with `engine`; `on_frame` sees each record
+/// with what the frame's view shows (and may fail the run, e.g. when writing it).
 pub fn run_live(
     dataset: &Dataset,
     engine: &mut dyn CotEngine,
     options: &LiveOptions,
-    on_frame: &mut dyn FnMut(&FrameRecord),
+    on_frame: &mut dyn FnMut(&FrameRecord, &ViewInput<'_>) -> Result<(), RobotError>,
 ) -> Result<LiveRun, RobotError> {
     if options.replan_every == 0 {
         return Err(RobotError::Option(
@@ -182,13 +184,13 @@ pub fn run_live(
             plan: None,
             plan_error: None,
         };
+        let base = keyframe
+            .world_t_camera
+            .compose(&base_t_camera)
+            .translation();
+        let start = (base.x, base.y);
         if n % options.replan_every == 0 || n + 1 == count {
             let t = Instant::now();
-            let base = keyframe
-                .world_t_camera
-                .compose(&base_t_camera)
-                .translation();
-            let start = (base.x, base.y);
             let here = cell_of(start.0, start.1, map.resolution);
             let reusable = last.as_ref().filter(|(path, made_at)| {
                 *made_at == changes && path.cells.iter().any(|&(c, r)| map.cell_at(c, r) == here)
@@ -217,7 +219,17 @@ pub fn run_live(
             }
             record.ms.plan = ms(t);
         }
-        on_frame(&record);
+        on_frame(
+            &record,
+            &ViewInput {
+                sample: &sample,
+                cot: &cot,
+                map: &map,
+                robot: start,
+                goal: options.goal,
+                plan: last.as_ref().map(|(path, _)| path.cells.as_slice()),
+            },
+        )?;
         frames.push(record);
     }
     let last_path = frames

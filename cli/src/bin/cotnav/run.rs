@@ -10,6 +10,7 @@ use cotnav_map::map_files::write;
 use cotnav_map::planner::PlanOptions;
 use cotnav_robot::engine::{BurnEngine, CotEngine};
 use cotnav_robot::live::{run_live, FrameRecord, LiveOptions, StageMs};
+use cotnav_robot::view::{compose, view_size, GifWriter};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 use std::path::PathBuf;
@@ -40,13 +41,19 @@ pub struct Args {
     /// COT assumed for unobserved cells (default: they are blocked).
     #[arg(long)]
     unknown_cost: Option<f32>,
-    /// Output folder: run.json and map/ (as `cotnav map` writes it), written whole.
+    /// Output folder: run.json, run.gif and map/ (as `cotnav map` writes it), written whole.
     #[arg(long)]
     out: PathBuf,
+    /// Leave out run.gif (the animated view), e.g. for timing.
+    #[arg(long)]
+    no_view: bool,
     /// Replace an existing output folder that cotnav wrote.
     #[arg(long)]
     force: bool,
 }
+
+/// How long each frame of run.gif shows, ms (the paper's pipeline runs at 4 fps).
+const VIEW_FRAME_MS: u32 = 250;
 
 /// Median milliseconds per stage over `frames` (replanning frames only for the plan).
 fn medians(frames: &[FrameRecord], replans: &[&FrameRecord]) -> StageMs {
@@ -105,7 +112,24 @@ pub fn run(args: Args) -> Result<()> {
             .progress_chars("=> "),
     );
     bar.set_message("live");
-    let live = run_live(&dataset, &mut engine, &options, &mut |_| bar.inc(1))?;
+    let mut gif = if args.no_view {
+        None
+    } else {
+        let (w, h) = dataset.image_size();
+        Some(GifWriter::create(
+            &staged.path().join("run.gif"),
+            view_size(w, h),
+            VIEW_FRAME_MS,
+        )?)
+    };
+    let live = run_live(&dataset, &mut engine, &options, &mut |_, view| {
+        if let Some(gif) = gif.as_mut() {
+            gif.add(&compose(view))?;
+        }
+        bar.inc(1);
+        Ok(())
+    })?;
+    drop(gif);
     bar.finish_and_clear();
     let replans: Vec<&FrameRecord> = live
         .frames
