@@ -50,7 +50,7 @@ fn bench(args: &[&str], figures: usize, runs: usize) -> String {
 }
 
 #[test]
-fn bench_synth_map_plan_and_label_print_medians_of_their_runs() {
+fn bench_synth_map_plan_run_and_label_print_medians_of_their_runs() {
     bench(
         &["synth", "--preset", "tiny", "--frames", "2", "--runs", "2"],
         2,
@@ -63,6 +63,16 @@ fn bench_synth_map_plan_and_label_print_medians_of_their_runs() {
     );
     assert!(map.contains("cells observed"), "{map}");
     bench(&["plan", "--size", "150", "--runs", "3"], 3, 3);
+    let run = bench(
+        &["run", "--frames", "4", "--model-frames", "0", "--runs", "2"],
+        1,
+        2,
+    );
+    assert!(
+        run.contains("run 640x480, 4 frames x 2 replays, replanning every frame"),
+        "{run}"
+    );
+    assert!(run.contains("projection + merge + plan "), "{run}");
     let label = bench(
         &["label", "--preset", "tiny", "--frames", "3", "--runs", "2"],
         2,

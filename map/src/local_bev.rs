@@ -6,7 +6,7 @@
 use crate::cells::{cell_of, Cell};
 use cotnav_data::camera::Camera;
 use cotnav_data::pose::Pose;
-use nalgebra::Point3;
+use rayon::prelude::*;
 
 /// One keyframe's observations: a dense window of cells around the camera, each with the COT
 /// and camera distance of its closest observation (`f32::INFINITY` where unobserved).
@@ -50,26 +50,79 @@ impl LocalBev {
         };
         let width = camera.width as usize;
         let rotation = world_t_camera.0.rotation.to_rotation_matrix();
-        let (r, t) = (rotation.matrix(), world_t_camera.0.translation.vector);
+        let (r, t) = (*rotation.matrix(), world_t_camera.0.translation.vector);
         let top = centre.z + ceiling_m;
-        for (i, (&c, &d)) in cot.iter().zip(depth_m).enumerate() {
-            if c <= 0.0 || !c.is_finite() || !camera.depth_in_range(d as f64) {
-                continue;
+        // The ray through each column and row, scaled so that its z is 1 (as back_project does).
+        let xs: Vec<f64> = (0..width)
+            .map(|u| (u as f64 - camera.cx) / camera.fx)
+            .collect();
+        let height = cot.len() / width.max(1);
+        let ys: Vec<f64> = (0..height)
+            .map(|v| (v as f64 - camera.cy) / camera.fy)
+            .collect();
+        // Bands of rows projected in parallel, then merged in row order with the same strict
+        // rule: the first pixel (in row-major order) of the least distance wins, as when one
+        // thread goes through them all.
+        let band = height.div_ceil(rayon::current_num_threads().max(1)).max(1);
+        // Cells by multiplication: a division per coordinate and pixel is a third of the time.
+        let inverse = 1.0 / resolution;
+        let empty = || LocalBev {
+            cot: vec![0.0; side * side],
+            distance: vec![f32::INFINITY; side * side],
+            ..bev.clone_shape()
+        };
+        let bands: Vec<LocalBev> = (0..height)
+            .step_by(band)
+            .collect::<Vec<_>>()
+            .into_par_iter()
+            .map(|first| {
+                let mut part = empty();
+                let last = (first + band).min(height);
+                for (v, &y) in ys.iter().enumerate().take(last).skip(first) {
+                    for (u, &x) in xs.iter().enumerate() {
+                        let i = v * width + u;
+                        let (c, d) = (cot[i], depth_m[i]);
+                        if c <= 0.0 || !c.is_finite() || !camera.depth_in_range(d as f64) {
+                            continue;
+                        }
+                        let d = d as f64;
+                        let p_camera = nalgebra::Vector3::new(x * d, y * d, d);
+                        let p = r * p_camera + t;
+                        if p.z > top {
+                            continue;
+                        }
+                        part.observe(p.x, p.y, c, p_camera.norm() as f32, inverse);
+                    }
+                }
+                part
+            })
+            .collect();
+        for part in &bands {
+            for k in 0..part.distance.len() {
+                if part.distance[k] < bev.distance[k] {
+                    bev.distance[k] = part.distance[k];
+                    bev.cot[k] = part.cot[k];
+                }
             }
-            let (u, v) = ((i % width) as f64, (i / width) as f64);
-            let p_camera = camera.back_project(u, v, d as f64);
-            let p = r * p_camera.coords + t;
-            if p.z > top {
-                continue;
-            }
-            let distance = (p_camera.coords.norm()) as f32;
-            bev.observe(&Point3::from(p), c, distance, resolution);
         }
         bev
     }
 
-    fn observe(&mut self, p: &Point3<f64>, cot: f32, distance: f32, resolution: f64) {
-        let (ix, iy) = cell_of(p.x, p.y, resolution);
+    /// A window of the same cells, without its values.
+    fn clone_shape(&self) -> Self {
+        LocalBev {
+            origin: self.origin,
+            cols: self.cols,
+            rows: self.rows,
+            cot: Vec::new(),
+            distance: Vec::new(),
+        }
+    }
+
+    /// Keeps (`cot`, `distance`) in the cell of world (x, y) (`inverse` = 1 / resolution) if it
+    /// is the nearest there yet.
+    fn observe(&mut self, x: f64, y: f64, cot: f32, distance: f32, inverse: f64) {
+        let (ix, iy) = (floor(x * inverse), floor(y * inverse));
         let (col, row) = (ix - self.origin.0, iy - self.origin.1);
         if col < 0 || row < 0 || col >= self.cols as i64 || row >= self.rows as i64 {
             return;
@@ -94,6 +147,17 @@ impl LocalBev {
                 );
                 (cell, self.cot[k], d)
             })
+    }
+}
+
+/// ⌊v⌋ for map coordinates, without a call to libm's `floor` (the baseline x86-64 target has no
+/// rounding instruction, and the call was a third of a frame's projection).
+fn floor(v: f64) -> i64 {
+    let i = v as i64;
+    if (i as f64) > v {
+        i - 1
+    } else {
+        i
     }
 }
 

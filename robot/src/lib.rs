@@ -13,7 +13,11 @@
 //! struct Flat;
 //! impl CotEngine for Flat {
 //!     fn describe(&self) -> String { "flat".into() }
-//!     fn predict(&mut self, s: &cotnav_train::samples::Sample) -> Result<Vec<f32>, RobotError> {
+//!     fn predict(
+//!         &mut self,
+//!         _: &cotnav_data::Keyframe,
+//!         s: &cotnav_train::samples::Sample,
+//!     ) -> Result<Vec<f32>, RobotError> {
 //!         Ok(vec![1.0; s.width * s.height])
 //!     }
 //! }

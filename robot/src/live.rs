@@ -140,7 +140,7 @@ pub fn run_live(
         let sample = load_rgbd(dataset, keyframe)?;
         stage.read = ms(t);
         let t = Instant::now();
-        let cot = engine.predict(&sample)?;
+        let cot = engine.predict(keyframe, &sample)?;
         stage.inference = ms(t);
         let t = Instant::now();
         let local = LocalBev::project(

@@ -125,6 +125,22 @@ pub enum Bench {
         #[arg(long, default_value_t = RUNS)]
         runs: usize,
     },
+    /// Frames/s and ms per stage of `cotnav run` at 640x480 on a synthetic paper world of
+    /// `--frames` keyframes, replanning every frame: with the world's gt/ images standing in for
+    /// the network (the pipeline alone), then with the default network's inference (untrained
+    /// weights, the default backend) on `--model-frames` of them.
+    Run {
+        /// Keyframes of the generated world.
+        #[arg(long, default_value_t = 60)]
+        frames: usize,
+        /// Keyframes replayed with the network's inference (0: skip).
+        #[arg(long, default_value_t = 10)]
+        model_frames: usize,
+        /// Replays of the whole world without the network, after one warm-up replay: the figures
+        /// are medians over every frame of them.
+        #[arg(long, default_value_t = RUNS)]
+        runs: usize,
+    },
     /// Keyframes/s of `cotnav label` on a dataset (default: a fresh synthetic paper world).
     Label {
         /// Label set to time.
@@ -215,6 +231,11 @@ pub fn run(bench: Bench) -> Result<()> {
                 );
             }
         }
+        Bench::Run {
+            frames,
+            model_frames,
+            runs,
+        } => crate::bench_run::run(frames, model_frames, runs)?,
         Bench::Plan { size, runs } => {
             let t = time_planning(size, runs)?;
             println!(

@@ -4,6 +4,7 @@
 mod ablate;
 mod bench;
 mod bench_model;
+mod bench_run;
 mod bench_train;
 mod check;
 mod confidence;

@@ -1,0 +1,114 @@
+//! `cotnav bench run`: the live pipeline's frames/s and ms per stage at 640x480.
+
+use anyhow::Result;
+use cotnav_data::timing::Timing;
+use cotnav_data::{Dataset, Keyframe};
+use cotnav_map::planner::PlanOptions;
+use cotnav_robot::engine::{CotEngine, ImagesEngine};
+use cotnav_robot::error::RobotError;
+use cotnav_robot::live::{run_live, FrameRecord, LiveOptions};
+use cotnav_synth::{Preset, SynthConfig, SynthPlan};
+use cotnav_train::bench::DepthInference;
+use cotnav_train::samples::Sample;
+
+/// The default network, untrained, on the default device: its inference time is a trained
+/// one's.
+struct Untrained(DepthInference);
+
+impl CotEngine for Untrained {
+    fn describe(&self) -> String {
+        format!("the default network, untrained, on {:?}", self.0.device())
+    }
+
+    fn predict(&mut self, _: &Keyframe, sample: &Sample) -> Result<Vec<f32>, RobotError> {
+        Ok(self.0.cot(&sample.depth))
+    }
+}
+
+/// Median ms of `stage` over `frames`.
+fn median(frames: &[&FrameRecord], stage: fn(&FrameRecord) -> f64) -> f64 {
+    let seconds: Vec<f64> = frames.iter().map(|f| stage(f) / 1e3).collect();
+    Timing::of(&seconds).median_s * 1e3
+}
+
+/// Replays `dataset` `replays` times with `engine`, replanning every frame; prints the medians.
+fn replay(
+    dataset: &Dataset,
+    engine: &mut dyn CotEngine,
+    options: &LiveOptions,
+    replays: usize,
+) -> Result<()> {
+    let mut records = Vec::new();
+    let mut seconds = Vec::new();
+    for n in 0..replays + 1 {
+        let live = run_live(dataset, engine, options, &mut |_, _| Ok(()))?;
+        // The first replay warms up (allocation, caches) and is not counted.
+        if n > 0 {
+            seconds.push(live.seconds);
+            records.extend(live.frames);
+        }
+    }
+    let frames: Vec<&FrameRecord> = records.iter().collect();
+    let plans: Vec<&FrameRecord> = frames
+        .iter()
+        .copied()
+        .filter(|f| f.plan.is_some())
+        .collect();
+    let fps = Timing::of(&seconds).per(dataset.keyframes.len() as f64);
+    let rest: Vec<f64> = frames
+        .iter()
+        .map(|f| (f.ms.projection + f.ms.merge + f.ms.plan) / 1e3)
+        .collect();
+    println!(
+        "run 640x480, {} frames x {replays} replays, replanning every frame ({}, {} threads): {}",
+        dataset.keyframes.len(),
+        engine.describe(),
+        rayon::current_num_threads(),
+        fps.rate(1.0, "frames")
+    );
+    println!(
+        "  median ms per frame: read {:.2}, inference {:.2}, projection {:.2}, merge {:.2}, plan {:.2} ({} of {} frames planned); projection + merge + plan {:.2} (max {:.2})",
+        median(&frames, |f| f.ms.read),
+        median(&frames, |f| f.ms.inference),
+        median(&frames, |f| f.ms.projection),
+        median(&frames, |f| f.ms.merge),
+        if plans.is_empty() { 0.0 } else { median(&plans, |f| f.ms.plan) },
+        plans.len(),
+        frames.len(),
+        Timing::of(&rest).median_s * 1e3,
+        Timing::of(&rest).max_s * 1e3,
+    );
+    Ok(())
+}
+
+/// Runs `cotnav bench run`.
+pub fn run(frames: usize, model_frames: usize, runs: usize) -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let world = dir.path().join("world");
+    let config = SynthConfig::preset_with(Preset::Paper, 1, Some(frames));
+    SynthPlan::generate(&config, None, &world, false, &|| {})?;
+    let dataset = Dataset::open(&world)?;
+    // The goal: where the robot was 40 % into its drive, behind it at the end.
+    let at = dataset.trajectory[dataset.trajectory.len() * 4 / 10]
+        .world_t_base
+        .translation();
+    let options = LiveOptions {
+        goal: (at.x, at.y),
+        replan_every: 1,
+        resolution: 0.1,
+        plan: PlanOptions {
+            max_cot: 2.0,
+            unknown_cost: None,
+        },
+        rate: None,
+    };
+    let mut images = ImagesEngine::new(&world.join(cotnav_data::dataset::files::GT));
+    replay(&dataset, &mut images, &options, runs.max(1))?;
+    if model_frames > 0 {
+        let mut shorter = dataset.clone();
+        shorter.keyframes.truncate(model_frames.min(frames));
+        let mut network = Untrained(DepthInference::new(480, 640));
+        replay(&shorter, &mut network, &options, 1)?;
+    }
+    Ok(())
+}
