@@ -46,6 +46,17 @@ fn without_clocks(files: Snapshot) -> Snapshot {
                 m.remove("train_seconds");
                 m.remove("inference_ms_per_frame");
                 (path, v.to_string().into_bytes())
+            } else if name == "run.json" {
+                // `cotnav run`'s timings: the stage times, the run's seconds and fps.
+                let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+                let m = v.as_object_mut().unwrap();
+                for key in ["seconds", "fps", "median_ms"] {
+                    m.remove(key);
+                }
+                for frame in m["per_frame"].as_array_mut().unwrap() {
+                    frame.as_object_mut().unwrap().remove("ms");
+                }
+                (path, v.to_string().into_bytes())
             } else if name == "report.md" {
                 let text = String::from_utf8(bytes).unwrap();
                 let kept: Vec<&str> = text.lines().filter(|l| !l.contains("ms/frame")).collect();
@@ -254,7 +265,7 @@ fn restorer<'a>(from: &'a Path, to: &'a Path) -> impl Fn() + 'a {
 }
 
 #[test]
-fn ingest_confidence_plan_train_and_ablate_leave_the_old_or_the_new_output_when_killed() {
+fn ingest_confidence_plan_train_run_and_ablate_leave_the_old_or_the_new_output_when_killed() {
     let dir = tempfile::tempdir().unwrap();
     let d = |name: &str| dir.path().join(name);
     let world = d("world");
@@ -370,6 +381,28 @@ fn ingest_confidence_plan_train_and_ablate_leave_the_old_or_the_new_output_when_
         &["--config", cfg, "--set", "optim.lr=1e-2", "--force"],
         &run,
         &restorer(&d("old-run"), &run),
+        &without_clocks,
+    );
+
+    // run --force: the live pipeline to the middle of the drive replaced by one to its end,
+    // run.json, run.gif and the map as one.
+    let live = d("live");
+    let (r, l) = (run.to_str().unwrap(), live.to_str().unwrap());
+    let live_run = |goal: &str| {
+        ["run", w, "--run", r, "--out", l, "--force"]
+            .map(String::from)
+            .into_iter()
+            .chain([format!("--goal={goal}")])
+            .collect::<Vec<_>>()
+    };
+    let made = cotnav(&strs(&live_run(&xy[xy.len() / 2])));
+    assert!(made.status.success(), "{}", text(&made));
+    copy_tree(&live, &d("old-live"));
+    kill_anywhere_with(
+        env!("CARGO_BIN_EXE_cotnav"),
+        &strs(&live_run(&xy[xy.len() - 1])),
+        &live,
+        &restorer(&d("old-live"), &live),
         &without_clocks,
     );
 
