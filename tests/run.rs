@@ -26,6 +26,19 @@ print(int(seen.sum()), float(np.abs(a[0] - b[0])[seen].max()), float(np.abs(a[1]
     String::from_utf8_lossy(&out.stdout).trim().to_string()
 }
 
+/// ONNX Runtime's shared library of the test Python environment's onnxruntime.
+fn ort_library() -> std::path::PathBuf {
+    let out = std::process::Command::new(python())
+        .args([
+            "-c",
+            "import glob, os, onnxruntime\nprint(sorted(glob.glob(os.path.join(os.path.dirname(onnxruntime.__file__), 'capi', 'libonnxruntime.so*')))[0])",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    std::path::PathBuf::from(String::from_utf8_lossy(&out.stdout).trim())
+}
+
 #[test]
 fn the_live_pipeline_streams_the_batch_map_and_its_last_plan() {
     let dir = tempfile::tempdir().unwrap();
@@ -181,6 +194,82 @@ fn the_live_pipeline_streams_the_batch_map_and_its_last_plan() {
         says(&refused, says_what);
         assert!(!other.exists(), "{flag} {value}: nothing written");
     }
+    // ONNX Runtime: the run exported, each keyframe predicted by both engines in-process (within
+    // 1e-4 per pixel), and `cotnav run --onnx` maps what burn maps.
+    let onnx = dir.path().join("tiny.onnx");
+    let exported = cotnav(&[
+        "export",
+        "--run",
+        run.to_str().unwrap(),
+        "--out",
+        onnx.to_str().unwrap(),
+    ]);
+    assert!(exported.status.success(), "{}", text(&exported));
+    let library = ort_library();
+    let dataset = cotnav_data::Dataset::open(&world).unwrap();
+    let max_depth = dataset.spec.camera.max_depth_m;
+    let mut burn = cotnav_robot::engine::BurnEngine::open(&run, max_depth).unwrap();
+    let mut ort = cotnav_robot::engine::OrtEngine::open(&onnx, &library).unwrap();
+    use cotnav_robot::engine::CotEngine;
+    let mut worst = 0.0f32;
+    for k in &dataset.keyframes {
+        let sample = cotnav_train::samples::load_rgbd(&dataset, k).unwrap();
+        let (a, b) = (
+            burn.predict(k, &sample).unwrap(),
+            ort.predict(k, &sample).unwrap(),
+        );
+        assert_eq!(a.len(), 80 * 60);
+        for (x, y) in a.iter().zip(&b) {
+            worst = worst.max((x - y).abs());
+        }
+    }
+    assert!(
+        worst <= 1e-4,
+        "ONNX Runtime vs burn: {worst} per pixel at worst"
+    );
+    let live_ort = dir.path().join("live-ort");
+    let streamed = cotnav(&[
+        "run",
+        world.to_str().unwrap(),
+        "--onnx",
+        onnx.to_str().unwrap(),
+        &format!("--ort-lib={}", library.display()),
+        &format!("--goal={goal}"),
+        "--no-view",
+        "--out",
+        live_ort.to_str().unwrap(),
+    ]);
+    assert!(streamed.status.success(), "{}", text(&streamed));
+    says(&streamed, "ONNX Runtime (CPU)");
+    assert!(!live_ort.join("run.gif").exists(), "--no-view");
+    let compared = compare_maps(&live_ort.join("map"), &live.join("map"));
+    let cot_difference: f64 = compared.split(' ').nth(1).unwrap().parse().unwrap();
+    assert!(cot_difference <= 1e-4, "{compared}");
+    // An ONNX file without cotnav's metadata is refused naming what is missing.
+    let bare = dir.path().join("bare.onnx");
+    let stripped = std::process::Command::new(python())
+        .args([
+            "-c",
+            "import sys, onnx\nm = onnx.load(sys.argv[1])\ndel m.metadata_props[:]\nonnx.save(m, sys.argv[2])",
+            onnx.to_str().unwrap(),
+            bare.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(stripped.status.success(), "{}", text(&stripped));
+    let refused = cotnav(&[
+        "run",
+        world.to_str().unwrap(),
+        "--onnx",
+        bare.to_str().unwrap(),
+        &format!("--ort-lib={}", library.display()),
+        &format!("--goal={goal}"),
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    assert!(!refused.status.success());
+    says(&refused, "bare.onnx: no `input_normalisation` metadata");
+    assert!(!other.exists());
     // A goal far outside anything the robot saw: the run completes and says why there is no
     // plan.
     let far = cotnav(&[

@@ -8,7 +8,7 @@ use cotnav_data::timing::Timing;
 use cotnav_data::Dataset;
 use cotnav_map::map_files::write;
 use cotnav_map::planner::PlanOptions;
-use cotnav_robot::engine::{BurnEngine, CotEngine};
+use cotnav_robot::engine::{BurnEngine, CotEngine, OrtEngine};
 use cotnav_robot::live::{run_live, FrameRecord, LiveOptions, StageMs};
 use cotnav_robot::view::{compose, view_size, GifWriter};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -27,8 +27,15 @@ pub struct Args {
     #[arg(long, allow_hyphen_values = true)]
     goal: String,
     /// The trained run whose network predicts the COT (burn, on the run's backend).
+    #[arg(long, required_unless_present = "onnx", conflicts_with = "onnx")]
+    run: Option<PathBuf>,
+    /// An ONNX file of `cotnav export` run by ONNX Runtime (CPU) instead of --run.
     #[arg(long)]
-    run: PathBuf,
+    onnx: Option<PathBuf>,
+    /// ONNX Runtime's shared library for --onnx (default: $ORT_DYLIB_PATH, else the one of the
+    /// `onnxruntime` pip package of the test Python environment).
+    #[arg(long)]
+    ort_lib: Option<PathBuf>,
     /// Replan every N frames (and at the last).
     #[arg(long, default_value_t = 1)]
     replan_every: usize,
@@ -54,6 +61,33 @@ pub struct Args {
 
 /// How long each frame of run.gif shows, ms (the paper's pipeline runs at 4 fps).
 const VIEW_FRAME_MS: u32 = 250;
+
+/// ONNX Runtime's shared library: `given`, else $ORT_DYLIB_PATH, else the `onnxruntime` pip
+/// package's of the test Python environment.
+fn ort_library(given: Option<&std::path::Path>) -> Result<PathBuf> {
+    if let Some(path) = given {
+        return Ok(path.to_path_buf());
+    }
+    if let Some(path) = std::env::var_os("ORT_DYLIB_PATH") {
+        return Ok(PathBuf::from(path));
+    }
+    let python = cotnav_export::verify::python();
+    let found = std::process::Command::new(&python)
+        .args([
+            "-c",
+            "import glob, os, onnxruntime\nprint(sorted(glob.glob(os.path.join(os.path.dirname(onnxruntime.__file__), 'capi', 'libonnxruntime.so*')))[0])",
+        ])
+        .output();
+    match found {
+        Ok(out) if out.status.success() => Ok(PathBuf::from(
+            String::from_utf8_lossy(&out.stdout).trim().to_string(),
+        )),
+        _ => bail!(
+            "no ONNX Runtime library: give --ort-lib PATH (libonnxruntime.so), set ORT_DYLIB_PATH, or install onnxruntime for {}",
+            python.display()
+        ),
+    }
+}
 
 /// Median milliseconds per stage over `frames` (replanning frames only for the plan).
 fn medians(frames: &[FrameRecord], replans: &[&FrameRecord]) -> StageMs {
@@ -95,7 +129,14 @@ pub fn run(args: Args) -> Result<()> {
     let goal = point(&args.goal)?;
     let dataset = Dataset::open(&args.dataset)?;
     let staged = StagedDir::create(&args.out, Existing::from_force(args.force), "cotnav run")?;
-    let mut engine = BurnEngine::open(&args.run, dataset.spec.camera.max_depth_m)?;
+    let mut engine: Box<dyn CotEngine> = match (&args.run, &args.onnx) {
+        (Some(run), _) => Box::new(BurnEngine::open(run, dataset.spec.camera.max_depth_m)?),
+        (None, Some(onnx)) => Box::new(OrtEngine::open(
+            onnx,
+            &ort_library(args.ort_lib.as_deref())?,
+        )?),
+        (None, None) => bail!("give --run RUN or --onnx FILE.onnx"),
+    };
     let options = LiveOptions {
         goal,
         replan_every: args.replan_every,
@@ -122,7 +163,7 @@ pub fn run(args: Args) -> Result<()> {
             VIEW_FRAME_MS,
         )?)
     };
-    let live = run_live(&dataset, &mut engine, &options, &mut |_, view| {
+    let live = run_live(&dataset, engine.as_mut(), &options, &mut |_, view| {
         if let Some(gif) = gif.as_mut() {
             gif.add(&compose(view))?;
         }
@@ -158,7 +199,7 @@ pub fn run(args: Args) -> Result<()> {
         &staged.path().join("map"),
         Existing::Refuse,
         &live.map,
-        &format!("cotnav run of {}", args.run.display()),
+        &format!("cotnav run: {}", engine.describe()),
         dataset.keyframes.len(),
         NETWORK_NON_TRAVERSABLE,
         None,
@@ -169,9 +210,10 @@ pub fn run(args: Args) -> Result<()> {
     )?;
     staged.commit()?;
     println!(
-        "wrote {}: {} frames at {fps:.1} fps; median ms: inference {:.1}, projection {:.2}, merge {:.2}, plan {:.2}",
+        "wrote {}: {} frames at {fps:.1} fps with {}; median ms: inference {:.1}, projection {:.2}, merge {:.2}, plan {:.2}",
         args.out.display(),
         live.frames.len(),
+        engine.describe(),
         median.inference,
         median.projection,
         median.merge,
