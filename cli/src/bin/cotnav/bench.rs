@@ -128,7 +128,7 @@ pub enum Bench {
     /// Frames/s and ms per stage of `cotnav run` at 640x480 on a synthetic paper world of
     /// `--frames` keyframes, replanning every frame: with the world's gt/ images standing in for
     /// the network (the pipeline alone), then with the default network's inference (untrained
-    /// weights, the default backend) on `--model-frames` of them.
+    /// weights) on `--model-frames` of them, through burn (the default backend) and ONNX Runtime.
     Run {
         /// Keyframes of the generated world.
         #[arg(long, default_value_t = 60)]

@@ -1,10 +1,11 @@
-//! `cotnav bench run`: the live pipeline's frames/s and ms per stage at 640x480.
+//! `cotnav bench run`: the live pipeline's frames/s and ms per stage at 640x480, without a
+//! network and with the tiny U-Net on burn and on ONNX Runtime.
 
 use anyhow::Result;
 use cotnav_data::timing::Timing;
 use cotnav_data::{Dataset, Keyframe};
 use cotnav_map::planner::PlanOptions;
-use cotnav_robot::engine::{CotEngine, ImagesEngine};
+use cotnav_robot::engine::{CotEngine, ImagesEngine, OrtEngine};
 use cotnav_robot::error::RobotError;
 use cotnav_robot::live::{run_live, FrameRecord, LiveOptions};
 use cotnav_synth::{Preset, SynthConfig, SynthPlan};
@@ -109,6 +110,26 @@ pub fn run(frames: usize, model_frames: usize, runs: usize) -> Result<()> {
         shorter.keyframes.truncate(model_frames.min(frames));
         let mut network = Untrained(DepthInference::new(480, 640));
         replay(&shorter, &mut network, &options, 1)?;
+        // The same network, freshly initialised, exported and run by ONNX Runtime.
+        let onnx = dir.path().join("tiny.onnx");
+        let exported = std::process::Command::new(std::env::current_exe()?)
+            .args(["export", "--model", "unet-resnet", "--size", "tiny"])
+            .args(["--height", "480", "--width", "640", "--out"])
+            .arg(&onnx)
+            .output()?;
+        if !exported.status.success() {
+            anyhow::bail!(
+                "cotnav export: {}",
+                String::from_utf8_lossy(&exported.stderr)
+            );
+        }
+        match crate::run::ort_library(None) {
+            Ok(library) => {
+                let mut ort = OrtEngine::open(&onnx, &library)?;
+                replay(&shorter, &mut ort, &options, 1)?;
+            }
+            Err(e) => println!("ONNX Runtime: skipped ({e})"),
+        }
     }
     Ok(())
 }

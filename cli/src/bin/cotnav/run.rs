@@ -64,7 +64,7 @@ const VIEW_FRAME_MS: u32 = 250;
 
 /// ONNX Runtime's shared library: `given`, else $ORT_DYLIB_PATH, else the `onnxruntime` pip
 /// package's of the test Python environment.
-fn ort_library(given: Option<&std::path::Path>) -> Result<PathBuf> {
+pub fn ort_library(given: Option<&std::path::Path>) -> Result<PathBuf> {
     if let Some(path) = given {
         return Ok(path.to_path_buf());
     }
