@@ -1008,6 +1008,31 @@ fn a_rellis_layout_bag_with_lidar_depth_ingests_labels_trains_and_maps() {
     says(&output, "read 117 entries of /os1_cloud_node/points");
     let ingested = cotnav_data::Dataset::open(&back).unwrap();
     assert_eq!(ingested.spec.depth, cotnav_data::spec::DepthInfo::lidar());
+    // The same layout as a ROS2 MCAP bag (CDR PointCloud2): the same depth images.
+    let mcap = dir.path().join("rellis-mcap");
+    dataset_to_bag(
+        &world,
+        &mcap,
+        &[
+            "--layout",
+            "rellis",
+            "--odom-twist",
+            "--format",
+            "ros2-mcap",
+        ],
+    );
+    let back2 = dir.path().join("back-mcap");
+    let output = ingest(&mcap, &back2, &world, &flags);
+    assert!(output.status.success(), "{}", text(&output));
+    let from_mcap = cotnav_data::Dataset::open(&back2).unwrap();
+    for (a, b) in ingested.keyframes.iter().zip(&from_mcap.keyframes) {
+        assert!(
+            ingested.read_depth(a).unwrap() == from_mcap.read_depth(b).unwrap(),
+            "keyframe {}: MCAP depth differs from ROS1's",
+            a.id
+        );
+    }
+    std::fs::remove_dir_all(&mcap).unwrap();
     let spec_text = std::fs::read_to_string(back.join("dataset.toml")).unwrap();
     assert!(
         spec_text.contains("[depth]\nsource = \"lidar\"\nsparse = true"),
