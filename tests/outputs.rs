@@ -170,3 +170,26 @@ fn export_and_train_refuse_to_overwrite_and_force_replaces_only_their_own_output
     );
     assert!(run.join("metrics.json").is_file());
 }
+
+#[test]
+fn output_into_a_closed_pipe_ends_quietly_instead_of_panicking() {
+    use std::os::unix::process::ExitStatusExt;
+    // `cotnav models | head -0`: the pipe's reader is gone before cotnav writes.
+    for bin in [env!("CARGO_BIN_EXE_cotnav"), env!("CARGO_BIN_EXE_train")] {
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let arg = if bin.ends_with("cotnav") {
+            "models"
+        } else {
+            "--help"
+        };
+        let out = std::process::Command::new(bin)
+            .arg(arg)
+            .stdout(writer)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!stderr.contains("panicked"), "{bin}: {stderr}");
+        assert_eq!(out.status.signal(), Some(13), "{bin}: ended by SIGPIPE");
+    }
+}
