@@ -7,7 +7,7 @@
 //! complete.
 
 use super::keyframes::{none_chosen, pose_at, pose_of, read_tum, select, KeyframeRules};
-use super::lidar_depth::project_scan;
+use super::lidar_depth::{project_scan, world_points};
 use super::msg_def::{Definitions, FieldPath};
 use super::output::{commit_dataset, stage};
 use super::recording::Recording;
@@ -436,6 +436,8 @@ pub fn ingest_bag(
     let (mut rgb_seen, mut depth_seen) = (0usize, 0usize);
     let mut fusion = CloudFusion::new();
     let mut lidar_fusion = CloudFusion::new();
+    // camera_T_lidar and base_T_lidar of depth from a LiDAR.
+    let lidar = from_cloud.map(|camera_t_lidar| (camera_t_lidar, mount.compose(&camera_t_lidar)));
     let mut lidar_pixels = 0usize;
     let mut flush = |n: usize,
                      rgb: &mut Vec<Option<RgbImage>>,
@@ -480,34 +482,18 @@ pub fn ingest_bag(
         } else if topic == depth_topic {
             let index = depth_seen;
             depth_seen += 1;
-            if let Some(camera_t_lidar) = from_cloud {
+            if let Some((camera_t_lidar, base_t_lidar)) = lidar {
                 let grid = ros_msgs::cloud_grid(data, wire).map_err(fail)?;
-                // world_T_lidar at the scan's stamp (the keyframe's base where the pose log
-                // does not reach it).
-                let base_t_lidar = mount.compose(&camera_t_lidar);
-                let at_scan = pose_at(&scan.trajectory, grid.stamp);
-                if let Some(base) = at_scan {
-                    let world_t_lidar = base.compose(&base_t_lidar);
-                    lidar_fusion.add_points(
-                        grid.points
-                            .iter()
-                            .filter(|p| !p[0].is_nan() && **p != [0.0; 3])
-                            .map(|p| {
-                                world_t_lidar.transform_point(&nalgebra::Point3::new(
-                                    p[0] as f64,
-                                    p[1] as f64,
-                                    p[2] as f64,
-                                ))
-                            }),
-                        LIDAR_VOXEL_M,
-                    );
+                // world_T_lidar at the scan's stamp (none where the pose log does not reach
+                // it: the scan is then taken where each keyframe's camera is).
+                let world_t_lidar =
+                    pose_at(&scan.trajectory, grid.stamp).map(|base| base.compose(&base_t_lidar));
+                if let Some(world_t_lidar) = &world_t_lidar {
+                    lidar_fusion.add_points(world_points(&grid, world_t_lidar), LIDAR_VOXEL_M);
                 }
                 for &n in by_depth.get(&index).into_iter().flatten() {
-                    let world_t_camera = &keyframes[n].world_t_camera;
-                    let moved = match at_scan {
-                        Some(base) => world_t_camera
-                            .inverse()
-                            .compose(&base.compose(&base_t_lidar)),
+                    let moved = match &world_t_lidar {
+                        Some(w) => keyframes[n].world_t_camera.inverse().compose(w),
                         None => camera_t_lidar,
                     };
                     let (image, filled) = project_scan(&camera, &moved, &grid);

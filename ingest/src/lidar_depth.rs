@@ -21,6 +21,17 @@ fn returned(p: &[f32; 3]) -> bool {
     !p[0].is_nan() && *p != [0.0; 3]
 }
 
+/// The returns of `grid` moved into the world by `world_t_lidar`.
+pub fn world_points<'a>(
+    grid: &'a CloudGrid,
+    world_t_lidar: &'a Pose,
+) -> impl Iterator<Item = Point3<f64>> + 'a {
+    grid.points
+        .iter()
+        .filter(|p| returned(p))
+        .map(|p| world_t_lidar.transform_point(&Point3::new(p[0] as f64, p[1] as f64, p[2] as f64)))
+}
+
 /// The depth image of `grid` seen by `camera`, its points moved into the camera frame by
 /// `camera_t_lidar`, and the count of pixels that received a point.
 pub fn project_scan(

@@ -41,7 +41,7 @@ impl LocalBev {
         let middle = cell_of(centre.x, centre.y, resolution);
         let origin = (middle.0 - reach, middle.1 - reach);
         let side = (2 * reach + 1) as usize;
-        let mut bev = LocalBev {
+        let empty = || LocalBev {
             origin,
             cols: side,
             rows: side,
@@ -64,13 +64,8 @@ impl LocalBev {
         // rule: the first pixel (in row-major order) of the least distance wins, as when one
         // thread goes through them all.
         let band = height.div_ceil(rayon::current_num_threads().max(1)).max(1);
-        // Cells by multiplication: a division per coordinate and pixel is a third of the time.
+        // Cells by multiplication, not a division per coordinate and pixel.
         let inverse = 1.0 / resolution;
-        let empty = || LocalBev {
-            cot: vec![0.0; side * side],
-            distance: vec![f32::INFINITY; side * side],
-            ..bev.clone_shape()
-        };
         let bands: Vec<LocalBev> = (0..height)
             .step_by(band)
             .collect::<Vec<_>>()
@@ -97,26 +92,18 @@ impl LocalBev {
                 part
             })
             .collect();
-        for part in &bands {
-            for k in 0..part.distance.len() {
-                if part.distance[k] < bev.distance[k] {
-                    bev.distance[k] = part.distance[k];
-                    bev.cot[k] = part.cot[k];
+        bands
+            .into_iter()
+            .reduce(|mut bev, part| {
+                for k in 0..part.distance.len() {
+                    if part.distance[k] < bev.distance[k] {
+                        bev.distance[k] = part.distance[k];
+                        bev.cot[k] = part.cot[k];
+                    }
                 }
-            }
-        }
-        bev
-    }
-
-    /// A window of the same cells, without its values.
-    fn clone_shape(&self) -> Self {
-        LocalBev {
-            origin: self.origin,
-            cols: self.cols,
-            rows: self.rows,
-            cot: Vec::new(),
-            distance: Vec::new(),
-        }
+                bev
+            })
+            .unwrap_or_else(empty)
     }
 
     /// Keeps (`cot`, `distance`) in the cell of world (x, y) (`inverse` = 1 / resolution) if it

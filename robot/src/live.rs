@@ -12,6 +12,7 @@
 use crate::engine::CotEngine;
 use crate::error::RobotError;
 use crate::view::ViewInput;
+use cotnav_data::timing::Timing;
 use cotnav_data::Dataset;
 use cotnav_labels::path_cot::driven_cot;
 use cotnav_map::cells::cell_of;
@@ -50,6 +51,27 @@ pub struct StageMs {
     pub merge: f64,
     /// Planning (0 on frames without a replan).
     pub plan: f64,
+}
+
+impl StageMs {
+    /// The median of each stage over `frames`, the plan's over `planned` (0 where empty).
+    pub fn medians(frames: &[&FrameRecord], planned: &[&FrameRecord]) -> StageMs {
+        let median = |over: &[&FrameRecord], stage: fn(&StageMs) -> f64| {
+            let seconds: Vec<f64> = over.iter().map(|f| stage(&f.ms) / 1e3).collect();
+            if seconds.is_empty() {
+                0.0
+            } else {
+                Timing::of(&seconds).median_s * 1e3
+            }
+        };
+        StageMs {
+            read: median(frames, |s| s.read),
+            inference: median(frames, |s| s.inference),
+            projection: median(frames, |s| s.projection),
+            merge: median(frames, |s| s.merge),
+            plan: median(planned, |s| s.plan),
+        }
+    }
 }
 
 /// A plan made on a frame: the energy-optimal path from the robot to the goal.
@@ -91,8 +113,6 @@ pub struct LiveRun {
     pub map: CotMap,
     /// One record per frame.
     pub frames: Vec<FrameRecord>,
-    /// The last plan's energy-optimal path, if it had one.
-    pub last_path: Option<GridPath>,
     /// Wall time of the whole run.
     pub seconds: f64,
 }
@@ -192,16 +212,16 @@ pub fn run_live(
         if n % options.replan_every == 0 || n + 1 == count {
             let t = Instant::now();
             let here = cell_of(start.0, start.1, map.resolution);
-            let reusable = last.as_ref().filter(|(path, made_at)| {
-                *made_at == changes && path.cells.iter().any(|&(c, r)| map.cell_at(c, r) == here)
+            // The robot's place on the last search's path, if that search still holds.
+            let reusable = last.as_ref().and_then(|(path, made_at)| {
+                let at = path
+                    .cells
+                    .iter()
+                    .position(|&(c, r)| map.cell_at(c, r) == here);
+                at.filter(|_| *made_at == changes).map(|at| (path, at))
             });
             match reusable {
-                Some((path, _)) => {
-                    let at = path
-                        .cells
-                        .iter()
-                        .position(|&(c, r)| map.cell_at(c, r) == here)
-                        .expect("on the path");
+                Some((path, at)) => {
                     let rest = suffix(&map, &options.plan, path, at);
                     record.plan = Some(describe(start, &rest, true));
                     last = Some((rest, changes));
@@ -232,14 +252,9 @@ pub fn run_live(
         )?;
         frames.push(record);
     }
-    let last_path = frames
-        .last()
-        .and_then(|f| f.plan.as_ref())
-        .and(last.map(|(p, _)| p));
     Ok(LiveRun {
         map,
         frames,
-        last_path,
         seconds: started.elapsed().as_secs_f64(),
     })
 }

@@ -113,6 +113,9 @@ fn draw_map(view: &mut RgbImage, left: u32, input: &ViewInput<'_>) {
     }
 }
 
+/// The view's own colours, exact in the palette after the cube.
+const SPECIALS: [[u8; 3]; 5] = [UNKNOWN, PLAN, ROBOT, GOAL, NO_DEPTH];
+
 /// Levels per channel of the palette's colour cube.
 const LEVELS: u8 = 6;
 
@@ -128,15 +131,14 @@ fn palette() -> Vec<[u8; 3]> {
             }
         }
     }
-    colours.extend([UNKNOWN, PLAN, ROBOT, GOAL, NO_DEPTH]);
+    colours.extend(SPECIALS);
     colours
 }
 
 /// The palette index of `c`: one of the view's own colours exactly, else the nearest cube
 /// colour.
 fn index_of(c: [u8; 3]) -> u8 {
-    let specials = [UNKNOWN, PLAN, ROBOT, GOAL, NO_DEPTH];
-    if let Some(k) = specials.iter().position(|s| *s == c) {
+    if let Some(k) = SPECIALS.iter().position(|s| *s == c) {
         return (LEVELS as usize).pow(3) as u8 + k as u8;
     }
     let level = |v: u8| ((v as u16 * (LEVELS as u16 - 1) + 127) / 255) as u8;
@@ -212,7 +214,7 @@ mod tests {
     fn the_views_own_colours_are_exact_and_others_go_to_the_nearest_cube_colour() {
         let colours = palette();
         assert_eq!(colours.len(), 221);
-        for c in [UNKNOWN, PLAN, ROBOT, GOAL, NO_DEPTH] {
+        for c in SPECIALS {
             assert_eq!(colours[index_of(c) as usize], c);
         }
         assert_eq!(colours[index_of([250, 3, 130]) as usize], [255, 0, 153]);

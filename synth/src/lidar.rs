@@ -143,13 +143,12 @@ impl LidarParams {
                 (centre_column + spread).ceil() as i64 + 1,
             );
             let columns = self.columns as i64;
-            let mut last_bin = usize::MAX;
             for column in first..=last {
                 let bin = column.rem_euclid(columns) as usize / BIN_COLUMNS;
-                if bin != last_bin && bins[bin].last().is_none_or(|q| !std::ptr::eq(*q, p)) {
+                // This primitive is the last one a bin took if it took it already.
+                if bins[bin].last().is_none_or(|q| !std::ptr::eq(*q, p)) {
                     bins[bin].push(p);
                 }
-                last_bin = bin;
             }
         }
         bins

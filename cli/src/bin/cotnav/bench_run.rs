@@ -7,7 +7,7 @@ use cotnav_data::{Dataset, Keyframe};
 use cotnav_map::planner::PlanOptions;
 use cotnav_robot::engine::{CotEngine, ImagesEngine, OrtEngine};
 use cotnav_robot::error::RobotError;
-use cotnav_robot::live::{run_live, FrameRecord, LiveOptions};
+use cotnav_robot::live::{run_live, FrameRecord, LiveOptions, StageMs};
 use cotnav_synth::{Preset, SynthConfig, SynthPlan};
 use cotnav_train::bench::DepthInference;
 use cotnav_train::samples::Sample;
@@ -24,12 +24,6 @@ impl CotEngine for Untrained {
     fn predict(&mut self, _: &Keyframe, sample: &Sample) -> Result<Vec<f32>, RobotError> {
         Ok(self.0.cot(&sample.depth))
     }
-}
-
-/// Median ms of `stage` over `frames`.
-fn median(frames: &[&FrameRecord], stage: fn(&FrameRecord) -> f64) -> f64 {
-    let seconds: Vec<f64> = frames.iter().map(|f| stage(f) / 1e3).collect();
-    Timing::of(&seconds).median_s * 1e3
 }
 
 /// Replays `dataset` `replays` times with `engine`, replanning every frame; prints the medians.
@@ -67,13 +61,14 @@ fn replay(
         rayon::current_num_threads(),
         fps.rate(1.0, "frames")
     );
+    let median = StageMs::medians(&frames, &plans);
     println!(
         "  median ms per frame: read {:.2}, inference {:.2}, projection {:.2}, merge {:.2}, plan {:.2} ({} of {} frames planned); projection + merge + plan {:.2} (max {:.2})",
-        median(&frames, |f| f.ms.read),
-        median(&frames, |f| f.ms.inference),
-        median(&frames, |f| f.ms.projection),
-        median(&frames, |f| f.ms.merge),
-        if plans.is_empty() { 0.0 } else { median(&plans, |f| f.ms.plan) },
+        median.read,
+        median.inference,
+        median.projection,
+        median.merge,
+        median.plan,
         plans.len(),
         frames.len(),
         Timing::of(&rest).median_s * 1e3,

@@ -15,6 +15,9 @@ use cotnav_train::predict::predict_keyframes;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
+/// The COT a network's output saturates at (non-traversable), the map's for a run.
+pub const NETWORK_NON_TRAVERSABLE: f64 = 2.0;
+
 /// Arguments of `cotnav map`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -61,7 +64,11 @@ pub fn run(args: Args) -> Result<()> {
         let device = trained.config.device()?;
         let mut predict = |chunk: &[usize]| predict_keyframes(&trained, &dataset, chunk, &device);
         let map = map_dataset(&dataset, args.resolution, &mut predict, &progress)?;
-        (map, format!("run {}", run.display()), 2.0)
+        (
+            map,
+            format!("run {}", run.display()),
+            NETWORK_NON_TRAVERSABLE,
+        )
     } else {
         let dir = match (args.labels, args.gt) {
             (Some(set), _) => cotnav_train::samples::label_set_dir(&dataset, set)?,

@@ -1,10 +1,9 @@
 //! `cotnav run`: the live pipeline of paper Fig. 1 over a recording, frame by frame (predict,
 //! project, merge, replan), with `run.json` and the final map.
 
-use crate::map::point;
+use crate::map::{point, NETWORK_NON_TRAVERSABLE};
 use anyhow::{bail, Result};
 use cotnav_data::atomic::{Existing, StagedDir};
-use cotnav_data::timing::Timing;
 use cotnav_data::Dataset;
 use cotnav_map::map_files::write;
 use cotnav_map::planner::PlanOptions;
@@ -14,9 +13,6 @@ use cotnav_robot::view::{compose, view_size, GifWriter};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 use std::path::PathBuf;
-
-/// The COT the network's output saturates at (non-traversable), as `cotnav map --run` takes it.
-const NETWORK_NON_TRAVERSABLE: f64 = 2.0;
 
 /// Arguments of `cotnav run`.
 #[derive(clap::Args)]
@@ -89,26 +85,6 @@ pub fn ort_library(given: Option<&std::path::Path>) -> Result<PathBuf> {
     }
 }
 
-/// Median milliseconds per stage over `frames` (replanning frames only for the plan).
-fn medians(frames: &[FrameRecord], replans: &[&FrameRecord]) -> StageMs {
-    let median = |of: &dyn Fn(&FrameRecord) -> f64, over: &[&FrameRecord]| {
-        let values: Vec<f64> = over.iter().map(|f| of(f) / 1e3).collect();
-        if values.is_empty() {
-            0.0
-        } else {
-            Timing::of(&values).median_s * 1e3
-        }
-    };
-    let all: Vec<&FrameRecord> = frames.iter().collect();
-    StageMs {
-        read: median(&|f| f.ms.read, &all),
-        inference: median(&|f| f.ms.inference, &all),
-        projection: median(&|f| f.ms.projection, &all),
-        merge: median(&|f| f.ms.merge, &all),
-        plan: median(&|f| f.ms.plan, replans),
-    }
-}
-
 /// Runs `cotnav run`.
 pub fn run(args: Args) -> Result<()> {
     if !(args.resolution.is_finite() && args.resolution > 0.0) {
@@ -177,7 +153,8 @@ pub fn run(args: Args) -> Result<()> {
         .iter()
         .filter(|f| f.plan.is_some() || f.plan_error.is_some())
         .collect();
-    let median = medians(&live.frames, &replans);
+    let all: Vec<&FrameRecord> = live.frames.iter().collect();
+    let median = StageMs::medians(&all, &replans);
     let fps = live.frames.len() as f64 / live.seconds.max(1e-9);
     let last = live.frames.last().and_then(|f| f.plan.clone());
     let report = json!({
