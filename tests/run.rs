@@ -104,6 +104,19 @@ fn the_live_pipeline_streams_the_batch_map_and_its_last_plan() {
         }
     }
     assert!(report["fps"].as_f64().unwrap() > 0.0);
+    // After the first plan the replanner repairs its search (D* Lite) rather than making it
+    // again: some plans are repairs, and they cost what A* finds (below, for the last).
+    let plans: Vec<&serde_json::Value> = frames
+        .iter()
+        .map(|f| &f["plan"])
+        .filter(|p| !p.is_null())
+        .collect();
+    assert!(plans.len() >= 3, "{} plans", plans.len());
+    assert_eq!(plans[0]["fresh"], true);
+    assert!(
+        plans[1..].iter().any(|p| p["fresh"] == false),
+        "every plan was made afresh: {plans:?}"
+    );
     // The animated view, read by an independent decoder (PIL): a frame per frame, the camera
     // and COT panels beside the 240-cell map window, the last plan drawn in red.
     let decoded = std::process::Command::new(python())
@@ -127,7 +140,7 @@ fn the_live_pipeline_streams_the_batch_map_and_its_last_plan() {
         "{} plan pixels in the last frame for a plan of {cells} cells",
         numbers[3]
     );
-    // The last plan is what `cotnav plan` finds on the final map from the same start.
+    // The last plan costs what `cotnav plan` finds on the final map from the same start.
     let last = &report["last_plan"];
     assert!(!last.is_null(), "{}", text(&streamed));
     let start = format!(
@@ -144,8 +157,8 @@ fn the_live_pipeline_streams_the_batch_map_and_its_last_plan() {
     assert!(planned.status.success(), "{}", text(&planned));
     let plan: serde_json::Value =
         serde_json::from_slice(&std::fs::read(batch.join("plan.json")).unwrap()).unwrap();
+    // The same energy; among paths of equal energy the two searches may take other cells.
     let optimal = &plan["energy_optimal"];
-    assert_eq!(last["cells"], optimal["cells"]);
     let (a, b) = (
         last["energy_over_mg_m"].as_f64().unwrap(),
         optimal["energy_over_mg_m"].as_f64().unwrap(),

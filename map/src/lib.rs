@@ -29,4 +29,5 @@ pub mod map_files;
 pub mod plan_error;
 pub mod planner;
 pub mod render;
+pub mod replan;
 pub mod true_raster;

@@ -29,6 +29,22 @@ pub struct PlanOptions {
     pub unknown_cost: Option<f32>,
 }
 
+impl PlanOptions {
+    /// The planner's COT of a map cell holding `cot` (NaN: unobserved): `f32::INFINITY` where
+    /// blocked.
+    pub fn cost_of(&self, cot: f32) -> f32 {
+        let c = if cot.is_finite() {
+            Some(cot)
+        } else {
+            self.unknown_cost
+        };
+        match c {
+            Some(c) if c < self.max_cot && c > 0.0 => c,
+            _ => f32::INFINITY,
+        }
+    }
+}
+
 /// A planned path.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Path {
@@ -58,21 +74,7 @@ pub struct CostGrid {
 impl CostGrid {
     /// The passable cells of `map` under `options`.
     pub fn of(map: &CotMap, options: &PlanOptions) -> Self {
-        let cost = map
-            .cot
-            .iter()
-            .map(|&c| {
-                let c = if c.is_finite() {
-                    Some(c)
-                } else {
-                    options.unknown_cost
-                };
-                match c {
-                    Some(c) if c < options.max_cot && c > 0.0 => c,
-                    _ => f32::INFINITY,
-                }
-            })
-            .collect();
+        let cost = map.cot.iter().map(|&c| options.cost_of(c)).collect();
         CostGrid {
             cols: map.cols,
             rows: map.rows,
@@ -105,7 +107,7 @@ impl CostGrid {
 const TIE_BREAK: f64 = 1e-6;
 
 /// The 8 neighbour offsets and their step lengths in cells.
-const MOVES: [(i64, i64, f64); 8] = [
+pub(crate) const MOVES: [(i64, i64, f64); 8] = [
     (1, 0, 1.0),
     (-1, 0, 1.0),
     (0, 1, 1.0),
@@ -117,7 +119,7 @@ const MOVES: [(i64, i64, f64); 8] = [
 ];
 
 /// Octile distance in cells: the shortest 8-connected path length on an empty grid.
-fn octile(a: (usize, usize), b: (usize, usize)) -> f64 {
+pub(crate) fn octile(a: (usize, usize), b: (usize, usize)) -> f64 {
     let dx = a.0.abs_diff(b.0) as f64;
     let dy = a.1.abs_diff(b.1) as f64;
     dx.max(dy) + (std::f64::consts::SQRT_2 - 1.0) * dx.min(dy)
@@ -216,7 +218,7 @@ pub fn search(
 }
 
 /// The grid cell of world point `p` on `map`, checked to be inside and passable.
-fn locate(
+pub(crate) fn locate(
     map: &CotMap,
     grid: &CostGrid,
     max_cot: f32,
@@ -298,7 +300,7 @@ fn ends(
     Ok((grid, s, t))
 }
 
-fn unreachable(options: &PlanOptions) -> PlanError {
+pub(crate) fn unreachable(options: &PlanOptions) -> PlanError {
     PlanError::Unreachable {
         max_cot: options.max_cot,
         unknown: match options.unknown_cost {

@@ -3,11 +3,10 @@
 //! robot has driven over (traversable at their measured path COT), and every
 //! `replan_every` frames a plan from the robot's position to the goal.
 //!
-//! The planner is the map crate's A* run from scratch on the current map. Each frame changes
-//! the map around the robot and the plan's start moves with the robot, so a previous search is
-//! reused only when it still holds: no cell changed since it was made and the robot's cell is on
-//! its path (the rest of an optimal path is optimal from any of its cells). An incremental search
-//! (D* Lite) that repairs a search after changes is not built.
+//! The planner is D* Lite ([`Replanner`]): it searches from the goal back to the robot, so a
+//! frame's changes, which lie around the robot, and the robot's move repair the last search
+//! instead of repeating it (a search made afresh costs as much as `cotnav plan`'s A*; a repair
+//! touches the cells around the changes). Its plans cost the energy A* finds on the same map.
 
 use crate::engine::CotEngine;
 use crate::error::RobotError;
@@ -15,10 +14,11 @@ use crate::view::ViewInput;
 use cotnav_data::timing::Timing;
 use cotnav_data::Dataset;
 use cotnav_labels::path_cot::driven_cot;
-use cotnav_map::cells::cell_of;
+use cotnav_map::cells::{cell_of, Cell};
 use cotnav_map::cot_map::CotMap;
 use cotnav_map::local_bev::{ceiling_m, LocalBev};
-use cotnav_map::planner::{energy_plan, Path as GridPath, PlanOptions};
+use cotnav_map::planner::{Path as GridPath, PlanOptions};
+use cotnav_map::replan::{ReplanWork, Replanner};
 use cotnav_train::samples::load_rgbd;
 use serde::Serialize;
 use std::time::{Duration, Instant};
@@ -85,8 +85,13 @@ pub struct FramePlan {
     pub length_m: f64,
     /// Its cells.
     pub cells: usize,
-    /// Whether the previous search was reused (nothing changed, the robot on its path).
-    pub reused: bool,
+    /// Whether the search was made afresh (the first plan, the goal first reachable, a COT below
+    /// the heuristic's floor) rather than repaired.
+    pub fresh: bool,
+    /// Cells the search took from its queue.
+    pub expanded: usize,
+    /// Map cells whose planning cost changed since the previous plan.
+    pub changed_cells: usize,
 }
 
 /// One frame's record in `run.json`.
@@ -143,9 +148,8 @@ pub fn run_live(
     let mut map = CotMap::new(options.resolution);
     let mut frames = Vec::with_capacity(dataset.keyframes.len());
     let mut driven_done = 0;
-    // The last search and the map's state it was made on.
-    let mut last: Option<(GridPath, u64)> = None;
-    let mut changes: u64 = 0;
+    let mut planner = Replanner::new(options.goal, options.plan);
+    let mut last: Option<GridPath> = None;
     let first_stamp = dataset.keyframes.first().map_or(0.0, |k| k.timestamp);
     let count = dataset.keyframes.len();
     for (n, keyframe) in dataset.keyframes.iter().enumerate() {
@@ -173,8 +177,13 @@ pub fn run_live(
         );
         stage.projection = ms(t);
         let t = Instant::now();
-        let grid = (map.origin, map.cols, map.rows);
-        let mut changed = map.merge(&local);
+        if map.merge(&local) > 0 {
+            let high = (
+                local.origin.0 + local.cols as i64 - 1,
+                local.origin.1 + local.rows as i64 - 1,
+            );
+            planner.observe(&map, local.origin, high);
+        }
         // The driven samples up to this frame's instant, in trajectory order (as the batch map
         // marks them, so the final map is the same); at the last frame the recording has
         // ended and the whole drive is known.
@@ -187,13 +196,12 @@ pub fn run_live(
                 .min(driven.len())
         };
         if upto > driven_done {
-            changed += map.mark_driven(&driven[driven_done..upto], half_width);
+            let newly = &driven[driven_done..upto];
+            if map.mark_driven(newly, half_width) > 0 {
+                let (low, high) = driven_cells(newly, half_width, options.resolution);
+                planner.observe(&map, low, high);
+            }
             driven_done = upto;
-        }
-        // A changed cell or a grown grid (whose cells then have other indices) voids the last
-        // search.
-        if changed > 0 || grid != (map.origin, map.cols, map.rows) {
-            changes += 1;
         }
         stage.merge = ms(t);
         let mut record = FrameRecord {
@@ -211,31 +219,15 @@ pub fn run_live(
         let start = (base.x, base.y);
         if n % options.replan_every == 0 || n + 1 == count {
             let t = Instant::now();
-            let here = cell_of(start.0, start.1, map.resolution);
-            // The robot's place on the last search's path, if that search still holds.
-            let reusable = last.as_ref().and_then(|(path, made_at)| {
-                let at = path
-                    .cells
-                    .iter()
-                    .position(|&(c, r)| map.cell_at(c, r) == here);
-                at.filter(|_| *made_at == changes).map(|at| (path, at))
-            });
-            match reusable {
-                Some((path, at)) => {
-                    let rest = suffix(&map, &options.plan, path, at);
-                    record.plan = Some(describe(start, &rest, true));
-                    last = Some((rest, changes));
+            match planner.plan(&map, start) {
+                Ok((path, work)) => {
+                    record.plan = Some(describe(start, &path, work));
+                    last = Some(path);
                 }
-                None => match energy_plan(&map, start, options.goal, &options.plan) {
-                    Ok(energy) => {
-                        record.plan = Some(describe(start, &energy, false));
-                        last = Some((energy, changes));
-                    }
-                    Err(e) => {
-                        record.plan_error = Some(e.to_string());
-                        last = None;
-                    }
-                },
+                Err(e) => {
+                    record.plan_error = Some(e.to_string());
+                    last = None;
+                }
             }
             record.ms.plan = ms(t);
         }
@@ -247,7 +239,7 @@ pub fn run_live(
                 map: &map,
                 robot: start,
                 goal: options.goal,
-                plan: last.as_ref().map(|(path, _)| path.cells.as_slice()),
+                plan: last.as_ref().map(|path| path.cells.as_slice()),
             },
         )?;
         frames.push(record);
@@ -259,25 +251,27 @@ pub fn run_live(
     })
 }
 
-/// `path` from its cell `at` on, measured again on `map`.
-fn suffix(map: &CotMap, options: &PlanOptions, path: &GridPath, at: usize) -> GridPath {
-    let cells = path.cells[at..].to_vec();
-    let grid = cotnav_map::planner::CostGrid::of(map, options);
-    let (length_m, energy_m, aggregate_cot) = grid.measure(&cells);
-    GridPath {
-        cells,
-        length_m,
-        energy_m,
-        aggregate_cot,
+/// The lattice cells (low, high corners) that marking `driven` with `half_width_m` may touch.
+fn driven_cells(driven: &[([f64; 2], f64)], half_width_m: f64, resolution: f64) -> (Cell, Cell) {
+    let reach = (half_width_m / resolution).ceil() as i64;
+    let mut low = (i64::MAX, i64::MAX);
+    let mut high = (i64::MIN, i64::MIN);
+    for &([x, y], _) in driven {
+        let c = cell_of(x, y, resolution);
+        low = (low.0.min(c.0 - reach), low.1.min(c.1 - reach));
+        high = (high.0.max(c.0 + reach), high.1.max(c.1 + reach));
     }
+    (low, high)
 }
 
-fn describe(start: (f64, f64), path: &GridPath, reused: bool) -> FramePlan {
+fn describe(start: (f64, f64), path: &GridPath, work: ReplanWork) -> FramePlan {
     FramePlan {
         start_m: [start.0, start.1],
         energy_over_mg_m: path.energy_m,
         length_m: path.length_m,
         cells: path.cells.len(),
-        reused,
+        fresh: work.fresh,
+        expanded: work.expanded,
+        changed_cells: work.changed_cells,
     }
 }

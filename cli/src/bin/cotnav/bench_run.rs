@@ -62,6 +62,16 @@ fn replay(
         fps.rate(1.0, "frames")
     );
     let median = StageMs::medians(&frames, &plans);
+    let fresh: Vec<f64> = plans
+        .iter()
+        .filter(|f| f.plan.as_ref().is_some_and(|p| p.fresh))
+        .map(|f| f.ms.plan / 1e3)
+        .collect();
+    let repairs: Vec<f64> = plans
+        .iter()
+        .filter(|f| f.plan.as_ref().is_some_and(|p| !p.fresh))
+        .map(|f| f.ms.plan / 1e3)
+        .collect();
     println!(
         "  median ms per frame: read {:.2}, inference {:.2}, projection {:.2}, merge {:.2}, plan {:.2} ({} of {} frames planned); projection + merge + plan {:.2} (max {:.2})",
         median.read,
@@ -73,6 +83,31 @@ fn replay(
         frames.len(),
         Timing::of(&rest).median_s * 1e3,
         Timing::of(&rest).max_s * 1e3,
+    );
+    let worst =
+        |stage: fn(&StageMs) -> f64| frames.iter().map(|f| stage(&f.ms)).fold(0.0, f64::max);
+    println!(
+        "  max ms per frame: projection {:.2}, merge {:.2} (the map and the planner growing by a block), plan {:.2}",
+        worst(|s| s.projection),
+        worst(|s| s.merge),
+        worst(|s| s.plan)
+    );
+    let summary = |seconds: &[f64]| match seconds {
+        [] => "none".to_string(),
+        _ => {
+            let t = Timing::of(seconds);
+            format!(
+                "{}, median {:.2} ms, max {:.2}",
+                t.runs,
+                t.median_s * 1e3,
+                t.max_s * 1e3
+            )
+        }
+    };
+    println!(
+        "  plans (D* Lite): repairs {}; searches afresh (the goal first reachable, a COT below the heuristic's floor) {}",
+        summary(&repairs),
+        summary(&fresh)
     );
     Ok(())
 }
