@@ -7,20 +7,6 @@ use common::*;
 use std::path::Path;
 use std::process::Output;
 
-/// Writes `dataset` as a bag with the repo's `rosbags` script.
-fn dataset_to_bag(dataset: &Path, bag: &Path, extra: &[&str]) {
-    let script =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/dataset_to_bag.py");
-    let out = std::process::Command::new(python())
-        .arg(script)
-        .arg(dataset)
-        .arg(bag)
-        .args(extra)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", text(&out));
-}
-
 /// `cotnav ingest bag` with the script's topics (`extra`: flag, topic pairs replacing them) and
 /// `dataset`'s robot and camera mounting.
 fn ingest(bag: &Path, out: &Path, dataset: &Path, extra: &[&str]) -> Output {

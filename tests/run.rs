@@ -300,3 +300,102 @@ fn the_live_pipeline_streams_the_batch_map_and_its_last_plan() {
         "no plan at the last frame: goal (500.00, 500.00) is outside the map",
     );
 }
+
+#[test]
+fn a_bag_replays_as_the_dataset_ingested_from_it_and_a_missing_topic_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "6", &["--frames", "12"]).status.success());
+    let bag = dir.path().join("world.bag");
+    dataset_to_bag(&world, &bag, &[]);
+    // An untrained network is enough: both replays must map the same frames the same way.
+    let onnx = dir.path().join("small.onnx");
+    let exported = cotnav(&[
+        "export",
+        "--model",
+        "unet-resnet",
+        "--size",
+        "small",
+        "--height",
+        "64",
+        "--width",
+        "96",
+        "--out",
+        onnx.to_str().unwrap(),
+    ]);
+    assert!(exported.status.success(), "{}", text(&exported));
+    let offset = base_frame_offset(&cotnav_data::Dataset::open(&world).unwrap().spec.camera);
+    let robot = world.join("dataset.toml");
+    let bag_flags = |rgb: &'static str| {
+        vec![
+            "--rgb".to_string(),
+            rgb.to_string(),
+            "--depth=/camera/depth/image_rect_raw".into(),
+            "--camera-info=/camera/color/camera_info".into(),
+            "--odom=/odom".into(),
+            "--battery=/battery".into(),
+            format!("--robot={}", robot.display()),
+            offset.clone(),
+        ]
+    };
+    let ingested = dir.path().join("ingested");
+    let mut args: Vec<String> = vec!["ingest".into(), "bag".into(), bag.display().to_string()];
+    args.extend(["--out".into(), ingested.display().to_string()]);
+    args.extend(bag_flags("/camera/color/image_raw"));
+    let done = cotnav(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(done.status.success(), "{}", text(&done));
+    let positions = base_positions(&ingested);
+    let goal = format!("--goal={}", positions[positions.len() * 4 / 10]);
+    let ort = format!("--ort-lib={}", ort_library().display());
+    let replay = |recording: &Path, out: &Path, flags: Vec<String>| {
+        let mut args: Vec<String> = vec!["run".into(), recording.display().to_string()];
+        args.extend(["--onnx".into(), onnx.display().to_string(), ort.clone()]);
+        args.extend([goal.clone(), "--no-view".into(), "--out".into()]);
+        args.push(out.display().to_string());
+        args.extend(flags);
+        cotnav(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let from_dataset = dir.path().join("from-dataset");
+    let streamed = replay(&ingested, &from_dataset, vec![]);
+    assert!(streamed.status.success(), "{}", text(&streamed));
+    let from_bag = dir.path().join("from-bag");
+    let streamed = replay(&bag, &from_bag, bag_flags("/camera/color/image_raw"));
+    assert!(streamed.status.success(), "{}", text(&streamed));
+    says(&streamed, "read ");
+    let compared = compare_maps(&from_bag.join("map"), &from_dataset.join("map"));
+    let figures: Vec<f64> = compared.split(' ').map(|v| v.parse().unwrap()).collect();
+    assert!(figures[0] > 100.0, "{compared}: observed cells");
+    assert_eq!((figures[1], figures[2]), (0.0, 0.0), "{compared}");
+    let report = |dir: &Path| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(dir.join("run.json")).unwrap()).unwrap()
+    };
+    let (a, b) = (report(&from_bag), report(&from_dataset));
+    assert_eq!(a["frames"], b["frames"]);
+    assert_eq!(
+        a["last_plan"]["energy_over_mg_m"],
+        b["last_plan"]["energy_over_mg_m"]
+    );
+    // The bag's dataset was only a step: the output holds what a dataset's replay writes.
+    let names = |dir: &Path| -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        names
+    };
+    assert_eq!(names(&from_bag), names(&from_dataset));
+    // A topic the bag lacks is named; a bare bag and a dataset with topic flags are refused;
+    // nothing is written.
+    let other = dir.path().join("other");
+    let missing = replay(&bag, &other, bag_flags("/camera/nope"));
+    assert!(!missing.status.success());
+    says(&missing, "/camera/nope");
+    let bare = replay(&bag, &other, vec![]);
+    assert!(!bare.status.success());
+    says(&bare, "a bag needs the flags `cotnav ingest bag` takes");
+    let mixed = replay(&ingested, &other, bag_flags("/camera/color/image_raw"));
+    assert!(!mixed.status.success());
+    says(&mixed, "is a dataset folder; the topic flags");
+    assert!(!other.exists());
+}

@@ -186,3 +186,17 @@ pub fn base_frame_offset(camera: &cotnav_data::Camera) -> String {
         .collect();
     format!("--base-frame-offset={}", numbers.join(","))
 }
+
+/// Writes `dataset` as a bag with the repo's `rosbags` script (`extra`: its options).
+pub fn dataset_to_bag(dataset: &Path, bag: &Path, extra: &[&str]) {
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/dataset_to_bag.py");
+    let out = Command::new(python())
+        .arg(script)
+        .arg(dataset)
+        .arg(bag)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+}

@@ -9,7 +9,7 @@ use cotnav_ingest::bag_ingest::{
 use cotnav_ingest::keyframes::KeyframeRules;
 use cotnav_ingest::tum::{ingest_tum, TumOptions};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Recording formats.
@@ -27,10 +27,10 @@ pub struct Common {
     /// The robot's body: a TOML file with a [robot] table (mass_kg, width_m, length_m,
     /// height_m, base_height_m), as in dataset.toml.
     #[arg(long)]
-    robot: PathBuf,
+    robot: Option<PathBuf>,
     /// base_T_camera of the optical frame: x,y,z,qx,qy,qz,qw.
     #[arg(long, allow_hyphen_values = true)]
-    base_frame_offset: String,
+    base_frame_offset: Option<String>,
     /// New keyframe after this much camera travel (m).
     #[arg(long, default_value_t = 0.3)]
     keyframe_distance: f64,
@@ -50,6 +50,22 @@ pub struct Common {
 }
 
 impl Common {
+    /// The robot's body of `--robot`.
+    fn robot(&self) -> Result<Robot> {
+        Ok(Robot::read(self.robot.as_ref().context(
+            "give --robot FILE.toml (the robot's [robot] table)",
+        )?)?)
+    }
+
+    /// base_T_camera of `--base-frame-offset`.
+    fn base_t_camera(&self) -> Result<Mounting> {
+        let text = self
+            .base_frame_offset
+            .as_ref()
+            .context("give --base-frame-offset x,y,z,qx,qy,qz,qw (base_T_camera)")?;
+        mounting("--base-frame-offset", text)
+    }
+
     /// The keyframe rules, `default_gap_s` where --max-gap is not given.
     fn rules(&self, default_gap_s: f64) -> KeyframeRules {
         KeyframeRules {
@@ -99,16 +115,24 @@ pub struct BagArgs {
     /// Output dataset folder.
     #[arg(long)]
     out: PathBuf,
+    /// What the bag holds and the robot that recorded it.
+    #[command(flatten)]
+    recording: BagRecording,
+    /// Replace an existing output folder.
+    #[arg(long)]
+    force: bool,
+}
+
+/// A bag's topics, the robot that recorded it and how keyframes are chosen: what `cotnav
+/// ingest bag` and `cotnav run` on a bag are told.
+#[derive(clap::Args)]
+pub struct BagRecording {
     /// sensor_msgs/Image topic of the colour camera (rgb8 or bgr8).
     #[arg(long)]
-    rgb: String,
+    rgb: Option<String>,
     /// sensor_msgs/Image topic of the depth registered to it (16UC1 mm or 32FC1 m), or a
     /// CompressedImage topic (compressedDepth or 16-bit PNG).
-    #[arg(
-        long,
-        required_unless_present = "depth_from_cloud",
-        conflicts_with = "depth_from_cloud"
-    )]
+    #[arg(long, conflicts_with = "depth_from_cloud")]
     depth: Option<String>,
     /// sensor_msgs/PointCloud2 topic of a LiDAR instead of --depth: each keyframe's nearest
     /// scan is projected into the camera (sparse depth); the scans make the cloud.
@@ -120,19 +144,15 @@ pub struct BagArgs {
     cloud_frame_offset: Option<String>,
     /// sensor_msgs/CameraInfo topic of the colour camera.
     #[arg(long)]
-    camera_info: String,
+    camera_info: Option<String>,
     /// nav_msgs/Odometry or geometry_msgs/PoseStamped topic of the base pose.
-    #[arg(long, required_unless_present = "poses", conflicts_with = "poses")]
+    #[arg(long, conflicts_with = "poses")]
     odom: Option<String>,
     /// TUM pose file of the base (RTAB-Map export), instead of --odom.
     #[arg(long)]
     poses: Option<PathBuf>,
     /// sensor_msgs/BatteryState topic.
-    #[arg(
-        long,
-        required_unless_present_any = ["voltage", "current"],
-        conflicts_with_all = ["voltage", "current"]
-    )]
+    #[arg(long, conflicts_with_all = ["voltage", "current"])]
     battery: Option<String>,
     /// std_msgs/Float64 or Float32 topic of a motor driver's voltage, instead of --battery
     /// (repeatable: one per --current, their powers add).
@@ -156,9 +176,6 @@ pub struct BagArgs {
     /// export), or a sensor_msgs/PointCloud2 topic whose last message is taken.
     #[arg(long)]
     cloud: Option<String>,
-    /// Replace an existing output folder.
-    #[arg(long)]
-    force: bool,
 }
 
 /// The transform `x,y,z,qx,qy,qz,qw` given to `flag`.
@@ -205,8 +222,8 @@ fn tum(args: TumArgs) -> Result<()> {
         power: args.power.clone(),
         intrinsics: args.intrinsics.as_deref().map(intrinsics).transpose()?,
         depth_factor: args.depth_factor,
-        base_t_camera: mounting("--base-frame-offset", &args.common.base_frame_offset)?,
-        robot: Robot::read(&args.common.robot)?,
+        base_t_camera: args.common.base_t_camera()?,
+        robot: args.common.robot()?,
         rules: args.common.rules(IMAGE_GAP_S),
         min_depth_m: args.common.min_depth,
         max_depth_m: args.common.max_depth,
@@ -232,7 +249,7 @@ fn report(summary: &cotnav_ingest::bag_ingest::IngestSummary) {
 }
 
 /// The battery's source: `--battery`, or the `--voltage` / `--current` pairs.
-fn power_source(args: &BagArgs) -> Result<PowerSource> {
+fn power_source(args: &BagRecording) -> Result<PowerSource> {
     if args.current_sign != 1.0 && args.current_sign != -1.0 {
         bail!("--current-sign {}; expected 1 or -1", args.current_sign);
     }
@@ -256,7 +273,7 @@ fn power_source(args: &BagArgs) -> Result<PowerSource> {
 }
 
 /// The depth's source: `--depth`, or `--depth-from-cloud` with `--cloud-frame-offset`.
-fn depth_input(args: &BagArgs) -> Result<DepthInput> {
+fn depth_input(args: &BagRecording) -> Result<DepthInput> {
     match (
         &args.depth,
         &args.depth_from_cloud,
@@ -271,54 +288,113 @@ fn depth_input(args: &BagArgs) -> Result<DepthInput> {
     }
 }
 
+impl BagRecording {
+    /// The ingest options these flags give.
+    fn options(&self) -> Result<BagOptions> {
+        let missing: Vec<&str> = [
+            (self.rgb.is_none(), "--rgb TOPIC"),
+            (self.camera_info.is_none(), "--camera-info TOPIC"),
+            (
+                self.depth.is_none() && self.depth_from_cloud.is_none(),
+                "--depth TOPIC or --depth-from-cloud TOPIC",
+            ),
+            (
+                self.odom.is_none() && self.poses.is_none(),
+                "--odom TOPIC or --poses TUM.txt",
+            ),
+            (
+                self.battery.is_none() && self.voltage.is_empty() && self.current.is_empty(),
+                "--battery TOPIC or --voltage/--current TOPIC pairs",
+            ),
+            (self.common.robot.is_none(), "--robot FILE.toml"),
+            (
+                self.common.base_frame_offset.is_none(),
+                "--base-frame-offset x,y,z,qx,qy,qz,qw",
+            ),
+        ]
+        .into_iter()
+        .filter_map(|(absent, flag)| absent.then_some(flag))
+        .collect();
+        if !missing.is_empty() {
+            bail!("a bag needs {}", missing.join(", "));
+        }
+        let depth = depth_input(self)?;
+        let gap = match depth {
+            DepthInput::Image(_) => IMAGE_GAP_S,
+            DepthInput::Cloud { .. } => SCAN_GAP_S,
+        };
+        Ok(BagOptions {
+            rgb: self.rgb.clone().unwrap_or_default(),
+            depth,
+            camera_info: self.camera_info.clone().unwrap_or_default(),
+            poses: match (&self.odom, &self.poses) {
+                (Some(topic), _) => PoseSource::Topic(topic.clone()),
+                (None, Some(file)) => PoseSource::Tum(file.clone()),
+                (None, None) => bail!("give --odom TOPIC or --poses TUM.txt"),
+            },
+            power: power_source(self)?,
+            current_sign: self.current_sign,
+            speed: self.speed.clone(),
+            rules: self.common.rules(gap),
+            base_t_camera: self.common.base_t_camera()?,
+            robot: self.common.robot()?,
+            min_depth_m: self.common.min_depth,
+            max_depth_m: self.common.max_depth,
+            cloud: self.cloud.as_ref().map(|c| {
+                if c.starts_with('/') && !std::path::Path::new(c).is_file() {
+                    CloudSource::Topic(c.clone())
+                } else {
+                    CloudSource::File(PathBuf::from(c))
+                }
+            }),
+        })
+    }
+
+    /// Whether any topic or robot flag was given (a bag's flags on a command that also takes a
+    /// dataset).
+    pub fn given(&self) -> bool {
+        self.rgb.is_some()
+            || self.depth.is_some()
+            || self.depth_from_cloud.is_some()
+            || self.camera_info.is_some()
+            || self.odom.is_some()
+            || self.poses.is_some()
+            || self.battery.is_some()
+            || !self.voltage.is_empty()
+            || !self.current.is_empty()
+            || self.speed.is_some()
+            || self.cloud.is_some()
+            || self.common.robot.is_some()
+            || self.common.base_frame_offset.is_some()
+    }
+
+    /// Ingests `bag` into the dataset folder `out` (replacing one cotnav wrote if `force`),
+    /// with a spinner naming the stage; prints what was read.
+    pub fn ingest(&self, bag: &Path, out: &Path, force: bool) -> Result<()> {
+        let options = self.options()?;
+        let bar = ProgressBar::new_spinner().with_style(
+            ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("valid template"),
+        );
+        let started = Instant::now();
+        let summary = ingest_bag(bag, out, &options, force, &|stage| {
+            bar.set_message(stage.to_string())
+        })?;
+        bar.finish_and_clear();
+        let seconds = started.elapsed().as_secs_f64();
+        println!(
+            "read {}: {} keyframes ({:.1} MB in {seconds:.1} s = {:.1} MB/s)",
+            bag.display(),
+            summary.keyframes,
+            summary.bytes as f64 / 1e6,
+            summary.bytes as f64 / 1e6 / seconds
+        );
+        report(&summary);
+        Ok(())
+    }
+}
+
 fn bag(args: BagArgs) -> Result<()> {
-    let depth = depth_input(&args)?;
-    let gap = match depth {
-        DepthInput::Image(_) => IMAGE_GAP_S,
-        DepthInput::Cloud { .. } => SCAN_GAP_S,
-    };
-    let options = BagOptions {
-        rgb: args.rgb.clone(),
-        depth,
-        camera_info: args.camera_info.clone(),
-        poses: match (&args.odom, &args.poses) {
-            (Some(topic), _) => PoseSource::Topic(topic.clone()),
-            (None, Some(file)) => PoseSource::Tum(file.clone()),
-            (None, None) => bail!("give --odom TOPIC or --poses TUM.txt"),
-        },
-        power: power_source(&args)?,
-        current_sign: args.current_sign,
-        speed: args.speed.clone(),
-        rules: args.common.rules(gap),
-        base_t_camera: mounting("--base-frame-offset", &args.common.base_frame_offset)?,
-        robot: Robot::read(&args.common.robot)?,
-        min_depth_m: args.common.min_depth,
-        max_depth_m: args.common.max_depth,
-        cloud: args.cloud.as_ref().map(|c| {
-            if c.starts_with('/') && !std::path::Path::new(c).is_file() {
-                CloudSource::Topic(c.clone())
-            } else {
-                CloudSource::File(PathBuf::from(c))
-            }
-        }),
-    };
-    let bar = ProgressBar::new_spinner().with_style(
-        ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("valid template"),
-    );
-    let started = Instant::now();
-    let summary = ingest_bag(&args.bag, &args.out, &options, args.force, &|stage| {
-        bar.set_message(stage.to_string())
-    })?;
-    bar.finish_and_clear();
-    let seconds = started.elapsed().as_secs_f64();
-    println!(
-        "wrote {}: {} keyframes from {} ({:.1} MB in {seconds:.1} s = {:.1} MB/s)",
-        args.out.display(),
-        summary.keyframes,
-        args.bag.display(),
-        summary.bytes as f64 / 1e6,
-        summary.bytes as f64 / 1e6 / seconds
-    );
-    report(&summary);
+    args.recording.ingest(&args.bag, &args.out, args.force)?;
+    println!("wrote {}", args.out.display());
     Ok(())
 }

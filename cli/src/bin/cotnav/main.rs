@@ -58,7 +58,7 @@ enum Command {
     /// Plan the energy-optimal and the shortest path on a map (paper Fig. 2).
     Plan(plan::Args),
     /// The live pipeline over a recording: predict, project, merge and replan per frame.
-    Run(run::Args),
+    Run(Box<run::Args>),
     /// List the networks and their parameter counts.
     Models,
     /// Measure the speed of a capability.
@@ -81,7 +81,7 @@ fn main() {
         Command::Export(args) => export::run(args),
         Command::Map(args) => map::run(args),
         Command::Plan(args) => plan::run(args),
-        Command::Run(args) => run::run(args),
+        Command::Run(args) => run::run(*args),
         Command::Models => models::run(),
         Command::Bench(bench) => bench::run(bench),
     };

@@ -1,6 +1,7 @@
 //! `cotnav run`: the live pipeline of paper Fig. 1 over a recording, frame by frame (predict,
 //! project, merge, replan), with `run.json` and the final map.
 
+use crate::ingest::BagRecording;
 use crate::map::{point, NETWORK_NON_TRAVERSABLE};
 use anyhow::{bail, Result};
 use cotnav_data::atomic::{Existing, StagedDir};
@@ -17,8 +18,9 @@ use std::path::PathBuf;
 /// Arguments of `cotnav run`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Dataset folder, replayed keyframe by keyframe in time order.
-    dataset: PathBuf,
+    /// Dataset folder, or a bag that `cotnav ingest bag` reads (with its topic and robot flags),
+    /// replayed keyframe by keyframe in time order.
+    recording: PathBuf,
     /// The goal, world x,y in metres.
     #[arg(long, allow_hyphen_values = true)]
     goal: String,
@@ -53,6 +55,9 @@ pub struct Args {
     /// Replace an existing output folder that cotnav wrote.
     #[arg(long)]
     force: bool,
+    /// A bag's topics and robot, as `cotnav ingest bag` takes them.
+    #[command(flatten)]
+    bag: BagRecording,
 }
 
 /// How long each frame of run.gif shows, ms (the paper's pipeline runs at 4 fps).
@@ -103,8 +108,25 @@ pub fn run(args: Args) -> Result<()> {
         bail!("--unknown-cost {cost}; expected a COT above 0");
     }
     let goal = point(&args.goal)?;
-    let dataset = Dataset::open(&args.dataset)?;
     let staged = StagedDir::create(&args.out, Existing::from_force(args.force), "cotnav run")?;
+    // A bag is ingested first into a dataset inside the staging folder, left out of the output.
+    let ingested = staged.path().join(".recording");
+    let dataset = match (args.recording.is_dir(), args.bag.given()) {
+        (true, false) => Dataset::open(&args.recording)?,
+        (true, true) => bail!(
+            "{} is a dataset folder; the topic flags (--rgb, --camera-info, ...) are for a bag",
+            args.recording.display()
+        ),
+        (false, true) => {
+            args.bag.ingest(&args.recording, &ingested, false)?;
+            Dataset::open(&ingested)?
+        }
+        (false, false) if args.recording.is_file() => bail!(
+            "{} is a file, not a dataset folder: a bag needs the flags `cotnav ingest bag` takes (--rgb, --camera-info, --robot, --base-frame-offset, the depth, pose and power topics)",
+            args.recording.display()
+        ),
+        (false, false) => bail!("{}: no such dataset folder or bag", args.recording.display()),
+    };
     let mut engine: Box<dyn CotEngine> = match (&args.run, &args.onnx) {
         (Some(run), _) => Box::new(BurnEngine::open(run, dataset.spec.camera.max_depth_m)?),
         (None, Some(onnx)) => Box::new(OrtEngine::open(
@@ -158,7 +180,7 @@ pub fn run(args: Args) -> Result<()> {
     let fps = live.frames.len() as f64 / live.seconds.max(1e-9);
     let last = live.frames.last().and_then(|f| f.plan.clone());
     let report = json!({
-        "dataset": args.dataset.display().to_string(),
+        "recording": args.recording.display().to_string(),
         "engine": engine.describe(),
         "goal_m": [goal.0, goal.1],
         "replan_every": args.replan_every,
@@ -185,6 +207,9 @@ pub fn run(args: Args) -> Result<()> {
         &staged.path().join("run.json"),
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;
+    if ingested.exists() {
+        std::fs::remove_dir_all(&ingested)?;
+    }
     staged.commit()?;
     println!(
         "wrote {}: {} frames at {fps:.1} fps with {}; median ms: inference {:.1}, projection {:.2}, merge {:.2}, plan {:.2}",
