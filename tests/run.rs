@@ -222,7 +222,12 @@ fn the_live_pipeline_streams_the_batch_map_and_its_last_plan() {
     let dataset = cotnav_data::Dataset::open(&world).unwrap();
     let max_depth = dataset.spec.camera.max_depth_m;
     let mut burn = cotnav_robot::engine::BurnEngine::open(&run, max_depth).unwrap();
-    let mut ort = cotnav_robot::engine::OrtEngine::open(&onnx, &library).unwrap();
+    let mut ort = cotnav_robot::engine::OrtEngine::open(
+        &onnx,
+        &library,
+        cotnav_robot::engine::OrtProvider::Cpu,
+    )
+    .unwrap();
     use cotnav_robot::engine::CotEngine;
     let mut worst = 0.0f32;
     for k in &dataset.keyframes {
@@ -253,11 +258,27 @@ fn the_live_pipeline_streams_the_batch_map_and_its_last_plan() {
         live_ort.to_str().unwrap(),
     ]);
     assert!(streamed.status.success(), "{}", text(&streamed));
-    says(&streamed, "ONNX Runtime (CPU)");
+    says(&streamed, "ONNX Runtime (CPUExecutionProvider)");
     assert!(!live_ort.join("run.gif").exists(), "--no-view");
     let compared = compare_maps(&live_ort.join("map"), &live.join("map"));
     let cot_difference: f64 = compared.split(' ').nth(1).unwrap().parse().unwrap();
     assert!(cot_difference <= 1e-4, "{compared}");
+    // A provider the library lacks (the test environment's wheel is the CPU build) is refused
+    // by name, before anything is written.
+    let refused = cotnav(&[
+        "run",
+        world.to_str().unwrap(),
+        "--onnx",
+        onnx.to_str().unwrap(),
+        &format!("--ort-lib={}", library.display()),
+        "--provider=cuda",
+        &format!("--goal={goal}"),
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    assert!(!refused.status.success());
+    says(&refused, "has no CUDAExecutionProvider; use --provider cpu");
+    assert!(!other.exists());
     // An ONNX file without cotnav's metadata is refused naming what is missing.
     let bare = dir.path().join("bare.onnx");
     let stripped = std::process::Command::new(python())

@@ -97,7 +97,63 @@ impl CotEngine for ImagesEngine {
     }
 }
 
-/// A network exported by `cotnav export`, run by ONNX Runtime on its CPU execution provider,
+/// The ONNX Runtime execution provider a network runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OrtProvider {
+    /// The CPU (every build of ONNX Runtime has it).
+    Cpu,
+    /// NVIDIA CUDA (the `onnxruntime-gpu` wheel, JetPack's build).
+    Cuda,
+    /// NVIDIA TensorRT (the paper's runtime on the Orin Nano), through ONNX Runtime.
+    TensorRt,
+}
+
+impl OrtProvider {
+    /// ONNX Runtime's name of the provider.
+    pub fn name(self) -> &'static str {
+        use ort::ep::ExecutionProvider;
+        match self {
+            OrtProvider::Cpu => ort::ep::CPU::NAME,
+            OrtProvider::Cuda => ort::ep::CUDA::NAME,
+            OrtProvider::TensorRt => ort::ep::TensorRT::NAME,
+        }
+    }
+
+    /// Whether the loaded library has it.
+    fn available(self) -> ort::Result<bool> {
+        use ort::ep::ExecutionProvider;
+        match self {
+            OrtProvider::Cpu => ort::ep::CPU::is_available(),
+            OrtProvider::Cuda => ort::ep::CUDA::is_available(),
+            OrtProvider::TensorRt => ort::ep::TensorRT::is_available(),
+        }
+    }
+
+    /// The provider registered on a session, failing if it cannot be.
+    fn dispatch(self) -> ort::ep::ExecutionProviderDispatch {
+        match self {
+            OrtProvider::Cpu => ort::ep::CPU::default().build(),
+            OrtProvider::Cuda => ort::ep::CUDA::default().build(),
+            OrtProvider::TensorRt => ort::ep::TensorRT::default().build(),
+        }
+        .error_on_failure()
+    }
+}
+
+impl std::str::FromStr for OrtProvider {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "cpu" => Ok(OrtProvider::Cpu),
+            "cuda" => Ok(OrtProvider::Cuda),
+            "tensorrt" => Ok(OrtProvider::TensorRt),
+            _ => Err(format!("`{text}`; expected cpu, cuda or tensorrt")),
+        }
+    }
+}
+
+/// A network exported by `cotnav export`, run by ONNX Runtime on one execution provider,
 /// the inputs normalised as the file's `input_normalisation` metadata says and each frame padded
 /// at its bottom-right to the file's input size (as burn pads to a multiple of 32).
 pub struct OrtEngine {
@@ -122,8 +178,9 @@ struct Normalisation {
 
 impl OrtEngine {
     /// The network in `onnx` on ONNX Runtime's shared library at `library` (the pip
-    /// `onnxruntime` wheel's `capi/libonnxruntime.so.*`, or a robot's own build).
-    pub fn open(onnx: &Path, library: &Path) -> Result<Self, RobotError> {
+    /// `onnxruntime` wheel's `capi/libonnxruntime.so.*`, or a robot's own build) with
+    /// `provider`, refused if the library lacks it.
+    pub fn open(onnx: &Path, library: &Path, provider: OrtProvider) -> Result<Self, RobotError> {
         let on = |what: &str, e: &dyn std::fmt::Display| {
             RobotError::Engine(format!("{}: {what}: {e}", onnx.display()))
         };
@@ -136,8 +193,22 @@ impl OrtEngine {
             })?
             .build()
             .map_err(|e| on("ONNX Runtime environment", &e))?;
-        let session = ort::session::Session::builder(&environment)
-            .and_then(|mut b| b.commit_from_file(onnx))
+        if !provider
+            .available()
+            .map_err(|e| on("execution providers", &e))?
+        {
+            return Err(RobotError::Engine(format!(
+                "the ONNX Runtime of {} has no {}; use --provider cpu, or --ort-lib with a build that has it (the onnxruntime-gpu wheel, JetPack's onnxruntime)",
+                library.display(),
+                provider.name()
+            )));
+        }
+        let mut builder = ort::session::Session::builder(&environment)
+            .map_err(|e| on("ONNX Runtime session", &e))?
+            .with_execution_providers([provider.dispatch()])
+            .map_err(|e| on(provider.name(), &e))?;
+        let session = builder
+            .commit_from_file(onnx)
             .map_err(|e| on("not an ONNX file ONNX Runtime can run", &e))?;
         let text = {
             let metadata = session.metadata().map_err(|e| on("metadata", &e))?;
@@ -178,7 +249,8 @@ impl OrtEngine {
         };
         Ok(OrtEngine {
             describe: format!(
-                "ONNX Runtime (CPU) of {} ({}x{})",
+                "ONNX Runtime ({}) of {} ({}x{})",
+                provider.name(),
                 onnx.display(),
                 width,
                 height

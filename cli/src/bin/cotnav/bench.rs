@@ -140,6 +140,9 @@ pub enum Bench {
         /// are medians over every frame of them.
         #[arg(long, default_value_t = RUNS)]
         runs: usize,
+        /// ONNX Runtime's execution providers timed, comma-separated (cpu, cuda, tensorrt).
+        #[arg(long, value_delimiter = ',', default_value = "cpu")]
+        providers: Vec<cotnav_robot::engine::OrtProvider>,
     },
     /// Keyframes/s of `cotnav label` on a dataset (default: a fresh synthetic paper world).
     Label {
@@ -235,7 +238,8 @@ pub fn run(bench: Bench) -> Result<()> {
             frames,
             model_frames,
             runs,
-        } => crate::bench_run::run(frames, model_frames, runs)?,
+            providers,
+        } => crate::bench_run::run(frames, model_frames, runs, &providers)?,
         Bench::Plan { size, runs } => {
             let t = time_planning(size, runs)?;
             println!(

@@ -5,7 +5,7 @@ use anyhow::Result;
 use cotnav_data::timing::Timing;
 use cotnav_data::{Dataset, Keyframe};
 use cotnav_map::planner::PlanOptions;
-use cotnav_robot::engine::{CotEngine, ImagesEngine, OrtEngine};
+use cotnav_robot::engine::{CotEngine, ImagesEngine, OrtEngine, OrtProvider};
 use cotnav_robot::error::RobotError;
 use cotnav_robot::live::{run_live, FrameRecord, LiveOptions, StageMs};
 use cotnav_synth::{Preset, SynthConfig, SynthPlan};
@@ -113,7 +113,12 @@ fn replay(
 }
 
 /// Runs `cotnav bench run`.
-pub fn run(frames: usize, model_frames: usize, runs: usize) -> Result<()> {
+pub fn run(
+    frames: usize,
+    model_frames: usize,
+    runs: usize,
+    providers: &[OrtProvider],
+) -> Result<()> {
     let dir = tempfile::tempdir()?;
     let world = dir.path().join("world");
     let config = SynthConfig::preset_with(Preset::Paper, 1, Some(frames));
@@ -155,8 +160,12 @@ pub fn run(frames: usize, model_frames: usize, runs: usize) -> Result<()> {
         }
         match crate::run::ort_library(None) {
             Ok(library) => {
-                let mut ort = OrtEngine::open(&onnx, &library)?;
-                replay(&shorter, &mut ort, &options, 1)?;
+                for &provider in providers {
+                    match OrtEngine::open(&onnx, &library, provider) {
+                        Ok(mut ort) => replay(&shorter, &mut ort, &options, 1)?,
+                        Err(e) => println!("ONNX Runtime {}: skipped ({e})", provider.name()),
+                    }
+                }
             }
             Err(e) => println!("ONNX Runtime: skipped ({e})"),
         }

@@ -8,7 +8,7 @@ use cotnav_data::atomic::{Existing, StagedDir};
 use cotnav_data::Dataset;
 use cotnav_map::map_files::write;
 use cotnav_map::planner::PlanOptions;
-use cotnav_robot::engine::{BurnEngine, CotEngine, OrtEngine};
+use cotnav_robot::engine::{BurnEngine, CotEngine, OrtEngine, OrtProvider};
 use cotnav_robot::live::{run_live, FrameRecord, LiveOptions, StageMs};
 use cotnav_robot::view::{compose, view_size, GifWriter};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -30,6 +30,10 @@ pub struct Args {
     /// An ONNX file of `cotnav export` run by ONNX Runtime (CPU) instead of --run.
     #[arg(long)]
     onnx: Option<PathBuf>,
+    /// ONNX Runtime's execution provider for --onnx: cpu, cuda or tensorrt (refused where the
+    /// library lacks it).
+    #[arg(long, default_value = "cpu")]
+    provider: OrtProvider,
     /// ONNX Runtime's shared library for --onnx (default: $ORT_DYLIB_PATH, else the one of the
     /// `onnxruntime` pip package of the test Python environment).
     #[arg(long)]
@@ -132,6 +136,7 @@ pub fn run(args: Args) -> Result<()> {
         (None, Some(onnx)) => Box::new(OrtEngine::open(
             onnx,
             &ort_library(args.ort_lib.as_deref())?,
+            args.provider,
         )?),
         (None, None) => bail!("give --run RUN or --onnx FILE.onnx"),
     };
