@@ -26,6 +26,13 @@ impl CotEngine for Untrained {
     }
 }
 
+/// The `q` quantile of `seconds` (nearest rank).
+fn percentile(seconds: &[f64], q: f64) -> f64 {
+    let mut sorted = seconds.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    sorted[((sorted.len() as f64 * q).ceil() as usize).clamp(1, sorted.len()) - 1]
+}
+
 /// Replays `dataset` `replays` times with `engine`, replanning every frame; prints the medians.
 fn replay(
     dataset: &Dataset,
@@ -73,7 +80,7 @@ fn replay(
         .map(|f| f.ms.plan / 1e3)
         .collect();
     println!(
-        "  median ms per frame: read {:.2}, inference {:.2}, projection {:.2}, merge {:.2}, plan {:.2} ({} of {} frames planned); projection + merge + plan {:.2} (max {:.2})",
+        "  median ms per frame: read {:.2}, inference {:.2}, projection {:.2}, merge {:.2}, plan {:.2} ({} of {} frames planned); projection + merge + plan {:.2} (95 % of frames within {:.2}, {} of {} within 10 ms, max {:.2})",
         median.read,
         median.inference,
         median.projection,
@@ -82,6 +89,9 @@ fn replay(
         plans.len(),
         frames.len(),
         Timing::of(&rest).median_s * 1e3,
+        percentile(&rest, 0.95) * 1e3,
+        rest.iter().filter(|&&s| s <= 0.010).count(),
+        rest.len(),
         Timing::of(&rest).max_s * 1e3,
     );
     let worst =
