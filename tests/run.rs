@@ -419,4 +419,37 @@ fn a_bag_replays_as_the_dataset_ingested_from_it_and_a_missing_topic_is_refused(
     assert!(!mixed.status.success());
     says(&mixed, "is a dataset folder; the topic flags");
     assert!(!other.exists());
+    // A network whose input is smaller than the frames (80x60) is refused with the export that
+    // fits; one larger takes them padded, as burn pads them (above).
+    let narrow = dir.path().join("narrow.onnx");
+    let exported = cotnav(&[
+        "export",
+        "--model",
+        "unet-resnet",
+        "--size",
+        "small",
+        "--height",
+        "64",
+        "--width",
+        "64",
+        "--out",
+        narrow.to_str().unwrap(),
+    ]);
+    assert!(exported.status.success(), "{}", text(&exported));
+    let refused = cotnav(&[
+        "run",
+        ingested.to_str().unwrap(),
+        "--onnx",
+        narrow.to_str().unwrap(),
+        &ort,
+        &goal,
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    assert!(!refused.status.success());
+    says(
+        &refused,
+        "frames of 80x60 are larger than the ONNX file's 64x64 input; export it with --height 64 --width 96",
+    );
+    assert!(!other.exists());
 }
