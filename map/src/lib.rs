@@ -26,6 +26,7 @@ pub mod cells;
 pub mod cot_map;
 pub mod local_bev;
 pub mod map_files;
+pub mod multimodal;
 pub mod plan_error;
 pub mod planner;
 pub mod render;
