@@ -217,10 +217,17 @@ fn decode16(bytes: &[u8]) -> Vec<u16> {
 
 /// A `size` x `size` map of 0.1 m cells: COT 0.55-1.6 in smooth waves, about 5 % obstacles.
 pub fn wavy_map(size: usize) -> CotMap {
+    wavy_mode_map(size, 0)
+}
+
+/// [`wavy_map`] as another locomotion mode sees it (`mode` 0 is `wavy_map`): the same kind of
+/// relief shifted by a few metres per mode, so the modes' cheap ground differs.
+pub fn wavy_mode_map(size: usize, mode: usize) -> CotMap {
+    let shift = 7.3 * mode as f32;
     let mut cot = vec![0.0f32; size * size];
     for row in 0..size {
         for col in 0..size {
-            let (x, y) = (col as f32 * 0.1, row as f32 * 0.1);
+            let (x, y) = (col as f32 * 0.1 + shift, row as f32 * 0.1 - shift);
             let wave = ((x * 0.21).sin() + (y * 0.17).cos() + (0.13 * (x + y)).sin()) / 3.0;
             let blob = (x * 0.9).sin() * (y * 0.8).sin();
             cot[row * size + col] = if blob > 0.93 {
@@ -269,9 +276,79 @@ pub fn time_planning(size: usize, runs: usize) -> std::result::Result<PlanTimes,
     })
 }
 
+/// Times of planning over locomotion modes across one map.
+#[derive(Debug, Clone)]
+pub struct ModePlanTimes {
+    /// Modes.
+    pub modes: usize,
+    /// The single-mode energy search on the first mode's map (one thread).
+    pub single: Timing,
+    /// Its path's energy over m g, metres.
+    pub single_energy_m: f64,
+    /// The search over (cell, mode) (one thread).
+    pub multimodal: Timing,
+    /// Its path.
+    pub path: crate::multimodal::ModalPath,
+}
+
+/// Times planning corner to corner over `modes` modes ([`wavy_mode_map`], a switch energy of
+/// 0.5 m) against the single-mode search on the first, `runs` times after a warm-up run.
+pub fn time_planning_modes(
+    size: usize,
+    modes: usize,
+    runs: usize,
+) -> std::result::Result<ModePlanTimes, PlanError> {
+    use crate::multimodal::{search_modes, SwitchCosts};
+    let options = PlanOptions {
+        max_cot: 2.0,
+        unknown_cost: None,
+    };
+    let grids: Vec<CostGrid> = (0..modes)
+        .map(|m| CostGrid::of(&wavy_mode_map(size, m), &options))
+        .collect();
+    let switch = SwitchCosts::uniform(modes, 0.5).expect("a valid energy");
+    let (s, t) = ((0, 0), (size - 1, size - 1));
+    let (single, one) = repeat(1, runs, || {
+        search(&grids[0], s, t, Objective::Energy, true).ok_or(PlanError::Unreachable {
+            max_cot: 2.0,
+            unknown: String::new(),
+        })
+    })?;
+    let (multimodal, path) = repeat(1, runs, || {
+        search_modes(&grids, &switch, s, None, t, true).ok_or(PlanError::Unreachable {
+            max_cot: 2.0,
+            unknown: String::new(),
+        })
+    })?;
+    Ok(ModePlanTimes {
+        modes,
+        single,
+        single_energy_m: one.energy_m,
+        multimodal,
+        path,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Two modes' relief differ, and their plan costs no more than the first mode's alone.
+    #[test]
+    fn planning_over_two_modes_is_timed_beside_one() {
+        let times = time_planning_modes(60, 2, 2).unwrap();
+        assert_eq!((times.modes, times.multimodal.runs), (2, 2));
+        let grid = CostGrid::of(
+            &wavy_map(60),
+            &PlanOptions {
+                max_cot: 2.0,
+                unknown_cost: None,
+            },
+        );
+        let single = search(&grid, (0, 0), (59, 59), Objective::Energy, true).unwrap();
+        assert!(times.path.energy_m <= single.energy_m + 1e-9);
+        assert_ne!(wavy_mode_map(60, 1).cot, wavy_map(60).cot);
+    }
 
     /// The scene's ground is seen below the horizon only, within the depth range, and the map of a
     /// few keyframes observes cells; decoding the PNGs gives back the same frame.

@@ -8,8 +8,8 @@
 
 use crate::cot_map::CotMap;
 use crate::planner::{locate, octile, unreachable, CostGrid, PlanError, PlanOptions, MOVES};
+use radix_heap::RadixHeapMap;
 use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
 /// The energy of changing from one mode to another, over m g in metres (COT x metres: the same
 /// unit as a path's energy), per ordered pair of modes.
@@ -66,6 +66,11 @@ impl SwitchCosts {
         self.energy_m[from * self.modes + to]
     }
 }
+
+/// A state's parent code of the start.
+const NONE: u8 = u8::MAX;
+/// A state's parent code of a switch: this plus the mode switched from.
+const SWITCHED: u8 = 8;
 
 /// A path over (cell, mode) states from start to goal.
 #[derive(Debug, Clone, PartialEq)]
@@ -128,6 +133,7 @@ pub fn search_modes(
     heuristic: bool,
 ) -> Option<ModalPath> {
     let modes = grids.len();
+    assert!((1..=64).contains(&modes), "1 to 64 modes");
     assert_eq!(switch.modes(), modes, "a switch energy per pair of modes");
     let (cols, rows, resolution) = (grids[0].cols, grids[0].rows, grids[0].resolution);
     assert!(
@@ -148,68 +154,103 @@ pub fn search_modes(
             0.0
         }
     };
-    let mut g = vec![f64::INFINITY; modes * n];
-    let mut parent = vec![u32::MAX; modes * n];
-    let mut closed = vec![false; modes * n];
-    let mut open = BinaryHeap::new();
-    // As in `search`: f (f32 bits) above the state index in one u64.
-    let entry = |f: f64, k: usize| Reverse(((f as f32).to_bits() as u64) << 32 | k as u64);
+    // States are interleaved, cell by cell: (k, mode) is k << shift | mode (a power of two of
+    // slots per cell, so no division), so a switch and a step to a neighbour touch nearby
+    // memory; so are the costs (infinite in unused slots), and the closed states are bits (the
+    // search is memory-bound).
+    let shift = modes.next_power_of_two().trailing_zeros();
+    let slots = n << shift;
+    assert!(slots <= u32::MAX as usize, "states fit 32 bits");
+    let state_of = |k: usize, mode: usize| k << shift | mode;
+    let cost: Vec<f32> = (0..slots)
+        .map(|state| {
+            let mode = state & ((1 << shift) - 1);
+            grids
+                .get(mode)
+                .map_or(f32::INFINITY, |g| g.cost[state >> shift])
+        })
+        .collect();
+    let mut g = vec![f64::INFINITY; slots];
+    // How each state was last reached, a byte: the index of the move into it (MOVES), or
+    // SWITCHED + the mode switched from; NONE for the start.
+    let mut parent = vec![NONE; slots];
+    let mut closed = vec![0u64; slots.div_ceil(64)];
+    let is_closed = |closed: &[u64], state: usize| closed[state >> 6] >> (state & 63) & 1 == 1;
+    // A monotone queue: with a consistent heuristic no state is pushed below the f last popped,
+    // so a radix heap keyed by f's f32 bits (which order like the non-negative floats) serves
+    // at a constant cost per entry, whatever its size; a key that rounding would put below the
+    // last popped one is raised to it.
+    let mut open: RadixHeapMap<Reverse<u32>, u32> = RadixHeapMap::new();
     let (s, t) = (index(start), index(goal));
     for mode in 0..modes {
-        if start_mode.is_none_or(|m| m == mode) && grids[mode].cost[s].is_finite() {
-            g[mode * n + s] = 0.0;
-            open.push(entry(h(start), mode * n + s));
+        let state = state_of(s, mode);
+        if start_mode.is_none_or(|m| m == mode) && cost[state].is_finite() {
+            g[state] = 0.0;
+            open.push(Reverse((h(start) as f32).to_bits()), state as u32);
         }
     }
     let mut reached = None;
-    while let Some(Reverse(packed)) = open.pop() {
-        let state = (packed & 0xffff_ffff) as usize;
-        if closed[state] {
+    while let Some((Reverse(popped), state)) = open.pop() {
+        let state = state as usize;
+        if is_closed(&closed, state) {
             continue;
         }
-        closed[state] = true;
-        let (mode, k) = (state / n, state % n);
+        closed[state >> 6] |= 1 << (state & 63);
+        let (k, mode) = (state >> shift, state & ((1 << shift) - 1));
         if k == t {
             reached = Some(state);
             break;
         }
-        let cost = &grids[mode].cost;
         let here = g[state];
+        let at = cost[state] as f64;
         let (c, r) = ((k % cols) as i64, (k / cols) as i64);
-        let mut relax = |next: usize, via: f64, cell: (usize, usize)| {
+        let mut relax = |next: usize, via: f64, cell: (usize, usize), how: u8| {
             if via < g[next] {
                 g[next] = via;
-                parent[next] = state as u32;
-                open.push(entry(via + h(cell), next));
+                parent[next] = how;
+                let f = ((via + h(cell)) as f32).to_bits().max(popped);
+                open.push(Reverse(f), next as u32);
             }
         };
-        for (dc, dr, step) in MOVES {
+        for (how, (dc, dr, step)) in MOVES.into_iter().enumerate() {
             let (nc, nr) = (c + dc, r + dr);
             if nc < 0 || nr < 0 || nc >= cols as i64 || nr >= rows as i64 {
                 continue;
             }
-            let m = nr as usize * cols + nc as usize;
-            if closed[mode * n + m] || !cost[m].is_finite() {
+            let next = state_of(nr as usize * cols + nc as usize, mode);
+            if is_closed(&closed, next) || !cost[next].is_finite() {
                 continue;
             }
-            let via = here + step * resolution * (cost[k] as f64 + cost[m] as f64) / 2.0;
-            relax(mode * n + m, via, (nc as usize, nr as usize));
+            let via = here + step * resolution * (at + cost[next] as f64) / 2.0;
+            relax(next, via, (nc as usize, nr as usize), how as u8);
         }
         for other in (0..modes).filter(|&o| o != mode) {
-            let next = other * n + k;
-            if closed[next] || !grids[other].cost[k].is_finite() {
+            let next = state_of(k, other);
+            if is_closed(&closed, next) || !cost[next].is_finite() {
                 continue;
             }
             let via = here + switch.between(mode, other);
-            relax(next, via, (c as usize, r as usize));
+            relax(next, via, (c as usize, r as usize), SWITCHED + mode as u8);
         }
     }
     let mut state = reached?;
-    let mut states = vec![((state % n % cols, state % n / cols), state / n)];
+    let of = |state: usize| {
+        let k = state >> shift;
+        ((k % cols, k / cols), state & ((1 << shift) - 1))
+    };
+    let mut states = vec![of(state)];
     // Start states keep no parent (nothing costs less than their 0).
-    while parent[state] != u32::MAX {
-        state = parent[state] as usize;
-        states.push(((state % n % cols, state % n / cols), state / n));
+    while parent[state] != NONE {
+        let ((c, r), mode) = of(state);
+        state = match parent[state] {
+            how if how >= SWITCHED => state_of(r * cols + c, (how - SWITCHED) as usize),
+            how => {
+                let (dc, dr, _) = MOVES[how as usize];
+                let (pc, pr) = ((c as i64 - dc) as usize, (r as i64 - dr) as usize);
+                state_of(pr * cols + pc, mode)
+            }
+        };
+        states.push(of(state));
     }
     states.reverse();
     let (mut length_m, mut energy_m, mut switch_energy_m) = (0.0, 0.0, 0.0);

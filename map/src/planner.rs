@@ -8,8 +8,8 @@ use crate::cells::cell_of;
 use crate::cot_map::CotMap;
 use crate::plan_error::passable_hint;
 pub use crate::plan_error::PlanError;
+use radix_heap::RadixHeapMap;
 use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
 /// What a path minimises.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -163,15 +163,16 @@ pub fn search(
     let mut g = vec![f64::INFINITY; n];
     let mut parent = vec![u32::MAX; n];
     let mut closed = vec![false; n];
-    let mut open = BinaryHeap::new();
+    // A monotone queue: with a consistent heuristic no cell is pushed below the f last popped,
+    // so a radix heap keyed by f's f32 bits (which order like the non-negative floats) serves
+    // at a constant cost per entry, whatever its size; a key that rounding would put below the
+    // last popped one is raised to it.
+    let mut open: RadixHeapMap<Reverse<u32>, u32> = RadixHeapMap::new();
     let (s, t) = (index(start), index(goal));
     g[s] = 0.0;
-    // Heap entries pack f (as f32 bits, which order like the non-negative floats) above the
-    // cell index in one u64: half the memory traffic of (f64, u32) pairs.
-    let entry = |f: f64, k: usize| Reverse(((f as f32).to_bits() as u64) << 32 | k as u64);
-    open.push(entry(h(start), s));
-    while let Some(Reverse(packed)) = open.pop() {
-        let k = (packed & 0xffff_ffff) as usize;
+    open.push(Reverse((h(start) as f32).to_bits()), s as u32);
+    while let Some((Reverse(popped), k)) = open.pop() {
+        let k = k as usize;
         if closed[k] {
             continue;
         }
@@ -193,8 +194,8 @@ pub fn search(
             if next < g[m] {
                 g[m] = next;
                 parent[m] = k as u32;
-                let f = next + h((nc as usize, nr as usize));
-                open.push(entry(f, m));
+                let f = ((next + h((nc as usize, nr as usize))) as f32).to_bits();
+                open.push(Reverse(f.max(popped)), m as u32);
             }
         }
     }

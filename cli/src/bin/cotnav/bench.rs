@@ -105,6 +105,10 @@ pub enum Bench {
         /// fastest and slowest.
         #[arg(long, default_value_t = RUNS)]
         runs: usize,
+        /// Also plan over this many locomotion modes (each its own relief, a switch energy of
+        /// 0.5 m) beside the single-mode search (1: only the single-mode figures).
+        #[arg(long, default_value_t = 1)]
+        modes: usize,
     },
     /// MB/s of `cotnav ingest bag` on a bag of 640x480 images: a synthetic paper world of
     /// `--frames` keyframes written as a bag by scripts/reference/dataset_to_bag.py (rosbags; not
@@ -240,7 +244,22 @@ pub fn run(bench: Bench) -> Result<()> {
             runs,
             providers,
         } => crate::bench_run::run(frames, model_frames, runs, &providers)?,
-        Bench::Plan { size, runs } => {
+        Bench::Plan { size, runs, modes } => {
+            if modes == 0 {
+                anyhow::bail!("--modes 0; expected at least 1");
+            }
+            if modes > 1 {
+                let t = cotnav_map::bench::time_planning_modes(size, modes, runs)?;
+                println!(
+                    "plan on {size} x {size} cells over {modes} modes, corner to corner, 1 thread: {} against one mode's {} ({:.2}x; energy / m g {:.1} m with {} switches, one mode {:.1} m)",
+                    t.multimodal.ms(1.0),
+                    t.single.ms(1.0),
+                    t.multimodal.median_s / t.single.median_s,
+                    t.path.energy_m,
+                    t.path.states.windows(2).filter(|p| p[0].1 != p[1].1).count(),
+                    t.single_energy_m,
+                );
+            }
             let t = time_planning(size, runs)?;
             println!(
                 "plan on {size} x {size} cells, each search alone on 1 thread: energy-optimal path {}, shortest {}",
