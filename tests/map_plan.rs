@@ -285,3 +285,157 @@ fn plan_from_where_the_robot_stood_and_refuse_bad_costs_by_flag() {
     assert!(!nomap.status.success());
     says(&nomap, "make the map first with `cotnav map");
 }
+
+/// A map of two modes (0.1 m cells): a 10 m x 10 m tall-grass field inside a low curb and a
+/// road ring, roads leading to it from the start on the left and on to the goal on the right.
+/// Drive: road 0.55, grass 1.6, the curb blocked; crawl: road 0.9, grass 0.7, curb 1.0.
+fn field_map(dir: &std::path::Path) -> std::path::PathBuf {
+    use cotnav_map::cot_map::CotMap;
+    let (cols, rows) = (180, 120);
+    let (mut drive, mut crawl) = (vec![f32::NAN; cols * rows], vec![f32::NAN; cols * rows]);
+    for r in 0..rows {
+        for c in 0..cols {
+            let field = (40..140).contains(&c) && (10..110).contains(&r);
+            let curb = (39..=140).contains(&c) && (9..=110).contains(&r);
+            let road = (29..=150).contains(&c) || (55..65).contains(&r);
+            (drive[r * cols + c], crawl[r * cols + c]) = if field {
+                (1.6, 0.7)
+            } else if curb {
+                (2.0, 1.0)
+            } else if road {
+                (0.55, 0.9)
+            } else {
+                (f32::NAN, f32::NAN)
+            };
+        }
+    }
+    let layer =
+        |cot: Vec<f32>| CotMap::from_layers(0.1, (0, 0), cols, rows, cot, vec![1.0; cols * rows]);
+    let out = dir.join("modes-map");
+    let modes = cotnav_data::mode::parse_modes("drive,crawl").unwrap();
+    cotnav_map::map_files::write_modes(
+        &out,
+        cotnav_data::atomic::Existing::Refuse,
+        &[&layer(drive), &layer(crawl)],
+        &modes,
+        "test",
+        0,
+        2.0,
+        None,
+    )
+    .unwrap();
+    out
+}
+
+#[test]
+fn plan_over_two_modes_crawls_the_field_drives_the_road_and_refuses_bad_modes() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = field_map(dir.path());
+    let plan = |extra: &[&str]| {
+        let mut args = vec![
+            "plan",
+            map.to_str().unwrap(),
+            "--start=1.05,6.05",
+            "--goal=16.95,6.05",
+        ];
+        args.extend_from_slice(extra);
+        cotnav(&args)
+    };
+    let planned = plan(&["--modes", "drive,crawl", "--switch-cost", "0.3"]);
+    assert!(planned.status.success(), "{}", text(&planned));
+    says(&planned, "(2 switches, 0.60 m of it)");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(map.join("plan.json")).unwrap()).unwrap();
+    let both = report["multimodal"]["energy_over_mg_m"].as_f64().unwrap();
+    let drive = report["single_mode"]["drive"]["energy_over_mg_m"]
+        .as_f64()
+        .unwrap();
+    let crawl = report["single_mode"]["crawl"]["energy_over_mg_m"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        both <= 0.85 * drive && both <= crawl,
+        "{both} vs drive {drive}, crawl {crawl}"
+    );
+    let segments = report["multimodal"]["segments"].as_array().unwrap();
+    let modes: Vec<&str> = segments
+        .iter()
+        .map(|s| s["mode"].as_str().unwrap())
+        .collect();
+    assert_eq!(modes, ["drive", "crawl", "drive"]);
+    // The segments' energies and the switches add up to the plan's.
+    let parts: f64 = segments
+        .iter()
+        .map(|s| s["energy_over_mg_m"].as_f64().unwrap())
+        .sum();
+    assert!((parts + 0.6 - both).abs() < 1e-9, "{parts} + 0.6 vs {both}");
+    // Switches on the road beside the curb, x = 3.85 m and 14.15 m (cells 38 and 141).
+    let at: Vec<f64> = report["multimodal"]["switches"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["at_m"][0].as_f64().unwrap())
+        .collect();
+    assert_eq!(at.len(), 2);
+    assert!(
+        (at[0] - 3.85).abs() < 1e-9 && (at[1] - 14.15).abs() < 1e-9,
+        "{at:?}"
+    );
+    // plan.png shows both modes' colours (PIL reads it).
+    let colours = std::process::Command::new(python())
+        .args([
+            "-c",
+            "import sys\nfrom PIL import Image\nc = set(Image.open(sys.argv[1]).convert('RGB').getdata())\nprint(int((230, 30, 30) in c), int((40, 120, 255) in c), int((255, 255, 0) in c))",
+            map.join("plan.png").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(
+        String::from_utf8_lossy(&colours.stdout).trim(),
+        "1 1 1",
+        "{}",
+        text(&colours)
+    );
+    // One mode plans on its layer as a single-mode map does.
+    let alone = plan(&["--modes", "crawl"]);
+    assert!(alone.status.success(), "{}", text(&alone));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(map.join("plan.json")).unwrap()).unwrap();
+    let energy = report["energy_optimal"]["energy_over_mg_m"]
+        .as_f64()
+        .unwrap();
+    assert!((energy - crawl).abs() < 1e-9);
+    // Bad requests are refused by name, the plan files untouched.
+    let before = files(&map);
+    for (extra, says_what) in [
+        (
+            &["--modes", "drive,fly", "--switch-cost", "1"][..],
+            "no mode `fly`; the map has drive, crawl",
+        ),
+        (&["--modes", "drive,crawl"][..], "needs --switch-cost E"),
+        (
+            &["--modes", "drive,crawl", "--switch-cost", "-1"][..],
+            "--switch-cost: switch energy -1",
+        ),
+        (
+            &[
+                "--modes",
+                "drive,crawl",
+                "--switch-cost",
+                "1",
+                "--start-mode",
+                "fly",
+            ][..],
+            "--start-mode fly is not one of --modes",
+        ),
+        (
+            &["--modes", "drive,Crawl"][..],
+            "mode `Crawl`: expected a name of lowercase letters",
+        ),
+    ] {
+        let refused = plan(extra);
+        assert!(!refused.status.success(), "{extra:?}");
+        says(&refused, says_what);
+    }
+    assert_eq!(files(&map), before);
+}

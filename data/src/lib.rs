@@ -29,6 +29,7 @@ pub mod fusion;
 pub mod gt;
 pub mod images;
 pub mod keyframe;
+pub mod mode;
 pub mod names;
 pub mod pose;
 pub mod power;

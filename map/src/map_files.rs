@@ -1,11 +1,14 @@
 //! A map folder: `cot.npy` (float32 2 x rows x cols: COT, NaN where unobserved; camera distance,
 //! infinite where unobserved), `map.json` (origin, resolution, frame, layout) and `cot.png`.
+//! A map of several locomotion modes lists them in `map.json`'s `modes`; `cot.npy` is the
+//! first mode's layer and `cot_<mode>.npy` (the same layout, the same grid) each other's.
 
 use crate::cot_map::CotMap;
 use crate::render::map_image;
 use crate::true_raster::MapAccuracy;
 use cotnav_data::atomic::{write_file_atomic, Existing, StagedDir};
 use cotnav_data::error::{DataError, Result};
+use cotnav_data::mode::Mode;
 use npyz::WriterBuilder;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -35,6 +38,18 @@ pub struct MapInfo {
     pub non_traversable_cot: f64,
     /// Against the synthetic world's true raster, where the dataset has one.
     pub truth: Option<MapAccuracy>,
+    /// The locomotion modes of its layers, the first in `cot.npy`; empty for a single-mode map
+    /// (absent in maps written before modes).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub modes: Vec<Mode>,
+}
+
+/// The file of mode `index` (0: the first) of a map whose modes are `modes`.
+pub fn layer_file(modes: &[Mode], index: usize) -> String {
+    match index {
+        0 => "cot.npy".into(),
+        _ => format!("cot_{}.npy", modes[index]),
+    }
 }
 
 /// The plan of a map folder (`cotnav plan`): start, goal and both paths.
@@ -56,11 +71,22 @@ pub fn write(
     non_traversable_cot: f64,
     truth: Option<MapAccuracy>,
 ) -> Result<MapInfo> {
-    let staged = StagedDir::create(out, existing, "cotnav map")?;
-    let dir = staged.path();
-    let path = dir.join("cot.npy");
+    write_modes(
+        out,
+        existing,
+        &[map],
+        &[],
+        source,
+        keyframes,
+        non_traversable_cot,
+        truth,
+    )
+}
+
+/// Writes one layer (`cot.npy` layout) of `map` to `path`.
+fn write_layer(path: &Path, map: &CotMap) -> Result<()> {
     let mut bytes = Vec::new();
-    let io = |e: std::io::Error| DataError::io(&path, e);
+    let io = |e: std::io::Error| DataError::io(path, e);
     let mut writer = npyz::WriteOptions::new()
         .default_dtype()
         .shape(&[2, map.rows as u64, map.cols as u64])
@@ -71,7 +97,38 @@ pub fn write(
         .extend(map.cot.iter().chain(&map.distance).copied())
         .map_err(io)?;
     writer.finish().map_err(io)?;
-    write_file_atomic(&path, &bytes)?;
+    write_file_atomic(path, &bytes)
+}
+
+/// Writes a map of locomotion modes `modes` (empty: one unnamed mode), one layer of `maps` per
+/// mode on one grid, as [`write`] writes one; `cot.png` and the observed cells are the first
+/// mode's.
+#[allow(clippy::too_many_arguments)]
+pub fn write_modes(
+    out: &Path,
+    existing: Existing,
+    maps: &[&CotMap],
+    modes: &[Mode],
+    source: &str,
+    keyframes: usize,
+    non_traversable_cot: f64,
+    truth: Option<MapAccuracy>,
+) -> Result<MapInfo> {
+    let map = maps[0];
+    assert!(
+        modes.is_empty() || modes.len() == maps.len(),
+        "a layer per mode"
+    );
+    assert!(
+        maps.iter()
+            .all(|m| (m.origin, m.cols, m.rows) == (map.origin, map.cols, map.rows)),
+        "one grid for every mode"
+    );
+    let staged = StagedDir::create(out, existing, "cotnav map")?;
+    let dir = staged.path();
+    for (index, layer) in maps.iter().enumerate() {
+        write_layer(&dir.join(layer_file(modes, index)), layer)?;
+    }
     let (x, y) = map.origin_m();
     let info = MapInfo {
         frame: "world".into(),
@@ -85,6 +142,7 @@ pub fn write(
         observed_cells: map.observed(),
         non_traversable_cot,
         truth,
+        modes: modes.to_vec(),
     };
     let json = dir.join("map.json");
     let text = serde_json::to_string_pretty(&info)
@@ -95,13 +153,32 @@ pub fn write(
     Ok(info)
 }
 
-/// Reads a map folder written by [`write`].
+/// Reads a map folder written by [`write`] (the first mode's layer of a map of modes).
 pub fn read(dir: &Path) -> Result<(CotMap, MapInfo)> {
+    let info = read_info(dir)?;
+    Ok((read_layer(dir, &info, 0)?, info))
+}
+
+/// Reads every layer of a map folder, one per mode of its `map.json` (one for a single-mode
+/// map).
+pub fn read_modes(dir: &Path) -> Result<(Vec<CotMap>, MapInfo)> {
+    let info = read_info(dir)?;
+    let layers = (0..info.modes.len().max(1))
+        .map(|index| read_layer(dir, &info, index))
+        .collect::<Result<_>>()?;
+    Ok((layers, info))
+}
+
+fn read_info(dir: &Path) -> Result<MapInfo> {
     let json = dir.join("map.json");
     let text = std::fs::read_to_string(&json).map_err(|e| DataError::io(&json, e))?;
-    let info: MapInfo = serde_json::from_str(&text)
-        .map_err(|e| DataError::format(&json, format!("line {}", e.line()), e.to_string()))?;
-    let path = dir.join("cot.npy");
+    serde_json::from_str(&text)
+        .map_err(|e| DataError::format(&json, format!("line {}", e.line()), e.to_string()))
+}
+
+/// The layer of mode `index` of the map folder `dir` described by `info`.
+fn read_layer(dir: &Path, info: &MapInfo, index: usize) -> Result<CotMap> {
+    let path = dir.join(layer_file(&info.modes, index));
     let bytes = std::fs::read(&path).map_err(|e| DataError::io(&path, e))?;
     let file = npyz::NpyFile::new(&bytes[..]).map_err(|e| DataError::io(&path, e))?;
     let expected = [2, info.rows as u64, info.cols as u64];
@@ -120,13 +197,60 @@ pub fn read(dir: &Path) -> Result<(CotMap, MapInfo)> {
         (info.origin_m[0] / info.resolution_m).round() as i64,
         (info.origin_m[1] / info.resolution_m).round() as i64,
     );
-    let map = CotMap::from_layers(
+    Ok(CotMap::from_layers(
         info.resolution_m,
         origin,
         info.cols,
         info.rows,
         values[..n].to_vec(),
         values[n..].to_vec(),
-    );
-    Ok((map, info))
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_map_of_two_modes_round_trips_and_reads_as_its_first_mode() {
+        let dir = tempfile::tempdir().unwrap();
+        let layer = |base: f32| {
+            let cot: Vec<f32> = (0..12).map(|k| base + k as f32 * 0.01).collect();
+            CotMap::from_layers(0.1, (-3, 2), 4, 3, cot, vec![2.0; 12])
+        };
+        let (drive, crawl) = (layer(0.6), layer(1.1));
+        let modes = vec![Mode::drive(), "crawl".parse().unwrap()];
+        let out = dir.path().join("map");
+        write_modes(
+            &out,
+            Existing::Refuse,
+            &[&drive, &crawl],
+            &modes,
+            "test",
+            0,
+            2.0,
+            None,
+        )
+        .unwrap();
+        assert!(out.join("cot.npy").is_file() && out.join("cot_crawl.npy").is_file());
+        let (layers, info) = read_modes(&out).unwrap();
+        assert_eq!(info.modes, modes);
+        assert_eq!(
+            (layers[0].cot.clone(), layers[1].cot.clone()),
+            (drive.cot.clone(), crawl.cot)
+        );
+        assert_eq!(layers[1].origin, (-3, 2));
+        let (first, _) = read(&out).unwrap();
+        assert_eq!(first.cot, drive.cot);
+        // A single-mode map has no `modes` in map.json and reads as one layer.
+        let single = dir.path().join("single");
+        write(&single, Existing::Refuse, &drive, "test", 0, 2.0, None).unwrap();
+        let text = std::fs::read_to_string(single.join("map.json")).unwrap();
+        assert!(!text.contains("modes"));
+        assert_eq!(read_modes(&single).unwrap().0.len(), 1);
+        // A missing layer is named.
+        std::fs::remove_file(out.join("cot_crawl.npy")).unwrap();
+        let error = read_modes(&out).unwrap_err().to_string();
+        assert!(error.contains("cot_crawl.npy"), "{error}");
+    }
 }

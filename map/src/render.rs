@@ -66,6 +66,19 @@ pub fn map_image(map: &CotMap, strokes: &[Stroke], markers: &[Marker]) -> RgbIma
         colour: Rgb(m.color),
         label: m.label,
     }));
+    // One legend line per thing drawn, however many strokes or markers show it.
+    let mut seen = 0;
+    for k in 0..entries.len() {
+        let entry = &entries[k];
+        if !entries[..seen]
+            .iter()
+            .any(|e| e.label == entry.label && e.colour == entry.colour)
+        {
+            entries.swap(seen, k);
+            seen += 1;
+        }
+    }
+    entries.truncate(seen);
     let scale = format!("cell {:.2} m", map.resolution);
     let panel = figure::BAR_WIDTH
         .max(figure::legend_width(&entries))

@@ -2,11 +2,14 @@
 //! §III-G, Fig. 2), with `plan.json` and `plan.png`.
 
 use crate::map::point;
-use anyhow::Result;
+use anyhow::{bail, Result};
 use cotnav_data::atomic::StagedDir;
+use cotnav_data::mode::{parse_modes, Mode};
 use cotnav_map::cells::centre_of;
 use cotnav_map::cot_map::CotMap;
-use cotnav_map::map_files::{read, PLAN_JSON, PLAN_PNG};
+use cotnav_map::map_files::{read_modes, MapInfo, PLAN_JSON, PLAN_PNG};
+use cotnav_map::multimodal::{plan_modes, SwitchCosts};
+use cotnav_map::planner::energy_plan;
 use cotnav_map::planner::{plan, CostGrid, Path as GridPath, PlanOptions};
 use cotnav_map::render::{map_image, Marker, Stroke};
 use serde_json::json;
@@ -42,7 +45,23 @@ pub struct Args {
     /// A synthetic world's `world/` folder: also report each path's true energy on its raster.
     #[arg(long)]
     truth: Option<PathBuf>,
+    /// Plan over these locomotion modes of a map of modes, comma-separated (`drive,crawl`); one
+    /// mode plans on its layer alone as without modes (default: the map's first layer).
+    #[arg(long)]
+    modes: Option<String>,
+    /// Energy of a switch between two modes, over m g in metres (COT x metres, the unit of a
+    /// path's energy); needed with two or more --modes.
+    #[arg(long, allow_hyphen_values = true)]
+    switch_cost: Option<f64>,
+    /// The mode the robot is in at the start (default: whichever is best).
+    #[arg(long)]
+    start_mode: Option<Mode>,
 }
+
+/// Colours of the modes' stretches of a multimodal plan, in the order of --modes.
+const MODE_COLOURS: [[u8; 3]; 4] = [[230, 30, 30], [40, 120, 255], [255, 150, 0], [200, 60, 220]];
+/// Colour of the switch markers.
+const SWITCH: [u8; 3] = [255, 255, 0];
 
 /// A COT given on the command line: finite and above 0.
 fn positive_cot(text: &str) -> std::result::Result<f32, String> {
@@ -99,7 +118,21 @@ pub fn run(args: Args) -> Result<()> {
             args.map.display()
         );
     }
-    let (map, info) = read(&args.map)?;
+    let modes = match &args.modes {
+        Some(list) => parse_modes(list).map_err(|e| anyhow::anyhow!("--modes: {e}"))?,
+        None => Vec::new(),
+    };
+    if modes.len() > 1 {
+        return plan_over_modes(&args, &modes);
+    }
+    let (layers, info) = read_modes(&args.map)?;
+    let map = match modes.first() {
+        None => layers.into_iter().next().expect("a layer"),
+        Some(mode) => {
+            let index = mode_index(&info, mode, &args.map)?;
+            layers.into_iter().nth(index).expect("a layer per mode")
+        }
+    };
     let options = PlanOptions {
         max_cot: args.max_cot.unwrap_or(info.non_traversable_cot as f32),
         unknown_cost: args.unknown_cost,
@@ -171,6 +204,178 @@ pub fn run(args: Args) -> Result<()> {
     println!(
         "wrote {} and {PLAN_PNG}",
         args.map.join(PLAN_JSON).display()
+    );
+    Ok(())
+}
+
+/// The index of `mode` among the map's layers, or an error naming the map's modes.
+fn mode_index(info: &MapInfo, mode: &Mode, dir: &std::path::Path) -> Result<usize> {
+    match info.modes.iter().position(|m| m == mode) {
+        Some(index) => Ok(index),
+        None if info.modes.is_empty() => bail!(
+            "{}: a single-mode map has no mode `{mode}`; plan without --modes, or map a dataset with modes",
+            dir.display()
+        ),
+        None => bail!(
+            "{}: no mode `{mode}`; the map has {}",
+            dir.display(),
+            info.modes
+                .iter()
+                .map(Mode::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+/// `cotnav plan --modes a,b,...`: the energy-optimal path over the modes, each mode's plan alone
+/// beside it.
+fn plan_over_modes(args: &Args, modes: &[Mode]) -> Result<()> {
+    let Some(switch_cost) = args.switch_cost else {
+        bail!(
+            "--modes {} needs --switch-cost E: the energy of a switch, over m g in metres",
+            modes.len()
+        );
+    };
+    if args.truth.is_some() {
+        bail!("--truth with --modes: true rasters per mode are not written by cotnav synth yet");
+    }
+    let (layers, info) = read_modes(&args.map)?;
+    let indices: Vec<usize> = modes
+        .iter()
+        .map(|m| mode_index(&info, m, &args.map))
+        .collect::<Result<_>>()?;
+    let start_mode = match &args.start_mode {
+        None => None,
+        Some(m) => Some(
+            modes
+                .iter()
+                .position(|x| x == m)
+                .ok_or_else(|| anyhow::anyhow!("--start-mode {m} is not one of --modes"))?,
+        ),
+    };
+    let maps: Vec<CotMap> = indices.iter().map(|&i| layers[i].clone()).collect();
+    let options = PlanOptions {
+        max_cot: args.max_cot.unwrap_or(info.non_traversable_cot as f32),
+        unknown_cost: args.unknown_cost,
+    };
+    let switch = SwitchCosts::uniform(modes.len(), switch_cost)
+        .map_err(|e| anyhow::anyhow!("--switch-cost: {e}"))?;
+    let (start, goal) = (point(&args.start)?, point(&args.goal)?);
+    let (path, grids) = plan_modes(&maps, &switch, start, start_mode, goal, &options)?;
+    let map = &maps[0];
+    let at = |(c, r): (usize, usize)| {
+        let (x, y) = centre_of(map.cell_at(c, r), map.resolution);
+        [x, y]
+    };
+    let segments = path.segments(&grids);
+    let switches: Vec<serde_json::Value> = path
+        .states
+        .windows(2)
+        .filter(|p| p[0].1 != p[1].1)
+        .map(|p| json!({ "at_m": at(p[0].0), "from": modes[p[0].1], "to": modes[p[1].1] }))
+        .collect();
+    let mut single = serde_json::Map::new();
+    for (mode, layer) in modes.iter().zip(&maps) {
+        let entry = match energy_plan(layer, start, goal, &options) {
+            Ok(p) => describe(layer, &p),
+            Err(e) => json!({ "error": e.to_string() }),
+        };
+        single.insert(mode.to_string(), entry);
+    }
+    let report = json!({
+        "map": args.map.display().to_string(),
+        "start_m": [start.0, start.1],
+        "goal_m": [goal.0, goal.1],
+        "max_cot": options.max_cot,
+        "unknown_cost": options.unknown_cost,
+        "modes": modes,
+        "switch_cost_m": switch_cost,
+        "start_mode": args.start_mode,
+        "multimodal": {
+            "length_m": path.length_m,
+            "energy_over_mg_m": path.energy_m,
+            "switch_energy_over_mg_m": path.switch_energy_m,
+            "segments": segments.iter().map(|s| json!({
+                "mode": modes[s.mode],
+                "length_m": s.length_m,
+                "energy_over_mg_m": s.energy_m,
+                "cells": s.cells.len(),
+                "points_m": s.cells.iter().map(|&c| at(c)).collect::<Vec<_>>(),
+            })).collect::<Vec<_>>(),
+            "switches": switches,
+        },
+        "single_mode": single,
+    });
+    println!(
+        "over {}: {:.2} m, energy / m g {:.2} m ({} switches, {:.2} m of it)",
+        modes
+            .iter()
+            .map(Mode::to_string)
+            .collect::<Vec<_>>()
+            .join(", "),
+        path.length_m,
+        path.energy_m,
+        switches.len(),
+        path.switch_energy_m
+    );
+    for segment in &segments {
+        println!(
+            "  {}: {:.2} m, energy / m g {:.2} m",
+            modes[segment.mode], segment.length_m, segment.energy_m
+        );
+    }
+    for (mode, entry) in &single {
+        match entry["energy_over_mg_m"].as_f64() {
+            Some(e) => println!("{mode} alone: energy / m g {e:.2} m"),
+            None => println!(
+                "{mode} alone: {}",
+                entry["error"].as_str().unwrap_or_default()
+            ),
+        }
+    }
+    let staged = StagedDir::update(&args.map, &[PLAN_JSON, PLAN_PNG])?;
+    cotnav_data::atomic::write_file_atomic(
+        &staged.path().join(PLAN_JSON),
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    let labels: Vec<String> = modes.iter().map(|m| format!("{m} (plan)")).collect();
+    let mut strokes = Vec::new();
+    for segment in &segments {
+        strokes.push(Stroke {
+            cells: &segment.cells,
+            color: MODE_COLOURS[segment.mode % MODE_COLOURS.len()],
+            label: &labels[segment.mode],
+        });
+    }
+    let mut markers: Vec<Marker> = path
+        .states
+        .windows(2)
+        .filter(|p| p[0].1 != p[1].1)
+        .map(|p| Marker {
+            cell: p[0].0,
+            color: SWITCH,
+            label: "mode switch",
+        })
+        .collect();
+    let (first, last) = (path.states[0].0, path.states[path.states.len() - 1].0);
+    markers.push(Marker {
+        cell: first,
+        color: START,
+        label: "start",
+    });
+    markers.push(Marker {
+        cell: last,
+        color: GOAL,
+        label: "goal",
+    });
+    let picture = map_image(map, &strokes, &markers);
+    cotnav_data::images::write_rgb(&staged.path().join(PLAN_PNG), &picture)?;
+    staged.commit()?;
+    println!(
+        "wrote {} and {PLAN_PNG} (over the {} layer)",
+        args.map.join(PLAN_JSON).display(),
+        modes[0]
     );
     Ok(())
 }
