@@ -197,3 +197,65 @@ fn an_existing_output_is_kept_unless_forced() {
         .collect();
     assert_eq!(left, vec![std::ffi::OsString::from("ds")]);
 }
+
+/// Locomotion modes in a dataset: `[modes]` in dataset.toml and a `mode` column in power.csv;
+/// `cotnav check` names a mode the table does not list and one that is no mode name, by line.
+#[test]
+fn check_takes_modes_and_names_an_unknown_one_by_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = dir.path().join("ds");
+    assert!(synth(&ds, "3", &["--frames", "5"]).status.success());
+    let toml = ds.join("dataset.toml");
+    let spec = std::fs::read_to_string(&toml).unwrap();
+    std::fs::write(
+        &toml,
+        format!("{spec}\n[modes]\nnames = [\"drive\", \"crawl\"]\nswitch_energy_m = 0.3\n"),
+    )
+    .unwrap();
+    let power = ds.join("power.csv");
+    let original = std::fs::read_to_string(&power).unwrap();
+    let with_modes = |mode_of: &dyn Fn(usize) -> &'static str| {
+        let lines: Vec<String> = original
+            .lines()
+            .enumerate()
+            .map(|(i, line)| match i {
+                0 => format!("{line},mode"),
+                _ => format!("{line},{}", mode_of(i)),
+            })
+            .collect();
+        std::fs::write(&power, lines.join("\n") + "\n").unwrap();
+    };
+    with_modes(&|i| if i % 3 == 0 { "crawl" } else { "drive" });
+    let output = cotnav(&["check", ds.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", text(&output));
+    let dataset = cotnav_data::Dataset::open(&ds).unwrap();
+    assert_eq!(dataset.spec.mode_names().len(), 2);
+    assert_eq!(dataset.power[2].mode.as_ref().unwrap().as_str(), "crawl");
+    // The labels of a dataset with modes are made as before (the first mode's path COT).
+    let labelled = cotnav(&["label", ds.to_str().unwrap(), "--set", "sl"]);
+    assert!(labelled.status.success(), "{}", text(&labelled));
+    with_modes(&|i| if i == 5 { "fly" } else { "drive" });
+    let output = cotnav(&["check", ds.to_str().unwrap()]);
+    assert!(!output.status.success());
+    says(
+        &output,
+        "power.csv: line 6, field mode: mode `fly` is not one of dataset.toml's modes (drive, crawl)",
+    );
+    says(&output, "1 problem(s)");
+    with_modes(&|i| if i == 8 { "Fly" } else { "drive" });
+    let output = cotnav(&["check", ds.to_str().unwrap()]);
+    assert!(!output.status.success());
+    says(
+        &output,
+        "power.csv: line 9: mode `Fly`: expected a name of lowercase letters",
+    );
+    // A mode listed twice is refused by field.
+    std::fs::write(
+        &toml,
+        format!("{spec}\n[modes]\nnames = [\"drive\", \"drive\"]\n"),
+    )
+    .unwrap();
+    let output = cotnav(&["check", ds.to_str().unwrap()]);
+    assert!(!output.status.success());
+    says(&output, "field modes.names: mode `drive` is listed twice");
+}

@@ -164,8 +164,20 @@ pub fn table_problems(raw: &RawTables) -> Vec<Problem> {
             ));
         }
     }
+    let modes = raw.spec.mode_names();
     for row in &raw.power {
         battery_problems(row, &mut problems);
+        if let Some(mode) = row.value.mode.as_ref().filter(|m| !modes.contains(m)) {
+            let listed: Vec<String> = modes.iter().map(|m| m.to_string()).collect();
+            problems.push(Problem::new(
+                pw,
+                format!("line {}, field mode", row.line),
+                format!(
+                    "mode `{mode}` is not one of dataset.toml's modes ({}); expected one of them, or a [modes] names list that has it",
+                    listed.join(", ")
+                ),
+            ));
+        }
     }
     if let (Some(first), Some(last)) = (raw.trajectory.first(), raw.trajectory.last()) {
         let (t0, t1) = (first.value.timestamp, last.value.timestamp);

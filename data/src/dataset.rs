@@ -45,7 +45,7 @@ impl Dataset {
                 .map(|r| r.value.to_keyframe())
                 .collect(),
             trajectory: raw.trajectory.iter().map(|r| r.value.to_sample()).collect(),
-            power: raw.power.iter().map(|r| r.value).collect(),
+            power: raw.power.into_iter().map(|r| r.value).collect(),
             spec: raw.spec,
         })
     }
@@ -62,7 +62,7 @@ impl Dataset {
             &root.join(files::TRAJECTORY),
             self.trajectory.iter().map(TrajectoryRow::from_sample),
         )?;
-        write_table(&root.join(files::POWER), self.power.iter().copied())
+        write_table(&root.join(files::POWER), &self.power)
     }
 
     /// The image size of dataset.toml, (width, height).
@@ -139,6 +139,7 @@ mod tests {
                 base_t_camera: Mounting::looking_forward([0.2, 0.0, 0.6], 0.3),
             },
             depth: Default::default(),
+            modes: Default::default(),
         }
     }
 
@@ -170,6 +171,7 @@ mod tests {
                     voltage_v: 16.5 - i as f64 * 1e-3,
                     current_a: 1.25 + i as f64 * 0.1,
                     speed_mps: Some(0.8),
+                    mode: None,
                 })
                 .collect(),
         };
@@ -196,7 +198,7 @@ mod tests {
             assert_eq!(a.timestamp, b.timestamp);
             assert_eq!(a.world_t_base.to_tum(), b.world_t_base.to_tum());
         }
-        let power: Vec<_> = raw.power.iter().map(|r| r.value).collect();
+        let power: Vec<_> = raw.power.iter().map(|r| r.value.clone()).collect();
         assert_eq!(power, dataset.power);
         let opened = Dataset::open(dir.path()).unwrap();
         assert_eq!(opened.keyframes.len(), 3);

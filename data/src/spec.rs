@@ -3,6 +3,7 @@
 
 use crate::camera::Camera;
 use crate::error::{DataError, Result};
+use crate::mode::Mode;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -93,6 +94,25 @@ impl DepthInfo {
     }
 }
 
+/// The `[modes]` table of `dataset.toml`: the robot's ground locomotion modes (paper: M4 drives,
+/// crawls, ...) and the energy of switching between them. Absent means one mode, `drive`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModesInfo {
+    /// The modes, the first being the one of power samples without a `mode`.
+    pub names: Vec<Mode>,
+    /// Energy of a switch between two modes, over m g in metres (COT x metres), for planning.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub switch_energy_m: Option<f64>,
+}
+
+impl ModesInfo {
+    /// Whether this is the default, the single mode `drive` (the table is then not written).
+    pub fn is_single(&self) -> bool {
+        *self == ModesInfo::default()
+    }
+}
+
 /// Everything `dataset.toml` holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -106,6 +126,9 @@ pub struct DatasetSpec {
     /// Where the depth images come from (absent: a dense depth camera).
     #[serde(default, skip_serializing_if = "DepthInfo::is_dense_camera")]
     pub depth: DepthInfo,
+    /// The robot's locomotion modes (absent: `drive` alone).
+    #[serde(default, skip_serializing_if = "ModesInfo::is_single")]
+    pub modes: ModesInfo,
 }
 
 impl DatasetSpec {
@@ -130,6 +153,14 @@ impl DatasetSpec {
             return Err(DataError::format(path, format!("field {field}"), expected));
         }
         Ok(spec)
+    }
+
+    /// The robot's locomotion modes: `[modes] names`, or `drive` alone.
+    pub fn mode_names(&self) -> Vec<Mode> {
+        match self.modes.names.is_empty() {
+            true => vec![Mode::drive()],
+            false => self.modes.names.clone(),
+        }
     }
 
     /// Writes `dataset.toml` atomically.
@@ -175,6 +206,25 @@ impl DatasetSpec {
                     c.min_depth_m, c.max_depth_m
                 ),
             ));
+        }
+        let names = &self.modes.names;
+        if !self.modes.is_single() && names.is_empty() {
+            return Some(("modes.names", "expected at least one mode".into()));
+        }
+        if let Some(twice) = names
+            .iter()
+            .enumerate()
+            .find(|(i, m)| names[..*i].contains(m))
+        {
+            return Some(("modes.names", format!("mode `{}` is listed twice", twice.1)));
+        }
+        if let Some(e) = self.modes.switch_energy_m {
+            if !(e.is_finite() && e >= 0.0) {
+                return Some((
+                    "modes.switch_energy_m",
+                    format!("found {e}, expected an energy >= 0 (over m g, in metres)"),
+                ));
+            }
         }
         if !c.base_t_camera.to_tum().is_valid() {
             return Some((

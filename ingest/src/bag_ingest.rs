@@ -314,6 +314,7 @@ pub fn ingest_bag(
                         voltage_v: msg.voltage as f64,
                         current_a: options.current_sign * msg.current as f64,
                         speed_mps: None,
+                        mode: None,
                     });
                 }
             }
@@ -535,6 +536,7 @@ pub fn ingest_bag(
             } else {
                 DepthInfo::default()
             },
+            modes: Default::default(),
         },
         keyframes,
         trajectory: scan.trajectory,
@@ -665,6 +667,7 @@ fn plain_power(
                 voltage_v: voltage,
                 current_a: if voltage != 0.0 { watts / voltage } else { 0.0 },
                 speed_mps: None,
+                mode: None,
             }
         })
         .collect())

@@ -197,6 +197,7 @@ pub fn ingest_tum(
             robot: options.robot.clone(),
             camera,
             depth: Default::default(),
+            modes: Default::default(),
         },
         keyframes,
         trajectory,

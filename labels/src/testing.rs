@@ -56,6 +56,7 @@ pub fn battery_log(
                 voltage_v: 16.0,
                 current_a: power(t) / 16.0,
                 speed_mps: speed,
+                mode: None,
             }
         })
         .collect()

@@ -223,6 +223,7 @@ impl SynthConfig {
             robot: self.robot.clone(),
             camera: self.camera(),
             depth: Default::default(),
+            modes: Default::default(),
         }
     }
 }

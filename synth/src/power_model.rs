@@ -127,6 +127,7 @@ pub fn battery_log(
                 voltage_v: round_to(voltage, 4),
                 current_a: round_to(power / voltage, 5),
                 speed_mps: Some(round_to(speed, 4)),
+                mode: None,
             }
         })
         .collect()
