@@ -140,6 +140,12 @@ impl CotMap {
     /// Merges one keyframe's local BEV: a cell takes the local observation only when it is
     /// closer to its camera than the one it holds. Returns the number of cells that took one.
     pub fn merge(&mut self, local: &LocalBev) -> usize {
+        self.merge_listing(local, &mut Vec::new())
+    }
+
+    /// [`CotMap::merge`], also appending the lattice cells that took an observation to
+    /// `changed`.
+    pub fn merge_listing(&mut self, local: &LocalBev, changed_cells: &mut Vec<Cell>) -> usize {
         let mut observed = local.observations().peekable();
         if observed.peek().is_none() {
             return 0;
@@ -156,6 +162,7 @@ impl CotMap {
                 self.distance[k] = distance;
                 self.cot[k] = cot;
                 changed += 1;
+                changed_cells.push(cell);
             }
         }
         changed

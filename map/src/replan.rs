@@ -114,6 +114,17 @@ impl Replanner {
         }
     }
 
+    /// Takes in `cells` (lattice cells inside the map) of `map` after they may have changed, as
+    /// [`Replanner::observe`] takes a box of them.
+    pub fn observe_cells(&mut self, map: &CotMap, cells: &[Cell]) {
+        self.follow(map);
+        for &cell in cells {
+            if let Some(k) = map.index(cell) {
+                self.refresh(k, map.cot[k]);
+            }
+        }
+    }
+
     /// The energy-optimal path from world point `start_m` to the goal on `map` (whose changes
     /// since the last plan were all observed), as [`energy_plan`](crate::planner::energy_plan)
     /// finds it, and what the search did.

@@ -150,6 +150,7 @@ pub fn run_live(
     let mut driven_done = 0;
     let mut planner = Replanner::new(options.goal, options.plan);
     let mut last: Option<GridPath> = None;
+    let mut changed = Vec::new();
     let first_stamp = dataset.keyframes.first().map_or(0.0, |k| k.timestamp);
     let count = dataset.keyframes.len();
     for (n, keyframe) in dataset.keyframes.iter().enumerate() {
@@ -177,12 +178,9 @@ pub fn run_live(
         );
         stage.projection = ms(t);
         let t = Instant::now();
-        if map.merge(&local) > 0 {
-            let high = (
-                local.origin.0 + local.cols as i64 - 1,
-                local.origin.1 + local.rows as i64 - 1,
-            );
-            planner.observe(&map, local.origin, high);
+        changed.clear();
+        if map.merge_listing(&local, &mut changed) > 0 {
+            planner.observe_cells(&map, &changed);
         }
         // The driven samples up to this frame's instant, in trajectory order (as the batch map
         // marks them, so the final map is the same); at the last frame the recording has
