@@ -24,6 +24,14 @@ pub struct LocalBev {
     pub distance: Vec<f32>,
 }
 
+/// The windows [`LocalBev::project_in`] fills, kept between frames (a live pipeline's), so a
+/// frame's window is cleared rather than allocated and faulted in anew.
+#[derive(Debug, Default)]
+pub struct BevScratch {
+    /// One window per band of rows; the first holds the result.
+    bands: Vec<LocalBev>,
+}
+
 impl LocalBev {
     /// Projects `cot` (per pixel, row-major, 0 = unknown) with `depth_m` (per pixel, metres along
     /// the optical axis, 0 = no return) of a camera at `world_t_camera`, leaving out points more
@@ -36,18 +44,34 @@ impl LocalBev {
         resolution: f64,
         ceiling_m: f64,
     ) -> Self {
+        let mut scratch = BevScratch::default();
+        Self::project_in(
+            &mut scratch,
+            camera,
+            world_t_camera,
+            cot,
+            depth_m,
+            resolution,
+            ceiling_m,
+        );
+        scratch.bands.swap_remove(0)
+    }
+
+    /// [`LocalBev::project`] into `scratch`'s windows; the result is the first.
+    pub fn project_in<'a>(
+        scratch: &'a mut BevScratch,
+        camera: &Camera,
+        world_t_camera: &Pose,
+        cot: &[f32],
+        depth_m: &[f32],
+        resolution: f64,
+        ceiling_m: f64,
+    ) -> &'a LocalBev {
         let centre = world_t_camera.translation();
         let reach = (camera.max_depth_m * 1.5 / resolution).ceil() as i64 + 1;
         let middle = cell_of(centre.x, centre.y, resolution);
         let origin = (middle.0 - reach, middle.1 - reach);
         let side = (2 * reach + 1) as usize;
-        let empty = || LocalBev {
-            origin,
-            cols: side,
-            rows: side,
-            cot: vec![0.0; side * side],
-            distance: vec![f32::INFINITY; side * side],
-        };
         let width = camera.width as usize;
         let rotation = world_t_camera.0.rotation.to_rotation_matrix();
         let (r, t) = (*rotation.matrix(), world_t_camera.0.translation.vector);
@@ -64,15 +88,24 @@ impl LocalBev {
         // rule: the first pixel (in row-major order) of the least distance wins, as when one
         // thread goes through them all.
         let band = height.div_ceil(rayon::current_num_threads().max(1)).max(1);
+        let bands = height.div_ceil(band).max(1);
+        scratch.bands.resize_with(bands, || LocalBev {
+            origin,
+            cols: 0,
+            rows: 0,
+            cot: Vec::new(),
+            distance: Vec::new(),
+        });
+        scratch.bands.truncate(bands);
         // Cells by multiplication, not a division per coordinate and pixel.
         let inverse = 1.0 / resolution;
-        let bands: Vec<LocalBev> = (0..height)
-            .step_by(band)
-            .collect::<Vec<_>>()
-            .into_par_iter()
-            .map(|first| {
-                let mut part = empty();
-                let last = (first + band).min(height);
+        scratch
+            .bands
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(n, part)| {
+                part.clear(origin, side);
+                let (first, last) = (n * band, ((n + 1) * band).min(height));
                 for (v, &y) in ys.iter().enumerate().take(last).skip(first) {
                     for (u, &x) in xs.iter().enumerate() {
                         let i = v * width + u;
@@ -89,21 +122,26 @@ impl LocalBev {
                         part.observe(p.x, p.y, c, p_camera.norm() as f32, inverse);
                     }
                 }
-                part
-            })
-            .collect();
-        bands
-            .into_iter()
-            .reduce(|mut bev, part| {
-                for k in 0..part.distance.len() {
-                    if part.distance[k] < bev.distance[k] {
-                        bev.distance[k] = part.distance[k];
-                        bev.cot[k] = part.cot[k];
-                    }
+            });
+        let (result, rest) = scratch.bands.split_first_mut().expect("a band");
+        for part in rest.iter() {
+            for k in 0..part.distance.len() {
+                if part.distance[k] < result.distance[k] {
+                    result.distance[k] = part.distance[k];
+                    result.cot[k] = part.cot[k];
                 }
-                bev
-            })
-            .unwrap_or_else(empty)
+            }
+        }
+        result
+    }
+
+    /// Makes this an empty window of `side` x `side` cells at `origin`, reusing its buffers.
+    fn clear(&mut self, origin: Cell, side: usize) {
+        (self.origin, self.cols, self.rows) = (origin, side, side);
+        self.cot.clear();
+        self.cot.resize(side * side, 0.0);
+        self.distance.clear();
+        self.distance.resize(side * side, f32::INFINITY);
     }
 
     /// Keeps (`cot`, `distance`) in the cell of world (x, y) (`inverse` = 1 / resolution) if it

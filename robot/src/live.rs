@@ -16,7 +16,7 @@ use cotnav_data::Dataset;
 use cotnav_labels::path_cot::driven_cot;
 use cotnav_map::cells::{cell_of, Cell};
 use cotnav_map::cot_map::CotMap;
-use cotnav_map::local_bev::{ceiling_m, LocalBev};
+use cotnav_map::local_bev::{ceiling_m, BevScratch, LocalBev};
 use cotnav_map::planner::{Path as GridPath, PlanOptions};
 use cotnav_map::replan::{ReplanWork, Replanner};
 use cotnav_train::samples::load_rgbd;
@@ -151,6 +151,7 @@ pub fn run_live(
     let mut planner = Replanner::new(options.goal, options.plan);
     let mut last: Option<GridPath> = None;
     let mut changed = Vec::new();
+    let mut scratch = BevScratch::default();
     let first_stamp = dataset.keyframes.first().map_or(0.0, |k| k.timestamp);
     let count = dataset.keyframes.len();
     for (n, keyframe) in dataset.keyframes.iter().enumerate() {
@@ -168,7 +169,8 @@ pub fn run_live(
         let cot = engine.predict(keyframe, &sample)?;
         stage.inference = ms(t);
         let t = Instant::now();
-        let local = LocalBev::project(
+        let local = LocalBev::project_in(
+            &mut scratch,
             camera,
             &keyframe.world_t_camera,
             &cot,
@@ -179,7 +181,7 @@ pub fn run_live(
         stage.projection = ms(t);
         let t = Instant::now();
         changed.clear();
-        if map.merge_listing(&local, &mut changed) > 0 {
+        if map.merge_listing(local, &mut changed) > 0 {
             planner.observe_cells(&map, &changed);
         }
         // The driven samples up to this frame's instant, in trajectory order (as the batch map
