@@ -322,6 +322,25 @@ fn the_live_pipeline_streams_the_batch_map_and_its_last_plan() {
     );
 }
 
+/// Exports an untrained small U-Net for `height` x `width` inputs to `out`.
+fn export_untrained(out: &Path, height: usize, width: usize) {
+    let (height, width) = (height.to_string(), width.to_string());
+    let exported = cotnav(&[
+        "export",
+        "--model",
+        "unet-resnet",
+        "--size",
+        "small",
+        "--height",
+        &height,
+        "--width",
+        &width,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(exported.status.success(), "{}", text(&exported));
+}
+
 #[test]
 fn a_bag_replays_as_the_dataset_ingested_from_it_and_a_missing_topic_is_refused() {
     let dir = tempfile::tempdir().unwrap();
@@ -331,20 +350,7 @@ fn a_bag_replays_as_the_dataset_ingested_from_it_and_a_missing_topic_is_refused(
     dataset_to_bag(&world, &bag, &[]);
     // An untrained network is enough: both replays must map the same frames the same way.
     let onnx = dir.path().join("small.onnx");
-    let exported = cotnav(&[
-        "export",
-        "--model",
-        "unet-resnet",
-        "--size",
-        "small",
-        "--height",
-        "64",
-        "--width",
-        "96",
-        "--out",
-        onnx.to_str().unwrap(),
-    ]);
-    assert!(exported.status.success(), "{}", text(&exported));
+    export_untrained(&onnx, 64, 96);
     let offset = base_frame_offset(&cotnav_data::Dataset::open(&world).unwrap().spec.camera);
     let robot = world.join("dataset.toml");
     let bag_flags = |rgb: &'static str| {
@@ -422,20 +428,7 @@ fn a_bag_replays_as_the_dataset_ingested_from_it_and_a_missing_topic_is_refused(
     // A network whose input is smaller than the frames (80x60) is refused with the export that
     // fits; one larger takes them padded, as burn pads them (above).
     let narrow = dir.path().join("narrow.onnx");
-    let exported = cotnav(&[
-        "export",
-        "--model",
-        "unet-resnet",
-        "--size",
-        "small",
-        "--height",
-        "64",
-        "--width",
-        "64",
-        "--out",
-        narrow.to_str().unwrap(),
-    ]);
-    assert!(exported.status.success(), "{}", text(&exported));
+    export_untrained(&narrow, 64, 64);
     let refused = cotnav(&[
         "run",
         ingested.to_str().unwrap(),

@@ -174,6 +174,16 @@ impl CotMap {
     /// start of a drive is on a known cell; a camera observation always wins over this one.
     /// Returns the number of cells marked.
     pub fn mark_driven(&mut self, driven: &[([f64; 2], f64)], half_width_m: f64) -> usize {
+        self.mark_driven_listing(driven, half_width_m, &mut Vec::new())
+    }
+
+    /// [`CotMap::mark_driven`], also appending the lattice cells it marked to `changed_cells`.
+    pub fn mark_driven_listing(
+        &mut self,
+        driven: &[([f64; 2], f64)],
+        half_width_m: f64,
+        changed_cells: &mut Vec<Cell>,
+    ) -> usize {
         let mut marked = 0;
         let reach = (half_width_m / self.resolution).ceil() as i64;
         for &([x, y], cot) in driven {
@@ -192,6 +202,7 @@ impl CotMap {
                         self.distance[k] = DRIVEN;
                         self.cot[k] = cot as f32;
                         marked += 1;
+                        changed_cells.push((col, row));
                     }
                 }
             }

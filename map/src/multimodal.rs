@@ -99,6 +99,15 @@ pub struct Segment {
 }
 
 impl ModalPath {
+    /// Where it switches mode: (the cell, the mode before, the mode after), in order.
+    pub fn switches(&self) -> Vec<((usize, usize), usize, usize)> {
+        self.states
+            .windows(2)
+            .filter(|p| p[0].1 != p[1].1)
+            .map(|p| (p[0].0, p[0].1, p[1].1))
+            .collect()
+    }
+
     /// The path cut where it switches mode, each stretch measured on its mode's grid.
     pub fn segments(&self, grids: &[CostGrid]) -> Vec<Segment> {
         let mut segments: Vec<Segment> = Vec::new();

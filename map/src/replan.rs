@@ -91,31 +91,9 @@ impl Replanner {
         }
     }
 
-    /// Takes in the cells `low..=high` (lattice cells, clipped to the map) of `map` after they
+    /// Takes in `cells` (lattice cells; those outside the map are skipped) of `map` after they
     /// may have changed, and the map's growth since the last call. Every changed cell must be
     /// observed before the next [`Replanner::plan`].
-    pub fn observe(&mut self, map: &CotMap, low: Cell, high: Cell) {
-        self.follow(map);
-        let cols = self.grid.cols as i64;
-        let rows = self.grid.rows as i64;
-        let (c0, r0) = (
-            (low.0 - self.origin.0).max(0),
-            (low.1 - self.origin.1).max(0),
-        );
-        let (c1, r1) = (
-            (high.0 - self.origin.0).min(cols - 1),
-            (high.1 - self.origin.1).min(rows - 1),
-        );
-        for row in r0..=r1 {
-            for col in c0..=c1 {
-                let k = (row * cols + col) as usize;
-                self.refresh(k, map.cot[k]);
-            }
-        }
-    }
-
-    /// Takes in `cells` (lattice cells inside the map) of `map` after they may have changed, as
-    /// [`Replanner::observe`] takes a box of them.
     pub fn observe_cells(&mut self, map: &CotMap, cells: &[Cell]) {
         self.follow(map);
         for &cell in cells {

@@ -14,7 +14,6 @@ use crate::view::ViewInput;
 use cotnav_data::timing::Timing;
 use cotnav_data::Dataset;
 use cotnav_labels::path_cot::driven_cot;
-use cotnav_map::cells::{cell_of, Cell};
 use cotnav_map::cot_map::CotMap;
 use cotnav_map::local_bev::{ceiling_m, BevScratch, LocalBev};
 use cotnav_map::planner::{Path as GridPath, PlanOptions};
@@ -197,9 +196,9 @@ pub fn run_live(
         };
         if upto > driven_done {
             let newly = &driven[driven_done..upto];
-            if map.mark_driven(newly, half_width) > 0 {
-                let (low, high) = driven_cells(newly, half_width, options.resolution);
-                planner.observe(&map, low, high);
+            changed.clear();
+            if map.mark_driven_listing(newly, half_width, &mut changed) > 0 {
+                planner.observe_cells(&map, &changed);
             }
             driven_done = upto;
         }
@@ -249,19 +248,6 @@ pub fn run_live(
         frames,
         seconds: started.elapsed().as_secs_f64(),
     })
-}
-
-/// The lattice cells (low, high corners) that marking `driven` with `half_width_m` may touch.
-fn driven_cells(driven: &[([f64; 2], f64)], half_width_m: f64, resolution: f64) -> (Cell, Cell) {
-    let reach = (half_width_m / resolution).ceil() as i64;
-    let mut low = (i64::MAX, i64::MAX);
-    let mut high = (i64::MIN, i64::MIN);
-    for &([x, y], _) in driven {
-        let c = cell_of(x, y, resolution);
-        low = (low.0.min(c.0 - reach), low.1.min(c.1 - reach));
-        high = (high.0.max(c.0 + reach), high.1.max(c.1 + reach));
-    }
-    (low, high)
 }
 
 fn describe(start: (f64, f64), path: &GridPath, work: ReplanWork) -> FramePlan {

@@ -247,12 +247,7 @@ fn across_the_grass_field_the_robot_crawls_and_around_it_it_drives() {
             assert_eq!(mode, 1, "the field at ({c}, {r}) is crawled");
         }
     }
-    let switches: Vec<usize> = both
-        .states
-        .windows(2)
-        .filter(|p| p[0].1 != p[1].1)
-        .map(|p| p[0].0 .0)
-        .collect();
+    let switches: Vec<usize> = both.switches().iter().map(|s| s.0 .0).collect();
     assert_eq!(switches, [48, 251]);
     println!(
         "multimodal {:.2}, drive only {:.2}, crawl only {:.2}",

@@ -22,6 +22,14 @@ fn random_cot(rng: &mut ChaCha8Rng, blocked: f64) -> f32 {
     }
 }
 
+/// Has `replanner` take in the cells `low..=high` of `map`.
+fn observe_box(replanner: &mut Replanner, map: &CotMap, low: Cell, high: Cell) {
+    let cells: Vec<Cell> = (low.1..=high.1)
+        .flat_map(|row| (low.0..=high.0).map(move |col| (col, row)))
+        .collect();
+    replanner.observe_cells(map, &cells);
+}
+
 fn centre(map: &CotMap, (col, row): (usize, usize)) -> (f64, f64) {
     crate::cells::centre_of(map.cell_at(col, row), map.resolution)
 }
@@ -119,7 +127,12 @@ fn repaired_plans_cost_what_fresh_searches_cost_as_the_map_changes_and_the_robot
                     }
                 }
             }
-            replanner.observe(&map, map.cell_at(c0, r0), map.cell_at(c1, r1));
+            observe_box(
+                &mut replanner,
+                &map,
+                map.cell_at(c0, r0),
+                map.cell_at(c1, r1),
+            );
         }
     }
     // Most plans are repairs of the last search (a fresh one at each world's first reachable
@@ -162,7 +175,7 @@ fn the_replanner_follows_a_map_that_grows_under_it() {
                 local.origin.0 + local.cols as i64 - 1,
                 local.origin.1 + local.rows as i64 - 1,
             );
-            replanner.observe(&map, local.origin, high);
+            observe_box(&mut replanner, &map, local.origin, high);
             if n > 0 {
                 assert_ne!(before, (map.origin, map.cols, map.rows), "the map grew");
             }
@@ -189,7 +202,7 @@ fn a_change_near_the_robot_is_repaired_with_a_fraction_of_a_fresh_search() {
             map.cot[row * cols + col] = rng.random_range(0.5..1.9);
         }
     }
-    replanner.observe(&map, (2, 2), (21, 21));
+    observe_box(&mut replanner, &map, (2, 2), (21, 21));
     let start = centre(&map, (12, 12));
     let (path, again) = replanner.plan(&map, start).unwrap();
     assert!(!again.fresh);
@@ -204,7 +217,7 @@ fn a_change_near_the_robot_is_repaired_with_a_fraction_of_a_fresh_search() {
     );
     // A COT below the heuristic's floor makes the next search fresh.
     map.cot[5 * cols + 5] = 0.1;
-    replanner.observe(&map, (5, 5), (5, 5));
+    observe_box(&mut replanner, &map, (5, 5), (5, 5));
     let (_, lower) = replanner.plan(&map, start).unwrap();
     assert!(lower.fresh);
 }

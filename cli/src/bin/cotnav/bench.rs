@@ -256,7 +256,7 @@ pub fn run(bench: Bench) -> Result<()> {
                     t.single.ms(1.0),
                     t.multimodal.median_s / t.single.median_s,
                     t.path.energy_m,
-                    t.path.states.windows(2).filter(|p| p[0].1 != p[1].1).count(),
+                    t.path.switches().len(),
                     t.single_energy_m,
                 );
             }

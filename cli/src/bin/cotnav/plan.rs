@@ -269,11 +269,10 @@ fn plan_over_modes(args: &Args, modes: &[Mode]) -> Result<()> {
         [x, y]
     };
     let segments = path.segments(&grids);
-    let switches: Vec<serde_json::Value> = path
-        .states
-        .windows(2)
-        .filter(|p| p[0].1 != p[1].1)
-        .map(|p| json!({ "at_m": at(p[0].0), "from": modes[p[0].1], "to": modes[p[1].1] }))
+    let switch_points = path.switches();
+    let switches: Vec<serde_json::Value> = switch_points
+        .iter()
+        .map(|&(cell, from, to)| json!({ "at_m": at(cell), "from": modes[from], "to": modes[to] }))
         .collect();
     let mut single = serde_json::Map::new();
     for (mode, layer) in modes.iter().zip(&maps) {
@@ -348,12 +347,10 @@ fn plan_over_modes(args: &Args, modes: &[Mode]) -> Result<()> {
             label: &labels[segment.mode],
         });
     }
-    let mut markers: Vec<Marker> = path
-        .states
-        .windows(2)
-        .filter(|p| p[0].1 != p[1].1)
-        .map(|p| Marker {
-            cell: p[0].0,
+    let mut markers: Vec<Marker> = switch_points
+        .iter()
+        .map(|&(cell, _, _)| Marker {
+            cell,
             color: SWITCH,
             label: "mode switch",
         })
