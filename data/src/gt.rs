@@ -4,6 +4,10 @@
 //! class, inside the paper's 0.5-2.0 colour scale (Fig. 2, Fig. 4); obstacle materials are
 //! non-traversable.
 
+use crate::mode::Mode;
+use crate::tables::files;
+use std::path::{Path, PathBuf};
+
 /// A surface of the synthetic world: what a pixel sees and, for terrain, what the robot drives on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Surface {
@@ -27,11 +31,14 @@ pub enum Surface {
     Rock,
     /// Walls.
     Wall,
+    /// Low curbs along paved ground: an obstacle for wheels, a step a crawling robot climbs
+    /// (only in worlds with a crawl mode).
+    Curb,
 }
 
 impl Surface {
     /// Every surface, in index order.
-    pub const ALL: [Surface; 10] = [
+    pub const ALL: [Surface; 11] = [
         Surface::Asphalt,
         Surface::Concrete,
         Surface::Dirt,
@@ -42,6 +49,7 @@ impl Surface {
         Surface::Foliage,
         Surface::Rock,
         Surface::Wall,
+        Surface::Curb,
     ];
 
     /// Name used in files (`--textures DIR/<name>.png`, `world/map.json`).
@@ -57,6 +65,7 @@ impl Surface {
             Surface::Foliage => "foliage",
             Surface::Rock => "rock",
             Surface::Wall => "wall",
+            Surface::Curb => "curb",
         }
     }
 
@@ -84,7 +93,9 @@ impl Surface {
             Surface::Gravel => Some(1.0),
             Surface::ShortGrass => Some(1.2),
             Surface::TallGrass => Some(1.6),
-            Surface::Bark | Surface::Foliage | Surface::Rock | Surface::Wall => None,
+            Surface::Bark | Surface::Foliage | Surface::Rock | Surface::Wall | Surface::Curb => {
+                None
+            }
         }
     }
 
@@ -92,6 +103,16 @@ impl Surface {
     /// `non_traversable_cot` for obstacles.
     pub fn cot(self, non_traversable_cot: f64) -> f64 {
         self.terrain_cot().unwrap_or(non_traversable_cot)
+    }
+}
+
+/// The folder, relative to the dataset, of the true COT images of `mode` in a dataset of
+/// `modes`: `gt/` for the first mode, `gt/modes/<mode>/` for the others.
+pub fn gt_dir(mode: &Mode, modes: &[Mode]) -> PathBuf {
+    if modes.first() == Some(mode) {
+        PathBuf::from(files::GT)
+    } else {
+        Path::new(files::GT_MODES).join(mode.as_str())
     }
 }
 

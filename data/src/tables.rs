@@ -27,6 +27,9 @@ pub mod files {
     pub const GT_CLASS: &str = "gt/class";
     /// Folder of synthetic sunlight images ([`crate::gt::Sunlight`]).
     pub const GT_SHADOW: &str = "gt/shadow";
+    /// Folder of the synthetic true COT images of every mode after the first
+    /// (`gt/modes/<mode>/<id>.png`; the first mode's are in `gt/`).
+    pub const GT_MODES: &str = "gt/modes";
     /// Folder of the synthetic world's true rasters (COT, classes, heights).
     pub const WORLD: &str = "world";
     /// Folder of a synthetic LiDAR's scans (`cotnav synth --lidar`).

@@ -19,6 +19,7 @@
 
 pub mod drive;
 pub mod lidar;
+pub mod locomotion;
 pub mod noise;
 pub mod obstacle;
 pub mod power_model;
@@ -35,16 +36,18 @@ use cotnav_data::camera::{Camera, Mounting};
 use cotnav_data::dataset::{files, Dataset};
 use cotnav_data::error::{DataError, Result};
 use cotnav_data::fusion::{keyframe_voxels, CloudFusion};
-use cotnav_data::gt::Surface;
+use cotnav_data::gt::{gt_dir, Surface};
 use cotnav_data::images;
 use cotnav_data::keyframe::Keyframe;
+use cotnav_data::mode::Mode;
 use cotnav_data::pose::Pose;
 use cotnav_data::seed::hash;
-use cotnav_data::spec::{DatasetSpec, Robot, FORMAT_VERSION};
+use cotnav_data::spec::{DatasetSpec, ModesInfo, Robot, FORMAT_VERSION};
 use cotnav_data::trajectory::TrajectorySample;
 use cotnav_data::worlds::{WorldError, WorldLook, WorldRequest, WorldSource};
 use drive::{select_keyframes, Drive};
 use lidar::LidarParams;
+use locomotion::ModeSchedule;
 use power_model::PowerParams;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -131,6 +134,9 @@ pub struct SynthConfig {
     pub non_traversable_cot: f64,
     /// A LiDAR whose scans are written to `lidar/` (none by default).
     pub lidar: Option<LidarParams>,
+    /// The locomotion modes of the drive and the legs each is driven on (one mode, drive, by
+    /// default; with a crawl mode the world also has low curbs).
+    pub modes: ModeSchedule,
 }
 
 impl SynthConfig {
@@ -187,6 +193,7 @@ impl SynthConfig {
             raster_resolution_m: 0.1,
             non_traversable_cot: 2.0,
             lidar: None,
+            modes: ModeSchedule::default(),
         };
         config.set_keyframes(keyframes);
         config
@@ -223,8 +230,20 @@ impl SynthConfig {
             robot: self.robot.clone(),
             camera: self.camera(),
             depth: Default::default(),
-            modes: Default::default(),
+            modes: if self.modes.is_multimodal() {
+                ModesInfo {
+                    names: self.mode_names(),
+                    switch_energy_m: Some(self.modes.switch_energy_m),
+                }
+            } else {
+                ModesInfo::default()
+            },
         }
+    }
+
+    /// The names of the drive's modes, the first being the dataset's first.
+    pub fn mode_names(&self) -> Vec<Mode> {
+        self.modes.modes.iter().map(|m| m.mode()).collect()
     }
 }
 
@@ -271,7 +290,11 @@ impl SynthPlan {
     pub fn new(config: &SynthConfig, textures_dir: Option<&Path>) -> Result<Self> {
         let textures = texture::texture_set(config.seed, textures_dir)?;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-        let (world, route) = world::generate(&mut rng, &config.world);
+        let (mut world, route) = world::generate(&mut rng, &config.world);
+        if config.modes.climbs(Surface::Curb) {
+            let mut curb_rng = ChaCha8Rng::seed_from_u64(hash(config.seed, 0x43, 0x42));
+            world = world.with_curbs(&mut curb_rng, &route, &config.world);
+        }
         let mut drive = Drive {
             route,
             speed_mps: config.speed_mps,
@@ -362,17 +385,24 @@ impl SynthPlan {
         let started = Instant::now();
         let staged = StagedDir::create(out, Existing::from_force(replace), "cotnav synth")?;
         let root = staged.path().to_path_buf();
-        for dir in [
+        let config = &self.config;
+        let modes = config.mode_names();
+        let mode_gt: Vec<PathBuf> = modes.iter().map(|m| gt_dir(m, &modes)).collect();
+        let folders = [
             "rgb",
             "depth",
             files::GT_CLASS,
             files::GT_SHADOW,
             files::WORLD,
-        ] {
+        ];
+        for dir in folders
+            .iter()
+            .map(PathBuf::from)
+            .chain(mode_gt.iter().cloned())
+        {
             let path = root.join(dir);
             std::fs::create_dir_all(&path).map_err(|e| DataError::io(&path, e))?;
         }
-        let config = &self.config;
         let camera = config.camera();
         let renderer = Renderer {
             world: &self.world,
@@ -386,7 +416,7 @@ impl SynthPlan {
             let voxels: Vec<_> = chunk
                 .par_iter()
                 .map(|k| {
-                    let result = self.write_keyframe(&renderer, &camera, &root, k);
+                    let result = self.write_keyframe(&renderer, &camera, &root, &mode_gt, k);
                     tick();
                     result
                 })
@@ -400,6 +430,7 @@ impl SynthPlan {
         let power = power_model::battery_log(
             &mut power_rng,
             &self.drive,
+            &config.modes,
             &self.world.terrain,
             &config.robot,
             &config.power,
@@ -418,6 +449,7 @@ impl SynthPlan {
         world_raster::write(
             &root.join(files::WORLD),
             &self.world,
+            &config.modes.modes,
             config.raster_resolution_m,
             config.robot.base_height_m + config.robot.height_m,
             config.non_traversable_cot,
@@ -482,6 +514,7 @@ impl SynthPlan {
         renderer: &Renderer<'_>,
         camera: &Camera,
         root: &Path,
+        mode_gt: &[PathBuf],
         keyframe: &Keyframe,
     ) -> Result<cotnav_data::fusion::KeyframeVoxels> {
         let config = &self.config;
@@ -490,14 +523,16 @@ impl SynthPlan {
         let mut rng = ChaCha8Rng::seed_from_u64(hash(config.seed, keyframe.id as i64, 0x4B46));
         let rgb = sensor::sense_rgb(&frame, &mut rng, config.rgb_noise);
         let depth = sensor::sense_depth(&frame, camera, &mut rng, &config.depth_noise);
-        let (gt, class) = sensor::ground_truth(&frame, camera, config.non_traversable_cot);
         let stem = keyframe.file_stem();
         images::write_rgb(&root.join(&keyframe.rgb), &rgb)?;
         images::write_gray16(&root.join(&keyframe.depth), &depth)?;
-        images::write_gray16(&root.join(files::GT).join(format!("{stem}.png")), &gt)?;
+        for (&mode, dir) in config.modes.modes.iter().zip(mode_gt) {
+            let gt = sensor::ground_truth(&frame, camera, config.non_traversable_cot, mode);
+            images::write_gray16(&root.join(dir).join(format!("{stem}.png")), &gt)?;
+        }
         images::write_gray8(
             &root.join(files::GT_CLASS).join(format!("{stem}.png")),
-            &class,
+            &sensor::class_image(&frame),
         )?;
         images::write_gray8(
             &root.join(files::GT_SHADOW).join(format!("{stem}.png")),

@@ -3,6 +3,7 @@
 //! spikes, and a battery whose voltage falls and sags under load.
 
 use super::drive::Drive;
+use super::locomotion::{Locomotion, ModeSchedule};
 use super::terrain::Terrain;
 use cotnav_data::power::PowerSample;
 use cotnav_data::spec::Robot;
@@ -51,11 +52,12 @@ impl Default for PowerParams {
     }
 }
 
-/// Mean true COT of the terrain under the robot's footprint at (x, y) heading `yaw`
+/// Mean true COT in `mode` of the terrain under the robot's footprint at (x, y) heading `yaw`
 /// (a 3 x 5 grid of points over width x length).
 pub fn footprint_cot(
     terrain: &Terrain,
     robot: &Robot,
+    mode: Locomotion,
     x: f64,
     y: f64,
     yaw: f64,
@@ -69,17 +71,19 @@ pub fn footprint_cot(
         for j in 0..3 {
             let across = (j as f64 / 2.0 - 0.5) * robot.width_m;
             let (px, py) = (x + along * c - across * s, y + along * s + across * c);
-            sum += terrain.surface_at(px, py).cot(non_traversable_cot);
+            sum += mode.cot(terrain.surface_at(px, py), non_traversable_cot);
             n += 1.0;
         }
     }
     sum / n
 }
 
-/// The battery log of `drive` over its whole duration.
+/// The battery log of `drive` over its whole duration, each sample in the mode `schedule` puts
+/// in force where the robot is (named in the log when the drive has several modes).
 pub fn battery_log(
     rng: &mut impl Rng,
     drive: &Drive,
+    schedule: &ModeSchedule,
     terrain: &Terrain,
     robot: &Robot,
     params: &PowerParams,
@@ -97,9 +101,11 @@ pub fn battery_log(
             let s = drive.arc_at(t);
             let v = drive.speed_at(t);
             let [x, y] = drive.route.position(s);
+            let mode = schedule.at(s);
             let cot = footprint_cot(
                 terrain,
                 robot,
+                mode,
                 x,
                 y,
                 drive.route.heading(s),
@@ -127,7 +133,7 @@ pub fn battery_log(
                 voltage_v: round_to(voltage, 4),
                 current_a: round_to(power / voltage, 5),
                 speed_mps: Some(round_to(speed, 4)),
-                mode: None,
+                mode: schedule.is_multimodal().then(|| mode.mode()),
             }
         })
         .collect()
@@ -153,15 +159,20 @@ mod tests {
         SynthConfig::preset(Preset::Tiny, 1).robot
     }
 
-    /// COT = E / (m g d) of a straight 60 m drive on one terrain, from the logged V and I.
-    fn logged_cot(surface: Surface, seed: u64) -> f64 {
+    /// The battery log of a straight drive of `length_m` over flat `surface` with `schedule`.
+    fn straight_log(
+        surface: Surface,
+        length_m: f64,
+        schedule: &ModeSchedule,
+        seed: u64,
+    ) -> (Drive, Vec<PowerSample>) {
         let terrain = Terrain::new(
             Relief::flat(),
             Layout::uniform(surface),
-            Grid::covering([-10.0, -10.0], [70.0, 10.0], 0.5),
+            Grid::covering([-10.0, -10.0], [length_m + 10.0, 10.0], 0.5),
         );
         let drive = Drive {
-            route: Route::from_polyline(vec![[0.0, 0.0], [60.0, 0.0]]),
+            route: Route::from_polyline(vec![[0.0, 0.0], [length_m, 0.0]]),
             speed_mps: 0.8,
             accel_mps2: 0.8,
             start_time: 100.0,
@@ -170,11 +181,23 @@ mod tests {
         let log = battery_log(
             &mut rng,
             &drive,
+            schedule,
             &terrain,
             &robot(),
             &PowerParams::default(),
             2.0,
         );
+        (drive, log)
+    }
+
+    /// COT = E / (m g d) of a straight 60 m drive on one terrain in `mode`, from the logged V
+    /// and I.
+    fn logged_cot(surface: Surface, seed: u64, mode: Locomotion) -> f64 {
+        let schedule = ModeSchedule {
+            modes: vec![mode],
+            ..ModeSchedule::default()
+        };
+        let (drive, log) = straight_log(surface, 60.0, &schedule, seed);
         let energy_j: f64 = log
             .windows(2)
             .map(|w| w[0].power_w() * (w[1].timestamp - w[0].timestamp))
@@ -189,37 +212,44 @@ mod tests {
             (Surface::Gravel, 2),
             (Surface::TallGrass, 3),
         ] {
-            let truth = surface.terrain_cot().unwrap();
-            let cot = logged_cot(surface, seed);
-            assert!(
-                ((cot - truth) / truth).abs() < 0.05,
-                "{surface:?}: logged COT {cot}, true {truth}"
-            );
+            for mode in [Locomotion::Drive, Locomotion::Crawl] {
+                let truth = mode.terrain_cot(surface).unwrap();
+                let cot = logged_cot(surface, seed, mode);
+                assert!(
+                    ((cot - truth) / truth).abs() < 0.05,
+                    "{surface:?} {mode:?}: logged COT {cot}, true {truth}"
+                );
+            }
         }
     }
 
     #[test]
-    fn the_log_is_50_hz_with_falling_voltage() {
-        let terrain = Terrain::new(
-            Relief::flat(),
-            Layout::uniform(Surface::Dirt),
-            Grid::covering([-5.0, -5.0], [25.0, 5.0], 0.5),
-        );
-        let drive = Drive {
-            route: Route::from_polyline(vec![[0.0, 0.0], [20.0, 0.0]]),
-            speed_mps: 0.8,
-            accel_mps2: 0.8,
-            start_time: 0.0,
+    fn a_multimodal_log_names_the_mode_of_each_leg() {
+        let schedule = ModeSchedule {
+            modes: vec![Locomotion::Drive, Locomotion::Crawl],
+            leg_m: 25.0,
+            ..ModeSchedule::default()
         };
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let log = battery_log(
-            &mut rng,
-            &drive,
-            &terrain,
-            &robot(),
-            &PowerParams::default(),
-            2.0,
-        );
+        let (_, log) = straight_log(Surface::TallGrass, 40.0, &schedule, 9);
+        let (drive_mode, crawl_mode) = (Locomotion::Drive.mode(), Locomotion::Crawl.mode());
+        let mean_power = |m: &cotnav_data::mode::Mode| {
+            let cruising: Vec<f64> = log
+                .iter()
+                .filter(|p| p.mode.as_ref() == Some(m) && p.speed_mps.unwrap() > 0.75)
+                .map(|p| p.power_w())
+                .collect();
+            cruising.iter().sum::<f64>() / cruising.len() as f64
+        };
+        assert_eq!(log[0].mode.as_ref(), Some(&drive_mode));
+        assert_eq!(log.last().unwrap().mode.as_ref(), Some(&crawl_mode));
+        // Same speed, tall grass: the power ratio is the COT ratio, 1.60 / 1.10.
+        let ratio = mean_power(&drive_mode) / mean_power(&crawl_mode);
+        assert!((ratio - 1.6 / 1.1).abs() < 0.08, "{ratio}");
+    }
+
+    #[test]
+    fn the_log_is_50_hz_with_falling_voltage() {
+        let (drive, log) = straight_log(Surface::Dirt, 20.0, &ModeSchedule::default(), 5);
         assert!((log[1].timestamp - log[0].timestamp - 0.02).abs() < 1e-12);
         assert_eq!(log.len(), (drive.duration_s() * 50.0) as usize + 1);
         assert!(log.last().unwrap().voltage_v < log[0].voltage_v);

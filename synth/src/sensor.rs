@@ -2,6 +2,7 @@
 //! noise, depth with range-dependent noise, edge and grazing dropouts and no return beyond range;
 //! and the ground truth `gt/` images (true COT, surface class; [`cotnav_data::gt::NO_SURFACE`] for sky).
 
+use super::locomotion::Locomotion;
 use super::render::Frame;
 use cotnav_data::camera::Camera;
 use cotnav_data::gt::Surface;
@@ -100,28 +101,38 @@ pub fn sunlight(frame: &Frame) -> Gray8Image {
         .expect("buffer of frame size")
 }
 
-/// The ground truth of a frame: true COT per pixel (terrain COT on the ground,
-/// `non_traversable_cot` on obstacles, 0 where the surface is outside the depth range or sky) and
-/// the surface index per pixel wherever a surface is seen, at any range ([`cotnav_data::gt::NO_SURFACE`] for sky).
+/// The `gt/class/` image of a frame: the surface index per pixel wherever a surface is seen, at
+/// any range ([`cotnav_data::gt::NO_SURFACE`] for sky).
+pub fn class_image(frame: &Frame) -> Gray8Image {
+    Gray8Image::from_raw(
+        frame.width as u32,
+        frame.height as u32,
+        frame.surface.clone(),
+    )
+    .expect("buffer of frame size")
+}
+
+/// The true COT image of `frame` for `mode` (`gt/<id>.png` for the first mode,
+/// `gt/modes/<mode>/<id>.png` for the others): the mode's COT of the surface each pixel sees
+/// (terrain COT on the ground, `non_traversable_cot` on obstacles the mode cannot cross), 0
+/// where it sees none within the depth range.
 pub fn ground_truth(
     frame: &Frame,
     camera: &Camera,
     non_traversable_cot: f64,
-) -> (Gray16Image, Gray8Image) {
+    mode: Locomotion,
+) -> Gray16Image {
     let cot = frame
         .surface
         .iter()
         .zip(&frame.depth_m)
         .map(|(&s, &z)| match Surface::from_index(s) {
             Some(surface) if camera.depth_in_range(z as f64) => {
-                encode_cot(surface.cot(non_traversable_cot))
+                encode_cot(mode.cot(surface, non_traversable_cot))
             }
             _ => 0,
         })
         .collect();
-    let (w, h) = (frame.width as u32, frame.height as u32);
-    (
-        Gray16Image::from_raw(w, h, cot).expect("buffer of frame size"),
-        Gray8Image::from_raw(w, h, frame.surface.clone()).expect("buffer of frame size"),
-    )
+    Gray16Image::from_raw(frame.width as u32, frame.height as u32, cot)
+        .expect("buffer of frame size")
 }

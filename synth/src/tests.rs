@@ -3,11 +3,23 @@
 use super::*;
 use cotnav_data::gt::{Sunlight, NO_SURFACE};
 use cotnav_data::images::{decode_cot, read_gray16, read_gray8, read_rgb};
+use locomotion::Locomotion;
 
 fn tiny(seed: u64, frames: usize) -> SynthConfig {
     let mut config = SynthConfig::preset(Preset::Tiny, seed);
     config.set_keyframes(frames);
     config
+}
+
+/// `config` written into a temporary folder: the folder (removed when dropped) and the dataset.
+fn written(config: &SynthConfig) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ds");
+    SynthPlan::new(config, None)
+        .unwrap()
+        .write(&out, false, &|| {})
+        .unwrap();
+    (dir, out)
 }
 
 #[test]
@@ -72,12 +84,7 @@ fn gt_agrees_with_the_world_under_back_projected_pixels() {
 #[test]
 fn the_shadow_layer_marks_sky_sun_and_shadow_and_shadowed_ground_is_darker() {
     let config = tiny(7, 10);
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("ds");
-    SynthPlan::new(&config, None)
-        .unwrap()
-        .write(&out, false, &|| {})
-        .unwrap();
+    let (_dir, out) = written(&config);
     // Per surface: sums of grey levels and counts in sun and in shadow.
     let mut grey = [[(0.0f64, 0u64); 2]; 256];
     for id in 1..=10 {
@@ -255,5 +262,145 @@ fn a_texture_that_does_not_decode_is_an_error_naming_it_and_nothing_is_written()
     assert!(
         err.contains("`gravl` is no surface; expected one of asphalt"),
         "{err}"
+    );
+}
+
+/// A straight route down the middle of a 5 m asphalt road through short grass.
+fn road_world() -> (World, route::Route) {
+    use terrain::{Band, Grid, Layout, Relief, Terrain};
+    let mut layout = Layout::uniform(Surface::ShortGrass);
+    layout.bands.push(Band {
+        origin: [0.0, 0.0],
+        direction: [1.0, 0.0],
+        width_m: 5.0,
+        surface: Surface::Asphalt,
+        wiggles: Vec::new(),
+        edge_noise_m: 0.0,
+        seed: 1,
+    });
+    let terrain = Terrain::new(
+        Relief::flat(),
+        layout,
+        Grid::covering([-5.0, -10.0], [65.0, 10.0], 0.05),
+    );
+    let route = route::Route::from_polyline(vec![[0.0, 0.0], [60.0, 0.0]]);
+    (World::new(terrain, Vec::new()), route)
+}
+
+#[test]
+fn curbs_line_the_road_edges_and_only_crawling_crosses_them() {
+    let (world, route) = road_world();
+    let params = SynthConfig::preset(Preset::Tiny, 1).world;
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let world = world.with_curbs(&mut rng, &route, &params);
+    let curbs: Vec<_> = world.primitives().to_vec();
+    assert!(curbs.len() >= 4, "{} curbs on 60 m of road", curbs.len());
+    for curb in &curbs {
+        let obstacle::Shape::Cuboid { centre, half, yaw } = curb.shape else {
+            panic!("a curb is a box: {curb:?}");
+        };
+        assert_eq!(curb.surface, Surface::Curb);
+        // At the road's edge (2.5 m from its centre line), along it, 12 cm above the ground.
+        assert!((centre[1].abs() - 2.5).abs() < 0.11, "{centre:?}");
+        assert!(yaw.abs() < 1e-9 && (0.75..=1.75).contains(&half[0]));
+        assert!((centre[2] + half[2] - 0.12).abs() < 1e-9);
+    }
+    let grid = terrain::Grid::covering([0.0, -4.0], [60.0, 4.0], 0.1);
+    let top = 0.41;
+    let (drive, classes) = world.true_rasters(&grid, top, 2.0, Locomotion::Drive);
+    let (crawl, crawl_classes) = world.true_rasters(&grid, top, 2.0, Locomotion::Crawl);
+    assert_eq!(classes, crawl_classes);
+    let curb_cells = classes
+        .iter()
+        .filter(|&&c| c == Surface::Curb.index())
+        .count();
+    assert!(curb_cells > 40, "{curb_cells} curb cells");
+    for ((&c, &d), &k) in classes.iter().zip(&drive).zip(&crawl) {
+        let surface = Surface::from_index(c).unwrap();
+        let expected = match surface {
+            Surface::Curb => (2.0, 1.3),
+            Surface::Asphalt => (0.55, 0.9),
+            Surface::ShortGrass => (1.2, 1.05),
+            other => panic!("{other:?} in a road world"),
+        };
+        assert_eq!(
+            (d, k),
+            (expected.0 as f32, expected.1 as f32),
+            "{surface:?}"
+        );
+    }
+}
+
+#[test]
+fn a_multimodal_world_writes_each_modes_power_rasters_and_gt() {
+    let mut config = tiny(2, 16);
+    config.modes = ModeSchedule {
+        modes: vec![Locomotion::Crawl, Locomotion::Drive],
+        leg_m: 4.0,
+        ..ModeSchedule::default()
+    };
+    let (_dir, out) = written(&config);
+    let dataset = Dataset::open(&out).unwrap();
+    let (crawl, drive) = (Locomotion::Crawl.mode(), Locomotion::Drive.mode());
+    assert_eq!(
+        dataset.spec.mode_names(),
+        vec![crawl.clone(), drive.clone()]
+    );
+    assert_eq!(dataset.spec.modes.switch_energy_m, Some(2.0));
+    let in_mode = |m: &Mode| {
+        dataset
+            .power
+            .iter()
+            .filter(|p| p.mode.as_ref() == Some(m))
+            .count()
+    };
+    assert_eq!(in_mode(&crawl) + in_mode(&drive), dataset.power.len());
+    assert!(in_mode(&crawl) > 100 && in_mode(&drive) > 100);
+    let world = out.join(files::WORLD);
+    let first = std::fs::read(world.join("cot.npy")).unwrap();
+    assert_eq!(first, std::fs::read(world.join("cot_crawl.npy")).unwrap());
+    assert_ne!(first, std::fs::read(world.join("cot_drive.npy")).unwrap());
+    // gt/ is the first mode's (crawl), gt/modes/drive/ the second's, both the mode's COT of
+    // the class each pixel sees.
+    let modes = dataset.spec.mode_names();
+    assert_eq!(gt_dir(&drive, &modes), Path::new("gt/modes/drive"));
+    let mut checked = 0;
+    for k in dataset.keyframes.iter().take(4) {
+        let stem = k.file_stem();
+        let class =
+            read_gray8(&out.join(files::GT_CLASS).join(format!("{stem}.png")), None).unwrap();
+        for (mode, locomotion) in [(&crawl, Locomotion::Crawl), (&drive, Locomotion::Drive)] {
+            let path = out.join(gt_dir(mode, &modes)).join(format!("{stem}.png"));
+            let gt = read_gray16(&path, None).unwrap();
+            for (c, g) in class.pixels().zip(gt.pixels()) {
+                if let (Some(s), Some(cot)) = (Surface::from_index(c.0[0]), decode_cot(g.0[0])) {
+                    assert!((cot - locomotion.cot(s, 2.0)).abs() < 1e-3, "{s:?} {cot}");
+                    checked += 1;
+                }
+            }
+        }
+    }
+    assert!(checked > 10_000, "{checked} pixels checked");
+}
+
+#[test]
+fn a_single_mode_world_is_the_one_it_always_was() {
+    let config = tiny(5, 6);
+    assert!(config.spec().modes.is_single());
+    let plan = SynthPlan::new(&config, None).unwrap();
+    assert!(plan
+        .world
+        .obstacles
+        .iter()
+        .all(|(kind, _)| *kind != world::ObstacleKind::Curb));
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ds");
+    plan.write(&out, false, &|| {}).unwrap();
+    assert!(!out.join(files::GT_MODES).exists());
+    assert!(!out.join(files::WORLD).join("cot_drive.npy").exists());
+    let power = std::fs::read_to_string(out.join(files::POWER)).unwrap();
+    assert_eq!(
+        power.lines().next(),
+        Some("timestamp,voltage_v,current_a,speed_mps")
     );
 }

@@ -238,6 +238,12 @@ fn procedural_texel(surface: Surface, seed: u64, x: f64, y: f64) -> [f32; 3] {
                 )
             }
         }
+        Surface::Curb => {
+            let block_joint = (x * 4.0).fract() < 0.02;
+            let base = [0.8, 0.79, 0.76];
+            let k = 1.0 + 0.05 * mid + 0.06 * fine - if block_joint { 0.3 } else { 0.0 };
+            scale(base, k)
+        }
     }
 }
 
@@ -289,6 +295,7 @@ fn typical_colour(surface: Surface) -> [f64; 3] {
         Surface::Foliage => [0.14, 0.31, 0.1],
         Surface::Rock => [0.52, 0.5, 0.48],
         Surface::Wall => [0.56, 0.28, 0.2],
+        Surface::Curb => [0.8, 0.79, 0.76],
     }
 }
 

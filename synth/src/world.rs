@@ -1,6 +1,7 @@
 //! The synthetic world: terrain plus obstacles, generated around a route, with a spatial index
 //! of the obstacles and the world's true BEV COT raster.
 
+use super::locomotion::Locomotion;
 use super::obstacle::{Primitive, Shape};
 use super::route::{terrain_seeking_waypoints, Route};
 use super::terrain::{Band, Grid, Layout, Patches, Relief, Terrain};
@@ -22,6 +23,8 @@ pub enum ObstacleKind {
     Bush,
     /// A garden wall.
     Wall,
+    /// A low curb along paved ground (only in worlds with a mode that climbs it).
+    Curb,
 }
 
 /// Parameters of world generation.
@@ -145,39 +148,102 @@ impl World {
             .any(|&k| self.primitives[k as usize].shape.blocks(x, y, z_top))
     }
 
-    /// The world's true BEV rasters over `grid`: COT per cell (`non_traversable_cot` where an
-    /// obstacle blocks a robot of height `top_above_ground_m`) and the surface index per cell.
+    /// The world's true BEV rasters over `grid` for `mode`: COT per cell (where an obstacle
+    /// blocks a robot of height `top_above_ground_m`, the mode's COT of the obstacle, which is
+    /// `non_traversable_cot` unless the mode climbs it) and the surface index per cell.
     pub fn true_rasters(
         &self,
         grid: &Grid,
         top_above_ground_m: f64,
         non_traversable_cot: f64,
+        mode: Locomotion,
     ) -> (Vec<f32>, Vec<u8>) {
         (0..grid.rows)
             .into_par_iter()
             .flat_map_iter(|row| {
                 (0..grid.cols).map(move |col| {
                     let (x, y) = grid.cell_centre(row, col);
-                    if self.blocked(x, y, top_above_ground_m) {
-                        let surface = self
-                            .index
-                            .near(x, y)
-                            .iter()
-                            .map(|&k| self.primitives[k as usize])
-                            .find(|p| {
-                                p.shape
-                                    .blocks(x, y, self.terrain.height(x, y) + top_above_ground_m)
-                            })
-                            .map(|p| p.surface)
-                            .unwrap_or(Surface::Rock);
-                        (non_traversable_cot as f32, surface.index())
-                    } else {
-                        let s = self.terrain.layout.surface_at(x, y);
-                        (s.cot(non_traversable_cot) as f32, s.index())
-                    }
+                    let z_top = self.terrain.height(x, y) + top_above_ground_m;
+                    let surface = self
+                        .index
+                        .near(x, y)
+                        .iter()
+                        .map(|&k| self.primitives[k as usize])
+                        .find(|p| p.shape.blocks(x, y, z_top))
+                        .map(|p| p.surface)
+                        .unwrap_or_else(|| self.terrain.layout.surface_at(x, y));
+                    (
+                        mode.cot(surface, non_traversable_cot) as f32,
+                        surface.index(),
+                    )
                 })
             })
             .unzip()
+    }
+
+    /// This world with low curbs added along the paved ground `route` follows: where the
+    /// route is on asphalt or concrete, on either side, a 1.5-3.5 m curb 12 cm high at the
+    /// band's edge, parallel to the route, when the edge is at least the clearance away from the
+    /// route and clear of other obstacles; about half the places are left open.
+    pub fn with_curbs(self, rng: &mut impl Rng, route: &Route, params: &WorldParams) -> World {
+        const HEIGHT_M: f64 = 0.12;
+        let paved = |x: f64, y: f64| {
+            matches!(
+                self.terrain.layout.surface_at(x, y),
+                Surface::Asphalt | Surface::Concrete
+            )
+        };
+        let mut obstacles = self.obstacles.clone();
+        let mut centres: Vec<([f64; 2], f64)> = self
+            .primitives
+            .iter()
+            .map(|p| {
+                let (c, r) = p.shape.bounding_sphere();
+                ([c.x, c.y], r)
+            })
+            .collect();
+        let mut s = 2.0;
+        while s < route.length_m() - 2.0 {
+            let [x, y] = route.position(s);
+            let h = route.heading(s);
+            s += rng.random_range(3.0..6.0);
+            if !paved(x, y) {
+                continue;
+            }
+            for side in [1.0, -1.0] {
+                let open = rng.random_bool(0.5);
+                let length = rng.random_range(1.5..3.5);
+                let (nx, ny) = (-h.sin() * side, h.cos() * side);
+                let Some(edge) = (1..60)
+                    .map(|i| i as f64 * 0.1)
+                    .find(|&d| !paved(x + d * nx, y + d * ny))
+                else {
+                    continue;
+                };
+                let (cx, cy) = (x + edge * nx, y + edge * ny);
+                let reach = length / 2.0;
+                let clear = centres
+                    .iter()
+                    .all(|(c, r)| (c[0] - cx).hypot(c[1] - cy) > r + reach + 0.3);
+                if open || edge < params.clearance_m + 0.1 || !clear {
+                    continue;
+                }
+                let ground = self.terrain.height(cx, cy);
+                obstacles.push((
+                    ObstacleKind::Curb,
+                    vec![Primitive {
+                        shape: Shape::Cuboid {
+                            centre: [cx, cy, ground + HEIGHT_M / 2.0 - 0.05],
+                            half: [reach, 0.08, HEIGHT_M / 2.0 + 0.05],
+                            yaw: h,
+                        },
+                        surface: Surface::Curb,
+                    }],
+                ));
+                centres.push(([cx, cy], reach));
+            }
+        }
+        World::new(self.terrain, obstacles)
     }
 }
 
@@ -405,6 +471,7 @@ fn place_obstacles(
                     }],
                 )
             }
+            ObstacleKind::Curb => unreachable!("curbs are placed by World::with_curbs"),
         };
         let footprint_points: Vec<(f64, f64)> = match kind {
             ObstacleKind::Wall => (-4..=4)

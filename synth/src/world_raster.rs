@@ -1,7 +1,9 @@
-//! `world/`: the world's true bird's-eye-view COT raster (`cot.npy`, float32 rows x cols),
-//! its surface raster (`classes.npy`, uint8) and `map.json` saying how cells map to the world;
-//! the reference the BEV map of paper §III-G is measured against.
+//! `world/`: the world's true bird's-eye-view COT raster (`cot.npy`, float32 rows x cols, of the
+//! first mode; with several modes also `cot_<mode>.npy` for each), its surface raster
+//! (`classes.npy`, uint8) and `map.json` saying how cells map to the world; the reference the
+//! BEV map of paper §III-G is measured against.
 
+use super::locomotion::Locomotion;
 use super::terrain::Grid;
 use super::world::World;
 use cotnav_data::atomic::write_file_atomic;
@@ -10,19 +12,29 @@ use cotnav_data::gt::Surface;
 use npyz::WriterBuilder;
 use std::path::Path;
 
-/// Writes `cot.npy`, `classes.npy` and `map.json` of `world` into `dir`.
+/// Writes `cot.npy` (the first of `modes`), `classes.npy` and `map.json` of `world` into
+/// `dir`, and with several modes `cot_<mode>.npy` for each.
 pub fn write(
     dir: &Path,
     world: &World,
+    modes: &[Locomotion],
     resolution_m: f64,
     robot_top_m: f64,
     non_traversable_cot: f64,
 ) -> Result<()> {
     let fine = world.terrain.grid();
     let grid = Grid::covering(fine.origin, fine.max(), resolution_m);
-    let (cot, classes) = world.true_rasters(&grid, robot_top_m, non_traversable_cot);
-    write_npy(&dir.join("cot.npy"), &cot, grid.rows, grid.cols)?;
-    write_npy(&dir.join("classes.npy"), &classes, grid.rows, grid.cols)?;
+    for (i, &mode) in modes.iter().enumerate() {
+        let (cot, classes) = world.true_rasters(&grid, robot_top_m, non_traversable_cot, mode);
+        if i == 0 {
+            write_npy(&dir.join("cot.npy"), &cot, grid.rows, grid.cols)?;
+            write_npy(&dir.join("classes.npy"), &classes, grid.rows, grid.cols)?;
+        }
+        if modes.len() > 1 {
+            let name = format!("cot_{}.npy", mode.mode());
+            write_npy(&dir.join(name), &cot, grid.rows, grid.cols)?;
+        }
+    }
     let surfaces: Vec<_> = Surface::ALL
         .iter()
         .map(|s| {
@@ -34,7 +46,7 @@ pub fn write(
             })
         })
         .collect();
-    let map = serde_json::json!({
+    let mut map = serde_json::json!({
         "frame": "world",
         "origin_m": grid.origin,
         "resolution_m": resolution_m,
@@ -45,6 +57,27 @@ pub fn write(
         "robot_top_above_ground_m": robot_top_m,
         "surfaces": surfaces,
     });
+    if modes.len() > 1 {
+        map["modes"] = modes
+            .iter()
+            .map(|&mode| {
+                let cot: serde_json::Map<String, serde_json::Value> = Surface::ALL
+                    .iter()
+                    .map(|&s| {
+                        (
+                            s.name().to_string(),
+                            mode.cot(s, non_traversable_cot).into(),
+                        )
+                    })
+                    .collect();
+                serde_json::json!({
+                    "name": mode.mode(),
+                    "raster": format!("cot_{}.npy", mode.mode()),
+                    "cot": cot,
+                })
+            })
+            .collect();
+    }
     let path = dir.join("map.json");
     let text = serde_json::to_string_pretty(&map)
         .map_err(|e| DataError::format(&path, "serialisation", e.to_string()))?;

@@ -1,6 +1,8 @@
 //! `cotnav synth`: writes a synthetic world as dataset v1.
 
 use anyhow::Result;
+use cotnav_data::mode::parse_modes;
+use cotnav_synth::locomotion::Locomotion;
 use cotnav_synth::{Preset, SynthConfig, SynthPlan, SynthSummary};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -27,6 +29,15 @@ pub struct Args {
     /// into lidar/ (scans.csv, one .npy per scan, lidar.toml).
     #[arg(long)]
     lidar: bool,
+    /// The robot's locomotion modes, comma-separated, the first being the dataset's first
+    /// (`drive`, `crawl`): the route's legs take them in turn, `power.csv` names the mode of
+    /// each sample, and `world/` and `gt/modes/` hold each mode's true COT. With `crawl` the
+    /// world gains low curbs that crawling climbs and driving cannot.
+    #[arg(long, default_value = "drive")]
+    modes: String,
+    /// Length of each leg of the route driven in one mode (with several modes).
+    #[arg(long, default_value_t = 12.0)]
+    mode_leg_m: f64,
     /// Replace an existing output folder once the new one is complete.
     #[arg(long)]
     force: bool,
@@ -65,6 +76,19 @@ pub fn run(args: Args) -> Result<()> {
     if args.lidar {
         config.lidar = Some(cotnav_synth::lidar::LidarParams::default());
     }
+    let modes = parse_modes(&args.modes).map_err(|e| anyhow::anyhow!("--modes: {e}"))?;
+    config.modes.modes = modes
+        .iter()
+        .map(Locomotion::from_mode)
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|e| anyhow::anyhow!("--modes: {e}"))?;
+    if args.mode_leg_m.is_nan() || args.mode_leg_m <= 0.0 {
+        anyhow::bail!(
+            "--mode-leg-m {}; expected a length above 0",
+            args.mode_leg_m
+        );
+    }
+    config.modes.leg_m = args.mode_leg_m;
     let summary = generate(&config, &args.out, args.textures.as_deref(), args.force)?;
     println!(
         "wrote {}: {} keyframes {}x{}, route {:.1} m, {} obstacles, cloud {} points, in {:.1} s",
