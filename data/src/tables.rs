@@ -38,6 +38,9 @@ pub mod files {
     pub const MASKS: &str = "masks";
     /// Folder of generated label sets.
     pub const LABELS: &str = "labels";
+    /// A label set's folder of the labels of every mode after the first
+    /// (`labels/<set>/modes/<mode>/<id>.png`; the first mode's are in `labels/<set>/`).
+    pub const LABEL_MODES: &str = "modes";
     /// A label set's figures, in its folder.
     pub const LABEL_STATS: &str = "stats.json";
     /// A label set's overlay pictures, in its folder.

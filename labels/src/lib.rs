@@ -46,6 +46,7 @@ use crate::masks::MaskSet;
 use cotnav_data::atomic::{Existing, StagedDir};
 use cotnav_data::dataset::{files, Dataset};
 use cotnav_data::error::DataError;
+use cotnav_data::gt::gt_dir;
 use cotnav_data::images::Gray16Image;
 use cotnav_data::keyframe::Keyframe;
 use cotnav_data::names::UnknownName;
@@ -225,6 +226,7 @@ impl<'a> Labeller<'a> {
             &dataset.power,
             &dataset.spec.robot,
             &params.path,
+            &dataset.spec.mode_names(),
             &dataset.root.join(files::POWER),
         )?;
         let quads = path_ribbon(
@@ -249,11 +251,13 @@ impl<'a> Labeller<'a> {
         })
     }
 
-    /// The SL labels of a keyframe given its depth image; `buffer` is scratch space.
+    /// The SL labels of a keyframe for the mode of index `mode` (the path driven in that mode,
+    /// the obstacles) given its depth image; `buffer` is scratch space.
     pub fn sl(
         &self,
         keyframe: &Keyframe,
         depth: &Gray16Image,
+        mode: usize,
         buffer: &mut ZBuffer,
     ) -> KeyframeLabels {
         let camera = &self.dataset.spec.camera;
@@ -294,7 +298,7 @@ impl<'a> Labeller<'a> {
             camera,
             &keyframe.world_t_camera,
             depth,
-            quads.iter(),
+            quads.iter().filter(|q| q.mode == mode),
             p.depth_tolerance,
             camera.max_depth_m,
         );
@@ -379,7 +383,7 @@ impl<'a> Labeller<'a> {
         }
     }
 
-    /// The labels of `set` for a keyframe.
+    /// The labels of `set` for a keyframe, of the dataset's first mode.
     pub fn label(
         &self,
         keyframe: &Keyframe,
@@ -387,21 +391,43 @@ impl<'a> Labeller<'a> {
         source: MaskSource,
         buffer: &mut ZBuffer,
     ) -> Result<KeyframeLabels> {
+        Ok(self
+            .label_modes(keyframe, set, source, 1, buffer)?
+            .swap_remove(0))
+    }
+
+    /// The labels of `set` for a keyframe, one per mode for the first `modes` of the dataset's
+    /// modes: each from the path driven in that mode, extended over the same masks.
+    pub fn label_modes(
+        &self,
+        keyframe: &Keyframe,
+        set: LabelSet,
+        source: MaskSource,
+        modes: usize,
+        buffer: &mut ZBuffer,
+    ) -> Result<Vec<KeyframeLabels>> {
         if set.needs_model() {
             return Err(LabelError::NeedsModel { set });
         }
         let depth = self.label_depth(keyframe, self.dataset.read_depth(keyframe)?);
-        let sl = self.sl(keyframe, &depth, buffer);
+        let sl: Vec<KeyframeLabels> = (0..modes)
+            .map(|m| self.sl(keyframe, &depth, m, buffer))
+            .collect();
         if set == LabelSet::Sl {
             return Ok(sl);
         }
         let masks = self.masks(keyframe, source, &depth)?;
         let nt = self.params.non_traversable_cot as f32;
-        let extended = extend_with_masks(&sl, &masks, self.params.min_mask_score, nt);
-        Ok(match set {
-            LabelSet::UnSam => unknown_as_non_traversable(&extended, nt),
-            _ => extended,
-        })
+        Ok(sl
+            .iter()
+            .map(|sl| {
+                let extended = extend_with_masks(sl, &masks, self.params.min_mask_score, nt);
+                match set {
+                    LabelSet::UnSam => unknown_as_non_traversable(&extended, nt),
+                    _ => extended,
+                }
+            })
+            .collect())
     }
 
     /// Labels every keyframe with `set`, writing `labels/<set>/<id>.png`, `stats.json`, and with
@@ -433,45 +459,91 @@ impl<'a> Labeller<'a> {
         }
         let camera = &self.dataset.spec.camera;
         let (w, h) = (camera.width as usize, camera.height as usize);
-        let has_gt = self.dataset.root.join(files::GT).is_dir();
+        let root = &self.dataset.root;
+        let modes = self.dataset.spec.mode_names();
+        // Per mode: where its labels go and the folder of its gt, if the dataset has one.
+        let folders: Vec<(PathBuf, Option<PathBuf>)> = modes
+            .iter()
+            .enumerate()
+            .map(|(i, mode)| {
+                let out = match i {
+                    0 => dir.clone(),
+                    _ => dir.join(files::LABEL_MODES).join(mode.as_str()),
+                };
+                let gt = root.join(gt_dir(mode, &modes));
+                (out, gt.is_dir().then_some(gt))
+            })
+            .collect();
+        for (out, _) in &folders[1..] {
+            std::fs::create_dir_all(out).map_err(|e| DataError::io(out, e))?;
+        }
+        let size = Some(self.dataset.image_size());
         let nt = self.params.non_traversable_cot;
-        let results: Vec<(stats::KeyframeStats, stats::GtAgreement)> = self
+        type Figures = (stats::KeyframeStats, stats::GtAgreement);
+        let results: Vec<Vec<Figures>> = self
             .dataset
             .keyframes
             .par_iter()
             .map_init(
                 || ZBuffer::new(w, h),
                 |buffer, keyframe| {
-                    let labels = self.label(keyframe, set, source, buffer)?;
-                    let gt = has_gt.then(|| self.dataset.read_gt(keyframe)).transpose()?;
-                    let figures = writer::write_keyframe(
-                        &dir,
-                        keyframe,
-                        &labels,
-                        gt.as_ref().map(|g| g.as_raw().as_slice()),
-                        nt,
-                    )?;
+                    let labels = self.label_modes(keyframe, set, source, modes.len(), buffer)?;
+                    let stem = format!("{}.png", keyframe.file_stem());
+                    let figures = labels
+                        .iter()
+                        .zip(&folders)
+                        .map(|(labels, (out, gt))| {
+                            let gt = gt
+                                .as_ref()
+                                .map(|g| cotnav_data::images::read_gray16(&g.join(&stem), size))
+                                .transpose()?;
+                            writer::write_keyframe(
+                                out,
+                                keyframe,
+                                labels,
+                                gt.as_ref().map(|g| g.as_raw().as_slice()),
+                                nt,
+                            )
+                        })
+                        .collect::<Result<Vec<_>>>()?;
                     if preview {
                         let rgb = self.dataset.read_rgb(keyframe)?;
-                        let overlay = preview::overlay(&rgb, &labels, nt);
-                        cotnav_data::images::write_rgb(
-                            &preview_dir.join(format!("{}.png", keyframe.file_stem())),
-                            &overlay,
-                        )?;
+                        let overlay = preview::overlay(&rgb, &labels[0], nt);
+                        cotnav_data::images::write_rgb(&preview_dir.join(&stem), &overlay)?;
                     }
                     tick();
                     Ok(figures)
                 },
             )
             .collect::<Result<_>>()?;
-        let (per_keyframe, agreements): (Vec<_>, Vec<_>) = results.into_iter().unzip();
-        let ground_truth = has_gt.then(|| {
-            agreements
-                .into_iter()
-                .fold(stats::GtAgreement::default(), stats::GtAgreement::merge)
-                .summary()
-        });
-        let stats = stats::LabelStats::new(
+        let per_mode: Vec<(Vec<stats::KeyframeStats>, Option<stats::GtSummary>)> = folders
+            .iter()
+            .enumerate()
+            .map(|(m, (_, gt))| {
+                let (per_keyframe, agreements): (Vec<_>, Vec<_>) =
+                    results.iter().map(|k| k[m].clone()).unzip();
+                let summary = gt.is_some().then(|| {
+                    agreements
+                        .into_iter()
+                        .fold(stats::GtAgreement::default(), stats::GtAgreement::merge)
+                        .summary()
+                });
+                (per_keyframe, summary)
+            })
+            .collect();
+        let mode_stats = if modes.len() > 1 {
+            modes
+                .iter()
+                .zip(&per_mode)
+                .map(|(mode, (per_keyframe, gt))| {
+                    stats::ModeLabelStats::new(mode, per_keyframe, gt)
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let (per_keyframe, ground_truth) = per_mode.into_iter().next().expect("one mode at least");
+        let mut stats = stats::LabelStats::new(
             set,
             (set != LabelSet::Sl).then_some(source),
             per_keyframe,
@@ -479,6 +551,7 @@ impl<'a> Labeller<'a> {
             ground_truth,
             &self.params,
         );
+        stats.modes = mode_stats;
         stats.write(&dir.join(files::LABEL_STATS))?;
         staged.commit()?;
         Ok(stats)

@@ -12,6 +12,7 @@
 //! [`max_cot`]: PathCotParams::max_cot
 
 use cotnav_data::error::{DataError, Result};
+use cotnav_data::mode::Mode;
 use cotnav_data::power::PowerSample;
 use cotnav_data::spec::Robot;
 use cotnav_data::trajectory::TrajectorySample;
@@ -53,13 +54,18 @@ impl Default for PathCotParams {
     }
 }
 
-/// The path's arc length and COT at every trajectory sample.
+/// The path's arc length, COT and locomotion mode at every trajectory sample.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PathCot {
     /// Arc length of each trajectory sample from the start (m).
     pub arc_m: Vec<f64>,
-    /// COT of each trajectory sample; `None` where the window has too few valid samples.
+    /// COT of each trajectory sample; `None` where the window has too few valid samples or
+    /// spans a switch of mode (its energy would mix two modes).
     pub cot: Vec<Option<f64>>,
+    /// Mode of each trajectory sample, as an index into the dataset's modes
+    /// ([`cotnav_data::spec::DatasetSpec::mode_names`]): the mode of the battery sample in
+    /// force at its time.
+    pub mode: Vec<usize>,
     timestamps: Vec<f64>,
 }
 
@@ -79,6 +85,12 @@ impl PathCot {
             i => i,
         };
         self.cot.get(i).copied().flatten()
+    }
+
+    /// Mode index at arc length `s`: that of the nearest trajectory sample at or before it.
+    pub fn mode_at_arc(&self, s: f64) -> usize {
+        let i = self.arc_m.partition_point(|&a| a <= s).saturating_sub(1);
+        self.mode.get(i).copied().unwrap_or(0)
     }
 
     /// COT of every trajectory sample, a sample without one taking that of the nearest sample
@@ -131,6 +143,7 @@ pub fn driven_cot(
         &dataset.power,
         &dataset.spec.robot,
         params,
+        &dataset.spec.mode_names(),
         &dataset.root.join(cotnav_data::dataset::files::POWER),
     )?;
     Ok(path.filled().map_or_else(Vec::new, |cot| {
@@ -158,12 +171,14 @@ fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
     ys[i - 1] + f * (ys[i] - ys[i - 1])
 }
 
-/// The path COT of a drive. `power_file` names the battery log in errors.
+/// The path COT of a drive in `modes` (the dataset's, the first being that of battery samples
+/// without a mode). `power_file` names the battery log in errors.
 pub fn path_cot(
     trajectory: &[TrajectorySample],
     power: &[PowerSample],
     robot: &Robot,
     params: &PathCotParams,
+    modes: &[Mode],
     power_file: &Path,
 ) -> Result<PathCot> {
     let (Some(first), Some(last)) = (trajectory.first(), trajectory.last()) else {
@@ -194,6 +209,20 @@ pub fn path_cot(
             ),
         ));
     }
+    let power_modes = power
+        .iter()
+        .enumerate()
+        .map(|(i, p)| match &p.mode {
+            None => Ok(0),
+            Some(m) => modes.iter().position(|n| n == m).ok_or_else(|| {
+                DataError::format(
+                    power_file,
+                    format!("sample {} (line {}), column mode", i + 1, i + 2),
+                    format!("`{m}` is no mode of dataset.toml's [modes] names"),
+                )
+            }),
+        })
+        .collect::<Result<Vec<usize>>>()?;
     let timestamps: Vec<f64> = trajectory.iter().map(|s| s.timestamp).collect();
     let mut arc_m = Vec::with_capacity(trajectory.len());
     let mut s = 0.0;
@@ -208,7 +237,11 @@ pub fn path_cot(
     let mut starts = Vec::with_capacity(power.len());
     let mut energy_cum = vec![0.0];
     let mut distance_cum = vec![0.0];
-    for w in power.windows(2) {
+    // switches_cum[k]: switches of mode between intervals 0..k.
+    let mut switches_cum = vec![0usize];
+    for (k, w) in power.windows(2).enumerate() {
+        let switched = k > 0 && power_modes[k] != power_modes[k - 1];
+        switches_cum.push(switches_cum[k] + usize::from(switched));
         let (a, b) = (&w[0], &w[1]);
         let dt = b.timestamp - a.timestamp;
         let (sa, sb) = (
@@ -238,14 +271,25 @@ pub fn path_cot(
             let hi = starts.partition_point(|&a| a < s + params.window_ahead_m);
             let energy = energy_cum[hi] - energy_cum[lo];
             let distance = distance_cum[hi] - distance_cum[lo];
-            (distance > 0.0 && distance >= params.min_window_coverage * window)
+            let one_mode = hi <= lo + 1 || switches_cum[hi] == switches_cum[lo + 1];
+            (one_mode && distance > 0.0 && distance >= params.min_window_coverage * window)
                 .then(|| energy / (weight * distance))
                 .filter(|c| c.is_finite() && (params.min_cot..=params.max_cot).contains(c))
+        })
+        .collect();
+    let mode = timestamps
+        .iter()
+        .map(|&t| {
+            let i = power
+                .partition_point(|p| p.timestamp <= t)
+                .saturating_sub(1);
+            power_modes[i]
         })
         .collect();
     Ok(PathCot {
         arc_m,
         cot,
+        mode,
         timestamps,
     })
 }
@@ -259,6 +303,7 @@ mod tests {
         let path = PathCot {
             arc_m: vec![0.0, 0.0, 1.0, 2.0, 2.9, 4.0],
             cot: vec![None, None, Some(0.7), None, Some(1.2), None],
+            mode: vec![0; 6],
             timestamps: vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0],
         };
         assert_eq!(path.filled().unwrap(), vec![0.7, 0.7, 0.7, 1.2, 1.2, 1.2]);
@@ -278,7 +323,74 @@ mod tests {
         power: &[PowerSample],
         params: &PathCotParams,
     ) -> PathCot {
-        path_cot(trajectory, power, &robot(), params, Path::new("power.csv")).unwrap()
+        let modes = [Mode::drive()];
+        path_cot(
+            trajectory,
+            power,
+            &robot(),
+            params,
+            &modes,
+            Path::new("power.csv"),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn each_mode_keeps_its_own_cot_and_a_window_across_a_switch_gives_no_label() {
+        // 0.8 m/s on one terrain for 20 s: driving at 18 W (COT 0.76) until t = 10 s, then
+        // crawling at 30 W (COT 1.27); the switch lies at 8 m of arc.
+        let trajectory = straight_drive(20.0, 0.08, |_| 0.8);
+        let (drive, crawl): (Mode, Mode) = (Mode::drive(), "crawl".parse().unwrap());
+        let mut power = battery_log(20.0, |t| if t < 10.0 { 18.0 } else { 30.0 }, None);
+        for p in &mut power {
+            p.mode = Some(if p.timestamp < 10.0 { &drive } else { &crawl }.clone());
+        }
+        let modes = [drive, crawl];
+        let path = path_cot(
+            &trajectory,
+            &power,
+            &robot(),
+            &PathCotParams::default(),
+            &modes,
+            Path::new("power.csv"),
+        )
+        .unwrap();
+        let cot_of = |w: f64| w / (3.0 * cotnav_data::GRAVITY_MPS2 * 0.8);
+        let (mut labelled, mut unlabelled_near_switch) = ([0, 0], 0);
+        for ((s, c), &m) in path.arc_m.iter().zip(&path.cot).zip(&path.mode) {
+            if (s - 8.0).abs() > 1e-3 {
+                assert_eq!(m, usize::from(*s > 8.0), "mode at {s} m");
+            }
+            match c {
+                Some(c) => {
+                    assert!((s - 8.0).abs() >= 0.45, "a label at {s} m mixes the modes");
+                    let expected = cot_of(if m == 0 { 18.0 } else { 30.0 });
+                    assert!((c - expected).abs() < 0.01 * expected, "{c} at {s} m");
+                    labelled[m] += 1;
+                }
+                None if (s - 8.0).abs() < 0.5 => unlabelled_near_switch += 1,
+                None => {}
+            }
+        }
+        assert!(labelled[0] > 200 && labelled[1] > 200, "{labelled:?}");
+        assert!(unlabelled_near_switch > 20);
+        assert_eq!(path.mode_at_arc(7.9), 0);
+        assert_eq!(path.mode_at_arc(8.1), 1);
+        // A mode the dataset does not list is an error naming the sample's line.
+        let err = path_cot(
+            &trajectory,
+            &power,
+            &robot(),
+            &PathCotParams::default(),
+            &modes[..1],
+            Path::new("power.csv"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("power.csv") && err.contains("line 502") && err.contains("`crawl`"),
+            "{err}"
+        );
     }
 
     #[test]
@@ -375,6 +487,7 @@ mod tests {
             &power,
             &robot(),
             &PathCotParams::default(),
+            &[Mode::drive()],
             Path::new("ds/power.csv"),
         )
         .unwrap_err()

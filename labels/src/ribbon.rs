@@ -20,6 +20,8 @@ pub struct RibbonQuad {
     pub arc_m: f64,
     /// Path COT of the quad.
     pub cot: f64,
+    /// Mode the quad was driven in (index into the dataset's modes).
+    pub mode: usize,
 }
 
 /// The ribbon under the whole trajectory, in quads of `quad_length_m`, lifted `lift_m` above the
@@ -52,6 +54,7 @@ pub fn path_ribbon(
                 corners: [e[0].0, e[0].1, e[1].1, e[1].0],
                 arc_m,
                 cot,
+                mode: path.mode_at_arc(arc_m),
             })
         })
         .collect()
@@ -169,6 +172,7 @@ mod tests {
             &power,
             &robot(),
             &PathCotParams::default(),
+            &[cotnav_data::mode::Mode::drive()],
             Path::new("power.csv"),
         )
         .unwrap();

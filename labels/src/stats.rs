@@ -6,6 +6,7 @@ use super::{LabelParams, LabelSet, MaskSource};
 use cotnav_data::atomic::write_file_atomic;
 use cotnav_data::error::{DataError, Result};
 use cotnav_data::images::COT_SCALE;
+use cotnav_data::mode::Mode;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -157,8 +158,42 @@ pub struct LabelStats {
     pub ground_truth: Option<GtSummary>,
     /// Parameters used.
     pub params: LabelParams,
-    /// Per keyframe, in keyframe order.
+    /// Per keyframe, in keyframe order (the first mode's).
     pub per_keyframe: Vec<KeyframeStats>,
+    /// With several modes, each mode's coverage and agreement with its own gt, in the dataset's
+    /// mode order (the first repeats the figures above); empty for one mode.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub modes: Vec<ModeLabelStats>,
+}
+
+/// One mode's labels of a set: how much they cover and how they agree with that mode's gt.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModeLabelStats {
+    /// The mode.
+    pub mode: Mode,
+    /// Labelled pixels, percent of all pixels.
+    pub labelled_pct: f64,
+    /// Traversable (path COT) pixels, percent.
+    pub traversable_pct: f64,
+    /// Agreement with the mode's gt, for synthetic worlds.
+    pub ground_truth: Option<GtSummary>,
+}
+
+impl ModeLabelStats {
+    /// The figures of `mode` from its keyframes' figures and its gt agreement.
+    pub fn new(
+        mode: &Mode,
+        per_keyframe: &[KeyframeStats],
+        ground_truth: &Option<GtSummary>,
+    ) -> Self {
+        let n = per_keyframe.len().max(1) as f64;
+        ModeLabelStats {
+            mode: mode.clone(),
+            labelled_pct: per_keyframe.iter().map(|k| k.labelled_pct).sum::<f64>() / n,
+            traversable_pct: per_keyframe.iter().map(|k| k.traversable_pct).sum::<f64>() / n,
+            ground_truth: ground_truth.clone(),
+        }
+    }
 }
 
 impl LabelStats {
@@ -184,6 +219,7 @@ impl LabelStats {
             ground_truth,
             params: params.clone(),
             per_keyframe,
+            modes: Vec::new(),
         }
     }
 

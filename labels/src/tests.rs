@@ -204,3 +204,84 @@ fn sam_masks_extend_labels_and_a_corrupt_one_fails_leaving_other_labels_intact()
         "{err}"
     );
 }
+
+#[test]
+fn each_mode_is_labelled_from_its_own_drive_and_agrees_with_its_own_gt() {
+    use cotnav_synth::locomotion::{Locomotion, ModeSchedule};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ds");
+    let mut config = SynthConfig::preset(Preset::Tiny, 8);
+    config.modes = ModeSchedule {
+        modes: vec![Locomotion::Drive, Locomotion::Crawl],
+        leg_m: 3.0,
+        ..ModeSchedule::default()
+    };
+    SynthPlan::new(&config, None)
+        .unwrap()
+        .write(&out, false, &|| {})
+        .unwrap();
+    let dataset = Dataset::open(&out).unwrap();
+    let labeller = Labeller::new(&dataset, LabelParams::default()).unwrap();
+    let stats = write(&labeller, LabelSet::SlSam, MaskSource::Builtin, false).unwrap();
+    let names: Vec<String> = stats.modes.iter().map(|m| m.mode.to_string()).collect();
+    assert_eq!(names, ["drive", "crawl"]);
+    assert_eq!(stats.modes[0].ground_truth, stats.ground_truth);
+    let set = labeller.set_dir(LabelSet::SlSam);
+    let modes = dataset.spec.mode_names();
+    let (mut checked, mut path_pixels) = (0, [0usize; 2]);
+    for (m, mode) in modes.iter().enumerate() {
+        let gt = stats.modes[m].ground_truth.as_ref().unwrap();
+        assert!(
+            gt.path_median_abs_error.unwrap() <= 0.10 && gt.path_pixels > 1000,
+            "{mode}: {gt:?}"
+        );
+        // Recompute the mode's agreement from the files: labels/<set>[/modes/<mode>] against
+        // gt/[modes/<mode>/], and the other mode's gt disagrees where the COTs differ.
+        let labels_dir = match m {
+            0 => set.clone(),
+            _ => set.join("modes").join(mode.as_str()),
+        };
+        let other = &modes[1 - m];
+        let mut errors = Vec::new();
+        let mut other_errors = Vec::new();
+        for k in &dataset.keyframes {
+            let file = format!("{}.png", k.file_stem());
+            let read = |d: &std::path::Path| {
+                read_gray16(&d.join(&file), Some(dataset.image_size())).unwrap()
+            };
+            let labels = read(&labels_dir);
+            let own = read(&out.join(cotnav_data::gt::gt_dir(mode, &modes)));
+            let theirs = read(&out.join(cotnav_data::gt::gt_dir(other, &modes)));
+            for ((l, g), o) in labels
+                .as_raw()
+                .iter()
+                .zip(own.as_raw())
+                .zip(theirs.as_raw())
+            {
+                if let (Some(l), Some(g), Some(o)) =
+                    (decode_cot(*l), decode_cot(*g), decode_cot(*o))
+                {
+                    if l < 2.0 && g < 2.0 && (g - o).abs() > 0.2 {
+                        errors.push((l - g).abs());
+                        other_errors.push((l - o).abs());
+                    }
+                }
+            }
+        }
+        checked += errors.len();
+        path_pixels[m] = errors.len();
+        errors.sort_by(f64::total_cmp);
+        other_errors.sort_by(f64::total_cmp);
+        let median = |e: &[f64]| e[e.len() / 2];
+        assert!(
+            median(&errors) < 0.1 && median(&other_errors) > 0.2,
+            "{mode}: median error {} against its gt, {} against {other}'s",
+            median(&errors),
+            median(&other_errors)
+        );
+    }
+    assert!(
+        checked > 500,
+        "{path_pixels:?} pixels where the modes' COT differ"
+    );
+}

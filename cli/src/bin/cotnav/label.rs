@@ -110,5 +110,20 @@ pub fn run(args: Args) -> Result<()> {
             pct(gt.non_traversable_on_obstacles_pct)
         );
     }
+    for mode in &stats.modes {
+        let against = mode.ground_truth.as_ref().map_or(String::new(), |gt| {
+            format!(
+                "; against its gt: path median |error| {}, {} within 0.25 COT",
+                gt.path_median_abs_error
+                    .map_or("-".into(), |v| format!("{v:.3}")),
+                gt.path_within_0_25_pct
+                    .map_or("-".into(), |v| format!("{v:.1}%"))
+            )
+        });
+        println!(
+            "  mode {}: {:.2}% labelled ({:.2}% traversable){against}",
+            mode.mode, mode.labelled_pct, mode.traversable_pct
+        );
+    }
     Ok(())
 }
