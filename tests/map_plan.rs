@@ -318,6 +318,7 @@ fn field_map(dir: &std::path::Path) -> std::path::PathBuf {
         cotnav_data::atomic::Existing::Refuse,
         &[&layer(drive), &layer(crawl)],
         &modes,
+        None,
         "test",
         0,
         2.0,

@@ -1,5 +1,6 @@
 //! cotnav's networks as ONNX files: the input and output names the robot side reads (`rgb`,
-//! `depth` → `cot`; the autoencoder `rgbd` → `reconstruction`), the metadata it needs
+//! `depth` → `cot`, or with several locomotion modes `cot_<mode>` per mode; the autoencoder
+//! `rgbd` → `reconstruction`), the metadata it needs
 //! (normalisation, depth range, weights), and the check of a written file in ONNX Runtime
 //! against burn on random and given inputs.
 
@@ -19,7 +20,8 @@ pub const TOLERANCE: f32 = 1e-4;
 
 /// A network to export.
 pub enum Exportable {
-    /// A COT network: `rgb [B, 3, H, W]`, `depth [B, 1, H, W]` → `cot [B, 1, H, W]`.
+    /// A COT network: `rgb [B, 3, H, W]`, `depth [B, 1, H, W]` → `cot [B, 1, H, W]` (one
+    /// such output per mode of a multimodal network, `cot_<mode>`).
     Network(Box<Network>),
     /// C-SAM's nested autoencoder: `rgbd [B, 4, H, W]` → `reconstruction [B, 4, H, W]`.
     Autoencoder(Box<NestedAutoencoder>),
@@ -42,6 +44,20 @@ pub struct ExportPlan {
     pub dynamic_batch: bool,
     /// Depth normalisation in metres.
     pub max_depth_m: f64,
+    /// The locomotion modes of a multimodal network, one output each (empty: one output,
+    /// `cot`).
+    pub modes: Vec<cotnav_data::mode::Mode>,
+}
+
+impl ExportPlan {
+    /// The COT output names: `cot`, or `cot_<mode>` per mode.
+    pub fn cot_outputs(&self) -> Vec<String> {
+        if self.modes.is_empty() {
+            vec!["cot".into()]
+        } else {
+            self.modes.iter().map(|m| format!("cot_{m}")).collect()
+        }
+    }
 }
 
 impl Exportable {
@@ -59,7 +75,11 @@ impl Exportable {
             } else {
                 vec![("rgb".into(), [b, 3, h, w]), ("depth".into(), [b, 1, h, w])]
             },
-            outputs: vec![if autoencoder { "reconstruction" } else { "cot" }.into()],
+            outputs: if autoencoder {
+                vec!["reconstruction".into()]
+            } else {
+                plan.cot_outputs()
+            },
             dynamic_batch: plan.dynamic_batch,
             metadata: metadata(plan, autoencoder),
         }
@@ -99,10 +119,15 @@ impl Exportable {
     }
 }
 
+/// The network's COT, one output per channel when it has several (one per mode).
 fn network_forward(model: &Network, mut x: Vec<Tensor<4>>) -> Vec<Tensor<4>> {
     let depth = x.pop().expect("rgb and depth");
     let rgb = x.pop().expect("rgb and depth");
-    vec![model.cot(rgb, depth)]
+    let cot = model.cot(rgb, depth);
+    match cot.dims()[1] {
+        1 => vec![cot],
+        modes => (0..modes).map(|m| cot.clone().narrow(1, m, 1)).collect(),
+    }
 }
 
 fn autoencoder_forward(model: &NestedAutoencoder, mut x: Vec<Tensor<4>>) -> Vec<Tensor<4>> {
@@ -120,9 +145,12 @@ fn metadata(plan: &ExportPlan, autoencoder: bool) -> Vec<(String, String)> {
         "layout": if autoencoder { "rgbd [B, 4, H, W]: the normalised rgb then depth" } else { "rgb [B, 3, H, W], depth [B, 1, H, W]" },
     });
     let output = if autoencoder {
-        "reconstruction [B, 4, H, W] of the normalised input"
+        "reconstruction [B, 4, H, W] of the normalised input".to_string()
     } else {
-        "cot [B, 1, H, W]: cost of transport, energy / (m g distance), >= 0"
+        format!(
+            "{} [B, 1, H, W]: cost of transport, energy / (m g distance), >= 0",
+            plan.cot_outputs().join(", ")
+        )
     };
     [
         ("cotnav_version", env!("CARGO_PKG_VERSION").to_string()),
@@ -130,7 +158,12 @@ fn metadata(plan: &ExportPlan, autoencoder: bool) -> Vec<(String, String)> {
         ("weights", plan.weights.clone()),
         ("input_normalisation", normalisation.to_string()),
         ("max_depth_m", plan.max_depth_m.to_string()),
-        ("output", output.to_string()),
+        ("output", output),
+        (
+            "modes",
+            serde_json::json!(plan.modes.iter().map(|m| m.as_str()).collect::<Vec<_>>())
+                .to_string(),
+        ),
     ]
     .into_iter()
     .map(|(k, v)| (k.to_string(), v))

@@ -138,6 +138,17 @@ pub fn driven_cot(
     dataset: &cotnav_data::Dataset,
     params: &PathCotParams,
 ) -> Result<Vec<([f64; 2], f64)>> {
+    Ok(driven_cot_by_mode(dataset, params)?
+        .into_iter()
+        .map(|(xy, cot, _)| (xy, cot))
+        .collect())
+}
+
+/// [`driven_cot`] with each sample's mode (index into the dataset's modes).
+pub fn driven_cot_by_mode(
+    dataset: &cotnav_data::Dataset,
+    params: &PathCotParams,
+) -> Result<Vec<([f64; 2], f64, usize)>> {
     let path = path_cot(
         &dataset.trajectory,
         &dataset.power,
@@ -151,9 +162,10 @@ pub fn driven_cot(
             .trajectory
             .iter()
             .zip(cot)
-            .map(|(s, c)| {
+            .zip(&path.mode)
+            .map(|((s, c), &m)| {
                 let t = s.world_t_base.0.translation.vector;
-                ([t.x, t.y], c)
+                ([t.x, t.y], c, m)
             })
             .collect()
     }))

@@ -42,6 +42,10 @@ pub struct MapInfo {
     /// (absent in maps written before modes).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub modes: Vec<Mode>,
+    /// Energy of a switch between modes over m g in metres, from the dataset's `[modes]
+    /// switch_energy_m`: `cotnav plan --modes`'s default switch cost.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub switch_energy_m: Option<f64>,
 }
 
 /// The file of mode `index` (0: the first) of a map whose modes are `modes`.
@@ -76,6 +80,7 @@ pub fn write(
         existing,
         &[map],
         &[],
+        None,
         source,
         keyframes,
         non_traversable_cot,
@@ -109,6 +114,7 @@ pub fn write_modes(
     existing: Existing,
     maps: &[&CotMap],
     modes: &[Mode],
+    switch_energy_m: Option<f64>,
     source: &str,
     keyframes: usize,
     non_traversable_cot: f64,
@@ -143,6 +149,7 @@ pub fn write_modes(
         non_traversable_cot,
         truth,
         modes: modes.to_vec(),
+        switch_energy_m,
     };
     let json = dir.join("map.json");
     let text = serde_json::to_string_pretty(&info)
@@ -226,6 +233,7 @@ mod tests {
             Existing::Refuse,
             &[&drive, &crawl],
             &modes,
+            None,
             "test",
             0,
             2.0,

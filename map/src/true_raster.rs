@@ -9,6 +9,15 @@ use std::path::Path;
 
 /// The true raster as a map: every cell observed.
 pub fn read(world_dir: &Path) -> Result<CotMap> {
+    read_file(world_dir, "cot.npy")
+}
+
+/// The true raster of locomotion mode `mode` (`world/cot_<mode>.npy` of a multimodal world).
+pub fn read_mode(world_dir: &Path, mode: &cotnav_data::mode::Mode) -> Result<CotMap> {
+    read_file(world_dir, &format!("cot_{mode}.npy"))
+}
+
+fn read_file(world_dir: &Path, file: &str) -> Result<CotMap> {
     let json = world_dir.join("map.json");
     let text = std::fs::read_to_string(&json).map_err(|e| DataError::io(&json, e))?;
     let info: serde_json::Value = serde_json::from_str(&text)
@@ -29,7 +38,7 @@ pub fn read(world_dir: &Path) -> Result<CotMap> {
         (origin_m(0)? / resolution).round() as i64,
         (origin_m(1)? / resolution).round() as i64,
     );
-    let path = world_dir.join("cot.npy");
+    let path = world_dir.join(file);
     let bytes = std::fs::read(&path).map_err(|e| DataError::io(&path, e))?;
     let file = npyz::NpyFile::new(&bytes[..]).map_err(|e| DataError::io(&path, e))?;
     if file.shape() != [rows as u64, cols as u64] {

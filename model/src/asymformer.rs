@@ -34,6 +34,9 @@ pub struct AsymFormerConfig {
     /// Decoder embedding width.
     #[config(default = 256)]
     pub embed_dim: usize,
+    /// COT output channels: one per locomotion mode.
+    #[config(default = 1)]
+    pub modes: usize,
 }
 
 impl AsymFormerConfig {
@@ -76,6 +79,7 @@ impl AsymFormerConfig {
                 .collect(),
             decoder: MlpDecoderConfig::new(depth_dims.clone())
                 .with_embed_dim(self.embed_dim)
+                .with_out_channels(self.modes)
                 .init(device),
         }
     }

@@ -14,12 +14,15 @@ use cotnav_kernels::Conv2d;
 pub struct CotHeadConfig {
     /// Input channels.
     pub in_channels: usize,
+    /// COT channels out: one per locomotion mode.
+    #[config(default = 1)]
+    pub out_channels: usize,
     /// Kernel size (3 as SMP's default).
     #[config(default = 3)]
     pub kernel_size: usize,
 }
 
-/// A convolution to one COT channel followed by a ReLU.
+/// A convolution to one COT channel per locomotion mode followed by a ReLU.
 #[derive(Module, Debug)]
 pub struct CotHead {
     /// The convolution (with bias).
@@ -31,10 +34,13 @@ impl CotHeadConfig {
     pub fn init(&self, device: &Device) -> CotHead {
         let p = self.kernel_size / 2;
         CotHead {
-            conv: Conv2dConfig::new([self.in_channels, 1], [self.kernel_size, self.kernel_size])
-                .with_padding(PaddingConfig2d::Explicit(p, p, p, p))
-                .init(device)
-                .into(),
+            conv: Conv2dConfig::new(
+                [self.in_channels, self.out_channels],
+                [self.kernel_size, self.kernel_size],
+            )
+            .with_padding(PaddingConfig2d::Explicit(p, p, p, p))
+            .init(device)
+            .into(),
         }
     }
 }

@@ -11,7 +11,7 @@
 //! use cotnav_model::{CotNetwork, ModelKind, ModelSize, Network};
 //! let device = Device::default();
 //! let kind: ModelKind = "unet-resnet".parse().unwrap();
-//! let network = Network::new(kind, ModelSize::Small, &device).unwrap();
+//! let network = Network::new(kind, ModelSize::Small, 1, &device).unwrap();
 //! let rgb = Tensor::<4>::zeros([1, 3, 32, 64], &device);
 //! let depth = Tensor::<4>::zeros([1, 1, 32, 64], &device);
 //! let cot = network.cot(rgb, depth);

@@ -2,7 +2,7 @@
 
 use burn::tensor::Tensor;
 
-/// A network predicting COT `[B, 1, H, W]` from `rgb [B, 3, H, W]` (ImageNet-normalised) and
+/// A network predicting COT `[B, M, H, W]` (a channel per locomotion mode) from `rgb [B, 3, H, W]` (ImageNet-normalised) and
 /// `depth [B, 1, H, W]` (metres / max depth).
 pub trait CotNetwork {
     /// Predicted COT, non-negative.
@@ -36,27 +36,28 @@ pub enum Network {
 }
 
 impl Network {
-    /// A freshly initialised network of `kind` and `size`; `None` for the autoencoder (not a COT
-    /// network) and for a size the kind does not have.
+    /// A freshly initialised network of `kind` and `size` with one COT channel per mode of
+    /// `modes`; `None` for the autoencoder (not a COT network) and for a size the kind does not
+    /// have.
     pub fn new(
         kind: crate::ModelKind,
         size: crate::ModelSize,
+        modes: usize,
         device: &burn::tensor::Device,
     ) -> Option<Self> {
         use crate::asymformer::AsymFormerConfig;
         use crate::{ModelKind, ModelSize, UNetResNetConfig};
         kind.check_size(size).ok()?;
+        let asymformer =
+            |c: AsymFormerConfig| Network::AsymFormer(c.with_modes(modes).init(device));
+        let unet = |c: UNetResNetConfig| Network::UNet(c.with_modes(modes).init(device));
         Some(match (kind, size) {
-            (ModelKind::AsymFormer, ModelSize::Paper) => {
-                Network::AsymFormer(AsymFormerConfig::b0_t().init(device))
-            }
-            (ModelKind::AsymFormer, _) => {
-                Network::AsymFormer(AsymFormerConfig::tiny().init(device))
-            }
+            (ModelKind::AsymFormer, ModelSize::Paper) => asymformer(AsymFormerConfig::b0_t()),
+            (ModelKind::AsymFormer, _) => asymformer(AsymFormerConfig::tiny()),
             (ModelKind::NestedAutoencoder, _) => return None,
-            (_, ModelSize::Paper) => Network::UNet(UNetResNetConfig::paper().init(device)),
-            (_, ModelSize::Small) => Network::UNet(UNetResNetConfig::small().init(device)),
-            (_, ModelSize::Tiny) => Network::UNet(UNetResNetConfig::tiny().init(device)),
+            (_, ModelSize::Paper) => unet(UNetResNetConfig::paper()),
+            (_, ModelSize::Small) => unet(UNetResNetConfig::small()),
+            (_, ModelSize::Tiny) => unet(UNetResNetConfig::tiny()),
         })
     }
 }

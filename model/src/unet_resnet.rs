@@ -39,6 +39,9 @@ pub struct UNetResNetConfig {
     /// Encoder stem channels (torchvision's ResNets: 64).
     #[config(default = 64)]
     pub encoder_width: usize,
+    /// COT output channels: one per locomotion mode.
+    #[config(default = 1)]
+    pub modes: usize,
 }
 
 impl UNetResNetConfig {
@@ -73,7 +76,9 @@ impl UNetResNetConfig {
         let decoder = UNetDecoderConfig::new(encoder_channels.to_vec())
             .with_decoder_channels(self.decoder_channels.clone())
             .init(device);
-        let head = CotHeadConfig::new(*self.decoder_channels.last().unwrap_or(&16)).init(device);
+        let head = CotHeadConfig::new(*self.decoder_channels.last().unwrap_or(&16))
+            .with_out_channels(self.modes)
+            .init(device);
         UNetResNet {
             encoder,
             decoder,

@@ -61,6 +61,7 @@ impl CotEngine for BurnEngine {
             &self.trained,
             std::slice::from_ref(sample),
             self.max_depth_m,
+            0,
             &self.device,
         )
         .map_err(RobotError::Engine)?;

@@ -14,7 +14,7 @@ pub struct Batch {
     pub rgb: Tensor<4>,
     /// Depth / max depth `[B, 1, H, W]` (0 where there is no return).
     pub depth: Tensor<4>,
-    /// COT labels `[B, 1, H, W]`.
+    /// COT labels `[B, M, H, W]`, a channel per locomotion mode.
     pub label: Tensor<4>,
 }
 
@@ -26,7 +26,8 @@ impl Batch {
         let b = samples.len();
         let mut rgb = Vec::with_capacity(b * 3 * n);
         let mut depth = Vec::with_capacity(b * n);
-        let mut label = Vec::with_capacity(b * n);
+        let modes = samples[0].modes();
+        let mut label = Vec::with_capacity(b * n * modes);
         for s in samples {
             assert_eq!(
                 (s.width, s.height),
@@ -48,7 +49,7 @@ impl Batch {
         Batch {
             rgb: Tensor::from_data(TensorData::new(rgb, [b, 3, h, w]), device),
             depth: Tensor::from_data(TensorData::new(depth, [b, 1, h, w]), device),
-            label: Tensor::from_data(TensorData::new(label, [b, 1, h, w]), device),
+            label: Tensor::from_data(TensorData::new(label, [b, modes, h, w]), device),
         }
     }
 }

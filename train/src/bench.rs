@@ -84,7 +84,11 @@ pub fn time_steps(
     backend: &str,
 ) -> Result<StepTimes> {
     let device = crate::backend::device(backend, "cpu")?.autodiff();
-    let config = ModelConfig { kind, size };
+    let config = ModelConfig {
+        kind,
+        size,
+        modes: Vec::new(),
+    };
     let shape = |c: usize| [options.batch, c, options.height, options.width];
     let (model, batch) = seeded(&device, 1, || {
         let model = crate::network::network(&config, &device);

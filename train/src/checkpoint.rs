@@ -240,12 +240,12 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("unet.bpk");
         let device = Device::default();
-        let unet = Network::new(ModelKind::UNetResNet, ModelSize::Small, &device).unwrap();
+        let unet = Network::new(ModelKind::UNetResNet, ModelSize::Small, 1, &device).unwrap();
         let mut store = BurnpackStore::from_file(&path).auto_extension(false);
         unet.save_into(&mut store).unwrap();
-        let fits = Network::new(ModelKind::UNetResNet, ModelSize::Small, &device).unwrap();
+        let fits = Network::new(ModelKind::UNetResNet, ModelSize::Small, 1, &device).unwrap();
         assert!(load_weights(fits, &path).is_ok());
-        let other = Network::new(ModelKind::AsymFormer, ModelSize::Tiny, &device).unwrap();
+        let other = Network::new(ModelKind::AsymFormer, ModelSize::Tiny, 1, &device).unwrap();
         let err = load_weights(other, &path).err().unwrap().to_string();
         assert!(err.len() < 600, "{} bytes: {err}", err.len());
         assert!(

@@ -53,6 +53,11 @@ pub struct ModelConfig {
     /// small (unet-resnet only: a quarter-width ResNet-18, 0.9 M parameters), tiny (CPU tests)
     /// or paper.
     pub size: ModelSize,
+    /// The locomotion modes the network has a COT channel for, in order: filled by `train`
+    /// from the recordings' `[modes]` when they have several (absent: one channel, the single
+    /// mode).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub modes: Vec<cotnav_data::mode::Mode>,
 }
 
 impl ModelConfig {
@@ -76,6 +81,7 @@ impl Default for ModelConfig {
         ModelConfig {
             kind: ModelKind::UNetResNet,
             size: ModelSize::Tiny,
+            modes: Vec::new(),
         }
     }
 }

@@ -9,16 +9,17 @@ use crate::error::Result;
 use crate::metrics::MaskedMse;
 use crate::network::Network;
 use crate::samples::fit;
-use crate::samples::load_sample;
 use crate::samples::Sample;
 use crate::samples::{crop_offset, crop_plane};
+use crate::samples::{load_sample, mode_gt_dirs};
 use crate::sources::{depth_scale, held_out_source, picks, run_sources, RunSource};
-use crate::summary::TestFigures;
+use crate::summary::{ModeFigures, TestFigures};
 use crate::terrain_error::{TerrainMae, TerrainRow};
 use burn::module::Module;
 use cotnav_data::dataset::files;
 use cotnav_data::gt::Sunlight;
 use cotnav_data::gt::NO_SURFACE;
+use cotnav_data::mode::Mode;
 use cotnav_data::worlds::WorldSource;
 use cotnav_data::Dataset;
 use cotnav_model::CotNetwork;
@@ -92,9 +93,8 @@ pub(crate) fn ground_truth(
     if !dataset.gt_path(keyframe).is_file() {
         return Ok(None);
     }
-    let gt_dir = dataset.root.join(cotnav_data::dataset::files::GT);
     Ok(Some(fit(
-        &load_sample(dataset, keyframe, &gt_dir)?,
+        &load_sample(dataset, keyframe, &mode_gt_dirs(dataset))?,
         config.height,
         config.width,
         None,
@@ -129,7 +129,7 @@ pub(crate) fn centred_batch(
     ))
 }
 
-/// The predicted COT of one keyframe on the paper's colour scale (0.5 to 2.0), as an RGB image
+/// The predicted COT (of the first mode) of one keyframe on the paper's colour scale (0.5 to 2.0), as an RGB image
 /// (bytes, width, height).
 pub(crate) fn prediction_image(
     model: &Network,
@@ -143,7 +143,8 @@ pub(crate) fn prediction_image(
         .cot(batch.rgb, batch.depth)
         .into_data()
         .try_to_vec::<f32>()?;
-    let rgb = cot
+    // The first mode's channel.
+    let rgb = cot[..config.width * config.height]
         .iter()
         .flat_map(|&c| cotnav_data::colormap::cot_color(c as f64, 0.5, 2.0))
         .collect();
@@ -167,6 +168,9 @@ pub(crate) struct Evaluation {
     pub(crate) terrain: TerrainMae,
     /// MSE against `gt/` of the mean-COT baseline (filled by the caller).
     pub(crate) baseline: MaskedMse,
+    /// With several modes, per mode: its name, the MSE of its channel against its gt and the
+    /// baseline's (filled by the caller).
+    pub(crate) modes: Vec<(Mode, MaskedMse, MaskedMse)>,
 }
 
 impl Evaluation {
@@ -180,6 +184,15 @@ impl Evaluation {
             test_mse_gt_unlabelled: self.gt_unlabelled.value(),
             test_mse_gt_with_depth: self.gt_with_depth.value(),
             test_mae_per_terrain: self.terrain.rows(),
+            per_mode: self
+                .modes
+                .iter()
+                .map(|(mode, gt, baseline)| ModeFigures {
+                    mode: mode.clone(),
+                    test_mse_gt: gt.value(),
+                    baseline_mse_gt: baseline.value(),
+                })
+                .collect(),
         }
     }
 
@@ -192,6 +205,14 @@ impl Evaluation {
         self.gt_with_depth.merge(&other.gt_with_depth);
         self.terrain.merge(&other.terrain);
         self.baseline.merge(&other.baseline);
+        if self.modes.is_empty() {
+            self.modes = other.modes.clone();
+        } else {
+            for (mine, theirs) in self.modes.iter_mut().zip(&other.modes) {
+                mine.1.merge(&theirs.1);
+                mine.2.merge(&theirs.2);
+            }
+        }
     }
 }
 
@@ -237,6 +258,15 @@ pub(crate) fn evaluate_picks(
     let device = config.device()?;
     let max_depth = depth_scale(sources);
     let mut out = Evaluation::default();
+    let modes = sources
+        .first()
+        .map_or_else(Vec::new, |s| s.dataset.spec.mode_names());
+    if modes.len() > 1 {
+        out.modes = modes
+            .iter()
+            .map(|m| (m.clone(), MaskedMse::default(), MaskedMse::default()))
+            .collect();
+    }
     for chunk in picks.chunks(config.optim.batch_size.max(1)) {
         let samples = chunk
             .par_iter()
@@ -267,16 +297,23 @@ pub(crate) fn evaluate_picks(
         let returns = batch.depth.clone().greater_elem(0.0).float();
         out.gt_with_depth
             .add(prediction.clone(), gt.clone() * returns);
+        for (m, (_, mse, _)) in out.modes.iter_mut().enumerate() {
+            mse.add(
+                prediction.clone().narrow(1, m, 1),
+                gt.clone().narrow(1, m, 1),
+            );
+        }
         out.gt.add(prediction.clone(), gt);
         let predicted: Vec<f32> = prediction.into_data().try_to_vec::<f32>()?;
         let pixels = config.height * config.width;
+        let per_sample = pixels * modes.len().max(1);
         for (n, (&(i, k), gt)) in chunk.iter().zip(&gts).enumerate() {
             let dataset = &sources[i].dataset;
             if let Some(class) = gt_layer(dataset, k, config, files::GT_CLASS, NO_SURFACE)? {
                 let sunlight = gt_layer(dataset, k, config, files::GT_SHADOW, Sunlight::Sky as u8)?;
                 out.terrain.add(
-                    &predicted[n * pixels..(n + 1) * pixels],
-                    &gt.label,
+                    &predicted[n * per_sample..n * per_sample + pixels],
+                    &gt.label[..pixels],
                     &class,
                     sunlight.as_deref(),
                 );
@@ -310,9 +347,11 @@ pub(crate) fn inference_ms(
     Ok(times[times.len() / 2])
 }
 
-/// The mean COT of the training labels of every recording, the baseline's one prediction.
-pub(crate) fn training_mean(sources: &[RunSource]) -> Result<Option<f64>> {
-    let (mut sum, mut count) = (0.0f64, 0.0f64);
+/// The mean COT of the training labels of every recording per mode, the baseline's one
+/// prediction for that mode's channel (`None` for a mode without a label).
+pub(crate) fn training_means(sources: &[RunSource]) -> Result<Vec<Option<f64>>> {
+    let modes = sources.first().map_or(1, |s| s.labels.len());
+    let (mut sum, mut count) = (vec![0.0f64; modes], vec![0.0f64; modes]);
     for source in sources {
         for &k in &source.split.train {
             let s = load_sample(
@@ -320,30 +359,46 @@ pub(crate) fn training_mean(sources: &[RunSource]) -> Result<Option<f64>> {
                 &source.dataset.keyframes[k],
                 &source.labels,
             )?;
-            for &l in s.label.iter().filter(|&&l| l > 0.0) {
-                sum += l as f64;
-                count += 1.0;
+            for (m, plane) in s.label.chunks(s.pixels()).enumerate() {
+                for &l in plane.iter().filter(|&&l| l > 0.0) {
+                    sum[m] += l as f64;
+                    count[m] += 1.0;
+                }
             }
         }
     }
-    Ok((count > 0.0).then(|| sum / count))
+    Ok(sum
+        .iter()
+        .zip(&count)
+        .map(|(&s, &c)| (c > 0.0).then(|| s / c))
+        .collect())
 }
 
-/// Squared errors against `gt/` on `source`'s test keyframes of predicting `mean` everywhere
-/// (nothing where a keyframe lacks gt).
+/// Squared errors against `gt/` on `source`'s test keyframes of predicting each mode's `means`
+/// everywhere in its channel, pooled and per mode (nothing where a keyframe lacks gt or a mode
+/// its mean).
 pub(crate) fn baseline_error(
     source: &RunSource,
-    mean: f64,
+    means: &[Option<f64>],
     config: &TrainConfig,
-) -> Result<MaskedMse> {
-    let mut out = MaskedMse::default();
+) -> Result<(MaskedMse, Vec<MaskedMse>)> {
+    let mut pooled = MaskedMse::default();
+    let mut per_mode = vec![MaskedMse::default(); means.len()];
     for &k in &source.split.test {
         let Some(gt) = ground_truth(source, k, config)? else {
-            return Ok(MaskedMse::default());
+            return Ok((
+                MaskedMse::default(),
+                vec![MaskedMse::default(); means.len()],
+            ));
         };
-        for &g in gt.label.iter().filter(|&&g| g > 0.0) {
-            out.add_squared_error((g as f64 - mean).powi(2));
+        for ((plane, mean), out) in gt.label.chunks(gt.pixels()).zip(means).zip(&mut per_mode) {
+            let Some(mean) = mean else { continue };
+            for &g in plane.iter().filter(|&&g| g > 0.0) {
+                let squared = (g as f64 - mean).powi(2);
+                out.add_squared_error(squared);
+                pooled.add_squared_error(squared);
+            }
         }
     }
-    Ok(out)
+    Ok((pooled, per_mode))
 }

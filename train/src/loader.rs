@@ -28,8 +28,8 @@ const PREFETCH: usize = 2;
 pub struct SampleSource {
     /// The dataset.
     pub dataset: Arc<Dataset>,
-    /// Folder of the label set.
-    pub labels: PathBuf,
+    /// Folders of the label set, one per locomotion mode.
+    pub labels: Vec<PathBuf>,
 }
 
 /// The keyframes of a run's recordings as samples, recording after recording, each in keyframe
@@ -191,7 +191,7 @@ mod tests {
             samples: KeyframeSamples {
                 sources: vec![SampleSource {
                     dataset: Arc::new(dataset),
-                    labels,
+                    labels: vec![labels],
                 }],
             },
             train,

@@ -8,7 +8,8 @@ pub use cotnav_model::Network;
 /// The network of a run's `model` section, freshly initialised (the section is checked
 /// beforehand: `ModelConfig::check` refuses the autoencoder and sizes a kind does not have).
 pub fn network(config: &ModelConfig, device: &Device) -> Network {
-    Network::new(config.kind, config.size, device).expect("a checked model config")
+    Network::new(config.kind, config.size, config.modes.len().max(1), device)
+        .expect("a checked model config")
 }
 
 /// Serialises seeding and drawing: burn's random source is global, and parameters are

@@ -11,11 +11,13 @@ use cotnav_data::frame::Frame;
 use cotnav_data::Dataset;
 use cotnav_model::CotNetwork;
 
-/// Predicts keyframes `picks` (indices into `dataset.keyframes`) with `trained` on `device`.
+/// Predicts keyframes `picks` (indices into `dataset.keyframes`) with `trained` on `device`:
+/// the COT of its channel `mode` (the index of a locomotion mode; 0 for a single-mode network).
 pub fn predict_keyframes(
     trained: &TrainedNetwork,
     dataset: &Dataset,
     picks: &[usize],
+    mode: usize,
     device: &burn::tensor::Device,
 ) -> Result<Vec<Frame>> {
     let max_depth = dataset.spec.camera.max_depth_m as f32;
@@ -25,7 +27,7 @@ pub fn predict_keyframes(
             .iter()
             .map(|&k| load_rgbd(dataset, &dataset.keyframes[k]))
             .collect::<Result<Vec<_>>>()?;
-        let cot = predict_samples(trained, &samples, max_depth, device)
+        let cot = predict_samples(trained, &samples, max_depth, mode, device)
             .map_err(|why| DataError::format(&dataset.root, "prediction", why))?;
         out.extend(samples.into_iter().zip(cot).map(|(sample, cot)| Frame {
             cot,
@@ -35,13 +37,14 @@ pub fn predict_keyframes(
     Ok(out)
 }
 
-/// The COT per pixel of each of `samples` (of one size) as one batch, each padded to a multiple
-/// of 32 at its bottom-right and cropped back, depth normalised by `max_depth_m`; the error
-/// says why the network's output could not be read.
+/// The COT per pixel of channel `mode` (a locomotion mode's index) of each of `samples` (of one
+/// size) as one batch, each padded to a multiple of 32 at its bottom-right and cropped back,
+/// depth normalised by `max_depth_m`; the error says why the network's output could not be read.
 pub fn predict_samples(
     trained: &TrainedNetwork,
     samples: &[Sample],
     max_depth_m: f32,
+    mode: usize,
     device: &burn::tensor::Device,
 ) -> std::result::Result<Vec<Vec<f32>>, String> {
     let Some(first) = samples.first() else {
@@ -55,7 +58,12 @@ pub fn predict_samples(
         .collect();
     let input = Batch::from_samples(&padded, max_depth_m, device);
     let cot: Tensor<4> = trained.model.cot(input.rgb, input.depth);
+    let channels = cot.dims()[1];
+    if mode >= channels {
+        return Err(format!("no COT channel {mode}: the network has {channels}"));
+    }
     let values: Vec<f32> = cot
+        .narrow(1, mode, 1)
         .into_data()
         .try_to_vec()
         .map_err(|e| format!("not float values: {e:?}"))?;

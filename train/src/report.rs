@@ -68,7 +68,8 @@ pub fn grid(
     );
     let max_depth = sources[0].dataset.spec.camera.max_depth_m as f32;
     for (row, &(i, k)) in picks.iter().enumerate() {
-        let (dataset, labels) = (&sources[i].dataset, &sources[i].labels);
+        // The picture shows the first mode's labels, truth and prediction.
+        let (dataset, labels) = (&sources[i].dataset, &sources[i].labels[..1]);
         let gt_dir = dataset.root.join(cotnav_data::dataset::files::GT);
         let keyframe = &dataset.keyframes[k];
         let sample: Sample = fit(
@@ -79,7 +80,7 @@ pub fn grid(
         );
         let gt = if gt_dir.is_dir() {
             fit(
-                &load_sample(dataset, keyframe, &gt_dir)?,
+                &load_sample(dataset, keyframe, std::slice::from_ref(&gt_dir))?,
                 config.height,
                 config.width,
                 None,

@@ -4,13 +4,15 @@
 
 use cotnav_data::dataset::{files, Dataset};
 use cotnav_data::error::{DataError, Result};
+use cotnav_data::gt::gt_dir;
 use cotnav_data::images::{decode_cot, read_gray16};
 use cotnav_data::keyframe::Keyframe;
 use cotnav_labels::LabelSet;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// One training sample at a fixed size: RGB in [0, 1] (interleaved), depth in metres (0 = no
-/// return) and COT labels (0 = unknown), row-major.
+/// return) and COT labels (0 = unknown), row-major; with several locomotion modes the labels
+/// are one plane per mode, in the dataset's mode order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
     /// Width in pixels.
@@ -21,20 +23,32 @@ pub struct Sample {
     pub rgb: Vec<f32>,
     /// Depth per pixel.
     pub depth: Vec<f32>,
-    /// COT label per pixel.
+    /// COT label per pixel, one plane per mode.
     pub label: Vec<f32>,
 }
 
 impl Sample {
+    /// Pixels per plane.
+    pub fn pixels(&self) -> usize {
+        self.width * self.height
+    }
+
+    /// Label planes: the number of locomotion modes labelled.
+    pub fn modes(&self) -> usize {
+        self.label.len() / self.pixels().max(1)
+    }
+
     /// Mirrors the sample left-right.
     pub fn flip_horizontally(&mut self) {
-        let w = self.width;
+        let (w, n) = (self.width, self.pixels());
         for y in 0..self.height {
             let row = y * w;
             for x in 0..w / 2 {
                 let (a, b) = (row + x, row + w - 1 - x);
                 self.depth.swap(a, b);
-                self.label.swap(a, b);
+                for plane in 0..self.modes() {
+                    self.label.swap(plane * n + a, plane * n + b);
+                }
                 for c in 0..3 {
                     self.rgb.swap(a * 3 + c, b * 3 + c);
                 }
@@ -88,7 +102,11 @@ pub fn fit(s: &Sample, height: usize, width: usize, offset: Option<(usize, usize
         height,
         rgb: crop(&s.rgb, 3),
         depth: crop(&s.depth, 1),
-        label: crop(&s.label, 1),
+        label: s
+            .label
+            .chunks(s.pixels())
+            .flat_map(|plane| crop(plane, 1))
+            .collect(),
     }
 }
 
@@ -141,23 +159,52 @@ pub fn load_rgbd(dataset: &Dataset, keyframe: &Keyframe) -> Result<Sample> {
     })
 }
 
-/// The sample of `keyframe`: RGB in [0, 1], depth in metres, labels from `labels_dir`.
+/// The sample of `keyframe`: RGB in [0, 1], depth in metres, one label plane per folder of
+/// `label_dirs` (a label set's folders per mode, [`mode_label_dirs`], or `gt/` per mode).
 pub fn load_sample(
     dataset: &Dataset,
     keyframe: &Keyframe,
-    labels_dir: &std::path::Path,
+    label_dirs: &[PathBuf],
 ) -> Result<Sample> {
     let mut sample = load_rgbd(dataset, keyframe)?;
-    let label = read_gray16(
-        &labels_dir.join(format!("{}.png", keyframe.file_stem())),
-        Some(dataset.image_size()),
-    )?;
-    sample.label = label
-        .as_raw()
-        .iter()
-        .map(|&v| decode_cot(v).unwrap_or(0.0) as f32)
-        .collect();
+    sample.label.clear();
+    for dir in label_dirs {
+        let label = read_gray16(
+            &dir.join(format!("{}.png", keyframe.file_stem())),
+            Some(dataset.image_size()),
+        )?;
+        sample.label.extend(
+            label
+                .as_raw()
+                .iter()
+                .map(|&v| decode_cot(v).unwrap_or(0.0) as f32),
+        );
+    }
     Ok(sample)
+}
+
+/// The folders of a label set's labels per mode of `dataset`: `set_dir` for the first mode,
+/// `set_dir/modes/<mode>` for the others.
+pub fn mode_label_dirs(dataset: &Dataset, set_dir: &Path) -> Vec<PathBuf> {
+    dataset
+        .spec
+        .mode_names()
+        .iter()
+        .enumerate()
+        .map(|(i, mode)| match i {
+            0 => set_dir.to_path_buf(),
+            _ => set_dir.join(files::LABEL_MODES).join(mode.as_str()),
+        })
+        .collect()
+}
+
+/// The folders of `dataset`'s true COT per mode (`gt/`, `gt/modes/<mode>/`).
+pub fn mode_gt_dirs(dataset: &Dataset) -> Vec<PathBuf> {
+    let modes = dataset.spec.mode_names();
+    modes
+        .iter()
+        .map(|mode| dataset.root.join(gt_dir(mode, &modes)))
+        .collect()
 }
 
 #[cfg(test)]
@@ -198,7 +245,7 @@ mod tests {
             .unwrap();
         let labels = label_set_dir(&dataset, LabelSet::Sl).unwrap();
         let k = &dataset.keyframes[1];
-        let s = load_sample(&dataset, k, &labels).unwrap();
+        let s = load_sample(&dataset, k, std::slice::from_ref(&labels)).unwrap();
         let rgb = dataset.read_rgb(k).unwrap();
         let depth = dataset.read_depth(k).unwrap();
         assert_eq!((s.width, s.height), (80, 60));

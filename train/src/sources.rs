@@ -4,10 +4,11 @@
 
 use crate::config::TrainConfig;
 use crate::error::{Result, TrainError};
-use crate::samples::label_set_dir;
+use crate::samples::{label_set_dir, mode_gt_dirs, mode_label_dirs};
 use crate::split::{split_keyframes, Split};
 use cotnav_data::atomic::Existing;
 use cotnav_data::dataset::files;
+use cotnav_data::mode::Mode;
 use cotnav_data::worlds::{WorldLook, WorldRequest, WorldSource};
 use cotnav_data::Dataset;
 use cotnav_labels::LabelSet;
@@ -20,8 +21,9 @@ use std::sync::Arc;
 pub struct RunSource {
     /// The recording.
     pub dataset: Arc<Dataset>,
-    /// Folder of the run's label set (for a held-out recording without it, `gt/`).
-    pub labels: PathBuf,
+    /// Folders of the run's label set, one per locomotion mode (for a held-out recording
+    /// without it, `gt/` per mode).
+    pub labels: Vec<PathBuf>,
     /// Whether `labels` is the run's label set (not `gt/` standing in for it).
     pub has_label_set: bool,
     /// Its keyframes' split; a held-out recording has every keyframe in `test`.
@@ -90,7 +92,7 @@ pub fn run_dataset(config: &TrainConfig, worlds: &dyn WorldSource) -> Result<Dat
 /// label set or, without it, `gt/`.
 pub(crate) fn held_out_source(dataset: Dataset, label_set: LabelSet) -> Result<RunSource> {
     let (labels, has_label_set) = match label_set_dir(&dataset, label_set) {
-        Ok(labels) => (labels, true),
+        Ok(labels) => (mode_label_dirs(&dataset, &labels), true),
         Err(_) => {
             let gt = dataset.root.join(files::GT);
             if !gt.is_dir() {
@@ -99,7 +101,7 @@ pub(crate) fn held_out_source(dataset: Dataset, label_set: LabelSet) -> Result<R
                     dataset.root.display()
                 )));
             }
-            (gt, false)
+            (mode_gt_dirs(&dataset), false)
         }
     };
     let n = dataset.keyframes.len();
@@ -114,6 +116,45 @@ pub(crate) fn held_out_source(dataset: Dataset, label_set: LabelSet) -> Result<R
         },
         held_out: true,
     })
+}
+
+/// The locomotion modes a run's network predicts: those of its recordings, which must all
+/// list the same modes in the same order; empty for single-mode recordings (one channel).
+/// `configured` (`model.modes`), when given, must be them.
+pub(crate) fn run_modes(sources: &[RunSource], configured: &[Mode]) -> Result<Vec<Mode>> {
+    let Some(first) = sources.first() else {
+        return Ok(Vec::new());
+    };
+    let modes = first.dataset.spec.mode_names();
+    for source in &sources[1..] {
+        let other = source.dataset.spec.mode_names();
+        if other != modes {
+            return Err(TrainError::Input(format!(
+                "{}: modes [{}] where {} has [{}]; expected every recording of a run to list the same [modes] names",
+                source.dataset.root.display(),
+                join(&other),
+                first.dataset.root.display(),
+                join(&modes)
+            )));
+        }
+    }
+    let modes = if modes.len() > 1 { modes } else { Vec::new() };
+    if !configured.is_empty() && configured != modes.as_slice() {
+        return Err(TrainError::Config(format!(
+            "model.modes: [{}], but the recordings' modes are [{}]",
+            join(configured),
+            join(&first.dataset.spec.mode_names())
+        )));
+    }
+    Ok(modes)
+}
+
+fn join(modes: &[Mode]) -> String {
+    modes
+        .iter()
+        .map(|m| m.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Fewest keyframes of a recording that is split for training.
@@ -142,7 +183,7 @@ pub fn run_sources(config: &TrainConfig, worlds: &dyn WorldSource) -> Result<Vec
                 dataset.root.display()
             )));
         }
-        let labels = label_set_dir(&dataset, data.label_set)?;
+        let labels = mode_label_dirs(&dataset, &label_set_dir(&dataset, data.label_set)?);
         let seed = match i {
             0 => config.seed,
             i => cotnav_data::seed::hash(config.seed, i as i64, 0x5350),

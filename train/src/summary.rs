@@ -60,6 +60,22 @@ pub struct TestFigures {
     /// (the far field beyond the camera's range has none).
     #[serde(default)]
     pub test_mse_gt_with_depth: Option<f64>,
-    /// MAE against `gt/` per surface class, where the dataset has `gt/class/`.
+    /// MAE against `gt/` per surface class, where the dataset has `gt/class/` (the first
+    /// mode's).
     pub test_mae_per_terrain: Vec<TerrainRow>,
+    /// With several locomotion modes, each mode's MSE against its own gt beside its mean-COT
+    /// baseline (the figures above pool the modes); empty for one mode.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub per_mode: Vec<ModeFigures>,
+}
+
+/// One locomotion mode's test figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModeFigures {
+    /// The mode.
+    pub mode: cotnav_data::mode::Mode,
+    /// MSE of its COT channel against its gt (`gt/` or `gt/modes/<mode>/`).
+    pub test_mse_gt: Option<f64>,
+    /// MSE against the same gt of predicting the mode's mean training label everywhere.
+    pub baseline_mse_gt: Option<f64>,
 }

@@ -9,14 +9,14 @@ use crate::checkpoint::{RunDir, TrainState};
 use crate::config::TrainConfig;
 use crate::error::{OnFile, Result, TrainError};
 use crate::evaluate::{
-    baseline_error, evaluate_picks, inference_ms, prediction_image, training_mean, Evaluation,
+    baseline_error, evaluate_picks, inference_ms, prediction_image, training_means, Evaluation,
 };
 use crate::event_log::EventLog;
 use crate::loader::{BatchLoader, BatchPlan, KeyframeSamples, SampleSource};
 use crate::metrics::MaskedMse;
 use crate::network::seeded;
 use crate::network::Network;
-use crate::sources::{depth_scale, picks, run_sources};
+use crate::sources::{depth_scale, picks, run_modes, run_sources};
 use crate::step::cot_loss;
 use crate::summary::{DatasetFigures, TrainSummary};
 use crate::training_loop::{run_steps, Objective};
@@ -137,6 +137,9 @@ pub fn train(
 ) -> Result<TrainSummary> {
     config.check()?;
     let sources = run_sources(config, worlds)?;
+    let mut config = config.clone();
+    config.model.modes = run_modes(&sources, &config.model.modes)?;
+    let config = &config;
     let train_picks = picks(&sources, |s| &s.train);
     if train_picks.is_empty() {
         return Err(TrainError::Input(format!(
@@ -265,7 +268,7 @@ pub fn train(
     if let Some((best, _, at)) = run.read_checkpoint("best", model.clone(), optimizer)? {
         (model, evaluated_step) = (best, at.step);
     }
-    let mean = training_mean(&sources)?;
+    let means = training_means(&sources)?;
     let mut pooled = Evaluation::default();
     let mut per_dataset = Vec::new();
     for (i, source) in sources.iter().enumerate() {
@@ -275,8 +278,10 @@ pub fn train(
             // Its `labels` are gt/ standing in: no figure against the label set.
             found.labels = MaskedMse::default();
         }
-        if let Some(mean) = mean {
-            found.baseline = baseline_error(source, mean, config)?;
+        let (pooled_baseline, mode_baselines) = baseline_error(source, &means, config)?;
+        found.baseline = pooled_baseline;
+        for (mode, baseline) in found.modes.iter_mut().zip(mode_baselines) {
+            mode.2 = baseline;
         }
         per_dataset.push(DatasetFigures {
             dataset: source.dataset.root.clone(),
@@ -324,6 +329,39 @@ mod tests {
     use crate::split::split_keyframes;
     use cotnav_data::Dataset;
     use std::path::Path;
+
+    /// The synthetic world of `synth` written to `root`, with its SL labels if `label`.
+    fn synthetic(root: &Path, synth: &cotnav_synth::SynthConfig, label: bool) -> Dataset {
+        cotnav_synth::SynthPlan::new(synth, None)
+            .unwrap()
+            .write(root, false, &|| {})
+            .unwrap();
+        let dataset = Dataset::open(root).unwrap();
+        if label {
+            cotnav_labels::Labeller::new(&dataset, Default::default())
+                .unwrap()
+                .write_set(
+                    cotnav_labels::LabelSet::Sl,
+                    cotnav_labels::MaskSource::Builtin,
+                    false,
+                    Existing::Replace,
+                    &|| {},
+                )
+                .unwrap();
+        }
+        dataset
+    }
+
+    /// Trains `config` as a new run on the synthetic worlds.
+    fn new_run(config: &TrainConfig) -> TrainSummary {
+        train(
+            config,
+            &cotnav_synth::SynthWorlds,
+            RunStart::New,
+            &|_, _, _| {},
+        )
+        .unwrap()
+    }
 
     fn tiny(dir: &Path, name: &str, steps: usize) -> TrainConfig {
         let mut config = TrainConfig::parse("", "test", &[]).unwrap();
@@ -447,35 +485,13 @@ mod tests {
         let world = |seed: u64, label: bool| {
             let root = dir.path().join(format!("world{seed}"));
             let synth = cotnav_synth::SynthConfig::preset(cotnav_synth::Preset::Tiny, seed);
-            cotnav_synth::SynthPlan::new(&synth, None)
-                .unwrap()
-                .write(&root, false, &|| {})
-                .unwrap();
-            if label {
-                let dataset = Dataset::open(&root).unwrap();
-                cotnav_labels::Labeller::new(&dataset, Default::default())
-                    .unwrap()
-                    .write_set(
-                        cotnav_labels::LabelSet::Sl,
-                        cotnav_labels::MaskSource::Builtin,
-                        false,
-                        cotnav_data::atomic::Existing::Replace,
-                        &|| {},
-                    )
-                    .unwrap();
-            }
+            synthetic(&root, &synth, label);
             root
         };
         let mut config = tiny(dir.path(), "three", 2);
         config.data.datasets = vec![world(2, true), world(3, true)];
         config.data.test_datasets = vec![world(4, false)];
-        let summary = train(
-            &config,
-            &cotnav_synth::SynthWorlds,
-            RunStart::New,
-            &|_, _, _| {},
-        )
-        .unwrap();
+        let summary = new_run(&config);
         let per: Vec<(bool, usize)> = summary
             .per_dataset
             .iter()
@@ -515,5 +531,91 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("no checkpoint to resume from"), "{err}");
+    }
+
+    #[test]
+    fn a_multimodal_run_predicts_a_channel_per_mode_and_reports_each_against_its_gt() {
+        use cotnav_synth::locomotion::{Locomotion, ModeSchedule};
+        use cotnav_synth::{Preset, SynthConfig};
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path().join("modes");
+        let mut world = SynthConfig::preset(Preset::Tiny, 8);
+        world.modes = ModeSchedule {
+            modes: vec![Locomotion::Drive, Locomotion::Crawl],
+            leg_m: 3.0,
+            ..ModeSchedule::default()
+        };
+        let dataset = synthetic(&root, &world, true);
+        let mut config = tiny(dir.path(), "modes", 2);
+        config.data.dataset = Some(root.clone());
+        config.model.kind = cotnav_model::ModelKind::UNetResNet;
+        let summary = new_run(&config);
+        let per_mode = &summary.figures.per_mode;
+        let names: Vec<String> = per_mode.iter().map(|m| m.mode.to_string()).collect();
+        assert_eq!(names, ["drive", "crawl"]);
+        // The baseline per mode, recomputed from the files: the mode's mean training label
+        // against its gt on the test keyframes (centre-cropped as the run evaluates).
+        let sources = run_sources(&config, &cotnav_synth::SynthWorlds).unwrap();
+        let source = &sources[0];
+        let crop = |dir: &Path, k: usize| {
+            let s =
+                crate::samples::load_sample(&dataset, &dataset.keyframes[k], &[dir.to_path_buf()])
+                    .unwrap();
+            fit(&s, config.height, config.width, None).label
+        };
+        let labels = dir.path().join("modes/labels/sl");
+        for (m, (labels_dir, gt_dir)) in [
+            (labels.clone(), root.join("gt")),
+            (labels.join("modes/crawl"), root.join("gt/modes/crawl")),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let train_labels: Vec<f32> = source
+                .split
+                .train
+                .iter()
+                .flat_map(|&k| {
+                    let s = crate::samples::load_sample(
+                        &dataset,
+                        &dataset.keyframes[k],
+                        std::slice::from_ref(&labels_dir),
+                    )
+                    .unwrap();
+                    s.label.into_iter().filter(|&l| l > 0.0)
+                })
+                .collect();
+            let mean =
+                train_labels.iter().map(|&l| l as f64).sum::<f64>() / train_labels.len() as f64;
+            let errors: Vec<f64> = source
+                .split
+                .test
+                .iter()
+                .flat_map(|&k| crop(&gt_dir, k))
+                .filter(|&g| g > 0.0)
+                .map(|g| (g as f64 - mean).powi(2))
+                .collect();
+            let expected = errors.iter().sum::<f64>() / errors.len() as f64;
+            let got = per_mode[m].baseline_mse_gt.unwrap();
+            assert!(
+                (got - expected).abs() < 1e-9 * expected.max(1.0),
+                "{m}: {got} vs {expected}"
+            );
+            assert!(per_mode[m].test_mse_gt.unwrap().is_finite());
+        }
+        // The two modes' truths differ, so do their baselines.
+        assert_ne!(per_mode[0].baseline_mse_gt, per_mode[1].baseline_mse_gt);
+        let saved = std::fs::read_to_string(dir.path().join("runs/modes/config.toml")).unwrap();
+        let saved = TrainConfig::parse(&saved, "config.toml", &[]).unwrap();
+        let names: Vec<&str> = saved.model.modes.iter().map(|m| m.as_str()).collect();
+        assert_eq!(names, ["drive", "crawl"]);
+        let evaluated = crate::evaluate::evaluate_run(
+            &dir.path().join("runs/modes"),
+            None,
+            &[],
+            &cotnav_synth::SynthWorlds,
+        )
+        .unwrap();
+        assert_eq!(evaluated.mse_gt, summary.figures.test_mse_gt);
     }
 }

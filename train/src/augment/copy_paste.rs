@@ -35,10 +35,16 @@ impl Default for CopyPasteParams {
     }
 }
 
-/// The 4-connected region of pixels with the same label value as `seed`.
+/// The 4-connected region of pixels with the same label value as `seed` in the first mode's
+/// plane that labels `seed` (pixel indices of one plane).
 pub fn label_region(s: &Sample, seed: usize) -> Vec<usize> {
-    let value = s.label[seed];
-    let mut inside = vec![false; s.label.len()];
+    let n = s.pixels();
+    let plane = (0..s.modes())
+        .find(|p| s.label[p * n + seed] > 0.0)
+        .unwrap_or(0);
+    let labels = &s.label[plane * n..(plane + 1) * n];
+    let value = labels[seed];
+    let mut inside = vec![false; n];
     let mut stack = vec![seed];
     let mut region = Vec::new();
     inside[seed] = true;
@@ -46,7 +52,7 @@ pub fn label_region(s: &Sample, seed: usize) -> Vec<usize> {
         region.push(i);
         let (x, y) = (i % s.width, i / s.width);
         let mut visit = |j: usize| {
-            if !inside[j] && s.label[j] == value {
+            if !inside[j] && labels[j] == value {
                 inside[j] = true;
                 stack.push(j);
             }
@@ -139,7 +145,10 @@ pub fn paste(
                 continue;
             }
             let ti = ty as usize * target.width + tx as usize;
-            target.label[ti] = source.label[si];
+            let n = source.pixels();
+            for plane in 0..source.modes() {
+                target.label[plane * n + ti] = source.label[plane * n + si];
+            }
             target.depth[ti] = source.depth[si];
             target.rgb[ti * 3..ti * 3 + 3].copy_from_slice(&source.rgb[si * 3..si * 3 + 3]);
             written += 1;
@@ -156,8 +165,9 @@ pub fn paste_random_region(
     params: &CopyPasteParams,
     rng: &mut impl Rng,
 ) -> usize {
-    let labelled: Vec<usize> = (0..source.label.len())
-        .filter(|&i| source.label[i] > 0.0)
+    let n = source.pixels();
+    let labelled: Vec<usize> = (0..n)
+        .filter(|&i| (0..source.modes()).any(|p| source.label[p * n + i] > 0.0))
         .collect();
     if labelled.is_empty() {
         return 0;

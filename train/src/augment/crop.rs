@@ -81,8 +81,9 @@ pub fn resized_crop(s: &Sample, win: Window) -> Sample {
         height: h,
         rgb: vec![0.0; w * h * 3],
         depth: vec![0.0; w * h],
-        label: vec![0.0; w * h],
+        label: vec![0.0; s.label.len()],
     };
+    let n = w * h;
     let (sx, sy) = (win.w as f64 / w as f64, win.h as f64 / h as f64);
     for y in 0..h {
         for x in 0..w {
@@ -92,7 +93,9 @@ pub fn resized_crop(s: &Sample, win: Window) -> Sample {
             let nx = (fx.round().max(win.x as f64) as usize).min(win.x + win.w - 1);
             let ny = (fy.round().max(win.y as f64) as usize).min(win.y + win.h - 1);
             out.depth[i] = s.depth[ny * w + nx];
-            out.label[i] = s.label[ny * w + nx];
+            for plane in 0..s.modes() {
+                out.label[plane * n + i] = s.label[plane * n + ny * w + nx];
+            }
             let cx = fx.clamp(0.0, (w - 1) as f64);
             let cy = fy.clamp(0.0, (h - 1) as f64);
             let (x0, y0) = (cx.floor() as usize, cy.floor() as usize);

@@ -5,6 +5,7 @@ use anyhow::{bail, Context, Result};
 use burn::module::Module;
 use burn::tensor::Device;
 use cotnav_data::atomic::{check_output_file, Existing};
+use cotnav_data::mode::Mode;
 use cotnav_data::Dataset;
 use cotnav_export::networks::{
     takes_keyframe, verification_cases, verify_file, worst, ExportPlan, Exportable, KeyframeFeed,
@@ -81,7 +82,11 @@ fn fresh(kind: ModelKind, size: ModelSize, seed: u64, device: &Device) -> Result
             .init(device)
         })))
     } else {
-        let config = ModelConfig { kind, size };
+        let config = ModelConfig {
+            kind,
+            size,
+            modes: Vec::new(),
+        };
         Exportable::Network(Box::new(seeded(device, seed, || {
             cotnav_train::network::network(&config, device)
         })))
@@ -96,6 +101,7 @@ struct Source {
     weights: String,
     data: Option<Dataset>,
     trained_size: Option<(usize, usize)>,
+    modes: Vec<Mode>,
 }
 
 fn source(args: &Args, device: &Device) -> Result<Source> {
@@ -119,6 +125,7 @@ fn source(args: &Args, device: &Device) -> Result<Source> {
             weights,
             data,
             trained_size: Some((trained.config.height, trained.config.width)),
+            modes: trained.config.model.modes.clone(),
         });
     }
     let Some(kind) = args.model else {
@@ -144,6 +151,7 @@ fn source(args: &Args, device: &Device) -> Result<Source> {
         weights,
         data: None,
         trained_size: None,
+        modes: Vec::new(),
     })
 }
 
@@ -159,6 +167,7 @@ pub fn run(args: Args) -> Result<()> {
         weights,
         data,
         trained_size,
+        modes,
     } = source(&args, &device)?;
     let (default_height, default_width) = trained_size.unwrap_or((480, 640));
     let (height, width) = (
@@ -183,6 +192,7 @@ pub fn run(args: Args) -> Result<()> {
         width,
         dynamic_batch: args.dynamic_batch,
         max_depth_m: max_depth,
+        modes: modes.clone(),
     };
     let spec = model.spec(&plan);
     check_output_file(

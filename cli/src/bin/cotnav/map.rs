@@ -4,12 +4,13 @@
 use anyhow::{bail, Context, Result};
 use cotnav_data::atomic::Existing;
 use cotnav_data::Dataset;
-use cotnav_labels::path_cot::driven_cot;
+use cotnav_labels::path_cot::driven_cot_by_mode;
 use cotnav_labels::stats::LabelStats;
 use cotnav_labels::LabelSet;
 use cotnav_map::build::{map_dataset, map_from_pngs};
-use cotnav_map::map_files::write;
-use cotnav_map::true_raster::{accuracy, read};
+use cotnav_map::cot_map::CotMap;
+use cotnav_map::map_files::write_modes;
+use cotnav_map::true_raster::{accuracy, read, read_mode};
 use cotnav_train::checkpoint::trained_network;
 use cotnav_train::predict::predict_keyframes;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -59,13 +60,30 @@ pub fn run(args: Args) -> Result<()> {
             .progress_chars("=> "),
     );
     let progress = |done: usize| bar.set_position(done as u64);
-    let (mut map, source, non_traversable) = if let Some(run) = &args.run {
+    let (mut maps, modes, source, non_traversable) = if let Some(run) = &args.run {
         let trained = trained_network(run, &[])?;
         let device = trained.config.device()?;
-        let mut predict = |chunk: &[usize]| predict_keyframes(&trained, &dataset, chunk, &device);
-        let map = map_dataset(&dataset, args.resolution, &mut predict, &progress)?;
+        let modes = trained.config.model.modes.clone();
+        if !modes.is_empty() && modes != dataset.spec.mode_names() {
+            bail!(
+                "{}: the run predicts modes {:?}, the dataset has {:?}",
+                run.display(),
+                modes,
+                dataset.spec.mode_names()
+            );
+        }
+        // One layer per mode, each from its COT channel (the network runs once per mode).
+        let maps = (0..modes.len().max(1))
+            .map(|mode| {
+                bar.set_position(0);
+                let mut predict =
+                    |chunk: &[usize]| predict_keyframes(&trained, &dataset, chunk, mode, &device);
+                map_dataset(&dataset, args.resolution, &mut predict, &progress)
+            })
+            .collect::<cotnav_data::error::Result<Vec<_>>>()?;
         (
-            map,
+            maps,
+            modes,
             format!("run {}", run.display()),
             NETWORK_NON_TRAVERSABLE,
         )
@@ -86,27 +104,52 @@ pub fn run(args: Args) -> Result<()> {
             Some(set) => format!("labels/{set}"),
             None => "gt".into(),
         };
-        (map, source, non_traversable_cot(&dir))
+        (vec![map], Vec::new(), source, non_traversable_cot(&dir))
     };
     bar.finish_and_clear();
-    let driven = driven_cot(&dataset, &cotnav_labels::LabelParams::default().path)?;
-    map.mark_driven(&driven, dataset.spec.robot.width_m / 2.0);
+    // Each layer gets the path driven in its mode (a single-mode map: the whole path).
+    let driven = driven_cot_by_mode(&dataset, &cotnav_labels::LabelParams::default().path)?;
+    let multimodal = !modes.is_empty();
+    for (m, map) in maps.iter_mut().enumerate() {
+        let in_mode: Vec<([f64; 2], f64)> = driven
+            .iter()
+            .filter(|d| !multimodal || d.2 == m)
+            .map(|&(xy, cot, _)| (xy, cot))
+            .collect();
+        map.mark_driven(&in_mode, dataset.spec.robot.width_m / 2.0);
+    }
     let world = dataset.root.join(cotnav_data::dataset::files::WORLD);
-    let truth = if world.join("cot.npy").is_file() {
-        let raster = read(&world)?;
-        ((raster.resolution - args.resolution).abs() < 1e-9).then(|| accuracy(&map, &raster))
-    } else {
-        None
-    };
-    let info = write(
+    let mut truths = Vec::new();
+    if world.join("cot.npy").is_file() {
+        for (m, map) in maps.iter().enumerate() {
+            let raster = match modes.get(m) {
+                Some(mode) => read_mode(&world, mode)?,
+                None => read(&world)?,
+            };
+            if (raster.resolution - args.resolution).abs() < 1e-9 {
+                truths.push(accuracy(map, &raster));
+            }
+        }
+    }
+    let layers: Vec<&CotMap> = maps.iter().collect();
+    let info = write_modes(
         &args.out,
         Existing::from_force(args.force),
-        &map,
+        &layers,
+        &modes,
+        dataset.spec.modes.switch_energy_m,
         &source,
         dataset.keyframes.len(),
         non_traversable,
-        truth,
+        truths.first().copied(),
     )?;
+    for (mode, t) in modes.iter().zip(&truths).skip(1) {
+        println!(
+            "  mode {mode}: against world/cot_{mode}.npy: MAE {:.4} over {} cells, {:.1} % within 0.1",
+            t.mae, t.compared_cells, t.within_0_1_pct
+        );
+    }
+    let truth = truths.first().copied();
     let against = truth.map_or(String::new(), |t| {
         format!(
             "; against the true raster: MAE {:.4} over {} cells ({:.1} % of the world), {:.1} % within 0.1",

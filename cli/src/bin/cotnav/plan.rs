@@ -42,7 +42,8 @@ pub struct Args {
     /// non-traversable COT).
     #[arg(long, value_parser = positive_cot, allow_hyphen_values = true)]
     max_cot: Option<f32>,
-    /// A synthetic world's `world/` folder: also report each path's true energy on its raster.
+    /// A synthetic world's `world/` folder: also report each path's true energy on its raster
+    /// (with --modes, each stretch on its mode's `cot_<mode>.npy`).
     #[arg(long)]
     truth: Option<PathBuf>,
     /// Plan over these locomotion modes of a map of modes, comma-separated (`drive,crawl`); one
@@ -50,7 +51,8 @@ pub struct Args {
     #[arg(long)]
     modes: Option<String>,
     /// Energy of a switch between two modes, over m g in metres (COT x metres, the unit of a
-    /// path's energy); needed with two or more --modes.
+    /// path's energy); with two or more --modes, default: the map's (its dataset's `[modes]
+    /// switch_energy_m`).
     #[arg(long, allow_hyphen_values = true)]
     switch_cost: Option<f64>,
     /// The mode the robot is in at the start (default: whichever is best).
@@ -91,8 +93,13 @@ fn describe(map: &CotMap, path: &GridPath) -> serde_json::Value {
 
 /// The energy and length of a path (of `map`'s cells) on the true raster.
 fn true_energy(map: &CotMap, truth: &CotMap, path: &GridPath) -> Option<f64> {
+    true_energy_of(map, truth, &path.cells)
+}
+
+/// The energy over m g of the path through `cells` of `map` on the true raster `truth`; `None`
+/// when it leaves the raster.
+fn true_energy_of(map: &CotMap, truth: &CotMap, path: &[(usize, usize)]) -> Option<f64> {
     let cells: Option<Vec<(usize, usize)>> = path
-        .cells
         .iter()
         .map(|&(c, r)| {
             let k = truth.index(map.cell_at(c, r))?;
@@ -231,16 +238,13 @@ fn mode_index(info: &MapInfo, mode: &Mode, dir: &std::path::Path) -> Result<usiz
 /// `cotnav plan --modes a,b,...`: the energy-optimal path over the modes, each mode's plan alone
 /// beside it.
 fn plan_over_modes(args: &Args, modes: &[Mode]) -> Result<()> {
-    let Some(switch_cost) = args.switch_cost else {
+    let (layers, info) = read_modes(&args.map)?;
+    let Some(switch_cost) = args.switch_cost.or(info.switch_energy_m) else {
         bail!(
-            "--modes {} needs --switch-cost E: the energy of a switch, over m g in metres",
+            "--modes {} needs --switch-cost E (the energy of a switch, over m g in metres): the map's dataset.toml gives no [modes] switch_energy_m",
             modes.len()
         );
     };
-    if args.truth.is_some() {
-        bail!("--truth with --modes: true rasters per mode are not written by cotnav synth yet");
-    }
-    let (layers, info) = read_modes(&args.map)?;
     let indices: Vec<usize> = modes
         .iter()
         .map(|m| mode_index(&info, m, &args.map))
@@ -275,14 +279,17 @@ fn plan_over_modes(args: &Args, modes: &[Mode]) -> Result<()> {
         .map(|&(cell, from, to)| json!({ "at_m": at(cell), "from": modes[from], "to": modes[to] }))
         .collect();
     let mut single = serde_json::Map::new();
+    let mut single_paths = Vec::new();
     for (mode, layer) in modes.iter().zip(&maps) {
-        let entry = match energy_plan(layer, start, goal, &options) {
-            Ok(p) => describe(layer, &p),
+        let found = energy_plan(layer, start, goal, &options);
+        let entry = match &found {
+            Ok(p) => describe(layer, p),
             Err(e) => json!({ "error": e.to_string() }),
         };
         single.insert(mode.to_string(), entry);
+        single_paths.push(found.ok());
     }
-    let report = json!({
+    let mut report = json!({
         "map": args.map.display().to_string(),
         "start_m": [start.0, start.1],
         "goal_m": [goal.0, goal.1],
@@ -306,6 +313,34 @@ fn plan_over_modes(args: &Args, modes: &[Mode]) -> Result<()> {
         },
         "single_mode": single,
     });
+    if let Some(world) = &args.truth {
+        // Each stretch on its own mode's true raster, plus the switches' energy.
+        let truths = modes
+            .iter()
+            .map(|m| cotnav_map::true_raster::read_mode(world, m))
+            .collect::<cotnav_data::error::Result<Vec<_>>>()?;
+        let multimodal = segments
+            .iter()
+            .map(|s| true_energy_of(map, &truths[s.mode], &s.cells))
+            .sum::<Option<f64>>()
+            .map(|e| e + path.switch_energy_m);
+        let mut alone = serde_json::Map::new();
+        for ((mode, found), truth) in modes.iter().zip(&single_paths).zip(&truths) {
+            let e = found.as_ref().and_then(|p| true_energy(map, truth, p));
+            alone.insert(mode.to_string(), json!(e));
+        }
+        if let Some(e) = multimodal {
+            println!(
+                "on the true rasters: over the modes {e:.2} m (energy / m g, switches included)"
+            );
+        }
+        for (mode, e) in &alone {
+            if let Some(e) = e.as_f64() {
+                println!("on the true rasters: {mode} alone {e:.2} m");
+            }
+        }
+        report["true_energy_over_mg_m"] = json!({ "multimodal": multimodal, "single_mode": alone });
+    }
     println!(
         "over {}: {:.2} m, energy / m g {:.2} m ({} switches, {:.2} m of it)",
         modes

@@ -215,7 +215,11 @@ impl Inputs {
 
     /// Keyframe `k` as a sample (SL-SAM labels), zero-padded to the network's size.
     pub(super) fn sample(&self, k: usize) -> Result<(Sample, Vec<f32>)> {
-        let sample = load_sample(&self.dataset, &self.dataset.keyframes[k], &self.sl_sam)?;
+        let sample = load_sample(
+            &self.dataset,
+            &self.dataset.keyframes[k],
+            std::slice::from_ref(&self.sl_sam),
+        )?;
         let labels = sample.label.clone();
         let (ph, pw) = self.padded;
         Ok((fit(&sample, ph, pw, Some((0, 0))), labels))
