@@ -149,6 +149,32 @@ pub fn terrain_table(rows: &[TerrainRow]) -> String {
     text + "\n"
 }
 
+/// The per-mode figures of a multimodal run (nothing for one mode).
+fn mode_table(modes: &[crate::summary::ModeFigures]) -> String {
+    if modes.is_empty() {
+        return String::new();
+    }
+    let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+    let rows: String = modes
+        .iter()
+        .map(|m| {
+            let ratio = match (m.test_mse_gt, m.baseline_mse_gt) {
+                (Some(t), Some(b)) if b > 0.0 => format!("{:.3}", t / b),
+                _ => "-".into(),
+            };
+            format!(
+                "| {} | {} | {} | {ratio} |\n",
+                m.mode,
+                show(m.test_mse_gt),
+                show(m.baseline_mse_gt)
+            )
+        })
+        .collect();
+    format!(
+        "\n## Per locomotion mode\n\n| mode | MSE vs its ground truth | its mean-COT baseline | ratio |\n|---|---:|---:|---:|\n{rows}"
+    )
+}
+
 /// The per-recording table of a report (empty with one recording).
 pub fn dataset_table(rows: &[DatasetFigures]) -> String {
     if rows.len() < 2 {
@@ -221,7 +247,8 @@ pub fn write_report(
             .inference_ms_per_frame
             .map_or("-".to_string(), |v| format!("{v:.1}")),
         terrain_table(&summary.figures.test_mae_per_terrain),
-    ) + &dataset_table(&summary.per_dataset);
+    ) + &mode_table(&summary.figures.per_mode)
+        + &dataset_table(&summary.per_dataset);
     cotnav_data::atomic::write_file_atomic(&run_dir.join("report.md"), text.as_bytes())?;
     Ok(())
 }

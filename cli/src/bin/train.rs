@@ -88,6 +88,14 @@ fn run(args: Args) -> Result<()> {
         show(summary.figures.test_mse_gt),
         show(summary.figures.baseline_mse_gt)
     );
+    for mode in &summary.figures.per_mode {
+        println!(
+            "  mode {}: test MSE vs its gt {} (its mean-COT baseline {})",
+            mode.mode,
+            show(mode.test_mse_gt),
+            show(mode.baseline_mse_gt)
+        );
+    }
     Ok(())
 }
 

@@ -99,12 +99,26 @@ pub fn run(args: Args) -> Result<()> {
                 dir.display()
             );
         }
-        let map = map_from_pngs(&dataset, &dir, args.resolution, &progress)?;
+        // A dataset of several modes: a layer per mode, from each mode's folder.
+        let modes = dataset.spec.mode_names();
+        let dirs = match (modes.len() > 1, args.gt) {
+            (false, _) => vec![dir.clone()],
+            (true, true) => cotnav_train::samples::mode_gt_dirs(&dataset),
+            (true, false) => cotnav_train::samples::mode_label_dirs(&dataset, &dir),
+        };
+        let maps = dirs
+            .iter()
+            .map(|d| {
+                bar.set_position(0);
+                map_from_pngs(&dataset, d, args.resolution, &progress)
+            })
+            .collect::<cotnav_data::error::Result<Vec<_>>>()?;
         let source = match &args.labels {
             Some(set) => format!("labels/{set}"),
             None => "gt".into(),
         };
-        (vec![map], Vec::new(), source, non_traversable_cot(&dir))
+        let modes = if modes.len() > 1 { modes } else { Vec::new() };
+        (maps, modes, source, non_traversable_cot(&dir))
     };
     bar.finish_and_clear();
     // Each layer gets the path driven in its mode (a single-mode map: the whole path).

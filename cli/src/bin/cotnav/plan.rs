@@ -313,6 +313,34 @@ fn plan_over_modes(args: &Args, modes: &[Mode]) -> Result<()> {
         },
         "single_mode": single,
     });
+
+    println!(
+        "over {}: {:.2} m, energy / m g {:.2} m ({} switches, {:.2} m of it)",
+        modes
+            .iter()
+            .map(Mode::to_string)
+            .collect::<Vec<_>>()
+            .join(", "),
+        path.length_m,
+        path.energy_m,
+        switches.len(),
+        path.switch_energy_m
+    );
+    for segment in &segments {
+        println!(
+            "  {}: {:.2} m, energy / m g {:.2} m",
+            modes[segment.mode], segment.length_m, segment.energy_m
+        );
+    }
+    for (mode, entry) in &single {
+        match entry["energy_over_mg_m"].as_f64() {
+            Some(e) => println!("{mode} alone: energy / m g {e:.2} m"),
+            None => println!(
+                "{mode} alone: {}",
+                entry["error"].as_str().unwrap_or_default()
+            ),
+        }
+    }
     if let Some(world) = &args.truth {
         // Each stretch on its own mode's true raster, plus the switches' energy.
         let truths = modes
@@ -340,33 +368,6 @@ fn plan_over_modes(args: &Args, modes: &[Mode]) -> Result<()> {
             }
         }
         report["true_energy_over_mg_m"] = json!({ "multimodal": multimodal, "single_mode": alone });
-    }
-    println!(
-        "over {}: {:.2} m, energy / m g {:.2} m ({} switches, {:.2} m of it)",
-        modes
-            .iter()
-            .map(Mode::to_string)
-            .collect::<Vec<_>>()
-            .join(", "),
-        path.length_m,
-        path.energy_m,
-        switches.len(),
-        path.switch_energy_m
-    );
-    for segment in &segments {
-        println!(
-            "  {}: {:.2} m, energy / m g {:.2} m",
-            modes[segment.mode], segment.length_m, segment.energy_m
-        );
-    }
-    for (mode, entry) in &single {
-        match entry["energy_over_mg_m"].as_f64() {
-            Some(e) => println!("{mode} alone: energy / m g {e:.2} m"),
-            None => println!(
-                "{mode} alone: {}",
-                entry["error"].as_str().unwrap_or_default()
-            ),
-        }
     }
     let staged = StagedDir::update(&args.map, &[PLAN_JSON, PLAN_PNG])?;
     cotnav_data::atomic::write_file_atomic(
