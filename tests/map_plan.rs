@@ -6,8 +6,19 @@ use common::*;
 
 /// A tiny world of `seed` under `dir` and its map from `gt/`: (world, map folder).
 fn gt_map(dir: &std::path::Path, seed: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let (world, maps, _) = gt_map_with(dir, seed, &[]);
+    (world, maps)
+}
+
+/// [`gt_map`] of a world made with the `extra` synth flags, and what `cotnav map` printed.
+fn gt_map_with(
+    dir: &std::path::Path,
+    seed: &str,
+    extra: &[&str],
+) -> (std::path::PathBuf, std::path::PathBuf, String) {
     let world = dir.join("world");
-    assert!(synth(&world, seed, &[]).status.success());
+    let made = synth(&world, seed, extra);
+    assert!(made.status.success(), "{}", text(&made));
     let maps = dir.join("map");
     let made = cotnav(&[
         "map",
@@ -17,7 +28,7 @@ fn gt_map(dir: &std::path::Path, seed: &str) -> (std::path::PathBuf, std::path::
         maps.to_str().unwrap(),
     ]);
     assert!(made.status.success(), "{}", text(&made));
-    (world, maps)
+    (world, maps, text(&made))
 }
 
 #[test]
@@ -439,4 +450,68 @@ fn plan_over_two_modes_crawls_the_field_drives_the_road_and_refuses_bad_modes() 
         says(&refused, says_what);
     }
     assert_eq!(files(&map), before);
+}
+
+#[test]
+fn a_world_of_two_modes_maps_a_layer_per_mode_and_plans_on_their_true_rasters() {
+    let dir = tempfile::tempdir().unwrap();
+    let (world, maps, mapped) = gt_map_with(
+        dir.path(),
+        "3",
+        &["--modes", "drive,crawl", "--mode-leg-m", "4"],
+    );
+    let info: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(maps.join("map.json")).unwrap()).unwrap();
+    assert_eq!(info["modes"], serde_json::json!(["drive", "crawl"]));
+    assert_eq!(info["switch_energy_m"], 2.0);
+    // Each layer against its own mode's raster (numpy), and not against the other's.
+    let rasters = world.join("world");
+    let (drive, _) = layer_truth_mae(&maps, "cot.npy", &rasters, "cot_drive.npy");
+    let (crawl, cells) = layer_truth_mae(&maps, "cot_crawl.npy", &rasters, "cot_crawl.npy");
+    let (crossed, _) = layer_truth_mae(&maps, "cot_crawl.npy", &rasters, "cot_drive.npy");
+    assert!(
+        drive < 0.05 && crawl < 0.05 && cells > 1000,
+        "{drive} {crawl} {cells}"
+    );
+    assert!(
+        crossed > 3.0 * crawl,
+        "crawl layer vs drive raster {crossed}, vs its own {crawl}"
+    );
+    let line = format!("mode crawl: against world/cot_crawl.npy: MAE {crawl:.4}");
+    assert!(mapped.contains(&line), "{mapped}");
+    // The switch cost comes from the dataset through map.json; every path is priced on the
+    // true rasters, and planning on a map this close to them finds the true best within 3 %.
+    let positions = base_positions(&world);
+    let (start, goal) = (
+        &positions[positions.len() / 4],
+        &positions[positions.len() * 3 / 4],
+    );
+    let planned = cotnav(&[
+        "plan",
+        maps.to_str().unwrap(),
+        &format!("--start={start}"),
+        &format!("--goal={goal}"),
+        "--modes",
+        "drive,crawl",
+        "--truth",
+        rasters.to_str().unwrap(),
+    ]);
+    assert!(planned.status.success(), "{}", text(&planned));
+    let plan: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(maps.join("plan.json")).unwrap()).unwrap();
+    assert_eq!(plan["switch_cost_m"], 2.0);
+    let truth = &plan["true_energy_over_mg_m"];
+    let multimodal = truth["multimodal"].as_f64().unwrap();
+    let planned_energy = plan["multimodal"]["energy_over_mg_m"].as_f64().unwrap();
+    assert!(
+        (multimodal - planned_energy).abs() < 0.03 * planned_energy,
+        "{multimodal} vs {planned_energy}"
+    );
+    for mode in ["drive", "crawl"] {
+        let alone = truth["single_mode"][mode].as_f64().unwrap();
+        assert!(
+            multimodal <= alone * 1.03,
+            "{mode} alone {alone}, over both {multimodal}"
+        );
+    }
 }

@@ -209,3 +209,50 @@ fn an_operation_without_lowering_is_named_with_its_position() {
         "operation 3 (NumericFloat CumSum, output [1, 2, 3, 4]) cannot be lowered to ONNX: no ONNX lowering for this operation"
     );
 }
+
+#[test]
+fn a_network_of_two_modes_exports_one_output_per_mode_that_matches_burn() {
+    use cotnav_export::networks::{verification_cases, verify_file, worst, ExportPlan, Exportable};
+    let device = Device::default();
+    device.seed(4);
+    let network = cotnav_model::Network::new(
+        cotnav_model::ModelKind::UNetResNet,
+        cotnav_model::ModelSize::Small,
+        2,
+        &device,
+    )
+    .unwrap();
+    let model = Exportable::Network(Box::new(network));
+    let plan = ExportPlan {
+        name: "unet-resnet small".into(),
+        weights: "fresh".into(),
+        batch: 1,
+        height: 64,
+        width: 96,
+        dynamic_batch: false,
+        max_depth_m: 10.0,
+        modes: cotnav_data::mode::parse_modes("drive,crawl").unwrap(),
+    };
+    let spec = model.spec(&plan);
+    assert_eq!(spec.outputs, ["cot_drive", "cot_crawl"]);
+    let exported = model.export(&spec).unwrap();
+    assert!(tensorrt::unsupported(&exported.op_types).is_empty());
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("modes.onnx");
+    std::fs::write(&path, &exported.bytes).unwrap();
+    let found = verify_file(&path, &model, &verification_cases(&spec, 7, None), &device).unwrap();
+    let names: Vec<&str> = found.iter().map(|o| o.output.as_str()).collect();
+    assert_eq!(names, ["cot_drive", "cot_crawl"]);
+    let (diff, within) = worst(&found);
+    assert!(within, "max abs diff {diff}");
+    let ran = run(&path, &random_feeds(&spec)).unwrap();
+    assert_eq!(ran.view.metadata["modes"], r#"["drive","crawl"]"#);
+    for (name, shape, _) in &ran.outputs {
+        assert_eq!(shape, &[1, 1, 64, 96], "{name}");
+    }
+}
+
+/// One random feed per input of `spec`.
+fn random_feeds(spec: &ExportSpec) -> Vec<Feed> {
+    cotnav_export::networks::random_inputs(spec, 1, 3)
+}

@@ -131,12 +131,17 @@ pub fn export_verifies(
 /// `world/`) over the cells both hold, and their count, computed by numpy from the two
 /// `cot.npy` files and their `map.json` origins.
 pub fn map_truth_mae(map_dir: &Path, world_dir: &Path) -> (f64, usize) {
+    layer_truth_mae(map_dir, "cot.npy", world_dir, "cot.npy")
+}
+
+/// [`map_truth_mae`] of the map layer `layer` against the true raster `truth` (a mode's).
+pub fn layer_truth_mae(map_dir: &Path, layer: &str, world_dir: &Path, truth: &str) -> (f64, usize) {
     let script = r#"
 import sys, json, numpy as np
-m, w = sys.argv[1], sys.argv[2]
-cot = np.load(m + "/cot.npy")[0]
+m, w, layer, raster = sys.argv[1:5]
+cot = np.load(m + "/" + layer)[0]
 info = json.load(open(m + "/map.json"))
-truth = np.load(w + "/cot.npy")
+truth = np.load(w + "/" + raster)
 world = json.load(open(w + "/map.json"))
 r = info["resolution_m"]
 rows, cols = np.nonzero(np.isfinite(cot))
@@ -154,6 +159,8 @@ print(errors.mean(), int(inside.sum()))
             script,
             map_dir.to_str().unwrap(),
             world_dir.to_str().unwrap(),
+            layer,
+            truth,
         ])
         .output()
         .unwrap();
