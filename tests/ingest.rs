@@ -258,6 +258,51 @@ fn a_broken_bag_or_a_wrong_topic_is_refused_by_name() {
     assert!(!out.exists(), "nothing written on bad input");
 }
 
+/// `world` written as a TUM folder at `tum` by the repo's script (depth `factor` units per metre
+/// when given).
+fn tum_folder(world: &Path, tum: &Path, factor: Option<&str>) {
+    let mut command = std::process::Command::new(python());
+    command
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/dataset_to_tum.py"))
+        .arg(world)
+        .arg(tum);
+    command.args(factor);
+    let written = command.output().unwrap();
+    assert!(written.status.success(), "{}", text(&written));
+}
+
+/// `cotnav ingest tum` of the TUM folder `folder` made from `world` (its camera, robot and
+/// power.csv from `power_dir`) into `out`, with `extra` flags.
+fn ingest_tum_folder(
+    folder: &Path,
+    power_dir: &Path,
+    world: &Path,
+    out: &Path,
+    extra: &[&str],
+) -> Output {
+    let c = cotnav_data::Dataset::open(world).unwrap().spec.camera;
+    let intrinsics = format!("{},{},{},{}", c.fx, c.fy, c.cx, c.cy);
+    let offset = base_frame_offset(&c);
+    let power = power_dir.join("power.csv");
+    let robot = world.join("dataset.toml");
+    let mut args = vec![
+        "ingest",
+        "tum",
+        folder.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--power",
+        power.to_str().unwrap(),
+        "--intrinsics",
+        &intrinsics,
+        "--robot",
+        robot.to_str().unwrap(),
+        &offset,
+    ];
+    args.extend_from_slice(extra);
+    cotnav(&args)
+}
+
 #[test]
 fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
     let dir = tempfile::tempdir().unwrap();
@@ -265,37 +310,9 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
     assert!(synth(&world, "6", &[]).status.success());
     let original = cotnav_data::Dataset::open(&world).unwrap();
     let tum = dir.path().join("tum");
-    let script =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/dataset_to_tum.py");
-    let written = std::process::Command::new(python())
-        .arg(script)
-        .arg(&world)
-        .arg(&tum)
-        .output()
-        .unwrap();
-    assert!(written.status.success(), "{}", text(&written));
-    let c = &original.spec.camera;
-    let offset = base_frame_offset(c);
-    let intrinsics = format!("{},{},{},{}", c.fx, c.fy, c.cx, c.cy);
-    let power = tum.join("power.csv");
-    let robot = world.join("dataset.toml");
+    tum_folder(&world, &tum, None);
     let ingest_from = |folder: &Path, out: &Path, extra: &[&str]| {
-        let mut args = vec![
-            "ingest",
-            "tum",
-            folder.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--power",
-            power.to_str().unwrap(),
-            "--intrinsics",
-            &intrinsics,
-            "--robot",
-            robot.to_str().unwrap(),
-            &offset,
-        ];
-        args.extend_from_slice(extra);
-        cotnav(&args)
+        ingest_tum_folder(folder, &tum, &world, out, extra)
     };
     let ingest_tum = |out: &Path, extra: &[&str]| ingest_from(&tum, out, extra);
     let out = dir.path().join("back");
@@ -385,14 +402,7 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
     assert_eq!(chosen, wanted);
     // --depth-factor: depth PNGs of 1000 units per metre read back to the same depth.
     let millimetres = dir.path().join("tum-mm");
-    let written = std::process::Command::new(python())
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/dataset_to_tum.py"))
-        .arg(&world)
-        .arg(&millimetres)
-        .arg("1000")
-        .output()
-        .unwrap();
-    assert!(written.status.success(), "{}", text(&written));
+    tum_folder(&world, &millimetres, Some("1000"));
     let from_mm = dir.path().join("from-mm");
     let every = ["--keyframe-distance", "0", "--keyframe-angle", "0"];
     let done = ingest_from(
@@ -426,6 +436,8 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
     );
     // Without --intrinsics, TUM's 640x480 default is refused for these 80x60 images.
     let guessed = dir.path().join("guessed");
+    let (power, robot) = (tum.join("power.csv"), world.join("dataset.toml"));
+    let offset = base_frame_offset(&original.spec.camera);
     let refused = cotnav(&[
         "ingest",
         "tum",
@@ -1217,4 +1229,82 @@ fn power_from_fields_of_a_husky_status_message_in_every_storage() {
         "`header` of husky_msgs/HuskyStatus to be a number; it is a std_msgs/Header",
     );
     assert!(!out.exists());
+}
+
+#[test]
+fn the_mode_of_each_battery_sample_comes_back_from_a_mode_topic_or_a_csv_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    let made = synth(
+        &world,
+        "12",
+        &[
+            "--frames",
+            "8",
+            "--modes",
+            "drive,crawl",
+            "--mode-leg-m",
+            "2",
+        ],
+    );
+    assert!(made.status.success(), "{}", text(&made));
+    let original = cotnav_data::Dataset::open(&world).unwrap();
+    let modes_of = |d: &cotnav_data::Dataset| -> Vec<String> {
+        d.power
+            .iter()
+            .map(|p| p.mode.as_ref().map_or("-".into(), |m| m.to_string()))
+            .collect()
+    };
+    let truth = modes_of(&original);
+    assert!(truth.iter().any(|m| m == "crawl") && truth.iter().any(|m| m == "drive"));
+    let names = [
+        "--mode-topic",
+        "/locomotion_mode",
+        "--mode-names",
+        "drive,crawl",
+    ];
+    for (format, message) in [("ros1", "string"), ("ros2-sqlite3", "uint8")] {
+        let bag = dir.path().join(format!("{format}-{message}"));
+        dataset_to_bag(&world, &bag, &["--format", format, "--mode-topic", message]);
+        let out = dir.path().join(format!("{format}-{message}-dataset"));
+        let done = ingest(&bag, &out, &world, &names);
+        assert!(done.status.success(), "{format} {message}: {}", text(&done));
+        let back = cotnav_data::Dataset::open(&out).unwrap();
+        assert_eq!(back.spec.mode_names(), original.spec.mode_names());
+        assert_eq!(modes_of(&back), truth, "{format} {message}");
+    }
+    // A name the robot does not have is refused, naming the topic and the modes.
+    let bag = dir.path().join("ros1-string");
+    let out = dir.path().join("unknown");
+    let refused = ingest(
+        &bag,
+        &out,
+        &world,
+        &[
+            "--mode-topic",
+            "/locomotion_mode",
+            "--mode-names",
+            "drive,swim",
+        ],
+    );
+    assert!(!refused.status.success());
+    says(&refused, "--mode-topic /locomotion_mode");
+    says(&refused, "is no mode of --mode-names (drive, swim)");
+    assert!(!out.exists());
+    // A TUM folder's power CSV keeps its mode column; its modes must be named.
+    let tum = dir.path().join("tum");
+    tum_folder(&world, &tum, None);
+    let tum_ingest = |out: &Path, extra: &[&str]| ingest_tum_folder(&tum, &tum, &world, out, extra);
+    let unnamed = tum_ingest(&dir.path().join("tum-unnamed"), &[]);
+    assert!(!unnamed.status.success());
+    says(
+        &unnamed,
+        "column mode: `crawl` is not one of the modes (drive)",
+    );
+    let back = dir.path().join("tum-back");
+    let done = tum_ingest(&back, &["--mode-names", "drive,crawl"]);
+    assert!(done.status.success(), "{}", text(&done));
+    let back = cotnav_data::Dataset::open(&back).unwrap();
+    assert_eq!(back.spec.mode_names(), original.spec.mode_names());
+    assert_eq!(modes_of(&back), truth);
 }

@@ -115,6 +115,19 @@ pub struct BagOptions {
     pub max_depth_m: f64,
     /// A world-frame cloud to use instead of fusing the keyframes' depth.
     pub cloud: Option<CloudSource>,
+    /// The topic announcing the locomotion mode, read through the robot's modes.
+    pub mode: Option<ModeTopic>,
+}
+
+/// Where a recording says which locomotion mode the robot is in: a std_msgs/String topic naming
+/// the mode, or a std_msgs/UInt8 topic giving its index in `names`; each battery sample takes
+/// the mode last announced (the first mode before any).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModeTopic {
+    /// The topic.
+    pub topic: String,
+    /// The robot's modes in order, the first being the one before any message.
+    pub names: Vec<cotnav_data::mode::Mode>,
 }
 
 /// What an ingest read, kept and skipped.
@@ -140,6 +153,8 @@ const FLOAT32: &str = "std_msgs/Float32";
 const FLOAT64: &str = "std_msgs/Float64";
 const TWIST_STAMPED: &str = "geometry_msgs/TwistStamped";
 const POINT_CLOUD2: &str = "sensor_msgs/PointCloud2";
+const STRING: &str = "std_msgs/String";
+const UINT8: &str = "std_msgs/UInt8";
 
 fn decode_error(path: &Path, topic: &str, e: DecodeError) -> DataError {
     DataError::format(path, format!("topic {topic}"), e.to_string())
@@ -157,6 +172,8 @@ struct Scan {
     cloud: Option<cotnav_data::cloud::PointCloud>,
     /// (record time, value) per plain voltage or current topic.
     plain: BTreeMap<String, Vec<(f64, f64)>>,
+    /// (record time, index into the modes) per mode message.
+    mode_changes: Vec<(f64, usize)>,
 }
 
 /// Ingests the bag at `path` into a dataset folder `out` (replacing it only if `replace`).
@@ -212,6 +229,9 @@ pub fn ingest_bag(
     }
     if let Some(t) = &options.speed {
         wanted.push(("--speed", t, vec![ODOMETRY, TWIST_STAMPED]));
+    }
+    if let Some(m) = &options.mode {
+        wanted.push(("--mode-topic", &m.topic, vec![STRING, UINT8]));
     }
     let cloud_topic = match &options.cloud {
         Some(CloudSource::Topic(t)) => Some(t.clone()),
@@ -305,6 +325,25 @@ pub fn ingest_bag(
             .map_err(fail)?;
             scan.speeds.push((msg.stamp, msg.speed));
         }
+        if let Some(m) = options.mode.as_ref().filter(|m| m.topic == topic) {
+            let index = match ros_msgs::mode_message(data, wire, msgtype == STRING).map_err(fail)? {
+                ros_msgs::ModeMsg::Name(name) => m.names.iter().position(|n| n.as_str() == name),
+                ros_msgs::ModeMsg::Index(i) => (usize::from(i) < m.names.len()).then_some(usize::from(i)),
+            };
+            let Some(index) = index else {
+                let value = ros_msgs::mode_message(data, wire, msgtype == STRING).map_err(fail)?;
+                return Err(DataError::format(
+                    path,
+                    format!("--mode-topic {topic} at {time} s"),
+                    format!(
+                        "{value:?} is no mode of --mode-names ({}); expected one of their names (String) or an index below {} (UInt8)",
+                        crate::modes::join(&m.names),
+                        m.names.len()
+                    ),
+                ));
+            };
+            scan.mode_changes.push((time, index));
+        }
         if let PowerSource::Battery(battery) = &options.power {
             if topic == battery {
                 let msg = ros_msgs::battery_state(data, wire).map_err(fail)?;
@@ -386,6 +425,10 @@ pub fn ingest_bag(
         for p in &mut scan.power {
             p.speed_mps = Some(speed_at(&scan.speeds, p.timestamp));
         }
+    }
+    if let Some(m) = &options.mode {
+        scan.mode_changes.sort_by(|a, b| a.0.total_cmp(&b.0));
+        crate::modes::apply_mode_changes(&mut scan.power, &scan.mode_changes, &m.names);
     }
     let info = scan.info.ok_or_else(|| {
         DataError::format(
@@ -536,7 +579,7 @@ pub fn ingest_bag(
             } else {
                 DepthInfo::default()
             },
-            modes: Default::default(),
+            modes: crate::modes::modes_info(options.mode.as_ref().map_or(&[], |m| &m.names)),
         },
         keyframes,
         trajectory: scan.trajectory,

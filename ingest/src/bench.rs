@@ -40,6 +40,7 @@ pub fn reference_bag_options(world: &Dataset) -> BagOptions {
         min_depth_m: world.spec.camera.min_depth_m,
         max_depth_m: world.spec.camera.max_depth_m,
         cloud: None,
+        mode: None,
     }
 }
 

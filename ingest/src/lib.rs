@@ -20,6 +20,7 @@ pub mod bag_ingest;
 pub mod bench;
 pub mod keyframes;
 pub mod lidar_depth;
+pub mod modes;
 pub mod msg_def;
 pub mod output;
 pub mod recording;

@@ -476,6 +476,28 @@ pub fn twist_speed(data: &[u8], wire: Wire) -> Result<SpeedMsg, DecodeError> {
     Ok(speed_of(stamp, f.f64s::<3>("twist.linear")?))
 }
 
+/// The mode a message names: std_msgs/String's text (a mode's name) or std_msgs/UInt8's value
+/// (a mode's index), both without a header.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ModeMsg {
+    /// A mode's name.
+    Name(String),
+    /// A mode's index in `--mode-names`.
+    Index(u8),
+}
+
+/// The mode of std_msgs/String (`text` true) or std_msgs/UInt8.
+pub fn mode_message(data: &[u8], wire: Wire, text: bool) -> Result<ModeMsg, DecodeError> {
+    if text {
+        let mut f = Fields::new(data, "std_msgs/String", wire)?;
+        Ok(ModeMsg::Name(f.string("data")?.trim().to_string()))
+    } else {
+        Ok(ModeMsg::Index(
+            Fields::new(data, "std_msgs/UInt8", wire)?.u8("data")?,
+        ))
+    }
+}
+
 /// The value of std_msgs/Float64 (`double` true) or std_msgs/Float32, which have no header.
 pub fn float(data: &[u8], wire: Wire, double: bool) -> Result<f64, DecodeError> {
     if double {

@@ -29,7 +29,8 @@ pub const TUM_IMAGE_SIZE: (u32, u32) = (640, 480);
 /// How to read a TUM folder.
 #[derive(Debug, Clone)]
 pub struct TumOptions {
-    /// Battery log: a CSV with `timestamp,voltage_v,current_a[,speed_mps]` (cotnav's power.csv).
+    /// Battery log: a CSV with `timestamp,voltage_v,current_a[,speed_mps][,mode]` (cotnav's
+    /// power.csv).
     pub power: PathBuf,
     /// Pinhole intrinsics fx, fy, cx, cy of the (registered) images; `None` takes
     /// [`TUM_INTRINSICS`], which only 640x480 images may.
@@ -46,6 +47,9 @@ pub struct TumOptions {
     pub min_depth_m: f64,
     /// Valid depth range (m).
     pub max_depth_m: f64,
+    /// The robot's locomotion modes, the first being that of samples without a `mode` (empty:
+    /// the single mode `drive`); the power CSV's optional `mode` column must name one of them.
+    pub modes: Vec<cotnav_data::mode::Mode>,
 }
 
 /// A TUM `timestamp file` list (`rgb.txt`, `depth.txt`).
@@ -98,8 +102,11 @@ pub fn ingest_tum(
     let rows = read_table::<PowerSample>(
         &options.power,
         &["timestamp", "voltage_v", "current_a"],
-        &["speed_mps"],
+        &["speed_mps", "mode"],
     )?;
+    let lines: Vec<u64> = rows.iter().map(|r| r.line).collect();
+    let values: Vec<PowerSample> = rows.iter().map(|r| r.value.clone()).collect();
+    crate::modes::check_power_modes(&values, &lines, &options.modes, &options.power)?;
     if let Some(bad) = rows.iter().find(|r| {
         let p = &r.value;
         !(p.timestamp.is_finite() && p.voltage_v.is_finite() && p.current_a.is_finite())
@@ -197,7 +204,7 @@ pub fn ingest_tum(
             robot: options.robot.clone(),
             camera,
             depth: Default::default(),
-            modes: Default::default(),
+            modes: crate::modes::modes_info(&options.modes),
         },
         keyframes,
         trajectory,

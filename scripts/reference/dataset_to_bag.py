@@ -11,8 +11,10 @@ Usage: dataset_to_bag.py DATASET OUT [--format ros1|ros2-sqlite3|ros2-mcap]
        [--compression none|lz4|bz2] [--rgb-encoding rgb8|bgr8]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--depth-delay S] [--odom-twist]
        [--compressed-rgb jpeg|png] [--compressed-depth] [--plain-power N [--negate-current]]
-       [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status]
+       [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status] [--mode-topic string|uint8]
 
+--mode-topic string|uint8 announces power.csv's mode on /locomotion_mode (std_msgs/String with
+the name, or std_msgs/UInt8 with its index in dataset.toml's [modes] names) whenever it changes.
 --plain-power N also writes the battery log as N motor drivers would (a Warthog has two):
 std_msgs/Float64 on /drive{k}/battery_voltage and /drive{k}/battery_current (the current split
 evenly, negated with --negate-current), headerless, stamped by their record time.
@@ -162,6 +164,7 @@ def main() -> None:
     parser.add_argument("--unindexed", action="store_true")
     parser.add_argument("--layout", default="realsense", choices=["realsense", "rellis"])
     parser.add_argument("--husky-status", action="store_true")
+    parser.add_argument("--mode-topic", choices=["string", "uint8"])
     args = parser.parse_args()
     root = args.dataset
     spec = tomllib.loads((root / "dataset.toml").read_text())
@@ -201,6 +204,11 @@ def main() -> None:
             c_cloud = writer.add_connection("/cloud_map", "sensor_msgs/msg/PointCloud2", typestore=TS)
         if args.husky_status:
             c_status = writer.add_connection("/status", "husky_msgs/msg/HuskyStatus", typestore=TS)
+        if args.mode_topic:
+            mode_type = "std_msgs/msg/String" if args.mode_topic == "string" else "std_msgs/msg/UInt8"
+            c_mode = writer.add_connection("/locomotion_mode", mode_type, typestore=TS)
+            mode_names = spec.get("modes", {}).get("names", ["drive"])
+            last_mode = None
         prefixes = ["/left_drive/status", "/right_drive/status"] if rellis else [f"/drive{k}" for k in range(args.plain_power)]
         drives = [
             (writer.add_connection(f"{prefix}/battery_voltage", "std_msgs/msg/Float64", typestore=TS),
@@ -272,6 +280,13 @@ def main() -> None:
             msgs.append((t, c_pose, msg))
         for r in power:
             t = float(r["timestamp"])
+            if args.mode_topic:
+                # Announce the mode when it changes, at the first sample in it.
+                mode = r.get("mode") or mode_names[0]
+                if mode != last_mode:
+                    data = mode if args.mode_topic == "string" else mode_names.index(mode)
+                    msgs.append((t, c_mode, T[mode_type](data=data)))
+                    last_mode = mode
             sign = -1.0 if args.negate_current else 1.0
             for c_voltage, c_current in drives:
                 msgs.append((t, c_voltage, T["std_msgs/msg/Float64"](data=float(r["voltage_v"]))))

@@ -4,7 +4,7 @@ use anyhow::{bail, Context, Result};
 use cotnav_data::camera::Mounting;
 use cotnav_data::spec::Robot;
 use cotnav_ingest::bag_ingest::{
-    ingest_bag, BagOptions, CloudSource, DepthInput, PoseSource, PowerSource,
+    ingest_bag, BagOptions, CloudSource, DepthInput, ModeTopic, PoseSource, PowerSource,
 };
 use cotnav_ingest::keyframes::KeyframeRules;
 use cotnav_ingest::tum::{ingest_tum, TumOptions};
@@ -18,7 +18,7 @@ pub enum Ingest {
     /// A ROS1 bag (uncompressed, LZ4 or BZ2 chunks) or a ROS2 bag (SQLite 3 or MCAP).
     Bag(Box<BagArgs>),
     /// A TUM RGB-D folder (rgb.txt, depth.txt, groundtruth.txt) plus a battery CSV.
-    Tum(TumArgs),
+    Tum(Box<TumArgs>),
 }
 
 /// What both recordings need: the robot, the camera mounting, keyframe choice and depth range.
@@ -89,9 +89,13 @@ pub struct TumArgs {
     /// Output dataset folder.
     #[arg(long)]
     out: PathBuf,
-    /// Battery log CSV: timestamp,voltage_v,current_a[,speed_mps].
+    /// Battery log CSV: timestamp,voltage_v,current_a[,speed_mps][,mode].
     #[arg(long)]
     power: PathBuf,
+    /// The robot's locomotion modes, comma-separated (`drive,crawl`), the first being that of
+    /// rows without a mode; every `mode` of --power must be one of them (default: drive).
+    #[arg(long)]
+    mode_names: Option<String>,
     /// fx,fy,cx,cy of the images (default: the TUM benchmark's ROS default 525,525,319.5,239.5,
     /// accepted for 640x480 images only).
     #[arg(long)]
@@ -176,6 +180,19 @@ pub struct BagRecording {
     /// export), or a sensor_msgs/PointCloud2 topic whose last message is taken.
     #[arg(long)]
     cloud: Option<String>,
+    /// std_msgs/String (a mode's name) or std_msgs/UInt8 (its index in --mode-names) topic
+    /// announcing the locomotion mode: each battery sample takes the last one announced.
+    #[arg(long, requires = "mode_names")]
+    mode_topic: Option<String>,
+    /// The robot's locomotion modes, comma-separated (`drive,crawl`), the first being the one
+    /// before any announcement; dataset.toml's [modes] names.
+    #[arg(long)]
+    mode_names: Option<String>,
+}
+
+/// The modes of `--mode-names`.
+fn mode_names(list: &str) -> Result<Vec<cotnav_data::mode::Mode>> {
+    cotnav_data::mode::parse_modes(list).map_err(|e| anyhow::anyhow!("--mode-names: {e}"))
 }
 
 /// The transform `x,y,z,qx,qy,qz,qw` given to `flag`.
@@ -201,7 +218,7 @@ fn mounting(flag: &str, text: &str) -> Result<Mounting> {
 pub fn run(ingest: Ingest) -> Result<()> {
     match ingest {
         Ingest::Bag(args) => bag(*args),
-        Ingest::Tum(args) => tum(args),
+        Ingest::Tum(args) => tum(*args),
     }
 }
 
@@ -227,6 +244,12 @@ fn tum(args: TumArgs) -> Result<()> {
         rules: args.common.rules(IMAGE_GAP_S),
         min_depth_m: args.common.min_depth,
         max_depth_m: args.common.max_depth,
+        modes: args
+            .mode_names
+            .as_deref()
+            .map(mode_names)
+            .transpose()?
+            .unwrap_or_default(),
     };
     let summary = ingest_tum(&args.dir, &args.out, &options, args.force)?;
     println!(
@@ -347,6 +370,16 @@ impl BagRecording {
                     CloudSource::File(PathBuf::from(c))
                 }
             }),
+            mode: match (&self.mode_topic, &self.mode_names) {
+                (Some(topic), Some(names)) => Some(ModeTopic {
+                    topic: topic.clone(),
+                    names: mode_names(names)?,
+                }),
+                (None, Some(_)) => {
+                    bail!("--mode-names needs --mode-topic TOPIC to read the modes from")
+                }
+                _ => None,
+            },
         })
     }
 
@@ -364,6 +397,7 @@ impl BagRecording {
             || !self.current.is_empty()
             || self.speed.is_some()
             || self.cloud.is_some()
+            || self.mode_topic.is_some()
             || self.common.robot.is_some()
             || self.common.base_frame_offset.is_some()
     }
