@@ -231,9 +231,10 @@ fn check_takes_modes_and_names_an_unknown_one_by_line() {
     let dataset = cotnav_data::Dataset::open(&ds).unwrap();
     assert_eq!(dataset.spec.mode_names().len(), 2);
     assert_eq!(dataset.power[2].mode.as_ref().unwrap().as_str(), "crawl");
-    // The labels of a dataset with modes are made as before (the first mode's path COT).
+    // The labels of a dataset with modes are made per mode, each from its own path COT.
     let labelled = cotnav(&["label", ds.to_str().unwrap(), "--set", "sl"]);
     assert!(labelled.status.success(), "{}", text(&labelled));
+    assert!(ds.join("labels/sl/modes/crawl/000001.png").is_file());
     with_modes(&|i| if i == 5 { "fly" } else { "drive" });
     let output = cotnav(&["check", ds.to_str().unwrap()]);
     assert!(!output.status.success());
@@ -258,4 +259,25 @@ fn check_takes_modes_and_names_an_unknown_one_by_line() {
     let output = cotnav(&["check", ds.to_str().unwrap()]);
     assert!(!output.status.success());
     says(&output, "field modes.names: mode `drive` is listed twice");
+    // Climb heights name listed modes only, and are heights.
+    with_modes(&|_| "drive");
+    let climbs = |body: &str| {
+        let modes = "[modes]\nnames = [\"drive\", \"crawl\"]\n[modes.climb_m]\n";
+        std::fs::write(&toml, format!("{spec}\n{modes}{body}")).unwrap();
+        cotnav(&["check", ds.to_str().unwrap()])
+    };
+    let unknown = climbs("drive = 0.1\nfly = 3.0\n");
+    assert!(!unknown.status.success());
+    says(
+        &unknown,
+        "field modes.climb_m: `fly` is not one of the modes (drive, crawl)",
+    );
+    let negative = climbs("crawl = -0.2\n");
+    assert!(!negative.status.success());
+    says(
+        &negative,
+        "field modes.climb_m: crawl: found -0.2, expected a step height",
+    );
+    let fine = climbs("drive = 0.1\ncrawl = 0.25\n");
+    assert!(fine.status.success(), "{}", text(&fine));
 }

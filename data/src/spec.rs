@@ -5,6 +5,7 @@ use crate::camera::Camera;
 use crate::error::{DataError, Result};
 use crate::mode::Mode;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The dataset format version this crate reads and writes.
@@ -104,6 +105,11 @@ pub struct ModesInfo {
     /// Energy of a switch between two modes, over m g in metres (COT x metres), for planning.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub switch_energy_m: Option<f64>,
+    /// Height of the tallest step each mode crosses (m), `[modes.climb_m]`: cloud points higher
+    /// above the local ground are obstacles to that mode in its labels; a mode not listed
+    /// takes the labels' `obstacle_min_height_m`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub climb_m: BTreeMap<Mode, f64>,
 }
 
 impl ModesInfo {
@@ -223,6 +229,25 @@ impl DatasetSpec {
                 return Some((
                     "modes.switch_energy_m",
                     format!("found {e}, expected an energy >= 0 (over m g, in metres)"),
+                ));
+            }
+        }
+        let modes = self.mode_names();
+        for (mode, &height) in &self.modes.climb_m {
+            if !modes.contains(mode) {
+                let listed: Vec<&str> = modes.iter().map(|m| m.as_str()).collect();
+                return Some((
+                    "modes.climb_m",
+                    format!(
+                        "`{mode}` is not one of the modes ({}); expected a climb height per listed mode",
+                        listed.join(", ")
+                    ),
+                ));
+            }
+            if !(height.is_finite() && height >= 0.0) {
+                return Some((
+                    "modes.climb_m",
+                    format!("{mode}: found {height}, expected a step height >= 0 (m)"),
                 ));
             }
         }

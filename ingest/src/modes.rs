@@ -16,7 +16,7 @@ pub fn modes_info(names: &[Mode]) -> ModesInfo {
     } else {
         ModesInfo {
             names: names.to_vec(),
-            switch_energy_m: None,
+            ..ModesInfo::default()
         }
     }
 }

@@ -213,7 +213,8 @@ pub struct Labeller<'a> {
     /// Path COT along the trajectory.
     pub path: PathCot,
     quads: Vec<RibbonQuad>,
-    cloud: CloudIndex,
+    /// Per mode: its obstacle box and the cloud points inside its heights.
+    clouds: Vec<(ObstacleParams, CloudIndex)>,
     occluder: Option<CloudOccluder>,
     base_t_camera: Pose,
 }
@@ -237,7 +238,24 @@ impl<'a> Labeller<'a> {
             params.lift_m,
         );
         let points = dataset.read_cloud()?;
-        let cloud = CloudIndex::new(&points, &params.obstacles);
+        // A mode that climbs higher steps has its obstacle box start higher (`[modes.climb_m]`).
+        let climb = &dataset.spec.modes.climb_m;
+        let clouds = dataset
+            .spec
+            .mode_names()
+            .iter()
+            .map(|mode| {
+                let obstacles = ObstacleParams {
+                    obstacle_min_height_m: climb
+                        .get(mode)
+                        .copied()
+                        .unwrap_or(params.obstacles.obstacle_min_height_m),
+                    ..params.obstacles.clone()
+                };
+                let cloud = CloudIndex::new(&points, &obstacles);
+                (obstacles, cloud)
+            })
+            .collect();
         let occluder = (params.cloud_occlusion || dataset.spec.depth.sparse)
             .then(|| CloudOccluder::new(&points));
         Ok(Labeller {
@@ -247,7 +265,7 @@ impl<'a> Labeller<'a> {
             params,
             path,
             quads,
-            cloud,
+            clouds,
         })
     }
 
@@ -266,16 +284,15 @@ impl<'a> Labeller<'a> {
         let world_t_base = keyframe
             .world_t_camera
             .compose(&self.base_t_camera.inverse());
-        let points = self
-            .cloud
-            .obstacle_points(&world_t_base, camera.max_depth_m, &p.obstacles);
+        let (obstacles, cloud) = &self.clouds[mode];
+        let points = cloud.obstacle_points(&world_t_base, camera.max_depth_m, obstacles);
         let nt = p.non_traversable_cot as f32;
         for i in project_obstacles(
             camera,
             &keyframe.world_t_camera,
             depth,
             &points,
-            &p.obstacles,
+            obstacles,
             p.depth_tolerance,
         ) {
             labels.kind[i] = LabelKind::Obstacle;

@@ -210,7 +210,7 @@ fn each_mode_is_labelled_from_its_own_drive_and_agrees_with_its_own_gt() {
     use cotnav_synth::locomotion::{Locomotion, ModeSchedule};
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("ds");
-    let mut config = SynthConfig::preset(Preset::Tiny, 8);
+    let mut config = SynthConfig::preset(Preset::Tiny, 14);
     config.modes = ModeSchedule {
         modes: vec![Locomotion::Drive, Locomotion::Crawl],
         leg_m: 3.0,

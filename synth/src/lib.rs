@@ -234,6 +234,12 @@ impl SynthConfig {
                 ModesInfo {
                     names: self.mode_names(),
                     switch_energy_m: Some(self.modes.switch_energy_m),
+                    climb_m: self
+                        .modes
+                        .modes
+                        .iter()
+                        .map(|m| (m.mode(), m.climb_m()))
+                        .collect(),
                 }
             } else {
                 ModesInfo::default()

@@ -46,9 +46,9 @@ impl Locomotion {
     /// rolling a wheel that sinks, ploughs stems and slips, so its COT grows little with the
     /// softness of the ground: about the same as driving on dirt and gravel, clearly lower on
     /// short grass (1.05 against 1.20) and much lower on tall grass (1.10 against 1.60). The ranking
-    /// therefore flips between paved ground and grass. A curb is a step of a few centimetres
-    /// that a leg climbs at some extra cost (1.30) and a wheel cannot; every other obstacle is
-    /// taller than either mode can cross.
+    /// therefore flips between paved ground and grass. A curb is a 15 cm step that a leg climbs
+    /// at some extra cost (1.30) and a wheel cannot ([`Locomotion::climb_m`]); every other
+    /// obstacle is taller than either mode can cross.
     pub fn terrain_cot(self, surface: Surface) -> Option<f64> {
         match self {
             Locomotion::Drive => surface.terrain_cot(),
@@ -62,6 +62,15 @@ impl Locomotion {
                 Surface::Curb => Some(1.30),
                 Surface::Bark | Surface::Foliage | Surface::Rock | Surface::Wall => None,
             },
+        }
+    }
+
+    /// Height of the tallest step the mode crosses (`[modes.climb_m]`): a wheel of the M4-like
+    /// robot rolls over 10 cm; a leg steps onto 20 cm (above a curb's 15 cm).
+    pub fn climb_m(self) -> f64 {
+        match self {
+            Locomotion::Drive => 0.12,
+            Locomotion::Crawl => 0.25,
         }
     }
 

@@ -300,10 +300,10 @@ fn curbs_line_the_road_edges_and_only_crawling_crosses_them() {
             panic!("a curb is a box: {curb:?}");
         };
         assert_eq!(curb.surface, Surface::Curb);
-        // At the road's edge (2.5 m from its centre line), along it, 12 cm above the ground.
+        // At the road's edge (2.5 m from its centre line), along it, 18 cm above the ground.
         assert!((centre[1].abs() - 2.5).abs() < 0.11, "{centre:?}");
         assert!(yaw.abs() < 1e-9 && (0.75..=1.75).contains(&half[0]));
-        assert!((centre[2] + half[2] - 0.12).abs() < 1e-9);
+        assert!((centre[2] + half[2] - 0.18).abs() < 1e-9);
     }
     let grid = terrain::Grid::covering([0.0, -4.0], [60.0, 4.0], 0.1);
     let top = 0.41;

@@ -182,11 +182,11 @@ impl World {
     }
 
     /// This world with low curbs added along the paved ground `route` follows: where the
-    /// route is on asphalt or concrete, on either side, a 1.5-3.5 m curb 12 cm high at the
+    /// route is on asphalt or concrete, on either side, a 1.5-3.5 m curb 15 cm high at the
     /// band's edge, parallel to the route, when the edge is at least the clearance away from the
     /// route and clear of other obstacles; about half the places are left open.
     pub fn with_curbs(self, rng: &mut impl Rng, route: &Route, params: &WorldParams) -> World {
-        const HEIGHT_M: f64 = 0.12;
+        const HEIGHT_M: f64 = 0.18;
         let paved = |x: f64, y: f64| {
             matches!(
                 self.terrain.layout.surface_at(x, y),
