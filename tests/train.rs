@@ -423,3 +423,67 @@ fn bench_train_prints_ms_per_step_beside_the_pytorch_twin() {
     let ratio: f64 = cells[9].parse().unwrap();
     assert!((ours[0] / twin[0] / ratio - 1.0).abs() < 0.05, "{row}");
 }
+
+/// A world of two modes from recording to plan: labels per mode, a network with a channel per
+/// mode (trained by `train`), its ONNX file with an output per mode checked in ONNX Runtime,
+/// and its map of a layer per mode.
+#[test]
+fn a_run_on_a_world_of_two_modes_exports_and_maps_every_mode() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    let made = synth(
+        &world,
+        "14",
+        &["--modes", "drive,crawl", "--mode-leg-m", "3"],
+    );
+    assert!(made.status.success(), "{}", text(&made));
+    let labelled = cotnav(&["label", world.to_str().unwrap(), "--set", "sl"]);
+    assert!(labelled.status.success(), "{}", text(&labelled));
+    says(&labelled, "mode crawl: ");
+    let config = dir.path().join("modes.toml");
+    let root = dir.path().display().to_string();
+    std::fs::write(
+        &config,
+        format!(
+            "name = \"modes\"\noutput_dir = \"{root}/runs\"\nheight = 32\nwidth = 64\n[data]\ndataset = \"{}\"\nlabel_set = \"sl\"\n[model]\nkind = \"unet-resnet\"\nsize = \"small\"\n[optim]\nbatch_size = 2\nsteps = 2\nlr = 1e-2\n",
+            world.display()
+        ),
+    )
+    .unwrap();
+    let trained = train_bin(&["--config", config.to_str().unwrap()]);
+    assert!(trained.status.success(), "{}", text(&trained));
+    says(&trained, "mode drive: test MSE vs its gt ");
+    says(&trained, "mode crawl: test MSE vs its gt ");
+    let run = dir.path().join("runs/modes");
+    let report = std::fs::read_to_string(run.join("report.md")).unwrap();
+    assert!(report.contains("## Per locomotion mode"), "{report}");
+    let exported = export_verifies(
+        &["--run", run.to_str().unwrap()],
+        &dir.path().join("modes.onnx"),
+        &["rgb", "depth"],
+        &["cot_drive", "cot_crawl"],
+        "unet-resnet small",
+    );
+    assert!(exported.contains("cot_crawl"), "{exported}");
+    let maps = dir.path().join("map");
+    let mapped = cotnav(&[
+        "map",
+        world.to_str().unwrap(),
+        "--run",
+        run.to_str().unwrap(),
+        "--out",
+        maps.to_str().unwrap(),
+    ]);
+    assert!(mapped.status.success(), "{}", text(&mapped));
+    says(&mapped, "mode crawl: against world/cot_crawl.npy: MAE ");
+    let info: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(maps.join("map.json")).unwrap()).unwrap();
+    assert_eq!(info["modes"], serde_json::json!(["drive", "crawl"]));
+    // Each layer is the network's own channel: the two differ.
+    let (drive, crawl) = (
+        std::fs::read(maps.join("cot.npy")).unwrap(),
+        std::fs::read(maps.join("cot_crawl.npy")).unwrap(),
+    );
+    assert_eq!(drive.len(), crawl.len());
+    assert_ne!(drive, crawl);
+}
