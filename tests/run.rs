@@ -59,15 +59,7 @@ fn the_live_pipeline_streams_the_batch_map_and_its_last_plan() {
     assert!(trained.status.success(), "{}", text(&trained));
     let run = dir.path().join("runs/tiny");
     let batch = dir.path().join("batch-map");
-    let mapped = cotnav(&[
-        "map",
-        world.to_str().unwrap(),
-        "--run",
-        run.to_str().unwrap(),
-        "--out",
-        batch.to_str().unwrap(),
-    ]);
-    assert!(mapped.status.success(), "{}", text(&mapped));
+    map_of_run(&world, &run, &batch);
     // The goal: where the robot was 40 % into its drive, behind it at the end.
     let positions = base_positions(&world);
     let goal = &positions[positions.len() * 4 / 10];

@@ -466,15 +466,7 @@ fn a_run_on_a_world_of_two_modes_exports_and_maps_every_mode() {
     );
     assert!(exported.contains("cot_crawl"), "{exported}");
     let maps = dir.path().join("map");
-    let mapped = cotnav(&[
-        "map",
-        world.to_str().unwrap(),
-        "--run",
-        run.to_str().unwrap(),
-        "--out",
-        maps.to_str().unwrap(),
-    ]);
-    assert!(mapped.status.success(), "{}", text(&mapped));
+    let mapped = map_of_run(&world, &run, &maps);
     says(&mapped, "mode crawl: against world/cot_crawl.npy: MAE ");
     let info: serde_json::Value =
         serde_json::from_slice(&std::fs::read(maps.join("map.json")).unwrap()).unwrap();

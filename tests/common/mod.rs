@@ -194,6 +194,20 @@ pub fn base_frame_offset(camera: &cotnav_data::Camera) -> String {
     format!("--base-frame-offset={}", numbers.join(","))
 }
 
+/// `cotnav map WORLD --run RUN --out OUT`, checked to succeed.
+pub fn map_of_run(world: &Path, run: &Path, out: &Path) -> Output {
+    let mapped = cotnav(&[
+        "map",
+        world.to_str().unwrap(),
+        "--run",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(mapped.status.success(), "{}", text(&mapped));
+    mapped
+}
+
 /// Writes `dataset` as a bag with the repo's `rosbags` script (`extra`: its options).
 pub fn dataset_to_bag(dataset: &Path, bag: &Path, extra: &[&str]) {
     let script =
