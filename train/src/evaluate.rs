@@ -12,7 +12,7 @@ use crate::samples::fit;
 use crate::samples::Sample;
 use crate::samples::{crop_offset, crop_plane};
 use crate::samples::{load_sample, mode_gt_dirs};
-use crate::sources::{depth_scale, held_out_source, picks, run_sources, RunSource};
+use crate::sources::{depth_scale, held_out_source, picks, run_modes, run_sources, RunSource};
 use crate::summary::{ModeFigures, TestFigures};
 use crate::terrain_error::{TerrainMae, TerrainRow};
 use burn::module::Module;
@@ -65,6 +65,18 @@ pub fn evaluate_run(
         )?],
         None => run_sources(&config, worlds)?,
     };
+    // The network has a channel per mode of its recordings; another dataset must have them.
+    run_modes(&sources, &config.model.modes)?;
+    if config.model.modes.is_empty()
+        && sources
+            .iter()
+            .any(|s| s.dataset.spec.mode_names().len() > 1)
+    {
+        return Err(crate::error::TrainError::Input(format!(
+            "{}: a dataset of several modes; the run's network predicts one",
+            sources[0].dataset.root.display()
+        )));
+    }
     let tests = picks(&sources, |s| &s.test);
     let found = evaluate_picks(&model, &sources, &tests, &config, true)?;
     let against_labels = sources

@@ -617,5 +617,17 @@ mod tests {
         )
         .unwrap();
         assert_eq!(evaluated.mse_gt, summary.figures.test_mse_gt);
+        // A dataset of other modes is refused by name, not fed to the wrong channels.
+        let single = dir.path().join("single");
+        synthetic(&single, &SynthConfig::preset(Preset::Tiny, 9), false);
+        let err = crate::evaluate::evaluate_run(
+            &dir.path().join("runs/modes"),
+            Some(&single),
+            &[],
+            &cotnav_synth::SynthWorlds,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("model.modes: [drive, crawl]"), "{err}");
     }
 }
