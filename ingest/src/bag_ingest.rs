@@ -326,17 +326,17 @@ pub fn ingest_bag(
             scan.speeds.push((msg.stamp, msg.speed));
         }
         if let Some(m) = options.mode.as_ref().filter(|m| m.topic == topic) {
-            let index = match ros_msgs::mode_message(data, wire, msgtype == STRING).map_err(fail)? {
+            let message = ros_msgs::mode_message(data, wire, msgtype == STRING).map_err(fail)?;
+            let index = match &message {
                 ros_msgs::ModeMsg::Name(name) => m.names.iter().position(|n| n.as_str() == name),
-                ros_msgs::ModeMsg::Index(i) => (usize::from(i) < m.names.len()).then_some(usize::from(i)),
+                ros_msgs::ModeMsg::Index(i) => Some(usize::from(*i)).filter(|&i| i < m.names.len()),
             };
             let Some(index) = index else {
-                let value = ros_msgs::mode_message(data, wire, msgtype == STRING).map_err(fail)?;
                 return Err(DataError::format(
                     path,
                     format!("--mode-topic {topic} at {time} s"),
                     format!(
-                        "{value:?} is no mode of --mode-names ({}); expected one of their names (String) or an index below {} (UInt8)",
+                        "{message:?} is no mode of --mode-names ({}); expected one of their names (String) or an index below {} (UInt8)",
                         crate::modes::join(&m.names),
                         m.names.len()
                     ),

@@ -158,27 +158,30 @@ impl World {
         non_traversable_cot: f64,
         mode: Locomotion,
     ) -> (Vec<f32>, Vec<u8>) {
+        let classes = self.surface_raster(grid, top_above_ground_m);
+        (cot_raster(&classes, mode, non_traversable_cot), classes)
+    }
+
+    /// The surface per cell of `grid` (its [`Surface::index`]): that of the obstacle blocking a
+    /// robot of height `top_above_ground_m`, else the ground's; the same for every mode.
+    pub fn surface_raster(&self, grid: &Grid, top_above_ground_m: f64) -> Vec<u8> {
         (0..grid.rows)
             .into_par_iter()
             .flat_map_iter(|row| {
                 (0..grid.cols).map(move |col| {
                     let (x, y) = grid.cell_centre(row, col);
                     let z_top = self.terrain.height(x, y) + top_above_ground_m;
-                    let surface = self
-                        .index
+                    self.index
                         .near(x, y)
                         .iter()
                         .map(|&k| self.primitives[k as usize])
                         .find(|p| p.shape.blocks(x, y, z_top))
                         .map(|p| p.surface)
-                        .unwrap_or_else(|| self.terrain.layout.surface_at(x, y));
-                    (
-                        mode.cot(surface, non_traversable_cot) as f32,
-                        surface.index(),
-                    )
+                        .unwrap_or_else(|| self.terrain.layout.surface_at(x, y))
+                        .index()
                 })
             })
-            .unzip()
+            .collect()
     }
 
     /// This world with low curbs added along the paved ground `route` follows: where the
@@ -245,6 +248,18 @@ impl World {
         }
         World::new(self.terrain, obstacles)
     }
+}
+
+/// The COT raster of `mode` from a [`World::surface_raster`]: the mode's COT of each cell's
+/// surface (`non_traversable_cot` where the mode cannot cross it).
+pub fn cot_raster(classes: &[u8], mode: Locomotion, non_traversable_cot: f64) -> Vec<f32> {
+    classes
+        .iter()
+        .map(|&c| {
+            let surface = Surface::from_index(c).expect("a surface index");
+            mode.cot(surface, non_traversable_cot) as f32
+        })
+        .collect()
 }
 
 /// Generates a world and the route through it from `rng`.

@@ -5,7 +5,7 @@
 
 use super::locomotion::Locomotion;
 use super::terrain::Grid;
-use super::world::World;
+use super::world::{cot_raster, World};
 use cotnav_data::atomic::write_file_atomic;
 use cotnav_data::error::{DataError, Result};
 use cotnav_data::gt::Surface;
@@ -24,11 +24,13 @@ pub fn write(
 ) -> Result<()> {
     let fine = world.terrain.grid();
     let grid = Grid::covering(fine.origin, fine.max(), resolution_m);
+    // The surfaces once; each mode's COT from them.
+    let classes = world.surface_raster(&grid, robot_top_m);
+    write_npy(&dir.join("classes.npy"), &classes, grid.rows, grid.cols)?;
     for (i, &mode) in modes.iter().enumerate() {
-        let (cot, classes) = world.true_rasters(&grid, robot_top_m, non_traversable_cot, mode);
+        let cot = cot_raster(&classes, mode, non_traversable_cot);
         if i == 0 {
             write_npy(&dir.join("cot.npy"), &cot, grid.rows, grid.cols)?;
-            write_npy(&dir.join("classes.npy"), &classes, grid.rows, grid.cols)?;
         }
         if modes.len() > 1 {
             let name = format!("cot_{}.npy", mode.mode());
