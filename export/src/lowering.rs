@@ -67,6 +67,26 @@ fn as_f64(s: &ScalarIr) -> f64 {
     }
 }
 
+/// The `[out, size]` matrix whose row `i` averages adaptive pooling's window `i`: from
+/// `floor(i · size / out)` to `ceil((i + 1) · size / out)`.
+fn pooling_matrix(size: usize, out: usize) -> Vec<f32> {
+    let mut m = vec![0.0; out * size];
+    for i in 0..out {
+        let (start, end) = (i * size / out, ((i + 1) * size).div_ceil(out));
+        for j in start..end {
+            m[i * size + j] = 1.0 / (end - start) as f32;
+        }
+    }
+    m
+}
+
+/// A row-major `[rows, cols]` matrix transposed.
+fn transpose(m: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+    (0..cols * rows)
+        .map(|k| m[(k % rows) * cols + k / rows])
+        .collect()
+}
+
 fn ints(values: &[usize]) -> Vec<i64> {
     values.iter().map(|&v| v as i64).collect()
 }
@@ -562,8 +582,20 @@ impl Lowering<'_> {
                         ],
                     );
                 } else {
-                    return Err(self
-                        .unsupported("adaptive pooling to a size that does not divide the input"));
+                    // Uneven windows (PyTorch's and burn's floor/ceil bounds): the average is
+                    // separable, `P_h · X · P_wᵀ` with each row of P averaging one window.
+                    if elem_type(p.x.dtype) != Some(elem::FLOAT) {
+                        return Err(self.unsupported("adaptive pooling of a non-float32 tensor"));
+                    }
+                    let rows = self.g.floats("pool_rows", &[oh, h], &pooling_matrix(h, oh));
+                    let cols_t = transpose(&pooling_matrix(w, ow), ow, w);
+                    let cols = self.g.floats("pool_cols", &[w, ow], &cols_t);
+                    let x = self.name(&p.x);
+                    let left = self.g.fresh("pooled_rows");
+                    self.g
+                        .node("MatMul", vec![rows, x], vec![left.clone()], vec![]);
+                    let out = self.name(&p.out);
+                    self.g.node("MatMul", vec![left, cols], vec![out], vec![]);
                 }
             }
             M::Interpolate(i) => {

@@ -125,6 +125,13 @@ impl GraphBuilder {
         self.constant(hint, elem::INT64, vec![values.len() as i64], bytes)
     }
 
+    /// A constant float32 tensor of shape `dims` (row-major `values`).
+    pub fn floats(&mut self, hint: &str, dims: &[usize], values: &[f32]) -> String {
+        let bytes = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let dims = dims.iter().map(|&d| d as i64).collect();
+        self.constant(hint, elem::FLOAT, dims, bytes)
+    }
+
     /// A constant scalar (rank 0) of element type `data_type` (float32 or int64).
     pub fn scalar(&mut self, hint: &str, data_type: i32, value: f64) -> String {
         let bytes = match data_type {

@@ -7,6 +7,8 @@ use cotnav_export::verify::{max_abs_diff, run, Feed};
 use cotnav_export::{export, tensorrt, ExportSpec, OnnxModel};
 use cotnav_model::asymformer::AsymFormerConfig;
 use cotnav_model::autoencoder::NestedAutoencoderConfig;
+use cotnav_model::cmx::CmxConfig;
+use cotnav_model::dformer::DFormerConfig;
 use cotnav_model::UNetResNetConfig;
 
 type Forward<M> = dyn Fn(&M, Vec<Tensor<4>>) -> Vec<Tensor<4>>;
@@ -140,6 +142,78 @@ fn asymformer_tiny_and_b0_t_match_onnx_runtime() {
         &AsymFormerConfig::b0_t().init(&device),
         &rgbd_spec(1, 64, 96, false),
         &forward,
+    );
+}
+
+/// DFormer's global attention pools to 7x7 from maps that 7 does not divide (8x12 at 64x96) and
+/// that are smaller than 7 (2x3), which the export writes as two matrix products.
+#[test]
+fn dformer_tiny_and_large_match_onnx_runtime() {
+    let device = Device::default();
+    let forward = cot_forward(|m: &cotnav_model::dformer::DFormer, r, d| m.logits(r, d));
+    check(
+        "dformer tiny",
+        &DFormerConfig::tiny().init(&device),
+        &rgbd_spec(2, 64, 96, false),
+        &forward,
+    );
+    check(
+        "dformer large",
+        &DFormerConfig::large().init(&device),
+        &rgbd_spec(1, 64, 96, false),
+        &forward,
+    );
+}
+
+#[test]
+fn cmx_tiny_and_b2_match_onnx_runtime() {
+    let device = Device::default();
+    let forward = cot_forward(|m: &cotnav_model::cmx::Cmx, r, d| m.logits(r, d));
+    check(
+        "cmx tiny",
+        &CmxConfig::tiny().init(&device),
+        &rgbd_spec(2, 64, 96, false),
+        &forward,
+    );
+    check(
+        "cmx B2",
+        &CmxConfig::b2().init(&device),
+        &rgbd_spec(1, 64, 96, false),
+        &forward,
+    );
+}
+
+/// The official implementations' micro fixture `model/tests/fixtures/<arch>-micro`: cotnav's
+/// config of it and its weights (random, but with layer scales and norms far from burn's
+/// initialisation, so every block's attention and MLP reach the output; see
+/// model/tests/pytorch_parity.rs).
+fn official_micro(arch: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(format!("../model/tests/fixtures/{arch}-micro"));
+    (dir.join("config.json"), dir.join("state_dict.pt"))
+}
+
+#[test]
+fn dformer_and_cmx_with_the_official_micro_weights_match_onnx_runtime() {
+    use burn::config::Config;
+    let device = Device::default();
+    let (config, weights) = official_micro("dformer");
+    let dformer = DFormerConfig::load(config).unwrap().init(&device);
+    let dformer = cotnav_model::weights::load_official_dformer(dformer, &weights).unwrap();
+    check(
+        "dformer micro (official weights)",
+        &dformer,
+        &rgbd_spec(2, 64, 96, false),
+        &cot_forward(|m: &cotnav_model::dformer::DFormer, r, d| m.logits(r, d)),
+    );
+    let (config, weights) = official_micro("cmx");
+    let cmx = CmxConfig::load(config).unwrap().init(&device);
+    let cmx = cotnav_model::weights::load_official_cmx(cmx, &weights).unwrap();
+    check(
+        "cmx micro (official weights)",
+        &cmx,
+        &rgbd_spec(2, 64, 96, false),
+        &cot_forward(|m: &cotnav_model::cmx::Cmx, r, d| m.logits(r, d)),
     );
 }
 

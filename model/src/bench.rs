@@ -3,6 +3,8 @@
 
 use crate::asymformer::AsymFormerConfig;
 use crate::autoencoder::NestedAutoencoderConfig;
+use crate::cmx::CmxConfig;
+use crate::dformer::DFormerConfig;
 use crate::{CotNetwork, ModelKind, ModelSize, UNetResNetConfig};
 use burn::tensor::{Device, Distribution, Tensor};
 use std::time::Instant;
@@ -35,8 +37,8 @@ struct Timed {
 }
 
 /// Times `runs` inferences of `batch` random frames (after one warm-up run) of each network of
-/// `sizes` (tiny and paper; small has no entry) on `device`, in the order U-Net-ResNet, AsymFormer, nested autoencoder, each in the
-/// order of `sizes`.
+/// `sizes` (tiny and paper; small has no entry) on `device`, in the order U-Net-ResNet,
+/// AsymFormer, DFormer, CMX, nested autoencoder, each in the order of `sizes`.
 pub fn time_inference(
     device: &Device,
     batch: usize,
@@ -136,6 +138,27 @@ fn timed(device: &Device, batch: usize, sizes: &[ModelSize]) -> Vec<Timed> {
                     "tiny",
                     size,
                 ),
+                ModelKind::DFormer if paper => network(
+                    kind,
+                    Box::new(DFormerConfig::large().init(device)),
+                    "paper (Large)",
+                    size,
+                ),
+                ModelKind::DFormer => network(
+                    kind,
+                    Box::new(DFormerConfig::tiny().init(device)),
+                    "tiny",
+                    size,
+                ),
+                ModelKind::Cmx if paper => network(
+                    kind,
+                    Box::new(CmxConfig::b2().init(device)),
+                    "paper (MiT-B2)",
+                    size,
+                ),
+                ModelKind::Cmx => {
+                    network(kind, Box::new(CmxConfig::tiny().init(device)), "tiny", size)
+                }
                 ModelKind::NestedAutoencoder if paper => {
                     autoencoder(NestedAutoencoderConfig::paper(), "paper", size)
                 }

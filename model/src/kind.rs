@@ -15,6 +15,12 @@ pub enum ModelKind {
     /// The AsymFormer-like RGB-D network, the paper's best.
     #[serde(rename = "asymformer")]
     AsymFormer,
+    /// DFormer, an RGB-D encoder with a Hamburger head (paper Table I).
+    #[serde(rename = "dformer")]
+    DFormer,
+    /// CMX, two Mix-Transformer branches with cross-modal rectification and fusion (Table I).
+    #[serde(rename = "cmx")]
+    Cmx,
     /// C-SAM's nested autoencoder (paper §III-E); not a COT network. `autoencoder` was its name
     /// in `cotnav export` before 0.2 and is still read.
     #[serde(rename = "nested-autoencoder", alias = "autoencoder")]
@@ -22,7 +28,8 @@ pub enum ModelKind {
 }
 
 /// A configuration of a network: `small` (U-Net-ResNet only: a quarter-width ResNet-18),
-/// `tiny` (CPU tests and demos) or `paper` (the authors' configuration).
+/// `tiny` (CPU tests and demos) or `paper` (the authors' configuration: ResNet-50 U-Net,
+/// AsymFormer B0_T, DFormer-Large, CMX-B2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ModelSize {
@@ -30,16 +37,26 @@ pub enum ModelSize {
     Small,
     /// The small configuration of each network.
     Tiny,
-    /// The paper's configuration (ResNet-50 U-Net, AsymFormer B0_T).
+    /// The paper's configuration (ResNet-50 U-Net, AsymFormer B0_T, DFormer-Large, CMX-B2).
     Paper,
 }
 
 impl ModelKind {
     /// Every kind, the COT networks first.
-    pub const ALL: [ModelKind; 3] = [
+    pub const ALL: [ModelKind; 5] = [
         ModelKind::UNetResNet,
         ModelKind::AsymFormer,
+        ModelKind::DFormer,
+        ModelKind::Cmx,
         ModelKind::NestedAutoencoder,
+    ];
+
+    /// The COT networks of the paper's Table I, in its order.
+    pub const COT_NETWORKS: [ModelKind; 4] = [
+        ModelKind::UNetResNet,
+        ModelKind::DFormer,
+        ModelKind::Cmx,
+        ModelKind::AsymFormer,
     ];
 
     /// The kind's name.
@@ -47,6 +64,8 @@ impl ModelKind {
         match self {
             ModelKind::UNetResNet => "unet-resnet",
             ModelKind::AsymFormer => "asymformer",
+            ModelKind::DFormer => "dformer",
+            ModelKind::Cmx => "cmx",
             ModelKind::NestedAutoencoder => "nested-autoencoder",
         }
     }
@@ -60,9 +79,10 @@ impl ModelKind {
     pub fn sizes(self) -> &'static [ModelSize] {
         match self {
             ModelKind::UNetResNet => &[ModelSize::Small, ModelSize::Tiny, ModelSize::Paper],
-            ModelKind::AsymFormer | ModelKind::NestedAutoencoder => {
-                &[ModelSize::Tiny, ModelSize::Paper]
-            }
+            ModelKind::AsymFormer
+            | ModelKind::DFormer
+            | ModelKind::Cmx
+            | ModelKind::NestedAutoencoder => &[ModelSize::Tiny, ModelSize::Paper],
         }
     }
 
@@ -111,7 +131,7 @@ impl FromStr for ModelKind {
             .ok_or_else(|| ModelError::UnknownName {
                 what: "model",
                 given: s.into(),
-                expected: "unet-resnet, asymformer or nested-autoencoder",
+                expected: "unet-resnet, asymformer, dformer, cmx or nested-autoencoder",
             })
     }
 }

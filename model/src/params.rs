@@ -1,5 +1,7 @@
 //! Parameter counts as PyTorch reports them (`sum(p.numel() for p in model.parameters())`):
-//! learnable tensors only, without batch norms' running statistics, which burn also visits.
+//! learnable tensors only, without batch norms' running statistics, which burn also visits, and
+//! without the fixed initial NMF bases of DFormer's Hamburger head (see `decoders::ham`), which
+//! the official head draws anew in every forward pass rather than registering.
 
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::tensor::Tensor;
@@ -20,11 +22,11 @@ impl ModuleVisitor for LearnableCounter {
     }
 
     fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        let running = matches!(
+        let fixed = matches!(
             self.path.last().map(String::as_str),
-            Some("running_mean" | "running_var")
+            Some("running_mean" | "running_var" | "bases")
         );
-        if !running {
+        if !fixed {
             self.count += param.lazy_shape().num_elements();
         }
     }

@@ -32,9 +32,20 @@ fn store(path: &Path, renames: &[(&str, &str)]) -> PytorchStore {
 
 fn apply<M: ModuleSnapshot>(
     module: &mut M,
+    store: PytorchStore,
+    path: &Path,
+    ignored: &[&str],
+) -> Result<(), ModelError> {
+    apply_keeping(module, store, path, ignored, &[])
+}
+
+/// [`apply`], leaving the model's own tensors under `kept` where the file has none.
+fn apply_keeping<M: ModuleSnapshot>(
+    module: &mut M,
     mut store: PytorchStore,
     path: &Path,
     ignored: &[&str],
+    kept: &[&str],
 ) -> Result<(), ModelError> {
     let weights = |message: String| ModelError::Weights {
         path: path.to_path_buf(),
@@ -49,17 +60,17 @@ fn apply<M: ModuleSnapshot>(
             result.errors
         )));
     }
-    if !result.missing.is_empty() {
-        let names: Vec<&str> = result
-            .missing
-            .iter()
-            .take(4)
-            .map(|(p, _)| p.as_str())
-            .collect();
+    let missing: Vec<&str> = result
+        .missing
+        .iter()
+        .map(|(p, _)| p.as_str())
+        .filter(|p| !kept.iter().any(|k| p.starts_with(k)))
+        .collect();
+    if !missing.is_empty() {
         return Err(weights(format!(
             "{} tensors of the model are missing from the file, e.g. {}",
-            result.missing.len(),
-            names.join(", ")
+            missing.len(),
+            missing[..missing.len().min(4)].join(", ")
         )));
     }
     let unused: Vec<&String> = result
@@ -187,13 +198,151 @@ pub fn load_official_asymformer(
     mut model: crate::asymformer::AsymFormer,
     path: &Path,
 ) -> Result<crate::asymformer::AsymFormer, ModelError> {
-    let renames = official_asymformer_renames();
-    let store = renames.iter().fold(
+    let store = remapped(path, &official_asymformer_renames());
+    apply(&mut model, store, path, &[])?;
+    Ok(model)
+}
+
+fn remapped(path: &Path, renames: &[(String, String)]) -> PytorchStore {
+    renames.iter().fold(
         PytorchStore::from_file(path)
             .map_indices_contiguous(false)
             .allow_partial(true),
         |s, (from, to)| s.with_key_remapping(from, to.clone()),
-    );
-    apply(&mut model, store, path, &[])?;
+    )
+}
+
+/// Renames of the official DFormer encoder-decoder's state-dict keys (VCIP-RGBD/DFormer,
+/// `models/builder.py` `EncoderDecoder` with the `ham` decoder) to [`crate::dformer::DFormer`]'s.
+fn official_dformer_renames() -> Vec<(String, String)> {
+    let mut renames = Vec::new();
+    for (branch, ours) in [("", ""), ("_e", "_e")] {
+        let p = format!("^backbone\\.downsample_layers{branch}\\.");
+        for (index, field) in [("0", "conv1"), ("1", "bn1"), ("3", "conv2"), ("4", "bn2")] {
+            renames.push((
+                format!("{p}0\\.{index}\\."),
+                format!("encoder.stem{ours}.{field}."),
+            ));
+        }
+        for k in 1..=3 {
+            for (index, field) in [("0", "norm"), ("1", "conv")] {
+                renames.push((
+                    format!("{p}{k}\\.{index}\\."),
+                    format!("encoder.downsample{ours}.{}.{field}.", k - 1),
+                ));
+            }
+        }
+    }
+    renames.push(("^backbone\\.stages\\.".into(), "encoder.stages.".into()));
+    renames.push(("^decode_head\\.".into(), "decoder.".into()));
+    renames
+}
+
+/// Loads a state dict of the official DFormer encoder-decoder with the Hamburger head
+/// (`torch.save(model.state_dict(), path)`, num_classes = 1) into `model` (built with
+/// [`DFormerConfig::large`] for the authors' DFormer-Large). The head's NMF bases, which the
+/// official head does not store, are read when the file has them
+/// (`decode_head.hamburger.bases`) and kept as drawn otherwise.
+///
+/// [`DFormerConfig::large`]: crate::dformer::DFormerConfig::large
+pub fn load_official_dformer(
+    mut model: crate::dformer::DFormer,
+    path: &Path,
+) -> Result<crate::dformer::DFormer, ModelError> {
+    let store = remapped(path, &official_dformer_renames());
+    apply_keeping(&mut model, store, path, &[], &["decoder.hamburger.bases"])?;
+    Ok(model)
+}
+
+/// Renames of the official CMX encoder-decoder's state-dict keys
+/// (huaaaliu/RGBX_Semantic_Segmentation, `models/builder.py` `EncoderDecoder` with a
+/// `dual_segformer` backbone and the MLP decoder) to [`crate::cmx::Cmx`]'s.
+fn official_cmx_renames() -> Vec<(String, String)> {
+    let mut renames = Vec::new();
+    for k in 1..=4 {
+        let i = k - 1;
+        for (prefix, ours) in [("", "rgb"), ("extra_", "x")] {
+            let p = format!("^backbone\\.{prefix}");
+            renames.push((
+                format!("{p}patch_embed{k}\\."),
+                format!("{ours}.{i}.patch_embed."),
+            ));
+            renames.push((
+                format!("{p}block{k}\\.(\\d+)\\.mlp\\.dwconv\\.dwconv\\."),
+                format!("{ours}.{i}.blocks.$1.mlp.dwconv."),
+            ));
+            renames.push((
+                format!("{p}block{k}\\.(\\d+)\\.(norm1|attn|norm2|mlp\\.fc1|mlp\\.fc2)\\."),
+                format!("{ours}.{i}.blocks.$1.$2."),
+            ));
+            renames.push((format!("{p}norm{k}\\."), format!("{ours}.{i}.norm.")));
+        }
+        renames.push((
+            format!("^decode_head\\.linear_c{k}\\.proj\\."),
+            format!("decoder.linear.{i}."),
+        ));
+    }
+    for (from, to) in [
+        ("channel_weights\\.mlp\\.0", "channel1"),
+        ("channel_weights\\.mlp\\.2", "channel2"),
+        ("spatial_weights\\.mlp\\.0", "spatial1"),
+        ("spatial_weights\\.mlp\\.2", "spatial2"),
+    ] {
+        renames.push((
+            format!("^backbone\\.FRMs\\.(\\d)\\.{from}\\."),
+            format!("frm.$1.{to}."),
+        ));
+    }
+    for (from, to) in [
+        ("cross\\.channel_proj1", "rgb.channel_proj"),
+        ("cross\\.channel_proj2", "x.channel_proj"),
+        ("cross\\.cross_attn\\.kv1", "rgb.kv"),
+        ("cross\\.cross_attn\\.kv2", "x.kv"),
+        ("cross\\.end_proj1", "rgb.end_proj"),
+        ("cross\\.end_proj2", "x.end_proj"),
+        ("cross\\.norm1", "rgb.norm"),
+        ("cross\\.norm2", "x.norm"),
+        ("channel_emb\\.residual", "residual"),
+        ("channel_emb\\.channel_embed\\.0", "embed_in"),
+        ("channel_emb\\.channel_embed\\.1", "embed_dw"),
+        ("channel_emb\\.channel_embed\\.3", "embed_out"),
+        ("channel_emb\\.channel_embed\\.4", "embed_bn"),
+        ("channel_emb\\.norm", "norm"),
+    ] {
+        renames.push((
+            format!("^backbone\\.FFMs\\.(\\d)\\.{from}\\."),
+            format!("ffm.$1.{to}."),
+        ));
+    }
+    renames.push((
+        "^decode_head\\.linear_fuse\\.0\\.".into(),
+        "decoder.linear_fuse.".into(),
+    ));
+    renames.push((
+        "^decode_head\\.linear_fuse\\.1\\.".into(),
+        "decoder.fuse_bn.".into(),
+    ));
+    renames.push((
+        "^decode_head\\.linear_pred\\.".into(),
+        "decoder.linear_pred.".into(),
+    ));
+    renames
+}
+
+/// Loads a state dict of the official CMX encoder-decoder (`torch.save(model.state_dict(),
+/// path)`, num_classes = 1) into `model` (built with [`CmxConfig::b2`] for the default MiT-B2
+/// branches).
+///
+/// [`CmxConfig::b2`]: crate::cmx::CmxConfig::b2
+pub fn load_official_cmx(
+    mut model: crate::cmx::Cmx,
+    path: &Path,
+) -> Result<crate::cmx::Cmx, ModelError> {
+    apply(
+        &mut model,
+        remapped(path, &official_cmx_renames()),
+        path,
+        &[],
+    )?;
     Ok(model)
 }

@@ -198,3 +198,136 @@ fn official_asymformer_b0_t_matches_pytorch() {
     eprintln!("AsymFormer B0_T: max |burn - PyTorch| = {diff:e}");
     assert!(diff <= 1e-4, "max abs diff {diff}");
 }
+
+/// The committed fixtures of the official DFormer and CMX (`model/tests/fixtures/<arch>-micro`),
+/// made with `scripts/reference/official_dformer_cmx.py --arch <arch> --src CHECKOUT --out
+/// model/tests/fixtures/<arch>-micro` from the official classes at micro sizes (dims 8/16/24/32;
+/// the official code cannot ship with cotnav, so its output is kept instead), with cotnav's
+/// config of the same network in `config.json`.
+fn fixture(arch: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/fixtures/{arch}-micro"))
+}
+
+fn dformer_micro() -> cotnav_model::dformer::DFormerConfig {
+    burn::config::Config::load(fixture("dformer").join("config.json")).unwrap()
+}
+
+/// Max abs difference of `logits` on the reference's inputs from its output, which must not be
+/// near zero.
+fn reference_diff(dir: &Path, logits: impl Fn(Tensor<4>, Tensor<4>) -> Tensor<4>) -> f32 {
+    let device = Device::default();
+    let (rgb, depth) = (
+        npy(&dir.join("rgb.npy"), &device),
+        npy(&dir.join("depth.npy"), &device),
+    );
+    let expected = npy(&dir.join("output.npy"), &device);
+    let spread = expected.clone().abs().max().into_scalar::<f32>();
+    assert!(
+        spread > 0.5,
+        "a reference of near-zero outputs tests nothing"
+    );
+    max_abs_diff(logits(rgb, depth), expected)
+}
+
+#[test]
+fn dformer_matches_the_official_code() {
+    let dir = fixture("dformer");
+    let model = cotnav_model::weights::load_official_dformer(
+        dformer_micro().init(&Device::default()),
+        &dir.join("state_dict.pt"),
+    )
+    .unwrap();
+    let diff = reference_diff(&dir, |r, d| model.logits(r, d));
+    eprintln!("DFormer micro: max |burn - official| = {diff:e}");
+    assert!(diff <= 1e-4, "max abs diff {diff}");
+}
+
+#[test]
+fn cmx_matches_the_official_code() {
+    let dir = fixture("cmx");
+    let config: cotnav_model::cmx::CmxConfig =
+        burn::config::Config::load(dir.join("config.json")).unwrap();
+    let model = cotnav_model::weights::load_official_cmx(
+        config.init(&Device::default()),
+        &dir.join("state_dict.pt"),
+    )
+    .unwrap();
+    let diff = reference_diff(&dir, |r, d| model.logits(r, d));
+    eprintln!("CMX micro: max |burn - official| = {diff:e}");
+    assert!(diff <= 1e-4, "max abs diff {diff}");
+}
+
+#[test]
+fn a_dformer_file_without_nmf_bases_keeps_the_drawn_ones_and_other_gaps_are_named() {
+    let device = Device::default();
+    let dir = tempfile::tempdir().unwrap();
+    let script = r#"
+import sys, torch
+s = torch.load(sys.argv[1])
+del s["decode_head.hamburger.bases"]
+torch.save(s, sys.argv[2])
+del s["decode_head.conv_seg.weight"]
+torch.save(s, sys.argv[3])
+"#;
+    let (without_bases, without_head) = (dir.path().join("a.pt"), dir.path().join("b.pt"));
+    let status = Command::new(python())
+        .args(["-c", script])
+        .arg(fixture("dformer").join("state_dict.pt"))
+        .args([&without_bases, &without_head])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let fresh = dformer_micro().init(&device);
+    let drawn = fresh.decoder.hamburger.bases.val();
+    let loaded = cotnav_model::weights::load_official_dformer(fresh, &without_bases).unwrap();
+    let kept = (loaded.decoder.hamburger.bases.val() - drawn)
+        .abs()
+        .max()
+        .into_scalar::<f32>();
+    assert_eq!(kept, 0.0);
+    let err =
+        cotnav_model::weights::load_official_dformer(dformer_micro().init(&device), &without_head)
+            .unwrap_err()
+            .to_string();
+    assert!(
+        err.contains("b.pt: ") && err.contains("decoder.conv_seg.weight"),
+        "{err}"
+    );
+}
+
+/// Parity of the paper sizes (DFormer-Large, CMX-B2), whose state dicts are too large to commit:
+/// run `scripts/reference/official_dformer_cmx.py --arch <arch> --size paper --src CHECKOUT
+/// --out DIR`, then `COTNAV_DFORMER_REFERENCE=DIR` (or `COTNAV_CMX_REFERENCE=DIR`) `cargo test
+/// --release -p cotnav-model -- --ignored paper_size`.
+#[test]
+#[ignore = "needs a reference made from an official checkout (see the doc comment)"]
+fn paper_size_dformer_and_cmx_match_the_official_code() {
+    let device = Device::default();
+    let references: Vec<(&str, PathBuf)> = [
+        ("COTNAV_DFORMER_REFERENCE", "dformer"),
+        ("COTNAV_CMX_REFERENCE", "cmx"),
+    ]
+    .into_iter()
+    .filter_map(|(var, arch)| std::env::var(var).ok().map(|d| (arch, PathBuf::from(d))))
+    .collect();
+    assert!(
+        !references.is_empty(),
+        "set COTNAV_DFORMER_REFERENCE and/or COTNAV_CMX_REFERENCE (see the doc comment)"
+    );
+    for (arch, dir) in references {
+        let path = dir.join("state_dict.pt");
+        let diff = if arch == "dformer" {
+            let config = cotnav_model::dformer::DFormerConfig::large();
+            let model =
+                cotnav_model::weights::load_official_dformer(config.init(&device), &path).unwrap();
+            reference_diff(&dir, |r, d| model.logits(r, d))
+        } else {
+            let config = cotnav_model::cmx::CmxConfig::b2();
+            let model =
+                cotnav_model::weights::load_official_cmx(config.init(&device), &path).unwrap();
+            reference_diff(&dir, |r, d| model.logits(r, d))
+        };
+        eprintln!("{arch} paper: max |burn - official| = {diff:e}");
+        assert!(diff <= 1e-4, "{arch}: max abs diff {diff}");
+    }
+}

@@ -5,7 +5,7 @@
 use burn::config::Config;
 use burn::module::Module;
 use burn::nn::conv::Conv2dConfig;
-use burn::nn::BatchNormConfig;
+use burn::nn::{BatchNormConfig, Linear, LinearConfig};
 use burn::tensor::activation::relu;
 use burn::tensor::module::interpolate;
 use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
@@ -70,26 +70,93 @@ pub fn resize_bilinear(x: Tensor<4>, size: [usize; 2]) -> Tensor<4> {
     )
 }
 
+/// Each projected stage resized to `size`, deepest first: the decoder's concatenation order.
+fn deepest_first_at(projected: Vec<Tensor<4>>, size: [usize; 2]) -> Tensor<4> {
+    let mut resized: Vec<Tensor<4>> = projected
+        .into_iter()
+        .map(|p| {
+            if p.dims()[2..] == size {
+                p
+            } else {
+                resize_bilinear(p, size)
+            }
+        })
+        .collect();
+    resized.reverse();
+    Tensor::cat(resized, 1)
+}
+
 impl MlpDecoder {
     /// Decodes the four stage features (shallowest first) at the first stage's resolution.
     pub fn forward(&self, features: Vec<Tensor<4>>) -> Tensor<4> {
         let [_, _, h, w] = features[0].dims();
-        let mut projected: Vec<Tensor<4>> = features
+        let projected = features
             .into_iter()
             .zip(&self.linear)
-            .map(|(f, l)| {
-                let p = l.forward(f);
-                if p.dims()[2..] == [h, w] {
-                    p
-                } else {
-                    resize_bilinear(p, [h, w])
-                }
-            })
+            .map(|(f, l)| l.forward(f))
             .collect();
-        projected.reverse();
         let fused = relu(
-            self.fuse_bn
-                .forward(self.linear_fuse.forward(Tensor::cat(projected, 1))),
+            self.fuse_bn.forward(
+                self.linear_fuse
+                    .forward(deepest_first_at(projected, [h, w])),
+            ),
+        );
+        self.linear_pred.forward(fused)
+    }
+}
+
+/// The same decoder with per-token linear projections and the head norm's epsilon of
+/// [`crate::decoders::DECODER_BN_EPS`]: CMX's `DecoderHead` layout.
+#[derive(Module, Debug)]
+pub struct TokenMlpDecoder {
+    /// Per-stage projections of each pixel's channels, shallowest first.
+    pub linear: Vec<Linear>,
+    /// Fusion convolution.
+    pub linear_fuse: Conv2d,
+    /// Fusion batch norm.
+    pub fuse_bn: BatchNorm,
+    /// Prediction.
+    pub linear_pred: Conv2d,
+}
+
+impl MlpDecoderConfig {
+    /// Builds the token-projection layout of the decoder.
+    pub fn init_token(&self, device: &Device) -> TokenMlpDecoder {
+        let e = self.embed_dim;
+        TokenMlpDecoder {
+            linear: self
+                .in_channels
+                .iter()
+                .map(|&c| LinearConfig::new(c, e).init(device))
+                .collect(),
+            linear_fuse: Conv2dConfig::new([e * self.in_channels.len(), e], [1, 1])
+                .init(device)
+                .into(),
+            fuse_bn: BatchNormConfig::new(e)
+                .with_epsilon(crate::decoders::DECODER_BN_EPS)
+                .init(device)
+                .into(),
+            linear_pred: Conv2dConfig::new([e, self.out_channels], [1, 1])
+                .init(device)
+                .into(),
+        }
+    }
+}
+
+impl TokenMlpDecoder {
+    /// Decodes the four stage features (shallowest first) at the first stage's resolution.
+    pub fn forward(&self, features: Vec<Tensor<4>>) -> Tensor<4> {
+        let [_, _, h, w] = features[0].dims();
+        let projected = features
+            .into_iter()
+            .zip(&self.linear)
+            .map(|(f, l)| l.forward(f.permute([0, 2, 3, 1])).permute([0, 3, 1, 2]))
+            .collect();
+        let fused = relu(
+            self.fuse_bn.forward(
+                self.linear_fuse
+                    .forward(deepest_first_at(projected, [h, w])),
+            ),
         );
         self.linear_pred.forward(fused)
     }

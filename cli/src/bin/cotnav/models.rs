@@ -4,6 +4,8 @@ use anyhow::Result;
 use burn::tensor::Device;
 use cotnav_model::asymformer::AsymFormerConfig;
 use cotnav_model::autoencoder::NestedAutoencoderConfig;
+use cotnav_model::cmx::CmxConfig;
+use cotnav_model::dformer::DFormerConfig;
 use cotnav_model::encoders::resnet::ResNetDepth;
 use cotnav_model::params::learnable_parameters;
 use cotnav_model::{ModelKind, ModelSize, UNetResNetConfig};
@@ -15,7 +17,9 @@ fn count<M: burn::module::Module>(module: M) -> usize {
 
 /// Every model and config: (name, config, learnable parameters).
 pub fn catalogue(device: &Device) -> Vec<(ModelKind, &'static str, usize)> {
-    use ModelKind::{AsymFormer as Asym, NestedAutoencoder as Nested, UNetResNet as UNet};
+    use ModelKind::{
+        AsymFormer as Asym, Cmx, DFormer, NestedAutoencoder as Nested, UNetResNet as UNet,
+    };
     use ModelSize::{Paper, Small, Tiny};
     let mut rows = Vec::new();
     for kind in ModelKind::ALL {
@@ -40,6 +44,13 @@ pub fn catalogue(device: &Device) -> Vec<(ModelKind, &'static str, usize)> {
                 ),
                 (Asym, Paper) => ("paper (B0_T)", count(AsymFormerConfig::b0_t().init(device))),
                 (Asym, _) => ("tiny", count(AsymFormerConfig::tiny().init(device))),
+                (DFormer, Paper) => (
+                    "paper (DFormer-Large)",
+                    count(DFormerConfig::large().init(device)),
+                ),
+                (DFormer, _) => ("tiny", count(DFormerConfig::tiny().init(device))),
+                (Cmx, Paper) => ("paper (MiT-B2)", count(CmxConfig::b2().init(device))),
+                (Cmx, _) => ("tiny", count(CmxConfig::tiny().init(device))),
                 (Nested, Paper) => (
                     "paper",
                     count(NestedAutoencoderConfig::paper().init(device)),
