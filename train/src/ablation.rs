@@ -292,7 +292,13 @@ mod tests {
         assert_eq!((demo.train.height, demo.train.width), (96, 160));
         let text = std::fs::read_to_string(configs.join("ablation-paper.toml")).unwrap();
         let paper: AblationConfig = toml::from_str(&text).unwrap();
-        assert_eq!(paper.models.len(), 2);
+        // Table I's four networks, in its order, each at the paper's size.
+        let kinds: Vec<_> = paper.models.iter().map(|m| m.kind).collect();
+        assert_eq!(kinds, cotnav_model::ModelKind::COT_NETWORKS);
+        assert!(paper
+            .models
+            .iter()
+            .all(|m| m.size == cotnav_model::ModelSize::Paper));
         assert_eq!((paper.train.height, paper.train.width), (480, 640));
     }
 }

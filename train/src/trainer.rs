@@ -390,6 +390,37 @@ mod tests {
         )
     }
 
+    /// Table I's DFormer and CMX train through the same loop: in a tiny run of each the masked
+    /// MAE leaves the untrained network's (its first two steps) for well below it (at batch 2 the
+    /// per-step loss is too noisy to show more in 32 steps), and the run is evaluated against
+    /// the ground truth.
+    #[test]
+    fn dformer_and_cmx_tiny_train_and_their_loss_falls() {
+        let dir = tempfile::tempdir().unwrap();
+        for kind in [
+            cotnav_model::ModelKind::DFormer,
+            cotnav_model::ModelKind::Cmx,
+        ] {
+            let mut config = tiny(dir.path(), kind.name(), 32);
+            config.model.kind = kind;
+            let summary = new_run(&config);
+            let l = &summary.losses;
+            assert_eq!(l.len(), 32);
+            assert!(l.iter().all(|v| v.is_finite()), "{kind}: {l:?}");
+            let mean = |s: &[f32]| s.iter().sum::<f32>() / s.len() as f32;
+            eprintln!(
+                "{kind}: first 2 steps {}, last 8 {}",
+                mean(&l[..2]),
+                mean(&l[24..])
+            );
+            assert!(
+                mean(&l[24..]) < 0.8 * mean(&l[..2]),
+                "{kind}: the loss does not fall: {l:?}"
+            );
+            assert!(summary.figures.test_mse_gt.is_some(), "{kind}");
+        }
+    }
+
     #[test]
     fn a_run_is_reproducible_and_a_resumed_run_ends_with_the_same_weights() {
         let dir = tempfile::tempdir().unwrap();
