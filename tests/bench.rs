@@ -130,8 +130,11 @@ fn bench_model_prints_each_network_beside_its_pytorch_twin() {
             "{cells:?}"
         );
     }
-    // No twin of cotnav's tiny AsymFormer: its row says so.
-    assert_eq!(row("asymformer")[6], "-");
+    // No twin of cotnav's tiny AsymFormer, nor of DFormer and CMX without their official
+    // checkouts: their rows say so.
+    for kind in ["asymformer", "dformer", "cmx"] {
+        assert_eq!(row(kind)[6], "-", "{kind}");
+    }
 }
 
 #[test]
@@ -183,5 +186,16 @@ fn no_pytorch_skips_the_twins_and_asymformer_src_must_be_a_checkout() {
     says(
         &refused,
         "--asymformer-src /nonexistent/AsymFormer: no src/AsymFormer.py there",
+    );
+    let refused = Command::new(env!("CARGO_BIN_EXE_cotnav"))
+        .args(["bench", "model", "--size", "tiny", "--runs", "1"])
+        .args(["--dformer-src", "/nonexistent/DFormer"])
+        .env("COTNAV_PYTHON", python())
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    says(
+        &refused,
+        "--dformer-src /nonexistent/DFormer: no models/encoders/DFormer.py there; expected a checkout of VCIP-RGBD/DFormer",
     );
 }

@@ -4,9 +4,13 @@ on this machine's CPU with one thread per core unless OMP_NUM_THREADS: `cotnav b
 runs it beside its own networks on its own thread count.
 
     python scripts/reference/bench_models.py [--runs 5] [--batch 1] [--sizes tiny,paper]
-                                             [--asymformer-src CHECKOUT]
+                                             [--asymformer-src CHECKOUT] [--dformer-src CHECKOUT]
+                                             [--cmx-src CHECKOUT]
 
-With --asymformer-src (a checkout of Fourier7754/AsymFormer) the official B0_T is timed too.
+With --asymformer-src (a checkout of Fourier7754/AsymFormer) the official B0_T is timed too;
+with --dformer-src (VCIP-RGBD/DFormer) the official DFormer-Large and, at 128x160, the official
+classes at cotnav's tiny DFormer sizes; with --cmx-src (huaaaliu/RGBX_Semantic_Segmentation)
+the official CMX-B2 and tiny CMX (official_dformer_cmx.py builds both).
 Prints `torch VERSION, N threads`, then one `ms/frame KIND HEIGHT WIDTH MEDIAN MIN MAX` line per
 network (milliseconds per frame over the timed runs, after one warm-up run).
 """
@@ -51,6 +55,8 @@ def main():
     parser.add_argument("--sizes", default="tiny,paper")
     parser.add_argument("--batch", type=int, default=1)
     parser.add_argument("--asymformer-src", help="checkout of Fourier7754/AsymFormer")
+    parser.add_argument("--dformer-src", help="checkout of VCIP-RGBD/DFormer")
+    parser.add_argument("--cmx-src", help="checkout of huaaaliu/RGBX_Semantic_Segmentation")
     args = parser.parse_args()
     import segmentation_models_pytorch as smp
     threads = int(os.environ.get("OMP_NUM_THREADS", os.cpu_count()))
@@ -65,6 +71,11 @@ def main():
     if args.asymformer_src:
         from official_asymformer import official_b0_t
         models.append(("asymformer", "paper", (480, 640), lambda: official_b0_t(args.asymformer_src)))
+    for arch, src in [("dformer", args.dformer_src), ("cmx", args.cmx_src)]:
+        if src:
+            from official_dformer_cmx import official
+            models.append((arch, "tiny", (128, 160), lambda a=arch, s=src: official(a, s, "tiny")))
+            models.append((arch, "paper", (480, 640), lambda a=arch, s=src: official(a, s, "paper")))
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads", flush=True)
     for name, size, (h, w), make in models:
         if size not in sizes:
@@ -72,7 +83,8 @@ def main():
         model = make()
         model.eval()
         x = torch.randn(args.batch, 4, h, w)
-        inputs = (x[:, :3], x[:, 3:]) if name == "asymformer" else (x,)
+        rgbd = name in ("asymformer", "dformer", "cmx")
+        inputs = (x[:, :3], x[:, 3:]) if rgbd else (x,)
         times = []
         with torch.no_grad():
             model(*inputs)

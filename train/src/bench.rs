@@ -240,11 +240,22 @@ pub fn pytorch_steps(options: &Options, python: &Path) -> Result<Vec<(String, St
 /// Checks that `src` is a checkout of the official AsymFormer (Fourier7754/AsymFormer): it
 /// holds `src/AsymFormer.py`, which the twins import.
 pub fn official_checkout(src: &Path) -> Result<()> {
-    if src.join("src/AsymFormer.py").is_file() {
+    checkout(
+        "--asymformer-src",
+        src,
+        "src/AsymFormer.py",
+        "Fourier7754/AsymFormer",
+    )
+}
+
+/// Checks that `src` is a checkout of the official implementation `repo`, named by its option
+/// `flag`: it holds `file`, which the twins import.
+fn checkout(flag: &str, src: &Path, file: &str, repo: &str) -> Result<()> {
+    if src.join(file).is_file() {
         Ok(())
     } else {
         Err(TrainError::Input(format!(
-            "--asymformer-src {}: no src/AsymFormer.py there; expected a checkout of Fourier7754/AsymFormer",
+            "{flag} {}: no {file} there; expected a checkout of {repo}",
             src.display()
         )))
     }
@@ -254,7 +265,7 @@ pub fn official_checkout(src: &Path) -> Result<()> {
 /// and width, and median, fastest and slowest run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TwinInference {
-    /// The network's name (`unet-resnet`, `nested-autoencoder`, `asymformer`).
+    /// The network's name (`unet-resnet`, `nested-autoencoder`, `asymformer`, `dformer`, `cmx`).
     pub kind: String,
     /// Input height.
     pub height: usize,
@@ -264,14 +275,26 @@ pub struct TwinInference {
     pub ms: [f64; 3],
 }
 
+/// Checkouts of the official implementations whose networks become PyTorch twins.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct OfficialSources {
+    /// Fourier7754/AsymFormer (B0_T).
+    pub asymformer: Option<std::path::PathBuf>,
+    /// VCIP-RGBD/DFormer (DFormer-Large, and the official classes at the tiny sizes).
+    pub dformer: Option<std::path::PathBuf>,
+    /// huaaaliu/RGBX_Semantic_Segmentation (CMX-B2 and tiny).
+    pub cmx: Option<std::path::PathBuf>,
+}
+
 /// Inference times of the PyTorch twins (scripts/reference/bench_models.py) of the networks of
-/// `sizes`, `runs` timed runs of `batch` frames each, on flex's thread count.
+/// `sizes`, `runs` timed runs of `batch` frames each, on flex's thread count; the official
+/// networks of `official` among them.
 pub fn pytorch_inference(
     python: &Path,
     runs: usize,
     batch: usize,
     sizes: &[ModelSize],
-    asymformer_src: Option<&Path>,
+    official: &OfficialSources,
 ) -> Result<Vec<TwinInference>> {
     let names: Vec<&str> = sizes.iter().map(|s| s.name()).collect();
     let mut args = vec![
@@ -282,8 +305,30 @@ pub fn pytorch_inference(
         "--sizes".to_string(),
         names.join(","),
     ];
-    if let Some(src) = asymformer_src {
-        args.extend(["--asymformer-src".to_string(), src.display().to_string()]);
+    for (flag, src, file, repo) in [
+        (
+            "--asymformer-src",
+            &official.asymformer,
+            "src/AsymFormer.py",
+            "Fourier7754/AsymFormer",
+        ),
+        (
+            "--dformer-src",
+            &official.dformer,
+            "models/encoders/DFormer.py",
+            "VCIP-RGBD/DFormer",
+        ),
+        (
+            "--cmx-src",
+            &official.cmx,
+            "models/encoders/dual_segformer.py",
+            "huaaaliu/RGBX_Semantic_Segmentation",
+        ),
+    ] {
+        if let Some(src) = src {
+            checkout(flag, src, file, repo)?;
+            args.extend([flag.to_string(), src.display().to_string()]);
+        }
     }
     let printed = run_twin(python, "bench_models.py", &args)?;
     twin_lines(

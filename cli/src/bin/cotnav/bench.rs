@@ -30,7 +30,9 @@ pub enum Bench {
         runs: usize,
     },
     /// Inference ms/frame of every network (paper configs at 480x640, tiny configs at 128x160)
-    /// beside its PyTorch twin (scripts/reference/bench_models.py) on the same thread count.
+    /// beside its PyTorch twin (scripts/reference/bench_models.py) on the same thread count: SMP's
+    /// Unet, a PyTorch copy of the autoencoder, and the official AsymFormer, DFormer and CMX
+    /// where their checkouts are given.
     Model {
         /// Timed runs per network, after one warm-up run: the figure is their median, printed with the
         /// fastest and slowest.
@@ -48,6 +50,16 @@ pub enum Bench {
         /// Backend (flex, or tch when built with it).
         #[arg(long, default_value = "flex")]
         backend: String,
+        /// A checkout of the official AsymFormer (Fourier7754/AsymFormer), for the B0_T twin.
+        #[arg(long)]
+        asymformer_src: Option<std::path::PathBuf>,
+        /// A checkout of the official DFormer (VCIP-RGBD/DFormer), for the DFormer twins.
+        #[arg(long)]
+        dformer_src: Option<std::path::PathBuf>,
+        /// A checkout of the official CMX (huaaaliu/RGBX_Semantic_Segmentation), for the CMX
+        /// twins.
+        #[arg(long)]
+        cmx_src: Option<std::path::PathBuf>,
     },
     /// Training ms/step (forward, masked MAE, backward, AdamW) of the tiny and paper U-Net and
     /// AsymFormer on every backend built in, and of their PyTorch twins
@@ -72,7 +84,8 @@ pub enum Bench {
         /// Only this backend (flex, tch).
         #[arg(long)]
         backend: Option<String>,
-        /// Only this network (unet-resnet or asymformer).
+        /// Only this network (any COT network `cotnav models` lists; DFormer and CMX have no
+        /// training twin).
         #[arg(long)]
         model: Option<ModelKind>,
         /// A checkout of the official AsymFormer (Fourier7754/AsymFormer), for the B0_T twin.
@@ -287,7 +300,21 @@ pub fn run(bench: Bench) -> Result<()> {
             backend,
             size,
             no_pytorch,
-        } => crate::bench_model::run(&backend, batch, runs, size, !no_pytorch)?,
+            asymformer_src,
+            dformer_src,
+            cmx_src,
+        } => crate::bench_model::run(
+            &backend,
+            batch,
+            runs,
+            size,
+            !no_pytorch,
+            &cotnav_train::bench::OfficialSources {
+                asymformer: asymformer_src,
+                dformer: dformer_src,
+                cmx: cmx_src,
+            },
+        )?,
         Bench::Train {
             steps,
             batch,

@@ -4,16 +4,18 @@
 use anyhow::{Context, Result};
 use cotnav_data::timing::Timing;
 use cotnav_model::ModelSize;
-use cotnav_train::bench::pytorch_inference;
+use cotnav_train::bench::{pytorch_inference, OfficialSources};
 
 /// Runs the benchmark on `backend` and prints its table: `runs` timed runs of `batch` frames
-/// per network of `size` (both sizes without one), the twins' beside them when `pytorch`.
+/// per network of `size` (both sizes without one), the twins' beside them when `pytorch` (the
+/// official networks of `official` among them).
 pub fn run(
     backend: &str,
     batch: usize,
     runs: usize,
     size: Option<ModelSize>,
     pytorch: bool,
+    official: &OfficialSources,
 ) -> Result<()> {
     let sizes = size.map_or(vec![ModelSize::Tiny, ModelSize::Paper], |s| vec![s]);
     if sizes.contains(&ModelSize::Small) {
@@ -23,7 +25,7 @@ pub fn run(
         let python = cotnav_export::verify::test_python().context(
             "no Python with PyTorch: run scripts/setup-python.sh or set COTNAV_PYTHON (or pass --no-pytorch)",
         )?;
-        pytorch_inference(&python, runs, batch, &sizes, None)?
+        pytorch_inference(&python, runs, batch, &sizes, official)?
     } else {
         Vec::new()
     };
