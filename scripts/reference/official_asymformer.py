@@ -13,6 +13,7 @@ the parameter count.
 import argparse
 import os
 import sys
+import types
 
 import numpy as np
 import torch
@@ -22,6 +23,13 @@ def official_b0_t(src):
     """The official B0_T with one output class and no pretrained-weight download."""
     sys.path.insert(0, os.path.join(src, "src"))
     sys.path.insert(0, src)
+    # Newer checkouts import thop (a FLOP counter the network does not use) at the top; stand
+    # in an empty module where it is not installed.
+    try:
+        import thop  # noqa: F401
+    except ImportError:
+        sys.modules["thop"] = types.ModuleType("thop")
+        sys.modules["thop"].profile = None
     import src.AsymFormer as asym
     import src.convnext as convnext
     make_convnext = convnext.asym_convnext_tiny
