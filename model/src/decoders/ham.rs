@@ -102,6 +102,10 @@ impl Hamburger {
                 .matmul(coef.clone().swap_dims(1, 2).matmul(coef.clone()));
             bases = bases * numerator / (denominator + NMF_EPS);
         }
+        // HamNet's one-step gradient, as the official head does (its iterations run under
+        // `no_grad`): the gradient reaches `x` through the last coefficient update and the
+        // reconstruction only.
+        let (bases, coef) = (bases.detach(), coef.detach());
         let coef = update_coef(coef, &bases);
         bases.matmul(coef.swap_dims(1, 2)).reshape([b, c, h, w])
     }
@@ -189,5 +193,34 @@ impl HamDecoder {
         let x = relu(self.squeeze.forward(Tensor::cat(resized, 1)));
         let x = relu(self.align.forward(self.hamburger.forward(x)));
         self.conv_seg.forward(x)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_nmf_bases_take_no_gradient_while_the_convolutions_around_them_do() {
+        let device = Device::default().autodiff();
+        let head = HamDecoderConfig::new(vec![4, 4, 4])
+            .with_ham_channels(8)
+            .with_channels(8)
+            .with_rank(2)
+            .init(&device);
+        let features = [8, 4, 2]
+            .map(|s| Tensor::random([2, 4, s, s], Distribution::Normal(0.0, 1.0), &device));
+        let out = head.forward(features.to_vec());
+        assert_eq!(out.dims(), [2, 1, 8, 8]);
+        let grads = out.sum().backward();
+        assert!(head.hamburger.bases.val().grad(&grads).is_none());
+        for (name, weight) in [
+            ("ham_in", &head.hamburger.ham_in.conv.weight),
+            ("ham_out", &head.hamburger.ham_out.conv.weight),
+            ("squeeze", &head.squeeze.conv.weight),
+        ] {
+            let grad = weight.val().grad(&grads).expect(name);
+            assert!(grad.abs().max().into_scalar::<f32>() > 0.0, "{name}");
+        }
     }
 }
