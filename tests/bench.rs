@@ -175,27 +175,35 @@ fn no_pytorch_skips_the_twins_and_asymformer_src_must_be_a_checkout() {
     ];
     let train = without(&[&small[..], &["--no-pytorch"]].concat());
     assert!(train.status.success(), "{}", text(&train));
-    let refused = Command::new(env!("CARGO_BIN_EXE_cotnav"))
-        .arg("bench")
-        .args(small)
-        .args(["--asymformer-src", "/nonexistent/AsymFormer"])
-        .env("COTNAV_PYTHON", python())
-        .output()
-        .unwrap();
-    assert!(!refused.status.success());
-    says(
-        &refused,
-        "--asymformer-src /nonexistent/AsymFormer: no src/AsymFormer.py there",
-    );
-    let refused = Command::new(env!("CARGO_BIN_EXE_cotnav"))
-        .args(["bench", "model", "--size", "tiny", "--runs", "1"])
-        .args(["--dformer-src", "/nonexistent/DFormer"])
-        .env("COTNAV_PYTHON", python())
-        .output()
-        .unwrap();
-    assert!(!refused.status.success());
-    says(
-        &refused,
-        "--dformer-src /nonexistent/DFormer: no models/encoders/DFormer.py there; expected a checkout of VCIP-RGBD/DFormer",
-    );
+    let model = ["model", "--size", "tiny", "--runs", "1"];
+    for (args, flag, src, expected) in [
+        (
+            &small[..],
+            "--asymformer-src",
+            "/nonexistent/AsymFormer",
+            "--asymformer-src /nonexistent/AsymFormer: no src/AsymFormer.py there",
+        ),
+        (
+            &model[..],
+            "--dformer-src",
+            "/nonexistent/DFormer",
+            "--dformer-src /nonexistent/DFormer: no models/encoders/DFormer.py there; expected a checkout of VCIP-RGBD/DFormer",
+        ),
+        (
+            &model[..],
+            "--cmx-src",
+            "/nonexistent/CMX",
+            "--cmx-src /nonexistent/CMX: no models/encoders/dual_segformer.py there; expected a checkout of huaaaliu/RGBX_Semantic_Segmentation",
+        ),
+    ] {
+        let refused = Command::new(env!("CARGO_BIN_EXE_cotnav"))
+            .arg("bench")
+            .args(args)
+            .args([flag, src])
+            .env("COTNAV_PYTHON", python())
+            .output()
+            .unwrap();
+        assert!(!refused.status.success(), "{flag}");
+        says(&refused, expected);
+    }
 }

@@ -95,14 +95,25 @@ impl MlpDecoder {
             .zip(&self.linear)
             .map(|(f, l)| l.forward(f))
             .collect();
-        let fused = relu(
-            self.fuse_bn.forward(
-                self.linear_fuse
-                    .forward(deepest_first_at(projected, [h, w])),
-            ),
-        );
-        self.linear_pred.forward(fused)
+        fuse_and_predict(
+            [&self.linear_fuse, &self.linear_pred],
+            &self.fuse_bn,
+            projected,
+            [h, w],
+        )
     }
+}
+
+/// The decoders' common end: the projected stages at `size`, deepest first, fused by a 1x1
+/// convolution with batch norm and ReLU, then the 1x1 prediction (`[fuse, predict]`).
+fn fuse_and_predict(
+    [fuse, predict]: [&Conv2d; 2],
+    norm: &BatchNorm,
+    projected: Vec<Tensor<4>>,
+    size: [usize; 2],
+) -> Tensor<4> {
+    let fused = relu(norm.forward(fuse.forward(deepest_first_at(projected, size))));
+    predict.forward(fused)
 }
 
 /// The same decoder with per-token linear projections and the head norm's epsilon of
@@ -152,12 +163,11 @@ impl TokenMlpDecoder {
             .zip(&self.linear)
             .map(|(f, l)| l.forward(f.permute([0, 2, 3, 1])).permute([0, 3, 1, 2]))
             .collect();
-        let fused = relu(
-            self.fuse_bn.forward(
-                self.linear_fuse
-                    .forward(deepest_first_at(projected, [h, w])),
-            ),
-        );
-        self.linear_pred.forward(fused)
+        fuse_and_predict(
+            [&self.linear_fuse, &self.linear_pred],
+            &self.fuse_bn,
+            projected,
+            [h, w],
+        )
     }
 }
