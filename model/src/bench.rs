@@ -1,11 +1,8 @@
 //! The figure of `cotnav bench model`: inference ms per frame of every network of the paper's
 //! Table I that cotnav builds, the paper configurations at 480x640 and the tiny ones at 128x160.
 
-use crate::asymformer::AsymFormerConfig;
 use crate::autoencoder::NestedAutoencoderConfig;
-use crate::cmx::CmxConfig;
-use crate::dformer::DFormerConfig;
-use crate::{CotNetwork, ModelKind, ModelSize, UNetResNetConfig};
+use crate::{CotNetwork, ModelKind, ModelSize, Network};
 use burn::tensor::{Device, Distribution, Tensor};
 use std::time::Instant;
 
@@ -112,59 +109,13 @@ fn timed(device: &Device, batch: usize, sizes: &[ModelSize]) -> Vec<Timed> {
     let mut all = Vec::new();
     for kind in ModelKind::ALL {
         for &size in sizes.iter().filter(|&&s| s != ModelSize::Small) {
-            let paper = size == ModelSize::Paper;
-            all.push(match kind {
-                ModelKind::UNetResNet if paper => network(
-                    kind,
-                    Box::new(UNetResNetConfig::paper().init(device)),
-                    "paper (ResNet-50)",
-                    size,
-                ),
-                ModelKind::UNetResNet => network(
-                    kind,
-                    Box::new(UNetResNetConfig::tiny().init(device)),
-                    "tiny (ResNet-18)",
-                    size,
-                ),
-                ModelKind::AsymFormer if paper => network(
-                    kind,
-                    Box::new(AsymFormerConfig::b0_t().init(device)),
-                    "paper (B0_T)",
-                    size,
-                ),
-                ModelKind::AsymFormer => network(
-                    kind,
-                    Box::new(AsymFormerConfig::tiny().init(device)),
-                    "tiny",
-                    size,
-                ),
-                ModelKind::DFormer if paper => network(
-                    kind,
-                    Box::new(DFormerConfig::large().init(device)),
-                    "paper (Large)",
-                    size,
-                ),
-                ModelKind::DFormer => network(
-                    kind,
-                    Box::new(DFormerConfig::tiny().init(device)),
-                    "tiny",
-                    size,
-                ),
-                ModelKind::Cmx if paper => network(
-                    kind,
-                    Box::new(CmxConfig::b2().init(device)),
-                    "paper (MiT-B2)",
-                    size,
-                ),
-                ModelKind::Cmx => {
-                    network(kind, Box::new(CmxConfig::tiny().init(device)), "tiny", size)
+            let name = kind.config_name(size);
+            all.push(match Network::new(kind, size, 1, device) {
+                Some(model) => network(kind, Box::new(model), name, size),
+                None if size == ModelSize::Paper => {
+                    autoencoder(NestedAutoencoderConfig::paper(), name, size)
                 }
-                ModelKind::NestedAutoencoder if paper => {
-                    autoencoder(NestedAutoencoderConfig::paper(), "paper", size)
-                }
-                ModelKind::NestedAutoencoder => {
-                    autoencoder(NestedAutoencoderConfig::tiny(), "tiny", size)
-                }
+                None => autoencoder(NestedAutoencoderConfig::tiny(), name, size),
             });
         }
     }

@@ -86,6 +86,20 @@ impl ModelKind {
         }
     }
 
+    /// What `size` of this kind builds, as `cotnav models` and `cotnav bench model` name it
+    /// (the paper's names for the paper configurations).
+    pub fn config_name(self, size: ModelSize) -> &'static str {
+        match (self, size) {
+            (ModelKind::UNetResNet, ModelSize::Small) => "small (ResNet-18, quarter width)",
+            (ModelKind::UNetResNet, ModelSize::Tiny) => "tiny (ResNet-18)",
+            (ModelKind::UNetResNet, ModelSize::Paper) => "paper (ResNet-50)",
+            (ModelKind::AsymFormer, ModelSize::Paper) => "paper (B0_T)",
+            (ModelKind::DFormer, ModelSize::Paper) => "paper (DFormer-Large)",
+            (ModelKind::Cmx, ModelSize::Paper) => "paper (MiT-B2)",
+            (_, size) => size.name(),
+        }
+    }
+
     /// `Err` naming the sizes of this kind when `size` is not one of them.
     pub fn check_size(self, size: ModelSize) -> Result<(), ModelError> {
         if self.sizes().contains(&size) {

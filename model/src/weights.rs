@@ -21,12 +21,13 @@ const SMP_RENAMES: [(&str, &str); 5] = [
     (r"^segmentation_head\.0\.", "segmentation_head.conv."),
 ];
 
-fn store(path: &Path, renames: &[(&str, &str)]) -> PytorchStore {
+/// The state dict at `path` with its keys renamed by the `(pattern, replacement)` pairs.
+fn store<F: AsRef<str>, T: AsRef<str>>(path: &Path, renames: &[(F, T)]) -> PytorchStore {
     renames.iter().fold(
         PytorchStore::from_file(path)
             .map_indices_contiguous(false)
             .allow_partial(true),
-        |s, (from, to)| s.with_key_remapping(*from, *to),
+        |s, (from, to)| s.with_key_remapping(from, to.as_ref()),
     )
 }
 
@@ -198,18 +199,9 @@ pub fn load_official_asymformer(
     mut model: crate::asymformer::AsymFormer,
     path: &Path,
 ) -> Result<crate::asymformer::AsymFormer, ModelError> {
-    let store = remapped(path, &official_asymformer_renames());
+    let store = store(path, &official_asymformer_renames());
     apply(&mut model, store, path, &[])?;
     Ok(model)
-}
-
-fn remapped(path: &Path, renames: &[(String, String)]) -> PytorchStore {
-    renames.iter().fold(
-        PytorchStore::from_file(path)
-            .map_indices_contiguous(false)
-            .allow_partial(true),
-        |s, (from, to)| s.with_key_remapping(from, to.clone()),
-    )
 }
 
 /// Renames of the official DFormer encoder-decoder's state-dict keys (VCIP-RGBD/DFormer,
@@ -249,7 +241,7 @@ pub fn load_official_dformer(
     mut model: crate::dformer::DFormer,
     path: &Path,
 ) -> Result<crate::dformer::DFormer, ModelError> {
-    let store = remapped(path, &official_dformer_renames());
+    let store = store(path, &official_dformer_renames());
     apply_keeping(&mut model, store, path, &[], &["decoder.hamburger.bases"])?;
     Ok(model)
 }
@@ -338,11 +330,6 @@ pub fn load_official_cmx(
     mut model: crate::cmx::Cmx,
     path: &Path,
 ) -> Result<crate::cmx::Cmx, ModelError> {
-    apply(
-        &mut model,
-        remapped(path, &official_cmx_renames()),
-        path,
-        &[],
-    )?;
+    apply(&mut model, store(path, &official_cmx_renames()), path, &[])?;
     Ok(model)
 }

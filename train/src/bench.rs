@@ -209,8 +209,7 @@ pub fn pytorch_steps(options: &Options, python: &Path) -> Result<Vec<(String, St
     .map(String::from)
     .to_vec();
     if let Some(src) = &options.asymformer_src {
-        official_checkout(src)?;
-        args.extend(["--asymformer-src".to_string(), src.display().to_string()]);
+        args.extend(ASYMFORMER.args(src)?);
     }
     let printed = run_twin(python, "bench_train.py", &args)?;
     Ok(twin_lines(
@@ -237,27 +236,44 @@ pub fn pytorch_steps(options: &Options, python: &Path) -> Result<Vec<(String, St
     .collect())
 }
 
-/// Checks that `src` is a checkout of the official AsymFormer (Fourier7754/AsymFormer): it
-/// holds `src/AsymFormer.py`, which the twins import.
-pub fn official_checkout(src: &Path) -> Result<()> {
-    checkout(
-        "--asymformer-src",
-        src,
-        "src/AsymFormer.py",
-        "Fourier7754/AsymFormer",
-    )
+/// An official implementation a twin imports: its option, a file any checkout of it holds, and
+/// its repository.
+struct Official {
+    flag: &'static str,
+    file: &'static str,
+    repo: &'static str,
 }
 
-/// Checks that `src` is a checkout of the official implementation `repo`, named by its option
-/// `flag`: it holds `file`, which the twins import.
-fn checkout(flag: &str, src: &Path, file: &str, repo: &str) -> Result<()> {
-    if src.join(file).is_file() {
-        Ok(())
-    } else {
-        Err(TrainError::Input(format!(
-            "{flag} {}: no {file} there; expected a checkout of {repo}",
-            src.display()
-        )))
+const ASYMFORMER: Official = Official {
+    flag: "--asymformer-src",
+    file: "src/AsymFormer.py",
+    repo: "Fourier7754/AsymFormer",
+};
+const DFORMER: Official = Official {
+    flag: "--dformer-src",
+    file: "models/encoders/DFormer.py",
+    repo: "VCIP-RGBD/DFormer",
+};
+const CMX: Official = Official {
+    flag: "--cmx-src",
+    file: "models/encoders/dual_segformer.py",
+    repo: "huaaaliu/RGBX_Semantic_Segmentation",
+};
+
+impl Official {
+    /// The twin script's arguments for the checkout `src`, refused by name when `src` does not
+    /// hold the file the twins import.
+    fn args(&self, src: &Path) -> Result<[String; 2]> {
+        if !src.join(self.file).is_file() {
+            return Err(TrainError::Input(format!(
+                "{} {}: no {} there; expected a checkout of {}",
+                self.flag,
+                src.display(),
+                self.file,
+                self.repo
+            )));
+        }
+        Ok([self.flag.to_string(), src.display().to_string()])
     }
 }
 
@@ -305,29 +321,13 @@ pub fn pytorch_inference(
         "--sizes".to_string(),
         names.join(","),
     ];
-    for (flag, src, file, repo) in [
-        (
-            "--asymformer-src",
-            &official.asymformer,
-            "src/AsymFormer.py",
-            "Fourier7754/AsymFormer",
-        ),
-        (
-            "--dformer-src",
-            &official.dformer,
-            "models/encoders/DFormer.py",
-            "VCIP-RGBD/DFormer",
-        ),
-        (
-            "--cmx-src",
-            &official.cmx,
-            "models/encoders/dual_segformer.py",
-            "huaaaliu/RGBX_Semantic_Segmentation",
-        ),
+    for (checkout, src) in [
+        (ASYMFORMER, &official.asymformer),
+        (DFORMER, &official.dformer),
+        (CMX, &official.cmx),
     ] {
         if let Some(src) = src {
-            checkout(flag, src, file, repo)?;
-            args.extend([flag.to_string(), src.display().to_string()]);
+            args.extend(checkout.args(src)?);
         }
     }
     let printed = run_twin(python, "bench_models.py", &args)?;

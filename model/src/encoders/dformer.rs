@@ -204,13 +204,15 @@ impl RgbdAttention {
         let x_e = self.norm_e.forward(x_e);
         let q = self.q.forward(x.clone());
         let cut = self.q_cut.forward(x.clone());
-        let local_in = gelu(to_nchw(self.l.forward(x.clone())));
-        let a = self.a.forward(to_nhwc(self.conv.forward(local_in.clone())));
+        let local_in = gelu(self.l.forward(x.clone()));
+        let a = self
+            .a
+            .forward(to_nhwc(self.conv.forward(to_nchw(local_in.clone()))));
         let global = match (&self.short_cut_linear, &self.kv) {
             (Some(short_cut_linear), Some(kv)) => {
                 let hd = c / self.heads / 2;
                 let kv = kv
-                    .forward(to_nhwc(local_in))
+                    .forward(local_in)
                     .reshape([b, h * w, 2, self.heads, hd])
                     .permute([2, 0, 3, 1, 4]);
                 let k = kv

@@ -59,8 +59,8 @@ impl Frm {
             )
         };
         let ((c_rgb, s_rgb), (c_x, s_x)) = (weight(0), weight(1));
-        let rgb_out = rgb.clone() + (c_x * LAMBDA) * x.clone() + (s_x * LAMBDA) * x.clone();
-        let x_out = x + (c_rgb * LAMBDA) * rgb.clone() + (s_rgb * LAMBDA) * rgb;
+        let rgb_out = rgb.clone() + x.clone() * ((c_x + s_x) * LAMBDA);
+        let x_out = x + rgb * ((c_rgb + s_rgb) * LAMBDA);
         (rgb_out, x_out)
     }
 }

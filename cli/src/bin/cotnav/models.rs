@@ -2,13 +2,10 @@
 
 use anyhow::Result;
 use burn::tensor::Device;
-use cotnav_model::asymformer::AsymFormerConfig;
 use cotnav_model::autoencoder::NestedAutoencoderConfig;
-use cotnav_model::cmx::CmxConfig;
-use cotnav_model::dformer::DFormerConfig;
 use cotnav_model::encoders::resnet::ResNetDepth;
 use cotnav_model::params::learnable_parameters;
-use cotnav_model::{ModelKind, ModelSize, UNetResNetConfig};
+use cotnav_model::{ModelKind, ModelSize, Network, UNetResNetConfig};
 
 /// Learnable parameters of a freshly initialised module.
 fn count<M: burn::module::Module>(module: M) -> usize {
@@ -17,47 +14,22 @@ fn count<M: burn::module::Module>(module: M) -> usize {
 
 /// Every model and config: (name, config, learnable parameters).
 pub fn catalogue(device: &Device) -> Vec<(ModelKind, &'static str, usize)> {
-    use ModelKind::{
-        AsymFormer as Asym, Cmx, DFormer, NestedAutoencoder as Nested, UNetResNet as UNet,
-    };
-    use ModelSize::{Paper, Small, Tiny};
     let mut rows = Vec::new();
     for kind in ModelKind::ALL {
         for &size in kind.sizes() {
-            if (kind, size) == (UNet, Paper) {
+            if (kind, size) == (ModelKind::UNetResNet, ModelSize::Paper) {
                 // Not a `model.size`, but its torchvision weights import (`cotnav_model::weights`).
                 let r34 = UNetResNetConfig::new(ResNetDepth::R34).init(device);
                 rows.push((kind, "ResNet-34", count(r34)));
             }
-            let (config, params) = match (kind, size) {
-                (UNet, Small) => (
-                    "small (ResNet-18, quarter width)",
-                    count(UNetResNetConfig::small().init(device)),
-                ),
-                (UNet, Tiny) => (
-                    "tiny (ResNet-18)",
-                    count(UNetResNetConfig::tiny().init(device)),
-                ),
-                (UNet, Paper) => (
-                    "paper (ResNet-50)",
-                    count(UNetResNetConfig::paper().init(device)),
-                ),
-                (Asym, Paper) => ("paper (B0_T)", count(AsymFormerConfig::b0_t().init(device))),
-                (Asym, _) => ("tiny", count(AsymFormerConfig::tiny().init(device))),
-                (DFormer, Paper) => (
-                    "paper (DFormer-Large)",
-                    count(DFormerConfig::large().init(device)),
-                ),
-                (DFormer, _) => ("tiny", count(DFormerConfig::tiny().init(device))),
-                (Cmx, Paper) => ("paper (MiT-B2)", count(CmxConfig::b2().init(device))),
-                (Cmx, _) => ("tiny", count(CmxConfig::tiny().init(device))),
-                (Nested, Paper) => (
-                    "paper",
-                    count(NestedAutoencoderConfig::paper().init(device)),
-                ),
-                (Nested, _) => ("tiny", count(NestedAutoencoderConfig::tiny().init(device))),
+            let params = match Network::new(kind, size, 1, device) {
+                Some(network) => count(network),
+                None if size == ModelSize::Paper => {
+                    count(NestedAutoencoderConfig::paper().init(device))
+                }
+                None => count(NestedAutoencoderConfig::tiny().init(device)),
             };
-            rows.push((kind, config, params));
+            rows.push((kind, kind.config_name(size), params));
         }
     }
     rows
