@@ -1,13 +1,15 @@
 //! Training augmentations on CPU buffers (paper §IV-B): horizontal flip, colour jitter, Gaussian
 //! blur, random resized crop and copy-paste of COT regions between samples; and cotnav's
-//! synthetic cast shadows. Geometric operations
-//! move RGB, depth and label together; photometric ones touch RGB only; labels are always
+//! synthetic cast shadows and shortened depth ranges. Geometric operations
+//! move RGB, depth and label together; photometric ones touch RGB only, the depth range depth
+//! only; labels are always
 //! resampled with nearest neighbours, so no COT value is invented. Every random choice comes
 //! from the caller's RNG, so a seeded RNG reproduces a batch exactly.
 
 pub mod blur;
 pub mod copy_paste;
 pub mod crop;
+pub mod depth_range;
 pub mod jitter;
 pub mod shadow;
 
@@ -35,6 +37,8 @@ pub struct AugmentParams {
     pub copy_paste: copy_paste::CopyPasteParams,
     /// Synthetic cast shadows on RGB.
     pub shadow: shadow::ShadowParams,
+    /// Depth returns removed beyond a random distance.
+    pub depth_range: depth_range::DepthRangeParams,
 }
 
 impl Default for AugmentParams {
@@ -48,11 +52,13 @@ impl Default for AugmentParams {
             crop: crop::CropParams::default(),
             copy_paste: copy_paste::CopyPasteParams::default(),
             shadow: shadow::ShadowParams::default(),
+            depth_range: depth_range::DepthRangeParams::default(),
         }
     }
 }
 
-/// Augments a batch in place: per sample crop, flip, jitter and blur, then copy-paste from
+/// Augments a batch in place: per sample crop, flip, jitter, shadows, blur and the depth range,
+/// then copy-paste from
 /// other samples of the batch (as they were before pasting).
 pub fn augment_batch(batch: &mut [Sample], params: &AugmentParams, rng: &mut impl Rng) {
     for sample in batch.iter_mut() {
@@ -66,6 +72,7 @@ pub fn augment_batch(batch: &mut [Sample], params: &AugmentParams, rng: &mut imp
             let sigma = rng.random_range(params.blur_sigma[0]..=params.blur_sigma[1]);
             blur::gaussian_blur_rgb(sample, params.blur_kernel, sigma);
         }
+        depth_range::cut_depth_range(sample, &params.depth_range, rng);
     }
     if batch.len() < 2 {
         return;
