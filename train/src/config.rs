@@ -3,6 +3,7 @@
 
 use crate::augment::AugmentParams;
 use crate::error::{OnFile, Result, TrainError};
+use crate::loss::CotLoss;
 use cotnav_labels::LabelSet;
 use cotnav_model::{ModelKind, ModelSize};
 use serde::{Deserialize, Serialize};
@@ -104,6 +105,8 @@ pub struct OptimConfig {
     pub warmup_steps: usize,
     /// AdamW weight decay.
     pub weight_decay: f64,
+    /// The masked error trained on (the paper's MAE, or MSE).
+    pub loss: CotLoss,
     /// Steps between checkpoints (one is also written at each epoch's end).
     pub checkpoint_every: usize,
 }
@@ -118,6 +121,7 @@ impl Default for OptimConfig {
             schedule: LrSchedule::Constant,
             warmup_steps: 0,
             weight_decay: 0.01,
+            loss: CotLoss::Mae,
             checkpoint_every: 100,
         }
     }

@@ -1,7 +1,33 @@
-//! The training loss of the COT networks (paper eq. 2-3): mean absolute error over the pixels
-//! whose label is known (label != 0), so unknown pixels neither help nor hurt.
+//! The training loss of the COT networks (paper eq. 2-3): an error over the pixels whose label
+//! is known (label != 0), so unknown pixels neither help nor hurt. The paper's is the mean
+//! absolute error; the mean squared error is cotnav's alternative ([`CotLoss`]).
 
 use burn::tensor::Tensor;
+use serde::{Deserialize, Serialize};
+
+/// The per-pixel error a COT network is trained on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CotLoss {
+    /// Masked MAE (paper eq. 2-3): where the labels of similar-looking pixels disagree, the
+    /// network learns their median.
+    #[default]
+    Mae,
+    /// Masked MSE: where they disagree, their mean (what the test MSE against the truth
+    /// rewards).
+    Mse,
+}
+
+impl CotLoss {
+    /// The loss between `prediction` and `label` (same shape; label 0 = unknown) over the
+    /// labelled pixels, 0 when none is labelled.
+    pub fn masked(self, prediction: Tensor<4>, label: Tensor<4>) -> Tensor<1> {
+        match self {
+            CotLoss::Mae => masked_mae(prediction, label),
+            CotLoss::Mse => masked_mse(prediction, label),
+        }
+    }
+}
 
 /// Masked MAE between `prediction` and `label` (same shape; label 0 = unknown): the mean of
 /// |prediction - label| over labelled pixels, 0 when none is labelled.
@@ -9,6 +35,14 @@ pub fn masked_mae(prediction: Tensor<4>, label: Tensor<4>) -> Tensor<1> {
     let known = label.clone().not_equal_elem(0.0).float();
     let count = known.clone().sum().clamp_min(1.0);
     ((prediction - label).abs() * known).sum() / count
+}
+
+/// Masked MSE between `prediction` and `label` (same shape; label 0 = unknown): the mean of
+/// (prediction - label)² over labelled pixels, 0 when none is labelled.
+pub fn masked_mse(prediction: Tensor<4>, label: Tensor<4>) -> Tensor<1> {
+    let known = label.clone().not_equal_elem(0.0).float();
+    let count = known.clone().sum().clamp_min(1.0);
+    ((prediction - label).square() * known).sum() / count
 }
 
 #[cfg(test)]
@@ -26,15 +60,44 @@ mod tests {
         let prediction = tensor(&[1.0, 0.5, 2.0, 0.7, 9.0, 1.5], &device);
         let label = tensor(&[1.2, 0.0, 1.0, 0.7, 0.0, 2.0], &device);
         // |1 - 1.2| + |2 - 1| + |0.7 - 0.7| + |1.5 - 2| = 0.2 + 1 + 0 + 0.5 over 4 pixels.
-        let loss = masked_mae(prediction, label).into_scalar::<f32>();
-        assert!((loss - 1.7 / 4.0).abs() < 1e-6, "{loss}");
+        let mae = CotLoss::Mae.masked(prediction.clone(), label.clone());
+        let mae = mae.into_scalar::<f32>();
+        assert!((mae - 1.7 / 4.0).abs() < 1e-6, "{mae}");
+        // 0.04 + 1 + 0 + 0.25 over 4 pixels.
+        let mse = CotLoss::Mse.masked(prediction, label).into_scalar::<f32>();
+        assert!((mse - 1.29 / 4.0).abs() < 1e-6, "{mse}");
     }
 
     #[test]
     fn no_label_gives_zero() {
         let device = Device::default();
-        let loss =
-            masked_mae(tensor(&[1.0; 6], &device), tensor(&[0.0; 6], &device)).into_scalar::<f32>();
-        assert_eq!(loss, 0.0);
+        for loss in [CotLoss::Mae, CotLoss::Mse] {
+            let value = loss
+                .masked(tensor(&[1.0; 6], &device), tensor(&[0.0; 6], &device))
+                .into_scalar::<f32>();
+            assert_eq!(value, 0.0, "{loss:?}");
+        }
+    }
+
+    #[test]
+    fn the_mse_gradient_pulls_towards_the_mean_of_disagreeing_labels() {
+        // One prediction 1.0 under labels 0.6, 0.6 and 2.0 (three pixels of one look): the MAE
+        // gradient's sign follows the majority (descent goes down, to the median 0.6), the MSE's
+        // is negative (descent goes up, to the mean 1.0667).
+        let device = Device::default().autodiff();
+        let p = Tensor::<4>::from_data(TensorData::new(vec![1.0f32; 3], [1, 1, 1, 3]), &device)
+            .require_grad();
+        let label = Tensor::from_data(
+            TensorData::new(vec![0.6f32, 0.6, 2.0], [1, 1, 1, 3]),
+            &device,
+        );
+        let sum_grad = |loss: CotLoss| {
+            let grads = loss.masked(p.clone(), label.clone()).backward();
+            p.grad(&grads).unwrap().sum().into_scalar::<f32>()
+        };
+        let mae = sum_grad(CotLoss::Mae);
+        let mse = sum_grad(CotLoss::Mse);
+        assert!((mae - 1.0 / 3.0).abs() < 1e-6, "{mae}");
+        assert!((mse - 2.0 * (3.0 - 3.2) / 3.0).abs() < 1e-6, "{mse}");
     }
 }

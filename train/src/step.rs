@@ -1,27 +1,27 @@
-//! One optimisation step of a COT network: forward, masked MAE (paper eq. 2-3), backward, AdamW.
+//! One optimisation step of a COT network: forward, masked loss (paper eq. 2-3), backward, AdamW.
 
 use crate::batch::Batch;
-use crate::loss::masked_mae;
+use crate::loss::CotLoss;
 use crate::training_loop::descend;
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use cotnav_model::CotNetwork;
 
-/// Runs one step on `batch` (whose tensors live on an autodiff device, as the model) at learning
-/// rate `lr`; returns the updated model and the step's loss.
+/// Runs one step of the paper's masked MAE on `batch` (whose tensors live on an autodiff device,
+/// as the model) at learning rate `lr`; returns the updated model and the step's loss.
 pub fn train_step<M: Module + CotNetwork>(
     model: M,
     optimizer: &mut ModuleOptimizer,
     batch: &Batch,
     lr: f64,
 ) -> (M, f32) {
-    let loss = cot_loss(&model, batch);
+    let loss = cot_loss(&model, batch, CotLoss::Mae);
     descend(model, optimizer, loss, lr)
 }
 
-/// The loss of a COT network on `batch`: masked MAE of its prediction against the labels.
-pub fn cot_loss<M: CotNetwork>(model: &M, batch: &Batch) -> burn::tensor::Tensor<1> {
-    masked_mae(
+/// The loss of a COT network on `batch`: `loss` of its prediction against the labels.
+pub fn cot_loss<M: CotNetwork>(model: &M, batch: &Batch, loss: CotLoss) -> burn::tensor::Tensor<1> {
+    loss.masked(
         model.cot(batch.rgb.clone(), batch.depth.clone()),
         batch.label.clone(),
     )

@@ -1,6 +1,6 @@
 //! The training loop (docs/architecture.md §Training): seeded 80/10/10 split, per-epoch shuffles and
 //! per-step augmentation RNGs derived from the seed (so a resumed run takes exactly the batches
-//! of an uninterrupted one), AdamW on the masked MAE, validation MSE per epoch, checkpoints
+//! of an uninterrupted one), AdamW on the masked MAE (or MSE, `optim.loss`), validation MSE per epoch, checkpoints
 //! ([`crate::checkpoint`]) and the run's test figures ([`crate::evaluate`]) in `metrics.json`
 //! and `report.md`.
 
@@ -41,7 +41,7 @@ fn initial_network(config: &TrainConfig, device: &Device) -> Network {
     })
 }
 
-/// A COT network's training: batches from the loader's threads, masked MAE, the configured
+/// A COT network's training: batches from the loader's threads, the masked loss and the configured
 /// learning-rate schedule.
 struct CotObjective<'a> {
     loader: BatchLoader,
@@ -61,7 +61,7 @@ impl Objective for CotObjective<'_> {
     }
 
     fn loss(&self, model: &Network, batch: &Batch) -> burn::tensor::Tensor<1> {
-        cot_loss(model, batch)
+        cot_loss(model, batch, self.config.optim.loss)
     }
 
     fn lr(&self, step: usize) -> f64 {
