@@ -5,6 +5,7 @@
 use super::{SuitePlan, SuiteRun, SuiteSummary};
 use crate::config::{LrSchedule, OptimConfig};
 use crate::error::Result;
+use crate::loss::CotLoss;
 use crate::terrain_error::TerrainRow;
 use cotnav_labels::LabelSet;
 
@@ -163,7 +164,7 @@ pub fn tables(plan: &SuitePlan, summary: &SuiteSummary) -> (String, String) {
             .steps
             .map_or(format!("{} epochs", r.optim.epochs), |s| format!("{s} steps")),
         r.optim.lr,
-        schedule_words(&r.optim),
+        optim_words(&r.optim),
         plan.label_sets
             .iter()
             .map(|s| s.name())
@@ -256,14 +257,18 @@ fn per_set(figures: &[(LabelSet, f64)], digits: usize) -> String {
         .join(", ")
 }
 
-/// ", cosine schedule, 20 warm-up steps" and the like; empty for the paper's constant rate.
-fn schedule_words(optim: &OptimConfig) -> String {
+/// ", cosine schedule, 20 warm-up steps, masked MSE" and the like; empty for the paper's
+/// constant rate and masked MAE.
+fn optim_words(optim: &OptimConfig) -> String {
     let mut words = match optim.schedule {
         LrSchedule::Constant => String::new(),
         LrSchedule::Cosine => ", cosine schedule".into(),
     };
     if optim.warmup_steps > 0 {
         words += &format!(", {} warm-up steps", optim.warmup_steps);
+    }
+    if optim.loss == CotLoss::Mse {
+        words += ", masked MSE";
     }
     words
 }
@@ -369,6 +374,19 @@ mod tests {
         assert!(
             md.contains("| a | - | - |  | sl-sam 0.250 | - | - |"),
             "{md}"
+        );
+    }
+
+    #[test]
+    fn the_recipe_line_names_the_schedule_and_a_loss_other_than_the_papers() {
+        let mut optim = OptimConfig::default();
+        assert_eq!(optim_words(&optim), "");
+        optim.schedule = LrSchedule::Cosine;
+        optim.warmup_steps = 10;
+        optim.loss = CotLoss::Mse;
+        assert_eq!(
+            optim_words(&optim),
+            ", cosine schedule, 10 warm-up steps, masked MSE"
         );
     }
 }
