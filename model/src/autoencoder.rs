@@ -50,6 +50,15 @@ impl NestedAutoencoderConfig {
         Self::new()
     }
 
+    /// The config of `size`: [`Self::paper`] for the paper size, [`Self::tiny`] otherwise.
+    pub fn of_size(size: crate::ModelSize) -> Self {
+        if size == crate::ModelSize::Paper {
+            Self::paper()
+        } else {
+            Self::tiny()
+        }
+    }
+
     /// Builds the network.
     pub fn init(&self, device: &Device) -> NestedAutoencoder {
         NestedAutoencoder {

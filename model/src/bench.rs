@@ -112,10 +112,7 @@ fn timed(device: &Device, batch: usize, sizes: &[ModelSize]) -> Vec<Timed> {
             let name = kind.config_name(size);
             all.push(match Network::new(kind, size, 1, device) {
                 Some(model) => network(kind, Box::new(model), name, size),
-                None if size == ModelSize::Paper => {
-                    autoencoder(NestedAutoencoderConfig::paper(), name, size)
-                }
-                None => autoencoder(NestedAutoencoderConfig::tiny(), name, size),
+                None => autoencoder(NestedAutoencoderConfig::of_size(size), name, size),
             });
         }
     }

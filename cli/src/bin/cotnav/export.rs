@@ -74,12 +74,7 @@ fn fresh(kind: ModelKind, size: ModelSize, seed: u64, device: &Device) -> Result
     }
     Ok(if kind == ModelKind::NestedAutoencoder {
         Exportable::Autoencoder(Box::new(seeded(device, seed, || {
-            if size == ModelSize::Paper {
-                NestedAutoencoderConfig::paper()
-            } else {
-                NestedAutoencoderConfig::tiny()
-            }
-            .init(device)
+            NestedAutoencoderConfig::of_size(size).init(device)
         })))
     } else {
         let config = ModelConfig {

@@ -24,10 +24,7 @@ pub fn catalogue(device: &Device) -> Vec<(ModelKind, &'static str, usize)> {
             }
             let params = match Network::new(kind, size, 1, device) {
                 Some(network) => count(network),
-                None if size == ModelSize::Paper => {
-                    count(NestedAutoencoderConfig::paper().init(device))
-                }
-                None => count(NestedAutoencoderConfig::tiny().init(device)),
+                None => count(NestedAutoencoderConfig::of_size(size).init(device)),
             };
             rows.push((kind, kind.config_name(size), params));
         }

@@ -33,7 +33,6 @@ use cotnav_labels::masks::Mask;
 use cotnav_labels::stats::{GtSummary, KeyframeStats, LabelStats};
 use cotnav_labels::{LabelParams, LabelSet, MaskSource};
 use cotnav_model::autoencoder::{NestedAutoencoder, NestedAutoencoderConfig};
-use cotnav_model::ModelSize;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -408,12 +407,7 @@ pub fn run(
     let train_device = device.clone().autodiff();
     let (ph, pw) = inputs.padded;
     let model = seeded(&train_device, config.seed, || {
-        let model = if config.size == ModelSize::Paper {
-            NestedAutoencoderConfig::paper()
-        } else {
-            NestedAutoencoderConfig::tiny()
-        }
-        .init(&train_device);
+        let model = NestedAutoencoderConfig::of_size(config.size).init(&train_device);
         let zeros = Tensor::<4>::zeros([1, 4, ph, pw], &train_device);
         let _ = model.valid().forward(zeros).reconstruction.into_data();
         model
