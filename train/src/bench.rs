@@ -5,9 +5,9 @@
 use crate::batch::Batch;
 use crate::config::ModelConfig;
 use crate::error::{OnFile, Result, TrainError};
-use crate::loss::masked_mae;
+use crate::loss::CotLoss;
 use crate::network::seeded;
-use crate::step::train_step;
+use crate::step::{cot_loss, train_step};
 use burn::optim::GradientsParams;
 use burn::tensor::{Distribution, Tensor};
 use cotnav_data::timing::Timing;
@@ -108,10 +108,7 @@ pub fn time_steps(
     let mut steps = Vec::with_capacity(options.steps);
     for _ in 0..options.steps.max(1) {
         let started = Instant::now();
-        let loss = masked_mae(
-            model.cot(batch.rgb.clone(), batch.depth.clone()),
-            batch.label.clone(),
-        );
+        let loss = cot_loss(&model, &batch, CotLoss::Mae);
         let _ = loss.clone().into_scalar::<f32>();
         let forward = ms(started);
         let phase = Instant::now();

@@ -22,27 +22,15 @@ impl CotLoss {
     /// The loss between `prediction` and `label` (same shape; label 0 = unknown) over the
     /// labelled pixels, 0 when none is labelled.
     pub fn masked(self, prediction: Tensor<4>, label: Tensor<4>) -> Tensor<1> {
-        match self {
-            CotLoss::Mae => masked_mae(prediction, label),
-            CotLoss::Mse => masked_mse(prediction, label),
-        }
+        let known = label.clone().not_equal_elem(0.0).float();
+        let count = known.clone().sum().clamp_min(1.0);
+        let difference = prediction - label;
+        let error = match self {
+            CotLoss::Mae => difference.abs(),
+            CotLoss::Mse => difference.square(),
+        };
+        (error * known).sum() / count
     }
-}
-
-/// Masked MAE between `prediction` and `label` (same shape; label 0 = unknown): the mean of
-/// |prediction - label| over labelled pixels, 0 when none is labelled.
-pub fn masked_mae(prediction: Tensor<4>, label: Tensor<4>) -> Tensor<1> {
-    let known = label.clone().not_equal_elem(0.0).float();
-    let count = known.clone().sum().clamp_min(1.0);
-    ((prediction - label).abs() * known).sum() / count
-}
-
-/// Masked MSE between `prediction` and `label` (same shape; label 0 = unknown): the mean of
-/// (prediction - label)² over labelled pixels, 0 when none is labelled.
-pub fn masked_mse(prediction: Tensor<4>, label: Tensor<4>) -> Tensor<1> {
-    let known = label.clone().not_equal_elem(0.0).float();
-    let count = known.clone().sum().clamp_min(1.0);
-    ((prediction - label).square() * known).sum() / count
 }
 
 #[cfg(test)]

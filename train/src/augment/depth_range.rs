@@ -4,7 +4,7 @@
 //! as "non-traversable"; cutting the range of a sample keeps the labels of the terrain that
 //! loses its depth, so the network learns to read that terrain from RGB.
 
-use super::Sample;
+use super::{draw, Sample};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -33,12 +33,7 @@ pub fn cut_depth_range(s: &mut Sample, params: &DepthRangeParams, rng: &mut impl
     if params.p <= 0.0 || !rng.random_bool(params.p.min(1.0)) {
         return;
     }
-    let [lo, hi] = params.keep;
-    let share = if hi > lo {
-        rng.random_range(lo..=hi)
-    } else {
-        lo
-    };
+    let share = draw(rng, params.keep);
     let farthest = s.depth.iter().copied().fold(0.0f32, f32::max);
     let limit = farthest * share as f32;
     for d in s.depth.iter_mut().filter(|d| **d > limit) {

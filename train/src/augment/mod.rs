@@ -57,6 +57,15 @@ impl Default for AugmentParams {
     }
 }
 
+/// A value drawn uniformly from `[lo, hi]`, or `lo` when the range is empty (nothing drawn).
+fn draw(rng: &mut impl Rng, [lo, hi]: [f64; 2]) -> f64 {
+    if hi > lo {
+        rng.random_range(lo..=hi)
+    } else {
+        lo
+    }
+}
+
 /// Augments a batch in place: per sample crop, flip, jitter, shadows, blur and the depth range,
 /// then copy-paste from
 /// other samples of the batch (as they were before pasting).

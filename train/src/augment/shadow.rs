@@ -3,7 +3,7 @@
 //! the light on a terrain and not its COT (a model trained without it reads cast shadows as low
 //! COT: in the synthetic worlds shadowed terrain is darker, like asphalt).
 
-use super::Sample;
+use super::{draw, Sample};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -38,14 +38,6 @@ impl Default for ShadowParams {
 
 /// Share of the semi-axes over which a shadow's edge fades from core to full light.
 const PENUMBRA: f64 = 0.25;
-
-fn draw(rng: &mut impl Rng, [lo, hi]: [f64; 2]) -> f64 {
-    if hi > lo {
-        rng.random_range(lo..=hi)
-    } else {
-        lo
-    }
-}
 
 /// With probability `p`, darkens 1 to `max_count` random elliptical regions of the RGB image.
 pub fn cast_shadows(s: &mut Sample, params: &ShadowParams, rng: &mut impl Rng) {
