@@ -17,6 +17,16 @@ pub enum LabelError {
         /// The label set asked for.
         set: LabelSet,
     },
+    /// A label parameter outside the range it can take for this dataset.
+    #[error("label parameter `{field}` = {given}: expected {expected}")]
+    Param {
+        /// The parameter's key.
+        field: &'static str,
+        /// The value given.
+        given: f64,
+        /// What it can be.
+        expected: String,
+    },
 }
 
 /// The labeller's result.

@@ -163,8 +163,16 @@ pub struct LabelParams {
     pub lift_m: f64,
     /// Path drawn behind the keyframe's position.
     pub path_behind_m: f64,
-    /// Path drawn ahead of the keyframe's position (default: the camera's max depth).
+    /// Path drawn ahead of the keyframe's position (default: the labelling range, see
+    /// [`LabelParams::far_field_m`]).
     pub path_ahead_m: Option<f64>,
+    /// The far field (a cotnav extension beyond the paper, off by default): the range up to
+    /// which pixels without a depth return are labelled too, the cloud (fused from every
+    /// keyframe, so terrain beyond this keyframe's depth range that the robot saw from nearer)
+    /// rendered into the keyframe standing in for their depth. The path, the obstacle box and
+    /// the ribbon then reach this far instead of the camera's max depth. `None`: labels end
+    /// where the depth image does, as in the paper.
+    pub far_field_m: Option<f64>,
     /// Draw every part of the trajectory in view, not only the stretch around the keyframe.
     pub all_visible_path: bool,
     /// Agreement needed between a rendered label and the depth image.
@@ -189,6 +197,7 @@ impl Default for LabelParams {
             lift_m: 0.01,
             path_behind_m: 1.0,
             path_ahead_m: None,
+            far_field_m: None,
             all_visible_path: false,
             depth_tolerance: DepthTolerance {
                 base_m: 0.05,
@@ -222,6 +231,20 @@ pub struct Labeller<'a> {
 impl<'a> Labeller<'a> {
     /// Computes the path COT and the ribbon and indexes the cloud.
     pub fn new(dataset: &'a Dataset, params: LabelParams) -> Result<Self> {
+        let camera = &dataset.spec.camera;
+        if let Some(far) = params.far_field_m {
+            let farthest = u16::MAX as f64 * camera.depth_scale;
+            if !(far > camera.max_depth_m && far <= farthest) {
+                return Err(LabelError::Param {
+                    field: "far_field_m",
+                    given: far,
+                    expected: format!(
+                        "beyond the camera's max depth ({} m) and at most {farthest:.1} m (the depth encoding's end at depth_scale {})",
+                        camera.max_depth_m, camera.depth_scale
+                    ),
+                });
+            }
+        }
         let path = path_cot(
             &dataset.trajectory,
             &dataset.power,
@@ -256,8 +279,9 @@ impl<'a> Labeller<'a> {
                 (obstacles, cloud)
             })
             .collect();
-        let occluder = (params.cloud_occlusion || dataset.spec.depth.sparse)
-            .then(|| CloudOccluder::new(&points));
+        let occluder =
+            (params.cloud_occlusion || dataset.spec.depth.sparse || params.far_field_m.is_some())
+                .then(|| CloudOccluder::new(&points));
         Ok(Labeller {
             dataset,
             occluder,
@@ -284,8 +308,9 @@ impl<'a> Labeller<'a> {
         let world_t_base = keyframe
             .world_t_camera
             .compose(&self.base_t_camera.inverse());
+        let range = self.range_m();
         let (obstacles, cloud) = &self.clouds[mode];
-        let points = cloud.obstacle_points(&world_t_base, camera.max_depth_m, obstacles);
+        let points = cloud.obstacle_points(&world_t_base, range, obstacles);
         let nt = p.non_traversable_cot as f32;
         for i in project_obstacles(
             camera,
@@ -294,11 +319,12 @@ impl<'a> Labeller<'a> {
             &points,
             obstacles,
             p.depth_tolerance,
+            range,
         ) {
             labels.kind[i] = LabelKind::Obstacle;
             labels.cot[i] = nt;
         }
-        let ahead = p.path_ahead_m.unwrap_or(camera.max_depth_m);
+        let ahead = p.path_ahead_m.unwrap_or(range);
         let quads: &[RibbonQuad] = if p.all_visible_path {
             &self.quads
         } else {
@@ -317,7 +343,7 @@ impl<'a> Labeller<'a> {
             depth,
             quads.iter().filter(|q| q.mode == mode),
             p.depth_tolerance,
-            camera.max_depth_m,
+            range,
         );
         if let Some(occluder) = self.occluder.as_ref().filter(|_| p.cloud_occlusion) {
             let mut cloud_depth = vec![0.0; buffer.depth.len()];
@@ -325,7 +351,7 @@ impl<'a> Labeller<'a> {
                 camera,
                 &keyframe.world_t_camera,
                 p.obstacles.point_radius_m,
-                camera.max_depth_m,
+                range,
                 &mut cloud_depth,
             );
             ribbon = unoccluded(ribbon, &buffer.depth, &cloud_depth, p.depth_tolerance);
@@ -337,17 +363,22 @@ impl<'a> Labeller<'a> {
         labels
     }
 
+    /// How far labels reach: the far field where one is set, else the camera's max depth.
+    pub fn range_m(&self) -> f64 {
+        self.params
+            .far_field_m
+            .unwrap_or(self.dataset.spec.camera.max_depth_m)
+    }
+
     /// The depth labels are made with: the keyframe's `depth` as recorded, and where the
-    /// dataset's depth is sparse (a projected LiDAR, `[depth] sparse` in dataset.toml) the
-    /// pixels without a return filled by the cloud rendered into the keyframe (each point a
-    /// disc of the obstacle point radius, the nearest kept).
+    /// dataset's depth is sparse (a projected LiDAR, `[depth] sparse` in dataset.toml) or a far
+    /// field is set ([`LabelParams::far_field_m`]) the pixels without a return filled, up to
+    /// [`Labeller::range_m`], by the cloud rendered into the keyframe (each point a disc of the
+    /// obstacle point radius, the nearest kept).
     pub fn label_depth(&self, keyframe: &Keyframe, mut depth: Gray16Image) -> Gray16Image {
         let camera = &self.dataset.spec.camera;
-        let Some(occluder) = self
-            .occluder
-            .as_ref()
-            .filter(|_| self.dataset.spec.depth.sparse)
-        else {
+        let fills = self.dataset.spec.depth.sparse || self.params.far_field_m.is_some();
+        let Some(occluder) = self.occluder.as_ref().filter(|_| fills) else {
             return depth;
         };
         let mut cloud_depth = vec![0.0; (camera.width * camera.height) as usize];
@@ -355,12 +386,15 @@ impl<'a> Labeller<'a> {
             camera,
             &keyframe.world_t_camera,
             self.params.obstacles.point_radius_m,
-            camera.max_depth_m,
+            self.range_m(),
             &mut cloud_depth,
         );
         for (raw, &z) in depth.iter_mut().zip(&cloud_depth) {
             if *raw == 0 && z.is_finite() {
-                *raw = camera.depth_raw(z as f64);
+                // Not `Camera::depth_raw`: the far field lies beyond the camera's max depth.
+                *raw = (z as f64 / camera.depth_scale)
+                    .round()
+                    .clamp(1.0, u16::MAX as f64) as u16;
             }
         }
         depth

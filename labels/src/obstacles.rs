@@ -122,8 +122,9 @@ impl CloudIndex {
     }
 }
 
-/// Pixels where obstacle points are seen: each point is splatted over its projected radius and
-/// kept where the depth image agrees within `tolerance` (so hidden points label nothing).
+/// Pixels where obstacle points are seen: each point up to `max_range_m` is splatted over its
+/// projected radius and kept where the depth image agrees within `tolerance` (so hidden points
+/// label nothing).
 pub fn project_obstacles(
     camera: &Camera,
     world_t_camera: &Pose,
@@ -131,6 +132,7 @@ pub fn project_obstacles(
     points: &[Point3<f64>],
     params: &ObstacleParams,
     tolerance: DepthTolerance,
+    max_range_m: f64,
 ) -> Vec<usize> {
     let (w, h) = (camera.width as i64, camera.height as i64);
     let raw = depth.as_raw();
@@ -139,7 +141,7 @@ pub fn project_obstacles(
         let Some((u, v, z)) = camera.project_world(world_t_camera, p) else {
             continue;
         };
-        if !camera.depth_in_range(z) {
+        if z < camera.min_depth_m || z > max_range_m {
             continue;
         }
         let r = (camera.fx * params.point_radius_m / z).max(0.5);

@@ -285,3 +285,91 @@ fn each_mode_is_labelled_from_its_own_drive_and_agrees_with_its_own_gt() {
         "{path_pixels:?} pixels where the modes' COT differ"
     );
 }
+
+#[test]
+fn the_far_field_labels_depthless_terrain_from_the_cloud_and_leaves_the_rest_unchanged() {
+    let dir = tempfile::tempdir().unwrap();
+    let dataset = tiny(21, dir.path());
+    let max_depth = dataset.spec.camera.max_depth_m;
+    let far = LabelParams {
+        far_field_m: Some(3.0 * max_depth),
+        ..LabelParams::default()
+    };
+    let (paper, far) = (
+        Labeller::new(&dataset, LabelParams::default()).unwrap(),
+        Labeller::new(&dataset, far).unwrap(),
+    );
+    let (w, h) = dataset.image_size();
+    let mut buffer = ZBuffer::new(w as usize, h as usize);
+    let (mut path_errors, mut walls, mut walls_right) = (Vec::new(), 0usize, 0usize);
+    let (mut added_with_depth, mut labelled_with_depth, mut far_pixels) = (0usize, 0usize, 0usize);
+    for k in &dataset.keyframes {
+        let depth = dataset.read_depth(k).unwrap();
+        let gt = dataset.read_gt(k).unwrap();
+        let near = paper
+            .label(k, LabelSet::Sl, MaskSource::Builtin, &mut buffer)
+            .unwrap();
+        let wide = far
+            .label(k, LabelSet::Sl, MaskSource::Builtin, &mut buffer)
+            .unwrap();
+        for (i, (&raw, &g)) in depth.as_raw().iter().zip(gt.as_raw()).enumerate() {
+            if raw != 0 {
+                // Where the camera measured depth, the far field only adds labels (obstacle
+                // points just beyond the max depth that the depth image confirms).
+                let same = (near.kind[i], near.cot[i]) == (wide.kind[i], wide.cot[i]);
+                assert!(
+                    same || near.kind[i] == LabelKind::Unknown,
+                    "keyframe {} pixel {i}: {:?} became {:?}",
+                    k.file_stem(),
+                    near.kind[i],
+                    wide.kind[i]
+                );
+                added_with_depth += usize::from(!same);
+                labelled_with_depth += usize::from(near.kind[i] != LabelKind::Unknown);
+                if same {
+                    continue;
+                }
+            } else {
+                assert_eq!(near.kind[i], LabelKind::Unknown, "no depth, no paper label");
+                far_pixels += 1;
+            }
+            let Some(g) = decode_cot(g) else { continue };
+            match wide.kind[i] {
+                LabelKind::Unknown => {}
+                LabelKind::Path => {
+                    path_errors.push((wide.cot[i] as f64 - g).abs());
+                }
+                LabelKind::Obstacle => {
+                    walls += 1;
+                    walls_right += usize::from(g == 2.0);
+                }
+            }
+        }
+    }
+    path_errors.sort_by(f64::total_cmp);
+    assert!(
+        path_errors.len() > 200,
+        "{} far path pixels",
+        path_errors.len()
+    );
+    let within =
+        path_errors.iter().filter(|e| **e <= 0.25).count() as f64 / path_errors.len() as f64;
+    assert!(within >= 0.9, "{:.1}% within 0.25", 100.0 * within);
+    assert!(
+        walls == 0 || walls_right as f64 >= 0.9 * walls as f64,
+        "{walls_right} of {walls} far obstacle labels on gt obstacles"
+    );
+    assert!(
+        added_with_depth * 20 < labelled_with_depth && far_pixels > 0,
+        "{added_with_depth} labels added where the camera has depth, of {labelled_with_depth}"
+    );
+    let too_near = LabelParams {
+        far_field_m: Some(max_depth),
+        ..LabelParams::default()
+    };
+    let err = Labeller::new(&dataset, too_near).unwrap_err().to_string();
+    assert!(
+        err.contains("far_field_m") && err.contains("beyond the camera's max depth"),
+        "{err}"
+    );
+}

@@ -8,11 +8,11 @@ use crate::config::{ModelConfig, TrainConfig};
 use crate::error::{OnFile, Result, TrainError};
 use crate::evaluate::evaluate_run;
 use crate::samples::label_set_dir;
-use crate::sources::run_dataset;
+use crate::sources::{labels_made_with, run_dataset};
 use crate::trainer::{train, RunStart};
 use cotnav_data::atomic::{Existing, StagedDir};
 use cotnav_data::worlds::WorldSource;
-use cotnav_labels::{LabelParams, LabelSet, Labeller, MaskSource};
+use cotnav_labels::{LabelSet, Labeller, MaskSource};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -133,12 +133,18 @@ pub fn ablate(
     base.data.label_set = LabelSet::Sl;
     let dataset = run_dataset(&base, worlds)?;
     let masks = config.masks;
-    let labeller = Labeller::new(&dataset, LabelParams::default())?;
+    let labeller = Labeller::new(&dataset, config.train.labels.clone())?;
     // C-SAM extends SL-SAM, so SL-SAM is made whenever C-SAM is asked for.
     let c_sam = config.sets.contains(&LabelSet::CSam);
     for set in [LabelSet::Sl, LabelSet::SlSam, LabelSet::UnSam] {
         let wanted = config.sets.contains(&set) || (set == LabelSet::SlSam && c_sam);
-        if wanted && label_set_dir(&dataset, set).is_err() {
+        // The synthetic world's sets are remade when `[labels]` changed; a dataset folder's own
+        // are used as they are.
+        let stale = match config.train.data.dataset {
+            None => !labels_made_with(&dataset, set, &config.train.labels),
+            Some(_) => label_set_dir(&dataset, set).is_err(),
+        };
+        if wanted && stale {
             labeller.write_set(set, masks, false, Existing::Replace, &|| {})?;
         }
     }

@@ -4,7 +4,7 @@
 use crate::augment::AugmentParams;
 use crate::error::{OnFile, Result, TrainError};
 use crate::loss::CotLoss;
-use cotnav_labels::LabelSet;
+use cotnav_labels::{LabelParams, LabelSet};
 use cotnav_model::{ModelKind, ModelSize};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -180,6 +180,10 @@ pub struct TrainConfig {
     pub optim: OptimConfig,
     /// Augmentations (paper §IV-B).
     pub augment: AugmentParams,
+    /// Parameters of the label sets cotnav makes itself for a run (the synthetic world's, and
+    /// the suite's and the ablation's): the keys of `cotnav label --params`. A set made with
+    /// other parameters is remade; a dataset folder's own labels are used as they are.
+    pub labels: LabelParams,
 }
 
 impl Default for TrainConfig {
@@ -196,6 +200,7 @@ impl Default for TrainConfig {
             model: ModelConfig::default(),
             optim: OptimConfig::default(),
             augment: AugmentParams::default(),
+            labels: LabelParams::default(),
         }
     }
 }

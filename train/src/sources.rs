@@ -11,7 +11,8 @@ use cotnav_data::dataset::files;
 use cotnav_data::mode::Mode;
 use cotnav_data::worlds::{WorldLook, WorldRequest, WorldSource};
 use cotnav_data::Dataset;
-use cotnav_labels::LabelSet;
+use cotnav_labels::stats::LabelStats;
+use cotnav_labels::{LabelParams, LabelSet};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -68,16 +69,15 @@ pub fn run_dataset(config: &TrainConfig, worlds: &dyn WorldSource) -> Result<Dat
     }
     let dataset = Dataset::open(&root)?;
     let set = config.data.label_set;
-    if label_set_dir(&dataset, set).is_err() {
-        if set.needs_model() {
+    if set.needs_model() {
+        if label_set_dir(&dataset, set).is_err() {
             return Err(TrainError::Input(format!(
                 "data.label_set: `{set}` comes from `cotnav confidence {}` (a trained autoencoder); run it first",
                 root.display()
             )));
         }
-        let labeller =
-            cotnav_labels::Labeller::new(&dataset, cotnav_labels::LabelParams::default())?;
-        labeller.write_set(
+    } else if !labels_made_with(&dataset, set, &config.labels) {
+        cotnav_labels::Labeller::new(&dataset, config.labels.clone())?.write_set(
             set,
             cotnav_labels::MaskSource::Builtin,
             false,
@@ -86,6 +86,15 @@ pub fn run_dataset(config: &TrainConfig, worlds: &dyn WorldSource) -> Result<Dat
         )?;
     }
     Ok(dataset)
+}
+
+/// Whether `dataset` holds every keyframe's labels of `set`, written with `params` (by its
+/// `stats.json`).
+pub(crate) fn labels_made_with(dataset: &Dataset, set: LabelSet, params: &LabelParams) -> bool {
+    let Ok(dir) = label_set_dir(dataset, set) else {
+        return false;
+    };
+    LabelStats::read(&dir.join(files::LABEL_STATS)).is_ok_and(|stats| stats.params == *params)
 }
 
 /// A recording held out whole: every keyframe is a test keyframe, evaluated against the run's
@@ -215,4 +224,47 @@ pub(crate) fn picks(sources: &[RunSource], part: fn(&Split) -> &Vec<usize>) -> V
         .enumerate()
         .flat_map(|(i, s)| part(&s.split).iter().map(move |&k| (i, k)))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stats_of(dataset: &Dataset) -> LabelStats {
+        let dir = dataset.root.join(files::LABELS).join(LabelSet::Sl.name());
+        LabelStats::read(&dir.join(files::LABEL_STATS)).unwrap()
+    }
+
+    #[test]
+    fn the_synthetic_worlds_labels_are_remade_when_the_label_parameters_change() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut config = TrainConfig::parse("", "test", &[]).unwrap();
+        config.data.cache_dir = dir.path().to_path_buf();
+        config.data.synthetic_preset = "tiny".into();
+        config.data.label_set = LabelSet::Sl;
+        let dataset = run_dataset(&config, &cotnav_synth::SynthWorlds).unwrap();
+        let paper = stats_of(&dataset);
+        assert_eq!(paper.params, LabelParams::default());
+        let far = 3.0 * dataset.spec.camera.max_depth_m;
+        let far_config = TrainConfig::parse("", "test", &[format!("labels.far_field_m={far}")])
+            .map(|c| TrainConfig {
+                data: config.data.clone(),
+                ..c
+            })
+            .unwrap();
+        let dataset = run_dataset(&far_config, &cotnav_synth::SynthWorlds).unwrap();
+        let wide = stats_of(&dataset);
+        assert_eq!(wide.params.far_field_m, Some(far));
+        assert!(
+            wide.labelled_pct > paper.labelled_pct,
+            "{} vs {}",
+            wide.labelled_pct,
+            paper.labelled_pct
+        );
+        // The same folder given as a dataset of the user's: its labels are used as they are.
+        let mut own = config.clone();
+        own.data.dataset = Some(dataset.root.clone());
+        let dataset = run_dataset(&own, &cotnav_synth::SynthWorlds).unwrap();
+        assert_eq!(stats_of(&dataset).params.far_field_m, Some(far));
+    }
 }

@@ -20,7 +20,7 @@ use cotnav_data::worlds::{WorldRequest, WorldSource};
 use cotnav_data::Dataset;
 use cotnav_labels::ceiling::labels_alone_ratio;
 use cotnav_labels::stats::{GtSummary, LabelStats};
-use cotnav_labels::{LabelParams, LabelSet, Labeller, MaskSource};
+use cotnav_labels::{LabelSet, Labeller, MaskSource};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -188,7 +188,7 @@ fn world_labels(
 ) -> Result<(WorldLabels, Vec<LabelSet>)> {
     let wants = |set: LabelSet| plan.label_sets.contains(&set);
     let c_sam = plan.c_sam || wants(LabelSet::CSam);
-    let params = LabelParams::default();
+    let params = plan.recipe.labels.clone();
     let labels_dir = dataset.root.join(files::LABELS);
     let mut written = Vec::new();
     let mut labelled_pct = Vec::new();
