@@ -136,7 +136,12 @@ impl BatchPlan {
                 ))
             })
             .collect::<Result<Vec<_>, DataError>>()?;
-        augment_batch(&mut samples, &config.augment, &mut rng);
+        augment_batch(
+            &mut samples,
+            &config.augment,
+            config.labels.non_traversable_cot as f32,
+            &mut rng,
+        );
         Ok(samples)
     }
 }

@@ -67,16 +67,21 @@ fn draw(rng: &mut impl Rng, [lo, hi]: [f64; 2]) -> f64 {
 }
 
 /// Augments a batch in place: per sample crop, flip, jitter, shadows, blur and the depth range,
-/// then copy-paste from
-/// other samples of the batch (as they were before pasting).
-pub fn augment_batch(batch: &mut [Sample], params: &AugmentParams, rng: &mut impl Rng) {
+/// then copy-paste from other samples of the batch (as they were before pasting). Labels of
+/// `non_traversable_cot` are obstacles (for shadows cast on the path).
+pub fn augment_batch(
+    batch: &mut [Sample],
+    params: &AugmentParams,
+    non_traversable_cot: f32,
+    rng: &mut impl Rng,
+) {
     for sample in batch.iter_mut() {
         *sample = crop::random_resized_crop(sample, &params.crop, rng);
         if rng.random_bool(params.flip_p) {
             sample.flip_horizontally();
         }
         jitter::color_jitter(sample, &params.jitter, rng);
-        shadow::cast_shadows(sample, &params.shadow, rng);
+        shadow::cast_shadows(sample, &params.shadow, non_traversable_cot, rng);
         if rng.random_bool(params.blur_p) {
             let sigma = rng.random_range(params.blur_sigma[0]..=params.blur_sigma[1]);
             blur::gaussian_blur_rgb(sample, params.blur_kernel, sigma);
@@ -150,6 +155,7 @@ pub(crate) mod tests {
             augment_batch(
                 &mut b,
                 &AugmentParams::default(),
+                2.0,
                 &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
             );
             b

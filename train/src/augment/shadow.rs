@@ -22,6 +22,10 @@ pub struct ShadowParams {
     pub length: [f64; 2],
     /// Range of the short semi-axis over the long one.
     pub aspect: [f64; 2],
+    /// Centre each shadow on a pixel with a path label (a COT below the non-traversable one)
+    /// where the sample has one, instead of anywhere: cast shadows fall on the ground, and the
+    /// darkened terrain keeps the COT the robot measured on it.
+    pub on_path: bool,
 }
 
 impl Default for ShadowParams {
@@ -32,6 +36,7 @@ impl Default for ShadowParams {
             light: [0.35, 0.75],
             length: [0.15, 0.5],
             aspect: [0.2, 0.6],
+            on_path: false,
         }
     }
 }
@@ -39,15 +44,33 @@ impl Default for ShadowParams {
 /// Share of the semi-axes over which a shadow's edge fades from core to full light.
 const PENUMBRA: f64 = 0.25;
 
-/// With probability `p`, darkens 1 to `max_count` random elliptical regions of the RGB image.
-pub fn cast_shadows(s: &mut Sample, params: &ShadowParams, rng: &mut impl Rng) {
+/// With probability `p`, darkens 1 to `max_count` random elliptical regions of the RGB image
+/// (with `on_path`, centred on pixels whose first-mode label lies in (0, `non_traversable_cot`)).
+pub fn cast_shadows(
+    s: &mut Sample,
+    params: &ShadowParams,
+    non_traversable_cot: f32,
+    rng: &mut impl Rng,
+) {
     if params.p <= 0.0 || !rng.random_bool(params.p.min(1.0)) {
         return;
     }
     let (w, h) = (s.width as f64, s.height as f64);
+    let path: Vec<usize> = match params.on_path {
+        true => (0..s.width * s.height)
+            .filter(|&i| s.label[i] > 0.0 && s.label[i] < non_traversable_cot)
+            .collect(),
+        false => Vec::new(),
+    };
     let mut light = vec![1.0f32; s.width * s.height];
     for _ in 0..rng.random_range(1..=params.max_count.max(1)) {
-        let (cx, cy) = (rng.random_range(0.0..w), rng.random_range(0.0..h));
+        let (cx, cy) = match path.len() {
+            0 => (rng.random_range(0.0..w), rng.random_range(0.0..h)),
+            n => {
+                let i = path[rng.random_range(0..n)];
+                ((i % s.width) as f64 + 0.5, (i / s.width) as f64 + 0.5)
+            }
+        };
         let a = draw(rng, params.length) * w;
         let b = a * draw(rng, params.aspect);
         let angle = rng.random_range(0.0..PI);
@@ -86,12 +109,14 @@ mod tests {
             light: [0.5, 0.5],
             length: [length, length],
             aspect: [1.0, 1.0],
+            on_path: false,
         };
         let ratios = |params: &ShadowParams, seed| {
             let mut s = original.clone();
             cast_shadows(
                 &mut s,
                 params,
+                2.0,
                 &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
             );
             assert_eq!((&s.depth, &s.label), (&original.depth, &original.label));
@@ -132,5 +157,63 @@ mod tests {
                 .all(|&r| r == 1.0),
             "off by default"
         );
+    }
+
+    #[test]
+    fn shadows_on_the_path_are_centred_on_path_labels_and_spare_obstacles() {
+        let (w, h) = (64, 48);
+        let inside = |x: usize, y: usize, x0: usize, y0: usize, side: usize| {
+            (x0..x0 + side).contains(&x) && (y0..y0 + side).contains(&y)
+        };
+        // Path COT 0.8 on a 4 x 4 patch at (50, 40), obstacles (2.0) on a 10 x 10 one at (5, 5).
+        let sample = |with_path: bool| Sample {
+            width: w,
+            height: h,
+            rgb: vec![1.0; w * h * 3],
+            depth: vec![1.0; w * h],
+            label: (0..w * h)
+                .map(|i| match (i % w, i / w) {
+                    (x, y) if with_path && inside(x, y, 50, 40, 4) => 0.8,
+                    (x, y) if inside(x, y, 5, 5, 10) => 2.0,
+                    _ => 0.0,
+                })
+                .collect(),
+        };
+        let params = |on_path| ShadowParams {
+            p: 1.0,
+            max_count: 3,
+            light: [0.5, 0.5],
+            length: [0.05, 0.05],
+            aspect: [1.0, 1.0],
+            on_path,
+        };
+        let dark = |s: &Sample| -> Vec<(usize, usize)> {
+            (0..w * h)
+                .filter(|&i| s.rgb[3 * i] < 1.0)
+                .map(|i| (i % w, i / w))
+                .collect()
+        };
+        let mut anywhere_outside = 0;
+        for seed in 0..10 {
+            let rng = || rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut s = sample(true);
+            cast_shadows(&mut s, &params(true), 2.0, &mut rng());
+            let d = dark(&s);
+            // A shadow of radius 3.2 px centred in the patch reaches at most 4 px beyond it.
+            assert!(!d.is_empty());
+            assert!(
+                d.iter().all(|&(x, y)| inside(x, y, 46, 36, 12)),
+                "seed {seed}: {d:?}"
+            );
+            let mut s = sample(true);
+            cast_shadows(&mut s, &params(false), 2.0, &mut rng());
+            anywhere_outside += dark(&s).iter().any(|&(x, y)| !inside(x, y, 46, 36, 12)) as usize;
+            // Without path labels the shadows fall anywhere, as without `on_path`.
+            let (mut a, mut b) = (sample(false), sample(false));
+            cast_shadows(&mut a, &params(true), 2.0, &mut rng());
+            cast_shadows(&mut b, &params(false), 2.0, &mut rng());
+            assert_eq!(a, b);
+        }
+        assert!(anywhere_outside >= 8, "{anywhere_outside} of 10");
     }
 }
