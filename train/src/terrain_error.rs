@@ -25,6 +25,12 @@ pub struct TerrainRow {
     pub mae_shadow: Option<f64>,
     /// Pixels in shadow.
     pub shadow_pixels: u64,
+    /// Mean predicted COT over its sunlit pixels: what the network takes the lit terrain for.
+    #[serde(default)]
+    pub predicted_sun: Option<f64>,
+    /// Mean predicted COT over its pixels in shadow.
+    #[serde(default)]
+    pub predicted_shadow: Option<f64>,
 }
 
 /// Running sums of absolute errors over pixels with gt != 0, per surface class and per
@@ -32,6 +38,7 @@ pub struct TerrainRow {
 #[derive(Debug, Clone)]
 pub struct TerrainMae {
     sums: Vec<[f64; 3]>,
+    predicted: Vec<[f64; 3]>,
     counts: Vec<[u64; 3]>,
 }
 
@@ -39,6 +46,7 @@ impl Default for TerrainMae {
     fn default() -> Self {
         TerrainMae {
             sums: vec![[0.0; 3]; 256],
+            predicted: vec![[0.0; 3]; 256],
             counts: vec![[0; 3]; 256],
         }
     }
@@ -54,6 +62,7 @@ impl TerrainMae {
                     .and_then(|s| Sunlight::from_index(s[i]))
                     .unwrap_or(Sunlight::Sky) as usize;
                 self.sums[c as usize][light] += (p - g).abs() as f64;
+                self.predicted[c as usize][light] += p as f64;
                 self.counts[c as usize][light] += 1;
             }
         }
@@ -61,7 +70,12 @@ impl TerrainMae {
 
     /// Adds the sums of another running MAE.
     pub fn merge(&mut self, other: &TerrainMae) {
-        for (a, b) in self.sums.iter_mut().zip(&other.sums) {
+        for (a, b) in self
+            .sums
+            .iter_mut()
+            .zip(&other.sums)
+            .chain(self.predicted.iter_mut().zip(&other.predicted))
+        {
             for k in 0..3 {
                 a[k] += b[k];
             }
@@ -80,6 +94,7 @@ impl TerrainMae {
             .filter(|&c| self.counts[c as usize].iter().sum::<u64>() > 0)
             .map(|c| {
                 let (sums, counts) = (self.sums[c as usize], self.counts[c as usize]);
+                let predicted = self.predicted[c as usize];
                 let surface = Surface::from_index(c);
                 let pixels = counts.iter().sum();
                 let (sun, shadow) = (Sunlight::Sun as usize, Sunlight::Shadow as usize);
@@ -91,6 +106,8 @@ impl TerrainMae {
                     mae_sun: mean(sums[sun], counts[sun]),
                     mae_shadow: mean(sums[shadow], counts[shadow]),
                     shadow_pixels: counts[shadow],
+                    predicted_sun: mean(predicted[sun], counts[sun]),
+                    predicted_shadow: mean(predicted[shadow], counts[shadow]),
                 }
             })
             .collect()
@@ -140,5 +157,7 @@ mod tests {
         assert!((row.mae_sun.unwrap() - 0.05).abs() < 1e-6);
         assert!((row.mae_shadow.unwrap() - 0.3).abs() < 1e-6);
         assert!((row.mae - 0.175).abs() < 1e-6);
+        assert!((row.predicted_sun.unwrap() - 0.9).abs() < 1e-6);
+        assert!((row.predicted_shadow.unwrap() - 0.55).abs() < 1e-6);
     }
 }

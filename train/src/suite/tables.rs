@@ -111,7 +111,7 @@ fn model_section(plan: &SuitePlan, runs: &[SuiteRun], worlds: &[&str], set: Labe
         return md;
     };
     md += &format!(
-        "\nPer terrain on the median world ({world}), mean over its runs:\n\n| surface | true COT | MAE | in sun | in shadow | shadow / sun |\n|---|---:|---:|---:|---:|---:|\n"
+        "\nPer terrain on the median world ({world}), mean over its runs:\n\n| surface | true COT | MAE | in sun | in shadow | shadow / sun | predicted in sun | predicted in shadow |\n|---|---:|---:|---:|---:|---:|---:|---:|\n"
     );
     let mine: Vec<&SuiteRun> = runs
         .iter()
@@ -135,7 +135,7 @@ fn model_section(plan: &SuitePlan, runs: &[SuiteRun], worlds: &[&str], set: Labe
         };
         let (sun, shadow) = (mean(&|t| t.mae_sun), mean(&|t| t.mae_shadow));
         md += &format!(
-            "| {surface} | {} | {} | {} | {} | {} |\n",
+            "| {surface} | {} | {} | {} | {} | {} | {} | {} |\n",
             rows[0]
                 .true_cot
                 .map_or("obstacle".into(), |c| format!("{c:.2}")),
@@ -143,6 +143,8 @@ fn model_section(plan: &SuitePlan, runs: &[SuiteRun], worlds: &[&str], set: Labe
             show(sun, 4),
             show(shadow, 4),
             show(sun.zip(shadow).map(|(a, b)| b / a), 2),
+            show(mean(&|t| t.predicted_sun), 2),
+            show(mean(&|t| t.predicted_shadow), 2),
         );
     }
     md
