@@ -170,8 +170,9 @@ pub struct LabelParams {
     /// which pixels without a depth return are labelled too, the cloud (fused from every
     /// keyframe, so terrain beyond this keyframe's depth range that the robot saw from nearer)
     /// rendered into the keyframe standing in for their depth. The path, the obstacle box and
-    /// the ribbon then reach this far instead of the camera's max depth. `None`: labels end
-    /// where the depth image does, as in the paper.
+    /// the ribbon then reach this far instead of the camera's max depth; the mask extensions
+    /// (SL-SAM, UN-SAM) extend the labels of the pixels with depth only and take these far
+    /// labels as they are. `None`: labels end where the depth image does, as in the paper.
     pub far_field_m: Option<f64>,
     /// Draw every part of the trajectory in view, not only the stretch around the keyframe.
     pub all_visible_path: bool,
@@ -460,19 +461,43 @@ impl<'a> Labeller<'a> {
         if set.needs_model() {
             return Err(LabelError::NeedsModel { set });
         }
-        let depth = self.label_depth(keyframe, self.dataset.read_depth(keyframe)?);
+        let recorded = self.dataset.read_depth(keyframe)?;
+        let depth = self.label_depth(keyframe, recorded.clone());
         let sl: Vec<KeyframeLabels> = (0..modes)
             .map(|m| self.sl(keyframe, &depth, m, buffer))
             .collect();
         if set == LabelSet::Sl {
             return Ok(sl);
         }
-        let masks = self.masks(keyframe, source, &depth)?;
+        // The far field of a dense depth camera is not extended over masks (the segmenter has
+        // no depth there to part obstacles from ground): the masks extend the labels of the
+        // pixels with a depth return, as in the paper, and the far field's own labels are laid
+        // over the pixels without one.
+        let far_only = self.params.far_field_m.is_some() && !self.dataset.spec.depth.sparse;
+        let masks = self.masks(keyframe, source, if far_only { &recorded } else { &depth })?;
         let nt = self.params.non_traversable_cot as f32;
+        let raw = recorded.as_raw();
         Ok(sl
             .iter()
             .map(|sl| {
-                let extended = extend_with_masks(sl, &masks, self.params.min_mask_score, nt);
+                let extended = if far_only {
+                    let mut near = sl.clone();
+                    for (i, _) in raw.iter().enumerate().filter(|(_, &r)| r == 0) {
+                        near.kind[i] = LabelKind::Unknown;
+                        near.cot[i] = 0.0;
+                    }
+                    let mut extended =
+                        extend_with_masks(&near, &masks, self.params.min_mask_score, nt);
+                    for (i, _) in raw.iter().enumerate().filter(|(_, &r)| r == 0) {
+                        if sl.kind[i] != LabelKind::Unknown {
+                            extended.kind[i] = sl.kind[i];
+                            extended.cot[i] = sl.cot[i];
+                        }
+                    }
+                    extended
+                } else {
+                    extend_with_masks(sl, &masks, self.params.min_mask_score, nt)
+                };
                 match set {
                     LabelSet::UnSam => unknown_as_non_traversable(&extended, nt),
                     _ => extended,

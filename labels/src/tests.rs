@@ -373,3 +373,44 @@ fn the_far_field_labels_depthless_terrain_from_the_cloud_and_leaves_the_rest_unc
         "{err}"
     );
 }
+
+#[test]
+fn the_far_field_is_laid_over_sl_sam_not_extended_over_masks() {
+    let dir = tempfile::tempdir().unwrap();
+    let dataset = tiny(21, dir.path());
+    let far = LabelParams {
+        far_field_m: Some(3.0 * dataset.spec.camera.max_depth_m),
+        ..LabelParams::default()
+    };
+    let (paper, far) = (
+        Labeller::new(&dataset, LabelParams::default()).unwrap(),
+        Labeller::new(&dataset, far).unwrap(),
+    );
+    let (w, h) = dataset.image_size();
+    let mut buffer = ZBuffer::new(w as usize, h as usize);
+    let (mut far_sl, mut other, mut same) = (0usize, 0usize, 0usize);
+    for k in &dataset.keyframes {
+        let depth = dataset.read_depth(k).unwrap();
+        let mut label =
+            |l: &Labeller, set| l.label(k, set, MaskSource::Builtin, &mut buffer).unwrap();
+        let (sl, sam) = (label(&far, LabelSet::Sl), label(&far, LabelSet::SlSam));
+        let paper_sam = label(&paper, LabelSet::SlSam);
+        for (i, _) in depth.as_raw().iter().enumerate().filter(|(_, &r)| r == 0) {
+            if sl.kind[i] != LabelKind::Unknown {
+                far_sl += 1;
+                assert_eq!((sam.kind[i], sam.cot[i]), (sl.kind[i], sl.cot[i]));
+            } else {
+                other += 1;
+                same +=
+                    usize::from((sam.kind[i], sam.cot[i]) == (paper_sam.kind[i], paper_sam.cot[i]));
+            }
+        }
+    }
+    assert!(far_sl > 200, "{far_sl} far SL labels");
+    // Elsewhere beyond the depth the masks extend what they extend without the far field
+    // (the few obstacle labels it adds just beyond the max depth can move a mask's score).
+    assert!(
+        same as f64 >= 0.99 * other as f64,
+        "{same} of {other} unchanged"
+    );
+}
