@@ -286,21 +286,27 @@ fn each_mode_is_labelled_from_its_own_drive_and_agrees_with_its_own_gt() {
     );
 }
 
+/// The paper's labeller of `dataset`, one with a far field of 3x the camera's max depth, and a
+/// z-buffer of the image's size.
+fn paper_and_far_field(dataset: &Dataset) -> (Labeller<'_>, Labeller<'_>, ZBuffer) {
+    let far = LabelParams {
+        far_field_m: Some(3.0 * dataset.spec.camera.max_depth_m),
+        ..LabelParams::default()
+    };
+    let (w, h) = dataset.image_size();
+    (
+        Labeller::new(dataset, LabelParams::default()).unwrap(),
+        Labeller::new(dataset, far).unwrap(),
+        ZBuffer::new(w as usize, h as usize),
+    )
+}
+
 #[test]
 fn the_far_field_labels_depthless_terrain_from_the_cloud_and_leaves_the_rest_unchanged() {
     let dir = tempfile::tempdir().unwrap();
     let dataset = tiny(21, dir.path());
     let max_depth = dataset.spec.camera.max_depth_m;
-    let far = LabelParams {
-        far_field_m: Some(3.0 * max_depth),
-        ..LabelParams::default()
-    };
-    let (paper, far) = (
-        Labeller::new(&dataset, LabelParams::default()).unwrap(),
-        Labeller::new(&dataset, far).unwrap(),
-    );
-    let (w, h) = dataset.image_size();
-    let mut buffer = ZBuffer::new(w as usize, h as usize);
+    let (paper, far, mut buffer) = paper_and_far_field(&dataset);
     let (mut path_errors, mut walls, mut walls_right) = (Vec::new(), 0usize, 0usize);
     let (mut added_with_depth, mut labelled_with_depth, mut far_pixels) = (0usize, 0usize, 0usize);
     for k in &dataset.keyframes {
@@ -378,16 +384,7 @@ fn the_far_field_labels_depthless_terrain_from_the_cloud_and_leaves_the_rest_unc
 fn the_far_field_is_laid_over_sl_sam_not_extended_over_masks() {
     let dir = tempfile::tempdir().unwrap();
     let dataset = tiny(21, dir.path());
-    let far = LabelParams {
-        far_field_m: Some(3.0 * dataset.spec.camera.max_depth_m),
-        ..LabelParams::default()
-    };
-    let (paper, far) = (
-        Labeller::new(&dataset, LabelParams::default()).unwrap(),
-        Labeller::new(&dataset, far).unwrap(),
-    );
-    let (w, h) = dataset.image_size();
-    let mut buffer = ZBuffer::new(w as usize, h as usize);
+    let (paper, far, mut buffer) = paper_and_far_field(&dataset);
     let (mut far_sl, mut other, mut same) = (0usize, 0usize, 0usize);
     for k in &dataset.keyframes {
         let depth = dataset.read_depth(k).unwrap();
