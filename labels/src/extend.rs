@@ -102,6 +102,32 @@ pub fn extend_with_masks(
     out
 }
 
+/// SL-SAM with the pixels `aside` (indices) left out of the extension: the masks extend the
+/// other pixels' labels, and the pixels aside keep their own (the far field beyond the depth
+/// range, [`crate::LabelParams::far_field_m`]); with none aside, [`extend_with_masks`].
+pub fn extend_with_masks_beside(
+    sl: &KeyframeLabels,
+    masks: &MaskSet,
+    aside: &[usize],
+    min_mask_score: f64,
+    non_traversable_cot: f32,
+) -> KeyframeLabels {
+    if aside.is_empty() {
+        return extend_with_masks(sl, masks, min_mask_score, non_traversable_cot);
+    }
+    let mut near = sl.clone();
+    for &i in aside {
+        near.kind[i] = LabelKind::Unknown;
+        near.cot[i] = 0.0;
+    }
+    let mut out = extend_with_masks(&near, masks, min_mask_score, non_traversable_cot);
+    for &i in aside.iter().filter(|&&i| sl.kind[i] != LabelKind::Unknown) {
+        out.kind[i] = sl.kind[i];
+        out.cot[i] = sl.cot[i];
+    }
+    out
+}
+
 /// UN-SAM: SL-SAM with every unknown pixel non-traversable.
 pub fn unknown_as_non_traversable(
     labels: &KeyframeLabels,

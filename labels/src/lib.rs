@@ -52,7 +52,7 @@ use cotnav_data::keyframe::Keyframe;
 use cotnav_data::names::UnknownName;
 use cotnav_data::pose::Pose;
 pub use error::{LabelError, Result};
-use extend::{extend_with_masks, unknown_as_non_traversable, KeyframeLabels, LabelKind};
+use extend::{extend_with_masks_beside, unknown_as_non_traversable, KeyframeLabels, LabelKind};
 use obstacles::{project_obstacles, CloudIndex, ObstacleParams};
 use occlusion::{unoccluded, CloudOccluder};
 use path_cot::{path_cot, PathCot, PathCotParams};
@@ -462,42 +462,33 @@ impl<'a> Labeller<'a> {
             return Err(LabelError::NeedsModel { set });
         }
         let recorded = self.dataset.read_depth(keyframe)?;
-        let depth = self.label_depth(keyframe, recorded.clone());
+        // The far field of a dense depth camera is not extended over masks (the segmenter has
+        // no depth there to part obstacles from ground): the masks extend the labels of the
+        // pixels with a depth return, as in the paper, and the far field's own labels are laid
+        // over the pixels without one.
+        let far_only = self.params.far_field_m.is_some() && !self.dataset.spec.depth.sparse;
+        let kept = far_only.then(|| recorded.clone());
+        let depth = self.label_depth(keyframe, recorded);
         let sl: Vec<KeyframeLabels> = (0..modes)
             .map(|m| self.sl(keyframe, &depth, m, buffer))
             .collect();
         if set == LabelSet::Sl {
             return Ok(sl);
         }
-        // The far field of a dense depth camera is not extended over masks (the segmenter has
-        // no depth there to part obstacles from ground): the masks extend the labels of the
-        // pixels with a depth return, as in the paper, and the far field's own labels are laid
-        // over the pixels without one.
-        let far_only = self.params.far_field_m.is_some() && !self.dataset.spec.depth.sparse;
-        let masks = self.masks(keyframe, source, if far_only { &recorded } else { &depth })?;
+        let masks = self.masks(keyframe, source, kept.as_ref().unwrap_or(&depth))?;
+        let no_return: Vec<usize> = kept
+            .iter()
+            .flat_map(|d| d.as_raw().iter())
+            .enumerate()
+            .filter(|(_, &r)| r == 0)
+            .map(|(i, _)| i)
+            .collect();
         let nt = self.params.non_traversable_cot as f32;
-        let raw = recorded.as_raw();
+        let score = self.params.min_mask_score;
         Ok(sl
             .iter()
             .map(|sl| {
-                let extended = if far_only {
-                    let mut near = sl.clone();
-                    for (i, _) in raw.iter().enumerate().filter(|(_, &r)| r == 0) {
-                        near.kind[i] = LabelKind::Unknown;
-                        near.cot[i] = 0.0;
-                    }
-                    let mut extended =
-                        extend_with_masks(&near, &masks, self.params.min_mask_score, nt);
-                    for (i, _) in raw.iter().enumerate().filter(|(_, &r)| r == 0) {
-                        if sl.kind[i] != LabelKind::Unknown {
-                            extended.kind[i] = sl.kind[i];
-                            extended.cot[i] = sl.cot[i];
-                        }
-                    }
-                    extended
-                } else {
-                    extend_with_masks(sl, &masks, self.params.min_mask_score, nt)
-                };
+                let extended = extend_with_masks_beside(sl, &masks, &no_return, score, nt);
                 match set {
                     LabelSet::UnSam => unknown_as_non_traversable(&extended, nt),
                     _ => extended,

@@ -8,7 +8,7 @@ use crate::config::{ModelConfig, TrainConfig};
 use crate::error::{OnFile, Result, TrainError};
 use crate::evaluate::evaluate_run;
 use crate::samples::label_set_dir;
-use crate::sources::{labels_made_with, run_dataset};
+use crate::sources::{labels_current, run_dataset};
 use crate::trainer::{train, RunStart};
 use cotnav_data::atomic::{Existing, StagedDir};
 use cotnav_data::worlds::WorldSource;
@@ -138,13 +138,7 @@ pub fn ablate(
     let c_sam = config.sets.contains(&LabelSet::CSam);
     for set in [LabelSet::Sl, LabelSet::SlSam, LabelSet::UnSam] {
         let wanted = config.sets.contains(&set) || (set == LabelSet::SlSam && c_sam);
-        // The synthetic world's sets are remade when `[labels]` changed; a dataset folder's own
-        // are used as they are.
-        let stale = match config.train.data.dataset {
-            None => !labels_made_with(&dataset, set, &config.train.labels),
-            Some(_) => label_set_dir(&dataset, set).is_err(),
-        };
-        if wanted && stale {
+        if wanted && !labels_current(&config.train, &dataset, set) {
             labeller.write_set(set, masks, false, Existing::Replace, &|| {})?;
         }
     }

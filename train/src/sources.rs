@@ -12,7 +12,7 @@ use cotnav_data::mode::Mode;
 use cotnav_data::worlds::{WorldLook, WorldRequest, WorldSource};
 use cotnav_data::Dataset;
 use cotnav_labels::stats::LabelStats;
-use cotnav_labels::{LabelParams, LabelSet};
+use cotnav_labels::LabelSet;
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -76,7 +76,7 @@ pub fn run_dataset(config: &TrainConfig, worlds: &dyn WorldSource) -> Result<Dat
                 root.display()
             )));
         }
-    } else if !labels_made_with(&dataset, set, &config.labels) {
+    } else if !labels_current(config, &dataset, set) {
         cotnav_labels::Labeller::new(&dataset, config.labels.clone())?.write_set(
             set,
             cotnav_labels::MaskSource::Builtin,
@@ -88,13 +88,16 @@ pub fn run_dataset(config: &TrainConfig, worlds: &dyn WorldSource) -> Result<Dat
     Ok(dataset)
 }
 
-/// Whether `dataset` holds every keyframe's labels of `set`, written with `params` (by its
-/// `stats.json`).
-pub(crate) fn labels_made_with(dataset: &Dataset, set: LabelSet, params: &LabelParams) -> bool {
+/// Whether `dataset`'s labels of `set` can be used by a run of `config`: every keyframe's
+/// labels there and, on the synthetic world (no `data.dataset`), written with `config.labels`
+/// (by its `stats.json`); a dataset folder's own labels are used as they are.
+pub(crate) fn labels_current(config: &TrainConfig, dataset: &Dataset, set: LabelSet) -> bool {
     let Ok(dir) = label_set_dir(dataset, set) else {
         return false;
     };
-    LabelStats::read(&dir.join(files::LABEL_STATS)).is_ok_and(|stats| stats.params == *params)
+    config.data.dataset.is_some()
+        || LabelStats::read(&dir.join(files::LABEL_STATS))
+            .is_ok_and(|stats| stats.params == config.labels)
 }
 
 /// A recording held out whole: every keyframe is a test keyframe, evaluated against the run's
@@ -229,6 +232,7 @@ pub(crate) fn picks(sources: &[RunSource], part: fn(&Split) -> &Vec<usize>) -> V
 #[cfg(test)]
 mod tests {
     use super::*;
+    use cotnav_labels::LabelParams;
 
     fn stats_of(dataset: &Dataset) -> LabelStats {
         let dir = dataset.root.join(files::LABELS).join(LabelSet::Sl.name());

@@ -56,11 +56,12 @@ pub fn cast_shadows(
         return;
     }
     let (w, h) = (s.width as f64, s.height as f64);
-    let path: Vec<usize> = match params.on_path {
-        true => (0..s.width * s.height)
+    let path: Vec<usize> = if params.on_path {
+        (0..s.width * s.height)
             .filter(|&i| s.label[i] > 0.0 && s.label[i] < non_traversable_cot)
-            .collect(),
-        false => Vec::new(),
+            .collect()
+    } else {
+        Vec::new()
     };
     let mut light = vec![1.0f32; s.width * s.height];
     for _ in 0..rng.random_range(1..=params.max_count.max(1)) {
