@@ -14,7 +14,7 @@ use crate::samples::{crop_offset, crop_plane};
 use crate::samples::{load_sample, mode_gt_dirs};
 use crate::sources::{depth_scale, held_out_source, picks, run_modes, run_sources, RunSource};
 use crate::summary::{ModeFigures, TestFigures};
-use crate::terrain_error::{TerrainMae, TerrainRow};
+use crate::terrain_error::{TerrainImage, TerrainMae, TerrainRow};
 use burn::module::Module;
 use cotnav_data::dataset::files;
 use cotnav_data::gt::Sunlight;
@@ -323,12 +323,14 @@ pub(crate) fn evaluate_picks(
             let dataset = &sources[i].dataset;
             if let Some(class) = gt_layer(dataset, k, config, files::GT_CLASS, NO_SURFACE)? {
                 let sunlight = gt_layer(dataset, k, config, files::GT_SHADOW, Sunlight::Sky as u8)?;
-                out.terrain.add(
-                    &predicted[n * per_sample..n * per_sample + pixels],
-                    &gt.label[..pixels],
-                    &class,
-                    sunlight.as_deref(),
-                );
+                out.terrain.add(TerrainImage {
+                    prediction: &predicted[n * per_sample..n * per_sample + pixels],
+                    gt: &gt.label[..pixels],
+                    class: &class,
+                    sunlight: sunlight.as_deref(),
+                    depth: Some(&samples[n].depth),
+                    width: config.width,
+                });
             }
         }
     }

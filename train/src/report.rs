@@ -128,7 +128,7 @@ pub fn terrain_table(rows: &[TerrainRow]) -> String {
         return String::new();
     }
     let mut text = String::from(
-        "| surface (test split) | true COT | MAE vs ground truth | in sun | in shadow | pixels | in shadow | predicted in sun | predicted in shadow |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| surface (test split) | true COT | MAE vs ground truth | in sun | in shadow | pixels | in shadow | in sun where the shadows are | shadow / sun there | predicted in sun | predicted in shadow |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
     for row in rows {
@@ -136,7 +136,7 @@ pub fn terrain_table(rows: &[TerrainRow]) -> String {
             .true_cot
             .map_or("obstacle".to_string(), |c| format!("{c:.2}"));
         text += &format!(
-            "| {} | {} | {:.4} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {:.4} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             row.surface,
             cot,
             row.mae,
@@ -144,6 +144,11 @@ pub fn terrain_table(rows: &[TerrainRow]) -> String {
             show(row.mae_shadow),
             row.pixels,
             row.shadow_pixels,
+            show(row.mae_sun_matched),
+            row.mae_sun_matched.zip(row.mae_shadow_matched).map_or(
+                "-".to_string(),
+                |(sun, shadow)| format!("{:.2}", shadow / sun)
+            ),
             show(row.predicted_sun),
             show(row.predicted_shadow),
         );

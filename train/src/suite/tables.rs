@@ -111,7 +111,7 @@ fn model_section(plan: &SuitePlan, runs: &[SuiteRun], worlds: &[&str], set: Labe
         return md;
     };
     md += &format!(
-        "\nPer terrain on the median world ({world}), mean over its runs:\n\n| surface | true COT | MAE | in sun | in shadow | shadow / sun | predicted in sun | predicted in shadow |\n|---|---:|---:|---:|---:|---:|---:|---:|\n"
+        "\nPer terrain on the median world ({world}), mean over its runs:\n\n| surface | true COT | MAE | in sun | in shadow | shadow / sun | in sun where the shadows are | shadow / sun there | predicted in sun | predicted in shadow |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
     );
     let mine: Vec<&SuiteRun> = runs
         .iter()
@@ -134,8 +134,12 @@ fn model_section(plan: &SuitePlan, runs: &[SuiteRun], worlds: &[&str], set: Labe
             spread(&v).map(|s| s.0)
         };
         let (sun, shadow) = (mean(&|t| t.mae_sun), mean(&|t| t.mae_shadow));
+        let (sun_there, shadow_there) = (
+            mean(&|t| t.mae_sun_matched),
+            mean(&|t| t.mae_shadow_matched),
+        );
         md += &format!(
-            "| {surface} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {surface} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             rows[0]
                 .true_cot
                 .map_or("obstacle".into(), |c| format!("{c:.2}")),
@@ -143,6 +147,8 @@ fn model_section(plan: &SuitePlan, runs: &[SuiteRun], worlds: &[&str], set: Labe
             show(sun, 4),
             show(shadow, 4),
             show(sun.zip(shadow).map(|(a, b)| b / a), 2),
+            show(sun_there, 4),
+            show(sun_there.zip(shadow_there).map(|(a, b)| b / a), 2),
             show(mean(&|t| t.predicted_sun), 2),
             show(mean(&|t| t.predicted_shadow), 2),
         );
