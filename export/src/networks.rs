@@ -10,7 +10,7 @@ use crate::ExportError;
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 use cotnav_model::autoencoder::NestedAutoencoder;
-use cotnav_model::{CotNetwork, Network, IMAGENET_MEAN, IMAGENET_STD};
+use cotnav_model::{CotNetwork, InputLight, Network, IMAGENET_MEAN, IMAGENET_STD};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
@@ -21,8 +21,9 @@ pub const TOLERANCE: f32 = 1e-4;
 /// A network to export.
 pub enum Exportable {
     /// A COT network: `rgb [B, 3, H, W]`, `depth [B, 1, H, W]` → `cot [B, 1, H, W]` (one
-    /// such output per mode of a multimodal network, `cot_<mode>`).
-    Network(Box<Network>),
+    /// such output per mode of a multimodal network, `cot_<mode>`), with the lighting of its
+    /// RGB input (the run's `model.light`) as the graph's first operations.
+    Network(Box<Network>, InputLight),
     /// C-SAM's nested autoencoder: `rgbd [B, 4, H, W]` → `reconstruction [B, 4, H, W]`.
     Autoencoder(Box<NestedAutoencoder>),
 }
@@ -81,14 +82,16 @@ impl Exportable {
                 plan.cot_outputs()
             },
             dynamic_batch: plan.dynamic_batch,
-            metadata: metadata(plan, autoencoder),
+            metadata: metadata(plan, self),
         }
     }
 
     /// The ONNX model of `spec`.
     pub fn export(&self, spec: &ExportSpec) -> Result<OnnxModel, ExportError> {
         match self {
-            Exportable::Network(n) => export(n.as_ref(), spec, &network_forward),
+            Exportable::Network(n, light) => export(n.as_ref(), spec, &|m: &Network, x| {
+                network_forward(m, *light, x)
+            }),
             Exportable::Autoencoder(a) => export(a.as_ref(), spec, &autoencoder_forward),
         }
     }
@@ -105,7 +108,7 @@ impl Exportable {
             })
             .collect();
         let outputs = match self {
-            Exportable::Network(n) => network_forward(&n.valid(), tensors),
+            Exportable::Network(n, light) => network_forward(&n.valid(), *light, tensors),
             Exportable::Autoencoder(a) => autoencoder_forward(&a.valid(), tensors),
         };
         outputs
@@ -119,11 +122,12 @@ impl Exportable {
     }
 }
 
-/// The network's COT, one output per channel when it has several (one per mode).
-fn network_forward(model: &Network, mut x: Vec<Tensor<4>>) -> Vec<Tensor<4>> {
+/// The network's COT of its input lit by `light`, one output per channel when it has several
+/// (one per mode).
+fn network_forward(model: &Network, light: InputLight, mut x: Vec<Tensor<4>>) -> Vec<Tensor<4>> {
     let depth = x.pop().expect("rgb and depth");
     let rgb = x.pop().expect("rgb and depth");
-    let cot = model.cot(rgb, depth);
+    let cot = model.cot(light.apply(rgb), depth);
     match cot.dims()[1] {
         1 => vec![cot],
         modes => (0..modes).map(|m| cot.clone().narrow(1, m, 1)).collect(),
@@ -134,9 +138,11 @@ fn autoencoder_forward(model: &NestedAutoencoder, mut x: Vec<Tensor<4>>) -> Vec<
     vec![model.forward(x.pop().expect("rgbd")).reconstruction]
 }
 
-/// The `metadata_props` the robot side needs: producer, model, weights, input normalisation.
-fn metadata(plan: &ExportPlan, autoencoder: bool) -> Vec<(String, String)> {
-    let normalisation = serde_json::json!({
+/// The `metadata_props` the robot side needs: producer, model, weights, input normalisation
+/// (and a COT network's lighting of its RGB, which the graph does itself).
+fn metadata(plan: &ExportPlan, model: &Exportable) -> Vec<(String, String)> {
+    let autoencoder = model.is_autoencoder();
+    let mut normalisation = serde_json::json!({
         "rgb": "RGB order, value / 255, then (x - mean) / std per channel",
         "rgb_mean": IMAGENET_MEAN,
         "rgb_std": IMAGENET_STD,
@@ -144,6 +150,12 @@ fn metadata(plan: &ExportPlan, autoencoder: bool) -> Vec<(String, String)> {
         "max_depth_m": plan.max_depth_m,
         "layout": if autoencoder { "rgbd [B, 4, H, W]: the normalised rgb then depth" } else { "rgb [B, 3, H, W], depth [B, 1, H, W]" },
     });
+    if let Exportable::Network(_, light) = model {
+        normalisation["rgb_light"] = serde_json::json!(format!(
+            "{}: done inside the graph; feed the normalised image as recorded",
+            light.name()
+        ));
+    }
     let output = if autoencoder {
         "reconstruction [B, 4, H, W] of the normalised input".to_string()
     } else {

@@ -286,7 +286,7 @@ fn an_operation_without_lowering_is_named_with_its_position() {
 
 #[test]
 fn a_network_of_two_modes_exports_one_output_per_mode_that_matches_burn() {
-    use cotnav_export::networks::{verification_cases, verify_file, worst, ExportPlan, Exportable};
+    use cotnav_export::networks::{verification_cases, verify_file, worst, Exportable};
     let device = Device::default();
     device.seed(4);
     let network = cotnav_model::Network::new(
@@ -296,17 +296,8 @@ fn a_network_of_two_modes_exports_one_output_per_mode_that_matches_burn() {
         &device,
     )
     .unwrap();
-    let model = Exportable::Network(Box::new(network));
-    let plan = ExportPlan {
-        name: "unet-resnet small".into(),
-        weights: "fresh".into(),
-        batch: 1,
-        height: 64,
-        width: 96,
-        dynamic_batch: false,
-        max_depth_m: 10.0,
-        modes: cotnav_data::mode::parse_modes("drive,crawl").unwrap(),
-    };
+    let model = Exportable::Network(Box::new(network), cotnav_model::InputLight::Recorded);
+    let plan = small_plan(cotnav_data::mode::parse_modes("drive,crawl").unwrap());
     let spec = model.spec(&plan);
     assert_eq!(spec.outputs, ["cot_drive", "cot_crawl"]);
     let exported = model.export(&spec).unwrap();
@@ -323,6 +314,74 @@ fn a_network_of_two_modes_exports_one_output_per_mode_that_matches_burn() {
     assert_eq!(ran.view.metadata["modes"], r#"["drive","crawl"]"#);
     for (name, shape, _) in &ran.outputs {
         assert_eq!(shape, &[1, 1, 64, 96], "{name}");
+    }
+}
+
+#[test]
+fn a_network_lighting_its_input_by_the_local_mean_exports_the_lighting_in_its_graph() {
+    use cotnav_export::networks::Exportable;
+    use cotnav_model::InputLight;
+    let device = Device::default();
+    // The lighting and the network as one graph, compared on the logits (a fresh network's COT,
+    // their ReLU, is zero everywhere).
+    let lit = cot_forward(|m: &cotnav_model::UNetResNet, r, d| {
+        m.logits(Tensor::cat(vec![InputLight::LocalMean.apply(r), d], 1))
+    });
+    let unet = UNetResNetConfig::tiny().init(&device);
+    check(
+        "unet tiny, local-mean light",
+        &unet,
+        &rgbd_spec(2, 64, 96, true),
+        &lit,
+    );
+    let rgb = Tensor::<4>::random([1, 3, 64, 96], Distribution::Normal(0.0, 1.0), &device);
+    let depth = Tensor::<4>::random([1, 1, 64, 96], Distribution::Uniform(0.0, 1.0), &device);
+    let apart = (lit(&unet, vec![rgb.clone(), depth.clone()])[0].clone()
+        - unet.logits(Tensor::cat(vec![rgb, depth], 1)))
+    .abs()
+    .max()
+    .into_scalar::<f32>();
+    assert!(apart > 1e-3, "lit and recorded logits differ by {apart}");
+    // `cotnav export` of a run trained with it: the lighting is in the graph and the metadata.
+    let network = cotnav_model::Network::new(
+        cotnav_model::ModelKind::UNetResNet,
+        cotnav_model::ModelSize::Small,
+        1,
+        &device,
+    )
+    .unwrap();
+    let plan = small_plan(Vec::new());
+    let model = Exportable::Network(Box::new(network), InputLight::LocalMean);
+    let spec = model.spec(&plan);
+    let exported = model.export(&spec).unwrap();
+    assert!(
+        tensorrt::unsupported(&exported.op_types).is_empty(),
+        "{:?}",
+        exported.op_types
+    );
+    assert!(
+        exported.op_types.iter().any(|op| op == "AveragePool"),
+        "{:?}",
+        exported.op_types
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("lit.onnx");
+    std::fs::write(&path, &exported.bytes).unwrap();
+    let ran = run(&path, &random_feeds(&spec)).unwrap();
+    assert!(ran.view.metadata["input_normalisation"].contains("local-mean"));
+}
+
+/// The export plan of a fresh `unet-resnet small` at 64x96, batch 1, with `modes`.
+fn small_plan(modes: Vec<cotnav_data::mode::Mode>) -> cotnav_export::networks::ExportPlan {
+    cotnav_export::networks::ExportPlan {
+        name: "unet-resnet small".into(),
+        weights: "fresh".into(),
+        batch: 1,
+        height: 64,
+        width: 96,
+        dynamic_batch: false,
+        max_depth_m: 10.0,
+        modes,
     }
 }
 

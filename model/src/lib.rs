@@ -31,6 +31,7 @@ pub mod error;
 pub mod fusion;
 pub mod heads;
 pub mod kind;
+pub mod light;
 pub mod network;
 pub mod params;
 pub mod unet_resnet;
@@ -38,5 +39,6 @@ pub mod weights;
 
 pub use error::ModelError;
 pub use kind::{ModelKind, ModelSize};
+pub use light::InputLight;
 pub use network::{CotNetwork, Network, IMAGENET_MEAN, IMAGENET_STD};
 pub use unet_resnet::{UNetResNet, UNetResNetConfig};

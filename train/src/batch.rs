@@ -1,11 +1,12 @@
 //! Batches of training samples as tensors, normalised as the networks expect (docs/architecture.md
 //! §Models): RGB with ImageNet mean and standard deviation, depth in metres / max depth, labels
-//! as COT (0 unknown).
+//! as COT (0 unknown). A COT network's RGB is lit as its config says ([`InputLight`]) here, on
+//! the device, so that training, evaluation and prediction see one input.
 
 use crate::samples::Sample;
 use burn::tensor::{Device, Tensor, TensorData};
 
-pub use cotnav_model::{IMAGENET_MEAN, IMAGENET_STD};
+pub use cotnav_model::{InputLight, IMAGENET_MEAN, IMAGENET_STD};
 
 /// A batch on a device.
 #[derive(Debug, Clone)]
@@ -19,8 +20,14 @@ pub struct Batch {
 }
 
 impl Batch {
-    /// Stacks samples of one size into a batch; depth is divided by `max_depth_m`.
-    pub fn from_samples(samples: &[Sample], max_depth_m: f32, device: &Device) -> Batch {
+    /// Stacks samples of one size into a batch; depth is divided by `max_depth_m`, RGB lit by
+    /// `light` (C-SAM's autoencoder and ground truth take [`InputLight::Recorded`]).
+    pub fn from_samples(
+        samples: &[Sample],
+        max_depth_m: f32,
+        light: InputLight,
+        device: &Device,
+    ) -> Batch {
         let (w, h) = (samples[0].width, samples[0].height);
         let n = w * h;
         let b = samples.len();
@@ -47,7 +54,10 @@ impl Batch {
             label.extend_from_slice(&s.label);
         }
         Batch {
-            rgb: Tensor::from_data(TensorData::new(rgb, [b, 3, h, w]), device),
+            rgb: light.apply(Tensor::from_data(
+                TensorData::new(rgb, [b, 3, h, w]),
+                device,
+            )),
             depth: Tensor::from_data(TensorData::new(depth, [b, 1, h, w]), device),
             label: Tensor::from_data(TensorData::new(label, [b, modes, h, w]), device),
         }
@@ -67,7 +77,12 @@ mod tests {
             depth: vec![5.0, 0.0],
             label: vec![1.2, 0.0],
         };
-        let batch = Batch::from_samples(&[s.clone(), s], 10.0, &Device::default());
+        let batch = Batch::from_samples(
+            &[s.clone(), s],
+            10.0,
+            InputLight::Recorded,
+            &Device::default(),
+        );
         assert_eq!(batch.rgb.dims(), [2, 3, 1, 2]);
         let rgb: Vec<f32> = batch.rgb.into_data().try_to_vec::<f32>().unwrap();
         assert!(rgb[0].abs() < 1e-6, "R of pixel 0 is the mean");

@@ -87,7 +87,7 @@ pub fn time_steps(
     let config = ModelConfig {
         kind,
         size,
-        modes: Vec::new(),
+        ..ModelConfig::default()
     };
     let shape = |c: usize| [options.batch, c, options.height, options.width];
     let (model, batch) = seeded(&device, 1, || {

@@ -59,6 +59,11 @@ pub struct ModelConfig {
     /// mode).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub modes: Vec<cotnav_data::mode::Mode>,
+    /// How the RGB input is lit for the network: `recorded` (the paper) or `local-mean` (each
+    /// pixel over the brightness around it, part of the network's graph; see
+    /// [`cotnav_model::InputLight`]).
+    #[serde(default, skip_serializing_if = "cotnav_model::InputLight::is_recorded")]
+    pub light: cotnav_model::InputLight,
 }
 
 impl ModelConfig {
@@ -83,6 +88,7 @@ impl Default for ModelConfig {
             kind: ModelKind::UNetResNet,
             size: ModelSize::Tiny,
             modes: Vec::new(),
+            light: cotnav_model::InputLight::Recorded,
         }
     }
 }
@@ -407,8 +413,19 @@ mod tests {
             "optim.lr=3e-4".to_string(),
             "data.label_set=sl".to_string(),
             "model.kind = \"asymformer\"".to_string(),
+            "model.light=local-mean".to_string(),
         ];
         let config = TrainConfig::parse(text, "test.toml", &overrides).unwrap();
+        assert_eq!(config.model.light, cotnav_model::InputLight::LocalMean);
+        assert_eq!(
+            TrainConfig::default().model.light,
+            cotnav_model::InputLight::Recorded
+        );
+        let written = toml::to_string(&config).unwrap();
+        assert!(written.contains("light = \"local-mean\""), "{written}");
+        assert!(!toml::to_string(&TrainConfig::default())
+            .unwrap()
+            .contains("light = \""));
         assert_eq!(config.optim.lr, 3e-4);
         assert_eq!(config.data.label_set, LabelSet::Sl);
         assert_eq!(config.model.kind, ModelKind::AsymFormer);
@@ -429,6 +446,9 @@ mod tests {
         assert!(err("height = 120\n").contains("height/width: input of 120x160"));
         assert!(err("[model]\nkind = \"resnet\"\n")
             .contains("c.toml: model.kind: unknown variant `resnet`, expected one of `unet-resnet`, `asymformer`"));
+        assert!(err("[model]\nlight = \"shade\"\n").contains(
+            "c.toml: model.light: unknown variant `shade`, expected `recorded` or `local-mean`"
+        ));
         assert!(err("[data]\nlabel_set = \"sam\"\n").contains(
             "data.label_set: unknown variant `sam`, expected one of `sl`, `sl-sam`, `un-sam`, `c-sam`"
         ));

@@ -2,7 +2,7 @@
 //! labelled and unlabelled pixels and those with a depth return), MAE per terrain, the mean-COT
 //! baseline, inference time, and `cotnav eval`.
 
-use crate::batch::Batch;
+use crate::batch::{Batch, InputLight};
 use crate::checkpoint::{trained_network, TrainedNetwork};
 use crate::config::TrainConfig;
 use crate::error::Result;
@@ -137,6 +137,7 @@ pub(crate) fn centred_batch(
     Ok(Batch::from_samples(
         &[sample],
         depth_scale(sources),
+        config.model.light,
         &config.device()?,
     ))
 }
@@ -284,7 +285,7 @@ pub(crate) fn evaluate_picks(
             .par_iter()
             .map(|&(i, k)| centred_sample(&sources[i], k, config))
             .collect::<Result<Vec<_>>>()?;
-        let batch = Batch::from_samples(&samples, max_depth, &device);
+        let batch = Batch::from_samples(&samples, max_depth, config.model.light, &device);
         let prediction = model.cot(batch.rgb.clone(), batch.depth.clone());
         out.labels.add(prediction.clone(), batch.label.clone());
         if !against_gt {
@@ -298,7 +299,7 @@ pub(crate) fn evaluate_picks(
         if gts.len() != chunk.len() {
             continue;
         }
-        let gt = Batch::from_samples(&gts, max_depth, &device).label;
+        let gt = Batch::from_samples(&gts, max_depth, InputLight::Recorded, &device).label;
         if chunk.iter().all(|&(i, _)| sources[i].has_label_set) {
             let known = batch.label.clone().not_equal_elem(0.0).float();
             let labelled = gt.clone() * known.clone();

@@ -89,7 +89,12 @@ pub fn grid(
         } else {
             vec![0.0; sample.label.len()]
         };
-        let batch = Batch::from_samples(std::slice::from_ref(&sample), max_depth, &device);
+        let batch = Batch::from_samples(
+            std::slice::from_ref(&sample),
+            max_depth,
+            config.model.light,
+            &device,
+        );
         let prediction: Vec<f32> = model
             .cot(batch.rgb, batch.depth)
             .into_data()

@@ -30,6 +30,7 @@ pub fn cot_loss<M: CotNetwork>(model: &M, batch: &Batch, loss: CotLoss) -> burn:
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::batch::InputLight;
     use crate::samples::Sample;
     use burn::module::Module;
     use burn::tensor::Device;
@@ -70,7 +71,7 @@ mod tests {
                 )
             },
         );
-        let batch = Batch::from_samples(&samples, 10.0, &device);
+        let batch = Batch::from_samples(&samples, 10.0, InputLight::Recorded, &device);
         let mut model = crate::network::seeded(&device, 7, || {
             let model = AsymFormerConfig::tiny().init(&device);
             let _ = model
@@ -134,7 +135,7 @@ mod tests {
         let applied = copy.load_from(&mut store).unwrap();
         assert!(applied.missing.is_empty() && applied.errors.is_empty());
         let evaluate = |model: &cotnav_model::UNetResNet, device: &Device| -> Vec<f32> {
-            let batch = Batch::from_samples(&samples, 10.0, device);
+            let batch = Batch::from_samples(&samples, 10.0, InputLight::Recorded, device);
             model
                 .valid()
                 .cot(batch.rgb.inner(), batch.depth.inner())
@@ -150,7 +151,7 @@ mod tests {
             .fold(0.0, f32::max);
         assert!(worst < 1e-4, "inference differs by up to {worst}");
         let run = |mut model: cotnav_model::UNetResNet, device: &Device| {
-            let batch = Batch::from_samples(&samples, 10.0, device);
+            let batch = Batch::from_samples(&samples, 10.0, InputLight::Recorded, device);
             let mut optimizer = FusedAdamW::new(0.01).init();
             let mut losses = Vec::new();
             for _ in 0..3 {

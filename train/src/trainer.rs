@@ -57,7 +57,12 @@ impl Objective for CotObjective<'_> {
 
     fn batch(&mut self, _step: usize) -> Result<Batch> {
         let samples = self.loader.next_batch()?;
-        Ok(Batch::from_samples(&samples, self.max_depth, &self.device))
+        Ok(Batch::from_samples(
+            &samples,
+            self.max_depth,
+            self.config.model.light,
+            &self.device,
+        ))
     }
 
     fn loss(&self, model: &Network, batch: &Batch) -> burn::tensor::Tensor<1> {

@@ -80,11 +80,14 @@ fn fresh(kind: ModelKind, size: ModelSize, seed: u64, device: &Device) -> Result
         let config = ModelConfig {
             kind,
             size,
-            modes: Vec::new(),
+            ..ModelConfig::default()
         };
-        Exportable::Network(Box::new(seeded(device, seed, || {
-            cotnav_train::network::network(&config, device)
-        })))
+        Exportable::Network(
+            Box::new(seeded(device, seed, || {
+                cotnav_train::network::network(&config, device)
+            })),
+            config.light,
+        )
     })
 }
 
@@ -115,7 +118,7 @@ fn source(args: &Args, device: &Device) -> Result<Source> {
         );
         let weights = format!("{} {} step {}", run.display(), trained.tag, trained.step);
         return Ok(Source {
-            model: Exportable::Network(Box::new(model)),
+            model: Exportable::Network(Box::new(model), trained.config.model.light),
             name: kind,
             weights,
             data,
@@ -131,7 +134,9 @@ fn source(args: &Args, device: &Device) -> Result<Source> {
     let (model, weights) = match &args.checkpoint {
         Some(path) => {
             let model = match model {
-                Exportable::Network(n) => Exportable::Network(Box::new(load_weights(*n, path)?)),
+                Exportable::Network(n, light) => {
+                    Exportable::Network(Box::new(load_weights(*n, path)?), light)
+                }
                 Exportable::Autoencoder(a) => {
                     Exportable::Autoencoder(Box::new(load_weights(*a, path)?))
                 }

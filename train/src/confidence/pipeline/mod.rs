@@ -9,7 +9,7 @@
 //! (every scored mask: kind, error, confidence, turned, and on synthetic worlds its gt shares) and
 //! the Fig. 6-style `confidence.png`.
 
-use crate::batch::Batch;
+use crate::batch::{Batch, InputLight};
 use crate::confidence::aux_loss::{aux_loss, main_loss};
 use crate::confidence::config::ConfidenceConfig;
 use crate::confidence::mask_weights::{dense_weights, mask_cells};
@@ -232,8 +232,12 @@ impl Inputs {
         masks: &[Vec<Vec<(u32, f32)>>],
         device: &Device,
     ) -> (Tensor<4>, Tensor<4>, Tensor<4>) {
-        let batch =
-            Batch::from_samples(samples, self.dataset.spec.camera.max_depth_m as f32, device);
+        let batch = Batch::from_samples(
+            samples,
+            self.dataset.spec.camera.max_depth_m as f32,
+            InputLight::Recorded,
+            device,
+        );
         let rgbd = Tensor::cat(vec![batch.rgb, batch.depth], 1);
         let traversable = batch
             .label
