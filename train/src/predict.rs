@@ -5,7 +5,7 @@
 
 use crate::batch::{Batch, InputLight, IMAGENET_MEAN, IMAGENET_STD};
 use crate::checkpoint::TrainedNetwork;
-use crate::samples::{load_rgbd, Sample};
+use crate::samples::{fit, load_rgbd, Sample};
 use burn::tensor::Tensor;
 use cotnav_data::error::{DataError, Result};
 use cotnav_data::frame::Frame;
@@ -125,7 +125,7 @@ pub fn keyframe_input(
     width: usize,
     max_depth_m: f32,
 ) -> Result<(Vec<f32>, Vec<f32>)> {
-    let sample = crate::samples::fit(&load_rgbd(dataset, keyframe)?, height, width, None);
+    let sample = fit(&load_rgbd(dataset, keyframe)?, height, width, None);
     let batch = Batch::from_samples(
         &[sample],
         max_depth_m,
@@ -143,7 +143,6 @@ pub fn keyframe_input(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::samples::fit;
 
     fn sample(width: usize, height: usize) -> Sample {
         let n = width * height;
