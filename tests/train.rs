@@ -193,6 +193,48 @@ print("tensorboard ok", sorted(tags["scalars"]))
         "{}",
         text(&elsewhere)
     );
+    // --json: the same figures as a file; the synthetic world's unshadowed twin gives every
+    // terrain seen in shadow its twin's error on the same pixels, and a twin that is the
+    // recorded RGB itself gives exactly the in-shadow error.
+    let terrain_rows = |json: &Path| -> Vec<serde_json::Value> {
+        let eval = cotnav(&[
+            "eval",
+            "--run",
+            run.to_str().unwrap(),
+            "--dataset",
+            world.to_str().unwrap(),
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        assert!(eval.status.success(), "{}", text(&eval));
+        let figures: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(json).unwrap()).unwrap();
+        assert_eq!(figures["keyframes"].as_u64(), Some(keyframes as u64));
+        figures["mae_per_terrain"].as_array().unwrap().clone()
+    };
+    let shadowed = |rows: &[serde_json::Value]| -> Vec<serde_json::Value> {
+        rows.iter()
+            .filter(|r| r["shadow_pixels"].as_u64().unwrap() > 0)
+            .cloned()
+            .collect()
+    };
+    let twin_rows = shadowed(&terrain_rows(&dir.path().join("twin.json")));
+    assert!(!twin_rows.is_empty(), "no surface seen in shadow");
+    for row in &twin_rows {
+        assert!(row["mae_shadow_unshadowed"].is_f64(), "{row}");
+    }
+    let twins = world.join("gt/unshadowed");
+    for entry in std::fs::read_dir(world.join("rgb")).unwrap() {
+        let entry = entry.unwrap();
+        std::fs::copy(entry.path(), twins.join(entry.file_name())).unwrap();
+    }
+    for row in shadowed(&terrain_rows(&dir.path().join("same.json"))) {
+        let (shadow, twin) = (
+            row["mae_shadow"].as_f64().unwrap(),
+            row["mae_shadow_unshadowed"].as_f64().unwrap(),
+        );
+        assert!((shadow - twin).abs() < 1e-6, "{row}");
+    }
     // C-SAM labels come from `cotnav confidence`, and the hint says so.
     let c_sam = train_bin(&[
         "--config",

@@ -27,6 +27,9 @@ pub mod files {
     pub const GT_CLASS: &str = "gt/class";
     /// Folder of synthetic sunlight images ([`crate::gt::Sunlight`]).
     pub const GT_SHADOW: &str = "gt/shadow";
+    /// Folder of synthetic RGB images of each keyframe rendered without its cast shadows (the
+    /// same sensor noise): the twin in which a shadow's place is seen lit.
+    pub const GT_UNSHADOWED: &str = "gt/unshadowed";
     /// Folder of the synthetic true COT images of every mode after the first
     /// (`gt/modes/<mode>/<id>.png`; the first mode's are in `gt/`).
     pub const GT_MODES: &str = "gt/modes";

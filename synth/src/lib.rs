@@ -399,6 +399,7 @@ impl SynthPlan {
             "depth",
             files::GT_CLASS,
             files::GT_SHADOW,
+            files::GT_UNSHADOWED,
             files::WORLD,
         ];
         for dir in folders
@@ -526,11 +527,22 @@ impl SynthPlan {
         let config = &self.config;
         let lighting = Lighting::at(config.seed, keyframe.timestamp - config.start_time);
         let frame = renderer.render(&keyframe.world_t_camera, &lighting);
-        let mut rng = ChaCha8Rng::seed_from_u64(hash(config.seed, keyframe.id as i64, 0x4B46));
-        let rgb = sensor::sense_rgb(&frame, &mut rng, config.rgb_noise);
+        let noise_seed = hash(config.seed, keyframe.id as i64, 0x4B46);
+        let mut rng = ChaCha8Rng::seed_from_u64(noise_seed);
+        let rgb = sensor::sense_rgb(&frame, &frame.color, &mut rng, config.rgb_noise);
         let depth = sensor::sense_depth(&frame, camera, &mut rng, &config.depth_noise);
+        let unshadowed = sensor::sense_rgb(
+            &frame,
+            &frame.color_unshadowed,
+            &mut ChaCha8Rng::seed_from_u64(noise_seed),
+            config.rgb_noise,
+        );
         let stem = keyframe.file_stem();
         images::write_rgb(&root.join(&keyframe.rgb), &rgb)?;
+        images::write_rgb(
+            &root.join(files::GT_UNSHADOWED).join(format!("{stem}.png")),
+            &unshadowed,
+        )?;
         images::write_gray16(&root.join(&keyframe.depth), &depth)?;
         for (&mode, dir) in config.modes.modes.iter().zip(mode_gt) {
             let gt = sensor::ground_truth(&frame, camera, config.non_traversable_cot, mode);

@@ -85,6 +85,10 @@ pub struct Frame {
     pub height: usize,
     /// Radiance reaching the pixel, linear, about [0, 1].
     pub color: Vec<[f32; 3]>,
+    /// The radiance had no cast shadow fallen on the surface seen (every surface facing the
+    /// sun lit by it; sky and surfaces facing away as in `color`): the frame's twin in which a
+    /// shadow's place is seen lit, for measuring what the shadow alone does to a prediction.
+    pub color_unshadowed: Vec<[f32; 3]>,
     /// True depth (optical z, m) of the surface seen, 0 for sky.
     pub depth_m: Vec<f32>,
     /// |cos| of the angle between the ray and the surface normal (for grazing dropouts).
@@ -106,6 +110,13 @@ pub struct Renderer<'a> {
     pub camera: &'a Camera,
     /// World seed (macro colour variation).
     pub seed: u64,
+}
+
+/// The radiance of a surface point, with its cast shadow and without, and its sunlight.
+struct Shaded {
+    color: [f32; 3],
+    color_unshadowed: [f32; 3],
+    sunlight: Sunlight,
 }
 
 /// The first surface a ray meets.
@@ -132,6 +143,7 @@ impl Renderer<'_> {
             width: w,
             height: h,
             color: vec![[0.0; 3]; w * h],
+            color_unshadowed: vec![[0.0; 3]; w * h],
             depth_m: vec![0.0; w * h],
             incidence: vec![0.0; w * h],
             surface: vec![NO_SURFACE; w * h],
@@ -145,16 +157,18 @@ impl Renderer<'_> {
                 let i = v * w + u;
                 match cast(self.world, &origin, &dir, candidates, FAR_M) {
                     Some(hit) => {
-                        let (color, sunlight) = self.shade(&origin, &dir, &hit, lighting);
-                        frame.color[i] = color;
-                        frame.sunlight[i] = sunlight;
+                        let shaded = self.shade(&origin, &dir, &hit, lighting);
+                        frame.color[i] = shaded.color;
+                        frame.color_unshadowed[i] = shaded.color_unshadowed;
+                        frame.sunlight[i] = shaded.sunlight;
                         frame.depth_m[i] = (hit.t * ray_cam.z) as f32;
                         frame.incidence[i] = hit.normal.dot(&dir).abs() as f32;
                         frame.surface[i] = hit.surface.index();
                     }
                     None => {
-                        let sky = lighting.sky(&dir);
-                        frame.color[i] = expose(sky, lighting);
+                        let sky = expose(lighting.sky(&dir), lighting);
+                        frame.color[i] = sky;
+                        frame.color_unshadowed[i] = sky;
                     }
                 }
             }
@@ -221,7 +235,7 @@ impl Renderer<'_> {
         dir: &Vector3<f64>,
         hit: &SurfaceHit,
         lighting: &Lighting,
-    ) -> ([f32; 3], Sunlight) {
+    ) -> Shaded {
         let p = origin + dir * hit.t;
         let albedo = self.textures[&hit.surface].sample(hit.uv[0], hit.uv[1]);
         let variation = if hit.surface.terrain_cot().is_some() {
@@ -237,21 +251,28 @@ impl Renderer<'_> {
             1.0
         };
         let cos_sun = hit.normal.dot(&lighting.sun);
-        let lit = cos_sun > 0.0
+        let facing = cos_sun > 0.0;
+        let lit = facing
             && !self
                 .world
                 .occluded(&(p + hit.normal * 0.01), &lighting.sun, SHADOW_M);
-        let direct = if lit { lighting.direct * cos_sun } else { 0.0 };
         let sky_light = lighting.ambient * (0.6 + 0.4 * hit.normal.z);
-        let light = (direct + sky_light) * variation;
         let haze = (-hit.t / 90.0).exp();
         let sky = lighting.sky(&Vector3::new(dir.x, dir.y, 0.0));
-        let mut c = [0.0; 3];
-        for k in 0..3 {
-            c[k] = albedo[k] as f64 * light * haze + sky[k] * (1.0 - haze);
+        let radiance = |direct: f64| {
+            let light = (direct + sky_light) * variation;
+            let mut c = [0.0; 3];
+            for k in 0..3 {
+                c[k] = albedo[k] as f64 * light * haze + sky[k] * (1.0 - haze);
+            }
+            expose(c, lighting)
+        };
+        let direct = lighting.direct * cos_sun;
+        Shaded {
+            color: radiance(if lit { direct } else { 0.0 }),
+            color_unshadowed: radiance(if facing { direct } else { 0.0 }),
+            sunlight: if lit { Sunlight::Sun } else { Sunlight::Shadow },
         }
-        let sunlight = if lit { Sunlight::Sun } else { Sunlight::Shadow };
-        (expose(c, lighting), sunlight)
     }
 }
 

@@ -35,11 +35,12 @@ impl Default for DepthNoise {
     }
 }
 
-/// The RGB image with Gaussian sensor noise of `sigma` (in 8-bit levels).
-pub fn sense_rgb(frame: &Frame, rng: &mut impl Rng, sigma: f64) -> RgbImage {
+/// The RGB image of `radiance` (a frame's [`Frame::color`], or its
+/// [`Frame::color_unshadowed`]) with Gaussian sensor noise of `sigma` (in 8-bit levels).
+pub fn sense_rgb(frame: &Frame, radiance: &[[f32; 3]], rng: &mut impl Rng, sigma: f64) -> RgbImage {
     let noise = Normal::new(0.0, sigma).expect("finite sigma");
-    let mut bytes = Vec::with_capacity(frame.color.len() * 3);
-    for c in &frame.color {
+    let mut bytes = Vec::with_capacity(radiance.len() * 3);
+    for c in radiance {
         for &k in c {
             let value = k as f64 * 255.0 + noise.sample(rng);
             bytes.push(value.round().clamp(0.0, 255.0) as u8);

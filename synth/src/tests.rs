@@ -130,6 +130,54 @@ fn the_shadow_layer_marks_sky_sun_and_shadow_and_shadowed_ground_is_darker() {
 }
 
 #[test]
+fn the_unshadowed_twin_differs_from_the_recorded_rgb_only_in_cast_shadows_on_terrain() {
+    let config = tiny(7, 10);
+    let (_dir, out) = written(&config);
+    let (mut same, mut shadowed_terrain) = (0u64, 0u64);
+    let (mut recorded_grey, mut twin_grey) = (0.0f64, 0.0f64);
+    for id in 1..=10 {
+        let stem = format!("{id:06}.png");
+        let class = read_gray8(&out.join(files::GT_CLASS).join(&stem), None).unwrap();
+        let shadow = read_gray8(&out.join(files::GT_SHADOW).join(&stem), None).unwrap();
+        let rgb = read_rgb(&out.join("rgb").join(&stem), None).unwrap();
+        let twin = read_rgb(&out.join(files::GT_UNSHADOWED).join(&stem), None).unwrap();
+        for (((c, s), p), t) in class
+            .pixels()
+            .zip(shadow.pixels())
+            .zip(rgb.pixels())
+            .zip(twin.pixels())
+        {
+            match Sunlight::from_index(s.0[0]).expect("0, 1 or 2") {
+                // The same radiance and the same sensor noise: the same bytes.
+                Sunlight::Sky | Sunlight::Sun => {
+                    assert_eq!(p, t, "a sunlit or sky pixel differs in the twin");
+                    same += 1;
+                }
+                Sunlight::Shadow => {
+                    let terrain = Surface::from_index(c.0[0]).and_then(Surface::terrain_cot);
+                    if terrain.is_some() {
+                        recorded_grey += p.0.iter().map(|&v| v as f64).sum::<f64>();
+                        twin_grey += t.0.iter().map(|&v| v as f64).sum::<f64>();
+                        shadowed_terrain += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(same > 10_000, "{same} sunlit or sky pixels compared");
+    assert!(
+        shadowed_terrain > 500,
+        "{shadowed_terrain} shadowed terrain pixels"
+    );
+    // Ground faces the sun: in the twin its shadows are lit as in the shadow test above, where
+    // a shadow is below 0.8 of the sunlit grey level.
+    assert!(
+        twin_grey > 1.25 * recorded_grey,
+        "shadowed terrain: twin {twin_grey} against recorded {recorded_grey}"
+    );
+}
+
+#[test]
 fn the_drive_crosses_several_terrains_and_keyframes_follow_rtabmap_spacing() {
     let config = SynthConfig::preset(Preset::Demo, 2);
     let plan = SynthPlan::new(&config, None).unwrap();

@@ -127,6 +127,39 @@ pub(crate) fn centred_sample(source: &RunSource, k: usize, config: &TrainConfig)
     ))
 }
 
+/// `sample` (keyframe `k` of `source`, centre-cropped) with the RGB of its twin rendered without
+/// cast shadows (`gt/unshadowed/`), if the dataset has one: the same depth and labels, the
+/// shadows' places seen lit.
+pub(crate) fn unshadowed_sample(
+    source: &RunSource,
+    k: usize,
+    config: &TrainConfig,
+    sample: &Sample,
+) -> Result<Option<Sample>> {
+    let dataset = &source.dataset;
+    let path = dataset
+        .root
+        .join(files::GT_UNSHADOWED)
+        .join(format!("{}.png", dataset.keyframes[k].file_stem()));
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let image = cotnav_data::images::read_rgb(&path, Some(dataset.image_size()))?;
+    let size = (image.width() as usize, image.height() as usize);
+    let target = (config.height, config.width);
+    let rgb: Vec<f32> = image.as_raw().iter().map(|&v| v as f32 / 255.0).collect();
+    Ok(Some(Sample {
+        rgb: crop_plane(
+            &rgb,
+            (size.0, size.1, 3),
+            target,
+            crop_offset(size, target, None),
+            0.0,
+        ),
+        ..sample.clone()
+    }))
+}
+
 /// One keyframe alone, centre-cropped to the input size, as a batch on the run's device.
 pub(crate) fn centred_batch(
     sources: &[RunSource],
@@ -291,6 +324,23 @@ pub(crate) fn evaluate_picks(
         if !against_gt {
             continue;
         }
+        let twins = chunk
+            .par_iter()
+            .zip(&samples)
+            .map(|(&(i, k), sample)| unshadowed_sample(&sources[i], k, config, sample))
+            .collect::<Result<Option<Vec<_>>>>()?;
+        let predicted_unshadowed: Option<Vec<f32>> = match twins {
+            Some(twins) => {
+                let twin = Batch::from_samples(&twins, max_depth, config.model.light, &device);
+                Some(
+                    model
+                        .cot(twin.rgb, twin.depth)
+                        .into_data()
+                        .try_to_vec::<f32>()?,
+                )
+            }
+            None => None,
+        };
         let gts: Vec<Sample> = chunk
             .iter()
             .map(|&(i, k)| ground_truth(&sources[i], k, config))
@@ -324,12 +374,14 @@ pub(crate) fn evaluate_picks(
             let dataset = &sources[i].dataset;
             if let Some(class) = gt_layer(dataset, k, config, files::GT_CLASS, NO_SURFACE)? {
                 let sunlight = gt_layer(dataset, k, config, files::GT_SHADOW, Sunlight::Sky as u8)?;
+                let first_mode = n * per_sample..n * per_sample + pixels;
                 out.terrain.add(TerrainImage {
-                    prediction: &predicted[n * per_sample..n * per_sample + pixels],
+                    prediction: &predicted[first_mode.clone()],
                     gt: &gt.label[..pixels],
                     class: &class,
                     sunlight: sunlight.as_deref(),
                     depth: Some(&samples[n].depth),
+                    prediction_unshadowed: predicted_unshadowed.as_ref().map(|p| &p[first_mode]),
                     width: config.width,
                 });
             }

@@ -133,7 +133,7 @@ pub fn terrain_table(rows: &[TerrainRow]) -> String {
         return String::new();
     }
     let mut text = String::from(
-        "| surface (test split) | true COT | MAE vs ground truth | in sun | in shadow | pixels | in shadow | in sun where the shadows are | shadow / sun there | predicted in sun | predicted in shadow |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| surface (test split) | true COT | MAE vs ground truth | in sun | in shadow | pixels | in shadow | in sun where the shadows are | shadow / sun there | the shadows unshadowed | shadow / unshadowed | predicted in sun | predicted in shadow | predicted there unshadowed |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
     for row in rows {
@@ -141,7 +141,7 @@ pub fn terrain_table(rows: &[TerrainRow]) -> String {
             .true_cot
             .map_or("obstacle".to_string(), |c| format!("{c:.2}"));
         text += &format!(
-            "| {} | {} | {:.4} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {:.4} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             row.surface,
             cot,
             row.mae,
@@ -154,8 +154,14 @@ pub fn terrain_table(rows: &[TerrainRow]) -> String {
                 "-".to_string(),
                 |(sun, shadow)| format!("{:.2}", shadow / sun)
             ),
+            show(row.mae_shadow_unshadowed),
+            row.mae_shadow_unshadowed.zip(row.mae_shadow).map_or(
+                "-".to_string(),
+                |(twin, shadow)| format!("{:.2}", shadow / twin)
+            ),
             show(row.predicted_sun),
             show(row.predicted_shadow),
+            show(row.predicted_shadow_unshadowed),
         );
     }
     text + "\n"

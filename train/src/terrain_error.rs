@@ -45,6 +45,15 @@ pub struct TerrainRow {
     /// Shadowed pixels in those strata.
     #[serde(default)]
     pub shadow_pixels_matched: u64,
+    /// Mean |prediction - gt| over the same shadowed pixels as `mae_shadow`, predicted on the
+    /// keyframe's twin rendered without cast shadows (`gt/unshadowed/`, synthetic worlds): the
+    /// error of the shadows' places with nothing changed but the shadow, so `mae_shadow` over
+    /// it is what the cast shadow itself does to the prediction.
+    #[serde(default)]
+    pub mae_shadow_unshadowed: Option<f64>,
+    /// Mean predicted COT over those pixels on the twin without cast shadows.
+    #[serde(default)]
+    pub predicted_shadow_unshadowed: Option<f64>,
 }
 
 /// Upper edges (pixels) of the bins of a pixel's image distance to the nearest obstacle pixel,
@@ -67,6 +76,9 @@ pub struct TerrainMae {
     sums: Vec<PerStratum<f64>>,
     counts: Vec<PerStratum<u64>>,
     predicted: Vec<[f64; 3]>,
+    /// Per class, over shadowed pixels predicted on the unshadowed twin: the absolute error,
+    /// the prediction and the pixels.
+    unshadowed: Vec<(f64, f64, u64)>,
 }
 
 impl Default for TerrainMae {
@@ -75,6 +87,7 @@ impl Default for TerrainMae {
             sums: vec![[[0.0; STRATA]; 3]; 256],
             counts: vec![[[0; STRATA]; 3]; 256],
             predicted: vec![[0.0; 3]; 256],
+            unshadowed: vec![(0.0, 0.0, 0); 256],
         }
     }
 }
@@ -92,6 +105,9 @@ pub struct TerrainImage<'a> {
     pub sunlight: Option<&'a [u8]>,
     /// Depth per pixel (0: no return), where known; without it every pixel counts as a return.
     pub depth: Option<&'a [f32]>,
+    /// Predicted COT per pixel on the keyframe's twin without cast shadows
+    /// (`gt/unshadowed/`), where it exists.
+    pub prediction_unshadowed: Option<&'a [f32]>,
     /// Columns of the planes.
     pub width: usize,
 }
@@ -121,6 +137,15 @@ impl TerrainMae {
                 self.sums[c as usize][light][stratum] += (p - g).abs() as f64;
                 self.counts[c as usize][light][stratum] += 1;
                 self.predicted[c as usize][light] += p as f64;
+                if let (Some(twin), true) = (
+                    image.prediction_unshadowed,
+                    light == Sunlight::Shadow as usize,
+                ) {
+                    let slot = &mut self.unshadowed[c as usize];
+                    slot.0 += (twin[i] - g).abs() as f64;
+                    slot.1 += twin[i] as f64;
+                    slot.2 += 1;
+                }
             }
         }
     }
@@ -142,6 +167,11 @@ impl TerrainMae {
                 a[k] += b[k];
             }
         }
+        for (a, b) in self.unshadowed.iter_mut().zip(&other.unshadowed) {
+            a.0 += b.0;
+            a.1 += b.1;
+            a.2 += b.2;
+        }
     }
 
     /// One row per class seen, in class order.
@@ -155,6 +185,7 @@ impl TerrainMae {
                     (sums[light].iter().sum(), counts[light].iter().sum())
                 };
                 let predicted = self.predicted[c as usize];
+                let (twin_sum, twin_predicted, twin_n) = self.unshadowed[c as usize];
                 let surface = Surface::from_index(c);
                 let pixels = counts.iter().flatten().sum();
                 let (sun, shadow) = (Sunlight::Sun as usize, Sunlight::Shadow as usize);
@@ -174,6 +205,8 @@ impl TerrainMae {
                     mae_sun_matched: matched.map(|m| m.sun),
                     mae_shadow_matched: matched.map(|m| m.shadow),
                     shadow_pixels_matched: matched.map_or(0, |m| m.shadow_pixels),
+                    mae_shadow_unshadowed: mean(twin_sum, twin_n),
+                    predicted_shadow_unshadowed: mean(twin_predicted, twin_n),
                 }
             })
             .collect()
@@ -274,6 +307,7 @@ mod tests {
             class: &[asphalt, asphalt, gravel, gravel, NO_SURFACE],
             sunlight: None,
             depth: None,
+            prediction_unshadowed: None,
             width: 5,
         });
         mae.add(TerrainImage {
@@ -282,6 +316,7 @@ mod tests {
             class: &[gravel],
             sunlight: None,
             depth: None,
+            prediction_unshadowed: None,
             width: 1,
         });
         let rows = mae.rows();
@@ -306,6 +341,7 @@ mod tests {
             class: &[dirt; 4],
             sunlight: Some(&[sun, sun, shadow, shadow]),
             depth: None,
+            prediction_unshadowed: None,
             width: 2,
         });
         let row = &mae.rows()[0];
@@ -315,6 +351,37 @@ mod tests {
         assert!((row.mae - 0.175).abs() < 1e-6);
         assert!((row.predicted_sun.unwrap() - 0.9).abs() < 1e-6);
         assert!((row.predicted_shadow.unwrap() - 0.55).abs() < 1e-6);
+        assert_eq!(row.mae_shadow_unshadowed, None, "no twin, no twin figure");
+    }
+
+    #[test]
+    fn the_unshadowed_twin_is_counted_on_the_shadowed_pixels_only() {
+        let dirt = Surface::Dirt.index();
+        let (sun, shadow) = (Sunlight::Sun as u8, Sunlight::Shadow as u8);
+        let mut mae = TerrainMae::default();
+        // The twin's sunlit predictions (9.0) would change every figure if they were counted.
+        mae.add(TerrainImage {
+            prediction: &[0.85, 0.95, 0.45, 0.65],
+            gt: &[0.85; 4],
+            class: &[dirt; 4],
+            sunlight: Some(&[sun, sun, shadow, shadow]),
+            depth: None,
+            prediction_unshadowed: Some(&[9.0, 9.0, 0.80, 0.95]),
+            width: 2,
+        });
+        let row = &mae.rows()[0];
+        assert!((row.mae_shadow.unwrap() - 0.3).abs() < 1e-6);
+        // |0.80 - 0.85| and |0.95 - 0.85|: 0.075; the shadow triples the error of its place.
+        assert!((row.mae_shadow_unshadowed.unwrap() - 0.075).abs() < 1e-6);
+        assert!((row.predicted_shadow_unshadowed.unwrap() - 0.875).abs() < 1e-6);
+        assert!((row.mae_sun.unwrap() - 0.05).abs() < 1e-6);
+        let mut merged = mae.clone();
+        merged.merge(&mae);
+        assert_eq!(
+            merged.rows()[0].mae_shadow_unshadowed,
+            row.mae_shadow_unshadowed
+        );
+        assert_eq!(merged.rows()[0].shadow_pixels, 4);
     }
 
     #[test]
@@ -381,6 +448,7 @@ mod tests {
             class: &class,
             sunlight: Some(&light),
             depth: Some(&depth),
+            prediction_unshadowed: None,
             width: 11,
         });
         mae.add(TerrainImage {
@@ -389,6 +457,7 @@ mod tests {
             class: &[bark, asphalt],
             sunlight: Some(&[sun, sun]),
             depth: Some(&[5.0, 5.0]),
+            prediction_unshadowed: None,
             width: 2,
         });
         let row = mae

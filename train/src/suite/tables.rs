@@ -111,7 +111,7 @@ fn model_section(plan: &SuitePlan, runs: &[SuiteRun], worlds: &[&str], set: Labe
         return md;
     };
     md += &format!(
-        "\nPer terrain on the median world ({world}), mean over its runs:\n\n| surface | true COT | MAE | in sun | in shadow | shadow / sun | in sun where the shadows are | shadow / sun there | predicted in sun | predicted in shadow |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+        "\nPer terrain on the median world ({world}), mean over its runs:\n\n| surface | true COT | MAE | in sun | in shadow | shadow / sun | in sun where the shadows are | shadow / sun there | the shadows unshadowed | shadow / unshadowed | predicted in sun | predicted in shadow | predicted there unshadowed |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
     );
     let mine: Vec<&SuiteRun> = runs
         .iter()
@@ -138,8 +138,9 @@ fn model_section(plan: &SuitePlan, runs: &[SuiteRun], worlds: &[&str], set: Labe
             mean(&|t| t.mae_sun_matched),
             mean(&|t| t.mae_shadow_matched),
         );
+        let unshadowed = mean(&|t| t.mae_shadow_unshadowed);
         md += &format!(
-            "| {surface} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {surface} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             rows[0]
                 .true_cot
                 .map_or("obstacle".into(), |c| format!("{c:.2}")),
@@ -149,8 +150,11 @@ fn model_section(plan: &SuitePlan, runs: &[SuiteRun], worlds: &[&str], set: Labe
             show(sun.zip(shadow).map(|(a, b)| b / a), 2),
             show(sun_there, 4),
             show(sun_there.zip(shadow_there).map(|(a, b)| b / a), 2),
+            show(unshadowed, 4),
+            show(unshadowed.zip(shadow).map(|(a, b)| b / a), 2),
             show(mean(&|t| t.predicted_sun), 2),
             show(mean(&|t| t.predicted_shadow), 2),
+            show(mean(&|t| t.predicted_shadow_unshadowed), 2),
         );
     }
     md

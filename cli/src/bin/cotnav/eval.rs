@@ -14,6 +14,9 @@ pub struct Args {
     /// Dataset to evaluate on (default: the run's own, on its test split).
     #[arg(long)]
     dataset: Option<PathBuf>,
+    /// Also write the figures as JSON to this file (written to a temporary name, then renamed).
+    #[arg(long)]
+    json: Option<PathBuf>,
 }
 
 /// Runs `cotnav eval`.
@@ -34,5 +37,9 @@ pub fn run(args: Args) -> Result<()> {
         "{}",
         cotnav_train::report::terrain_table(&summary.mae_per_terrain)
     );
+    if let Some(path) = &args.json {
+        let text = serde_json::to_string_pretty(&summary)?;
+        cotnav_data::atomic::write_file_atomic(path, text.as_bytes())?;
+    }
     Ok(())
 }
