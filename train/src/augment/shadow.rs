@@ -1,7 +1,8 @@
 //! Synthetic cast shadows: soft-edged, elongated elliptical regions of the RGB image darkened by
 //! a random factor, depth and labels untouched, so that a network learns that a shadow changes
-//! the light on a terrain and not its COT (a model trained without it reads cast shadows as low
-//! COT: in the synthetic worlds shadowed terrain is darker, like asphalt).
+//! the light on a terrain and not its COT (without it, a model trained on the synthetic worlds
+//! reads a cast shadow on a road as rougher ground: measured against the same frames rendered
+//! without their shadows, `gt/unshadowed/`, in docs/suite.md).
 
 use super::{draw, Sample};
 use rand::Rng;
