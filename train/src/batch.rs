@@ -17,6 +17,9 @@ pub struct Batch {
     pub depth: Tensor<4>,
     /// COT labels `[B, M, H, W]`, a channel per locomotion mode.
     pub label: Tensor<4>,
+    /// How many of the last samples are shadowed copies of the first ones, for the
+    /// shadow-consistency loss (`augment.shadow.consistency`); 0 in every other batch.
+    pub shadowed_copies: usize,
 }
 
 impl Batch {
@@ -60,6 +63,7 @@ impl Batch {
             )),
             depth: Tensor::from_data(TensorData::new(depth, [b, 1, h, w]), device),
             label: Tensor::from_data(TensorData::new(label, [b, modes, h, w]), device),
+            shadowed_copies: 0,
         }
     }
 }

@@ -96,6 +96,7 @@ pub fn time_steps(
             rgb: Tensor::random(shape(3), Distribution::Normal(0.0, 1.0), &device),
             depth: Tensor::random(shape(1), Distribution::Uniform(0.0, 1.0), &device),
             label: Tensor::random(shape(1), Distribution::Uniform(0.5, 2.0), &device),
+            shadowed_copies: 0,
         };
         (model, batch)
     });

@@ -5,6 +5,7 @@
 //! in order, are those of a single-threaded run and a resumed run continues with the next one.
 
 use crate::augment::augment_batch;
+use crate::augment::shadow::shadowed_copy;
 use crate::config::TrainConfig;
 use crate::samples::load_sample;
 use crate::samples::Sample;
@@ -142,6 +143,13 @@ impl BatchPlan {
             config.labels.non_traversable_cot as f32,
             &mut rng,
         );
+        if config.augment.shadow.consistency > 0.0 {
+            let copies: Vec<Sample> = samples
+                .iter()
+                .map(|s| shadowed_copy(s, &config.augment.shadow, &mut rng))
+                .collect();
+            samples.extend(copies);
+        }
         Ok(samples)
     }
 }
@@ -224,6 +232,32 @@ mod tests {
         let err = loader.next_batch().unwrap_err().to_string();
         assert!(err.contains("no batch left"), "{err}");
         assert!(plan.batch(0).unwrap()[0].rgb != plan.batch(1).unwrap()[0].rgb);
+    }
+
+    #[test]
+    fn with_the_shadow_consistency_a_batch_ends_with_a_darkened_copy_of_each_sample() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut plan = plan(dir.path());
+        let plain = plan.batch(4).unwrap();
+        plan.config.augment.shadow.consistency = 1.0;
+        let batch = plan.batch(4).unwrap();
+        assert_eq!(batch.len(), 6);
+        // The originals are the batch without the consistency, draw for draw.
+        assert_eq!(&batch[..3], &plain[..]);
+        for (original, copy) in batch[..3].iter().zip(&batch[3..]) {
+            assert_eq!(
+                (&copy.depth, &copy.label),
+                (&original.depth, &original.label)
+            );
+            assert!(copy.rgb.iter().zip(&original.rgb).all(|(c, o)| c <= o));
+            let darker = copy
+                .rgb
+                .iter()
+                .zip(&original.rgb)
+                .filter(|(c, o)| c < o)
+                .count();
+            assert!(darker > 0, "every copy has a shadow");
+        }
     }
 
     #[test]

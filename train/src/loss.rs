@@ -33,6 +33,30 @@ impl CotLoss {
     }
 }
 
+/// The training loss of a batch whose last `copies` samples are shadowed copies of its first ones
+/// ([`crate::augment::shadow::ShadowParams::consistency`]): `loss` of the originals' prediction
+/// against their labels, plus `weight` times the mean squared difference between each copy's
+/// prediction and its original's over every pixel and mode. The originals' prediction is the
+/// fixed target there (no gradient reaches it through that term), so the network learns to see
+/// through the shadow rather than to blur both.
+pub fn shadow_consistent(
+    loss: CotLoss,
+    prediction: Tensor<4>,
+    label: Tensor<4>,
+    copies: usize,
+    weight: f64,
+) -> Tensor<1> {
+    if copies == 0 {
+        return loss.masked(prediction, label);
+    }
+    let originals = prediction.dims()[0] - copies;
+    let clean = prediction.clone().narrow(0, 0, originals);
+    let shadowed = prediction.narrow(0, originals, copies);
+    let supervised = loss.masked(clean.clone(), label.narrow(0, 0, originals));
+    let target = clean.narrow(0, 0, copies).detach();
+    supervised + (shadowed - target).square().mean() * weight
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -54,6 +78,45 @@ mod tests {
         // 0.04 + 1 + 0 + 0.25 over 4 pixels.
         let mse = CotLoss::Mse.masked(prediction, label).into_scalar::<f32>();
         assert!((mse - 1.29 / 4.0).abs() < 1e-6, "{mse}");
+    }
+
+    #[test]
+    fn the_shadow_consistency_pulls_the_copies_only_towards_their_originals() {
+        let device = Device::default().autodiff();
+        // Two originals (one labelled pixel each) and their two shadowed copies, 1 x 2 pixels.
+        let p = Tensor::<4>::from_data(
+            TensorData::new(
+                vec![1.0f32, 0.6, 0.8, 1.4, 1.2, 0.6, 0.5, 1.4],
+                [4, 1, 1, 2],
+            ),
+            &device,
+        )
+        .require_grad();
+        let label = Tensor::from_data(
+            TensorData::new(
+                vec![1.2f32, 0.0, 0.0, 1.0, 9.0, 9.0, 9.0, 9.0],
+                [4, 1, 1, 2],
+            ),
+            &device,
+        );
+        let total = shadow_consistent(CotLoss::Mse, p.clone(), label, 2, 0.5);
+        // Labels of the originals: (1 - 1.2)^2 and (1.4 - 1)^2 over 2 pixels = 0.1; the copies'
+        // labels (9) are not used. Copies against originals: 0.2^2, 0, 0.3^2, 0 over 4 = 0.0325.
+        let value = total.clone().into_scalar::<f32>();
+        assert!((value - (0.1 + 0.5 * 0.0325)).abs() < 1e-6, "{value}");
+        let grads = total.backward();
+        let g: Vec<f32> = p.grad(&grads).unwrap().into_data().try_to_vec().unwrap();
+        // Originals: only their labels' gradient, 2 (p - l) / 2; unlabelled pixels none.
+        let expected = [-0.2, 0.0, 0.0, 0.4, 0.05, 0.0, -0.075, 0.0];
+        for (got, want) in g.iter().zip(expected) {
+            assert!((got - want).abs() < 1e-6, "{g:?}");
+        }
+        let plain = shadow_consistent(CotLoss::Mse, p.clone(), p.clone().zeros_like(), 0, 0.5);
+        assert_eq!(
+            plain.into_scalar::<f32>(),
+            0.0,
+            "no copies, the masked loss alone"
+        );
     }
 
     #[test]

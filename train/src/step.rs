@@ -21,9 +21,23 @@ pub fn train_step<M: Module + CotNetwork>(
 
 /// The loss of a COT network on `batch`: `loss` of its prediction against the labels.
 pub fn cot_loss<M: CotNetwork>(model: &M, batch: &Batch, loss: CotLoss) -> burn::tensor::Tensor<1> {
-    loss.masked(
+    shadow_consistent_loss(model, batch, loss, 0.0)
+}
+
+/// The loss of a COT network on `batch` with its shadowed copies (if any) held to their
+/// originals' prediction with weight `consistency` ([`crate::loss::shadow_consistent`]).
+pub fn shadow_consistent_loss<M: CotNetwork>(
+    model: &M,
+    batch: &Batch,
+    loss: CotLoss,
+    consistency: f64,
+) -> burn::tensor::Tensor<1> {
+    crate::loss::shadow_consistent(
+        loss,
         model.cot(batch.rgb.clone(), batch.depth.clone()),
         batch.label.clone(),
+        batch.shadowed_copies,
+        consistency,
     )
 }
 

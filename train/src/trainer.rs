@@ -17,7 +17,7 @@ use crate::metrics::MaskedMse;
 use crate::network::seeded;
 use crate::network::Network;
 use crate::sources::{depth_scale, picks, run_modes, run_sources};
-use crate::step::cot_loss;
+use crate::step::shadow_consistent_loss;
 use crate::summary::{DatasetFigures, TrainSummary};
 use crate::training_loop::{run_steps, Objective};
 use burn::module::Module;
@@ -57,16 +57,30 @@ impl Objective for CotObjective<'_> {
 
     fn batch(&mut self, _step: usize) -> Result<Batch> {
         let samples = self.loader.next_batch()?;
-        Ok(Batch::from_samples(
-            &samples,
-            self.max_depth,
-            self.config.model.light,
-            &self.device,
-        ))
+        let shadow = &self.config.augment.shadow;
+        Ok(Batch {
+            // The loader appends a shadowed copy of each sample when the consistency is on.
+            shadowed_copies: if shadow.consistency > 0.0 {
+                samples.len() / 2
+            } else {
+                0
+            },
+            ..Batch::from_samples(
+                &samples,
+                self.max_depth,
+                self.config.model.light,
+                &self.device,
+            )
+        })
     }
 
     fn loss(&self, model: &Network, batch: &Batch) -> burn::tensor::Tensor<1> {
-        cot_loss(model, batch, self.config.optim.loss)
+        shadow_consistent_loss(
+            model,
+            batch,
+            self.config.optim.loss,
+            self.config.augment.shadow.consistency,
+        )
     }
 
     fn lr(&self, step: usize) -> f64 {

@@ -27,6 +27,13 @@ pub struct ShadowParams {
     /// where the sample has one, instead of anywhere: cast shadows fall on the ground, and the
     /// darkened terrain keeps the COT the robot measured on it.
     pub on_path: bool,
+    /// Weight of the shadow-consistency loss (0: off): each training sample also goes through
+    /// the network with 1 to `max_count` shadows (`light`, `length`, `aspect`) cast anywhere on
+    /// it, whatever `p`, and the mean squared difference between that prediction and the
+    /// sample's own (held fixed) over every pixel, labelled or not, is added to the loss times
+    /// this weight: a cast shadow changes the light on a terrain, not its COT, also where no
+    /// label says what the COT is.
+    pub consistency: f64,
 }
 
 impl Default for ShadowParams {
@@ -38,6 +45,7 @@ impl Default for ShadowParams {
             length: [0.15, 0.5],
             aspect: [0.2, 0.6],
             on_path: false,
+            consistency: 0.0,
         }
     }
 }
@@ -96,6 +104,19 @@ pub fn cast_shadows(
     }
 }
 
+/// A copy of `s` with 1 to `max_count` shadows cast anywhere on it (the shadow-consistency
+/// loss's input, [`ShadowParams::consistency`]).
+pub fn shadowed_copy(s: &Sample, params: &ShadowParams, rng: &mut impl Rng) -> Sample {
+    let mut copy = s.clone();
+    let always = ShadowParams {
+        p: 1.0,
+        on_path: false,
+        ..params.clone()
+    };
+    cast_shadows(&mut copy, &always, f32::INFINITY, rng);
+    copy
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -112,6 +133,7 @@ mod tests {
             length: [length, length],
             aspect: [1.0, 1.0],
             on_path: false,
+            consistency: 0.0,
         };
         let ratios = |params: &ShadowParams, seed| {
             let mut s = original.clone();
@@ -188,6 +210,7 @@ mod tests {
             length: [0.05, 0.05],
             aspect: [1.0, 1.0],
             on_path,
+            consistency: 0.0,
         };
         let dark = |s: &Sample| -> Vec<(usize, usize)> {
             (0..w * h)
