@@ -137,10 +137,8 @@ impl TerrainMae {
                 self.sums[c as usize][light][stratum] += (p - g).abs() as f64;
                 self.counts[c as usize][light][stratum] += 1;
                 self.predicted[c as usize][light] += p as f64;
-                if let (Some(twin), true) = (
-                    image.prediction_unshadowed,
-                    light == Sunlight::Shadow as usize,
-                ) {
+                let in_shadow = light == Sunlight::Shadow as usize;
+                if let Some(twin) = image.prediction_unshadowed.filter(|_| in_shadow) {
                     let slot = &mut self.unshadowed[c as usize];
                     slot.0 += (twin[i] - g).abs() as f64;
                     slot.1 += twin[i] as f64;
