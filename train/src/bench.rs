@@ -7,6 +7,7 @@ use crate::config::ModelConfig;
 use crate::error::{OnFile, Result, TrainError};
 use crate::loss::CotLoss;
 use crate::network::seeded;
+use crate::reference_scripts::ReferenceScripts;
 use crate::step::{cot_loss, train_step};
 use burn::optim::GradientsParams;
 use burn::tensor::{Distribution, Tensor};
@@ -125,10 +126,13 @@ pub fn time_steps(
 /// Runs the PyTorch twin `script` (under scripts/reference/) with `args` by `python` on as many
 /// threads as flex's rayon pool has (OMP_NUM_THREADS), checks that PyTorch reports that count
 /// (`torch <version>, N threads`), and returns what it printed.
-fn run_twin(python: &Path, script: &str, args: &[String]) -> Result<String> {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../scripts/reference")
-        .join(script);
+fn run_twin(python: &Path, name: &str, args: &[String]) -> Result<String> {
+    let scripts = ReferenceScripts::unpack()
+        .map_err(|e| TrainError::Reference(format!("cannot unpack {name}: {e}")))?;
+    let script = scripts
+        .script(name)
+        .ok_or_else(|| TrainError::Reference(format!("{name}: not a reference script")))?;
+    let shown = Path::new("scripts/reference").join(name);
     let mut command = Command::new(python);
     command.env("OMP_NUM_THREADS", rayon::current_num_threads().to_string());
     let output = command
@@ -139,7 +143,7 @@ fn run_twin(python: &Path, script: &str, args: &[String]) -> Result<String> {
     if !output.status.success() {
         return Err(TrainError::Reference(format!(
             "{}: {}",
-            script.display(),
+            shown.display(),
             String::from_utf8_lossy(&output.stderr).trim()
         )));
     }
@@ -151,7 +155,7 @@ fn run_twin(python: &Path, script: &str, args: &[String]) -> Result<String> {
     {
         return Err(TrainError::Reference(format!(
             "{}: expected PyTorch to report `torch <version>{threads}`, the thread count of flex's side; it printed {}",
-            script.display(),
+            shown.display(),
             stdout.trim()
         )));
     }

@@ -30,6 +30,7 @@ pub mod loss;
 pub mod metrics;
 pub mod network;
 pub mod predict;
+pub mod reference_scripts;
 pub mod report;
 pub mod samples;
 pub mod sources;

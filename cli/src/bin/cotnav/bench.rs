@@ -399,8 +399,10 @@ fn ingest(frames: usize, formats: &str, compression: &str, runs: usize) -> Resul
     let world = dir.path().join("world");
     let config = SynthConfig::preset_with(Preset::Paper, 1, Some(frames));
     SynthPlan::generate(&config, None, &world, false, &|| {})?;
-    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../scripts/reference/dataset_to_bag.py");
+    let scripts = cotnav_train::reference_scripts::ReferenceScripts::unpack()?;
+    let script = scripts
+        .script("dataset_to_bag.py")
+        .context("dataset_to_bag.py is not built into this binary")?;
     let python = cotnav_export::verify::python();
     let dataset = Dataset::open(&world)?;
     let mut first: Option<f64> = None;
@@ -415,9 +417,8 @@ fn ingest(frames: usize, formats: &str, compression: &str, runs: usize) -> Resul
             .with_context(|| format!("{}: cannot run", python.display()))?;
         if !made.status.success() {
             bail!(
-                "{} {}: {} (run scripts/setup-python.sh for rosbags)",
+                "{} scripts/reference/dataset_to_bag.py: {} (run scripts/setup-python.sh for rosbags)",
                 python.display(),
-                script.display(),
                 String::from_utf8_lossy(&made.stderr).trim()
             );
         }
