@@ -21,6 +21,45 @@ pub struct FelzenszwalbParams {
     pub min_size_fraction: f64,
     /// Weight of depth (metres / max depth) as a fourth channel beside RGB in [0, 1]; 0 for RGB only.
     pub depth_weight: f64,
+    /// The colour the edges between neighbouring pixels are measured in.
+    pub colour: SegmentColour,
+}
+
+/// The colour space of the segmenter's edge weights.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SegmentColour {
+    /// RGB in [0, 1], as scikit-image: a cast shadow, which scales a pixel's RGB by its
+    /// shadow's darkening, shrinks the distance between the pixels it covers by as much, so
+    /// shadowed neighbours of different terrain merge sooner than lit ones.
+    #[default]
+    Rgb,
+    /// The logarithm of RGB, scaled to match RGB's distances at mid-grey
+    /// ([`log_rgb`]): a shadow (a factor on RGB) adds the same offset to every pixel it covers,
+    /// so the distances between them are those of the same pixels lit; the shadow's border
+    /// stays an edge.
+    LogRgb,
+}
+
+/// The darkest level [`SegmentColour::LogRgb`] tells apart (about 5 of 255), so sensor noise in
+/// black pixels is not magnified without bound.
+const LOG_FLOOR: f64 = 0.02;
+
+/// A channel value `v` in [0, 1] on the log-RGB scale: `(0.5 + LOG_FLOOR) ln(v + LOG_FLOOR)`,
+/// whose slope at mid-grey (0.5) is 1, so lit terrain of middle brightness segments as in RGB.
+pub fn log_rgb(v: f64) -> f64 {
+    (0.5 + LOG_FLOOR) * (v + LOG_FLOOR).ln()
+}
+
+impl SegmentColour {
+    /// The segmenter's value of an 8-bit channel `byte` in this colour space.
+    pub fn value(self, byte: u8) -> f64 {
+        let v = byte as f64 / 255.0;
+        match self {
+            SegmentColour::Rgb => v,
+            SegmentColour::LogRgb => log_rgb(v),
+        }
+    }
 }
 
 impl Default for FelzenszwalbParams {
@@ -30,6 +69,7 @@ impl Default for FelzenszwalbParams {
             sigma: 0.8,
             min_size_fraction: 0.002,
             depth_weight: 2.0,
+            colour: SegmentColour::Rgb,
         }
     }
 }
@@ -239,7 +279,7 @@ pub fn segment_keyframe(
     let mut image = Vec::with_capacity(w * h * channels);
     let raw = depth.as_raw();
     for (i, p) in rgb.pixels().enumerate() {
-        image.extend(p.0.iter().map(|&v| v as f64 / 255.0));
+        image.extend(p.0.iter().map(|&v| params.colour.value(v)));
         if channels == 4 {
             let z = camera.depth_m(raw[i]).unwrap_or(camera.max_depth_m);
             image.push(z.min(camera.max_depth_m) / camera.max_depth_m * params.depth_weight);
@@ -282,6 +322,43 @@ mod tests {
             return 1.0;
         }
         (index - expected) / (max - expected)
+    }
+
+    /// Two greys side by side (153 and 102 of 255), their lower half in a shadow that keeps
+    /// 30 % of the light: four regions as `colour` encodes them.
+    fn two_terrains_half_shadowed(colour: SegmentColour) -> (Vec<f64>, usize, usize) {
+        let (w, h) = (40, 20);
+        let image = (0..w * h)
+            .flat_map(|i| {
+                let (x, y) = (i % w, i / w);
+                let lit: f64 = if x < w / 2 { 153.0 } else { 102.0 };
+                let byte = if y < h / 2 { lit } else { lit * 0.3 }.round() as u8;
+                [colour.value(byte); 3]
+            })
+            .collect();
+        (image, w, h)
+    }
+
+    #[test]
+    fn log_rgb_keeps_a_terrain_border_inside_a_shadow_where_rgb_merges_it() {
+        // Each quadrant is 200 uniform pixels: their border merges when its cost is under
+        // scale / 255 / 200 = 0.196. In RGB the lit border costs 0.2 sqrt(3) = 0.35 and the
+        // shadowed one 0.3 times that, 0.10; in log-RGB both cost about 0.33.
+        let (x0, x1, y0, y1) = (5, 35, 5, 15);
+        let regions = |colour| {
+            let (image, w, h) = two_terrains_half_shadowed(colour);
+            let labels = felzenszwalb(&image, w, h, 3, 10_000.0, 0.0, 20);
+            let at = |x: usize, y: usize| labels[y * w + x];
+            let lit_apart = at(x0, y0) != at(x1, y0);
+            let shadowed_apart = at(x0, y1) != at(x1, y1);
+            let shadow_border = at(x0, y0) != at(x0, y1) && at(x1, y0) != at(x1, y1);
+            (lit_apart, shadowed_apart, shadow_border)
+        };
+        assert_eq!(regions(SegmentColour::Rgb), (true, false, true));
+        assert_eq!(regions(SegmentColour::LogRgb), (true, true, true));
+        // The scale's anchor: at mid-grey one step of log-RGB is one step of RGB.
+        let slope = (log_rgb(0.5 + 1e-6) - log_rgb(0.5 - 1e-6)) / 2e-6;
+        assert!((slope - 1.0).abs() < 1e-6, "{slope}");
     }
 
     fn picture() -> (Vec<f64>, usize, usize) {
