@@ -289,13 +289,22 @@ fn a_network_of_two_modes_exports_one_output_per_mode_that_matches_burn() {
     use cotnav_export::networks::{verification_cases, verify_file, worst, Exportable};
     let device = Device::default();
     device.seed(4);
-    let network = cotnav_model::Network::new(
+    let mut network = cotnav_model::Network::new(
         cotnav_model::ModelKind::UNetResNet,
         cotnav_model::ModelSize::Small,
         2,
         &device,
     )
     .unwrap();
+    // A fresh network's logits vary by a few hundredths around its head's random bias, which
+    // here lies below zero, so its COT (their ReLU) would be zero everywhere and compare
+    // nothing: biases of 1.0 and 0.5 lift each mode's channel above it.
+    let cotnav_model::Network::UNet(unet) = &mut network else {
+        panic!("a U-Net was asked for");
+    };
+    unet.segmentation_head.conv.bias = Some(burn::module::Param::from_tensor(
+        Tensor::<1>::from_floats([1.0, 0.5], &device),
+    ));
     let model = Exportable::Network(Box::new(network), cotnav_model::InputLight::Recorded);
     let plan = small_plan(cotnav_data::mode::parse_modes("drive,crawl").unwrap());
     let spec = model.spec(&plan);
@@ -312,9 +321,25 @@ fn a_network_of_two_modes_exports_one_output_per_mode_that_matches_burn() {
     assert!(within, "max abs diff {diff}");
     let ran = run(&path, &random_feeds(&spec)).unwrap();
     assert_eq!(ran.view.metadata["modes"], r#"["drive","crawl"]"#);
-    for (name, shape, _) in &ran.outputs {
+    for (name, shape, values) in &ran.outputs {
         assert_eq!(shape, &[1, 1, 64, 96], "{name}");
+        let positive = values.iter().filter(|&&v| v > 0.0).count();
+        assert!(
+            positive > 0,
+            "{name}: a COT of zero everywhere compares nothing"
+        );
+        let (lo, hi) = values
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+        assert!(
+            hi - lo > 1e-3,
+            "{name}: a constant COT ({lo}) compares only the bias"
+        );
     }
+    assert_ne!(
+        ran.outputs[0].2, ran.outputs[1].2,
+        "the modes' channels are one"
+    );
 }
 
 #[test]
