@@ -347,6 +347,7 @@ fn a_network_lighting_its_input_by_the_local_mean_exports_the_lighting_in_its_gr
     use cotnav_export::networks::Exportable;
     use cotnav_model::InputLight;
     let device = Device::default();
+    device.seed(6);
     // The lighting and the network as one graph, compared on the logits (a fresh network's COT,
     // their ReLU, is zero everywhere).
     let lit = cot_forward(|m: &cotnav_model::UNetResNet, r, d| {
@@ -366,7 +367,14 @@ fn a_network_lighting_its_input_by_the_local_mean_exports_the_lighting_in_its_gr
     .abs()
     .max()
     .into_scalar::<f32>();
-    assert!(apart > 1e-3, "lit and recorded logits differ by {apart}");
+    // A fresh network's logits vary by about a hundredth over an image, and the lighting moves
+    // them by a tenth of that (1.2e-3 at this seed, 0.8e-3 at others): what matters is that
+    // the comparison above would see a graph without it, i.e. well above its tolerance.
+    let tolerance = cotnav_export::networks::TOLERANCE;
+    assert!(
+        apart > 3.0 * tolerance,
+        "lit and recorded logits differ by {apart}, the comparison's tolerance {tolerance}"
+    );
     // `cotnav export` of a run trained with it: the lighting is in the graph and the metadata.
     let network = cotnav_model::Network::new(
         cotnav_model::ModelKind::UNetResNet,
