@@ -3,7 +3,7 @@
 //! per-terrain table of the median world.
 
 use super::{SuitePlan, SuiteRun, SuiteSummary};
-use crate::config::{LrSchedule, OptimConfig};
+use crate::config::{LrSchedule, OptimConfig, TrainConfig};
 use crate::error::Result;
 use crate::loss::CotLoss;
 use crate::terrain_error::TerrainRow;
@@ -164,7 +164,7 @@ fn model_section(plan: &SuitePlan, runs: &[SuiteRun], worlds: &[&str], set: Labe
 pub fn tables(plan: &SuitePlan, summary: &SuiteSummary) -> (String, String) {
     let r = &plan.recipe;
     let mut md = format!(
-        "# Suite: {} worlds x {} run seeds\n\nRecipe: {} {} at {}x{}, batch {}, {}, lr {}{}, label sets {}; synthetic preset `{}`; worlds of seeds {}.\nEvery figure below is of the run's best validation checkpoint on its own test split; ratio = test MSE vs gt / MSE of predicting the training labels' mean COT.\n\n",
+        "# Suite: {} worlds x {} run seeds\n\nRecipe: {} {} at {}x{}, batch {}, {}, lr {}{}, label sets {}; synthetic preset `{}`; worlds of seeds {}.\n{}Every figure below is of the run's best validation checkpoint on its own test split; ratio = test MSE vs gt / MSE of predicting the training labels' mean COT.\n\n",
         plan.worlds.len(),
         plan.run_seeds.len(),
         r.model.kind,
@@ -188,6 +188,7 @@ pub fn tables(plan: &SuitePlan, summary: &SuiteSummary) -> (String, String) {
             .map(|w| w.seed.to_string())
             .collect::<Vec<_>>()
             .join(", "),
+        changed_settings(r),
     );
     md += "## Labels per world\n\n| world | SL path px within 0.25 of gt % | SL path median error | labelled % | labels alone: ratio | C-SAM turned px on gt obstacles % | C-SAM turned masks |\n|---|---:|---:|---|---|---:|---:|\n";
     for (name, labels) in &summary.worlds {
@@ -271,6 +272,57 @@ fn per_set(figures: &[(LabelSet, f64)], digits: usize) -> String {
 
 /// ", cosine schedule, 20 warm-up steps, masked MSE" and the like; empty for the paper's
 /// constant rate and masked MAE.
+/// The keys under `prefix` whose value in `table` differs from `defaults`, as `key = value`
+/// (TOML), nested tables followed down; a key the defaults set and `table` leaves out as
+/// `key unset`.
+fn changed_keys(prefix: &str, table: &toml::Table, defaults: &toml::Table) -> Vec<String> {
+    let mut changed: Vec<String> = table
+        .iter()
+        .flat_map(|(key, value)| {
+            let name = format!("{prefix}.{key}");
+            match (value, defaults.get(key)) {
+                (toml::Value::Table(inner), Some(toml::Value::Table(default))) => {
+                    changed_keys(&name, inner, default)
+                }
+                (value, Some(default)) if value == default => Vec::new(),
+                (value, _) => vec![format!("{name} = {value}")],
+            }
+        })
+        .collect();
+    changed.extend(
+        defaults
+            .keys()
+            .filter(|key| !table.contains_key(*key))
+            .map(|key| format!("{prefix}.{key} unset")),
+    );
+    changed
+}
+
+/// The recipe's settings of augmentation, network and labels that are not the defaults of
+/// [`TrainConfig`] (`model.kind` and `model.size` are named beside them), so a suite says what
+/// it tried: "" when there are none.
+fn changed_settings(recipe: &TrainConfig) -> String {
+    let defaults = TrainConfig::default();
+    let table = |c: &TrainConfig| toml::Table::try_from(c).expect("a config is a TOML table");
+    let (ours, theirs) = (table(recipe), table(&defaults));
+    let section = |name: &str| -> Vec<String> {
+        match (ours.get(name), theirs.get(name)) {
+            (Some(toml::Value::Table(a)), Some(toml::Value::Table(b))) => changed_keys(name, a, b),
+            _ => Vec::new(),
+        }
+    };
+    let changed: Vec<String> = ["augment", "model", "labels"]
+        .into_iter()
+        .flat_map(section)
+        .filter(|k| !k.starts_with("model.kind ") && !k.starts_with("model.size "))
+        .collect();
+    if changed.is_empty() {
+        String::new()
+    } else {
+        format!("Set apart from the defaults: `{}`.\n", changed.join("`, `"))
+    }
+}
+
 fn optim_words(optim: &OptimConfig) -> String {
     let mut words = match optim.schedule {
         LrSchedule::Constant => String::new(),
@@ -296,10 +348,27 @@ pub(super) fn write_tables(plan: &SuitePlan, summary: &SuiteSummary) -> Result<(
 mod tests {
     use super::*;
     use crate::confidence::config::ConfidenceConfig;
-    use crate::config::TrainConfig;
     use crate::suite::{SuiteWorld, WorldLabels};
     use cotnav_data::worlds::WorldLook;
     use std::path::PathBuf;
+
+    #[test]
+    fn the_recipe_line_names_every_setting_apart_from_the_defaults() {
+        let mut recipe = TrainConfig::default();
+        assert_eq!(changed_settings(&recipe), "");
+        recipe.model.size = cotnav_model::ModelSize::Small;
+        recipe.optim.epochs = 8;
+        assert_eq!(changed_settings(&recipe), "", "named elsewhere in the line");
+        recipe.labels.felzenszwalb.colour =
+            cotnav_labels::masks::felzenszwalb::SegmentColour::LogRgb;
+        recipe.augment.shadow.p = 0.5;
+        recipe.labels.far_field_m = Some(20.0);
+        assert_eq!(
+            changed_settings(&recipe),
+            "Set apart from the defaults: `augment.shadow.p = 0.5`, `labels.far_field_m = 20.0`, \
+             `labels.felzenszwalb.colour = \"log-rgb\"`.\n"
+        );
+    }
 
     #[test]
     fn worlds_alternate_procedural_and_textured_looks() {
