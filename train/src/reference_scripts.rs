@@ -4,7 +4,7 @@
 //! `cotnav` finds them wherever its source tree is, or without one; unpacked into a temporary
 //! folder for each use.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Every script a benchmark runs or imports, by file name, with its text.
 const SCRIPTS: [(&str, &str); 5] = [
@@ -56,16 +56,12 @@ impl ReferenceScripts {
             .any(|(known, _)| *known == name)
             .then(|| self.dir.path().join(name))
     }
-
-    /// The folder holding them.
-    pub fn dir(&self) -> &Path {
-        self.dir.path()
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::Path;
 
     #[test]
     fn the_unpacked_scripts_are_the_source_tree_s_byte_for_byte() {
@@ -80,7 +76,7 @@ mod tests {
             );
         }
         assert_eq!(scripts.script("no_such_script.py"), None);
-        let dir = scripts.dir().to_path_buf();
+        let dir = scripts.dir.path().to_path_buf();
         drop(scripts);
         assert!(!dir.exists());
     }

@@ -270,8 +270,6 @@ fn per_set(figures: &[(LabelSet, f64)], digits: usize) -> String {
         .join(", ")
 }
 
-/// ", cosine schedule, 20 warm-up steps, masked MSE" and the like; empty for the paper's
-/// constant rate and masked MAE.
 /// The keys under `prefix` whose value in `table` differs from `defaults`, as `key = value`
 /// (TOML), nested tables followed down; a key the defaults set and `table` leaves out as
 /// `key unset`.
@@ -323,6 +321,8 @@ fn changed_settings(recipe: &TrainConfig) -> String {
     }
 }
 
+/// ", cosine schedule, 20 warm-up steps, masked MSE" and the like; empty for the paper's
+/// constant rate and masked MAE.
 fn optim_words(optim: &OptimConfig) -> String {
     let mut words = match optim.schedule {
         LrSchedule::Constant => String::new(),
