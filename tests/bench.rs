@@ -100,9 +100,13 @@ fn bench_ingest_times_ros1_and_ros2_bags_written_by_rosbags() {
 
 #[test]
 fn bench_model_prints_each_network_beside_its_pytorch_twin() {
-    let printed = bench(&["model", "--size", "tiny", "--runs", "2"], 0, 2);
+    let printed = bench(
+        &["model", "--size", "tiny", "--runs", "2", "--rounds", "3"],
+        0,
+        2,
+    );
     assert!(printed.contains("2 threads on both sides"), "{printed}");
-    assert!(printed.contains("medians of 2 runs"), "{printed}");
+    assert!(printed.contains("3 rounds of 2 runs a side"), "{printed}");
     // | model | config | input | ms [min-max] | PyTorch ms [min-max] | ratio | backend |
     let row = |kind: &str| -> Vec<String> {
         printed
@@ -124,11 +128,18 @@ fn bench_model_prints_each_network_beside_its_pytorch_twin() {
         for [m, lo, hi] in [ours, twin] {
             assert!(lo > 0.0 && lo <= m && m <= hi, "{cells:?}");
         }
-        let ratio: f64 = cells[6].parse().unwrap();
-        assert!(
-            (ratio - ours[0] / twin[0]).abs() < 0.01 + 0.05 * ratio,
-            "{cells:?}"
-        );
+        // The median of three rounds' ratios, each between our fastest run over the twin's
+        // slowest and our slowest over its fastest.
+        let (ratio, rounds) = ratio_and_rounds(&cells[6]);
+        assert_eq!(rounds.len(), 3, "{cells:?}");
+        assert_eq!(ratio, rounds[1], "{cells:?}");
+        assert!(rounds.windows(2).all(|w| w[0] <= w[1]), "{cells:?}");
+        for r in rounds {
+            assert!(
+                ours[1] / twin[2] - 0.006 <= r && r <= ours[2] / twin[1] + 0.006,
+                "{cells:?}"
+            );
+        }
     }
     // No twin of cotnav's tiny AsymFormer, nor of DFormer and CMX without their official
     // checkouts: their rows say so.

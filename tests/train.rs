@@ -419,6 +419,8 @@ fn bench_train_prints_ms_per_step_beside_the_pytorch_twin() {
             "tiny",
             "--steps",
             "3",
+            "--rounds",
+            "2",
             "--batch",
             "1",
             "--height",
@@ -459,11 +461,21 @@ fn bench_train_prints_ms_per_step_beside_the_pytorch_twin() {
     for [m, lo, hi] in [ours, twin] {
         assert!(lo > 0.0 && lo <= m && m <= hi, "{row}");
     }
-    says(&output, "medians of 3 timed steps");
-    // (The phases summing to the step held by construction and was dropped: the ratio below is
-    // the printed figure the bench exists for, recomputed from its two cells.)
-    let ratio: f64 = cells[9].parse().unwrap();
-    assert!((ours[0] / twin[0] / ratio - 1.0).abs() < 0.05, "{row}");
+    says(&output, "2 rounds of 3 timed steps a side");
+    // The ratio is the median of the two rounds' ratios, each listed, and each round's ratio
+    // lies between our fastest step over the twin's slowest and our slowest over its fastest.
+    let (ratio, rounds) = ratio_and_rounds(cells[9]);
+    assert_eq!(rounds.len(), 2, "{row}");
+    assert!(
+        (ratio - (rounds[0] + rounds[1]) / 2.0).abs() <= 0.006,
+        "{row}"
+    );
+    for r in rounds {
+        assert!(
+            ours[1] / twin[2] - 0.006 <= r && r <= ours[2] / twin[1] + 0.006,
+            "{row}"
+        );
+    }
 }
 
 /// A world of two modes from recording to plan: labels per mode, a network with a channel per

@@ -50,6 +50,18 @@ impl Timing {
         }
     }
 
+    /// The timing of a measurement made in rounds (not empty), each round timed on its own: the
+    /// median of the rounds' medians, the fastest and slowest run of all, every run counted.
+    pub fn across(rounds: &[Timing]) -> Timing {
+        let medians: Vec<f64> = rounds.iter().map(|t| t.median_s).collect();
+        Timing {
+            median_s: Timing::of(&medians).median_s,
+            min_s: rounds.iter().map(|t| t.min_s).fold(f64::INFINITY, f64::min),
+            max_s: rounds.iter().map(|t| t.max_s).fold(0.0, f64::max),
+            runs: rounds.iter().map(|t| t.runs).sum(),
+        }
+    }
+
     /// The same spread per item of a run of `items` (frames, steps, cells).
     pub fn per(&self, items: f64) -> Timing {
         Timing {
@@ -127,6 +139,21 @@ mod tests {
             Timing::of(&[2.0, 4.0, 1.0]).rate(8.0, "frames"),
             "4.00 frames/s (min 2.00, max 8.00; 3 runs)"
         );
+    }
+
+    #[test]
+    fn across_rounds_is_the_median_of_their_medians_with_every_run() {
+        let rounds = [
+            Timing::of(&[1.0, 2.0, 9.0]),
+            Timing::of(&[4.0, 5.0]),
+            Timing::of(&[0.5, 3.0, 3.5]),
+        ];
+        // Round medians 2.0, 4.5 and 3.0: their median is 3.0, where the eight runs pooled
+        // would give (3.0 + 3.5) / 2.
+        let t = Timing::across(&rounds);
+        assert_eq!((t.median_s, t.min_s, t.max_s, t.runs), (3.0, 0.5, 9.0, 8));
+        let two = Timing::across(&rounds[..2]);
+        assert_eq!((two.median_s, two.runs), (3.25, 5));
     }
 
     #[test]

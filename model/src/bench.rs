@@ -6,63 +6,32 @@ use crate::{CotNetwork, ModelKind, ModelSize, Network};
 use burn::tensor::{Device, Distribution, Tensor};
 use std::time::Instant;
 
-/// Inference time of one network configuration.
-#[derive(Debug, Clone, PartialEq)]
-pub struct InferenceTime {
+/// One network configuration of the benchmark, untrained, with a random input drawn once.
+pub struct TimedNetwork {
     /// The network.
     pub kind: ModelKind,
     /// Its configuration, as the paper names it where it does.
     pub config: &'static str,
-    /// Input height.
-    pub height: usize,
-    /// Input width.
-    pub width: usize,
     /// Its size.
     pub size: ModelSize,
-    /// Seconds per frame of each timed run (`cotnav_data::timing::Timing::of` gives their
-    /// median, min and max).
-    pub per_frame_s: Vec<f64>,
-}
-
-/// One timed configuration: what it is and one inference of a batch, read back to the host.
-struct Timed {
-    kind: ModelKind,
-    config: &'static str,
-    model_size: ModelSize,
-    size: [usize; 2],
+    /// Input height and width.
+    pub input: [usize; 2],
+    batch: usize,
     forward: Box<dyn Fn()>,
 }
 
-/// Times `runs` inferences of `batch` random frames (after one warm-up run) of each network of
-/// `sizes` (tiny and paper; small has no entry) on `device`, in the order U-Net-ResNet,
-/// AsymFormer, DFormer, CMX, nested autoencoder, each in the order of `sizes`.
-pub fn time_inference(
-    device: &Device,
-    batch: usize,
-    runs: usize,
-    sizes: &[ModelSize],
-) -> Vec<InferenceTime> {
-    timed(device, batch, sizes)
-        .into_iter()
-        .map(|t| {
-            (t.forward)();
-            let per_frame_s = (0..runs.max(1))
-                .map(|_| {
-                    let started = Instant::now();
-                    (t.forward)();
-                    started.elapsed().as_secs_f64() / batch as f64
-                })
-                .collect();
-            InferenceTime {
-                kind: t.kind,
-                config: t.config,
-                height: t.size[0],
-                width: t.size[1],
-                size: t.model_size,
-                per_frame_s,
-            }
-        })
-        .collect()
+impl TimedNetwork {
+    /// Seconds per frame of each of `runs` (at least one) inferences of the input batch, each
+    /// read back to the host. The first call of a network is its warm-up.
+    pub fn time(&self, runs: usize) -> Vec<f64> {
+        (0..runs.max(1))
+            .map(|_| {
+                let started = Instant::now();
+                (self.forward)();
+                started.elapsed().as_secs_f64() / self.batch as f64
+            })
+            .collect()
+    }
 }
 
 /// The input of each size: tiny networks at 128x160, the paper's at 480x640.
@@ -73,20 +42,22 @@ fn input_size(size: ModelSize) -> [usize; 2] {
     }
 }
 
-/// The timed configurations of `sizes` (the networks made only for those), each with its input
-/// drawn once.
-fn timed(device: &Device, batch: usize, sizes: &[ModelSize]) -> Vec<Timed> {
+/// The networks of `sizes` (tiny and paper; small has none) on `device` for batches of `batch`
+/// frames, in the order U-Net-ResNet, AsymFormer, DFormer, CMX, nested autoencoder, each in the
+/// order of `sizes`; the tiny ones at 128x160, the paper ones at 480x640.
+pub fn networks(device: &Device, batch: usize, sizes: &[ModelSize]) -> Vec<TimedNetwork> {
     let input = move |[h, w]: [usize; 2], c: usize| {
         Tensor::<4>::random([batch, c, h, w], Distribution::Normal(0.0, 1.0), device)
     };
     let network = |kind, model: Box<dyn CotNetwork>, config, model_size| {
         let size = input_size(model_size);
         let (rgb, depth) = (input(size, 3), input(size, 1));
-        Timed {
+        TimedNetwork {
             kind,
             config,
-            model_size,
-            size,
+            size: model_size,
+            input: size,
+            batch,
             forward: Box::new(move || {
                 let _ = model.cot(rgb.clone(), depth.clone()).into_data();
             }),
@@ -96,11 +67,12 @@ fn timed(device: &Device, batch: usize, sizes: &[ModelSize]) -> Vec<Timed> {
         let model = config.init(device);
         let size = input_size(model_size);
         let rgbd = input(size, 4);
-        Timed {
+        TimedNetwork {
             kind: ModelKind::NestedAutoencoder,
             config: name,
-            model_size,
-            size,
+            size: model_size,
+            input: size,
+            batch,
             forward: Box::new(move || {
                 let _ = model.forward(rgbd.clone()).reconstruction.into_data();
             }),

@@ -5,7 +5,7 @@ runs it beside its own networks on its own thread count.
 
     python scripts/reference/bench_models.py [--runs 5] [--batch 1] [--sizes tiny,paper]
                                              [--asymformer-src CHECKOUT] [--dformer-src CHECKOUT]
-                                             [--cmx-src CHECKOUT]
+                                             [--cmx-src CHECKOUT] [--serve]
 
 With --asymformer-src (a checkout of Fourier7754/AsymFormer) the official B0_T is timed too;
 with --dformer-src (VCIP-RGBD/DFormer) the official DFormer-Large and, at 128x160, the official
@@ -13,6 +13,12 @@ classes at cotnav's tiny DFormer sizes; with --cmx-src (huaaaliu/RGBX_Semantic_S
 the official CMX-B2 and tiny CMX (official_dformer_cmx.py builds both).
 Prints `torch VERSION, N threads`, then one `ms/frame KIND HEIGHT WIDTH MEDIAN MIN MAX` line per
 network (milliseconds per frame over the timed runs, after one warm-up run).
+
+With --serve it times what it is asked on stdin instead, one `KIND SIZE RUNS` line at a time,
+answering each with its `ms/frame` line (or `none KIND SIZE` for a network it has no twin of):
+`cotnav bench model` asks in rounds between its own runs, so both sides are timed minutes, not
+hours, apart. A network is built and warmed up when first asked for and kept while it is asked
+for again; the process ends at the end of its input.
 """
 import argparse
 import os
@@ -57,6 +63,7 @@ def main():
     parser.add_argument("--asymformer-src", help="checkout of Fourier7754/AsymFormer")
     parser.add_argument("--dformer-src", help="checkout of VCIP-RGBD/DFormer")
     parser.add_argument("--cmx-src", help="checkout of huaaaliu/RGBX_Semantic_Segmentation")
+    parser.add_argument("--serve", action="store_true", help="time the networks asked for on stdin")
     args = parser.parse_args()
     import segmentation_models_pytorch as smp
     threads = int(os.environ.get("OMP_NUM_THREADS", os.cpu_count()))
@@ -77,22 +84,39 @@ def main():
             models.append((arch, "tiny", (128, 160), lambda a=arch, s=src: official(a, s, "tiny")))
             models.append((arch, "paper", (480, 640), lambda a=arch, s=src: official(a, s, "paper")))
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads", flush=True)
-    for name, size, (h, w), make in models:
-        if size not in sizes:
-            continue
-        model = make()
-        model.eval()
-        x = torch.randn(args.batch, 4, h, w)
-        rgbd = name in ("asymformer", "dformer", "cmx")
-        inputs = (x[:, :3], x[:, 3:]) if rgbd else (x,)
+    built = {}
+
+    def time_network(name, size, runs):
+        entry = next(((h, w, make) for n, s, (h, w), make in models if (n, s) == (name, size)), None)
+        if entry is None:
+            return f"none {name} {size}"
+        h, w, make = entry
+        if (name, size) not in built:
+            built.clear()
+            model = make()
+            model.eval()
+            x = torch.randn(args.batch, 4, h, w)
+            inputs = (x[:, :3], x[:, 3:]) if name in ("asymformer", "dformer", "cmx") else (x,)
+            with torch.no_grad():
+                model(*inputs)
+            built[(name, size)] = (model, inputs)
+        model, inputs = built[(name, size)]
         times = []
         with torch.no_grad():
-            model(*inputs)
-            for _ in range(max(args.runs, 1)):
+            for _ in range(max(runs, 1)):
                 start = time.perf_counter()
                 model(*inputs)
                 times.append((time.perf_counter() - start) * 1000 / args.batch)
-        print(f"ms/frame {name} {h} {w} {statistics.median(times):.3f} {min(times):.3f} {max(times):.3f}", flush=True)
+        return f"ms/frame {name} {h} {w} {statistics.median(times):.3f} {min(times):.3f} {max(times):.3f}"
+
+    if args.serve:
+        for request in sys.stdin:
+            name, size, runs = request.split()
+            print(time_network(name, size, int(runs)), flush=True)
+        return
+    for name, size, _, _ in models:
+        if size in sizes:
+            print(time_network(name, size, args.runs), flush=True)
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ ResNet-18, paper: ResNet-50), on a random batch, one thread per core unless OMP_
 
     python scripts/reference/bench_train.py [--steps 5] [--batch 4] [--height 128] [--width 160]
                                             [--sizes tiny,paper] [--asymformer-src CHECKOUT]
+                                            [--serve]
 
 With --asymformer-src (a checkout of Fourier7754/AsymFormer, not shipped with cotnav) the
 official B0_T, the twin of cotnav's AsymFormer `paper`, is timed too, as size `asymformer-paper`.
@@ -12,10 +13,17 @@ official B0_T, the twin of cotnav's AsymFormer `paper`, is timed too, as size `a
 Prints one `ms/step SIZE STEP FORWARD BACKWARD OPTIMIZER STEP_MIN STEP_MAX` line per size
 (milliseconds: the median of each phase over the timed steps, then the fastest and slowest
 step; read by `cotnav bench train`).
+
+With --serve it times what it is asked on stdin instead, one `SIZE STEPS` line at a time,
+answering each with its `ms/step` line (or `none SIZE` for a size it has no twin of): `cotnav
+bench train` asks in rounds between its own steps, so both sides are timed close together. A
+network is built, with its optimiser, and warmed up (two steps) when first asked for, and trained
+on from there while it is asked for again; the process ends at the end of its input.
 """
 import argparse
 import os
 import statistics
+import sys
 import time
 
 import segmentation_models_pytorch as smp
@@ -36,7 +44,9 @@ class AsymFormerCot(torch.nn.Module):
         return torch.relu(self.net(x[:, :3], x[:, 3:]))
 
 
-def step_ms(size, args):
+def trainer(size, args):
+    """A function timing one training step (ms: whole step, forward, backward, optimiser) of the
+    twin of `size`, after two warm-up steps."""
     torch.manual_seed(1)
     if size == "asymformer-paper":
         model = AsymFormerCot(args.asymformer_src)
@@ -65,10 +75,16 @@ def step_ms(size, args):
 
     for _ in range(2):
         step()
-    steps = [step() for _ in range(max(args.steps, 1))]
-    medians = [statistics.median(s[i] for s in steps) for i in range(4)]
-    whole = [s[0] for s in steps]
-    return medians + [min(whole), max(whole)]
+    return step
+
+
+def step_line(size, step, steps):
+    """The `ms/step` line of `steps` timed steps: the median of each phase, the fastest and the
+    slowest step."""
+    times = [step() for _ in range(max(steps, 1))]
+    medians = [statistics.median(s[i] for s in times) for i in range(4)]
+    whole = [s[0] for s in times]
+    return f"ms/step {size} " + " ".join(f"{t:.2f}" for t in medians + [min(whole), max(whole)])
 
 
 def main():
@@ -79,13 +95,26 @@ def main():
     parser.add_argument("--width", type=int, default=160)
     parser.add_argument("--sizes", default="tiny,paper")
     parser.add_argument("--asymformer-src", help="checkout of Fourier7754/AsymFormer")
+    parser.add_argument("--serve", action="store_true", help="time the sizes asked for on stdin")
     args = parser.parse_args()
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", os.cpu_count())))
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads", flush=True)
+    known = set(ENCODERS) | ({"asymformer-paper"} if args.asymformer_src else set())
+    if args.serve:
+        built = {}
+        for request in sys.stdin:
+            size, steps = request.split()
+            if size not in known:
+                print(f"none {size}", flush=True)
+                continue
+            if size not in built:
+                built.clear()
+                built[size] = trainer(size, args)
+            print(step_line(size, built[size], int(steps)), flush=True)
+        return
     sizes = args.sizes.split(",") + (["asymformer-paper"] if args.asymformer_src else [])
     for size in sizes:
-        times = " ".join(f"{t:.2f}" for t in step_ms(size, args))
-        print(f"ms/step {size} {times}", flush=True)
+        print(step_line(size, trainer(size, args), args.steps), flush=True)
 
 
 if __name__ == "__main__":

@@ -66,6 +66,20 @@ pub fn python() -> PathBuf {
         .expect("the test Python: run scripts/setup-python.sh or set COTNAV_PYTHON")
 }
 
+/// The ratio cell of `cotnav bench model` / `bench train`, "M (r1, r2, ...)": the median M and
+/// each round's ratio.
+pub fn ratio_and_rounds(cell: &str) -> (f64, Vec<f64>) {
+    let (median, rounds) = cell
+        .split_once(" (")
+        .unwrap_or_else(|| panic!("ratio cell `{cell}`"));
+    let rounds = rounds
+        .trim_end_matches(')')
+        .split(", ")
+        .map(|r| r.parse().unwrap())
+        .collect();
+    (median.parse().unwrap(), rounds)
+}
+
 pub fn train_bin(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_train"))
         .args(args)

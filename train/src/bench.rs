@@ -10,18 +10,22 @@ use crate::network::seeded;
 use crate::reference_scripts::ReferenceScripts;
 use crate::step::{cot_loss, train_step};
 use burn::optim::GradientsParams;
+use burn::optim::ModuleOptimizer;
 use burn::tensor::{Distribution, Tensor};
 use cotnav_data::timing::Timing;
 use cotnav_kernels::FusedAdamW;
-use cotnav_model::{CotNetwork, ModelKind, ModelSize};
+use cotnav_model::{CotNetwork, ModelKind, ModelSize, Network};
+use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
-use std::process::Command;
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::time::Instant;
 
 /// What to time.
 pub struct Options {
-    /// Timed steps (after two warm-up steps).
+    /// Timed steps per round (after two warm-up steps).
     pub steps: usize,
+    /// Rounds, our steps and the twin's taking turns.
+    pub rounds: usize,
     /// Batch size.
     pub batch: usize,
     /// Input height.
@@ -75,167 +79,334 @@ impl StepTimes {
     }
 }
 
-/// Times `options.steps` training steps of `size` on `backend` after two warm-up steps. The
-/// backends run eagerly on the CPU, so a phase ends when its last operation returns; the loss
-/// is read back to close the forward phase.
-pub fn time_steps(
-    options: &Options,
-    kind: ModelKind,
-    size: ModelSize,
-    backend: &str,
-) -> Result<StepTimes> {
-    let device = crate::backend::device(backend, "cpu")?.autodiff();
-    let config = ModelConfig {
-        kind,
-        size,
-        ..ModelConfig::default()
-    };
-    let shape = |c: usize| [options.batch, c, options.height, options.width];
-    let (model, batch) = seeded(&device, 1, || {
-        let model = crate::network::network(&config, &device);
-        let batch = Batch {
-            rgb: Tensor::random(shape(3), Distribution::Normal(0.0, 1.0), &device),
-            depth: Tensor::random(shape(1), Distribution::Uniform(0.0, 1.0), &device),
-            label: Tensor::random(shape(1), Distribution::Uniform(0.5, 2.0), &device),
-            shadowed_copies: 0,
+impl StepTimes {
+    /// The figure of a network timed in rounds: each phase the median of the rounds' medians,
+    /// the fastest and slowest step of all rounds (`rounds` not empty).
+    pub fn across(rounds: &[StepTimes]) -> StepTimes {
+        let median = |f: fn(&StepTimes) -> f64| {
+            Timing::of(&rounds.iter().map(f).collect::<Vec<_>>()).median_s
         };
-        (model, batch)
-    });
-    let mut optimizer = FusedAdamW::new(0.01).init();
-    let mut model = model;
-    for _ in 0..2 {
-        model = train_step(model, &mut optimizer, &batch, 1e-4).0;
+        StepTimes {
+            step: median(|t| t.step),
+            forward: median(|t| t.forward),
+            backward: median(|t| t.backward),
+            optimizer: median(|t| t.optimizer),
+            step_min: rounds
+                .iter()
+                .map(|t| t.step_min)
+                .fold(f64::INFINITY, f64::min),
+            step_max: rounds.iter().map(|t| t.step_max).fold(0.0, f64::max),
+        }
     }
-    let ms = |since: Instant| since.elapsed().as_secs_f64() * 1e3;
-    let mut steps = Vec::with_capacity(options.steps);
-    for _ in 0..options.steps.max(1) {
-        let started = Instant::now();
-        let loss = cot_loss(&model, &batch, CotLoss::Mae);
-        let _ = loss.clone().into_scalar::<f32>();
-        let forward = ms(started);
-        let phase = Instant::now();
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        let backward = ms(phase);
-        let phase = Instant::now();
-        model = optimizer.step(1e-4, model, grads);
-        steps.push([ms(started), forward, backward, ms(phase)]);
-    }
-    Ok(StepTimes::of(&steps))
 }
 
-/// Runs the PyTorch twin `script` (under scripts/reference/) with `args` by `python` on as many
-/// threads as flex's rayon pool has (OMP_NUM_THREADS), checks that PyTorch reports that count
-/// (`torch <version>, N threads`), and returns what it printed.
-fn run_twin(python: &Path, name: &str, args: &[String]) -> Result<String> {
-    let scripts = ReferenceScripts::unpack()
-        .map_err(|e| TrainError::Reference(format!("cannot unpack {name}: {e}")))?;
-    let script = scripts
-        .script(name)
-        .ok_or_else(|| TrainError::Reference(format!("{name}: not a reference script")))?;
-    let shown = Path::new("scripts/reference").join(name);
-    let mut command = Command::new(python);
-    command.env("OMP_NUM_THREADS", rayon::current_num_threads().to_string());
-    let output = command
-        .arg(&script)
-        .args(args)
-        .output()
-        .on_file(python, "cannot run")?;
-    if !output.status.success() {
-        return Err(TrainError::Reference(format!(
-            "{}: {}",
-            shown.display(),
-            String::from_utf8_lossy(&output.stderr).trim()
-        )));
-    }
-    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
-    let threads = format!(", {} threads", rayon::current_num_threads());
-    if !stdout
-        .lines()
-        .any(|l| l.starts_with("torch ") && l.ends_with(&threads))
-    {
-        return Err(TrainError::Reference(format!(
-            "{}: expected PyTorch to report `torch <version>{threads}`, the thread count of flex's side; it printed {}",
-            shown.display(),
-            stdout.trim()
-        )));
-    }
-    Ok(stdout)
+/// One network training on one backend, timed step by step: a seeded network, a random batch
+/// and cotnav's AdamW, after two warm-up steps.
+pub struct StepBench {
+    model: Option<Network>,
+    optimizer: ModuleOptimizer,
+    batch: Batch,
 }
 
-/// The numbers after `prefix` and `fields` names on each line of `printed` that starts with
-/// `prefix`, or an error quoting the line and the layout `expected`.
-fn twin_lines(
+impl StepBench {
+    /// `kind` at `size` on `backend` for `options`' batch and input size, warmed up. The
+    /// backends run eagerly on the CPU, so a phase ends when its last operation returns; the
+    /// loss is read back to close the forward phase.
+    pub fn new(options: &Options, kind: ModelKind, size: ModelSize, backend: &str) -> Result<Self> {
+        let device = crate::backend::device(backend, "cpu")?.autodiff();
+        let config = ModelConfig {
+            kind,
+            size,
+            ..ModelConfig::default()
+        };
+        let shape = |c: usize| [options.batch, c, options.height, options.width];
+        let (model, batch) = seeded(&device, 1, || {
+            let model = crate::network::network(&config, &device);
+            let batch = Batch {
+                rgb: Tensor::random(shape(3), Distribution::Normal(0.0, 1.0), &device),
+                depth: Tensor::random(shape(1), Distribution::Uniform(0.0, 1.0), &device),
+                label: Tensor::random(shape(1), Distribution::Uniform(0.5, 2.0), &device),
+                shadowed_copies: 0,
+            };
+            (model, batch)
+        });
+        let mut optimizer = FusedAdamW::new(0.01).init();
+        let mut model = model;
+        for _ in 0..2 {
+            model = train_step(model, &mut optimizer, &batch, 1e-4).0;
+        }
+        Ok(StepBench {
+            model: Some(model),
+            optimizer,
+            batch,
+        })
+    }
+
+    /// Times `steps` (at least one) more training steps.
+    pub fn time(&mut self, steps: usize) -> StepTimes {
+        let ms = |since: Instant| since.elapsed().as_secs_f64() * 1e3;
+        let mut model = self.model.take().expect("a network between steps");
+        let mut times = Vec::with_capacity(steps.max(1));
+        for _ in 0..steps.max(1) {
+            let started = Instant::now();
+            let loss = cot_loss(&model, &self.batch, CotLoss::Mae);
+            let _ = loss.clone().into_scalar::<f32>();
+            let forward = ms(started);
+            let phase = Instant::now();
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            let backward = ms(phase);
+            let phase = Instant::now();
+            model = self.optimizer.step(1e-4, model, grads);
+            times.push([ms(started), forward, backward, ms(phase)]);
+        }
+        self.model = Some(model);
+        StepTimes::of(&times)
+    }
+}
+
+/// A network's figure timed in rounds beside its twin: the two sides take turns (the twin first
+/// in the first, third, ... round, last in the others), so a drift of the machine's speed falls
+/// on both sides alike.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Paired<T> {
+    /// Our side, round by round.
+    pub ours: Vec<T>,
+    /// The twin's, round by round; empty without a twin.
+    pub twin: Vec<T>,
+}
+
+impl<T> Paired<T> {
+    /// Takes `rounds` (at least one) turns of `ours` and `twin`; the twin is left out from the
+    /// first round on where it answers `None` (it has no twin of the network).
+    pub fn take_turns<E>(
+        rounds: usize,
+        mut ours: impl FnMut() -> std::result::Result<T, E>,
+        mut twin: Option<&mut dyn FnMut() -> std::result::Result<Option<T>, E>>,
+    ) -> std::result::Result<Self, E> {
+        let mut paired = Paired {
+            ours: Vec::new(),
+            twin: Vec::new(),
+        };
+        for round in 0..rounds.max(1) {
+            if round % 2 == 1 {
+                paired.ours.push(ours()?);
+            }
+            if let Some(turn) = twin.as_mut() {
+                match turn()? {
+                    Some(t) => paired.twin.push(t),
+                    None => twin = None,
+                }
+            }
+            if round % 2 == 0 {
+                paired.ours.push(ours()?);
+            }
+        }
+        Ok(paired)
+    }
+
+    /// The ratio of our side to the twin's in each round by `figure`, sorted; empty without a
+    /// twin. Their median is the benchmark's ratio.
+    pub fn ratios(&self, figure: impl Fn(&T) -> f64) -> Vec<f64> {
+        let mut ratios: Vec<f64> = self
+            .ours
+            .iter()
+            .zip(&self.twin)
+            .map(|(o, t)| figure(o) / figure(t))
+            .collect();
+        ratios.sort_by(f64::total_cmp);
+        ratios
+    }
+}
+
+/// "M (r1, r2, ...)": the median of the rounds' `ratios` (sorted), then each.
+pub fn ratio_cell(ratios: &[f64]) -> String {
+    let median = Timing::of(ratios).median_s;
+    let each: Vec<String> = ratios.iter().map(|r| format!("{r:.2}")).collect();
+    format!("{median:.2} ({})", each.join(", "))
+}
+
+/// A PyTorch twin script (under scripts/reference/) running with `--serve`: it answers one
+/// request on its stdin with one line, on as many threads as flex's rayon pool has
+/// (OMP_NUM_THREADS), and ends when its stdin closes.
+struct Twin {
+    child: Child,
+    stdin: Option<ChildStdin>,
+    stdout: BufReader<ChildStdout>,
+    stderr: std::path::PathBuf,
+    shown: std::path::PathBuf,
+    _scripts: ReferenceScripts,
+}
+
+impl Twin {
+    /// Starts `name` with `args` by `python` and checks that PyTorch reports the thread count of
+    /// flex's side (`torch <version>, N threads`, its first line that starts with `torch `).
+    fn start(python: &Path, name: &str, args: &[String]) -> Result<Twin> {
+        let scripts = ReferenceScripts::unpack()
+            .map_err(|e| TrainError::Reference(format!("cannot unpack {name}: {e}")))?;
+        let script = scripts
+            .script(name)
+            .ok_or_else(|| TrainError::Reference(format!("{name}: not a reference script")))?;
+        let stderr = script.with_extension("stderr");
+        let log = std::fs::File::create(&stderr).on_file(&stderr, "cannot create")?;
+        let mut child = Command::new(python)
+            .env("OMP_NUM_THREADS", rayon::current_num_threads().to_string())
+            .arg(&script)
+            .args(args)
+            .arg("--serve")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(log)
+            .spawn()
+            .on_file(python, "cannot run")?;
+        let stdin = child.stdin.take();
+        let stdout = BufReader::new(child.stdout.take().expect("a piped stdout"));
+        let mut twin = Twin {
+            child,
+            stdin,
+            stdout,
+            stderr,
+            shown: Path::new("scripts/reference").join(name),
+            _scripts: scripts,
+        };
+        let first = loop {
+            let line = twin.line("start")?;
+            if line.starts_with("torch ") {
+                break line;
+            }
+        };
+        let threads = format!(", {} threads", rayon::current_num_threads());
+        if !(first.starts_with("torch ") && first.ends_with(&threads)) {
+            return Err(TrainError::Reference(format!(
+                "{}: expected PyTorch to report `torch <version>{threads}`, the thread count of flex's side; it printed {first}",
+                twin.shown.display(),
+            )));
+        }
+        Ok(twin)
+    }
+
+    /// The next line the twin prints, or an error with what it wrote to stderr when it ended
+    /// before printing one (`awaited` says what it was asked).
+    fn line(&mut self, awaited: &str) -> Result<String> {
+        let mut line = String::new();
+        let read = self.stdout.read_line(&mut line).unwrap_or(0);
+        if read == 0 {
+            let _ = self.child.wait();
+            let stderr = std::fs::read_to_string(&self.stderr).unwrap_or_default();
+            return Err(TrainError::Reference(format!(
+                "{}: ended without answering `{awaited}`: {}",
+                self.shown.display(),
+                stderr.trim()
+            )));
+        }
+        Ok(line.trim_end().to_string())
+    }
+
+    /// The twin's answer to `request`, its first line that starts with `prefix` (the official
+    /// networks print lines of their own while they are built); `None` where it answers `none
+    /// ...` (no twin of what was asked for).
+    fn ask(&mut self, request: &str, prefix: &str) -> Result<Option<String>> {
+        let stdin = self.stdin.as_mut().expect("stdin open until drop");
+        // A twin that has ended refuses the write; the read below then reports its stderr.
+        let _ = writeln!(stdin, "{request}").and_then(|_| stdin.flush());
+        loop {
+            let answer = self.line(request)?;
+            if answer.starts_with("none ") {
+                return Ok(None);
+            }
+            if answer.starts_with(prefix) {
+                return Ok(Some(answer));
+            }
+        }
+    }
+}
+
+impl Drop for Twin {
+    fn drop(&mut self) {
+        drop(self.stdin.take());
+        let _ = self.child.wait();
+    }
+}
+
+/// The numbers after `prefix` and `names` words of the line `printed`, which must start with
+/// `prefix`, or an error quoting it and the layout `expected`.
+fn twin_line(
     printed: &str,
     prefix: &str,
     names: usize,
     numbers: usize,
     expected: &str,
-) -> Result<Vec<(Vec<String>, Vec<f64>)>> {
-    printed
-        .lines()
-        .filter_map(|l| l.strip_prefix(prefix))
-        .map(|l| {
-            let fields: Vec<&str> = l.split_whitespace().collect();
-            let values: Option<Vec<f64>> = fields
-                .get(names..)
-                .filter(|v| v.len() == numbers)
-                .and_then(|v| v.iter().map(|f| f.parse().ok()).collect());
-            let names = fields.iter().take(names).map(|s| s.to_string()).collect();
-            values.map(|v| (names, v)).ok_or_else(|| {
-                TrainError::Reference(format!("`{prefix}{l}`: expected `{prefix}{expected}`"))
-            })
-        })
-        .collect()
+) -> Result<(Vec<String>, Vec<f64>)> {
+    let fields: Vec<&str> = printed
+        .strip_prefix(prefix)
+        .map(|l| l.split_whitespace().collect())
+        .unwrap_or_default();
+    let values: Option<Vec<f64>> = fields
+        .get(names..)
+        .filter(|v| v.len() == numbers)
+        .and_then(|v| v.iter().map(|f| f.parse().ok()).collect());
+    let names = fields.iter().take(names).map(|s| s.to_string()).collect();
+    values
+        .map(|v| (names, v))
+        .ok_or_else(|| TrainError::Reference(format!("`{printed}`: expected `{prefix}{expected}`")))
 }
 
-/// Step times of the PyTorch twins, by size, from scripts/reference/bench_train.py run by
-/// `python` (one with PyTorch) on as many threads as flex's rayon pool has.
-pub fn pytorch_steps(options: &Options, python: &Path) -> Result<Vec<(String, StepTimes)>> {
-    let mut args: Vec<String> = [
-        "--steps",
-        &options.steps.to_string(),
-        "--batch",
-        &options.batch.to_string(),
-        "--height",
-        &options.height.to_string(),
-        "--width",
-        &options.width.to_string(),
-        "--sizes",
-        &options
-            .sizes
-            .iter()
-            .map(|s| s.name())
-            .collect::<Vec<_>>()
-            .join(","),
-    ]
-    .map(String::from)
-    .to_vec();
-    if let Some(src) = &options.asymformer_src {
-        args.extend(ASYMFORMER.args(src)?);
+/// The PyTorch twin of `cotnav bench train` (scripts/reference/bench_train.py), serving step
+/// times by size on as many threads as flex's rayon pool has.
+pub struct TrainTwin(Twin);
+
+impl TrainTwin {
+    /// Starts the twin by `python` (one with PyTorch) for `options`' batch and input size.
+    pub fn start(options: &Options, python: &Path) -> Result<Self> {
+        let mut args: Vec<String> = [
+            "--batch",
+            &options.batch.to_string(),
+            "--height",
+            &options.height.to_string(),
+            "--width",
+            &options.width.to_string(),
+        ]
+        .map(String::from)
+        .to_vec();
+        if let Some(src) = &options.asymformer_src {
+            args.extend(ASYMFORMER.args(src)?);
+        }
+        Twin::start(python, "bench_train.py", &args).map(TrainTwin)
     }
-    let printed = run_twin(python, "bench_train.py", &args)?;
-    Ok(twin_lines(
-        &printed,
-        "ms/step ",
-        1,
-        6,
-        "SIZE STEP FORWARD BACKWARD OPTIMIZER STEP_MIN STEP_MAX",
-    )?
-    .into_iter()
-    .map(|(names, v)| {
-        (
-            names[0].clone(),
-            StepTimes {
-                step: v[0],
-                forward: v[1],
-                backward: v[2],
-                optimizer: v[3],
-                step_min: v[4],
-                step_max: v[5],
-            },
-        )
-    })
-    .collect())
+
+    /// Times `steps` more steps of the twin of `kind` at `size`; `None` where it has none
+    /// (AsymFormer tiny; B0_T without `--asymformer-src`).
+    pub fn time(
+        &mut self,
+        kind: ModelKind,
+        size: ModelSize,
+        steps: usize,
+    ) -> Result<Option<StepTimes>> {
+        let name = match kind {
+            ModelKind::AsymFormer => format!("asymformer-{size}"),
+            _ => size.to_string(),
+        };
+        let Some(answer) = self
+            .0
+            .ask(&format!("{name} {}", steps.max(1)), "ms/step ")?
+        else {
+            return Ok(None);
+        };
+        let (_, v) = twin_line(
+            &answer,
+            "ms/step ",
+            1,
+            6,
+            "SIZE STEP FORWARD BACKWARD OPTIMIZER STEP_MIN STEP_MAX",
+        )?;
+        Ok(Some(StepTimes {
+            step: v[0],
+            forward: v[1],
+            backward: v[2],
+            optimizer: v[3],
+            step_min: v[4],
+            step_max: v[5],
+        }))
+    }
 }
 
 /// An official implementation a twin imports: its option, a file any checkout of it holds, and
@@ -279,20 +450,6 @@ impl Official {
     }
 }
 
-/// Inference ms per frame of a PyTorch twin of `cotnav bench model`: its network, input height
-/// and width, and median, fastest and slowest run.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TwinInference {
-    /// The network's name (`unet-resnet`, `nested-autoencoder`, `asymformer`, `dformer`, `cmx`).
-    pub kind: String,
-    /// Input height.
-    pub height: usize,
-    /// Input width.
-    pub width: usize,
-    /// Median, min and max ms per frame.
-    pub ms: [f64; 3],
-}
-
 /// Checkouts of the official implementations whose networks become PyTorch twins.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct OfficialSources {
@@ -304,52 +461,61 @@ pub struct OfficialSources {
     pub cmx: Option<std::path::PathBuf>,
 }
 
-/// Inference times of the PyTorch twins (scripts/reference/bench_models.py) of the networks of
-/// `sizes`, `runs` timed runs of `batch` frames each, on flex's thread count; the official
-/// networks of `official` among them.
-pub fn pytorch_inference(
-    python: &Path,
-    runs: usize,
-    batch: usize,
-    sizes: &[ModelSize],
-    official: &OfficialSources,
-) -> Result<Vec<TwinInference>> {
-    let names: Vec<&str> = sizes.iter().map(|s| s.name()).collect();
-    let mut args = vec![
-        "--runs".to_string(),
-        runs.to_string(),
-        "--batch".to_string(),
-        batch.to_string(),
-        "--sizes".to_string(),
-        names.join(","),
-    ];
-    for (checkout, src) in [
-        (ASYMFORMER, &official.asymformer),
-        (DFORMER, &official.dformer),
-        (CMX, &official.cmx),
-    ] {
-        if let Some(src) = src {
-            args.extend(checkout.args(src)?);
+/// The PyTorch twins of `cotnav bench model` (scripts/reference/bench_models.py), serving
+/// inference times by network on as many threads as flex's rayon pool has.
+pub struct ModelTwin(Twin);
+
+impl ModelTwin {
+    /// Starts the twins by `python` for batches of `batch` frames, the official networks of
+    /// `official` among them.
+    pub fn start(python: &Path, batch: usize, official: &OfficialSources) -> Result<Self> {
+        let mut args = vec!["--batch".to_string(), batch.to_string()];
+        for (checkout, src) in [
+            (ASYMFORMER, &official.asymformer),
+            (DFORMER, &official.dformer),
+            (CMX, &official.cmx),
+        ] {
+            if let Some(src) = src {
+                args.extend(checkout.args(src)?);
+            }
         }
+        Twin::start(python, "bench_models.py", &args).map(ModelTwin)
     }
-    let printed = run_twin(python, "bench_models.py", &args)?;
-    twin_lines(
-        &printed,
-        "ms/frame ",
-        1,
-        5,
-        "KIND HEIGHT WIDTH MEDIAN MIN MAX",
-    )?
-    .into_iter()
-    .map(|(names, v)| {
-        Ok(TwinInference {
-            kind: names[0].clone(),
-            height: v[0] as usize,
-            width: v[1] as usize,
-            ms: [v[2], v[3], v[4]],
-        })
-    })
-    .collect()
+
+    /// The seconds per frame of `runs` more inferences of the twin of `kind` at `size` (built and
+    /// warmed up when first asked for) at `input` (height, width), checked against the twin's;
+    /// `None` where it has none.
+    pub fn time(
+        &mut self,
+        kind: ModelKind,
+        size: ModelSize,
+        input: [usize; 2],
+        runs: usize,
+    ) -> Result<Option<Timing>> {
+        let request = format!("{} {size} {}", kind.name(), runs.max(1));
+        let Some(answer) = self.0.ask(&request, "ms/frame ")? else {
+            return Ok(None);
+        };
+        let (_, v) = twin_line(
+            &answer,
+            "ms/frame ",
+            1,
+            5,
+            "KIND HEIGHT WIDTH MEDIAN MIN MAX",
+        )?;
+        if [v[0], v[1]] != input.map(|d| d as f64) {
+            return Err(TrainError::Reference(format!(
+                "`{answer}`: expected the twin of {request} at {}x{}",
+                input[0], input[1]
+            )));
+        }
+        Ok(Some(Timing {
+            median_s: v[2] / 1e3,
+            min_s: v[3] / 1e3,
+            max_s: v[4] / 1e3,
+            runs: runs.max(1),
+        }))
+    }
 }
 
 /// The default model config's network, untrained, predicting COT per pixel for a black image
@@ -401,5 +567,84 @@ pub fn kernels_of(backend: &str) -> &'static str {
         "flex" => "convolution im2col + GEMM (gemm crate) forward, input and weight gradients; batch norm two passes each way; AdamW one fused pass",
         "tch" => "convolution at::conv2d + at::convolution_backward; batch norm at::native_batch_norm and its backward; AdamW in place (ATen lerp_/addcmul_/addcdiv_)",
         _ => "burn's own operations",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sides_take_turns_the_twin_first_in_the_first_and_third_round() {
+        let order = std::cell::RefCell::new(Vec::new());
+        let mut twin = || -> std::result::Result<Option<f64>, ()> {
+            order.borrow_mut().push("twin");
+            Ok(Some(2.0 * order.borrow().len() as f64))
+        };
+        let paired = Paired::take_turns(
+            3,
+            || {
+                order.borrow_mut().push("ours");
+                Ok(3.0 * order.borrow().len() as f64)
+            },
+            Some(&mut twin),
+        )
+        .unwrap();
+        assert_eq!(
+            *order.borrow(),
+            ["twin", "ours", "ours", "twin", "twin", "ours"]
+        );
+        // Ours at calls 2, 3, 6 (x3), the twin's at calls 1, 4, 5 (x2): rounds 6/2, 9/8, 18/10.
+        assert_eq!(paired.ours, [6.0, 9.0, 18.0]);
+        assert_eq!(paired.twin, [2.0, 8.0, 10.0]);
+        assert_eq!(paired.ratios(|t| *t), [9.0 / 8.0, 1.8, 3.0]);
+        assert_eq!(
+            ratio_cell(&paired.ratios(|t| *t)),
+            "1.80 (1.12, 1.80, 3.00)"
+        );
+        assert_eq!(ratio_cell(&[0.9, 1.25]), "1.07 (0.90, 1.25)");
+    }
+
+    #[test]
+    fn a_twin_without_the_network_is_asked_once_and_gives_no_ratio() {
+        let mut asked = 0;
+        let mut twin = || -> std::result::Result<Option<f64>, ()> {
+            asked += 1;
+            Ok(None)
+        };
+        let paired = Paired::take_turns(4, || Ok(1.0), Some(&mut twin)).unwrap();
+        assert_eq!(asked, 1);
+        assert_eq!((paired.ours.len(), paired.twin.len()), (4, 0));
+        assert!(paired.ratios(|t| *t).is_empty());
+        let alone = Paired::<f64>::take_turns(0, || Ok::<_, ()>(1.0), None).unwrap();
+        assert_eq!(alone.ours, [1.0]);
+    }
+
+    #[test]
+    fn step_times_across_rounds_take_the_median_of_medians_and_the_whole_spread() {
+        let round = |step, min, max| StepTimes {
+            step,
+            forward: step / 2.0,
+            backward: step / 4.0,
+            optimizer: step / 4.0,
+            step_min: min,
+            step_max: max,
+        };
+        let t = StepTimes::across(&[
+            round(10.0, 9.0, 12.0),
+            round(30.0, 8.0, 40.0),
+            round(20.0, 15.0, 21.0),
+        ]);
+        assert_eq!(
+            [
+                t.step,
+                t.forward,
+                t.backward,
+                t.optimizer,
+                t.step_min,
+                t.step_max
+            ],
+            [20.0, 10.0, 5.0, 5.0, 8.0, 40.0]
+        );
     }
 }

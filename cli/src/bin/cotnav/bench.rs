@@ -10,6 +10,10 @@ use cotnav_model::{ModelKind, ModelSize};
 use cotnav_synth::{Preset, SynthConfig, SynthPlan};
 use std::path::PathBuf;
 
+/// Rounds of `cotnav bench model` and `bench train` when the user gives none (`--rounds`): each
+/// side of a comparison is timed three times, taking turns.
+const ROUNDS: usize = 3;
+
 /// Benchmarks.
 #[derive(clap::Subcommand)]
 pub enum Bench {
@@ -34,10 +38,14 @@ pub enum Bench {
     /// Unet, a PyTorch copy of the autoencoder, and the official AsymFormer, DFormer and CMX
     /// where their checkouts are given.
     Model {
-        /// Timed runs per network, after one warm-up run: the figure is their median, printed with the
-        /// fastest and slowest.
+        /// Timed runs per network and round, after one warm-up run: a round's figure is their
+        /// median, printed with the fastest and slowest.
         #[arg(long, default_value_t = RUNS)]
         runs: usize,
+        /// Rounds, each network and its twin taking turns: the figure is the median of the
+        /// rounds' medians, the ratio the median of the rounds' ratios.
+        #[arg(long, default_value_t = ROUNDS)]
+        rounds: usize,
         /// Only this size (tiny or paper).
         #[arg(long)]
         size: Option<ModelSize>,
@@ -66,9 +74,13 @@ pub enum Bench {
     /// (scripts/reference/bench_train.py: SMP's Unet; the official B0_T with --asymformer-src)
     /// where the test Python environment has PyTorch.
     Train {
-        /// Timed steps per network (after two warm-up steps).
+        /// Timed steps per network and round (after two warm-up steps).
         #[arg(long, default_value_t = 5)]
         steps: usize,
+        /// Rounds, each network and its twin taking turns: the figure is the median of the
+        /// rounds' medians, the ratio the median of the rounds' ratios.
+        #[arg(long, default_value_t = ROUNDS)]
+        rounds: usize,
         /// Batch size.
         #[arg(long, default_value_t = 4)]
         batch: usize,
@@ -296,6 +308,7 @@ pub fn run(bench: Bench) -> Result<()> {
         } => ingest(frames, &format, &compression, runs)?,
         Bench::Model {
             runs,
+            rounds,
             batch,
             backend,
             size,
@@ -307,6 +320,7 @@ pub fn run(bench: Bench) -> Result<()> {
             &backend,
             batch,
             runs,
+            rounds,
             size,
             !no_pytorch,
             &cotnav_train::bench::OfficialSources {
@@ -317,6 +331,7 @@ pub fn run(bench: Bench) -> Result<()> {
         )?,
         Bench::Train {
             steps,
+            rounds,
             batch,
             height,
             width,
@@ -327,6 +342,7 @@ pub fn run(bench: Bench) -> Result<()> {
             no_pytorch,
         } => crate::bench_train::run(&cotnav_train::bench::Options {
             steps,
+            rounds,
             batch,
             height,
             width,

@@ -1,18 +1,20 @@
 //! `cotnav bench model`: inference ms per frame of every network (`cotnav_model::bench`) beside
-//! its PyTorch twin (`cotnav_train::bench::pytorch_inference`) on the same thread count.
+//! its PyTorch twin (`cotnav_train::bench::ModelTwin`) on the same thread count, the two taking
+//! turns in rounds.
 
 use anyhow::{Context, Result};
 use cotnav_data::timing::Timing;
 use cotnav_model::ModelSize;
-use cotnav_train::bench::{pytorch_inference, OfficialSources};
+use cotnav_train::bench::{ratio_cell, ModelTwin, OfficialSources, Paired};
 
-/// Runs the benchmark on `backend` and prints its table: `runs` timed runs of `batch` frames
-/// per network of `size` (both sizes without one), the twins' beside them when `pytorch` (the
-/// official networks of `official` among them).
+/// Runs the benchmark on `backend` and prints its table: `rounds` rounds of `runs` timed runs of
+/// `batch` frames per network of `size` (both sizes without one), taking turns with the twins
+/// when `pytorch` (the official networks of `official` among them).
 pub fn run(
     backend: &str,
     batch: usize,
     runs: usize,
+    rounds: usize,
     size: Option<ModelSize>,
     pytorch: bool,
     official: &OfficialSources,
@@ -21,42 +23,61 @@ pub fn run(
     if sizes.contains(&ModelSize::Small) {
         anyhow::bail!("--size small; expected tiny or paper (the sizes of every network)");
     }
-    let twins = if pytorch {
+    let mut twin = if pytorch {
         let python = cotnav_export::verify::test_python().context(
             "no Python with PyTorch: run scripts/setup-python.sh or set COTNAV_PYTHON (or pass --no-pytorch)",
         )?;
-        pytorch_inference(&python, runs, batch, &sizes, official)?
+        Some(ModelTwin::start(&python, batch, official)?)
     } else {
-        Vec::new()
+        None
     };
     let device = cotnav_train::backend::device(backend, "cpu")?;
+    let rounds = rounds.max(1);
     println!(
-        "inference, batch {batch}, {} threads on both sides (RAYON_NUM_THREADS sets them); medians of {} runs after a warm-up run, [fastest-slowest]",
+        "inference, batch {batch}, {} threads on both sides (RAYON_NUM_THREADS sets them); {rounds} rounds of {} runs a side after a warm-up run, the twin first in odd rounds: medians of the rounds' medians, [fastest-slowest]; ratio: the median of the rounds' ratios (each round's)",
         rayon::current_num_threads(),
         runs.max(1)
     );
     println!("| model | config | input | ms/frame | PyTorch ms/frame | ratio | backend |");
     println!("|---|---|---|---:|---:|---:|---|");
-    for t in cotnav_model::bench::time_inference(&device, batch, runs, &sizes) {
-        let ms = Timing::of(&t.per_frame_s);
-        let twin = twins
-            .iter()
-            .find(|p| p.kind == t.kind.name() && (p.height, p.width) == (t.height, t.width));
-        let (reference, ratio) = twin.map_or(("-".into(), "-".into()), |p| {
-            (
-                format!("{:.1} [{:.1}-{:.1}]", p.ms[0], p.ms[1], p.ms[2]),
-                format!("{:.2}", ms.median_s * 1e3 / p.ms[0]),
-            )
+    for network in cotnav_model::bench::networks(&device, batch, &sizes) {
+        network.time(1);
+        let mut turn = twin.as_mut().map(|t| {
+            move || {
+                t.time(network.kind, network.size, network.input, runs)
+                    .map_err(anyhow::Error::from)
+            }
         });
+        let paired = Paired::take_turns(
+            rounds,
+            || Ok(Timing::of(&network.time(runs))),
+            turn.as_mut()
+                .map(|t| t as &mut dyn FnMut() -> Result<Option<Timing>>),
+        )?;
+        let ours = Timing::across(&paired.ours);
+        let (reference, ratio) = if paired.twin.is_empty() {
+            ("-".to_string(), "-".to_string())
+        } else {
+            let p = Timing::across(&paired.twin);
+            (
+                format!(
+                    "{:.1} [{:.1}-{:.1}]",
+                    p.median_s * 1e3,
+                    p.min_s * 1e3,
+                    p.max_s * 1e3
+                ),
+                ratio_cell(&paired.ratios(|t: &Timing| t.median_s)),
+            )
+        };
         println!(
             "| {} | {} | {}x{} | {:.1} [{:.1}-{:.1}] | {reference} | {ratio} | {device:?} |",
-            t.kind,
-            t.config,
-            t.height,
-            t.width,
-            ms.median_s * 1e3,
-            ms.min_s * 1e3,
-            ms.max_s * 1e3
+            network.kind,
+            network.config,
+            network.input[0],
+            network.input[1],
+            ours.median_s * 1e3,
+            ours.min_s * 1e3,
+            ours.max_s * 1e3
         );
     }
     Ok(())

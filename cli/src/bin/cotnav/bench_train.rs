@@ -1,21 +1,23 @@
 //! `cotnav bench train`: training ms/step of the U-Net-ResNet (tiny: ResNet-18, paper:
 //! ResNet-50) and AsymFormer (tiny, paper: B0_T) on each backend, beside their PyTorch twins
-//! on the same machine, with the kernels each backend ran (`cotnav_train::bench`).
+//! on the same machine, taking turns with them in rounds, with the kernels each backend ran
+//! (`cotnav_train::bench`).
 
 use anyhow::{Context, Result};
-use cotnav_model::ModelKind;
-use cotnav_train::bench::{kernels_of, pytorch_steps, time_steps, Options};
+use cotnav_train::bench::{
+    kernels_of, ratio_cell, Options, Paired, StepBench, StepTimes, TrainTwin,
+};
 
 /// Runs the benchmark and prints its table.
 pub fn run(options: &Options) -> Result<()> {
     let threads = rayon::current_num_threads();
-    let reference = if options.pytorch {
+    let mut twin = if options.pytorch {
         let python = cotnav_export::verify::test_python().context(
             "no Python with PyTorch: run scripts/setup-python.sh or set COTNAV_PYTHON (or pass --no-pytorch)",
         )?;
-        pytorch_steps(options, &python)?
+        Some(TrainTwin::start(options, &python)?)
     } else {
-        Vec::new()
+        None
     };
     println!(
         "train step (forward, masked MAE, backward, AdamW), batch {} at {}x{}, {} threads on both sides (RAYON_NUM_THREADS sets them)",
@@ -24,8 +26,9 @@ pub fn run(options: &Options) -> Result<()> {
     for backend in &options.backends {
         println!("kernels on {backend}: {}", kernels_of(backend));
     }
+    let rounds = options.rounds.max(1);
     println!(
-        "medians of {} timed steps after 2 warm-up steps, [fastest-slowest step]",
+        "{rounds} rounds of {} timed steps a side, each side after 2 warm-up steps, the twin first in odd rounds: medians of the rounds' medians, [fastest-slowest step]; ratio: the median of the rounds' ratios (each round's)",
         options.steps.max(1)
     );
     println!(
@@ -35,24 +38,35 @@ pub fn run(options: &Options) -> Result<()> {
     for (kind, size) in options
         .kinds
         .iter()
-        .flat_map(|k| options.sizes.iter().map(move |s| (k, s)))
+        .flat_map(|k| options.sizes.iter().map(move |s| (*k, *s)))
     {
-        let twin = match kind {
-            ModelKind::AsymFormer => format!("asymformer-{size}"),
-            _ => size.to_string(),
-        };
-        let torch = reference.iter().find(|(s, _)| *s == twin).map(|(_, t)| *t);
         for backend in &options.backends {
-            let t = time_steps(options, *kind, *size, backend)?;
-            let (reference, ratio) = torch.map_or(("-".into(), "-".into()), |p| {
+            let mut ours = StepBench::new(options, kind, size, backend)?;
+            let mut turn = twin.as_mut().map(|t| {
+                move || {
+                    t.time(kind, size, options.steps)
+                        .map_err(anyhow::Error::from)
+                }
+            });
+            let paired = Paired::take_turns(
+                rounds,
+                || Ok(ours.time(options.steps)),
+                turn.as_mut()
+                    .map(|t| t as &mut dyn FnMut() -> Result<Option<StepTimes>>),
+            )?;
+            let t = StepTimes::across(&paired.ours);
+            let (reference, ratio) = if paired.twin.is_empty() {
+                ("-".to_string(), "-".to_string())
+            } else {
+                let p = StepTimes::across(&paired.twin);
                 (
                     format!(
                         "{:.1} [{:.1}-{:.1}] ({:.1} / {:.1} / {:.1})",
                         p.step, p.step_min, p.step_max, p.forward, p.backward, p.optimizer
                     ),
-                    format!("{:.2}", t.step / p.step),
+                    ratio_cell(&paired.ratios(|t: &StepTimes| t.step)),
                 )
-            });
+            };
             println!(
                 "| {kind} | {size} | {backend} | {:.1} [{:.1}-{:.1}] | {:.1} | {:.1} | {:.1} | {reference} | {ratio} |",
                 t.step, t.step_min, t.step_max, t.forward, t.backward, t.optimizer
