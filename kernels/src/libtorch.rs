@@ -3,6 +3,7 @@
 //! `tch` feature). The forward convolution is burn-tch's own, already `at::conv2d`.
 
 use crate::adamw::{self, AdamWKernels, AdamWStep};
+use crate::attention::AttentionKernels;
 use crate::batch_norm::BatchNormKernels;
 use crate::conv::ConvKernels;
 use burn::backend::libtorch::TchTensor;
@@ -150,6 +151,40 @@ impl ConvKernels for LibTorch {
     ) -> FloatTensor<Self> {
         convolution_grad(&x, &weight, &output_grad, &options, false)
             .unwrap_or_else(|| Self::conv2d_weight_backward(x, weight, output_grad, options))
+    }
+}
+
+impl AttentionKernels for LibTorch {
+    fn scaled_dot_product_attention(
+        query: FloatTensor<Self>,
+        key: FloatTensor<Self>,
+        value: FloatTensor<Self>,
+        scale: f64,
+    ) -> FloatTensor<Self> {
+        // ATen's CPU flash attention takes values as wide as the queries only (else it runs
+        // the unfused formula): narrower values are padded with zeros, whose outputs are zero
+        // and cut off again, as the official AsymFormer's cross-modal attention does.
+        let (width, value_width) = (query.tensor.size()[3], value.tensor.size()[3]);
+        let value = if value_width < width {
+            value.tensor.constant_pad_nd([0, width - value_width])
+        } else {
+            value.tensor
+        };
+        let out = tch::Tensor::scaled_dot_product_attention(
+            &query.tensor,
+            &key.tensor,
+            &value,
+            None::<tch::Tensor>,
+            0.0,
+            false,
+            scale,
+            false,
+        );
+        TchTensor::new(if value_width < width {
+            out.narrow(3, 0, value_width)
+        } else {
+            out
+        })
     }
 }
 

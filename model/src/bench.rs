@@ -43,9 +43,15 @@ fn input_size(size: ModelSize) -> [usize; 2] {
 }
 
 /// The networks of `sizes` (tiny and paper; small has none) on `device` for batches of `batch`
-/// frames, in the order U-Net-ResNet, AsymFormer, DFormer, CMX, nested autoencoder, each in the
-/// order of `sizes`; the tiny ones at 128x160, the paper ones at 480x640.
-pub fn networks(device: &Device, batch: usize, sizes: &[ModelSize]) -> Vec<TimedNetwork> {
+/// frames, in the order U-Net-ResNet, AsymFormer, DFormer, CMX, nested autoencoder (only `only`
+/// where given), each in the order of `sizes`; the tiny ones at 128x160, the paper ones at
+/// 480x640.
+pub fn networks(
+    device: &Device,
+    batch: usize,
+    sizes: &[ModelSize],
+    only: Option<ModelKind>,
+) -> Vec<TimedNetwork> {
     let input = move |[h, w]: [usize; 2], c: usize| {
         Tensor::<4>::random([batch, c, h, w], Distribution::Normal(0.0, 1.0), device)
     };
@@ -79,7 +85,10 @@ pub fn networks(device: &Device, batch: usize, sizes: &[ModelSize]) -> Vec<Timed
         }
     };
     let mut all = Vec::new();
-    for kind in ModelKind::ALL {
+    for kind in ModelKind::ALL
+        .into_iter()
+        .filter(|k| only.is_none_or(|o| o == *k))
+    {
         for &size in sizes.iter().filter(|&&s| s != ModelSize::Small) {
             let name = kind.config_name(size);
             all.push(match Network::new(kind, size, 1, device) {

@@ -7,9 +7,9 @@ use burn::config::Config;
 use burn::module::Module;
 use burn::nn::conv::Conv2dConfig;
 use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig, PaddingConfig2d};
-use burn::tensor::activation::{gelu, softmax};
+use burn::tensor::activation::gelu;
 use burn::tensor::{Device, Tensor};
-use cotnav_kernels::Conv2d;
+use cotnav_kernels::{attention, Conv2d};
 
 /// Overlapping patch embedding: a strided convolution and LayerNorm, giving tokens [B, N, C].
 #[derive(Module, Debug)]
@@ -109,8 +109,9 @@ impl EfficientAttention {
             .permute([2, 0, 3, 1, 4]);
         let k = kv.clone().narrow(0, 0, 1).reshape([b, self.heads, m, hd]);
         let v = kv.narrow(0, 1, 1).reshape([b, self.heads, m, hd]);
-        let attention = softmax(q.matmul(k.swap_dims(2, 3)) * (hd as f64).powf(-0.5), 3);
-        let out = attention.matmul(v).swap_dims(1, 2).reshape([b, n, c]);
+        let out = attention(q, k, v, (hd as f64).powf(-0.5))
+            .swap_dims(1, 2)
+            .reshape([b, n, c]);
         self.proj.forward(out)
     }
 }

@@ -5,9 +5,8 @@
 
 use burn::module::Module;
 use burn::nn::{BatchNormConfig, Linear, LinearConfig};
-use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Tensor};
-use cotnav_kernels::BatchNorm;
+use cotnav_kernels::{attention, BatchNorm};
 
 /// CMA with `depth_channels` fused/depth inputs and `rgb_channels` RGB inputs.
 #[derive(Module, Debug)]
@@ -68,7 +67,14 @@ impl Cma {
         let v = self.v_conv.forward(tokens(fused.clone()));
         let m1 = v.dims()[2] / 2;
         let attend = |k: Tensor<3>, q: Tensor<3>, v: Tensor<3>| {
-            softmax(q.matmul(k.swap_dims(1, 2)) * (m2 as f64).powf(-0.5), 2).matmul(v)
+            let one_head = |x: Tensor<3>| x.unsqueeze_dim::<4>(1);
+            attention(
+                one_head(q),
+                one_head(k),
+                one_head(v),
+                (m2 as f64).powf(-0.5),
+            )
+            .squeeze_dim::<3>(1)
         };
         let v1 = attend(part(0), part(1), v.clone().narrow(2, 0, m1));
         let v2 = attend(part(2), part(3), v.narrow(2, m1, m1));

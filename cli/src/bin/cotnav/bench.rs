@@ -49,6 +49,9 @@ pub enum Bench {
         /// Only this size (tiny or paper).
         #[arg(long)]
         size: Option<ModelSize>,
+        /// Only this network (any network `cotnav models` lists).
+        #[arg(long)]
+        model: Option<ModelKind>,
         /// Skip the PyTorch twins.
         #[arg(long)]
         no_pytorch: bool,
@@ -312,6 +315,7 @@ pub fn run(bench: Bench) -> Result<()> {
             batch,
             backend,
             size,
+            model,
             no_pytorch,
             asymformer_src,
             dformer_src,
@@ -322,6 +326,7 @@ pub fn run(bench: Bench) -> Result<()> {
             runs,
             rounds,
             size,
+            model,
             !no_pytorch,
             &cotnav_train::bench::OfficialSources {
                 asymformer: asymformer_src,

@@ -4,18 +4,19 @@
 
 use anyhow::{Context, Result};
 use cotnav_data::timing::Timing;
-use cotnav_model::ModelSize;
+use cotnav_model::{ModelKind, ModelSize};
 use cotnav_train::bench::{ratio_cell, ModelTwin, OfficialSources, Paired};
 
 /// Runs the benchmark on `backend` and prints its table: `rounds` rounds of `runs` timed runs of
-/// `batch` frames per network of `size` (both sizes without one), taking turns with the twins
-/// when `pytorch` (the official networks of `official` among them).
+/// `batch` frames per network of `size` (both sizes without one; only `kind` where given),
+/// taking turns with the twins when `pytorch` (the official networks of `official` among them).
 pub fn run(
     backend: &str,
     batch: usize,
     runs: usize,
     rounds: usize,
     size: Option<ModelSize>,
+    kind: Option<ModelKind>,
     pytorch: bool,
     official: &OfficialSources,
 ) -> Result<()> {
@@ -40,7 +41,7 @@ pub fn run(
     );
     println!("| model | config | input | ms/frame | PyTorch ms/frame | ratio | backend |");
     println!("|---|---|---|---:|---:|---:|---|");
-    for network in cotnav_model::bench::networks(&device, batch, &sizes) {
+    for network in cotnav_model::bench::networks(&device, batch, &sizes, kind) {
         network.time(1);
         let mut turn = twin.as_mut().map(|t| {
             move || {
