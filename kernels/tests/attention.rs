@@ -37,7 +37,7 @@ fn direct(q: &[f32], k: &[f32], v: &[f32], [b, h, n, m, d, e]: [usize; 6], scale
 }
 
 fn values(t: &Tensor<4>) -> Vec<f32> {
-    t.to_data().to_vec().unwrap()
+    t.to_data().try_to_vec::<f32>().unwrap()
 }
 
 #[test]

@@ -320,20 +320,20 @@ pub fn run(bench: Bench) -> Result<()> {
             asymformer_src,
             dformer_src,
             cmx_src,
-        } => crate::bench_model::run(
-            &backend,
+        } => crate::bench_model::run(&crate::bench_model::Options {
+            backend,
             batch,
             runs,
             rounds,
             size,
-            model,
-            !no_pytorch,
-            &cotnav_train::bench::OfficialSources {
+            kind: model,
+            pytorch: !no_pytorch,
+            official: cotnav_train::bench::OfficialSources {
                 asymformer: asymformer_src,
                 dformer: dformer_src,
                 cmx: cmx_src,
             },
-        )?,
+        })?,
         Bench::Train {
             steps,
             rounds,

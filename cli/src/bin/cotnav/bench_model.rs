@@ -7,24 +7,45 @@ use cotnav_data::timing::Timing;
 use cotnav_model::{ModelKind, ModelSize};
 use cotnav_train::bench::{ratio_cell, ModelTwin, OfficialSources, Paired};
 
-/// Runs the benchmark on `backend` and prints its table: `rounds` rounds of `runs` timed runs of
-/// `batch` frames per network of `size` (both sizes without one; only `kind` where given),
-/// taking turns with the twins when `pytorch` (the official networks of `official` among them).
-pub fn run(
-    backend: &str,
-    batch: usize,
-    runs: usize,
-    rounds: usize,
-    size: Option<ModelSize>,
-    kind: Option<ModelKind>,
-    pytorch: bool,
-    official: &OfficialSources,
-) -> Result<()> {
+/// What `cotnav bench model` times.
+pub struct Options {
+    /// Backend (flex, tch).
+    pub backend: String,
+    /// Frames per inference.
+    pub batch: usize,
+    /// Timed runs per network and round.
+    pub runs: usize,
+    /// Rounds, each network and its twin taking turns.
+    pub rounds: usize,
+    /// Only this size (both sizes without one).
+    pub size: Option<ModelSize>,
+    /// Only this network.
+    pub kind: Option<ModelKind>,
+    /// Time the PyTorch twins too.
+    pub pytorch: bool,
+    /// Checkouts of the official networks for the twins.
+    pub official: OfficialSources,
+}
+
+/// Runs the benchmark and prints its table: `rounds` rounds of `runs` timed runs of `batch`
+/// frames per network, taking turns with the twins when `pytorch`.
+pub fn run(options: &Options) -> Result<()> {
+    let Options {
+        backend,
+        batch,
+        runs,
+        rounds,
+        size,
+        kind,
+        pytorch,
+        official,
+    } = options;
+    let (batch, runs, rounds, size, kind) = (*batch, *runs, *rounds, *size, *kind);
     let sizes = size.map_or(vec![ModelSize::Tiny, ModelSize::Paper], |s| vec![s]);
     if sizes.contains(&ModelSize::Small) {
         anyhow::bail!("--size small; expected tiny or paper (the sizes of every network)");
     }
-    let mut twin = if pytorch {
+    let mut twin = if *pytorch {
         let python = cotnav_export::verify::test_python().context(
             "no Python with PyTorch: run scripts/setup-python.sh or set COTNAV_PYTHON (or pass --no-pytorch)",
         )?;
