@@ -176,25 +176,26 @@ pub struct Paired<T> {
 }
 
 impl<T> Paired<T> {
-    /// Takes `rounds` (at least one) turns of `ours` and `twin`; the twin is left out from the
-    /// first round on where it answers `None` (it has no twin of the network).
+    /// Takes `rounds` (at least one) turns of `ours` and `twin`; the twin is asked no more from
+    /// the first round on where it answers `None` (no twin of the network, or none at all).
     pub fn take_turns<E>(
         rounds: usize,
         mut ours: impl FnMut() -> std::result::Result<T, E>,
-        mut twin: Option<&mut dyn FnMut() -> std::result::Result<Option<T>, E>>,
+        mut twin: impl FnMut() -> std::result::Result<Option<T>, E>,
     ) -> std::result::Result<Self, E> {
         let mut paired = Paired {
             ours: Vec::new(),
             twin: Vec::new(),
         };
+        let mut asking = true;
         for round in 0..rounds.max(1) {
             if round % 2 == 1 {
                 paired.ours.push(ours()?);
             }
-            if let Some(turn) = twin.as_mut() {
-                match turn()? {
+            if asking {
+                match twin()? {
                     Some(t) => paired.twin.push(t),
-                    None => twin = None,
+                    None => asking = false,
                 }
             }
             if round % 2 == 0 {
@@ -275,7 +276,7 @@ impl Twin {
             }
         };
         let threads = format!(", {} threads", rayon::current_num_threads());
-        if !(first.starts_with("torch ") && first.ends_with(&threads)) {
+        if !first.ends_with(&threads) {
             return Err(TrainError::Reference(format!(
                 "{}: expected PyTorch to report `torch <version>{threads}`, the thread count of flex's side; it printed {first}",
                 twin.shown.display(),
@@ -327,26 +328,14 @@ impl Drop for Twin {
     }
 }
 
-/// The numbers after `prefix` and `names` words of the line `printed`, which must start with
-/// `prefix`, or an error quoting it and the layout `expected`.
-fn twin_line(
-    printed: &str,
-    prefix: &str,
-    names: usize,
-    numbers: usize,
-    expected: &str,
-) -> Result<(Vec<String>, Vec<f64>)> {
-    let fields: Vec<&str> = printed
+/// The numbers after `prefix` and one name of the line `printed`, which must start with
+/// `prefix` and hold `numbers` of them, or an error quoting it and the layout `expected`.
+fn twin_numbers(printed: &str, prefix: &str, numbers: usize, expected: &str) -> Result<Vec<f64>> {
+    printed
         .strip_prefix(prefix)
-        .map(|l| l.split_whitespace().collect())
-        .unwrap_or_default();
-    let values: Option<Vec<f64>> = fields
-        .get(names..)
+        .map(|l| l.split_whitespace().skip(1).collect::<Vec<_>>())
         .filter(|v| v.len() == numbers)
-        .and_then(|v| v.iter().map(|f| f.parse().ok()).collect());
-    let names = fields.iter().take(names).map(|s| s.to_string()).collect();
-    values
-        .map(|v| (names, v))
+        .and_then(|v| v.iter().map(|f| f.parse().ok()).collect())
         .ok_or_else(|| TrainError::Reference(format!("`{printed}`: expected `{prefix}{expected}`")))
 }
 
@@ -391,10 +380,9 @@ impl TrainTwin {
         else {
             return Ok(None);
         };
-        let (_, v) = twin_line(
+        let v = twin_numbers(
             &answer,
             "ms/step ",
-            1,
             6,
             "SIZE STEP FORWARD BACKWARD OPTIMIZER STEP_MIN STEP_MAX",
         )?;
@@ -496,13 +484,7 @@ impl ModelTwin {
         let Some(answer) = self.0.ask(&request, "ms/frame ")? else {
             return Ok(None);
         };
-        let (_, v) = twin_line(
-            &answer,
-            "ms/frame ",
-            1,
-            5,
-            "KIND HEIGHT WIDTH MEDIAN MIN MAX",
-        )?;
+        let v = twin_numbers(&answer, "ms/frame ", 5, "KIND HEIGHT WIDTH MEDIAN MIN MAX")?;
         if [v[0], v[1]] != input.map(|d| d as f64) {
             return Err(TrainError::Reference(format!(
                 "`{answer}`: expected the twin of {request} at {}x{}",
@@ -587,7 +569,7 @@ mod tests {
                 order.borrow_mut().push("ours");
                 Ok(3.0 * order.borrow().len() as f64)
             },
-            Some(&mut twin),
+            &mut twin,
         )
         .unwrap();
         assert_eq!(
@@ -612,11 +594,11 @@ mod tests {
             asked += 1;
             Ok(None)
         };
-        let paired = Paired::take_turns(4, || Ok(1.0), Some(&mut twin)).unwrap();
+        let paired = Paired::take_turns(4, || Ok(1.0), &mut twin).unwrap();
         assert_eq!(asked, 1);
         assert_eq!((paired.ours.len(), paired.twin.len()), (4, 0));
         assert!(paired.ratios(|t| *t).is_empty());
-        let alone = Paired::<f64>::take_turns(0, || Ok::<_, ()>(1.0), None).unwrap();
+        let alone = Paired::<f64>::take_turns(0, || Ok::<_, ()>(1.0), || Ok(None)).unwrap();
         assert_eq!(alone.ours, [1.0]);
     }
 

@@ -30,51 +30,40 @@ pub struct Options {
 /// Runs the benchmark and prints its table: `rounds` rounds of `runs` timed runs of `batch`
 /// frames per network, taking turns with the twins when `pytorch`.
 pub fn run(options: &Options) -> Result<()> {
-    let Options {
-        backend,
-        batch,
-        runs,
-        rounds,
-        size,
-        kind,
-        pytorch,
-        official,
-    } = options;
-    let (batch, runs, rounds, size, kind) = (*batch, *runs, *rounds, *size, *kind);
-    let sizes = size.map_or(vec![ModelSize::Tiny, ModelSize::Paper], |s| vec![s]);
+    let sizes = options
+        .size
+        .map_or(vec![ModelSize::Tiny, ModelSize::Paper], |s| vec![s]);
     if sizes.contains(&ModelSize::Small) {
         anyhow::bail!("--size small; expected tiny or paper (the sizes of every network)");
     }
-    let mut twin = if *pytorch {
+    let mut twin = if options.pytorch {
         let python = cotnav_export::verify::test_python().context(
             "no Python with PyTorch: run scripts/setup-python.sh or set COTNAV_PYTHON (or pass --no-pytorch)",
         )?;
-        Some(ModelTwin::start(&python, batch, official)?)
+        Some(ModelTwin::start(&python, options.batch, &options.official)?)
     } else {
         None
     };
-    let device = cotnav_train::backend::device(backend, "cpu")?;
-    let rounds = rounds.max(1);
+    let device = cotnav_train::backend::device(&options.backend, "cpu")?;
     println!(
-        "inference, batch {batch}, {} threads on both sides (RAYON_NUM_THREADS sets them); {rounds} rounds of {} runs a side after a warm-up run, the twin first in odd rounds: medians of the rounds' medians, [fastest-slowest]; ratio: the median of the rounds' ratios (each round's)",
+        "inference, batch {}, {} threads on both sides (RAYON_NUM_THREADS sets them); {} rounds of {} runs a side after a warm-up run, the twin first in odd rounds: medians of the rounds' medians, [fastest-slowest]; ratio: the median of the rounds' ratios (each round's)",
+        options.batch,
         rayon::current_num_threads(),
-        runs.max(1)
+        options.rounds.max(1),
+        options.runs.max(1)
     );
     println!("| model | config | input | ms/frame | PyTorch ms/frame | ratio | backend |");
     println!("|---|---|---|---:|---:|---:|---|");
-    for network in cotnav_model::bench::networks(&device, batch, &sizes, kind) {
+    for network in cotnav_model::bench::networks(&device, options.batch, &sizes, options.kind) {
         network.time(1);
-        let mut turn = twin.as_mut().map(|t| {
-            move || {
-                t.time(network.kind, network.size, network.input, runs)
-                    .map_err(anyhow::Error::from)
-            }
-        });
         let paired = Paired::take_turns(
-            rounds,
-            || Ok(Timing::of(&network.time(runs))),
-            turn.as_mut()
-                .map(|t| t as &mut dyn FnMut() -> Result<Option<Timing>>),
+            options.rounds,
+            || Ok(Timing::of(&network.time(options.runs))),
+            || -> Result<Option<Timing>> {
+                twin.as_mut().map_or(Ok(None), |t| {
+                    Ok(t.time(network.kind, network.size, network.input, options.runs)?)
+                })
+            },
         )?;
         let ours = Timing::across(&paired.ours);
         let (reference, ratio) = if paired.twin.is_empty() {

@@ -42,17 +42,13 @@ pub fn run(options: &Options) -> Result<()> {
     {
         for backend in &options.backends {
             let mut ours = StepBench::new(options, kind, size, backend)?;
-            let mut turn = twin.as_mut().map(|t| {
-                move || {
-                    t.time(kind, size, options.steps)
-                        .map_err(anyhow::Error::from)
-                }
-            });
             let paired = Paired::take_turns(
                 rounds,
                 || Ok(ours.time(options.steps)),
-                turn.as_mut()
-                    .map(|t| t as &mut dyn FnMut() -> Result<Option<StepTimes>>),
+                || -> Result<Option<StepTimes>> {
+                    twin.as_mut()
+                        .map_or(Ok(None), |t| Ok(t.time(kind, size, options.steps)?))
+                },
             )?;
             let t = StepTimes::across(&paired.ours);
             let (reference, ratio) = if paired.twin.is_empty() {
