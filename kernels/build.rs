@@ -1,5 +1,6 @@
 //! With the `tch` feature, compiles the ATen shim (shim/aten_native.cpp) against the LibTorch
-//! that torch-sys found and links it; without, does nothing.
+//! that torch-sys found and links it, with libtorch_cuda where that LibTorch has CUDA kernels;
+//! without, does nothing.
 
 use std::path::PathBuf;
 
@@ -19,8 +20,13 @@ fn main() {
         .join("include");
     let abi = std::env::var("LIBTORCH_CXX11_ABI").unwrap_or_else(|_| "1".into());
     println!("cargo:rerun-if-env-changed=LIBTORCH_CXX11_ABI");
-    cc::Build::new()
-        .cpp(true)
+    // A CUDA LibTorch: the shim refers to libtorch_cuda so every binary keeps it (see the shim).
+    let cuda = lib.join("libtorch_cuda.so").exists();
+    let mut shim = cc::Build::new();
+    if cuda {
+        shim.define("COTNAV_LIBTORCH_CUDA", None);
+    }
+    shim.cpp(true)
         .pic(true)
         .warnings(false)
         .include(&include)
@@ -31,6 +37,9 @@ fn main() {
         .file("shim/aten_native.cpp")
         .compile("cotnav_aten_native");
     println!("cargo:rustc-link-search=native={}", lib.display());
+    if cuda {
+        println!("cargo:rustc-link-lib=dylib=torch_cuda");
+    }
     println!("cargo:rustc-link-lib=dylib=torch_cpu");
     println!("cargo:rustc-link-lib=dylib=c10");
 }

@@ -4,6 +4,7 @@
 mod common;
 
 use common::*;
+use std::path::Path;
 use std::process::Command;
 
 /// Every "M UNIT (min A, max B; N runs)" of `printed`: (M, A, B, N).
@@ -216,5 +217,63 @@ fn no_pytorch_skips_the_twins_and_asymformer_src_must_be_a_checkout() {
             .unwrap();
         assert!(!refused.status.success(), "{flag}");
         says(&refused, expected);
+    }
+}
+
+#[test]
+fn a_device_that_cannot_run_is_refused_by_name_before_anything_is_timed() {
+    // Refused before any Python is run: a missing one is not even looked for.
+    let refused = |args: &[&str], expected: &str| {
+        let output = Command::new(env!("CARGO_BIN_EXE_cotnav"))
+            .arg("bench")
+            .args(args)
+            .env("COTNAV_PYTHON", "/nonexistent/python")
+            .output()
+            .unwrap();
+        assert!(!output.status.success(), "{args:?}");
+        says(&output, expected);
+    };
+    let train = ["train", "--size", "tiny", "--steps", "1", "--batch", "1"];
+    refused(
+        &[&train[..], &["--device", "cuda", "--backend", "flex"]].concat(),
+        "device: flex runs on the CPU only; use backend = \"tch\"",
+    );
+    refused(
+        &["model", "--size", "tiny", "--device", "gpu"],
+        "device: `gpu`; expected cpu, cuda or cuda:N",
+    );
+    // Without --backend a CUDA device is benched on LibTorch alone: this build has none, or a
+    // CPU LibTorch that sees no GPU.
+    let expected = if cfg!(feature = "tch") {
+        "device: `cuda:99`: LibTorch sees"
+    } else {
+        "backend: `tch` is not built in (this build has flex)"
+    };
+    refused(&[&train[..], &["--device", "cuda:99"]].concat(), expected);
+}
+
+#[test]
+fn the_pytorch_twins_refuse_a_device_their_pytorch_cannot_run_on() {
+    let scripts = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference");
+    for script in ["bench_train.py", "bench_models.py"] {
+        for (device, expected) in [
+            ("mps", "--device mps; expected cpu, cuda or cuda:N"),
+            ("cuda:x", "--device cuda:x; expected cpu, cuda or cuda:N"),
+            ("cuda:99", "--device cuda:99: this PyTorch (2.9.0"),
+        ] {
+            let output = Command::new(python())
+                .arg(scripts.join(script))
+                .args(["--device", device, "--serve"])
+                .stdin(std::process::Stdio::null())
+                .output()
+                .unwrap();
+            assert_eq!(
+                output.status.code(),
+                Some(1),
+                "{script} {device}: {}",
+                text(&output)
+            );
+            says(&output, expected);
+        }
     }
 }

@@ -437,6 +437,7 @@ fn bench_train_prints_ms_per_step_beside_the_pytorch_twin() {
     assert!(output.status.success(), "{}", text(&output));
     let out = text(&output);
     says(&output, "kernels on flex: convolution im2col + GEMM");
+    says(&output, "batch 1 at 32x64 on cpu, ");
     // The two sides run on one thread count (here 1, from RAYON_NUM_THREADS), printed once.
     says(&output, "1 threads on both sides");
     assert!(

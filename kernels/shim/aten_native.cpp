@@ -14,7 +14,28 @@ namespace {
 char* message(const std::exception& e) { return strdup(e.what()); }
 }  // namespace
 
+#ifdef COTNAV_LIBTORCH_CUDA
+// A function of libtorch_cuda, declared here because its header needs the CUDA toolkit. Taking
+// its address keeps libtorch_cuda among the binary's libraries: the linker's --as-needed (rustc's
+// default) drops a library nothing refers to, and only loading libtorch_cuda registers ATen's
+// CUDA backend, without which LibTorch sees no GPU. tch's own build script asks for
+// --no-as-needed, but a build script's link arguments reach only its own crate's binaries.
+namespace at::cuda {
+int warp_size();
+}
+#endif
+
 extern "C" {
+
+// The address of a libtorch_cuda function when this shim was built against a LibTorch with
+// CUDA kernels, else nullptr.
+void* cotnav_cuda_anchor() {
+#ifdef COTNAV_LIBTORCH_CUDA
+  return reinterpret_cast<void*>(&at::cuda::warp_size);
+#else
+  return nullptr;
+#endif
+}
 
 char* cotnav_convolution_backward(const at::Tensor* grad_output, const at::Tensor* input,
                                   const at::Tensor* weight, const int64_t* stride,

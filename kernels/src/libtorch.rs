@@ -14,10 +14,27 @@ use burn::tensor::ops::ConvOptions;
 use std::ffi::{c_char, c_int, c_void, CStr};
 use std::ptr::null_mut;
 
+/// Whether this build links LibTorch's CUDA kernels (libtorch_cuda): built against a CUDA
+/// LibTorch (`scripts/setup-libtorch.sh --cuda`), not the slim CPU one.
+pub fn links_cuda() -> bool {
+    // SAFETY: the shim's function takes nothing and only returns an address.
+    !unsafe { cotnav_cuda_anchor() }.is_null()
+}
+
+/// The CUDA devices this LibTorch sees: none with a CPU build of LibTorch (the slim install of
+/// scripts/setup-libtorch.sh) or on a machine without an NVIDIA GPU.
+pub fn cuda_devices() -> usize {
+    if !links_cuda() {
+        return 0;
+    }
+    usize::try_from(tch::Cuda::device_count()).unwrap_or(0)
+}
+
 /// An `at::Tensor*` as the shim takes it.
 type Raw = *mut c_void;
 
 unsafe extern "C" {
+    fn cotnav_cuda_anchor() -> *mut c_void;
     fn cotnav_convolution_backward(
         grad_output: Raw,
         input: Raw,

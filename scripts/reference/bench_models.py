@@ -5,14 +5,17 @@ runs it beside its own networks on its own thread count.
 
     python scripts/reference/bench_models.py [--runs 5] [--batch 1] [--sizes tiny,paper]
                                              [--asymformer-src CHECKOUT] [--dformer-src CHECKOUT]
-                                             [--cmx-src CHECKOUT] [--serve]
+                                             [--cmx-src CHECKOUT] [--device cpu|cuda|cuda:N]
+                                             [--serve]
 
 With --asymformer-src (a checkout of Fourier7754/AsymFormer) the official B0_T is timed too;
 with --dformer-src (VCIP-RGBD/DFormer) the official DFormer-Large and, at 128x160, the official
 classes at cotnav's tiny DFormer sizes; with --cmx-src (huaaaliu/RGBX_Semantic_Segmentation)
 the official CMX-B2 and tiny CMX (official_dformer_cmx.py builds both).
 Prints `torch VERSION, N threads`, then one `ms/frame KIND HEIGHT WIDTH MEDIAN MIN MAX` line per
-network (milliseconds per frame over the timed runs, after one warm-up run).
+network (milliseconds per frame over the timed runs, after one warm-up run). On a CUDA device an
+inference is timed until the device has finished it (torch_devices.py), as cotnav's is until its
+output is read back.
 
 With --serve it times what it is asked on stdin instead, one `KIND SIZE RUNS` line at a time,
 answering each with its `ms/frame` line (or `none KIND SIZE` for a network it has no twin of):
@@ -63,8 +66,11 @@ def main():
     parser.add_argument("--asymformer-src", help="checkout of Fourier7754/AsymFormer")
     parser.add_argument("--dformer-src", help="checkout of VCIP-RGBD/DFormer")
     parser.add_argument("--cmx-src", help="checkout of huaaaliu/RGBX_Semantic_Segmentation")
+    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
     parser.add_argument("--serve", action="store_true", help="time the networks asked for on stdin")
     args = parser.parse_args()
+    from torch_devices import sync, torch_device
+    device = torch_device(args.device)
     import segmentation_models_pytorch as smp
     threads = int(os.environ.get("OMP_NUM_THREADS", os.cpu_count()))
     torch.set_num_threads(threads)
@@ -81,8 +87,8 @@ def main():
     for arch, src in [("dformer", args.dformer_src), ("cmx", args.cmx_src)]:
         if src:
             from official_dformer_cmx import official
-            models.append((arch, "tiny", (128, 160), lambda a=arch, s=src: official(a, s, "tiny")))
-            models.append((arch, "paper", (480, 640), lambda a=arch, s=src: official(a, s, "paper")))
+            models.append((arch, "tiny", (128, 160), lambda a=arch, s=src: official(a, s, "tiny", device)))
+            models.append((arch, "paper", (480, 640), lambda a=arch, s=src: official(a, s, "paper", device)))
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads", flush=True)
     built = {}
 
@@ -93,12 +99,13 @@ def main():
         h, w, make = entry
         if (name, size) not in built:
             built.clear()
-            model = make()
+            model = make().to(device)
             model.eval()
-            x = torch.randn(args.batch, 4, h, w)
+            x = torch.randn(args.batch, 4, h, w).to(device)
             inputs = (x[:, :3], x[:, 3:]) if name in ("asymformer", "dformer", "cmx") else (x,)
             with torch.no_grad():
                 model(*inputs)
+            sync(device)
             built[(name, size)] = (model, inputs)
         model, inputs = built[(name, size)]
         times = []
@@ -106,6 +113,7 @@ def main():
             for _ in range(max(runs, 1)):
                 start = time.perf_counter()
                 model(*inputs)
+                sync(device)
                 times.append((time.perf_counter() - start) * 1000 / args.batch)
         return f"ms/frame {name} {h} {w} {statistics.median(times):.3f} {min(times):.3f} {max(times):.3f}"
 

@@ -5,7 +5,9 @@ ResNet-18, paper: ResNet-50), on a random batch, one thread per core unless OMP_
 
     python scripts/reference/bench_train.py [--steps 5] [--batch 4] [--height 128] [--width 160]
                                             [--sizes tiny,paper] [--asymformer-src CHECKOUT]
-                                            [--serve]
+                                            [--device cpu|cuda|cuda:N] [--serve]
+
+On a CUDA device every phase ends when the device has finished its kernels (torch_devices.py).
 
 With --asymformer-src (a checkout of Fourier7754/AsymFormer, not shipped with cotnav) the
 official B0_T, the twin of cotnav's AsymFormer `paper`, is timed too, as size `asymformer-paper`.
@@ -28,6 +30,8 @@ import time
 
 import segmentation_models_pytorch as smp
 import torch
+
+from torch_devices import sync, torch_device
 
 ENCODERS = {"tiny": "resnet18", "paper": "resnet50"}
 
@@ -54,12 +58,13 @@ def trainer(size, args):
         model = torch.nn.Sequential(
             smp.Unet(ENCODERS[size], encoder_weights=None, in_channels=4, classes=1), torch.nn.ReLU()
         )
-    model.train()
+    model.to(args.device).train()
     optimizer = torch.optim.AdamW(model.parameters(), lr=1e-4, weight_decay=0.01)
-    x = torch.randn(args.batch, 4, args.height, args.width)
-    label = torch.rand(args.batch, 1, args.height, args.width) * 1.5 + 0.5
+    x = torch.randn(args.batch, 4, args.height, args.width).to(args.device)
+    label = (torch.rand(args.batch, 1, args.height, args.width) * 1.5 + 0.5).to(args.device)
 
     def step():
+        sync(args.device)
         started = time.perf_counter()
         optimizer.zero_grad(set_to_none=True)
         prediction = model(x)
@@ -68,8 +73,10 @@ def trainer(size, args):
         loss.item()
         forward = time.perf_counter()
         loss.backward()
+        sync(args.device)
         backward = time.perf_counter()
         optimizer.step()
+        sync(args.device)
         done = time.perf_counter()
         return [(b - a) * 1e3 for a, b in [(started, done), (started, forward), (forward, backward), (backward, done)]]
 
@@ -95,8 +102,10 @@ def main():
     parser.add_argument("--width", type=int, default=160)
     parser.add_argument("--sizes", default="tiny,paper")
     parser.add_argument("--asymformer-src", help="checkout of Fourier7754/AsymFormer")
+    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
     parser.add_argument("--serve", action="store_true", help="time the sizes asked for on stdin")
     args = parser.parse_args()
+    args.device = torch_device(args.device)
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", os.cpu_count())))
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads", flush=True)
     known = set(ENCODERS) | ({"asymformer-paper"} if args.asymformer_src else set())

@@ -138,17 +138,17 @@ def import_official(src):
     stand_ins()
 
 
-def dformer(src, size):
+def dformer(src, size, device="cpu"):
     import_official(src)
     import models.builder as builder
     import models.decoders.ham_head as ham_head
     import models.encoders.DFormer as official
     from utils.init_func import init_weight
 
-    # The official head draws its NMF bases with `.cuda()`; on a machine without a GPU they are
-    # drawn the same way on the CPU.
+    # The official head draws its NMF bases with `.cuda()`; they are drawn the same way on the
+    # device the network runs on.
     ham_head.NMF2D._build_bases = lambda self, B, S, D, R, cuda=False: F.normalize(
-        torch.rand((B * S, D, R)), dim=1)
+        torch.rand((B * S, D, R)), dim=1).to(device)
     bn = dict(type="BN", requires_grad=True)
     if size == "paper":
         cfg = Cfg(backbone="DFormer-Large", decoder="ham", decoder_embed_dim=512, num_classes=1,
@@ -188,10 +188,10 @@ def cmx(src, size):
     return encoder_decoder(builder, backbone, head)
 
 
-def official(arch, src, size):
-    """The official network `arch` (dformer or cmx) of `size` (paper, tiny or micro), one output
-    channel, taking `(rgb [B, 3, H, W], depth [B, 1, H, W])` as cotnav's networks do."""
-    model = (dformer if arch == "dformer" else cmx)(src, size)
+def official(arch, src, size, device="cpu"):
+    """The official network `arch` (dformer or cmx) of `size` (paper, tiny or micro) for `device`,
+    one output channel, taking `(rgb [B, 3, H, W], depth [B, 1, H, W])` as cotnav's networks do."""
+    model = dformer(src, size, device) if arch == "dformer" else cmx(src, size)
     if arch == "cmx":
         return DepthAsThreeChannels(model)
     return model

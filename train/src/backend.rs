@@ -37,7 +37,16 @@ pub fn device(backend: &str, device: &str) -> Result<Device> {
         #[cfg(feature = "tch")]
         // burn deprecates burn-tch in favour of CubeCL, but LibTorch is the fast CPU path.
         #[allow(deprecated)]
-        "tch" => Ok(cuda.map_or_else(Device::libtorch, Device::libtorch_cuda)),
+        "tch" => match cuda {
+            None => Ok(Device::libtorch()),
+            Some(i) if i < cotnav_kernels::libtorch::cuda_devices() => Ok(Device::libtorch_cuda(i)),
+            Some(_) => Err(TrainError::Config(format!(
+                "device: `{device}`: LibTorch sees {} CUDA device(s); a CPU build of LibTorch \
+                 sees none (on a machine with an NVIDIA GPU: scripts/setup-libtorch.sh --cuda, \
+                 then rebuild with `--features tch`)",
+                cotnav_kernels::libtorch::cuda_devices()
+            ))),
+        },
         _ => Err(TrainError::Config(format!(
             "backend: `{backend}` is not built in (this build has {}); `tch` needs \
              scripts/setup-libtorch.sh and `--features tch`",

@@ -40,6 +40,8 @@ pub struct Options {
     pub asymformer_src: Option<std::path::PathBuf>,
     /// Backends.
     pub backends: Vec<String>,
+    /// The device of every backend and of the twin: `cpu`, `cuda` or `cuda:N` (LibTorch only).
+    pub device: String,
     /// Also time the PyTorch twin.
     pub pytorch: bool,
 }
@@ -106,14 +108,16 @@ pub struct StepBench {
     model: Option<Network>,
     optimizer: ModuleOptimizer,
     batch: Batch,
+    device: burn::tensor::Device,
 }
 
 impl StepBench {
-    /// `kind` at `size` on `backend` for `options`' batch and input size, warmed up. The
-    /// backends run eagerly on the CPU, so a phase ends when its last operation returns; the
-    /// loss is read back to close the forward phase.
+    /// `kind` at `size` on `backend` and `options`' device for its batch and input size, warmed
+    /// up. A phase ends when the device has finished its operations: the loss is read back to
+    /// close the forward phase, and the device synchronised to close the others (a no-op on
+    /// the CPU, where the backends run eagerly; LibTorch on CUDA queues its kernels).
     pub fn new(options: &Options, kind: ModelKind, size: ModelSize, backend: &str) -> Result<Self> {
-        let device = crate::backend::device(backend, "cpu")?.autodiff();
+        let device = crate::backend::device(backend, &options.device)?.autodiff();
         let config = ModelConfig {
             kind,
             size,
@@ -135,15 +139,17 @@ impl StepBench {
         for _ in 0..2 {
             model = train_step(model, &mut optimizer, &batch, 1e-4).0;
         }
+        sync(&device)?;
         Ok(StepBench {
             model: Some(model),
             optimizer,
             batch,
+            device,
         })
     }
 
     /// Times `steps` (at least one) more training steps.
-    pub fn time(&mut self, steps: usize) -> StepTimes {
+    pub fn time(&mut self, steps: usize) -> Result<StepTimes> {
         let ms = |since: Instant| since.elapsed().as_secs_f64() * 1e3;
         let mut model = self.model.take().expect("a network between steps");
         let mut times = Vec::with_capacity(steps.max(1));
@@ -154,14 +160,23 @@ impl StepBench {
             let forward = ms(started);
             let phase = Instant::now();
             let grads = GradientsParams::from_grads(loss.backward(), &model);
+            sync(&self.device)?;
             let backward = ms(phase);
             let phase = Instant::now();
             model = self.optimizer.step(1e-4, model, grads);
+            sync(&self.device)?;
             times.push([ms(started), forward, backward, ms(phase)]);
         }
         self.model = Some(model);
-        StepTimes::of(&times)
+        Ok(StepTimes::of(&times))
     }
+}
+
+/// Waits for `device` to finish the operations it was given.
+fn sync(device: &burn::tensor::Device) -> Result<()> {
+    device
+        .sync()
+        .map_err(|e| TrainError::Tensor(format!("{device:?} could not finish a step: {e:?}")))
 }
 
 /// A network's figure timed in rounds beside its twin: the two sides take turns (the twin first
@@ -344,7 +359,8 @@ fn twin_numbers(printed: &str, prefix: &str, numbers: usize, expected: &str) -> 
 pub struct TrainTwin(Twin);
 
 impl TrainTwin {
-    /// Starts the twin by `python` (one with PyTorch) for `options`' batch and input size.
+    /// Starts the twin by `python` (one with PyTorch) for `options`' batch, input size and
+    /// device.
     pub fn start(options: &Options, python: &Path) -> Result<Self> {
         let mut args: Vec<String> = [
             "--batch",
@@ -353,6 +369,8 @@ impl TrainTwin {
             &options.height.to_string(),
             "--width",
             &options.width.to_string(),
+            "--device",
+            &options.device,
         ]
         .map(String::from)
         .to_vec();
@@ -454,10 +472,17 @@ pub struct OfficialSources {
 pub struct ModelTwin(Twin);
 
 impl ModelTwin {
-    /// Starts the twins by `python` for batches of `batch` frames, the official networks of
-    /// `official` among them.
-    pub fn start(python: &Path, batch: usize, official: &OfficialSources) -> Result<Self> {
-        let mut args = vec!["--batch".to_string(), batch.to_string()];
+    /// Starts the twins by `python` for batches of `batch` frames on `device` (`cpu`, `cuda` or
+    /// `cuda:N`), the official networks of `official` among them.
+    pub fn start(
+        python: &Path,
+        batch: usize,
+        device: &str,
+        official: &OfficialSources,
+    ) -> Result<Self> {
+        let mut args = ["--batch", &batch.to_string(), "--device", device]
+            .map(String::from)
+            .to_vec();
         for (checkout, src) in [
             (ASYMFORMER, &official.asymformer),
             (DFORMER, &official.dformer),

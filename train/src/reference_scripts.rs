@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 
 /// Every script a benchmark runs or imports, by file name, with its text.
-const SCRIPTS: [(&str, &str); 5] = [
+const SCRIPTS: [(&str, &str); 6] = [
     (
         "bench_models.py",
         include_str!("../../scripts/reference/bench_models.py"),
@@ -23,6 +23,10 @@ const SCRIPTS: [(&str, &str); 5] = [
     (
         "official_dformer_cmx.py",
         include_str!("../../scripts/reference/official_dformer_cmx.py"),
+    ),
+    (
+        "torch_devices.py",
+        include_str!("../../scripts/reference/torch_devices.py"),
     ),
     (
         "dataset_to_bag.py",

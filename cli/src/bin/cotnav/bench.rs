@@ -61,6 +61,9 @@ pub enum Bench {
         /// Backend (flex, or tch when built with it).
         #[arg(long, default_value = "flex")]
         backend: String,
+        /// Device of the backend and of the twins: cpu, cuda or cuda:N (cuda with tch only).
+        #[arg(long, default_value = "cpu")]
+        device: String,
         /// A checkout of the official AsymFormer (Fourier7754/AsymFormer), for the B0_T twin.
         #[arg(long)]
         asymformer_src: Option<std::path::PathBuf>,
@@ -96,9 +99,13 @@ pub enum Bench {
         /// Only this size (tiny or paper).
         #[arg(long)]
         size: Option<ModelSize>,
-        /// Only this backend (flex, tch).
+        /// Only this backend (flex, tch). Without it: every backend built in on the CPU, tch on
+        /// a CUDA device.
         #[arg(long)]
         backend: Option<String>,
+        /// Device of the backends and of the twin: cpu, cuda or cuda:N (cuda with tch only).
+        #[arg(long, default_value = "cpu")]
+        device: String,
         /// Only this network (any COT network `cotnav models` lists; DFormer and CMX have no
         /// training twin).
         #[arg(long)]
@@ -314,6 +321,7 @@ pub fn run(bench: Bench) -> Result<()> {
             rounds,
             batch,
             backend,
+            device,
             size,
             model,
             no_pytorch,
@@ -322,6 +330,7 @@ pub fn run(bench: Bench) -> Result<()> {
             cmx_src,
         } => crate::bench_model::run(&crate::bench_model::Options {
             backend,
+            device,
             batch,
             runs,
             rounds,
@@ -342,6 +351,7 @@ pub fn run(bench: Bench) -> Result<()> {
             width,
             size,
             backend,
+            device,
             model,
             asymformer_src,
             no_pytorch,
@@ -353,14 +363,16 @@ pub fn run(bench: Bench) -> Result<()> {
             width,
             sizes: size.map_or(vec![ModelSize::Tiny, ModelSize::Paper], |s| vec![s]),
             backends: backend.map_or_else(
-                || {
-                    cotnav_train::backend::built_in()
+                || match device.as_str() {
+                    "cpu" => cotnav_train::backend::built_in()
                         .into_iter()
                         .map(String::from)
-                        .collect()
+                        .collect(),
+                    _ => vec!["tch".to_string()],
                 },
                 |b| vec![b],
             ),
+            device,
             kinds: model.map_or(vec![ModelKind::UNetResNet, ModelKind::AsymFormer], |m| {
                 vec![m]
             }),

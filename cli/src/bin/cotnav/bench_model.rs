@@ -11,6 +11,8 @@ use cotnav_train::bench::{ratio_cell, ModelTwin, OfficialSources, Paired};
 pub struct Options {
     /// Backend (flex, tch).
     pub backend: String,
+    /// Device of the backend and of the twins (cpu, cuda, cuda:N).
+    pub device: String,
     /// Frames per inference.
     pub batch: usize,
     /// Timed runs per network and round.
@@ -36,15 +38,20 @@ pub fn run(options: &Options) -> Result<()> {
     if sizes.contains(&ModelSize::Small) {
         anyhow::bail!("--size small; expected tiny or paper (the sizes of every network)");
     }
+    let device = cotnav_train::backend::device(&options.backend, &options.device)?;
     let mut twin = if options.pytorch {
         let python = cotnav_export::verify::test_python().context(
             "no Python with PyTorch: run scripts/setup-python.sh or set COTNAV_PYTHON (or pass --no-pytorch)",
         )?;
-        Some(ModelTwin::start(&python, options.batch, &options.official)?)
+        Some(ModelTwin::start(
+            &python,
+            options.batch,
+            &options.device,
+            &options.official,
+        )?)
     } else {
         None
     };
-    let device = cotnav_train::backend::device(&options.backend, "cpu")?;
     println!(
         "inference, batch {}, {} threads on both sides (RAYON_NUM_THREADS sets them); {} rounds of {} runs a side after a warm-up run, the twin first in odd rounds: medians of the rounds' medians, [fastest-slowest]; ratio: the median of the rounds' ratios (each round's)",
         options.batch,

@@ -11,6 +11,9 @@ use cotnav_train::bench::{
 /// Runs the benchmark and prints its table.
 pub fn run(options: &Options) -> Result<()> {
     let threads = rayon::current_num_threads();
+    for backend in &options.backends {
+        cotnav_train::backend::device(backend, &options.device)?;
+    }
     let mut twin = if options.pytorch {
         let python = cotnav_export::verify::test_python().context(
             "no Python with PyTorch: run scripts/setup-python.sh or set COTNAV_PYTHON (or pass --no-pytorch)",
@@ -20,8 +23,8 @@ pub fn run(options: &Options) -> Result<()> {
         None
     };
     println!(
-        "train step (forward, masked MAE, backward, AdamW), batch {} at {}x{}, {} threads on both sides (RAYON_NUM_THREADS sets them)",
-        options.batch, options.height, options.width, threads
+        "train step (forward, masked MAE, backward, AdamW), batch {} at {}x{} on {}, {} threads on both sides (RAYON_NUM_THREADS sets them)",
+        options.batch, options.height, options.width, options.device, threads
     );
     for backend in &options.backends {
         println!("kernels on {backend}: {}", kernels_of(backend));
@@ -44,7 +47,7 @@ pub fn run(options: &Options) -> Result<()> {
             let mut ours = StepBench::new(options, kind, size, backend)?;
             let paired = Paired::take_turns(
                 rounds,
-                || Ok(ours.time(options.steps)),
+                || Ok(ours.time(options.steps)?),
                 || -> Result<Option<StepTimes>> {
                     twin.as_mut()
                         .map_or(Ok(None), |t| Ok(t.time(kind, size, options.steps)?))
