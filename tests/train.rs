@@ -24,6 +24,12 @@ fn train_runs_a_tiny_config_and_refuses_bad_ones_before_training() {
     let output = train_bin(&["--config", config.to_str().unwrap()]);
     assert!(output.status.success(), "{}", text(&output));
     assert!(text(&output).contains("2 steps"), "{}", text(&output));
+    // The first run says it makes the synthetic world before it trains.
+    let world = dir.path().join("cache/tiny-seed1");
+    says(
+        &output,
+        &format!("generating the synthetic world into {}", world.display()),
+    );
     // stderr is a pipe here, as under nohup or CI: plain progress lines instead of a bar.
     says(&output, "training: 1/2 steps, loss ");
     says(&output, "training: 2/2 steps, loss ");

@@ -44,6 +44,54 @@ pub fn dataset_root(config: &TrainConfig) -> PathBuf {
     }
 }
 
+/// What a run of a config makes before its first step, on the synthetic world (no
+/// `data.dataset`): the world itself on first use, and its labels where the cached ones are
+/// missing or were written with other `[labels]` settings.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Preparation {
+    /// The synthetic world is generated into this folder.
+    World(PathBuf),
+    /// The world's labels of this set are made again with the config's `[labels]`, since
+    /// those in its folder are missing or were made with other settings.
+    Labels(PathBuf, LabelSet),
+}
+
+impl std::fmt::Display for Preparation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Preparation::World(root) => write!(
+                f,
+                "generating the synthetic world into {} and labelling it (once; later runs reuse it)",
+                root.display()
+            ),
+            Preparation::Labels(root, set) => write!(
+                f,
+                "labelling {} with `{set}` again: its labels are missing or were made with other [labels] settings",
+                root.display()
+            ),
+        }
+    }
+}
+
+/// What `run_dataset` will make for `config` before training (empty where everything is
+/// there, and always for a configured dataset, whose labels are used as they are).
+pub fn preparation(config: &TrainConfig) -> Vec<Preparation> {
+    if config.data.dataset.is_some() || !config.data.datasets.is_empty() {
+        return Vec::new();
+    }
+    let root = dataset_root(config);
+    let set = config.data.label_set;
+    if !root.join(files::SPEC).is_file() {
+        return vec![Preparation::World(root)];
+    }
+    match Dataset::open(&root) {
+        Ok(dataset) if !set.needs_model() && !labels_current(config, &dataset, set) => {
+            vec![Preparation::Labels(root, set)]
+        }
+        _ => Vec::new(),
+    }
+}
+
 /// The dataset of a run: the configured folder, or the synthetic world `worlds` writes (and
 /// labelled with the configured set) into the cache on first use.
 pub fn run_dataset(config: &TrainConfig, worlds: &dyn WorldSource) -> Result<Dataset> {
@@ -246,7 +294,10 @@ mod tests {
         config.data.cache_dir = dir.path().to_path_buf();
         config.data.synthetic_preset = "tiny".into();
         config.data.label_set = LabelSet::Sl;
+        let root = dataset_root(&config);
+        assert_eq!(preparation(&config), [Preparation::World(root.clone())]);
         let dataset = run_dataset(&config, &cotnav_synth::SynthWorlds).unwrap();
+        assert_eq!(preparation(&config), []);
         let paper = stats_of(&dataset);
         assert_eq!(paper.params, LabelParams::default());
         let far = 3.0 * dataset.spec.camera.max_depth_m;
@@ -256,7 +307,12 @@ mod tests {
                 ..c
             })
             .unwrap();
+        assert_eq!(
+            preparation(&far_config),
+            [Preparation::Labels(root, LabelSet::Sl)]
+        );
         let dataset = run_dataset(&far_config, &cotnav_synth::SynthWorlds).unwrap();
+        assert_eq!(preparation(&far_config), []);
         let wide = stats_of(&dataset);
         assert_eq!(wide.params.far_field_m, Some(far));
         assert!(
@@ -268,6 +324,7 @@ mod tests {
         // The same folder given as a dataset of the user's: its labels are used as they are.
         let mut own = config.clone();
         own.data.dataset = Some(dataset.root.clone());
+        assert_eq!(preparation(&own), []);
         let dataset = run_dataset(&own, &cotnav_synth::SynthWorlds).unwrap();
         assert_eq!(stats_of(&dataset).params.far_field_m, Some(far));
     }

@@ -63,6 +63,9 @@ fn run(args: Args) -> Result<()> {
         }
     }
     interrupt_hint(&run, args.config.as_deref())?;
+    for step in cotnav_train::sources::preparation(&config) {
+        eprintln!("{step}");
+    }
     let progress = Progress::new("training", "steps");
     let start = match (args.resume, args.force) {
         (true, _) => RunStart::Resume,
