@@ -28,6 +28,7 @@
 // (CubeCL's backends cannot build offline); every extension trait names it.
 #![cfg_attr(feature = "tch", allow(deprecated))]
 
+pub mod activation;
 pub mod adamw;
 pub mod attention;
 pub mod batch_norm;
@@ -37,6 +38,7 @@ pub mod flex;
 pub mod libtorch;
 pub mod modules;
 
+pub use activation::{gelu, softmax_last, ActivationKernels};
 pub use adamw::{AdamWKernels, FusedAdamW};
 pub use attention::{attention, AttentionKernels};
 pub use batch_norm::{batch_norm_eval, batch_norm_train, BatchNormKernels};

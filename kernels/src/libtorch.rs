@@ -2,6 +2,7 @@
 //! in-place AdamW step, through the C++ shim `shim/aten_native.cpp` (built by build.rs with the
 //! `tch` feature). The forward convolution is burn-tch's own, already `at::conv2d`.
 
+use crate::activation::ActivationKernels;
 use crate::adamw::{self, AdamWKernels, AdamWStep};
 use crate::attention::AttentionKernels;
 use crate::batch_norm::BatchNormKernels;
@@ -170,6 +171,8 @@ impl ConvKernels for LibTorch {
             .unwrap_or_else(|| Self::conv2d_weight_backward(x, weight, output_grad, options))
     }
 }
+
+impl ActivationKernels for LibTorch {}
 
 impl AttentionKernels for LibTorch {
     fn scaled_dot_product_attention(

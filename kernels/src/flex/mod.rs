@@ -1,13 +1,14 @@
 //! The flex backend's kernels: f32 tensors are read as contiguous slices and the results written
 //! as new contiguous tensors; any other dtype runs burn's own operations.
 
+pub mod activation;
 pub mod adamw;
 pub mod batch_norm;
 pub mod conv;
 pub mod matmul;
 
 use burn::backend::flex::{FlexTensor, Layout};
-use burn::backend::ops::ModuleOps;
+use burn::backend::ops::{ActivationOps, FloatTensorOps, ModuleOps};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Bytes, DType, Flex, TensorMetadata};
 use burn::tensor::ops::ConvOptions;
@@ -42,6 +43,31 @@ fn tensor(values: Vec<f32>, shape: impl Into<Shape>) -> FlexTensor {
 /// Whether every tensor is f32, the dtype these kernels compute in.
 fn all_f32(tensors: &[&FlexTensor]) -> bool {
     tensors.iter().all(|t| t.dtype() == DType::F32)
+}
+
+/// The exact GELU of an f32 tensor eight lanes at a time, flex's own otherwise.
+pub fn gelu(x: FloatTensor<Flex>) -> FloatTensor<Flex> {
+    if !all_f32(&[&x]) {
+        return Flex::gelu(x);
+    }
+    let x = contiguous(x);
+    let y = activation::gelu(values(&x));
+    tensor(y, x.shape())
+}
+
+/// `softmax(scale · x)` over the last axis of an f32 tensor, row by row eight lanes at a time;
+/// flex's own softmax of the scaled tensor otherwise.
+pub fn softmax_last(x: FloatTensor<Flex>, scale: f64) -> FloatTensor<Flex> {
+    let rank = x.shape().num_dims();
+    if !all_f32(&[&x]) || rank == 0 {
+        return Flex::softmax(
+            Flex::float_mul_scalar(x, scale.into()),
+            rank.saturating_sub(1),
+        );
+    }
+    let x = contiguous(x);
+    let y = activation::softmax_rows(values(&x), x.shape()[rank - 1], scale as f32);
+    tensor(y, x.shape())
 }
 
 /// The forward convolution (im2col + GEMM) for f32 other than depthwise, flex's own otherwise.

@@ -13,9 +13,9 @@ use burn::config::Config;
 use burn::module::{Module, Param};
 use burn::nn::conv::Conv2dConfig;
 use burn::nn::BatchNormConfig;
-use burn::tensor::activation::{relu, softmax};
+use burn::tensor::activation::relu;
 use burn::tensor::{Device, Distribution, Tensor};
-use cotnav_kernels::{BatchNorm, Conv2d};
+use cotnav_kernels::{softmax_last, BatchNorm, Conv2d};
 
 use crate::decoders::mlp::resize_bilinear;
 
@@ -86,7 +86,7 @@ impl Hamburger {
         let xt = x.clone().swap_dims(1, 2);
         let r = self.bases.dims()[1];
         let mut bases: Tensor<3> = self.bases.val().unsqueeze::<3>().expand([b, c, r]);
-        let mut coef = softmax(xt.clone().matmul(bases.clone()), 2);
+        let mut coef = softmax_last(xt.clone().matmul(bases.clone()), 1.0);
         let update_coef = |coef: Tensor<3>, bases: &Tensor<3>| {
             let numerator = xt.clone().matmul(bases.clone());
             let denominator = coef

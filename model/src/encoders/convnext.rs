@@ -6,9 +6,8 @@ use burn::config::Config;
 use burn::module::{Module, Param};
 use burn::nn::conv::Conv2dConfig;
 use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig, PaddingConfig2d};
-use burn::tensor::activation::gelu;
 use burn::tensor::{Device, Tensor};
-use cotnav_kernels::Conv2d;
+use cotnav_kernels::{gelu, Conv2d};
 
 /// LayerNorm over the channels of an NCHW map (ConvNeXt's "channels_first" LayerNorm).
 #[derive(Module, Debug)]

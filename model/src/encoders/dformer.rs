@@ -10,10 +10,9 @@ use burn::module::{Module, Param};
 use burn::nn::conv::Conv2dConfig;
 use burn::nn::PaddingConfig2d;
 use burn::nn::{BatchNormConfig, LayerNorm, LayerNormConfig, Linear, LinearConfig};
-use burn::tensor::activation::{gelu, softmax};
 use burn::tensor::module::adaptive_avg_pool2d;
 use burn::tensor::{Device, Tensor};
-use cotnav_kernels::{BatchNorm, Conv2d};
+use cotnav_kernels::{attention, gelu, BatchNorm, Conv2d};
 
 use crate::decoders::mlp::resize_bilinear;
 
@@ -228,12 +227,7 @@ impl RgbdAttention {
                     .forward(to_nhwc(pooled))
                     .reshape([b, WINDOW * WINDOW, self.heads, hd])
                     .swap_dims(1, 2);
-                let weights = softmax(
-                    (queries * (hd as f64).powf(-0.5)).matmul(k.swap_dims(2, 3)),
-                    3,
-                );
-                let attended = weights
-                    .matmul(v)
+                let attended = attention(queries, k, v, (hd as f64).powf(-0.5))
                     .reshape([b, self.heads, WINDOW, WINDOW, hd])
                     .permute([0, 1, 4, 2, 3])
                     .reshape([b, c / 2, WINDOW, WINDOW]);

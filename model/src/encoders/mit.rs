@@ -7,9 +7,8 @@ use burn::config::Config;
 use burn::module::Module;
 use burn::nn::conv::Conv2dConfig;
 use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig, PaddingConfig2d};
-use burn::tensor::activation::gelu;
 use burn::tensor::{Device, Tensor};
-use cotnav_kernels::{attention, Conv2d};
+use cotnav_kernels::{attention, gelu, Conv2d};
 
 /// Overlapping patch embedding: a strided convolution and LayerNorm, giving tokens [B, N, C].
 #[derive(Module, Debug)]

@@ -1,0 +1,56 @@
+//! The transformers' elementwise activations as backend-extension operations: the exact GELU
+//! and the softmax of the last axis. flex computes them eight lanes at a time (its own call
+//! libm's scalar erf and exp once per element, a sixth of AsymFormer's inference); every other
+//! backend, LibTorch's native kernels among them, runs burn's own. Training (autodiff) and the
+//! ONNX exporter's capture backend keep burn's operations, so gradients and exported graphs
+//! are unchanged.
+
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{backend_extension, Autodiff, Backend, Capture, Flex, TensorMetadata};
+use burn::tensor::Tensor;
+
+/// The activation kernels of one backend. The default bodies are burn's own operations.
+#[backend_extension(Autodiff, Flex, LibTorch: cfg(feature = "tch"), Capture)]
+pub trait ActivationKernels: Backend {
+    /// The exact GELU, `x Φ(x) = x / 2 · (1 + erf(x / √2))`, of every element.
+    fn gelu_exact(tensor: FloatTensor<Self>) -> FloatTensor<Self> {
+        Self::gelu(tensor)
+    }
+
+    /// `softmax(scale · x)` over the last axis.
+    fn softmax_last(tensor: FloatTensor<Self>, scale: f64) -> FloatTensor<Self> {
+        let last = tensor.shape().num_dims() - 1;
+        Self::softmax(Self::float_mul_scalar(tensor, scale.into()), last)
+    }
+}
+
+impl ActivationKernels for Capture {}
+
+impl ActivationKernels for Flex {
+    fn gelu_exact(tensor: FloatTensor<Self>) -> FloatTensor<Self> {
+        crate::flex::gelu(tensor)
+    }
+
+    fn softmax_last(tensor: FloatTensor<Self>, scale: f64) -> FloatTensor<Self> {
+        crate::flex::softmax_last(tensor, scale)
+    }
+}
+
+impl<B: ActivationKernels, C: CheckpointStrategy> ActivationKernels for Autodiff<B, C> {}
+
+/// The exact GELU of every element through the backend's [`ActivationKernels`] (burn's
+/// `activation::gelu`, faster on flex).
+pub fn gelu<const D: usize>(tensor: Tensor<D>) -> Tensor<D> {
+    Tensor::from_dispatch(<burn::backend::Dispatch as ActivationKernels>::gelu_exact(
+        tensor.into_dispatch(),
+    ))
+}
+
+/// `softmax(scale · x)` over the last axis through the backend's [`ActivationKernels`] (burn's
+/// `activation::softmax` of the scaled tensor, faster on flex).
+pub fn softmax_last<const D: usize>(tensor: Tensor<D>, scale: f64) -> Tensor<D> {
+    Tensor::from_dispatch(
+        <burn::backend::Dispatch as ActivationKernels>::softmax_last(tensor.into_dispatch(), scale),
+    )
+}
