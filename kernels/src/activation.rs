@@ -18,10 +18,15 @@ pub trait ActivationKernels: Backend {
         Self::gelu(tensor)
     }
 
-    /// `softmax(scale · x)` over the last axis.
+    /// `softmax(scale · x)` over the last axis (no multiplication where `scale` is 1).
     fn softmax_last(tensor: FloatTensor<Self>, scale: f64) -> FloatTensor<Self> {
         let last = tensor.shape().num_dims() - 1;
-        Self::softmax(Self::float_mul_scalar(tensor, scale.into()), last)
+        let scaled = if scale == 1.0 {
+            tensor
+        } else {
+            Self::float_mul_scalar(tensor, scale.into())
+        };
+        Self::softmax(scaled, last)
     }
 }
 

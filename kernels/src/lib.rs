@@ -1,7 +1,7 @@
 //! Training kernels of cotnav (docs/design-changes.md, issue 15): the operations that dominate a training step
 //! of the paper's networks (§III-E) — 2-D convolution with its input and weight gradients, batch
 //! normalisation in training and evaluation, and the AdamW update — and the scaled dot-product
-//! attention of the transformer encoders' inference, as burn backend extensions,
+//! attention, GELU and softmax of the transformer encoders' inference, as burn backend extensions,
 //! so each backend runs its fastest kernel: flex an im2col + GEMM convolution, LibTorch ATen's
 //! native kernels, every other backend (the ONNX exporter's capture backend among them) burn's
 //! own operations.
