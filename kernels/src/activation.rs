@@ -18,16 +18,22 @@ pub trait ActivationKernels: Backend {
         Self::gelu(tensor)
     }
 
-    /// `softmax(scale · x)` over the last axis (no multiplication where `scale` is 1).
+    /// `softmax(scale · x)` over the last axis.
     fn softmax_last(tensor: FloatTensor<Self>, scale: f64) -> FloatTensor<Self> {
-        let last = tensor.shape().num_dims() - 1;
-        let scaled = if scale == 1.0 {
-            tensor
-        } else {
-            Self::float_mul_scalar(tensor, scale.into())
-        };
-        Self::softmax(scaled, last)
+        burn_softmax_last::<Self>(tensor, scale)
     }
+}
+
+/// burn's softmax of `scale · x` over the last axis on `B` (no multiplication where `scale` is
+/// 1): the default body, and flex's for dtypes its kernel does not take.
+pub(crate) fn burn_softmax_last<B: Backend>(tensor: FloatTensor<B>, scale: f64) -> FloatTensor<B> {
+    let last = tensor.shape().num_dims() - 1;
+    let scaled = if scale == 1.0 {
+        tensor
+    } else {
+        B::float_mul_scalar(tensor, scale.into())
+    };
+    B::softmax(scaled, last)
 }
 
 impl ActivationKernels for Capture {}

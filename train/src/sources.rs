@@ -85,11 +85,16 @@ pub fn preparation(config: &TrainConfig) -> Vec<Preparation> {
         return vec![Preparation::World(root)];
     }
     match Dataset::open(&root) {
-        Ok(dataset) if !set.needs_model() && !labels_current(config, &dataset, set) => {
-            vec![Preparation::Labels(root, set)]
-        }
+        Ok(dataset) if labels_to_make(config, &dataset) => vec![Preparation::Labels(root, set)],
         _ => Vec::new(),
     }
+}
+
+/// Whether a run of `config` makes its label set on `dataset`: a set cotnav labels itself
+/// (not one that needs a trained model) whose labels there cannot be used as they are.
+fn labels_to_make(config: &TrainConfig, dataset: &Dataset) -> bool {
+    let set = config.data.label_set;
+    !set.needs_model() && !labels_current(config, dataset, set)
 }
 
 /// The dataset of a run: the configured folder, or the synthetic world `worlds` writes (and
@@ -124,7 +129,7 @@ pub fn run_dataset(config: &TrainConfig, worlds: &dyn WorldSource) -> Result<Dat
                 root.display()
             )));
         }
-    } else if !labels_current(config, &dataset, set) {
+    } else if labels_to_make(config, &dataset) {
         cotnav_labels::Labeller::new(&dataset, config.labels.clone())?.write_set(
             set,
             cotnav_labels::MaskSource::Builtin,

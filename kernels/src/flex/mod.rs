@@ -8,7 +8,7 @@ pub mod conv;
 pub mod matmul;
 
 use burn::backend::flex::{FlexTensor, Layout};
-use burn::backend::ops::{ActivationOps, FloatTensorOps, ModuleOps};
+use burn::backend::ops::{ActivationOps, ModuleOps};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Bytes, DType, Flex, TensorMetadata};
 use burn::tensor::ops::ConvOptions;
@@ -58,15 +58,12 @@ pub fn gelu(x: FloatTensor<Flex>) -> FloatTensor<Flex> {
 /// `softmax(scale · x)` over the last axis of an f32 tensor, row by row eight lanes at a time;
 /// flex's own softmax of the scaled tensor otherwise.
 pub fn softmax_last(x: FloatTensor<Flex>, scale: f64) -> FloatTensor<Flex> {
-    let rank = x.shape().num_dims();
-    if !all_f32(&[&x]) || rank == 0 {
-        return Flex::softmax(
-            Flex::float_mul_scalar(x, scale.into()),
-            rank.saturating_sub(1),
-        );
+    if !all_f32(&[&x]) {
+        return crate::activation::burn_softmax_last::<Flex>(x, scale);
     }
     let x = contiguous(x);
-    let y = activation::softmax_rows(values(&x), x.shape()[rank - 1], scale as f32);
+    let row = x.shape()[x.shape().num_dims() - 1];
+    let y = activation::softmax_rows(values(&x), row, scale as f32);
     tensor(y, x.shape())
 }
 
