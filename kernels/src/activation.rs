@@ -1,11 +1,17 @@
 //! The transformers' elementwise activations as backend-extension operations: the exact GELU
-//! and the softmax of the last axis. flex computes them eight lanes at a time (its own call
-//! libm's scalar erf and exp once per element, a sixth of AsymFormer's inference); every other
-//! backend, LibTorch's native kernels among them, runs burn's own. Training (autodiff) and the
-//! ONNX exporter's capture backend keep burn's operations, so gradients and exported graphs
-//! are unchanged.
+//! (with a backward of its own) and the softmax of the last axis. flex computes them eight
+//! lanes at a time (its own call libm's scalar erf and exp once per element: a sixth of
+//! AsymFormer's inference, and of its training step the GELU and its gradient were 13 %);
+//! every other backend, LibTorch's native kernels among them, runs burn's own. Through autodiff
+//! the GELU's forward and gradient are the backend's kernels; the softmax trains through burn's
+//! operations. The ONNX exporter's capture backend records burn's operations, so exported
+//! graphs are unchanged.
 
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::autodiff::NodeId;
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{backend_extension, Autodiff, Backend, Capture, Flex, TensorMetadata};
 use burn::tensor::Tensor;
@@ -16,6 +22,12 @@ pub trait ActivationKernels: Backend {
     /// The exact GELU, `x Φ(x) = x / 2 · (1 + erf(x / √2))`, of every element.
     fn gelu_exact(tensor: FloatTensor<Self>) -> FloatTensor<Self> {
         Self::gelu(tensor)
+    }
+
+    /// The gradient through the exact GELU at `x`, given the output's: `grad · (Φ(x) + x
+    /// φ(x))`, Φ and φ the standard normal distribution's CDF and density.
+    fn gelu_exact_grad(x: FloatTensor<Self>, grad: FloatTensor<Self>) -> FloatTensor<Self> {
+        Self::gelu_backward(x, grad)
     }
 
     /// `softmax(scale · x)` over the last axis.
@@ -43,12 +55,46 @@ impl ActivationKernels for Flex {
         crate::flex::gelu(tensor)
     }
 
+    fn gelu_exact_grad(x: FloatTensor<Self>, grad: FloatTensor<Self>) -> FloatTensor<Self> {
+        crate::flex::gelu_grad(x, grad)
+    }
+
     fn softmax_last(tensor: FloatTensor<Self>, scale: f64) -> FloatTensor<Self> {
         crate::flex::softmax_last(tensor, scale)
     }
 }
 
-impl<B: ActivationKernels, C: CheckpointStrategy> ActivationKernels for Autodiff<B, C> {}
+/// The backward of the exact GELU; it keeps the checkpointed input.
+#[derive(Debug)]
+struct GeluExact;
+
+impl<B: ActivationKernels> Backward<B, 1> for GeluExact {
+    type State = NodeId;
+
+    fn backward(self, ops: Ops<NodeId, 1>, grads: &mut Gradients, checkpointer: &mut Checkpointer) {
+        let grad = grads.consume::<B>(&ops.node);
+        if let Some(node) = &ops.parents[0] {
+            let x = checkpointer.retrieve_node_output::<B::FloatTensorPrimitive>(ops.state);
+            grads.register::<B>(node.id, B::gelu_exact_grad(x, grad));
+        }
+    }
+}
+
+impl<B: ActivationKernels, C: CheckpointStrategy> ActivationKernels for Autodiff<B, C> {
+    fn gelu_exact(tensor: FloatTensor<Self>) -> FloatTensor<Self> {
+        match GeluExact
+            .prepare::<C>([tensor.node()])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(mut prep) => {
+                let state = prep.checkpoint(&tensor);
+                prep.finish(state, B::gelu_exact(tensor.into_primitive()))
+            }
+            OpsKind::UnTracked(prep) => prep.finish(B::gelu_exact(tensor.into_primitive())),
+        }
+    }
+}
 
 /// The exact GELU of every element through the backend's [`ActivationKernels`] (burn's
 /// `activation::gelu`, faster on flex).

@@ -1,13 +1,14 @@
 //! The kernels against PyTorch autograd (scripts/reference/kernels_reference.py, run in the test
 //! Python environment of scripts/setup-python.sh or COTNAV_PYTHON): convolution outputs and
-//! gradients, batch-norm gradients and running statistics after five training steps, and ten
-//! AdamW steps against torch.optim.AdamW — on flex, and on LibTorch when built with `tch`.
+//! gradients, batch-norm gradients and running statistics after five training steps, ten AdamW
+//! steps against torch.optim.AdamW, and the exact GELU and its gradient — on flex, and on
+//! LibTorch when built with `tch`.
 
 use burn::module::Param;
 use burn::optim::Optimizer;
 use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Tensor, TensorData};
-use cotnav_kernels::{conv2d, BatchNorm, FusedAdamW};
+use cotnav_kernels::{conv2d, gelu, BatchNorm, FusedAdamW};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -61,7 +62,7 @@ fn relative_error<const D: usize>(ours: Tensor<D>, theirs: Tensor<D>) -> f32 {
 }
 
 #[test]
-fn kernels_agree_with_pytorch_autograd_batch_norm_and_adamw() {
+fn kernels_agree_with_pytorch_autograd_batch_norm_adamw_and_gelu() {
     let dir = references();
     let dir = dir.path();
     for (backend, device) in devices() {
@@ -150,5 +151,13 @@ fn kernels_agree_with_pytorch_autograd_batch_norm_and_adamw() {
         }
         let e = relative_error(p, load(dir, "adamw_p10", &device));
         assert!(e < 1e-5, "{backend} AdamW after 10 steps: off by {e}");
+
+        let x = load::<4>(dir, "gelu_x", &ad).require_grad();
+        let y = gelu(x.clone());
+        let e = relative_error(y.clone(), load(dir, "gelu_y", &ad));
+        assert!(e < 1e-5, "{backend} GELU: off by {e}");
+        let grads = (y * load(dir, "gelu_r", &ad)).sum().backward();
+        let e = relative_error(x.grad(&grads).unwrap(), load(dir, "gelu_dx", &device));
+        assert!(e < 1e-4, "{backend} GELU gradient: off by {e}");
     }
 }

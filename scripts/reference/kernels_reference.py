@@ -2,7 +2,8 @@
 
 Writes, as .npy files under --out: for each convolution case its inputs, output and autograd
 gradients; five training steps of a BatchNorm2d (inputs, gradients of the first step, running
-statistics after the fifth); ten torch.optim.AdamW steps on given gradients.
+statistics after the fifth); ten torch.optim.AdamW steps on given gradients; the exact GELU and
+its autograd gradient.
 """
 import argparse
 import os
@@ -78,6 +79,18 @@ def adamw(out, rng):
     save(out, "adamw_p10", p)
 
 
+def gelu(out, rng):
+    # Normal values and, in the last row, the far tails, where the CDF is 0 or 1 in f32.
+    x = rng.normal(0.0, 2.5, (3, 5, 7, 11))
+    x[-1, -1, -1] = np.linspace(-12.0, 12.0, 11)
+    x = torch.tensor(x, dtype=torch.float32, requires_grad=True)
+    y = F.gelu(x, approximate="none")
+    r = torch.tensor(rng.standard_normal((3, 5, 7, 11)), dtype=torch.float32)
+    (y * r).sum().backward()
+    for name, t in [("x", x), ("r", r), ("y", y), ("dx", x.grad)]:
+        save(out, f"gelu_{name}", t)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", required=True)
@@ -87,6 +100,7 @@ def main():
     conv(args.out, rng)
     batch_norm(args.out, rng)
     adamw(args.out, rng)
+    gelu(args.out, rng)
 
 
 if __name__ == "__main__":

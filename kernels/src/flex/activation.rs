@@ -9,10 +9,10 @@ use wide::f32x8;
 /// Elements per parallel task of the elementwise GELU.
 const CHUNK: usize = 1 << 14;
 
-/// erf of each lane: Abramowitz and Stegun 7.1.26, |error| ≤ 1.5e-7 (f32 has 1.2e-7 of
-/// relative precision at 1).
-fn erf(x: f32x8) -> f32x8 {
-    let a = x.abs();
+/// erf of each lane and the Gaussian `exp(-z²)` it was computed from: Abramowitz and Stegun
+/// 7.1.26, |error| ≤ 1.5e-7 (f32 has 1.2e-7 of relative precision at 1).
+fn erf_and_gaussian(z: f32x8) -> (f32x8, f32x8) {
+    let a = z.abs();
     // A division: `recip` is the approximate reciprocal (12 bits) of the SSE/AVX instruction.
     let t = f32x8::ONE / (f32x8::ONE + f32x8::splat(0.327_591_1) * a);
     let poly = t
@@ -20,26 +20,45 @@ fn erf(x: f32x8) -> f32x8 {
             + t * (f32x8::splat(-0.284_496_74)
                 + t * (f32x8::splat(1.421_413_7)
                     + t * (f32x8::splat(-1.453_152) + t * f32x8::splat(1.061_405_4)))));
-    (f32x8::ONE - poly * (-(a * a)).exp()).copysign(x)
+    let gaussian = (-(a * a)).exp();
+    ((f32x8::ONE - poly * gaussian).copysign(z), gaussian)
 }
 
 /// GELU of each lane, `x / 2 · (1 + erf(x / √2))`.
 fn gelu8(x: f32x8) -> f32x8 {
-    f32x8::splat(0.5) * x * (f32x8::ONE + erf(x * f32x8::splat(std::f32::consts::FRAC_1_SQRT_2)))
+    let (erf, _) = erf_and_gaussian(x * f32x8::splat(std::f32::consts::FRAC_1_SQRT_2));
+    f32x8::splat(0.5) * x * (f32x8::ONE + erf)
+}
+
+/// The gradient through GELU of each lane given the output's, `g · (Φ(x) + x φ(x))`: the
+/// normal distribution's CDF `Φ(x) = (1 + erf(x / √2)) / 2` and its density `φ(x) = exp(-x² /
+/// 2) / √(2π)`, whose exponential is the one erf was computed from.
+fn gelu_grad8(x: f32x8, g: f32x8) -> f32x8 {
+    let (erf, gaussian) = erf_and_gaussian(x * f32x8::splat(std::f32::consts::FRAC_1_SQRT_2));
+    let inverse_sqrt_2pi = f32x8::splat(0.398_942_3);
+    g * (f32x8::splat(0.5) * (f32x8::ONE + erf) + x * gaussian * inverse_sqrt_2pi)
 }
 
 /// Applies `f` to `values` eight at a time, the last partial group padded with zeros.
 fn lanes(values: &[f32], out: &mut [f32], f: impl Fn(f32x8) -> f32x8) {
-    let mut input = values.chunks_exact(8);
-    let mut output = out.chunks_exact_mut(8);
-    for (x, y) in (&mut input).zip(&mut output) {
-        y.copy_from_slice(&f(f32x8::new(x.try_into().expect("8 lanes"))).to_array());
+    pairs(values, values, out, |x, _| f(x));
+}
+
+/// Applies `f` to `a` and `b` (of one length) eight pairs at a time, the last partial group
+/// padded with zeros.
+fn pairs(a: &[f32], b: &[f32], out: &mut [f32], f: impl Fn(f32x8, f32x8) -> f32x8) {
+    let group = |v: &[f32]| f32x8::new(v.try_into().expect("8 lanes"));
+    let (mut a8, mut b8) = (a.chunks_exact(8), b.chunks_exact(8));
+    let mut out8 = out.chunks_exact_mut(8);
+    for ((a, b), y) in (&mut a8).zip(&mut b8).zip(&mut out8) {
+        y.copy_from_slice(&f(group(a), group(b)).to_array());
     }
-    let (x, y) = (input.remainder(), output.into_remainder());
-    if !x.is_empty() {
-        let mut padded = [0.0f32; 8];
-        padded[..x.len()].copy_from_slice(x);
-        y.copy_from_slice(&f(f32x8::new(padded)).to_array()[..x.len()]);
+    let (a, b, y) = (a8.remainder(), b8.remainder(), out8.into_remainder());
+    if !a.is_empty() {
+        let (mut pa, mut pb) = ([0.0f32; 8], [0.0f32; 8]);
+        pa[..a.len()].copy_from_slice(a);
+        pb[..b.len()].copy_from_slice(b);
+        y.copy_from_slice(&f(f32x8::new(pa), f32x8::new(pb)).to_array()[..a.len()]);
     }
 }
 
@@ -49,6 +68,17 @@ pub fn gelu(x: &[f32]) -> Vec<f32> {
     y.par_chunks_mut(CHUNK)
         .zip(x.par_chunks(CHUNK))
         .for_each(|(y, x)| lanes(x, y, gelu8));
+    y
+}
+
+/// The gradient through the exact GELU of every value of `x`, given the output's (`grad`, of
+/// the same length).
+pub fn gelu_grad(x: &[f32], grad: &[f32]) -> Vec<f32> {
+    assert_eq!(x.len(), grad.len(), "gelu_grad: one gradient per value");
+    let mut y = vec![0.0f32; x.len()];
+    y.par_chunks_mut(CHUNK)
+        .zip(x.par_chunks(CHUNK).zip(grad.par_chunks(CHUNK)))
+        .for_each(|(y, (x, g))| pairs(x, g, y, gelu_grad8));
     y
 }
 
@@ -115,6 +145,26 @@ mod tests {
             assert!(
                 (*y as f64 - exact).abs() <= 2e-7 * x.abs().max(1.0),
                 "gelu({x}) = {y}, expected {exact}"
+            );
+        }
+    }
+
+    #[test]
+    fn gelu_grad_is_the_cdf_plus_x_times_the_density_within_f32_precision() {
+        // -6..6 in steps of 0.01 against output gradients of either sign, some zero.
+        let x: Vec<f32> = (0..=1200).map(|i| -6.0 + i as f32 * 0.01).collect();
+        let g: Vec<f32> = (0..=1200)
+            .map(|i| ((i * 37 % 11) as f32 - 5.0) * 0.3)
+            .collect();
+        let dx = gelu_grad(&x, &g);
+        for ((x, g), dx) in x.iter().zip(&g).zip(&dx) {
+            let (x, g) = (*x as f64, *g as f64);
+            let cdf = 0.5 * (1.0 + erf_f64(x / std::f64::consts::SQRT_2));
+            let density = (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt();
+            let exact = g * (cdf + x * density);
+            assert!(
+                (*dx as f64 - exact).abs() <= 3e-7 * g.abs(),
+                "gelu'({x}) · {g} = {dx}, expected {exact}"
             );
         }
     }

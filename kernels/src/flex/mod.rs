@@ -55,6 +55,17 @@ pub fn gelu(x: FloatTensor<Flex>) -> FloatTensor<Flex> {
     tensor(y, x.shape())
 }
 
+/// The gradient through the exact GELU of f32 `x`, given the output's, eight lanes at a time;
+/// flex's own `gelu_backward` for other dtypes or shapes that differ.
+pub fn gelu_grad(x: FloatTensor<Flex>, grad: FloatTensor<Flex>) -> FloatTensor<Flex> {
+    if !all_f32(&[&x, &grad]) || x.shape() != grad.shape() {
+        return Flex::gelu_backward(x, grad);
+    }
+    let (x, grad) = (contiguous(x), contiguous(grad));
+    let dx = activation::gelu_grad(values(&x), values(&grad));
+    tensor(dx, x.shape())
+}
+
 /// `softmax(scale · x)` over the last axis of an f32 tensor, row by row eight lanes at a time;
 /// flex's own softmax of the scaled tensor otherwise.
 pub fn softmax_last(x: FloatTensor<Flex>, scale: f64) -> FloatTensor<Flex> {
