@@ -103,6 +103,7 @@ fn run(args: Args) -> Result<()> {
 }
 
 fn main() {
+    cotnav_cli::allocator::keep_freed_memory();
     cotnav_cli::pipe::end_quietly_on_broken_pipe();
     if let Err(error) = run(Args::parse()) {
         eprintln!("error: {error:#}");

@@ -67,6 +67,7 @@ enum Command {
 }
 
 fn main() {
+    cotnav_cli::allocator::keep_freed_memory();
     cotnav_cli::pipe::end_quietly_on_broken_pipe();
     let cli = Cli::parse();
     let result = match cli.command {
