@@ -1,5 +1,5 @@
 //! What the `cotnav` and `train` binaries share: progress reports that work in a terminal and
-//! under nohup, CI or a pipe alike, and a quiet end when a pipe closes early.
+//! under nohup, CI or a pipe alike, a quiet end when a pipe closes early, and their allocator.
 
 pub mod allocator;
 pub mod keys;

@@ -72,9 +72,9 @@ impl<B: ActivationKernels> Backward<B, 1> for GeluExact {
     type State = NodeId;
 
     fn backward(self, ops: Ops<NodeId, 1>, grads: &mut Gradients, checkpointer: &mut Checkpointer) {
+        let x = checkpointer.retrieve_node_output::<B::FloatTensorPrimitive>(ops.state);
         let grad = grads.consume::<B>(&ops.node);
         if let Some(node) = &ops.parents[0] {
-            let x = checkpointer.retrieve_node_output::<B::FloatTensorPrimitive>(ops.state);
             grads.register::<B>(node.id, B::gelu_exact_grad(x, grad));
         }
     }
