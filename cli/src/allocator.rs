@@ -2,8 +2,10 @@
 //! allocation. A training step allocates and frees tensors of the same sizes every step; glibc's
 //! malloc hands each large block back to the kernel and maps a fresh one for the next, and
 //! mimalloc's default returns freed memory after 10 ms, so each new tensor paid page faults and
-//! the kernel's zeroing (300 000-740 000 faults in a 5-step `cotnav bench train` on flex,
-//! about 1 000 with this allocator). Memory stays with the process until it exits, as
+//! the kernel's zeroing (a 7-step `cotnav bench train` of U-Net tiny on flex: 314 000 faults
+//! with glibc, 1 039 000 with mimalloc's default, 125 000 with freed memory kept, which is the
+//! first touch of its working set, all with 4 KiB pages; where the kernel gives mimalloc
+//! transparent huge pages, about 700). Memory stays with the process until it exits, as
 //! PyTorch's caching allocator keeps it on a GPU.
 
 use libmimalloc_sys::{mi_option_set, mi_option_t};
