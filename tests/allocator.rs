@@ -64,7 +64,7 @@ fn freed_memory_is_kept_for_the_next_allocation() {
     );
     let default = faults_of_a_bench(Some("10"));
     let kept = faults_of_a_bench(None);
-    // Kept, the faults are the first touch of the working set (about 110 000 pages); mimalloc's
+    // Kept, the faults are the first touch of the working set (about 120 000 pages); mimalloc's
     // default faults most of it in again every step.
     assert!(
         kept * 3 < default,
