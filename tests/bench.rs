@@ -1,10 +1,7 @@
 //! Smoke tests of every `cotnav bench` on tiny sizes: each runs, prints its figure as a median
 //! of the asked number of runs with the fastest and slowest, and the thread count.
 
-mod common;
-
-use common::*;
-use std::path::Path;
+use crate::common::*;
 use std::process::Command;
 
 /// Every "M UNIT (min A, max B; N runs)" of `printed`: (M, A, B, N).
@@ -254,7 +251,7 @@ fn a_device_that_cannot_run_is_refused_by_name_before_anything_is_timed() {
 
 #[test]
 fn the_pytorch_twins_refuse_a_device_their_pytorch_cannot_run_on() {
-    let scripts = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference");
+    let scripts = repo().join("scripts/reference");
     for script in ["bench_train.py", "bench_models.py"] {
         for (device, expected) in [
             ("mps", "--device mps; expected cpu, cuda or cuda:N"),

@@ -1,9 +1,7 @@
 //! End-to-end: `cotnav confidence` (C-SAM), `cotnav ablate` (Table II), and exporting and mapping
 //! the runs they make.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 
 #[test]
 fn confidence_writes_c_sam_over_sl_sam_and_refuses_bad_input_writing_nothing() {

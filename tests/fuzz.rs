@@ -6,12 +6,10 @@
 //! end in `Ok` or an error naming the file, never a panic, and within a few seconds.
 //!
 //! `COTNAV_FUZZ_CASES` sets the number of cases per reader (default 200, about 3,400 in all);
-//! `COTNAV_FUZZ_CASES=8000 cargo test --release -p cotnav-cli --test fuzz -- --nocapture` is the
-//! long run (over 100,000 cases).
+//! `COTNAV_FUZZ_CASES=8000 cargo test --release -p cotnav-cli --test end_to_end fuzz:: --
+//! --nocapture` is the long run (over 100,000 cases).
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
@@ -206,7 +204,7 @@ fn every_reader_survives_mutated_and_truncated_inputs() {
             .map(drop)
             .map_err(|e| err(&e))
     });
-    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/sam");
+    let fixtures = repo().join("tests/fixtures/sam");
     let rle = copy(&fixtures.join("000001.json"), &scratch.join("000001.json"));
     run("SAM RLE JSON", &rle, &|| {
         cotnav_labels::masks::sam::read_masks(&rle, 53, 37)
@@ -225,8 +223,7 @@ fn every_reader_survives_mutated_and_truncated_inputs() {
                 .map_err(|e| err(&e))
         });
     }
-    let script =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/dataset_to_bag.py");
+    let script = repo().join("scripts/reference/dataset_to_bag.py");
     let write_bag = |out: &Path, args: &[&str]| {
         let written = std::process::Command::new(python())
             .arg(&script)

@@ -1,9 +1,7 @@
 //! End-to-end: `cotnav ingest`: ROS1 bags written by rosbags and TUM folders back to the dataset
 //! they came from; broken inputs refused by name.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use std::path::Path;
 use std::process::Output;
 
@@ -263,7 +261,7 @@ fn a_broken_bag_or_a_wrong_topic_is_refused_by_name() {
 fn tum_folder(world: &Path, tum: &Path, factor: Option<&str>) {
     let mut command = std::process::Command::new(python());
     command
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/dataset_to_tum.py"))
+        .arg(repo().join("scripts/reference/dataset_to_tum.py"))
         .arg(world)
         .arg(tum);
     command.args(factor);
@@ -1103,7 +1101,7 @@ fn a_rellis_layout_bag_with_lidar_depth_ingests_labels_trains_and_maps() {
         "builtin",
     ]);
     assert!(labelled.status.success(), "{}", text(&labelled));
-    let demo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/demo.toml");
+    let demo = repo().join("configs/demo.toml");
     let runs = dir.path().join("runs");
     let trained = train_bin(&[
         "--config",

@@ -2,9 +2,7 @@
 //! existing output with `--force`; its target must then hold either the complete old output or
 //! the complete new one (byte for byte), and a rerun must succeed.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -274,7 +272,7 @@ fn ingest_confidence_plan_train_run_and_ablate_leave_the_old_or_the_new_output_w
     // ingest: every frame a keyframe, replaced by one keyframe a metre.
     let tum = d("tum");
     let written = Command::new(python())
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/dataset_to_tum.py"))
+        .arg(repo().join("scripts/reference/dataset_to_tum.py"))
         .arg(&world)
         .arg(&tum)
         .output()

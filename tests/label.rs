@@ -1,8 +1,6 @@
 //! End-to-end: `cotnav label`: every label set with its stats and previews, and refused inputs.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 
 #[test]
 fn label_writes_each_set_with_stats_and_previews() {

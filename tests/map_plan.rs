@@ -1,8 +1,6 @@
 //! End-to-end: `cotnav map` and `cotnav plan` on a synthetic world.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 
 /// A tiny world of `seed` under `dir` and its map from `gt/`: (world, map folder).
 fn gt_map(dir: &std::path::Path, seed: &str) -> (std::path::PathBuf, std::path::PathBuf) {

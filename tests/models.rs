@@ -1,8 +1,6 @@
 //! End-to-end: `cotnav models`: every network with its parameter count.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 
 #[test]
 fn models_lists_every_network_with_its_parameter_count() {

@@ -3,9 +3,7 @@
 //! with its marker, an ONNX file cotnav produced), and the replacement leaves nothing of the old
 //! output behind.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use std::path::Path;
 
 fn refused(output: &std::process::Output, what: &str) {

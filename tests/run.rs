@@ -1,9 +1,7 @@
 //! End-to-end: `cotnav run`, the live pipeline, against the batch commands on the same frames:
 //! its final map equals `cotnav map --run` and its last plan `cotnav plan` on that map.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use std::path::Path;
 
 /// The map folder's two layers, as numpy reads them, compared cell by cell: whether both have

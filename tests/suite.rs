@@ -1,8 +1,6 @@
 //! End-to-end: `cotnav suite`: a recipe on several worlds, on their own and held out whole.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 
 #[test]
 fn suite_trains_a_recipe_on_each_world_and_on_worlds_held_out_whole() {

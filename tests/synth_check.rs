@@ -1,9 +1,7 @@
 //! End-to-end: `cotnav synth` and `cotnav check`: deterministic worlds, numpy-readable rasters,
 //! problems named by file and line, outputs kept unless forced.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use std::process::Command;
 
 #[test]

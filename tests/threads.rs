@@ -1,9 +1,7 @@
 //! End-to-end: the same outputs on any thread count, as the README promises: synth, label, map
 //! and a short training run on flex with RAYON_NUM_THREADS=1 and 2 give byte-identical files.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

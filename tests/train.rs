@@ -1,9 +1,7 @@
 //! End-to-end: `train` and `cotnav eval`: a tiny run, refused configs, resume after a kill, `cotnav
 //! bench train`.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -188,7 +188,8 @@ fn cmx_tiny_and_b2_match_onnx_runtime() {
 /// initialisation, so every block's attention and MLP reach the output; see
 /// model/tests/pytorch_parity.rs).
 fn official_micro(arch: &str) -> (std::path::PathBuf, std::path::PathBuf) {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+    let dir = std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or(env!("CARGO_MANIFEST_DIR").into(), std::path::PathBuf::from)
         .join(format!("../model/tests/fixtures/{arch}-micro"));
     (dir.join("config.json"), dir.join("state_dict.pt"))
 }

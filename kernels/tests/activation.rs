@@ -5,8 +5,7 @@ use burn::tensor::activation::{gelu as burn_gelu, softmax};
 use burn::tensor::{Distribution, Tensor};
 use cotnav_kernels::{gelu, softmax_last};
 
-mod common;
-use common::devices;
+use crate::common::devices;
 
 /// The largest difference of `a` and `b` over the largest magnitude of `b` (at least 1).
 fn off(a: Tensor<4>, b: Tensor<4>) -> f32 {

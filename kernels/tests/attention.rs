@@ -5,8 +5,7 @@ use burn::tensor::activation::softmax;
 use burn::tensor::{Distribution, Tensor, TensorData};
 use cotnav_kernels::attention;
 
-mod common;
-use common::devices;
+use crate::common::devices;
 
 /// softmax(q kᵀ · scale) v of row-major `[b, h, n, d]`, `[b, h, m, d]`, `[b, h, m, e]`, summed
 /// in f64, one output element at a time.

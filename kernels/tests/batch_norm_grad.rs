@@ -5,8 +5,7 @@ use burn::tensor::module::{batch_norm as burn_batch_norm, batch_norm_train as bu
 use burn::tensor::{Device, Distribution, Tensor};
 use cotnav_kernels::{batch_norm_eval, batch_norm_train};
 
-mod common;
-use common::devices;
+use crate::common::devices;
 
 fn relative_error<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
     let (a, b) = (a.flatten::<1>(0, D - 1), b.flatten::<1>(0, D - 1));

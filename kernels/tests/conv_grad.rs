@@ -7,8 +7,7 @@ use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Distribution, Tensor};
 use cotnav_kernels::conv2d;
 
-mod common;
-use common::{devices, CASES};
+use crate::common::{devices, CASES};
 
 /// Largest |a - b| relative to the largest |b|.
 fn relative_error(a: Tensor<1>, b: Tensor<1>) -> f32 {

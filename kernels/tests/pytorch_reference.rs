@@ -12,8 +12,7 @@ use cotnav_kernels::{conv2d, gelu, BatchNorm, FusedAdamW};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-mod common;
-use common::{devices, npy, CASES};
+use crate::common::{devices, npy, repo, CASES};
 
 /// The test environment's Python.
 fn python() -> PathBuf {
@@ -32,8 +31,7 @@ fn python() -> PathBuf {
 /// Runs the reference script into a fresh folder.
 fn references() -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
-    let script =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/kernels_reference.py");
+    let script = repo().join("scripts/reference/kernels_reference.py");
     let output = Command::new(python())
         .arg(&script)
         .arg("--out")

@@ -26,8 +26,9 @@ fn python() -> PathBuf {
 
 /// Runs the reference script with `args` and returns its stdout.
 fn reference(args: &[&str]) -> String {
-    let script =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/pytorch_models.py");
+    let script = std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or(env!("CARGO_MANIFEST_DIR").into(), PathBuf::from)
+        .join("../scripts/reference/pytorch_models.py");
     let output = Command::new(python())
         .arg(script)
         .args(args)
@@ -205,7 +206,9 @@ fn official_asymformer_b0_t_matches_pytorch() {
 /// the official code cannot ship with cotnav, so its output is kept instead), with cotnav's
 /// config of the same network in `config.json`.
 fn fixture(arch: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/fixtures/{arch}-micro"))
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or(env!("CARGO_MANIFEST_DIR").into(), PathBuf::from)
+        .join(format!("tests/fixtures/{arch}-micro"))
 }
 
 fn dformer_micro() -> cotnav_model::dformer::DFormerConfig {

@@ -1,6 +1,5 @@
 //! Helpers of the end-to-end tests: running the binaries, reading their output, tiny worlds,
-//! the reference Python. Each test file uses a part of them.
-#![allow(dead_code)]
+//! the reference Python. Each module of tests/end_to_end.rs uses a part of them.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -61,6 +60,15 @@ pub fn files(root: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
 }
 
 /// The reference Python (`COTNAV_PYTHON`, else the environment `scripts/setup-python.sh` makes).
+/// The repository's root, from the `CARGO_MANIFEST_DIR` that cargo sets when it runs the tests
+/// (the build's own value otherwise): a test binary kept in a build cache made in another
+/// checkout must read this checkout's scripts and fixtures.
+pub fn repo() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or(env!("CARGO_MANIFEST_DIR").into(), PathBuf::from)
+        .join("..")
+}
+
 pub fn python() -> PathBuf {
     cotnav_export::verify::test_python()
         .expect("the test Python: run scripts/setup-python.sh or set COTNAV_PYTHON")
@@ -224,8 +232,7 @@ pub fn map_of_run(world: &Path, run: &Path, out: &Path) -> Output {
 
 /// Writes `dataset` as a bag with the repo's `rosbags` script (`extra`: its options).
 pub fn dataset_to_bag(dataset: &Path, bag: &Path, extra: &[&str]) {
-    let script =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference/dataset_to_bag.py");
+    let script = repo().join("scripts/reference/dataset_to_bag.py");
     let out = Command::new(python())
         .arg(script)
         .arg(dataset)

@@ -286,7 +286,9 @@ mod tests {
 
     #[test]
     fn the_shipped_sweep_configs_parse() {
-        let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+        let configs = std::env::var_os("CARGO_MANIFEST_DIR")
+            .map_or(env!("CARGO_MANIFEST_DIR").into(), PathBuf::from)
+            .join("../configs");
         let demo = AblationConfig::read(&configs.join("ablation-demo.toml")).unwrap();
         assert_eq!(demo.sets.len(), 4);
         assert_eq!((demo.train.height, demo.train.width), (96, 160));

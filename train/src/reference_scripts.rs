@@ -65,12 +65,13 @@ impl ReferenceScripts {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::path::Path;
 
     #[test]
     fn the_unpacked_scripts_are_the_source_tree_s_byte_for_byte() {
         let scripts = ReferenceScripts::unpack().unwrap();
-        let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/reference");
+        let source = std::env::var_os("CARGO_MANIFEST_DIR")
+            .map_or(env!("CARGO_MANIFEST_DIR").into(), PathBuf::from)
+            .join("../scripts/reference");
         for (name, _) in SCRIPTS {
             let unpacked = std::fs::read(scripts.script(name).unwrap()).unwrap();
             assert_eq!(

@@ -2,8 +2,6 @@
 //! scripts/reference/kernels_reference.py's CONV_CASES), reading PyTorch's .npy files, and
 //! the backends under test.
 #![cfg_attr(feature = "tch", allow(deprecated))]
-// Each test binary uses a part of this module.
-#![allow(dead_code)]
 
 /// (x shape, weight shape, stride, padding (begin, end) per axis, dilation, groups, bias).
 pub type Case = (
@@ -83,6 +81,15 @@ pub const CASES: [Case; 7] = [
 ];
 
 /// The values and shape of a float32 .npy file.
+/// The repository's root, from the `CARGO_MANIFEST_DIR` that cargo sets when it runs the tests
+/// (the build's own value otherwise): a test binary kept in a build cache made in another
+/// checkout must read this checkout's scripts.
+pub fn repo() -> std::path::PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or(env!("CARGO_MANIFEST_DIR").into(), std::path::PathBuf::from)
+        .join("..")
+}
+
 pub fn npy(path: &std::path::Path) -> (Vec<f32>, Vec<usize>) {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let file = npyz::NpyFile::new(&bytes[..]).unwrap();

@@ -296,10 +296,12 @@ pub fn segment_keyframe(
 mod tests {
     use super::*;
     use std::collections::HashMap;
-    use std::path::{Path, PathBuf};
+    use std::path::PathBuf;
 
     fn fixtures() -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/felzenszwalb")
+        std::env::var_os("CARGO_MANIFEST_DIR")
+            .map_or(env!("CARGO_MANIFEST_DIR").into(), PathBuf::from)
+            .join("../tests/fixtures/felzenszwalb")
     }
 
     /// Adjusted Rand index of two labellings (Hubert and Arabie).

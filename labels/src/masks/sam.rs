@@ -161,7 +161,9 @@ mod tests {
     use super::*;
 
     fn fixtures() -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/sam")
+        std::env::var_os("CARGO_MANIFEST_DIR")
+            .map_or(env!("CARGO_MANIFEST_DIR").into(), PathBuf::from)
+            .join("../tests/fixtures/sam")
     }
 
     #[derive(Deserialize)]
