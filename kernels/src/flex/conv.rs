@@ -8,9 +8,41 @@
 use super::matmul::{matmul, Matrix, MatrixMut};
 use burn::tensor::ops::ConvOptions;
 use rayon::prelude::*;
+use std::cell::Cell;
 
 /// Floats of im2col buffer per tile (4 MiB), the cap that picks a tile's output rows.
 const TILE_FLOATS: usize = 1 << 20;
+
+std::thread_local! {
+    /// Each thread's im2col buffer, kept between convolutions: it only grows, so after the
+    /// first step no call zeroes a fresh one (every tile overwrites what it uses).
+    static COLUMNS: Cell<Vec<f32>> = const { Cell::new(Vec::new()) };
+}
+
+/// Runs `f` with this thread's im2col buffer. The buffer is taken out while `f` runs: a task
+/// that rayon runs on this thread meanwhile (while `f` waits on a parallel loop of its own)
+/// finds it empty and grows one of its own, and the larger of the two is kept.
+fn with_columns<R>(f: impl FnOnce(&mut Vec<f32>) -> R) -> R {
+    let mut columns = COLUMNS.take();
+    let result = f(&mut columns);
+    COLUMNS.with(|kept| {
+        let other = kept.take();
+        kept.set(if other.capacity() > columns.capacity() {
+            other
+        } else {
+            columns
+        });
+    });
+    result
+}
+
+/// The first `len` floats of `columns`, grown (with zeros) only where it is shorter.
+fn tile_buffer(columns: &mut Vec<f32>, len: usize) -> &mut [f32] {
+    if columns.len() < len {
+        columns.resize(len, 0.0);
+    }
+    &mut columns[..len]
+}
 
 /// The sizes of one convolution: input, kernel, output, stride, padding, dilation, groups.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -232,36 +264,37 @@ pub fn forward(g: &Geometry, x: &[f32], weight: &[f32], bias: Option<&[f32]>) ->
     let mut y = vec![0.0f32; g.batch * g.c_out * p];
     let parallel = items_in_parallel(g);
     let item = |(n, y): (usize, &mut [f32])| {
-        let mut col = Vec::new();
-        for group in 0..g.groups {
-            let x = &x[(n * g.c_in + group * g.group_in()) * g.pixels_in()..];
-            let w = Matrix::row_major(&weight[group * co * k..][..co * k], co, k);
-            let y = &mut y[group * co * p..][..co * p];
-            if let Some(bias) = bias {
-                for (plane, b) in y.chunks_exact_mut(p).zip(&bias[group * co..]) {
-                    plane.fill(*b);
+        with_columns(|columns| {
+            for group in 0..g.groups {
+                let x = &x[(n * g.c_in + group * g.group_in()) * g.pixels_in()..];
+                let w = Matrix::row_major(&weight[group * co * k..][..co * k], co, k);
+                let y = &mut y[group * co * p..][..co * p];
+                if let Some(bias) = bias {
+                    for (plane, b) in y.chunks_exact_mut(p).zip(&bias[group * co..]) {
+                        plane.fill(*b);
+                    }
+                }
+                let accumulate = bias.is_some();
+                if g.is_pointwise() {
+                    let x = Matrix::row_major(&x[..k * p], k, p);
+                    matmul(MatrixMut::row_major(y, co, p), accumulate, w, x, !parallel);
+                    continue;
+                }
+                for tile in g.tiles() {
+                    let width = (tile.1 - tile.0) * g.w_out;
+                    let col = tile_buffer(columns, k * width);
+                    im2col(g, x, tile, col);
+                    let out = MatrixMut::strided(&mut y[tile.0 * g.w_out..], co, width, p, 1);
+                    matmul(
+                        out,
+                        accumulate,
+                        w,
+                        Matrix::row_major(col, k, width),
+                        !parallel,
+                    );
                 }
             }
-            let accumulate = bias.is_some();
-            if g.is_pointwise() {
-                let x = Matrix::row_major(&x[..k * p], k, p);
-                matmul(MatrixMut::row_major(y, co, p), accumulate, w, x, !parallel);
-                continue;
-            }
-            for tile in g.tiles() {
-                let width = (tile.1 - tile.0) * g.w_out;
-                col.resize(k * width, 0.0);
-                im2col(g, x, tile, &mut col);
-                let out = MatrixMut::strided(&mut y[tile.0 * g.w_out..], co, width, p, 1);
-                matmul(
-                    out,
-                    accumulate,
-                    w,
-                    Matrix::row_major(&col, k, width),
-                    !parallel,
-                );
-            }
-        }
+        })
     };
     if parallel {
         y.par_chunks_exact_mut(g.c_out * p)
@@ -280,31 +313,32 @@ pub fn input_grad(g: &Geometry, weight: &[f32], dy: &[f32]) -> Vec<f32> {
     let mut dx = vec![0.0f32; g.batch * g.c_in * g.pixels_in()];
     let parallel = items_in_parallel(g);
     let item = |(n, dx): (usize, &mut [f32])| {
-        let mut col = Vec::new();
-        for group in 0..g.groups {
-            let dy = &dy[(n * g.c_out + group * co) * p..][..co * p];
-            let wt = Matrix::strided(&weight[group * co * k..][..co * k], k, co, 1, k);
-            let dx =
-                &mut dx[group * g.group_in() * g.pixels_in()..][..g.group_in() * g.pixels_in()];
-            if g.is_pointwise() {
-                let out = MatrixMut::row_major(dx, k, p);
-                matmul(out, false, wt, Matrix::row_major(dy, co, p), !parallel);
-                continue;
+        with_columns(|columns| {
+            for group in 0..g.groups {
+                let dy = &dy[(n * g.c_out + group * co) * p..][..co * p];
+                let wt = Matrix::strided(&weight[group * co * k..][..co * k], k, co, 1, k);
+                let dx =
+                    &mut dx[group * g.group_in() * g.pixels_in()..][..g.group_in() * g.pixels_in()];
+                if g.is_pointwise() {
+                    let out = MatrixMut::row_major(dx, k, p);
+                    matmul(out, false, wt, Matrix::row_major(dy, co, p), !parallel);
+                    continue;
+                }
+                for tile in g.tiles() {
+                    let width = (tile.1 - tile.0) * g.w_out;
+                    let col = tile_buffer(columns, k * width);
+                    let dy = Matrix::strided(&dy[tile.0 * g.w_out..], co, width, p, 1);
+                    matmul(
+                        MatrixMut::row_major(col, k, width),
+                        false,
+                        wt,
+                        dy,
+                        !parallel,
+                    );
+                    col2im(g, col, tile, dx);
+                }
             }
-            for tile in g.tiles() {
-                let width = (tile.1 - tile.0) * g.w_out;
-                col.resize(k * width, 0.0);
-                let dy = Matrix::strided(&dy[tile.0 * g.w_out..], co, width, p, 1);
-                matmul(
-                    MatrixMut::row_major(&mut col, k, width),
-                    false,
-                    wt,
-                    dy,
-                    !parallel,
-                );
-                col2im(g, &col, tile, dx);
-            }
-        }
+        })
     };
     if parallel {
         dx.par_chunks_exact_mut(g.c_in * g.pixels_in())
@@ -324,44 +358,45 @@ pub fn weight_grad(g: &Geometry, x: &[f32], dy: &[f32]) -> Vec<f32> {
     let (p, k, co) = (g.pixels_out(), g.patch(), g.group_out());
     let size = g.c_out * k;
     let parallel = items_in_parallel(g);
-    let add_item = |mut dw: Vec<f32>, col: &mut Vec<f32>, n: usize| {
-        for group in 0..g.groups {
-            let x = &x[(n * g.c_in + group * g.group_in()) * g.pixels_in()..];
-            let dy = &dy[(n * g.c_out + group * co) * p..][..co * p];
-            let mut out = MatrixMut::row_major(&mut dw[group * co * k..][..co * k], co, k);
-            if g.is_pointwise() {
-                let xt = Matrix::strided(&x[..k * p], p, k, 1, p);
-                matmul(
-                    out.reborrow(),
-                    true,
-                    Matrix::row_major(dy, co, p),
-                    xt,
-                    !parallel,
-                );
-                continue;
+    let add_item = |mut dw: Vec<f32>, n: usize| {
+        with_columns(|columns| {
+            for group in 0..g.groups {
+                let x = &x[(n * g.c_in + group * g.group_in()) * g.pixels_in()..];
+                let dy = &dy[(n * g.c_out + group * co) * p..][..co * p];
+                let mut out = MatrixMut::row_major(&mut dw[group * co * k..][..co * k], co, k);
+                if g.is_pointwise() {
+                    let xt = Matrix::strided(&x[..k * p], p, k, 1, p);
+                    matmul(
+                        out.reborrow(),
+                        true,
+                        Matrix::row_major(dy, co, p),
+                        xt,
+                        !parallel,
+                    );
+                    continue;
+                }
+                for tile in g.tiles() {
+                    let width = (tile.1 - tile.0) * g.w_out;
+                    let col = tile_buffer(columns, k * width);
+                    im2col(g, x, tile, col);
+                    let dy = Matrix::strided(&dy[tile.0 * g.w_out..], co, width, p, 1);
+                    let colt = Matrix::strided(col, width, k, 1, width);
+                    matmul(out.reborrow(), true, dy, colt, !parallel);
+                }
             }
-            for tile in g.tiles() {
-                let width = (tile.1 - tile.0) * g.w_out;
-                col.resize(k * width, 0.0);
-                im2col(g, x, tile, col);
-                let dy = Matrix::strided(&dy[tile.0 * g.w_out..], co, width, p, 1);
-                let colt = Matrix::strided(col, width, k, 1, width);
-                matmul(out.reborrow(), true, dy, colt, !parallel);
-            }
-        }
-        dw
+            dw
+        })
     };
     // Each item's gradient on its own, summed in item order: the same bits whatever the thread
     // count or scheduling (a training curve must not depend on them).
     let items: Vec<Vec<f32>> = if parallel {
         (0..g.batch)
             .into_par_iter()
-            .map_init(Vec::new, |col, n| add_item(vec![0.0f32; size], col, n))
+            .map(|n| add_item(vec![0.0f32; size], n))
             .collect()
     } else {
-        let mut col = Vec::new();
         (0..g.batch)
-            .map(|n| add_item(vec![0.0f32; size], &mut col, n))
+            .map(|n| add_item(vec![0.0f32; size], n))
             .collect()
     };
     let mut items = items.into_iter();

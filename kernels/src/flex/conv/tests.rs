@@ -140,6 +140,15 @@ fn gemm_paths_match_the_direct_convolution_and_its_adjoints() {
     }
 }
 
+/// `f` run on a pool of its own of `threads` threads.
+fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(f)
+}
+
 /// The weight gradient (a sum over batch items) has the same bits on 1, 2 or 3 threads.
 #[test]
 fn weight_gradient_bits_do_not_depend_on_the_thread_count() {
@@ -147,14 +156,30 @@ fn weight_gradient_bits_do_not_depend_on_the_thread_count() {
     let g = Geometry::new([5, 6, 12, 10], [4, 6, 3, 3], &options);
     let x = values(5 * 6 * 12 * 10, 5);
     let dy = values(5 * 4 * 12 * 10, 6);
-    let on = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| weight_grad(&g, &x, &dy))
-    };
+    let on = |threads: usize| on_threads(threads, || weight_grad(&g, &x, &dy));
     let one = on(1);
     assert_eq!(one, on(2));
     assert_eq!(one, on(3));
+}
+
+/// The im2col buffer a thread keeps between convolutions holds the last one's values; no
+/// result may read them: with the buffer full of NaN beforehand, every output has the bits of
+/// a thread that starts with none.
+#[test]
+fn what_a_kept_im2col_buffer_held_before_changes_no_result() {
+    let options = ConvOptions::new_with_padding([2, 1], [(1, 1), (2, 0)], [1, 2], 2);
+    let g = Geometry::new([3, 4, 9, 8], [6, 2, 3, 3], &options);
+    let x = values(3 * 4 * 9 * 8, 7);
+    let w = values(6 * 2 * 3 * 3, 8);
+    let dy = values(g.output_shape().iter().product(), 9);
+    let run = |columns: Vec<f32>| {
+        on_threads(1, || {
+            COLUMNS.set(columns);
+            let y = forward(&g, &x, &w, None);
+            [y, input_grad(&g, &w, &dy), weight_grad(&g, &x, &dy)]
+        })
+    };
+    let fresh = run(Vec::new());
+    assert!(fresh.iter().flatten().all(|v| v.is_finite()));
+    assert_eq!(fresh, run(vec![f32::NAN; 1 << 16]));
 }
