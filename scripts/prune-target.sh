@@ -16,8 +16,12 @@ targets=$(
     python3 -c 'import json, sys
 for package in json.load(sys.stdin)["packages"]:
     for target in package["targets"]:
-        print(target["name"].replace("-", "_"))'
-)
+        print(target["name"].replace("-", "_"))' 2>/dev/null
+) || {
+  # Pruning saves room; it must never be why a build does not run.
+  echo "prune: cargo metadata failed, nothing removed" >&2
+  exit 0
+}
 for dir in "$@"; do
   for deps in "$dir"/release/deps "$dir"/debug/deps; do
     [ -d "$deps" ] || continue
