@@ -2,10 +2,10 @@
 # Removes the stale executables from cargo target folders kept between builds (CI's cache).
 # Cargo never deletes an old build of a test or binary: every change to a workspace crate's
 # dependencies or features leaves the previous ones behind, a few hundred MB each, until the
-# disk is full and the linker dies mid-write. Of the executables in <dir>/{release,debug}/deps
+# disk is full and the linker dies mid-write. Of the executables in <dir>/<profile>/deps
 # named NAME-HASH, this removes those whose NAME is no longer a target of the workspace (a
 # test file merged or renamed) and, of each NAME, all but the newest, keeping every one
-# hard-linked elsewhere (the binaries cargo copied up to <dir>/release); and the half-written
+# hard-linked elsewhere (the binaries cargo copied up to <dir>/<profile>); and the half-written
 # NAME-HASH.tmp* a killed link leaves, once over an hour old. Removing one that was still
 # current costs only its relink: cargo rebuilds what is missing.
 set -euo pipefail
@@ -23,7 +23,7 @@ for package in json.load(sys.stdin)["packages"]:
   exit 0
 }
 for dir in "$@"; do
-  for deps in "$dir"/release/deps "$dir"/debug/deps; do
+  for deps in "$dir"/*/deps; do
     [ -d "$deps" ] || continue
     stale=$(
       {

@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # The tests of the LibTorch path: cotnav-kernels built with `--features tch` (the ATen shim's
 # convolution, batch-norm and AdamW kernels against PyTorch autograd and torch.optim.AdamW), in a
-# target folder of its own so the default build is not rebuilt. Installs LibTorch first
-# (scripts/setup-libtorch.sh, which needs the Python environment of scripts/setup-python.sh).
+# target folder of its own so the default build is not rebuilt, with the workspace's `tch-test`
+# profile (unoptimised: a third of the release build's time, see Cargo.toml). Installs LibTorch
+# first (scripts/setup-libtorch.sh, which needs the Python environment of scripts/setup-python.sh).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup-libtorch.sh
 # shellcheck disable=SC1091
 source "${COTNAV_LIBTORCH:-$HOME/.cache/cotnav-libtorch}/env.sh"
 export CARGO_TARGET_DIR="${COTNAV_TCH_TARGET:-$HOME/.cache/cotnav-target-tch}"
-cargo test --release -p cotnav-kernels --features tch
+cargo test --profile tch-test -p cotnav-kernels --features tch

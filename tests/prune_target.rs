@@ -1,7 +1,7 @@
 //! scripts/prune-target.sh, which `.ci/run` runs on its cached target folders: of a target
 //! folder's executables it removes the older builds of each name, those of targets the
 //! workspace no longer has, and the half-written links, and keeps the newest build, the
-//! binaries copied up to release/, and everything else.
+//! binaries copied up to release/, and everything else, in every profile's folder.
 
 use crate::common::repo;
 use std::fs::{File, FileTimes};
@@ -61,6 +61,15 @@ fn older_builds_and_dead_links_go_the_newest_and_the_copied_binaries_stay() {
     for (name, bytes, executable, age) in files {
         file(&deps.join(name), bytes, executable, age);
     }
+    // The LibTorch tests' own profile (scripts/test-tch.sh): an older build of its one test.
+    let profile_deps = target.path().join("tch-test/deps");
+    std::fs::create_dir_all(&profile_deps).unwrap();
+    for (name, age) in [
+        ("kernels-00000000000000f1", 2 * hour),
+        ("kernels-00000000000000f2", hour),
+    ] {
+        file(&profile_deps.join(name), mib, true, age);
+    }
     std::fs::hard_link(
         deps.join("cotnav-00000000000000b1"),
         target.path().join("release/cotnav"),
@@ -96,6 +105,12 @@ fn older_builds_and_dead_links_go_the_newest_and_the_copied_binaries_stay() {
         ]
     );
     assert!(target.path().join("release/cotnav").exists());
+    assert!(
+        printed.contains("removed 1 stale executables (1 MiB) under"),
+        "{printed}"
+    );
+    assert!(!profile_deps.join("kernels-00000000000000f1").exists());
+    assert!(profile_deps.join("kernels-00000000000000f2").exists());
 
     let again = Command::new("bash")
         .arg(repo().join("scripts/prune-target.sh"))
