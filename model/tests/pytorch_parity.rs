@@ -24,11 +24,16 @@ fn python() -> PathBuf {
     venv.join("bin/python")
 }
 
+/// cotnav-model's folder, from the `CARGO_MANIFEST_DIR` that cargo sets when it runs the tests
+/// (the build's own value otherwise), so a binary from a cache built in another checkout reads
+/// this checkout's files.
+fn manifest_dir() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR").map_or(env!("CARGO_MANIFEST_DIR").into(), PathBuf::from)
+}
+
 /// Runs the reference script with `args` and returns its stdout.
 fn reference(args: &[&str]) -> String {
-    let script = std::env::var_os("CARGO_MANIFEST_DIR")
-        .map_or(env!("CARGO_MANIFEST_DIR").into(), PathBuf::from)
-        .join("../scripts/reference/pytorch_models.py");
+    let script = manifest_dir().join("../scripts/reference/pytorch_models.py");
     let output = Command::new(python())
         .arg(script)
         .args(args)
@@ -206,9 +211,7 @@ fn official_asymformer_b0_t_matches_pytorch() {
 /// the official code cannot ship with cotnav, so its output is kept instead), with cotnav's
 /// config of the same network in `config.json`.
 fn fixture(arch: &str) -> PathBuf {
-    std::env::var_os("CARGO_MANIFEST_DIR")
-        .map_or(env!("CARGO_MANIFEST_DIR").into(), PathBuf::from)
-        .join(format!("tests/fixtures/{arch}-micro"))
+    manifest_dir().join(format!("tests/fixtures/{arch}-micro"))
 }
 
 fn dformer_micro() -> cotnav_model::dformer::DFormerConfig {

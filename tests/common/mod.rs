@@ -59,7 +59,6 @@ pub fn files(root: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     found
 }
 
-/// The reference Python (`COTNAV_PYTHON`, else the environment `scripts/setup-python.sh` makes).
 /// The repository's root, from the `CARGO_MANIFEST_DIR` that cargo sets when it runs the tests
 /// (the build's own value otherwise): a test binary kept in a build cache made in another
 /// checkout must read this checkout's scripts and fixtures.
@@ -69,6 +68,7 @@ pub fn repo() -> PathBuf {
         .join("..")
 }
 
+/// The reference Python (`COTNAV_PYTHON`, else the environment `scripts/setup-python.sh` makes).
 pub fn python() -> PathBuf {
     cotnav_export::verify::test_python()
         .expect("the test Python: run scripts/setup-python.sh or set COTNAV_PYTHON")

@@ -80,7 +80,6 @@ pub const CASES: [Case; 7] = [
     ),
 ];
 
-/// The values and shape of a float32 .npy file.
 /// The repository's root, from the `CARGO_MANIFEST_DIR` that cargo sets when it runs the tests
 /// (the build's own value otherwise): a test binary kept in a build cache made in another
 /// checkout must read this checkout's scripts.
@@ -90,6 +89,7 @@ pub fn repo() -> std::path::PathBuf {
         .join("..")
 }
 
+/// The values and shape of a float32 .npy file.
 pub fn npy(path: &std::path::Path) -> (Vec<f32>, Vec<usize>) {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let file = npyz::NpyFile::new(&bytes[..]).unwrap();
