@@ -240,9 +240,9 @@ fn a_device_that_cannot_run_is_refused_by_name_before_anything_is_timed() {
         "device: `gpu`; expected cpu, cuda or cuda:N",
     );
     // Without --backend a CUDA device is benched on LibTorch alone: this build has none, or a
-    // CPU LibTorch that sees no GPU.
+    // LibTorch that sees no 100th GPU (a CPU build, or a CUDA build's count).
     let expected = if cfg!(feature = "tch") {
-        "device: `cuda:99`: LibTorch sees"
+        "device: `cuda:99`: "
     } else {
         "backend: `tch` is not built in (this build has flex)"
     };

@@ -40,11 +40,16 @@ pub fn device(backend: &str, device: &str) -> Result<Device> {
         "tch" => match cuda {
             None => Ok(Device::libtorch()),
             Some(i) if i < cotnav_kernels::libtorch::cuda_devices() => Ok(Device::libtorch_cuda(i)),
-            Some(_) => Err(TrainError::Config(format!(
-                "device: `{device}`: LibTorch sees {} CUDA device(s); a CPU build of LibTorch \
-                 sees none (on a machine with an NVIDIA GPU: scripts/setup-libtorch.sh --cuda, \
-                 then rebuild with `--features tch`)",
+            Some(_) if cotnav_kernels::libtorch::links_cuda() => Err(TrainError::Config(format!(
+                "device: `{device}`: LibTorch sees {} CUDA device(s); this build has LibTorch's \
+                 CUDA kernels, so the GPU is missing or its driver is not loaded (nvidia-smi \
+                 lists the GPUs it finds)",
                 cotnav_kernels::libtorch::cuda_devices()
+            ))),
+            Some(_) => Err(TrainError::Config(format!(
+                "device: `{device}`: this build's LibTorch is a CPU build, which sees no CUDA \
+                 device (on a machine with an NVIDIA GPU: scripts/setup-libtorch.sh --cuda, \
+                 then rebuild with `--features tch`)"
             ))),
         },
         _ => Err(TrainError::Config(format!(
