@@ -21,9 +21,9 @@
 #    README's main job on CUDA (`train --config configs/demo.toml` with backend tch, device cuda).
 #
 # Each figure goes to the terminal and to DIR (default cuda-check/): gpu.txt (nvidia-smi),
-# bench-train.md, bench-model.md, demo.txt and demo-report.md; the demo's run folder goes to
-# --runs (default DIR/runs). A step that fails is reported and the others still run; the exit
-# status is non-zero if any failed.
+# bench-train.md, bench-model.md, demo.txt and demo-report.md (with --prebuilt also pack.txt: the
+# pack's commit and torch); the demo's run folder goes to --runs (default DIR/runs). A step that
+# fails is reported and the others still run; the exit status is non-zero if any failed.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 out=cuda-check
@@ -86,7 +86,7 @@ if [ -n "$prebuilt" ]; then
     official+=(--asymformer-src "$pack/asymformer")
   fi
   bin="$pack/bin"
-  echo "prebuilt binaries against torch $have ($torch_lib)"
+  echo "prebuilt binaries of commit $(cat "$pack/commit" 2>/dev/null || echo unknown) against torch $have ($torch_lib)" | tee "$out/pack.txt"
 else
   bash scripts/setup-python.sh
   export COTNAV_LIBTORCH="${COTNAV_CUDA_LIBTORCH:-$HOME/.cache/cotnav-libtorch-cuda}"

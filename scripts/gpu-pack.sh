@@ -17,10 +17,10 @@
 #    link, so the link allows their symbols undefined) and unpacks its lib/ and include/;
 # 2. the CLI (`cotnav` and `train`) is built with `--features tch` against it, in a target folder
 #    of its own, without debug information;
-# 3. FILE (default gpu-pack/cotnav-gpu.tar.xz) gets bin/cotnav, bin/train, torch-version, the
-#    segmentation_models_pytorch wheel of the U-Net twins (pure Python; its dependencies are
-#    PyTorch's usual company) and, with --asymformer-src, the official AsymFormer's Python files
-#    for the B0_T twin. It is written to a temporary name and renamed.
+# 3. FILE (default gpu-pack/cotnav-gpu.tar.xz) gets bin/cotnav, bin/train, torch-version, commit
+#    (this checkout's), the segmentation_models_pytorch wheel of the U-Net twins (pure Python; its
+#    dependencies are PyTorch's usual company) and, with --asymformer-src, the official
+#    AsymFormer's Python files for the B0_T twin. It is written to a temporary name and renamed.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 torch_version=2.11.0
@@ -87,6 +87,7 @@ for bin in cotnav train; do
   objcopy --strip-debug "$CARGO_TARGET_DIR/release/$bin" "$stage/bin/$bin"
 done
 echo "$full_version" > "$stage/torch-version"
+git describe --always --dirty > "$stage/commit" 2>/dev/null || echo unknown > "$stage/commit"
 "${pip_download[@]}" -d "$stage/wheels" segmentation-models-pytorch==0.6.0
 if [ -n "$asymformer" ]; then
   mkdir -p "$stage/asymformer"
