@@ -8,6 +8,7 @@ mod common;
 mod allocator;
 mod bench;
 mod confidence_ablation;
+mod cuda_check;
 mod fuzz;
 mod ingest;
 mod kill;
