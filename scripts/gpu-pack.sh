@@ -47,22 +47,29 @@ if [ -n "$asymformer" ] && [ ! -f "$asymformer/src/AsymFormer.py" ]; then
 fi
 
 cache="${COTNAV_GPU_PACK_CACHE:-$HOME/.cache/cotnav-gpu-pack}"
+# One unpacked LibTorch per version, Python and index (the index's last path part: cu128, ...).
 tag="torch-$torch_version-py$python_version"
+if [ ${#index[@]} -gt 0 ]; then
+  tag="$tag-$(basename "${index[1]}")"
+fi
 libtorch="$cache/$tag/torch"
 pip_download=(python3 -m pip download --quiet --disable-pip-version-check --no-deps
   --only-binary=:all: --python-version "$python_version" --implementation cp
   --platform manylinux_2_28_x86_64 --platform manylinux_2_17_x86_64)
 if [ ! -f "$libtorch/lib/libtorch_cpu.so" ]; then
-  mkdir -p "$cache/wheels"
-  "${pip_download[@]}" "${index[@]}" -d "$cache/wheels" "torch==$torch_version"
-  wheel="$(ls "$cache"/wheels/torch-"$torch_version"-*.whl | head -1)"
   rm -rf "$cache/$tag.tmp"
-  python3 - "$wheel" "$cache/$tag.tmp" <<'PY'
-import sys, zipfile
-with zipfile.ZipFile(sys.argv[1]) as wheel:
-    for name in wheel.namelist():
+  mkdir -p "$cache/$tag.tmp/wheel"
+  "${pip_download[@]}" "${index[@]}" -d "$cache/$tag.tmp/wheel" "torch==$torch_version"
+  python3 - "$cache/$tag.tmp" <<'PY'
+import pathlib, sys, zipfile
+folder = pathlib.Path(sys.argv[1])
+(wheel,) = (folder / "wheel").glob("torch-*.whl")
+with zipfile.ZipFile(wheel) as archive:
+    for name in archive.namelist():
         if name.startswith(("torch/lib/", "torch/include/")) or name == "torch/version.py":
-            wheel.extract(name, sys.argv[2])
+            archive.extract(name, folder)
+wheel.unlink()
+(folder / "wheel").rmdir()
 PY
   rm -rf "$cache/$tag"
   mv "$cache/$tag.tmp" "$cache/$tag"

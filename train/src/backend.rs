@@ -40,23 +40,38 @@ pub fn device(backend: &str, device: &str) -> Result<Device> {
         "tch" => match cuda {
             None => Ok(Device::libtorch()),
             Some(i) if i < cotnav_kernels::libtorch::cuda_devices() => Ok(Device::libtorch_cuda(i)),
-            Some(_) if cotnav_kernels::libtorch::links_cuda() => Err(TrainError::Config(format!(
-                "device: `{device}`: LibTorch sees {} CUDA device(s); this build has LibTorch's \
-                 CUDA kernels, so the GPU is missing or its driver is not loaded (nvidia-smi \
-                 lists the GPUs it finds)",
-                cotnav_kernels::libtorch::cuda_devices()
-            ))),
-            Some(_) => Err(TrainError::Config(format!(
-                "device: `{device}`: this build's LibTorch is a CPU build, which sees no CUDA \
-                 device (on a machine with an NVIDIA GPU: scripts/setup-libtorch.sh --cuda, \
-                 then rebuild with `--features tch`)"
-            ))),
+            Some(_) => Err(TrainError::Config(cuda_refusal(device))),
         },
         _ => Err(TrainError::Config(format!(
             "backend: `{backend}` is not built in (this build has {}); `tch` needs \
              scripts/setup-libtorch.sh and `--features tch`",
             built_in().join(", ")
         ))),
+    }
+}
+
+/// Why LibTorch cannot run on the CUDA device `device`: a CPU build of LibTorch, no GPU found,
+/// or an index past the GPUs it sees.
+#[cfg(feature = "tch")]
+fn cuda_refusal(device: &str) -> String {
+    let seen = cotnav_kernels::libtorch::cuda_devices();
+    if !cotnav_kernels::libtorch::links_cuda() {
+        format!(
+            "device: `{device}`: this build's LibTorch is a CPU build, which sees no CUDA device \
+             (on a machine with an NVIDIA GPU: scripts/setup-libtorch.sh --cuda, then rebuild \
+             with `--features tch`)"
+        )
+    } else if seen == 0 {
+        format!(
+            "device: `{device}`: LibTorch sees no CUDA device; this build has LibTorch's CUDA \
+             kernels, so the GPU is missing or its driver is not loaded (nvidia-smi lists the \
+             GPUs it finds)"
+        )
+    } else {
+        format!(
+            "device: `{device}`: LibTorch sees {seen} CUDA device(s), cuda:0 to cuda:{}",
+            seen - 1
+        )
     }
 }
 
