@@ -29,12 +29,14 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 out=cuda-check
 runs=""
 prebuilt=""
+asymformer=""
 official=()
 usage="usage: $0 [--prebuilt PACK] [--asymformer-src CHECKOUT] [--dformer-src CHECKOUT] [--cmx-src CHECKOUT] [--out DIR] [--runs DIR]"
 while [ $# -gt 0 ]; do
   [ $# -ge 2 ] || { echo "$1 needs a value; $usage" >&2; exit 2; }
   case "$1" in
-    --asymformer-src | --dformer-src | --cmx-src) official+=("$1" "$2") ;;
+    --asymformer-src) asymformer="$2" ;;
+    --dformer-src | --cmx-src) official+=("$1" "$2") ;;
     --prebuilt) prebuilt="$2" ;;
     --out) out="$2" ;;
     --runs) runs="$2" ;;
@@ -55,18 +57,21 @@ if [ -n "$prebuilt" ]; then
   pack="$(mktemp -d)"
   trap 'rm -rf "$pack"' EXIT
   python="${COTNAV_PYTHON:-python3}"
-  "$python" -c 'import sys, tarfile; tarfile.open(sys.argv[1]).extractall(sys.argv[2], filter="data")' \
-    "$prebuilt" "$pack"
+  # The data filter (Python 3.12, 3.11.4) refuses links and paths out of the folder.
+  "$python" -c 'import sys, tarfile
+safe = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}
+tarfile.open(sys.argv[1]).extractall(sys.argv[2], **safe)' "$prebuilt" "$pack"
   want="$(cat "$pack/torch-version")"
-  have="$("$python" -c 'import torch; print(torch.__version__)')" || {
+  torch="$("$python" -c 'import os, torch; print(torch.__version__); print(os.path.join(os.path.dirname(torch.__file__), "lib"))')" || {
     echo "error: $python cannot import torch; set COTNAV_PYTHON to a Python with PyTorch $want" >&2
     exit 1
   }
+  have="${torch%%$'\n'*}"
+  torch_lib="${torch#*$'\n'}"
   if [ "$have" != "$want" ]; then
     echo "error: $prebuilt was linked against torch $want, but $python has torch $have; make the pack with scripts/gpu-pack.sh --torch ${have%%+*} (and --index of that build)" >&2
     exit 1
   fi
-  torch_lib="$("$python" -c 'import os, torch; print(os.path.join(os.path.dirname(torch.__file__), "lib"))')"
   nvidia="$(find "$(dirname "$(dirname "$torch_lib")")/nvidia" -type d -name lib 2>/dev/null | paste -sd: || true)"
   export LD_LIBRARY_PATH="$torch_lib${nvidia:+:$nvidia}${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
   if ! "$python" -c 'import segmentation_models_pytorch' 2>/dev/null; then
@@ -76,14 +81,8 @@ if [ -n "$prebuilt" ]; then
   export COTNAV_PYTHON="$python"
   cores="$(nproc)"
   export OMP_NUM_THREADS="${OMP_NUM_THREADS:-$cores}"
-  has_asymformer=0
-  for ((i = 0; i < ${#official[@]}; i += 2)); do
-    if [ "${official[i]}" = --asymformer-src ]; then
-      has_asymformer=1
-    fi
-  done
-  if [ "$has_asymformer" = 0 ] && [ -d "$pack/asymformer" ]; then
-    official+=(--asymformer-src "$pack/asymformer")
+  if [ -z "$asymformer" ] && [ -d "$pack/asymformer" ]; then
+    asymformer="$pack/asymformer"
   fi
   bin="$pack/bin"
   echo "prebuilt binaries of commit $(cat "$pack/commit" 2>/dev/null || echo unknown) against torch $have ($torch_lib)" | tee "$out/pack.txt"
@@ -98,11 +97,10 @@ else
   bin="$CARGO_TARGET_DIR/release"
 fi
 train_official=()
-for ((i = 0; i < ${#official[@]}; i += 2)); do
-  if [ "${official[i]}" = --asymformer-src ]; then
-    train_official=(--asymformer-src "${official[i + 1]}")
-  fi
-done
+if [ -n "$asymformer" ]; then
+  train_official=(--asymformer-src "$asymformer")
+fi
+official=("${train_official[@]}" "${official[@]}")
 
 failed=()
 step() {
@@ -113,8 +111,6 @@ step() {
     failed+=("$name")
   fi
 }
-set +e
-set -o pipefail
 step bench-train.md "$bin/cotnav" bench train --device cuda --size paper --height 480 --width 640 \
   "${train_official[@]}"
 step bench-model.md "$bin/cotnav" bench model --backend tch --device cuda --size paper --runs 10 \
