@@ -7,6 +7,7 @@ use crate::adamw::{self, AdamWKernels, AdamWStep};
 use crate::attention::AttentionKernels;
 use crate::batch_norm::BatchNormKernels;
 use crate::conv::ConvKernels;
+use crate::resize::ResizeKernels;
 use burn::backend::libtorch::TchTensor;
 use burn::backend::ops::ModuleOps;
 use burn::backend::tensor::FloatTensor;
@@ -173,6 +174,8 @@ impl ConvKernels for LibTorch {
 }
 
 impl ActivationKernels for LibTorch {}
+
+impl ResizeKernels for LibTorch {}
 
 impl AttentionKernels for LibTorch {
     fn scaled_dot_product_attention(

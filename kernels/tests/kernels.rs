@@ -11,3 +11,4 @@ mod batch_norm_grad;
 mod conv_grad;
 mod libtorch_cuda;
 mod pytorch_reference;
+mod resize;

@@ -1,14 +1,14 @@
 //! The kernels against PyTorch autograd (scripts/reference/kernels_reference.py, run in the test
 //! Python environment of scripts/setup-python.sh or COTNAV_PYTHON): convolution outputs and
 //! gradients, batch-norm gradients and running statistics after five training steps, ten AdamW
-//! steps against torch.optim.AdamW, and the exact GELU and its gradient — on flex, and on
-//! LibTorch when built with `tch`.
+//! steps against torch.optim.AdamW, the exact GELU and its gradient, and bilinear resampling
+//! and its gradient — on flex, and on LibTorch when built with `tch`.
 
 use burn::module::Param;
 use burn::optim::Optimizer;
 use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Tensor, TensorData};
-use cotnav_kernels::{conv2d, gelu, BatchNorm, FusedAdamW};
+use cotnav_kernels::{conv2d, gelu, resize_bilinear, BatchNorm, FusedAdamW};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -60,7 +60,7 @@ fn relative_error<const D: usize>(ours: Tensor<D>, theirs: Tensor<D>) -> f32 {
 }
 
 #[test]
-fn kernels_agree_with_pytorch_autograd_batch_norm_adamw_and_gelu() {
+fn kernels_agree_with_pytorch_autograd() {
     let dir = references();
     let dir = dir.path();
     for (backend, device) in devices() {
@@ -157,5 +157,21 @@ fn kernels_agree_with_pytorch_autograd_batch_norm_adamw_and_gelu() {
         let grads = (y * load(dir, "gelu_r", &ad)).sum().backward();
         let e = relative_error(x.grad(&grads).unwrap(), load(dir, "gelu_dx", &device));
         assert!(e < 1e-4, "{backend} GELU gradient: off by {e}");
+
+        for i in 0..3 {
+            let get = |name: &str| load::<4>(dir, &format!("resize{i}_{name}"), &ad);
+            let (x, want) = (get("x").require_grad(), get("y"));
+            let [_, _, h, w] = want.dims();
+            let y = resize_bilinear(x.clone(), [h, w]);
+            let e = relative_error(y.clone(), want);
+            assert!(e < 1e-5, "{backend} bilinear resize {i}: off by {e}");
+            let grads = (y * get("r")).sum().backward();
+            let dx = load(dir, &format!("resize{i}_dx"), &device);
+            let e = relative_error(x.grad(&grads).unwrap(), dx);
+            assert!(
+                e < 1e-4,
+                "{backend} bilinear resize {i} gradient: off by {e}"
+            );
+        }
     }
 }

@@ -13,7 +13,7 @@
 //! assert_eq!(model.forward(rgb, depth).dims(), [1, 1, 64, 96]);
 //! ```
 
-use crate::decoders::mlp::{resize_bilinear, MlpDecoder, MlpDecoderConfig};
+use crate::decoders::mlp::{MlpDecoder, MlpDecoderConfig};
 use crate::encoders::convnext::{ConvNextConfig, ConvNextStage};
 use crate::encoders::mit::{MitConfig, MitStage};
 use crate::fusion::cma::Cma;
@@ -23,6 +23,7 @@ use burn::config::Config;
 use burn::module::Module;
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::resize_bilinear;
 
 /// Config of an [`AsymFormer`].
 #[derive(Config, Debug)]

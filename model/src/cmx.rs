@@ -15,7 +15,7 @@
 //! assert_eq!(model.forward(rgb, depth).dims(), [1, 1, 64, 96]);
 //! ```
 
-use crate::decoders::mlp::{resize_bilinear, MlpDecoderConfig, TokenMlpDecoder};
+use crate::decoders::mlp::{MlpDecoderConfig, TokenMlpDecoder};
 use crate::encoders::mit::{MitConfig, MitStage};
 use crate::fusion::ffm::Ffm;
 use crate::fusion::frm::Frm;
@@ -24,6 +24,7 @@ use burn::config::Config;
 use burn::module::Module;
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::resize_bilinear;
 
 /// Config of a [`Cmx`].
 #[derive(Config, Debug)]

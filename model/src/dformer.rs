@@ -15,13 +15,13 @@
 //! ```
 
 use crate::decoders::ham::{HamDecoder, HamDecoderConfig};
-use crate::decoders::mlp::resize_bilinear;
 use crate::encoders::dformer::{DFormerEncoder, DFormerEncoderConfig};
 use crate::unet_resnet::input_error;
 use burn::config::Config;
 use burn::module::Module;
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::resize_bilinear;
 
 /// Config of a [`DFormer`].
 #[derive(Config, Debug)]

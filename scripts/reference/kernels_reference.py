@@ -3,7 +3,8 @@
 Writes, as .npy files under --out: for each convolution case its inputs, output and autograd
 gradients; five training steps of a BatchNorm2d (inputs, gradients of the first step, running
 statistics after the fifth); ten torch.optim.AdamW steps on given gradients; the exact GELU and
-its autograd gradient.
+its autograd gradient; bilinear resampling (align_corners=False) up, down and mixed, and its
+autograd gradient.
 """
 import argparse
 import os
@@ -91,6 +92,25 @@ def gelu(out, rng):
         save(out, f"gelu_{name}", t)
 
 
+# (x shape, output size): bilinear resampling up, down, and up in one axis and down in the other;
+# the cases of kernels/tests/resize.rs.
+RESIZE_CASES = [
+    ((3, 5, 7, 9), (16, 21)),
+    ((2, 4, 20, 30), (7, 11)),
+    ((1, 3, 5, 40), (12, 9)),
+]
+
+
+def resize(out, rng):
+    for i, (xs, size) in enumerate(RESIZE_CASES):
+        x = torch.tensor(rng.standard_normal(xs), dtype=torch.float32, requires_grad=True)
+        y = F.interpolate(x, size=size, mode="bilinear", align_corners=False)
+        r = torch.tensor(rng.standard_normal(tuple(y.shape)), dtype=torch.float32)
+        (y * r).sum().backward()
+        for name, t in [("x", x), ("r", r), ("y", y), ("dx", x.grad)]:
+            save(out, f"resize{i}_{name}", t)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", required=True)
@@ -101,6 +121,7 @@ def main():
     batch_norm(args.out, rng)
     adamw(args.out, rng)
     gelu(args.out, rng)
+    resize(args.out, rng)
 
 
 if __name__ == "__main__":

@@ -6,7 +6,9 @@ pub mod adamw;
 pub mod batch_norm;
 pub mod conv;
 pub mod matmul;
+pub mod resize;
 
+use crate::resize::bilinear_options;
 use burn::backend::flex::{FlexTensor, Layout};
 use burn::backend::ops::{ActivationOps, ModuleOps};
 use burn::backend::tensor::FloatTensor;
@@ -76,6 +78,40 @@ pub fn softmax_last(x: FloatTensor<Flex>, scale: f64) -> FloatTensor<Flex> {
     let row = x.shape()[x.shape().num_dims() - 1];
     let y = activation::softmax_rows(values(&x), row, scale as f32);
     tensor(y, x.shape())
+}
+
+/// Bilinear resampling (`align_corners = false`) of an f32 `[n, c, h, w]` tensor to `size` with
+/// each row's and column's taps computed once; flex's own otherwise.
+pub fn bilinear_resize(x: FloatTensor<Flex>, size: [usize; 2]) -> FloatTensor<Flex> {
+    if !all_f32(&[&x]) || x.shape().num_dims() != 4 {
+        return Flex::interpolate(x, size, bilinear_options());
+    }
+    let x = contiguous(x);
+    let [n, c, h, w] = x.shape().dims();
+    let y = resize::forward(values(&x), n * c, h, w, size);
+    tensor(y, [n, c, size[0], size[1]])
+}
+
+/// The gradient of [`bilinear_resize`] with respect to `x` (of which only the shape is read),
+/// given the output's; flex's own `interpolate_backward` otherwise.
+pub fn bilinear_resize_grad(
+    x: FloatTensor<Flex>,
+    grad: FloatTensor<Flex>,
+    size: [usize; 2],
+) -> FloatTensor<Flex> {
+    let four = x.shape().num_dims() == 4 && grad.shape().num_dims() == 4;
+    if !four || !all_f32(&[&x, &grad]) {
+        return Flex::interpolate_backward(x, grad, size, bilinear_options());
+    }
+    let [n, c, h, w] = x.shape().dims();
+    if grad.shape().dims::<4>() != [n, c, size[0], size[1]] {
+        return Flex::interpolate_backward(x, grad, size, bilinear_options());
+    }
+    let dy = contiguous(grad);
+    tensor(
+        resize::backward(values(&dy), n * c, h, w, size),
+        [n, c, h, w],
+    )
 }
 
 /// The forward convolution (im2col + GEMM) for f32 other than depthwise, flex's own otherwise.

@@ -17,7 +17,7 @@ use burn::tensor::activation::relu;
 use burn::tensor::{Device, Distribution, Tensor};
 use cotnav_kernels::{softmax_last, BatchNorm, Conv2d};
 
-use crate::decoders::mlp::resize_bilinear;
+use cotnav_kernels::resize_bilinear;
 
 /// Multiplicative-update steps of the NMF while training (the official `TRAIN_STEPS`).
 pub const TRAIN_STEPS: usize = 6;

@@ -7,9 +7,8 @@ use burn::module::Module;
 use burn::nn::conv::Conv2dConfig;
 use burn::nn::{BatchNormConfig, Linear, LinearConfig};
 use burn::tensor::activation::relu;
-use burn::tensor::module::interpolate;
-use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::resize_bilinear;
 use cotnav_kernels::BatchNorm;
 use cotnav_kernels::Conv2d;
 
@@ -58,16 +57,6 @@ impl MlpDecoderConfig {
                 .into(),
         }
     }
-}
-
-/// Bilinear resampling (align_corners = false) to `size`.
-pub fn resize_bilinear(x: Tensor<4>, size: [usize; 2]) -> Tensor<4> {
-    interpolate(
-        x,
-        InterpolateOptions::new(InterpolateMode::Bilinear)
-            .with_align_corners(false)
-            .with_output_size(size),
-    )
 }
 
 /// Each projected stage resized to `size`, deepest first: the decoder's concatenation order.

@@ -14,7 +14,7 @@ use burn::tensor::module::adaptive_avg_pool2d;
 use burn::tensor::{Device, Tensor};
 use cotnav_kernels::{attention, gelu, BatchNorm, Conv2d};
 
-use crate::decoders::mlp::resize_bilinear;
+use cotnav_kernels::resize_bilinear;
 
 /// Side of the pooled query grid of the global attention (the official `window`).
 pub const WINDOW: usize = 7;
