@@ -571,7 +571,7 @@ impl DepthInference {
 /// The kernels a training step runs on `backend` (cotnav-kernels' backend extensions).
 pub fn kernels_of(backend: &str) -> &'static str {
     match backend {
-        "flex" => "convolution im2col + GEMM (gemm crate) forward, input and weight gradients; batch norm two passes each way; AdamW one fused pass",
+        "flex" => "convolution im2col + GEMM (gemm crate) forward, input and weight gradients; batch norm two passes each way; AdamW one fused pass; GELU and its gradient eight lanes at a time; bilinear resampling and its gradient with each row's and column's taps computed once",
         "tch" => "convolution at::conv2d + at::convolution_backward; batch norm at::native_batch_norm and its backward; AdamW in place (ATen lerp_/addcmul_/addcdiv_)",
         _ => "burn's own operations",
     }
