@@ -5,13 +5,7 @@ use burn::tensor::activation::{gelu as burn_gelu, softmax};
 use burn::tensor::{Distribution, Tensor};
 use cotnav_kernels::{gelu, softmax_last};
 
-use crate::common::devices;
-
-/// The largest difference of `a` and `b` over the largest magnitude of `b` (at least 1).
-fn off(a: Tensor<4>, b: Tensor<4>) -> f32 {
-    let scale = b.clone().abs().max().into_scalar::<f32>().max(1.0);
-    (a - b).abs().max().into_scalar::<f32>() / scale
-}
+use crate::common::{devices, off};
 
 #[test]
 fn gelu_and_softmax_match_burns_on_every_backend() {

@@ -7,7 +7,7 @@ use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 use burn::tensor::{Distribution, Tensor};
 use cotnav_kernels::resize_bilinear;
 
-use crate::common::devices;
+use crate::common::{devices, off};
 
 /// (input `[n, c, h, w]` before the transpose of h and w, output size).
 const CASES: [([usize; 4], [usize; 2]); 4] = [
@@ -23,13 +23,6 @@ fn burns(x: Tensor<4>, size: [usize; 2]) -> Tensor<4> {
         .with_align_corners(false)
         .with_output_size(size);
     interpolate(x, options)
-}
-
-/// The largest difference of `a` and `b` over the largest magnitude of `b` (at least 1).
-fn off(a: Tensor<4>, b: Tensor<4>) -> f32 {
-    assert_eq!(a.dims(), b.dims());
-    let scale = b.clone().abs().max().into_scalar::<f32>().max(1.0);
-    (a - b).abs().max().into_scalar::<f32>() / scale
 }
 
 #[test]

@@ -99,14 +99,14 @@ pub fn bilinear_resize_grad(
     grad: FloatTensor<Flex>,
     size: [usize; 2],
 ) -> FloatTensor<Flex> {
-    let four = x.shape().num_dims() == 4 && grad.shape().num_dims() == 4;
-    if !four || !all_f32(&[&x, &grad]) {
+    let (shape, grad_shape) = (x.shape(), grad.shape());
+    let fits = shape.num_dims() == 4
+        && grad_shape[..] == [shape[0], shape[1], size[0], size[1]]
+        && all_f32(&[&x, &grad]);
+    if !fits {
         return Flex::interpolate_backward(x, grad, size, bilinear_options());
     }
-    let [n, c, h, w] = x.shape().dims();
-    if grad.shape().dims::<4>() != [n, c, size[0], size[1]] {
-        return Flex::interpolate_backward(x, grad, size, bilinear_options());
-    }
+    let [n, c, h, w] = shape.dims();
     let dy = contiguous(grad);
     tensor(
         resize::backward(values(&dy), n * c, h, w, size),

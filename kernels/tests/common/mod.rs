@@ -105,3 +105,11 @@ pub fn devices() -> Vec<(&'static str, burn::tensor::Device)> {
     devices.push(("tch", burn::tensor::Device::libtorch()));
     devices
 }
+
+/// The largest difference of `a` and `b` (of one shape) over the largest magnitude of `b`, at
+/// least 1.
+pub fn off(a: burn::tensor::Tensor<4>, b: burn::tensor::Tensor<4>) -> f32 {
+    assert_eq!(a.dims(), b.dims());
+    let scale = b.clone().abs().max().into_scalar::<f32>().max(1.0);
+    (a - b).abs().max().into_scalar::<f32>() / scale
+}
