@@ -2,6 +2,7 @@
 //! backend, split into forward, backward and AdamW, and the same of its PyTorch twin
 //! (scripts/reference/bench_train.py) measured on the same machine.
 
+use crate::backend::{Backend, ComputeDevice};
 use crate::batch::Batch;
 use crate::config::ModelConfig;
 use crate::error::{OnFile, Result, TrainError};
@@ -39,9 +40,9 @@ pub struct Options {
     /// A checkout of the official AsymFormer, for the B0_T twin.
     pub asymformer_src: Option<std::path::PathBuf>,
     /// Backends.
-    pub backends: Vec<String>,
-    /// The device of every backend and of the twin: `cpu`, `cuda` or `cuda:N` (LibTorch only).
-    pub device: String,
+    pub backends: Vec<Backend>,
+    /// The device of every backend and of the twin (CUDA with LibTorch only).
+    pub device: ComputeDevice,
     /// Also time the PyTorch twin.
     pub pytorch: bool,
 }
@@ -116,8 +117,13 @@ impl StepBench {
     /// up. A phase ends when the device has finished its operations: the loss is read back to
     /// close the forward phase, and the device synchronised to close the others (a no-op on
     /// the CPU, where the backends run eagerly; LibTorch on CUDA queues its kernels).
-    pub fn new(options: &Options, kind: ModelKind, size: ModelSize, backend: &str) -> Result<Self> {
-        let device = crate::backend::device(backend, &options.device)?.autodiff();
+    pub fn new(
+        options: &Options,
+        kind: ModelKind,
+        size: ModelSize,
+        backend: Backend,
+    ) -> Result<Self> {
+        let device = crate::backend::device(backend, options.device)?.autodiff();
         let config = ModelConfig {
             kind,
             size,
@@ -370,7 +376,7 @@ impl TrainTwin {
             "--width",
             &options.width.to_string(),
             "--device",
-            &options.device,
+            &options.device.to_string(),
         ]
         .map(String::from)
         .to_vec();
@@ -472,17 +478,22 @@ pub struct OfficialSources {
 pub struct ModelTwin(Twin);
 
 impl ModelTwin {
-    /// Starts the twins by `python` for batches of `batch` frames on `device` (`cpu`, `cuda` or
-    /// `cuda:N`), the official networks of `official` among them.
+    /// Starts the twins by `python` for batches of `batch` frames on `device`, the official
+    /// networks of `official` among them.
     pub fn start(
         python: &Path,
         batch: usize,
-        device: &str,
+        device: ComputeDevice,
         official: &OfficialSources,
     ) -> Result<Self> {
-        let mut args = ["--batch", &batch.to_string(), "--device", device]
-            .map(String::from)
-            .to_vec();
+        let mut args = [
+            "--batch",
+            &batch.to_string(),
+            "--device",
+            &device.to_string(),
+        ]
+        .map(String::from)
+        .to_vec();
         for (checkout, src) in [
             (ASYMFORMER, &official.asymformer),
             (DFORMER, &official.dformer),
@@ -569,11 +580,10 @@ impl DepthInference {
 }
 
 /// The kernels a training step runs on `backend` (cotnav-kernels' backend extensions).
-pub fn kernels_of(backend: &str) -> &'static str {
+pub fn kernels_of(backend: Backend) -> &'static str {
     match backend {
-        "flex" => "convolution im2col + GEMM (gemm crate) forward, input and weight gradients; batch norm two passes each way; AdamW one fused pass; GELU and its gradient eight lanes at a time; bilinear resampling and its gradient with each row's and column's taps computed once",
-        "tch" => "convolution at::conv2d + at::convolution_backward; batch norm at::native_batch_norm and its backward; AdamW in place (ATen lerp_/addcmul_/addcdiv_)",
-        _ => "burn's own operations",
+        Backend::Flex => "convolution im2col + GEMM (gemm crate) forward, input and weight gradients; batch norm two passes each way; AdamW one fused pass; GELU and its gradient eight lanes at a time; bilinear resampling and its gradient with each row's and column's taps computed once",
+        Backend::Tch => "convolution at::conv2d + at::convolution_backward; batch norm at::native_batch_norm and its backward; AdamW in place (ATen lerp_/addcmul_/addcdiv_)",
     }
 }
 

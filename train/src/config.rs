@@ -2,6 +2,7 @@
 //! rejected) and `--set section.key=value` overrides from the command line.
 
 use crate::augment::AugmentParams;
+use crate::backend::{Backend, ComputeDevice};
 use crate::error::{OnFile, Result, TrainError};
 use crate::loss::CotLoss;
 use cotnav_labels::{LabelParams, LabelSet};
@@ -175,9 +176,9 @@ pub struct TrainConfig {
     /// Network input width (a multiple of 32).
     pub width: usize,
     /// Backend: flex (pure-Rust CPU), or tch (LibTorch) where built with `--features tch`.
-    pub backend: String,
+    pub backend: Backend,
     /// Device of the backend: cpu, cuda or cuda:N (tch only).
-    pub device: String,
+    pub device: ComputeDevice,
     /// Data.
     pub data: DataConfig,
     /// Network.
@@ -200,8 +201,8 @@ impl Default for TrainConfig {
             seed: 1,
             height: 96,
             width: 160,
-            backend: "flex".into(),
-            device: "cpu".into(),
+            backend: Backend::Flex,
+            device: ComputeDevice::Cpu,
             data: DataConfig::default(),
             model: ModelConfig::default(),
             optim: OptimConfig::default(),
@@ -320,7 +321,7 @@ impl TrainConfig {
                 "optim: expected batch_size >= 1 and lr > 0".into(),
             ));
         }
-        crate::backend::device(&self.backend, &self.device)?;
+        crate::backend::device(self.backend, self.device)?;
         let folders = [
             ("data.dataset", self.data.dataset.as_slice()),
             ("data.datasets", &self.data.datasets),
@@ -341,7 +342,7 @@ impl TrainConfig {
 
     /// The configured backend's device.
     pub fn device(&self) -> Result<burn::tensor::Device> {
-        crate::backend::device(&self.backend, &self.device)
+        crate::backend::device(self.backend, self.device)
     }
 
     /// The config as TOML, every default spelled out (saved in the run folder).
@@ -460,7 +461,10 @@ mod tests {
             .contains("data.test_datasets: /nonexistent/held is not a dataset folder"));
         assert!(err("[model]\nkind = \"asymformer\"\nsize = \"small\"\n")
             .contains("model.size: `small`; expected tiny, paper for asymformer"));
-        assert!(err("backend = \"torch\"\n").contains("backend: `torch` is not built in"));
+        assert!(err("backend = \"torch\"\n")
+            .contains("c.toml: backend: unknown variant `torch`, expected `flex` or `tch`"));
+        assert!(err("device = \"gpu\"\n")
+            .contains("c.toml: device: `gpu`; expected cpu, cuda or cuda:N"));
         assert!(
             err("[augment]\nflip_p = \"often\"\n").contains("c.toml: augment.flip_p: invalid type")
         );

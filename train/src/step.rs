@@ -114,7 +114,12 @@ mod tests {
         use burn::store::{BurnpackStore, ModuleSnapshot};
         use cotnav_model::UNetResNetConfig;
         let flex = Device::flex().autodiff();
-        let tch = crate::backend::device("tch", "cpu").unwrap().autodiff();
+        let tch = crate::backend::device(
+            crate::backend::Backend::Tch,
+            crate::backend::ComputeDevice::Cpu,
+        )
+        .unwrap()
+        .autodiff();
         let (w, h) = (64, 32);
         let samples = patterned(
             w,

@@ -1,6 +1,7 @@
 //! The config of `cotnav confidence` (TOML, unknown keys refused; defaults from the paper §IV-B
 //! and docs/architecture.md §Labels).
 
+use crate::backend::{Backend, ComputeDevice};
 use crate::error::{OnFile, Result, TrainError};
 use cotnav_labels::MaskSource;
 use cotnav_model::{ModelKind, ModelSize};
@@ -61,9 +62,9 @@ pub struct ConfidenceConfig {
     /// Share of a mask's pixels with a traversable label that makes it a traversable mask.
     pub min_traversable_share: f64,
     /// Backend (flex, or tch where built in).
-    pub backend: String,
+    pub backend: Backend,
     /// Device of the backend.
-    pub device: String,
+    pub device: ComputeDevice,
 }
 
 impl Default for ConfidenceConfig {
@@ -85,8 +86,8 @@ impl Default for ConfidenceConfig {
             confidence_threshold: 0.1,
             min_mask_share: 0.01,
             min_traversable_share: 0.01,
-            backend: "flex".into(),
-            device: "cpu".into(),
+            backend: Backend::Flex,
+            device: ComputeDevice::Cpu,
         }
     }
 }
@@ -117,7 +118,7 @@ impl ConfidenceConfig {
                 config.confidence_threshold
             ));
         }
-        crate::backend::device(&config.backend, &config.device)?;
+        crate::backend::device(config.backend, config.device)?;
         Ok(config)
     }
 }

@@ -8,6 +8,7 @@ use cotnav_labels::{LabelSet, MaskSource};
 use cotnav_map::bench::{time_planning, MapScene};
 use cotnav_model::{ModelKind, ModelSize};
 use cotnav_synth::{Preset, SynthConfig, SynthPlan};
+use cotnav_train::backend::{Backend, ComputeDevice};
 use std::path::PathBuf;
 
 /// Rounds of `cotnav bench model` and `bench train` when the user gives none (`--rounds`): each
@@ -60,10 +61,10 @@ pub enum Bench {
         batch: usize,
         /// Backend (flex, or tch when built with it).
         #[arg(long, default_value = "flex")]
-        backend: String,
+        backend: Backend,
         /// Device of the backend and of the twins: cpu, cuda or cuda:N (cuda with tch only).
         #[arg(long, default_value = "cpu")]
-        device: String,
+        device: ComputeDevice,
         /// A checkout of the official AsymFormer (Fourier7754/AsymFormer), for the B0_T twin.
         #[arg(long)]
         asymformer_src: Option<std::path::PathBuf>,
@@ -102,10 +103,10 @@ pub enum Bench {
         /// Only this backend (flex, tch). Without it: every backend built in on the CPU, tch on
         /// a CUDA device.
         #[arg(long)]
-        backend: Option<String>,
+        backend: Option<Backend>,
         /// Device of the backends and of the twin: cpu, cuda or cuda:N (cuda with tch only).
         #[arg(long, default_value = "cpu")]
-        device: String,
+        device: ComputeDevice,
         /// Only this network (any COT network `cotnav models` lists; DFormer and CMX have no
         /// training twin).
         #[arg(long)]
@@ -363,12 +364,9 @@ pub fn run(bench: Bench) -> Result<()> {
             width,
             sizes: size.map_or(vec![ModelSize::Tiny, ModelSize::Paper], |s| vec![s]),
             backends: backend.map_or_else(
-                || match device.as_str() {
-                    "cpu" => cotnav_train::backend::built_in()
-                        .into_iter()
-                        .map(String::from)
-                        .collect(),
-                    _ => vec!["tch".to_string()],
+                || match device {
+                    ComputeDevice::Cpu => cotnav_train::backend::built_in(),
+                    ComputeDevice::Cuda(_) => vec![Backend::Tch],
                 },
                 |b| vec![b],
             ),

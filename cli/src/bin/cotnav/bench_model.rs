@@ -5,14 +5,15 @@
 use anyhow::{Context, Result};
 use cotnav_data::timing::Timing;
 use cotnav_model::{ModelKind, ModelSize};
+use cotnav_train::backend::{Backend, ComputeDevice};
 use cotnav_train::bench::{ratio_cell, ModelTwin, OfficialSources, Paired};
 
 /// What `cotnav bench model` times.
 pub struct Options {
-    /// Backend (flex, tch).
-    pub backend: String,
-    /// Device of the backend and of the twins (cpu, cuda, cuda:N).
-    pub device: String,
+    /// Backend.
+    pub backend: Backend,
+    /// Device of the backend and of the twins.
+    pub device: ComputeDevice,
     /// Frames per inference.
     pub batch: usize,
     /// Timed runs per network and round.
@@ -38,7 +39,7 @@ pub fn run(options: &Options) -> Result<()> {
     if sizes.contains(&ModelSize::Small) {
         anyhow::bail!("--size small; expected tiny or paper (the sizes of every network)");
     }
-    let device = cotnav_train::backend::device(&options.backend, &options.device)?;
+    let device = cotnav_train::backend::device(options.backend, options.device)?;
     let mut twin = if options.pytorch {
         let python = cotnav_export::verify::test_python().context(
             "no Python with PyTorch: run scripts/setup-python.sh or set COTNAV_PYTHON (or pass --no-pytorch)",
@@ -46,7 +47,7 @@ pub fn run(options: &Options) -> Result<()> {
         Some(ModelTwin::start(
             &python,
             options.batch,
-            &options.device,
+            options.device,
             &options.official,
         )?)
     } else {

@@ -11,8 +11,8 @@ use cotnav_train::bench::{
 /// Runs the benchmark and prints its table.
 pub fn run(options: &Options) -> Result<()> {
     let threads = rayon::current_num_threads();
-    for backend in &options.backends {
-        cotnav_train::backend::device(backend, &options.device)?;
+    for &backend in &options.backends {
+        cotnav_train::backend::device(backend, options.device)?;
     }
     let mut twin = if options.pytorch {
         let python = cotnav_export::verify::test_python().context(
@@ -26,7 +26,7 @@ pub fn run(options: &Options) -> Result<()> {
         "train step (forward, masked MAE, backward, AdamW), batch {} at {}x{} on {}, {} threads on both sides (RAYON_NUM_THREADS sets them)",
         options.batch, options.height, options.width, options.device, threads
     );
-    for backend in &options.backends {
+    for &backend in &options.backends {
         println!("kernels on {backend}: {}", kernels_of(backend));
     }
     let rounds = options.rounds.max(1);
@@ -43,7 +43,7 @@ pub fn run(options: &Options) -> Result<()> {
         .iter()
         .flat_map(|k| options.sizes.iter().map(move |s| (*k, *s)))
     {
-        for backend in &options.backends {
+        for &backend in &options.backends {
             let mut ours = StepBench::new(options, kind, size, backend)?;
             let paired = Paired::take_turns(
                 rounds,

@@ -407,7 +407,7 @@ pub fn run(
             100.0 * config.min_traversable_share
         )));
     }
-    let device = crate::backend::device(&config.backend, &config.device)?;
+    let device = crate::backend::device(config.backend, config.device)?;
     let train_device = device.clone().autodiff();
     let (ph, pw) = inputs.padded;
     let model = seeded(&train_device, config.seed, || {
