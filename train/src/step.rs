@@ -105,8 +105,43 @@ mod tests {
         assert!(losses[11] < 0.6 * losses[0], "losses {losses:?}");
     }
 
+    /// The values of every parameter's gradient in `grads`, in the module's visiting order.
+    #[cfg(feature = "tch")]
+    fn gradient_values<M: Module>(model: &M, grads: &burn::optim::GradientsParams) -> Vec<f32> {
+        struct Values<'a> {
+            grads: &'a burn::optim::GradientsParams,
+            values: Vec<f32>,
+        }
+        impl burn::module::ModuleVisitor for Values<'_> {
+            fn visit_float<const D: usize>(
+                &mut self,
+                param: &burn::module::Param<burn::tensor::Tensor<D>>,
+            ) {
+                if let Some(grad) = self.grads.get::<D>(param.id) {
+                    self.values
+                        .extend(grad.into_data().try_to_vec::<f32>().unwrap());
+                }
+            }
+        }
+        let mut visitor = Values {
+            grads,
+            values: Vec::new(),
+        };
+        model.visit(&mut visitor);
+        visitor.values
+    }
+
     /// LibTorch runs the same network to the same numbers as flex: one U-Net initialised on
-    /// flex, copied to LibTorch, three AdamW steps on each.
+    /// flex, copied to LibTorch; the same loss and gradients, then three AdamW steps on each.
+    ///
+    /// The bounds on the gradients and on the steps are what float arithmetic allows, not what
+    /// the kernels give: the ReLUs after the batch norms pass or stop a gradient on the sign of
+    /// a value within rounding of zero, and one such element changes the gradients of every
+    /// layer before it. flex against flex itself, with one input value in seven moved by one
+    /// ulp, gives gradients 4e-5 to 1.2e-2 apart (relative L2, eight network seeds) and
+    /// LibTorch against flex 9e-5 to 1.6e-2; Adam's steps, which move each weight by about the
+    /// learning rate whatever its gradient's size, then part the losses by up to 0.3 % after
+    /// three steps. A kernel that computes a wrong gradient is off by far more.
     #[cfg(feature = "tch")]
     #[test]
     fn tch_trains_like_flex() {
@@ -169,6 +204,24 @@ mod tests {
             .map(|(x, y)| (x - y).abs())
             .fold(0.0, f32::max);
         assert!(worst < 1e-4, "inference differs by up to {worst}");
+        let loss_and_gradients = |model: &cotnav_model::UNetResNet, device: &Device| {
+            let batch = Batch::from_samples(&samples, 10.0, InputLight::Recorded, device);
+            let loss = cot_loss(model, &batch, CotLoss::Mae);
+            let value = loss.clone().into_scalar::<f32>();
+            let grads = burn::optim::GradientsParams::from_grads(loss.backward(), model);
+            (value, gradient_values(model, &grads))
+        };
+        let ((a, g), (b, h)) = (
+            loss_and_gradients(&model, &flex),
+            loss_and_gradients(&copy, &tch),
+        );
+        assert!((a - b).abs() < 1e-5 * a, "loss: flex {a}, tch {b}");
+        assert_eq!(g.len(), h.len());
+        let (apart, size) = g.iter().zip(&h).fold((0.0f64, 0.0f64), |(d, n), (x, y)| {
+            (d + f64::from(x - y).powi(2), n + f64::from(*x).powi(2))
+        });
+        let apart = (apart / size).sqrt();
+        assert!(apart < 5e-2, "gradients {apart} apart (relative L2)");
         let run = |mut model: cotnav_model::UNetResNet, device: &Device| {
             let batch = Batch::from_samples(&samples, 10.0, InputLight::Recorded, device);
             let mut optimizer = FusedAdamW::new(0.01).init();
@@ -182,12 +235,12 @@ mod tests {
             (losses, evaluate(&model, device))
         };
         let ((a, p), (b, q)) = (run(model, &flex), run(copy, &tch));
-        assert!(a[2] < a[0], "the steps train: {a:?}");
+        assert!(
+            a[2] < a[0] && b[2] < b[0],
+            "the steps train: flex {a:?}, tch {b:?}"
+        );
         for (x, y) in a.iter().zip(&b) {
-            assert!(
-                (x - y).abs() < 1e-3 * x.abs().max(1.0),
-                "flex {a:?} vs tch {b:?}"
-            );
+            assert!((x - y).abs() < 1e-2 * x, "flex {a:?} vs tch {b:?}");
         }
         // Adam's first steps move each weight by about lr whatever the gradient's size, so
         // float-level differences in small gradients show in the weights: a looser bound.
