@@ -1,11 +1,13 @@
-//! The transformers' elementwise activations as backend-extension operations: the exact GELU
-//! (with a backward of its own) and the softmax of the last axis. flex computes them eight
-//! lanes at a time (its own call libm's scalar erf and exp once per element: a sixth of
-//! AsymFormer's inference, and of its training step the GELU and its gradient were 13 %);
-//! every other backend, LibTorch's native kernels among them, runs burn's own. Through autodiff
-//! the GELU's forward and gradient are the backend's kernels; the softmax trains through burn's
-//! operations. The ONNX exporter's capture backend records burn's operations, so exported
-//! graphs are unchanged.
+//! The networks' elementwise activations as backend-extension operations: the ReLU and the
+//! exact GELU (each with a backward of its own) and the softmax of the last axis. flex computes
+//! the GELU and the softmax eight lanes at a time (its own call libm's scalar erf and exp once
+//! per element: a sixth of AsymFormer's inference, and of its training step the GELU and its
+//! gradient were 13 %); LibTorch takes the ReLU's gradient from ATen's `threshold_backward`,
+//! PyTorch's own, where burn-tch has none and burn's generic one compares and then masked-fills
+//! (two passes, the second scalar); every other backend, and every other operation, runs
+//! burn's own. Through autodiff the forwards and gradients are the backend's kernels; the
+//! softmax trains through burn's operations. The ONNX exporter's capture backend records
+//! burn's operations, so exported graphs are unchanged.
 
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
@@ -19,6 +21,17 @@ use burn::tensor::Tensor;
 /// The activation kernels of one backend. The default bodies are burn's own operations.
 #[backend_extension(Autodiff, Flex, LibTorch: cfg(feature = "tch"), Capture)]
 pub trait ActivationKernels: Backend {
+    /// The ReLU, `max(x, 0)`, of every element.
+    fn relu_forward(tensor: FloatTensor<Self>) -> FloatTensor<Self> {
+        Self::relu(tensor)
+    }
+
+    /// The gradient through the ReLU at `x`, given the output's: `grad` where `x > 0` (or is
+    /// NaN), else 0.
+    fn relu_grad(x: FloatTensor<Self>, grad: FloatTensor<Self>) -> FloatTensor<Self> {
+        Self::relu_backward(x, grad)
+    }
+
     /// The exact GELU, `x Φ(x) = x / 2 · (1 + erf(x / √2))`, of every element.
     fn gelu_exact(tensor: FloatTensor<Self>) -> FloatTensor<Self> {
         Self::gelu(tensor)
@@ -64,6 +77,22 @@ impl ActivationKernels for Flex {
     }
 }
 
+/// The backward of the ReLU; it keeps the checkpointed input.
+#[derive(Debug)]
+struct Relu;
+
+impl<B: ActivationKernels> Backward<B, 1> for Relu {
+    type State = NodeId;
+
+    fn backward(self, ops: Ops<NodeId, 1>, grads: &mut Gradients, checkpointer: &mut Checkpointer) {
+        let x = checkpointer.retrieve_node_output::<B::FloatTensorPrimitive>(ops.state);
+        let grad = grads.consume::<B>(&ops.node);
+        if let Some(node) = &ops.parents[0] {
+            grads.register::<B>(node.id, B::relu_grad(x, grad));
+        }
+    }
+}
+
 /// The backward of the exact GELU; it keeps the checkpointed input.
 #[derive(Debug)]
 struct GeluExact;
@@ -81,6 +110,20 @@ impl<B: ActivationKernels> Backward<B, 1> for GeluExact {
 }
 
 impl<B: ActivationKernels, C: CheckpointStrategy> ActivationKernels for Autodiff<B, C> {
+    fn relu_forward(tensor: FloatTensor<Self>) -> FloatTensor<Self> {
+        match Relu
+            .prepare::<C>([tensor.node()])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(mut prep) => {
+                let state = prep.checkpoint(&tensor);
+                prep.finish(state, B::relu_forward(tensor.into_primitive()))
+            }
+            OpsKind::UnTracked(prep) => prep.finish(B::relu_forward(tensor.into_primitive())),
+        }
+    }
+
     fn gelu_exact(tensor: FloatTensor<Self>) -> FloatTensor<Self> {
         match GeluExact
             .prepare::<C>([tensor.node()])
@@ -94,6 +137,14 @@ impl<B: ActivationKernels, C: CheckpointStrategy> ActivationKernels for Autodiff
             OpsKind::UnTracked(prep) => prep.finish(B::gelu_exact(tensor.into_primitive())),
         }
     }
+}
+
+/// The ReLU of every element through the backend's [`ActivationKernels`] (burn's
+/// `activation::relu`, its gradient PyTorch's own on LibTorch).
+pub fn relu<const D: usize>(tensor: Tensor<D>) -> Tensor<D> {
+    Tensor::from_dispatch(
+        <burn::backend::Dispatch as ActivationKernels>::relu_forward(tensor.into_dispatch()),
+    )
 }
 
 /// The exact GELU of every element through the backend's [`ActivationKernels`] (burn's

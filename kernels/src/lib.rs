@@ -1,7 +1,7 @@
 //! Training kernels of cotnav (docs/design-changes.md, issue 15): the operations that dominate a training step
 //! of the paper's networks (§III-E) — 2-D convolution with its input and weight gradients, batch
 //! normalisation in training and evaluation, and the AdamW update — and the scaled dot-product
-//! attention, GELU and softmax of the transformer encoders and the bilinear resampling of their
+//! attention, GELU and softmax of the transformer encoders, the ReLU, and the bilinear resampling of their
 //! decoders, as burn backend extensions,
 //! so each backend runs its fastest kernel: flex an im2col + GEMM convolution, LibTorch ATen's
 //! native kernels, every other backend (the ONNX exporter's capture backend among them) burn's
@@ -40,7 +40,7 @@ pub mod libtorch;
 pub mod modules;
 pub mod resize;
 
-pub use activation::{gelu, softmax_last, ActivationKernels};
+pub use activation::{gelu, relu, softmax_last, ActivationKernels};
 pub use adamw::{AdamWKernels, FusedAdamW};
 pub use attention::{attention, AttentionKernels};
 pub use batch_norm::{batch_norm_eval, batch_norm_train, BatchNormKernels};

@@ -173,7 +173,13 @@ impl ConvKernels for LibTorch {
     }
 }
 
-impl ActivationKernels for LibTorch {}
+impl ActivationKernels for LibTorch {
+    fn relu_grad(x: FloatTensor<Self>, grad: FloatTensor<Self>) -> FloatTensor<Self> {
+        // PyTorch's ReLU backward: one vectorised pass, where burn's generic formula (a
+        // comparison, then ATen's scalar masked_fill) took 5 % of U-Net tiny's step.
+        TchTensor::new(x.tensor.threshold_backward(&grad.tensor, 0.0))
+    }
+}
 
 impl ResizeKernels for LibTorch {}
 

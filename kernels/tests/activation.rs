@@ -1,9 +1,10 @@
-//! The activation kernels against burn's own GELU and softmax on each backend: strided inputs,
-//! a last axis of odd length, and, through autodiff, the same gradients as burn's.
+//! The activation kernels against burn's own ReLU, GELU and softmax on each backend: strided
+//! inputs, a last axis of odd length, and, through autodiff, the same gradients as burn's; the
+//! ReLU's also against its definition, at inputs of exactly zero too.
 
-use burn::tensor::activation::{gelu as burn_gelu, softmax};
+use burn::tensor::activation::{gelu as burn_gelu, relu as burn_relu, softmax};
 use burn::tensor::{Distribution, Tensor};
-use cotnav_kernels::{gelu, softmax_last};
+use cotnav_kernels::{gelu, relu, softmax_last};
 
 use crate::common::{devices, off};
 
@@ -49,6 +50,40 @@ fn gelu_and_softmax_train_through_autodiff_with_burns_gradients() {
                 scale > 0.0 && e < 1e-5,
                 "{backend}: {name} gradient off by {e}"
             );
+        }
+    }
+}
+
+#[test]
+fn relu_and_its_gradient_are_exactly_burns_and_zero_at_zero() {
+    let values = |t: Tensor<4>| t.into_data().try_to_vec::<f32>().unwrap();
+    for (backend, device) in devices() {
+        let device = device.autodiff();
+        let x = Tensor::<4>::random([2, 3, 13, 7], Distribution::Normal(0.0, 1.0), &device);
+        // A third of the inputs exactly zero, seen through a transpose.
+        let x = x
+            .clone()
+            .mask_fill(x.abs().lower_elem(0.43), 0.0)
+            .swap_dims(2, 3)
+            .require_grad();
+        let r = Tensor::<4>::random([2, 3, 7, 13], Distribution::Normal(0.0, 1.0), &device);
+        let ours = relu(x.clone());
+        assert_eq!(
+            values(ours.clone()),
+            values(burn_relu(x.clone())),
+            "{backend}"
+        );
+        let a = x.grad(&(ours * r.clone()).sum().backward()).unwrap();
+        let b = x
+            .grad(&(burn_relu(x.clone()) * r.clone()).sum().backward())
+            .unwrap();
+        let (a, b) = (values(a.into()), values(b.into()));
+        assert_eq!(a, b, "{backend}: gradient");
+        let (x, r) = (values(x.inner()), values(r.inner()));
+        let zeros = x.iter().filter(|v| **v == 0.0).count();
+        assert!(zeros > x.len() / 4, "{backend}: {zeros} zeros");
+        for ((g, x), r) in a.iter().zip(&x).zip(&r) {
+            assert_eq!(*g, if *x > 0.0 { *r } else { 0.0 }, "{backend} at {x}");
         }
     }
 }

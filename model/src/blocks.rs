@@ -3,8 +3,8 @@
 use burn::module::Module;
 use burn::nn::conv::Conv2dConfig;
 use burn::nn::{BatchNormConfig, PaddingConfig2d};
-use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::relu;
 use cotnav_kernels::BatchNorm;
 use cotnav_kernels::Conv2d;
 

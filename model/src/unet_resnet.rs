@@ -126,7 +126,7 @@ impl UNetResNet {
     /// COT `[B, 1, H, W]` from `rgb [B, 3, H, W]` and `depth [B, 1, H, W]`; panics with
     /// [`input_error`]'s message on sizes that are not multiples of 32 (check first).
     pub fn forward(&self, rgb: Tensor<4>, depth: Tensor<4>) -> Tensor<4> {
-        burn::tensor::activation::relu(self.logits(Tensor::cat(vec![rgb, depth], 1)))
+        cotnav_kernels::relu(self.logits(Tensor::cat(vec![rgb, depth], 1)))
     }
 }
 

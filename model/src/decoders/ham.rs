@@ -13,8 +13,8 @@ use burn::config::Config;
 use burn::module::{Module, Param};
 use burn::nn::conv::Conv2dConfig;
 use burn::nn::BatchNormConfig;
-use burn::tensor::activation::relu;
 use burn::tensor::{Device, Distribution, Tensor};
+use cotnav_kernels::relu;
 use cotnav_kernels::{softmax_last, BatchNorm, Conv2d};
 
 use cotnav_kernels::resize_bilinear;

@@ -4,8 +4,8 @@
 use burn::config::Config;
 use burn::module::Module;
 use burn::nn::conv::{ConvTranspose2d, ConvTranspose2dConfig};
-use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::relu;
 
 /// Config of a [`TransposedDecoder`].
 #[derive(Config, Debug)]

@@ -5,8 +5,9 @@
 use burn::module::Module;
 use burn::nn::conv::Conv2dConfig;
 use burn::nn::{BatchNormConfig, Linear, LinearConfig};
-use burn::tensor::activation::{relu, sigmoid};
+use burn::tensor::activation::sigmoid;
 use burn::tensor::{Device, Tensor};
+use cotnav_kernels::relu;
 use cotnav_kernels::BatchNorm;
 use cotnav_kernels::Conv2d;
 
