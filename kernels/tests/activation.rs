@@ -77,7 +77,7 @@ fn relu_and_its_gradient_are_exactly_burns_and_zero_at_zero() {
         let b = x
             .grad(&(burn_relu(x.clone()) * r.clone()).sum().backward())
             .unwrap();
-        let (a, b) = (values(a.into()), values(b.into()));
+        let (a, b) = (values(a), values(b));
         assert_eq!(a, b, "{backend}: gradient");
         let (x, r) = (values(x.inner()), values(r.inner()));
         let zeros = x.iter().filter(|v| **v == 0.0).count();
