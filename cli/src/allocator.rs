@@ -32,15 +32,20 @@ pub fn keep_freed_memory() {
         // SAFETY: sets one of mimalloc's options, an integer it reads when it next purges.
         unsafe { mi_option_set(PURGE_DELAY, -1) }
     }
-    let chosen = [
-        "GLIBC_TUNABLES",
-        "MALLOC_MMAP_THRESHOLD_",
-        "MALLOC_TRIM_THRESHOLD_",
-    ];
-    if chosen.iter().all(|v| std::env::var_os(v).is_none()) {
+    if GLIBC_VARIABLES
+        .iter()
+        .all(|v| std::env::var_os(v).is_none())
+    {
         keep_freed_c_memory();
     }
 }
+
+/// The environment variables by which a user sets glibc's malloc, which then is left alone.
+const GLIBC_VARIABLES: [&str; 3] = [
+    "GLIBC_TUNABLES",
+    "MALLOC_MMAP_THRESHOLD_",
+    "MALLOC_TRIM_THRESHOLD_",
+];
 
 /// The mmap threshold: 32 MiB, the ceiling glibc's own dynamic threshold rises to on 64-bit
 /// systems (`DEFAULT_MMAP_THRESHOLD_MAX`). U-Net paper's tch step (batch 4 at 128x160) took
@@ -51,7 +56,7 @@ const MMAP_THRESHOLD_MAX: libc::c_int = 32 << 20;
 /// Tells glibc's malloc to serve blocks up to [`MMAP_THRESHOLD_MAX`] from its heap and never
 /// to trim the heap's top; whether it took both settings.
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
-pub fn keep_freed_c_memory() -> bool {
+fn keep_freed_c_memory() -> bool {
     // SAFETY: mallopt sets two of malloc's integer parameters, in range, and takes effect for
     // the allocations after it.
     unsafe {
@@ -62,7 +67,7 @@ pub fn keep_freed_c_memory() -> bool {
 
 /// Another C library's malloc is left as it is.
 #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
-pub fn keep_freed_c_memory() -> bool {
+fn keep_freed_c_memory() -> bool {
     false
 }
 
@@ -116,12 +121,14 @@ mod tests {
 
     /// The faults of the child's second touch, `mode` "keep" or "default".
     fn faults_of_a_second_touch(mode: &str) -> i64 {
-        let output = Command::new(std::env::current_exe().unwrap())
+        let mut child = Command::new(std::env::current_exe().unwrap());
+        child
             .args(["--exact", "allocator::tests::touch_twice", "--nocapture"])
-            .env(CHILD, mode)
-            .env_remove("GLIBC_TUNABLES")
-            .output()
-            .unwrap();
+            .env(CHILD, mode);
+        for variable in super::GLIBC_VARIABLES {
+            child.env_remove(variable);
+        }
+        let output = child.output().unwrap();
         let printed = String::from_utf8_lossy(&output.stdout);
         assert!(output.status.success(), "{printed}");
         printed

@@ -77,65 +77,71 @@ impl ActivationKernels for Flex {
     }
 }
 
-/// The backward of the ReLU; it keeps the checkpointed input.
-#[derive(Debug)]
-struct Relu;
+/// An activation whose gradient needs its input, as the node autodiff records: the backward
+/// keeps the checkpointed input.
+#[derive(Debug, Clone, Copy)]
+enum KeepsInput {
+    /// [`ActivationKernels::relu_forward`].
+    Relu,
+    /// [`ActivationKernels::gelu_exact`].
+    GeluExact,
+}
 
-impl<B: ActivationKernels> Backward<B, 1> for Relu {
-    type State = NodeId;
+impl KeepsInput {
+    /// The activation of `x` on `B`.
+    fn forward<B: ActivationKernels>(self, x: FloatTensor<B>) -> FloatTensor<B> {
+        match self {
+            KeepsInput::Relu => B::relu_forward(x),
+            KeepsInput::GeluExact => B::gelu_exact(x),
+        }
+    }
 
-    fn backward(self, ops: Ops<NodeId, 1>, grads: &mut Gradients, checkpointer: &mut Checkpointer) {
-        let x = checkpointer.retrieve_node_output::<B::FloatTensorPrimitive>(ops.state);
-        let grad = grads.consume::<B>(&ops.node);
-        if let Some(node) = &ops.parents[0] {
-            grads.register::<B>(node.id, B::relu_grad(x, grad));
+    /// The gradient through the activation at `x`, given the output's, on `B`.
+    fn grad<B: ActivationKernels>(self, x: FloatTensor<B>, grad: FloatTensor<B>) -> FloatTensor<B> {
+        match self {
+            KeepsInput::Relu => B::relu_grad(x, grad),
+            KeepsInput::GeluExact => B::gelu_exact_grad(x, grad),
+        }
+    }
+
+    /// The activation of `tensor` through autodiff, its input checkpointed for the backward.
+    fn track<B: ActivationKernels, C: CheckpointStrategy>(
+        self,
+        tensor: FloatTensor<Autodiff<B, C>>,
+    ) -> FloatTensor<Autodiff<B, C>> {
+        match self
+            .prepare::<C>([tensor.node()])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(mut prep) => {
+                let state = prep.checkpoint(&tensor);
+                prep.finish(state, self.forward::<B>(tensor.into_primitive()))
+            }
+            OpsKind::UnTracked(prep) => prep.finish(self.forward::<B>(tensor.into_primitive())),
         }
     }
 }
 
-/// The backward of the exact GELU; it keeps the checkpointed input.
-#[derive(Debug)]
-struct GeluExact;
-
-impl<B: ActivationKernels> Backward<B, 1> for GeluExact {
+impl<B: ActivationKernels> Backward<B, 1> for KeepsInput {
     type State = NodeId;
 
     fn backward(self, ops: Ops<NodeId, 1>, grads: &mut Gradients, checkpointer: &mut Checkpointer) {
         let x = checkpointer.retrieve_node_output::<B::FloatTensorPrimitive>(ops.state);
         let grad = grads.consume::<B>(&ops.node);
         if let Some(node) = &ops.parents[0] {
-            grads.register::<B>(node.id, B::gelu_exact_grad(x, grad));
+            grads.register::<B>(node.id, self.grad::<B>(x, grad));
         }
     }
 }
 
 impl<B: ActivationKernels, C: CheckpointStrategy> ActivationKernels for Autodiff<B, C> {
     fn relu_forward(tensor: FloatTensor<Self>) -> FloatTensor<Self> {
-        match Relu
-            .prepare::<C>([tensor.node()])
-            .compute_bound()
-            .stateful()
-        {
-            OpsKind::Tracked(mut prep) => {
-                let state = prep.checkpoint(&tensor);
-                prep.finish(state, B::relu_forward(tensor.into_primitive()))
-            }
-            OpsKind::UnTracked(prep) => prep.finish(B::relu_forward(tensor.into_primitive())),
-        }
+        KeepsInput::Relu.track::<B, C>(tensor)
     }
 
     fn gelu_exact(tensor: FloatTensor<Self>) -> FloatTensor<Self> {
-        match GeluExact
-            .prepare::<C>([tensor.node()])
-            .compute_bound()
-            .stateful()
-        {
-            OpsKind::Tracked(mut prep) => {
-                let state = prep.checkpoint(&tensor);
-                prep.finish(state, B::gelu_exact(tensor.into_primitive()))
-            }
-            OpsKind::UnTracked(prep) => prep.finish(B::gelu_exact(tensor.into_primitive())),
-        }
+        KeepsInput::GeluExact.track::<B, C>(tensor)
     }
 }
 
