@@ -237,11 +237,11 @@ fn a_device_that_cannot_run_is_refused_by_name_before_anything_is_timed() {
     );
     refused(
         &["model", "--size", "tiny", "--device", "gpu"],
-        "invalid value 'gpu' for '--device <DEVICE>': `gpu`; expected cpu, cuda or cuda:N",
+        "invalid value 'gpu' for '--device <DEVICE>': unknown device `gpu`; expected cpu, cuda or cuda:N",
     );
     refused(
         &[&train[..], &["--backend", "torch"]].concat(),
-        "invalid value 'torch' for '--backend <BACKEND>': `torch`; expected flex or tch",
+        "invalid value 'torch' for '--backend <BACKEND>': unknown backend `torch`; expected flex or tch",
     );
     // Without --backend a CUDA device is benched on LibTorch alone: this build has none, or a
     // LibTorch that sees no 100th GPU (a CPU build, or a CUDA build's count).

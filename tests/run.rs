@@ -177,6 +177,11 @@ fn the_live_pipeline_streams_the_batch_map_and_its_last_plan() {
         ),
         ("--rate", "-2", "--rate -2; expected a positive speed-up"),
         ("--goal", "north", "`north`: expected x,y in metres"),
+        (
+            "--provider",
+            "vulkan",
+            "unknown execution provider `vulkan`; expected cpu, cuda or tensorrt",
+        ),
     ] {
         let mut args = vec![
             "run",

@@ -4,6 +4,7 @@
 //! (a label set or a synthetic world's gt/), to run and time the rest of the pipeline alone.
 
 use crate::error::RobotError;
+use cotnav_data::names::UnknownName;
 use cotnav_data::Keyframe;
 use cotnav_map::build::read_cot_png;
 use cotnav_train::checkpoint::{trained_network, TrainedNetwork};
@@ -142,14 +143,18 @@ impl OrtProvider {
 }
 
 impl std::str::FromStr for OrtProvider {
-    type Err = String;
+    type Err = UnknownName;
 
-    fn from_str(text: &str) -> Result<Self, String> {
+    fn from_str(text: &str) -> Result<Self, UnknownName> {
         match text {
             "cpu" => Ok(OrtProvider::Cpu),
             "cuda" => Ok(OrtProvider::Cuda),
             "tensorrt" => Ok(OrtProvider::TensorRt),
-            _ => Err(format!("`{text}`; expected cpu, cuda or tensorrt")),
+            _ => Err(UnknownName {
+                what: "execution provider",
+                given: text.into(),
+                expected: "cpu, cuda or tensorrt",
+            }),
         }
     }
 }

@@ -5,6 +5,7 @@
 
 use crate::error::{Result, TrainError};
 use burn::tensor::Device;
+use cotnav_data::names::UnknownName;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
@@ -49,13 +50,17 @@ impl fmt::Display for Backend {
 }
 
 impl FromStr for Backend {
-    type Err = String;
+    type Err = UnknownName;
 
     fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
         Backend::ALL
             .into_iter()
             .find(|b| b.name() == s)
-            .ok_or_else(|| format!("`{s}`; expected flex or tch"))
+            .ok_or_else(|| UnknownName {
+                what: "backend",
+                given: s.into(),
+                expected: "flex or tch",
+            })
     }
 }
 
@@ -80,7 +85,7 @@ impl fmt::Display for ComputeDevice {
 }
 
 impl FromStr for ComputeDevice {
-    type Err = String;
+    type Err = UnknownName;
 
     fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
         match s {
@@ -90,13 +95,17 @@ impl FromStr for ComputeDevice {
                 .strip_prefix("cuda:")
                 .and_then(|i| i.parse().ok())
                 .map(ComputeDevice::Cuda)
-                .ok_or_else(|| format!("`{other}`; expected cpu, cuda or cuda:N")),
+                .ok_or_else(|| UnknownName {
+                    what: "device",
+                    given: other.into(),
+                    expected: "cpu, cuda or cuda:N",
+                }),
         }
     }
 }
 
 impl TryFrom<String> for ComputeDevice {
-    type Error = String;
+    type Error = UnknownName;
 
     fn try_from(s: String) -> std::result::Result<Self, Self::Error> {
         s.parse()
@@ -194,13 +203,13 @@ mod tests {
         }
         assert_eq!(ComputeDevice::Cuda(0).to_string(), "cuda:0");
         assert_eq!(
-            "torch".parse::<Backend>().unwrap_err(),
-            "`torch`; expected flex or tch"
+            "torch".parse::<Backend>().unwrap_err().to_string(),
+            "unknown backend `torch`; expected flex or tch"
         );
         for bad in ["gpu", "cuda:", "cuda:x", "cuda:-1", "CPU"] {
             assert_eq!(
-                bad.parse::<ComputeDevice>().unwrap_err(),
-                format!("`{bad}`; expected cpu, cuda or cuda:N")
+                bad.parse::<ComputeDevice>().unwrap_err().to_string(),
+                format!("unknown device `{bad}`; expected cpu, cuda or cuda:N")
             );
         }
     }

@@ -464,7 +464,7 @@ mod tests {
         assert!(err("backend = \"torch\"\n")
             .contains("c.toml: backend: unknown variant `torch`, expected `flex` or `tch`"));
         assert!(err("device = \"gpu\"\n")
-            .contains("c.toml: device: `gpu`; expected cpu, cuda or cuda:N"));
+            .contains("c.toml: device: unknown device `gpu`; expected cpu, cuda or cuda:N"));
         assert!(
             err("[augment]\nflip_p = \"often\"\n").contains("c.toml: augment.flip_p: invalid type")
         );
