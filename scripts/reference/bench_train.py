@@ -14,7 +14,9 @@ official B0_T, the twin of cotnav's AsymFormer `paper`, is timed too, as size `a
 
 Prints one `ms/step SIZE STEP FORWARD BACKWARD OPTIMIZER STEP_MIN STEP_MAX` line per size
 (milliseconds: the median of each phase over the timed steps, then the fastest and slowest
-step; read by `cotnav bench train`).
+step; read by `cotnav bench train`). The phases end where cotnav's do: forward at the loss read
+back, backward at the gradients, optimiser after AdamW's step and the gradients' release (cotnav
+drops them in its optimiser's step).
 
 With --serve it times what it is asked on stdin instead, one `SIZE STEPS` line at a time,
 answering each with its `ms/step` line (or `none SIZE` for a size it has no twin of): `cotnav
@@ -66,7 +68,6 @@ def trainer(size, args):
     def step():
         sync(args.device)
         started = time.perf_counter()
-        optimizer.zero_grad(set_to_none=True)
         prediction = model(x)
         known = (label != 0).float()
         loss = ((prediction - label).abs() * known).sum() / known.sum().clamp(min=1.0)
@@ -76,6 +77,8 @@ def trainer(size, args):
         sync(args.device)
         backward = time.perf_counter()
         optimizer.step()
+        # The gradients are freed in the optimiser's phase, where cotnav drops its own.
+        optimizer.zero_grad(set_to_none=True)
         sync(args.device)
         done = time.perf_counter()
         return [(b - a) * 1e3 for a, b in [(started, done), (started, forward), (forward, backward), (backward, done)]]
