@@ -816,6 +816,30 @@ fn compressed_depth(
     }
 }
 
+/// The bytes per row of a raw image, refused where its `step` is shorter than its `width` pixels
+/// of `bytes_per_pixel` (ROS allows padding after them, not fewer).
+fn row_step(
+    path: &Path,
+    topic: &str,
+    msg: &ros_msgs::ImageMsg<'_>,
+    bytes_per_pixel: usize,
+) -> Result<usize> {
+    let needs = msg.width as usize * bytes_per_pixel;
+    let step = msg.step as usize;
+    if step >= needs && step > 0 {
+        Ok(step)
+    } else {
+        Err(DataError::format(
+            path,
+            format!("topic {topic}"),
+            format!(
+                "rows of at least {needs} bytes ({} {} pixels), found a step of {step}",
+                msg.width, msg.encoding
+            ),
+        ))
+    }
+}
+
 /// An rgb8 or bgr8 image as RGB.
 fn rgb_image(
     path: &Path,
@@ -835,7 +859,8 @@ fn rgb_image(
             ))
         }
     };
-    let (w, h, step) = (msg.width as usize, msg.height as usize, msg.step as usize);
+    let (w, h) = (msg.width as usize, msg.height as usize);
+    let step = row_step(path, topic, msg, 3)?;
     let mut raw = Vec::with_capacity(w * h * 3);
     for row in msg.data.chunks(step).take(h) {
         for px in row[..w * 3].chunks_exact(3) {
@@ -857,7 +882,19 @@ fn depth_image(
     camera: &Camera,
 ) -> Result<Gray16Image> {
     check_size(path, topic, (msg.width, msg.height), camera)?;
-    let (w, h, step) = (msg.width as usize, msg.height as usize, msg.step as usize);
+    let bytes_per_pixel = match msg.encoding {
+        "16UC1" | "mono16" => 2,
+        "32FC1" => 4,
+        other => {
+            return Err(DataError::format(
+                path,
+                format!("topic {topic}"),
+                format!("16UC1 or 32FC1 depth, found `{other}`"),
+            ))
+        }
+    };
+    let (w, h) = (msg.width as usize, msg.height as usize);
+    let step = row_step(path, topic, msg, bytes_per_pixel)?;
     let mut raw = Vec::with_capacity(w * h);
     let read = |b: &[u8]| -> [u8; 4] {
         let mut a = [0u8; 4];
@@ -868,31 +905,106 @@ fn depth_image(
         a
     };
     for row in msg.data.chunks(step).take(h) {
-        match msg.encoding {
-            "16UC1" | "mono16" => {
-                for px in row[..w * 2].chunks_exact(2) {
-                    let a = read(px);
-                    raw.push(u16::from_le_bytes([a[0], a[1]]));
+        for px in row[..w * bytes_per_pixel].chunks_exact(bytes_per_pixel) {
+            let a = read(px);
+            raw.push(if bytes_per_pixel == 2 {
+                u16::from_le_bytes([a[0], a[1]])
+            } else {
+                let metres = f32::from_le_bytes(a);
+                if metres.is_finite() {
+                    camera.depth_raw(metres as f64)
+                } else {
+                    0
                 }
-            }
-            "32FC1" => {
-                for px in row[..w * 4].chunks_exact(4) {
-                    let metres = f32::from_le_bytes(read(px));
-                    raw.push(if metres.is_finite() {
-                        camera.depth_raw(metres as f64)
-                    } else {
-                        0
-                    });
-                }
-            }
-            other => {
-                return Err(DataError::format(
-                    path,
-                    format!("topic {topic}"),
-                    format!("16UC1 or 32FC1 depth, found `{other}`"),
-                ))
-            }
+            });
         }
     }
     Ok(Gray16Image::from_raw(msg.width, msg.height, raw).expect("image size"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cotnav_data::camera::Mounting;
+
+    fn camera() -> Camera {
+        Camera {
+            width: 3,
+            height: 2,
+            fx: 2.0,
+            fy: 2.0,
+            cx: 1.5,
+            cy: 1.0,
+            depth_scale: 0.001,
+            min_depth_m: 0.1,
+            max_depth_m: 10.0,
+            base_t_camera: Mounting::looking_forward([0.0, 0.0, 0.0], 0.0),
+        }
+    }
+
+    fn image<'a>(encoding: &'a str, step: u32, data: &'a [u8]) -> ros_msgs::ImageMsg<'a> {
+        ros_msgs::ImageMsg {
+            stamp: 1.0,
+            height: 2,
+            width: 3,
+            encoding,
+            big_endian: false,
+            step,
+            data,
+        }
+    }
+
+    #[test]
+    fn padded_rows_are_read_and_rows_shorter_than_their_pixels_are_refused() {
+        let path = Path::new("drive.bag");
+        // bgr8 rows of 3 pixels padded to 10 bytes: the padding is skipped, blue and red swap.
+        let mut bgr = Vec::new();
+        for row in 0..2u8 {
+            for px in 0..3u8 {
+                bgr.extend([10 * row + px, 100, 200]);
+            }
+            bgr.extend([0xEE; 1]);
+        }
+        let rgb = rgb_image(path, "/cam", &image("bgr8", 10, &bgr), &camera()).unwrap();
+        assert_eq!(rgb.get_pixel(2, 1).0, [200, 100, 12]);
+        assert_eq!(rgb.get_pixel(0, 0).0, [200, 100, 0]);
+        // 16UC1 millimetres, rows of 3 pixels padded to 8 bytes.
+        let mut mm = Vec::new();
+        for row in 0..2u16 {
+            for px in 0..3u16 {
+                mm.extend((1000 * row + px + 1).to_le_bytes());
+            }
+            mm.extend([0xEE; 2]);
+        }
+        let depth = depth_image(path, "/depth", &image("16UC1", 8, &mm), &camera()).unwrap();
+        assert_eq!(depth.get_pixel(2, 1).0, [1003]);
+        // A step below the row's pixels (0 included) is named, not read past.
+        for step in [0, 5, 8] {
+            let err = rgb_image(path, "/cam", &image("rgb8", step, &[0; 64]), &camera())
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains("topic /cam")
+                    && err.contains(&format!(
+                        "rows of at least 9 bytes (3 rgb8 pixels), found a step of {step}"
+                    )),
+                "{err}"
+            );
+        }
+        for (encoding, step, needs) in [
+            ("16UC1", 5, "6 bytes (3 16UC1"),
+            ("32FC1", 11, "12 bytes (3 32FC1"),
+            ("32FC1", 0, "12 bytes (3 32FC1"),
+        ] {
+            let err = depth_image(path, "/depth", &image(encoding, step, &[0; 64]), &camera())
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains(&format!(
+                    "rows of at least {needs} pixels), found a step of {step}"
+                )),
+                "{err}"
+            );
+        }
+    }
 }
