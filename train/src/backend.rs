@@ -229,4 +229,30 @@ mod tests {
                 .contains("backend: `tch` is not built in (this build has flex)"));
         }
     }
+
+    /// LibTorch runs on the CPU, and a GPU it does not see is refused saying why: CI's slim
+    /// LibTorch is a CPU build; a CUDA build sees fewer than 100 GPUs.
+    #[cfg(feature = "tch")]
+    #[test]
+    #[allow(deprecated)]
+    fn tch_runs_on_the_cpu_and_names_why_it_cannot_run_on_a_gpu() {
+        assert_eq!(
+            device(Backend::Tch, ComputeDevice::Cpu).unwrap(),
+            Device::libtorch()
+        );
+        let err = device(Backend::Tch, ComputeDevice::Cuda(99))
+            .unwrap_err()
+            .to_string();
+        let why = if !cotnav_kernels::libtorch::links_cuda() {
+            "this build's LibTorch is a CPU build"
+        } else if cotnav_kernels::libtorch::cuda_devices() == 0 {
+            "LibTorch sees no CUDA device"
+        } else {
+            "CUDA device(s), cuda:0 to cuda:"
+        };
+        assert!(
+            err.starts_with("device: `cuda:99`: ") && err.contains(why),
+            "{err}"
+        );
+    }
 }
