@@ -1007,4 +1007,34 @@ mod tests {
             );
         }
     }
+
+    #[test]
+    fn every_step_and_data_length_the_decoder_lets_through_is_read_or_refused() {
+        // ros_msgs::image guarantees `step * height` bytes; every step from 0 to past the
+        // widest pixel, with up to 3 bytes more, reads as a 3x2 image or is refused.
+        let path = Path::new("drive.bag");
+        for (encoding, bytes_per_pixel) in [
+            ("rgb8", 3),
+            ("bgr8", 3),
+            ("16UC1", 2),
+            ("mono16", 2),
+            ("32FC1", 4),
+        ] {
+            for step in 0..=16u32 {
+                for extra in 0..=3 {
+                    let data = vec![7u8; 2 * step as usize + extra];
+                    let msg = image(encoding, step, &data);
+                    let (read, size) = if bytes_per_pixel == 3 {
+                        let read = rgb_image(path, "/cam", &msg, &camera());
+                        (read.is_ok(), read.map(|i| i.dimensions()).ok())
+                    } else {
+                        let read = depth_image(path, "/depth", &msg, &camera());
+                        (read.is_ok(), read.map(|i| i.dimensions()).ok())
+                    };
+                    assert_eq!(read, step >= 3 * bytes_per_pixel, "{encoding} step {step}");
+                    assert!(size.is_none_or(|s| s == (3, 2)), "{encoding} step {step}");
+                }
+            }
+        }
+    }
 }
