@@ -248,6 +248,21 @@ fn a_broken_bag_or_a_wrong_topic_is_refused_by_name() {
         &wrong,
         "--battery /odom: the topic is a nav_msgs/Odometry; --battery expects a sensor_msgs/BatteryState topic",
     );
+    let no_range = ingest(&bag, &out, &world, &["--max-depth", "0"]);
+    says(
+        &no_range,
+        "ok.bag: --min-depth 0.3 --max-depth 0: camera.max_depth_m: found 0, expected a positive number",
+    );
+    // A camera never calibrated (K all zeros) is refused naming its CameraInfo topic.
+    let uncalibrated = dir.path().join("uncalibrated.bag");
+    dataset_to_bag(&world, &uncalibrated, &["--uncalibrated"]);
+    let refused = ingest(&uncalibrated, &out, &world, &[]);
+    assert!(!refused.status.success());
+    says(
+        &refused,
+        "uncalibrated.bag: topic /camera/color/camera_info: camera.fx: found 0, expected a positive number",
+    );
+    says(&refused, "a camera never calibrated publishes K all zeros");
     let missing = ingest(&bag, &out, &world, &["--rgb", "/nope"]);
     says(
         &missing,
@@ -436,21 +451,40 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
     let guessed = dir.path().join("guessed");
     let (power, robot) = (tum.join("power.csv"), world.join("dataset.toml"));
     let offset = base_frame_offset(&original.spec.camera);
-    let refused = cotnav(&[
-        "ingest",
-        "tum",
-        tum.to_str().unwrap(),
-        "--out",
-        guessed.to_str().unwrap(),
-        "--power",
-        power.to_str().unwrap(),
-        "--robot",
-        robot.to_str().unwrap(),
-        &offset,
-    ]);
+    let without_intrinsics = |extra: &[&str]| {
+        let mut args = vec![
+            "ingest",
+            "tum",
+            tum.to_str().unwrap(),
+            "--out",
+            guessed.to_str().unwrap(),
+            "--power",
+            power.to_str().unwrap(),
+            "--robot",
+            robot.to_str().unwrap(),
+            &offset,
+        ];
+        args.extend_from_slice(extra);
+        cotnav(&args)
+    };
+    let refused = without_intrinsics(&[]);
     assert!(!refused.status.success());
     says(&refused, "found 80x60; the TUM default intrinsics");
     says(&refused, "give --intrinsics fx,fy,cx,cy");
+    // Intrinsics or a depth range a dataset could not be opened with are refused before
+    // anything is written.
+    let zero_fy = without_intrinsics(&["--intrinsics", "50,0,40,30"]);
+    assert!(!zero_fy.status.success());
+    says(
+        &zero_fy,
+        "--intrinsics `50,0,40,30`: expected four positive numbers fx,fy,cx,cy (pixels)",
+    );
+    let inverted = ingest_tum(&guessed, &["--min-depth", "12"]);
+    assert!(!inverted.status.success());
+    says(
+        &inverted,
+        "tum: --min-depth 12 --max-depth 10: camera.min_depth_m: found 12, expected 0 <= min_depth_m < max_depth_m (10)",
+    );
     assert!(!guessed.exists());
     // A NaN in the battery log is refused with its line; nothing is written.
     let log = std::fs::read_to_string(tum.join("power.csv")).unwrap();

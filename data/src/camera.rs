@@ -127,6 +127,49 @@ impl Camera {
         (raw != 0).then_some(raw as f64 * self.depth_scale)
     }
 
+    /// The first intrinsic that no projection could use, as `dataset.toml` names it, with what
+    /// was found and expected: positive, finite focal lengths and a positive image size.
+    pub fn first_invalid_intrinsic(&self) -> Option<(&'static str, String)> {
+        for (field, value) in [("camera.fx", self.fx), ("camera.fy", self.fy)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Some((field, format!("found {value}, expected a positive number")));
+            }
+        }
+        for (field, value) in [("camera.cx", self.cx), ("camera.cy", self.cy)] {
+            if !value.is_finite() {
+                return Some((field, format!("found {value}, expected a finite number")));
+            }
+        }
+        if self.width == 0 || self.height == 0 {
+            return Some(("camera.width", "expected a positive image size".into()));
+        }
+        None
+    }
+
+    /// The first field of the depth encoding and range that cannot be right, as `dataset.toml`
+    /// names it, with what was found and expected: a positive depth scale and
+    /// 0 <= `min_depth_m` < `max_depth_m`.
+    pub fn first_invalid_depth_range(&self) -> Option<(&'static str, String)> {
+        for (field, value) in [
+            ("camera.depth_scale", self.depth_scale),
+            ("camera.max_depth_m", self.max_depth_m),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Some((field, format!("found {value}, expected a positive number")));
+            }
+        }
+        if !(self.min_depth_m >= 0.0 && self.min_depth_m < self.max_depth_m) {
+            return Some((
+                "camera.min_depth_m",
+                format!(
+                    "found {}, expected 0 <= min_depth_m < max_depth_m ({})",
+                    self.min_depth_m, self.max_depth_m
+                ),
+            ));
+        }
+        None
+    }
+
     /// The 16-bit PNG value encoding `depth_m`, 0 outside the valid range.
     pub fn depth_raw(&self, depth_m: f64) -> u16 {
         if !self.depth_in_range(depth_m) {

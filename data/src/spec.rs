@@ -185,10 +185,6 @@ impl DatasetSpec {
             ("robot.width_m", r.width_m),
             ("robot.length_m", r.length_m),
             ("robot.height_m", r.height_m),
-            ("camera.fx", c.fx),
-            ("camera.fy", c.fy),
-            ("camera.depth_scale", c.depth_scale),
-            ("camera.max_depth_m", c.max_depth_m),
         ];
         for (field, value) in positive {
             if !(value.is_finite() && value > 0.0) {
@@ -201,17 +197,11 @@ impl DatasetSpec {
                 format!("found {}, expected a number >= 0", r.base_height_m),
             ));
         }
-        if c.width == 0 || c.height == 0 {
-            return Some(("camera.width", "expected a positive image size".into()));
-        }
-        if !(c.min_depth_m >= 0.0 && c.min_depth_m < c.max_depth_m) {
-            return Some((
-                "camera.min_depth_m",
-                format!(
-                    "found {}, expected 0 <= min_depth_m < max_depth_m ({})",
-                    c.min_depth_m, c.max_depth_m
-                ),
-            ));
+        if let Some(problem) = c
+            .first_invalid_intrinsic()
+            .or_else(|| c.first_invalid_depth_range())
+        {
+            return Some(problem);
         }
         let names = &self.modes.names;
         if !self.modes.is_single() && names.is_empty() {

@@ -9,7 +9,7 @@
 use super::keyframes::{none_chosen, pose_at, pose_of, read_tum, select, KeyframeRules};
 use super::lidar_depth::{project_scan, world_points};
 use super::msg_def::{Definitions, FieldPath};
-use super::output::{commit_dataset, stage};
+use super::output::{check_camera, commit_dataset, stage};
 use super::recording::Recording;
 use super::ros_msgs::{self, DecodeError};
 use cotnav_data::camera::{Camera, Mounting};
@@ -449,6 +449,13 @@ pub fn ingest_bag(
         max_depth_m: options.max_depth_m,
         base_t_camera: options.base_t_camera,
     };
+    check_camera(
+        path,
+        &format!("topic {}", options.camera_info),
+        "K = [fx 0 cx; 0 fy cy; 0 0 1] and the image size of its CameraInfo: a camera never \
+         calibrated publishes K all zeros; calibrate it (ROS's camera_calibration) first",
+        &camera,
+    )?;
     let mount = camera.base_t_camera.pose();
     let (chosen, skipped) = select(
         &scan.rgb_stamps,

@@ -3,11 +3,36 @@
 
 use super::keyframes::Chosen;
 use cotnav_data::atomic::{Existing, StagedDir};
+use cotnav_data::camera::Camera;
 use cotnav_data::cloud::PointCloud;
 use cotnav_data::dataset::{files, Dataset};
 use cotnav_data::error::{DataError, Result};
 use cotnav_data::keyframe::Keyframe;
 use std::path::Path;
+
+/// Refuses, before anything is written, a camera whose dataset could not be opened:
+/// intrinsics no projection can use (named as read at `intrinsics_from` of `path`, `hint` saying
+/// where they come from) or a depth range that cannot be right (`--min-depth`, `--max-depth`).
+pub fn check_camera(path: &Path, intrinsics_from: &str, hint: &str, camera: &Camera) -> Result<()> {
+    if let Some((field, expected)) = camera.first_invalid_intrinsic() {
+        return Err(DataError::format(
+            path,
+            intrinsics_from,
+            format!("{field}: {expected} ({hint})"),
+        ));
+    }
+    if let Some((field, expected)) = camera.first_invalid_depth_range() {
+        return Err(DataError::format(
+            path,
+            format!(
+                "--min-depth {} --max-depth {}",
+                camera.min_depth_m, camera.max_depth_m
+            ),
+            format!("{field}: {expected}"),
+        ));
+    }
+    Ok(())
+}
 
 /// A staged folder for `out` (replacing it only if `replace`) and the keyframes of `chosen`,
 /// with their images at the conventional paths.

@@ -4,7 +4,7 @@
 
 use super::bag_ingest::IngestSummary;
 use super::keyframes::{none_chosen, read_tum, select, KeyframeRules};
-use super::output::{commit_dataset, stage};
+use super::output::{check_camera, commit_dataset, stage};
 use cotnav_data::camera::{Camera, Mounting};
 use cotnav_data::csv_table::read_table;
 use cotnav_data::dataset::Dataset;
@@ -162,6 +162,12 @@ pub fn ingest_tum(
         max_depth_m: options.max_depth_m,
         base_t_camera: options.base_t_camera,
     };
+    check_camera(
+        dir,
+        "--intrinsics",
+        "fx,fy,cx,cy of the camera, and the size of its first image",
+        &camera,
+    )?;
     let (staged, keyframes) = stage(out, replace, &chosen)?;
     let root = staged.path().to_path_buf();
     let size = (camera.width, camera.height);

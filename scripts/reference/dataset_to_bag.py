@@ -42,6 +42,9 @@ husky_msgs declares them), with the current split evenly over left_driver_curren
 right_driver_current, each driver's voltage the battery's, and the header stamped 50 ms before
 the message is recorded.
 
+--uncalibrated writes the CameraInfo of a camera never calibrated (K and P all zeros, as ROS's
+camera drivers publish it then).
+
 OUT is a bag file for ROS1 and a rosbag2 folder for ROS2 (--compression, --truncate and
 --unindexed are ROS1's). --truncate keeps the first BYTES bytes (a copy cut short); --unindexed zeroes the header's
 index_pos, as a recording interrupted before the bag was closed leaves it.
@@ -165,6 +168,7 @@ def main() -> None:
     parser.add_argument("--layout", default="realsense", choices=["realsense", "rellis"])
     parser.add_argument("--husky-status", action="store_true")
     parser.add_argument("--mode-topic", choices=["string", "uint8"])
+    parser.add_argument("--uncalibrated", action="store_true")
     args = parser.parse_args()
     root = args.dataset
     spec = tomllib.loads((root / "dataset.toml").read_text())
@@ -235,7 +239,7 @@ def main() -> None:
             if not args.compressed_rgb:
                 msgs.append((t, c_rgb, image))
             if rellis:
-                msgs.append((t, c_info, camera_info(t, h, w, cam)))
+                msgs.append((t, c_info, camera_info(t, h, w, cam, args.uncalibrated)))
                 continue
             raw = np.asarray(Image.open(root / k["depth"])).astype(np.uint16)
             if args.depth_encoding == "16UC1":
@@ -256,7 +260,7 @@ def main() -> None:
                     header=header(td, "camera_color_optical_frame"), height=h, width=w,
                     encoding=args.depth_encoding, is_bigendian=0, step=step, data=data)
             msgs.append((td, c_depth, depth))
-            msgs.append((t, c_info, camera_info(t, h, w, cam)))
+            msgs.append((t, c_info, camera_info(t, h, w, cam, args.uncalibrated)))
         power = rows(root / "power.csv")
         power_t = np.array([float(r["timestamp"]) for r in power])
         power_v = np.array([float(r["speed_mps"] or "nan") for r in power])
@@ -333,9 +337,11 @@ def main() -> None:
     args.out.write_bytes(bytes(data))
 
 
-def camera_info(t: float, h: int, w: int, cam: dict):
+def camera_info(t: float, h: int, w: int, cam: dict, uncalibrated: bool):
     k_matrix = np.array([cam["fx"], 0, cam["cx"], 0, cam["fy"], cam["cy"], 0, 0, 1], dtype=np.float64)
     p_matrix = np.array([cam["fx"], 0, cam["cx"], 0, 0, cam["fy"], cam["cy"], 0, 0, 0, 1, 0], dtype=np.float64)
+    if uncalibrated:
+        k_matrix, p_matrix = np.zeros(9), np.zeros(12)
     matrices = dict(d=np.zeros(5), k=k_matrix, r=np.eye(3).reshape(-1), p=p_matrix)
     if not ROS2:
         matrices = {name.upper(): value for name, value in matrices.items()}

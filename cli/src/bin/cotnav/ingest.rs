@@ -230,7 +230,9 @@ fn intrinsics(text: &str) -> Result<[f64; 4]> {
         .collect::<Result<_, _>>()
         .ok()
         .filter(|v: &Vec<f64>| v.len() == 4 && v.iter().all(|x| x.is_finite() && *x > 0.0))
-        .with_context(|| format!("--intrinsics `{text}`: expected fx,fy,cx,cy"))?;
+        .with_context(|| {
+            format!("--intrinsics `{text}`: expected four positive numbers fx,fy,cx,cy (pixels)")
+        })?;
     Ok([numbers[0], numbers[1], numbers[2], numbers[3]])
 }
 
