@@ -734,20 +734,42 @@ fn speed_at(speeds: &[(f64, f64)], t: f64) -> f64 {
     }
 }
 
+/// Which stream an image is of, for what its size must match.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stream {
+    /// The colour camera's, which the camera info describes.
+    Colour,
+    /// The depth camera's, which must be registered to the colour camera.
+    Depth,
+}
+
 /// An error at `topic` of `path` when an image (raw or decoded) is not the camera's size.
-fn check_size(path: &Path, topic: &str, (w, h): (u32, u32), camera: &Camera) -> Result<()> {
+fn check_size(
+    path: &Path,
+    topic: &str,
+    stream: Stream,
+    (w, h): (u32, u32),
+    camera: &Camera,
+) -> Result<()> {
     if (w, h) == (camera.width, camera.height) {
-        Ok(())
-    } else {
-        Err(DataError::format(
-            path,
-            format!("topic {topic}"),
-            format!(
-                "{}x{} images as the camera info says, found {w}x{h}",
-                camera.width, camera.height
-            ),
-        ))
+        return Ok(());
     }
+    let hint = match stream {
+        Stream::Colour => "",
+        Stream::Depth => {
+            ": depth registered to the colour camera, pixel for pixel, is needed (a RealSense \
+             publishes it on /camera/aligned_depth_to_color/image_raw), or depth from a LiDAR \
+             with --depth-from-cloud"
+        }
+    };
+    Err(DataError::format(
+        path,
+        format!("topic {topic}"),
+        format!(
+            "{}x{} images as the camera info says, found {w}x{h}{hint}",
+            camera.width, camera.height
+        ),
+    ))
 }
 
 /// A JPEG or PNG sensor_msgs/CompressedImage as RGB.
@@ -764,7 +786,13 @@ fn compressed_rgb(
             format!("a JPEG or PNG image (format `{}`): {e}", msg.format),
         )
     })?;
-    check_size(path, topic, (image.width(), image.height()), camera)?;
+    check_size(
+        path,
+        topic,
+        Stream::Colour,
+        (image.width(), image.height()),
+        camera,
+    )?;
     // image_transport's "bgr8; jpeg compressed bgr8" is encoded from BGR data: the decoder
     // gives the channels back as they were stored, so swap them.
     let mut rgb = image.into_rgb8();
@@ -812,7 +840,13 @@ fn compressed_depth(
             msg.format
         ))
     })?;
-    check_size(path, topic, (image.width(), image.height()), camera)?;
+    check_size(
+        path,
+        topic,
+        Stream::Depth,
+        (image.width(), image.height()),
+        camera,
+    )?;
     match image {
         image::DynamicImage::ImageLuma16(depth) => Ok(depth),
         other => Err(bad(format!(
@@ -854,7 +888,7 @@ fn rgb_image(
     msg: &ros_msgs::ImageMsg<'_>,
     camera: &Camera,
 ) -> Result<RgbImage> {
-    check_size(path, topic, (msg.width, msg.height), camera)?;
+    check_size(path, topic, Stream::Colour, (msg.width, msg.height), camera)?;
     let swap = match msg.encoding {
         "rgb8" => false,
         "bgr8" => true,
@@ -888,7 +922,7 @@ fn depth_image(
     msg: &ros_msgs::ImageMsg<'_>,
     camera: &Camera,
 ) -> Result<Gray16Image> {
-    check_size(path, topic, (msg.width, msg.height), camera)?;
+    check_size(path, topic, Stream::Depth, (msg.width, msg.height), camera)?;
     let bytes_per_pixel = match msg.encoding {
         "16UC1" | "mono16" => 2,
         "32FC1" => 4,
@@ -985,6 +1019,33 @@ mod tests {
         }
         let depth = depth_image(path, "/depth", &image("16UC1", 8, &mm), &camera()).unwrap();
         assert_eq!(depth.get_pixel(2, 1).0, [1003]);
+        // A depth image of another size than the colour camera's says what is needed.
+        let unaligned = ros_msgs::ImageMsg {
+            width: 4,
+            step: 8,
+            ..image("16UC1", 8, &mm)
+        };
+        let err = depth_image(path, "/depth", &unaligned, &camera())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with("drive.bag: topic /depth: 3x2 images as the camera info says, found 4x2: depth registered to the colour camera")
+                && err.contains("--depth-from-cloud"),
+            "{err}"
+        );
+        let err = rgb_image(
+            path,
+            "/cam",
+            &ros_msgs::ImageMsg {
+                width: 4,
+                step: 12,
+                ..image("rgb8", 12, &[0; 24])
+            },
+            &camera(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.ends_with("found 4x2"), "{err}");
         // A step below the row's pixels (0 included) is named, not read past.
         for step in [0, 5, 8] {
             let err = rgb_image(path, "/cam", &image("rgb8", step, &[0; 64]), &camera())
