@@ -181,13 +181,20 @@ fn valid_columns(
 }
 
 /// Fills `col [patch, (end - start) * w_out]` with the im2col of output rows `[start, end)` of
-/// one group's input planes `x [group_in, h_in, w_in]`.
-fn im2col(g: &Geometry, x: &[f32], (start, end): (usize, usize), col: &mut [f32]) {
+/// one group's input planes `x [group_in, h_in, w_in]`, its rows on every thread where
+/// `in_parallel` (a batch smaller than the thread count, whose GEMMs alone would use them all).
+fn im2col(
+    g: &Geometry,
+    x: &[f32],
+    (start, end): (usize, usize),
+    col: &mut [f32],
+    in_parallel: bool,
+) {
     let width = (end - start) * g.w_out;
     let [sy, sx] = g.stride;
     let [py, px] = g.pad;
     let [dy, dx] = g.dilation;
-    for (row, out) in col.chunks_exact_mut(width).enumerate() {
+    let fill = |(row, out): (usize, &mut [f32])| {
         let kx = row % g.k_w;
         let ky = (row / g.k_w) % g.k_h;
         let c = row / (g.k_w * g.k_h);
@@ -211,6 +218,16 @@ fn im2col(g: &Geometry, x: &[f32], (start, end): (usize, usize), col: &mut [f32]
                 }
             }
         }
+    };
+    if in_parallel {
+        // Tasks of at least 64 Ki floats, so rayon's overhead stays small beside the copies.
+        let rows_per_task = (1 << 16) / width.max(1);
+        col.par_chunks_exact_mut(width)
+            .with_min_len(rows_per_task.max(1))
+            .enumerate()
+            .for_each(fill);
+    } else {
+        col.chunks_exact_mut(width).enumerate().for_each(fill);
     }
 }
 
@@ -283,7 +300,7 @@ pub fn forward(g: &Geometry, x: &[f32], weight: &[f32], bias: Option<&[f32]>) ->
                 for tile in g.tiles() {
                     let width = (tile.1 - tile.0) * g.w_out;
                     let col = tile_buffer(columns, k * width);
-                    im2col(g, x, tile, col);
+                    im2col(g, x, tile, col, !parallel);
                     let out = MatrixMut::strided(&mut y[tile.0 * g.w_out..], co, width, p, 1);
                     matmul(
                         out,
@@ -378,7 +395,7 @@ pub fn weight_grad(g: &Geometry, x: &[f32], dy: &[f32]) -> Vec<f32> {
                 for tile in g.tiles() {
                     let width = (tile.1 - tile.0) * g.w_out;
                     let col = tile_buffer(columns, k * width);
-                    im2col(g, x, tile, col);
+                    im2col(g, x, tile, col, !parallel);
                     let dy = Matrix::strided(&dy[tile.0 * g.w_out..], co, width, p, 1);
                     let colt = Matrix::strided(col, width, k, 1, width);
                     matmul(out.reborrow(), true, dy, colt, !parallel);
