@@ -248,6 +248,11 @@ fn a_broken_bag_or_a_wrong_topic_is_refused_by_name() {
         &wrong,
         "--battery /odom: the topic is a nav_msgs/Odometry; --battery expects a sensor_msgs/BatteryState topic",
     );
+    let no_gap = ingest(&bag, &out, &world, &["--max-gap", "0"]);
+    says(
+        &no_gap,
+        "--max-gap 0; expected a positive number of seconds",
+    );
     let no_range = ingest(&bag, &out, &world, &["--max-depth", "0"]);
     says(
         &no_range,
@@ -479,6 +484,9 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
         &zero_fy,
         "--intrinsics `50,0,40,30`: expected four positive numbers fx,fy,cx,cy (pixels)",
     );
+    let no_angle = ingest_tum(&guessed, &["--keyframe-angle", "nan"]);
+    assert!(!no_angle.status.success());
+    says(&no_angle, "--keyframe-angle NaN; expected degrees >= 0");
     let inverted = ingest_tum(&guessed, &["--min-depth", "12"]);
     assert!(!inverted.status.success());
     says(

@@ -66,13 +66,29 @@ impl Common {
         mounting("--base-frame-offset", text)
     }
 
-    /// The keyframe rules, `default_gap_s` where --max-gap is not given.
-    fn rules(&self, default_gap_s: f64) -> KeyframeRules {
-        KeyframeRules {
+    /// The keyframe rules, `default_gap_s` where --max-gap is not given; a distance or angle
+    /// that is negative or not a number, or a gap that is not positive, is refused.
+    fn rules(&self, default_gap_s: f64) -> Result<KeyframeRules> {
+        let rules = KeyframeRules {
             distance_m: self.keyframe_distance,
             angle_deg: self.keyframe_angle,
             max_gap_s: self.max_gap.unwrap_or(default_gap_s),
+        };
+        for (flag, value, expected) in [
+            ("--keyframe-distance", rules.distance_m, "metres >= 0"),
+            ("--keyframe-angle", rules.angle_deg, "degrees >= 0"),
+        ] {
+            if value.is_nan() || value < 0.0 {
+                bail!("{flag} {value}; expected {expected}");
+            }
         }
+        if !(rules.max_gap_s > 0.0 && rules.max_gap_s.is_finite()) {
+            bail!(
+                "--max-gap {}; expected a positive number of seconds",
+                rules.max_gap_s
+            );
+        }
+        Ok(rules)
     }
 }
 
@@ -243,7 +259,7 @@ fn tum(args: TumArgs) -> Result<()> {
         depth_factor: args.depth_factor,
         base_t_camera: args.common.base_t_camera()?,
         robot: args.common.robot()?,
-        rules: args.common.rules(IMAGE_GAP_S),
+        rules: args.common.rules(IMAGE_GAP_S)?,
         min_depth_m: args.common.min_depth,
         max_depth_m: args.common.max_depth,
         modes: args
@@ -360,7 +376,7 @@ impl BagRecording {
             power: power_source(self)?,
             current_sign: self.current_sign,
             speed: self.speed.clone(),
-            rules: self.common.rules(gap),
+            rules: self.common.rules(gap)?,
             base_t_camera: self.common.base_t_camera()?,
             robot: self.common.robot()?,
             min_depth_m: self.common.min_depth,
