@@ -484,6 +484,11 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
         &zero_fy,
         "--intrinsics `50,0,40,30`: expected four positive numbers fx,fy,cx,cy (pixels)",
     );
+    let no_factor = ingest_tum(&guessed, &["--depth-factor", "0"]);
+    says(
+        &no_factor,
+        "--depth-factor 0; expected a positive number of depth PNG units per metre",
+    );
     let no_angle = ingest_tum(&guessed, &["--keyframe-angle", "nan"]);
     assert!(!no_angle.status.success());
     says(&no_angle, "--keyframe-angle NaN; expected degrees >= 0");

@@ -253,6 +253,12 @@ fn intrinsics(text: &str) -> Result<[f64; 4]> {
 }
 
 fn tum(args: TumArgs) -> Result<()> {
+    if !(args.depth_factor.is_finite() && args.depth_factor > 0.0) {
+        bail!(
+            "--depth-factor {}; expected a positive number of depth PNG units per metre",
+            args.depth_factor
+        );
+    }
     let options = TumOptions {
         power: args.power.clone(),
         intrinsics: args.intrinsics.as_deref().map(intrinsics).transpose()?,
