@@ -268,6 +268,16 @@ fn a_broken_bag_or_a_wrong_topic_is_refused_by_name() {
         "uncalibrated.bag: topic /camera/color/camera_info: camera.fx: found 0, expected a positive number",
     );
     says(&refused, "a camera never calibrated publishes K all zeros");
+    // A pose without an orientation (all-zero quaternion) is refused naming its message.
+    let unset = dir.path().join("unset.bag");
+    dataset_to_bag(&world, &unset, &["--unset-orientation", "1"]);
+    let refused = ingest(&unset, &out, &world, &[]);
+    assert!(!refused.status.success());
+    says(&refused, "unset.bag: topic /odom, message stamped ");
+    says(
+        &refused,
+        "orientation [0.0, 0.0, 0.0, 0.0] (x, y, z, w); expected a rotation quaternion, not zero",
+    );
     let missing = ingest(&bag, &out, &world, &["--rgb", "/nope"]);
     says(
         &missing,

@@ -308,9 +308,16 @@ pub fn ingest_bag(
                 ros_msgs::pose_stamped(data, wire)
             }
             .map_err(fail)?;
+            let world_t_base = pose_of(msg.position, msg.orientation).map_err(|why| {
+                DataError::format(
+                    path,
+                    format!("topic {topic}, message stamped {} s", msg.stamp),
+                    why,
+                )
+            })?;
             scan.trajectory.push(TrajectorySample {
                 timestamp: msg.stamp,
-                world_t_base: pose_of(msg.position, msg.orientation),
+                world_t_base,
             });
         }
         if Some(topic) == cloud_topic.as_deref() {

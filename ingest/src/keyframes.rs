@@ -50,13 +50,25 @@ pub fn pose_at(trajectory: &[TrajectorySample], t: f64) -> Option<Pose> {
 }
 
 /// The pose of a position and an orientation quaternion (x, y, z, w), as ROS messages and TUM
-/// files give them.
-pub fn pose_of(position: [f64; 3], orientation: [f64; 4]) -> Pose {
+/// files give them (the quaternion normalised), or what is wrong with them: a position that is
+/// not finite, or a quaternion that is not or is zero (as a source that has no orientation
+/// yet may publish it), which no rotation normalises to.
+pub fn pose_of(position: [f64; 3], orientation: [f64; 4]) -> std::result::Result<Pose, String> {
     let [x, y, z, w] = orientation;
-    Pose(Isometry3::from_parts(
+    let quaternion = Quaternion::new(w, x, y, z);
+    if !position.iter().all(|v| v.is_finite()) {
+        return Err(format!("position {position:?}; expected finite metres"));
+    }
+    let norm = quaternion.norm();
+    if !(norm.is_finite() && norm > 1e-6) {
+        return Err(format!(
+            "orientation {orientation:?} (x, y, z, w); expected a rotation quaternion, not zero"
+        ));
+    }
+    Ok(Pose(Isometry3::from_parts(
         Translation3::new(position[0], position[1], position[2]),
-        UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
-    ))
+        UnitQuaternion::from_quaternion(quaternion),
+    )))
 }
 
 /// Reads a TUM pose file (`timestamp tx ty tz qx qy qz qw` per line, `#` comments).
@@ -79,9 +91,11 @@ pub fn read_tum(path: &Path) -> Result<Vec<TrajectorySample>> {
                 "8 numbers: timestamp tx ty tz qx qy qz qw",
             ));
         }
+        let world_t_base = pose_of([v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]])
+            .map_err(|why| DataError::format(path, format!("line {}", n + 1), why))?;
         samples.push(TrajectorySample {
             timestamp: v[0],
-            world_t_base: pose_of([v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]]),
+            world_t_base,
         });
     }
     Ok(samples)
@@ -160,4 +174,36 @@ pub fn select(
         });
     }
     (chosen, skipped)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_pose_is_normalised_and_one_without_a_rotation_is_refused_by_line() {
+        // A quaternion of norm 2 is the same rotation as its unit quaternion.
+        let pose = pose_of([1.0, 2.0, 3.0], [0.0, 0.0, 2.0_f64.sqrt(), 2.0_f64.sqrt()]).unwrap();
+        let turned = pose.0.rotation.angle() - std::f64::consts::FRAC_PI_2;
+        assert!(turned.abs() < 1e-12, "{turned}");
+        assert_eq!(pose.translation().x, 1.0);
+        assert!(pose_of([f64::INFINITY, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0])
+            .unwrap_err()
+            .contains("expected finite metres"));
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("poses.txt");
+        std::fs::write(
+            &path,
+            "0.0 0 0 0 0 0 0 1\n# no fix yet\n0.1 0 0 0 0 0 0 0\n",
+        )
+        .unwrap();
+        let err = read_tum(&path).unwrap_err().to_string();
+        assert!(
+            err.ends_with(
+                "poses.txt: line 3: orientation [0.0, 0.0, 0.0, 0.0] (x, y, z, w); expected a \
+                 rotation quaternion, not zero"
+            ),
+            "{err}"
+        );
+    }
 }

@@ -43,7 +43,8 @@ right_driver_current, each driver's voltage the battery's, and the header stampe
 the message is recorded.
 
 --uncalibrated writes the CameraInfo of a camera never calibrated (K and P all zeros, as ROS's
-camera drivers publish it then).
+camera drivers publish it then). --unset-orientation N writes the first N poses with an all-zero
+orientation quaternion, as a localisation that has no fix yet may publish them.
 
 OUT is a bag file for ROS1 and a rosbag2 folder for ROS2 (--compression, --truncate and
 --unindexed are ROS1's). --truncate keeps the first BYTES bytes (a copy cut short); --unindexed zeroes the header's
@@ -169,6 +170,7 @@ def main() -> None:
     parser.add_argument("--husky-status", action="store_true")
     parser.add_argument("--mode-topic", choices=["string", "uint8"])
     parser.add_argument("--uncalibrated", action="store_true")
+    parser.add_argument("--unset-orientation", type=int, default=0)
     args = parser.parse_args()
     root = args.dataset
     spec = tomllib.loads((root / "dataset.toml").read_text())
@@ -264,12 +266,13 @@ def main() -> None:
         power = rows(root / "power.csv")
         power_t = np.array([float(r["timestamp"]) for r in power])
         power_v = np.array([float(r["speed_mps"] or "nan") for r in power])
-        for r in rows(root / "trajectory.csv"):
+        for i, r in enumerate(rows(root / "trajectory.csv")):
             t = float(r["timestamp"])
             v = float(np.interp(t, power_t, power_v)) if args.odom_twist else 0.0
+            q = [0.0] * 4 if i < args.unset_orientation else [float(r[k]) for k in ("qx", "qy", "qz", "qw")]
             pose = T["geometry_msgs/msg/Pose"](
                 position=T["geometry_msgs/msg/Point"](x=float(r["tx"]), y=float(r["ty"]), z=float(r["tz"])),
-                orientation=T["geometry_msgs/msg/Quaternion"](x=float(r["qx"]), y=float(r["qy"]), z=float(r["qz"]), w=float(r["qw"])))
+                orientation=T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]))
             if args.poses == "odometry":
                 msg = T["nav_msgs/msg/Odometry"](
                     header=header(t, "odom"), child_frame_id="base_link",
