@@ -268,6 +268,23 @@ fn a_broken_bag_or_a_wrong_topic_is_refused_by_name() {
         "uncalibrated.bag: topic /camera/color/camera_info: camera.fx: found 0, expected a positive number",
     );
     says(&refused, "a camera never calibrated publishes K all zeros");
+    // A battery that does not measure its current (NaN in every BatteryState) is refused.
+    let voltage_only = dir.path().join("voltage-only.bag");
+    dataset_to_bag(&world, &voltage_only, &["--unmeasured-current"]);
+    let refused = ingest(&voltage_only, &out, &world, &[]);
+    assert!(!refused.status.success());
+    let battery_messages = std::fs::read_to_string(world.join("power.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    says(
+        &refused,
+        &format!(
+            "voltage-only.bag: topic /battery: BatteryState messages with a measured voltage and \
+             current; {battery_messages} of {battery_messages} have a NaN voltage or current"
+        ),
+    );
     // A pose without an orientation (all-zero quaternion) is refused naming its message.
     let unset = dir.path().join("unset.bag");
     dataset_to_bag(&world, &unset, &["--unset-orientation", "1"]);

@@ -174,6 +174,9 @@ struct Scan {
     plain: BTreeMap<String, Vec<(f64, f64)>>,
     /// (record time, index into the modes) per mode message.
     mode_changes: Vec<(f64, usize)>,
+    /// BatteryState messages read, and of them those without a measured voltage or current
+    /// (NaN: what the battery does not measure, by ROS's convention).
+    battery_messages: (u64, u64),
 }
 
 /// Ingests the bag at `path` into a dataset folder `out` (replacing it only if `replace`).
@@ -354,7 +357,10 @@ pub fn ingest_bag(
         if let PowerSource::Battery(battery) = &options.power {
             if topic == battery {
                 let msg = ros_msgs::battery_state(data, wire).map_err(fail)?;
-                if msg.voltage.is_finite() && msg.current.is_finite() {
+                scan.battery_messages.0 += 1;
+                if !(msg.voltage.is_finite() && msg.current.is_finite()) {
+                    scan.battery_messages.1 += 1;
+                } else {
                     scan.power.push(PowerSample {
                         timestamp: msg.stamp,
                         voltage_v: msg.voltage as f64,
@@ -394,8 +400,23 @@ pub fn ingest_bag(
     }
     scan.trajectory
         .sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
-    if let PowerSource::Topics(pairs) = &options.power {
-        scan.power = plain_power(path, pairs, options.current_sign, &mut scan.plain)?;
+    match &options.power {
+        PowerSource::Topics(pairs) => {
+            scan.power = plain_power(path, pairs, options.current_sign, &mut scan.plain)?;
+        }
+        PowerSource::Battery(topic) if scan.power.is_empty() => {
+            let (read, unmeasured) = scan.battery_messages;
+            return Err(DataError::format(
+                path,
+                format!("topic {topic}"),
+                format!(
+                    "BatteryState messages with a measured voltage and current; {unmeasured} of \
+                     {read} have a NaN voltage or current (what the battery does not measure): \
+                     give the motor drivers' or power monitor's --voltage and --current topics"
+                ),
+            ));
+        }
+        PowerSource::Battery(_) => {}
     }
     let drawing_negative = scan.power.iter().filter(|p| p.current_a < 0.0).count();
     if drawing_negative > 0 {

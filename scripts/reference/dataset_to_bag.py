@@ -44,7 +44,8 @@ the message is recorded.
 
 --uncalibrated writes the CameraInfo of a camera never calibrated (K and P all zeros, as ROS's
 camera drivers publish it then). --unset-orientation N writes the first N poses with an all-zero
-orientation quaternion, as a localisation that has no fix yet may publish them.
+orientation quaternion, as a localisation that has no fix yet may publish them. --unmeasured-current
+writes every BatteryState's current as NaN, as a battery that measures only its voltage does.
 
 OUT is a bag file for ROS1 and a rosbag2 folder for ROS2 (--compression, --truncate and
 --unindexed are ROS1's). --truncate keeps the first BYTES bytes (a copy cut short); --unindexed zeroes the header's
@@ -171,6 +172,7 @@ def main() -> None:
     parser.add_argument("--mode-topic", choices=["string", "uint8"])
     parser.add_argument("--uncalibrated", action="store_true")
     parser.add_argument("--unset-orientation", type=int, default=0)
+    parser.add_argument("--unmeasured-current", action="store_true")
     args = parser.parse_args()
     root = args.dataset
     spec = tomllib.loads((root / "dataset.toml").read_text())
@@ -306,7 +308,7 @@ def main() -> None:
             nan = float("nan")
             msg = T["sensor_msgs/msg/BatteryState"](
                 header=header(t, "battery"), voltage=float(r["voltage_v"]), temperature=nan,
-                current=float(r["current_a"]), charge=nan, capacity=nan, design_capacity=nan,
+                current=nan if args.unmeasured_current else float(r["current_a"]), charge=nan, capacity=nan, design_capacity=nan,
                 percentage=nan, power_supply_status=2, power_supply_health=0,
                 power_supply_technology=3, present=True, cell_voltage=np.zeros(0, dtype=np.float32),
                 cell_temperature=np.zeros(0, dtype=np.float32), location="", serial_number="")
