@@ -526,6 +526,25 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
         "tum: --min-depth 12 --max-depth 10: camera.min_depth_m: found 12, expected 0 <= min_depth_m < max_depth_m (10)",
     );
     assert!(!guessed.exists());
+    // A pose repeated with its stamp (a message recorded twice) is dropped and counted, so the
+    // dataset's stamps increase strictly and `cotnav check` passes.
+    let poses = std::fs::read_to_string(tum.join("groundtruth.txt")).unwrap();
+    let mut lines: Vec<&str> = poses.lines().collect();
+    lines.insert(6, lines[5]);
+    std::fs::write(tum.join("groundtruth.txt"), lines.join("\n") + "\n").unwrap();
+    let twice = dir.path().join("twice");
+    let done = ingest_tum(&twice, &[]);
+    assert!(done.status.success(), "{}", text(&done));
+    says(
+        &done,
+        "dropped 1 poses repeating the stamp of the one before",
+    );
+    let checked = cotnav(&["check", twice.to_str().unwrap()]);
+    assert!(checked.status.success(), "{}", text(&checked));
+    assert_eq!(
+        cotnav_data::Dataset::open(&twice).unwrap().trajectory.len(),
+        original.trajectory.len()
+    );
     // A NaN in the battery log is refused with its line; nothing is written.
     let log = std::fs::read_to_string(tum.join("power.csv")).unwrap();
     let mut lines: Vec<String> = log.lines().map(String::from).collect();

@@ -6,7 +6,9 @@
 //! from a LiDAR, every scan, fused into the cloud). The folder is staged and renamed when
 //! complete.
 
-use super::keyframes::{none_chosen, pose_at, pose_of, read_tum, select, KeyframeRules};
+use super::keyframes::{
+    none_chosen, pose_at, pose_of, read_tum, select, sort_by_stamp, KeyframeRules,
+};
 use super::lidar_depth::{project_scan, world_points};
 use super::msg_def::{Definitions, FieldPath};
 use super::output::{check_camera, commit_dataset, stage};
@@ -139,6 +141,9 @@ pub struct IngestSummary {
     pub keyframes: usize,
     /// RGB frames not made keyframes, by reason.
     pub skipped: BTreeMap<String, u64>,
+    /// Samples dropped for repeating an earlier sample's stamp, by what they were (`poses`,
+    /// `battery samples`); only those with some.
+    pub repeated: BTreeMap<String, u64>,
     /// Bag size in bytes.
     pub bytes: u64,
 }
@@ -398,8 +403,7 @@ pub fn ingest_bag(
     if let PoseSource::Tum(file) = &options.poses {
         scan.trajectory = read_tum(file)?;
     }
-    scan.trajectory
-        .sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
+    let repeated_poses = sort_by_stamp(&mut scan.trajectory, |s| s.timestamp);
     match &options.power {
         PowerSource::Topics(pairs) => {
             scan.power = plain_power(path, pairs, options.current_sign, &mut scan.plain)?;
@@ -439,8 +443,8 @@ pub fn ingest_bag(
             ),
         ));
     }
-    scan.power
-        .sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
+    let repeated_power = sort_by_stamp(&mut scan.power, |p| p.timestamp);
+    summary.repeated = repeated_counts(repeated_poses, repeated_power);
     if let Some(topic) = &options.speed {
         scan.speeds.sort_by(|a, b| a.0.total_cmp(&b.0));
         if scan.speeds.is_empty() {
@@ -760,6 +764,15 @@ fn speed_at(speeds: &[(f64, f64)], t: f64) -> f64 {
         (Some(a), None) => a.1,
         (None, None) => 0.0,
     }
+}
+
+/// [`IngestSummary::repeated`] of the poses and battery samples dropped for a repeated stamp.
+pub fn repeated_counts(poses: u64, power: u64) -> BTreeMap<String, u64> {
+    [("poses", poses), ("battery samples", power)]
+        .into_iter()
+        .filter(|(_, n)| *n > 0)
+        .map(|(what, n)| (what.to_string(), n))
+        .collect()
 }
 
 /// Which stream an image is of, for what its size must match.

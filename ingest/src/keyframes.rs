@@ -71,6 +71,16 @@ pub fn pose_of(position: [f64; 3], orientation: [f64; 4]) -> std::result::Result
     )))
 }
 
+/// Sorts `samples` by `stamp` and drops each that repeats the stamp of the one before it (a
+/// message recorded twice, or a source publishing one reading twice), keeping the first;
+/// returns how many were dropped. dataset v1's tables need strictly increasing stamps.
+pub fn sort_by_stamp<T>(samples: &mut Vec<T>, stamp: impl Fn(&T) -> f64) -> u64 {
+    samples.sort_by(|a, b| stamp(a).total_cmp(&stamp(b)));
+    let before = samples.len();
+    samples.dedup_by(|later, earlier| stamp(later) == stamp(earlier));
+    (before - samples.len()) as u64
+}
+
 /// Reads a TUM pose file (`timestamp tx ty tz qx qy qz qw` per line, `#` comments).
 pub fn read_tum(path: &Path) -> Result<Vec<TrajectorySample>> {
     let text = std::fs::read_to_string(path).map_err(|e| DataError::io(path, e))?;
@@ -179,6 +189,13 @@ pub fn select(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn samples_are_sorted_by_stamp_and_a_repeated_stamp_keeps_its_first_sample() {
+        let mut samples = vec![(2.0, 'a'), (1.0, 'b'), (2.0, 'c'), (3.0, 'd'), (1.0, 'e')];
+        assert_eq!(sort_by_stamp(&mut samples, |s| s.0), 2);
+        assert_eq!(samples, [(1.0, 'b'), (2.0, 'a'), (3.0, 'd')]);
+    }
 
     #[test]
     fn a_pose_is_normalised_and_one_without_a_rotation_is_refused_by_line() {

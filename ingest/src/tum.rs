@@ -2,8 +2,8 @@
 //! `timestamp file` lines, `groundtruth.txt` of camera poses `timestamp tx ty tz qx qy qz qw`,
 //! 16-bit depth PNGs at 5000 units per metre) plus a battery CSV, into a dataset v1 folder.
 
-use super::bag_ingest::IngestSummary;
-use super::keyframes::{none_chosen, read_tum, select, KeyframeRules};
+use super::bag_ingest::{repeated_counts, IngestSummary};
+use super::keyframes::{none_chosen, read_tum, select, sort_by_stamp, KeyframeRules};
 use super::output::{check_camera, commit_dataset, stage};
 use cotnav_data::camera::{Camera, Mounting};
 use cotnav_data::csv_table::read_table;
@@ -98,7 +98,7 @@ pub fn ingest_tum(
             world_t_base: s.world_t_base.compose(&inverse),
         })
         .collect();
-    trajectory.sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
+    let repeated_poses = sort_by_stamp(&mut trajectory, |s| s.timestamp);
     let rows = read_table::<PowerSample>(
         &options.power,
         &["timestamp", "voltage_v", "current_a"],
@@ -118,7 +118,7 @@ pub fn ingest_tum(
         ));
     }
     let mut power: Vec<PowerSample> = rows.into_iter().map(|r| r.value).collect();
-    power.sort_by(|a, b| a.timestamp.total_cmp(&b.timestamp));
+    let repeated_power = sort_by_stamp(&mut power, |p| p.timestamp);
     let rgb_stamps: Vec<f64> = rgb.iter().map(|r| r.0).collect();
     let depth_stamps: Vec<f64> = depth.iter().map(|d| d.0).collect();
     let (chosen, skipped) = select(
@@ -230,6 +230,7 @@ pub fn ingest_tum(
         messages,
         keyframes: dataset.keyframes.len(),
         skipped,
+        repeated: repeated_counts(repeated_poses, repeated_power),
         bytes: 0,
     })
 }

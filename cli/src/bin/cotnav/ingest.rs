@@ -293,6 +293,9 @@ fn report(summary: &cotnav_ingest::bag_ingest::IngestSummary) {
     for (why, n) in &summary.skipped {
         println!("  skipped {n} RGB frames: {why}");
     }
+    for (what, n) in &summary.repeated {
+        println!("  dropped {n} {what} repeating the stamp of the one before");
+    }
 }
 
 /// The battery's source: `--battery`, or the `--voltage` / `--current` pairs.
