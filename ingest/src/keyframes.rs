@@ -154,6 +154,12 @@ pub fn select(
     let mut skip = |why: &str| *skipped.entry(why.to_string()).or_insert(0) += 1;
     for i in order {
         let t = rgb[i];
+        // dataset v1's keyframes need strictly increasing stamps: a frame recorded twice is
+        // one keyframe.
+        if chosen.last().is_some_and(|last| last.stamp == t) {
+            skip("repeating the stamp of the keyframe before");
+            continue;
+        }
         let j = depth_sorted.partition_point(|d| d.0 < t);
         let nearest = [j.wrapping_sub(1), j]
             .into_iter()
@@ -195,6 +201,30 @@ mod tests {
         let mut samples = vec![(2.0, 'a'), (1.0, 'b'), (2.0, 'c'), (3.0, 'd'), (1.0, 'e')];
         assert_eq!(sort_by_stamp(&mut samples, |s| s.0), 2);
         assert_eq!(samples, [(1.0, 'b'), (2.0, 'a'), (3.0, 'd')]);
+    }
+
+    #[test]
+    fn a_frame_recorded_twice_is_one_keyframe() {
+        let still = pose_of([0.0; 3], [0.0, 0.0, 0.0, 1.0]).unwrap();
+        let trajectory: Vec<TrajectorySample> = [0.0, 1.0]
+            .map(|timestamp| TrajectorySample {
+                timestamp,
+                world_t_base: still,
+            })
+            .into();
+        let stamps = [0.1, 0.2, 0.2, 0.3];
+        let every_frame = KeyframeRules {
+            distance_m: 0.0,
+            angle_deg: 0.0,
+            max_gap_s: 0.01,
+        };
+        let (chosen, skipped) = select(&stamps, &stamps, &trajectory, &still, &every_frame);
+        let kept: Vec<(usize, f64)> = chosen.iter().map(|c| (c.rgb, c.stamp)).collect();
+        assert_eq!(kept, [(0, 0.1), (1, 0.2), (3, 0.3)]);
+        assert_eq!(
+            skipped,
+            BTreeMap::from([("repeating the stamp of the keyframe before".to_string(), 1)])
+        );
     }
 
     #[test]
