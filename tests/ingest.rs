@@ -545,13 +545,28 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
         cotnav_data::Dataset::open(&twice).unwrap().trajectory.len(),
         original.trajectory.len()
     );
-    // A NaN in the battery log is refused with its line; nothing is written.
+    // A NaN in the battery log is refused with its line; so is, by the check of the tables
+    // before they are committed, a voltage of 0; nothing is written.
     let log = std::fs::read_to_string(tum.join("power.csv")).unwrap();
-    let mut lines: Vec<String> = log.lines().map(String::from).collect();
-    let fields: Vec<&str> = lines[3].split(',').collect();
-    lines[3] = format!("{},NaN,{}", fields[0], fields[2..].join(","));
-    std::fs::write(tum.join("power.csv"), lines.join("\n") + "\n").unwrap();
+    let lines: Vec<String> = log.lines().map(String::from).collect();
+    let fields: Vec<String> = lines[3].split(',').map(String::from).collect();
+    let with_voltage = |voltage: &str| {
+        let mut lines = lines.clone();
+        lines[3] = format!("{},{voltage},{}", fields[0], fields[2..].join(","));
+        std::fs::write(tum.join("power.csv"), lines.join("\n") + "\n").unwrap();
+    };
+    with_voltage("0");
     let other = dir.path().join("nan");
+    let refused = ingest_tum(&other, &[]);
+    assert!(!refused.status.success());
+    says(
+        &refused,
+        "nan: the dataset it would write: tables that `cotnav check` accepts, found 1 problem(s), \
+         so nothing was written: power.csv: line 4, field voltage_v: found 0; expected a \
+         positive, finite voltage",
+    );
+    assert!(!other.exists());
+    with_voltage("NaN");
     let refused = ingest_tum(&other, &[]);
     assert!(!refused.status.success());
     says(&refused, "power.csv: line 4");

@@ -169,6 +169,11 @@ impl StagedDir {
         &self.staging
     }
 
+    /// The final path the folder is committed to.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
     /// Moves the finished folder to its final path. An older folder there is replaced in one
     /// step: exchanged with the new one (Linux `renameat2(RENAME_EXCHANGE)`), then removed from
     /// the temporary name; elsewhere it is renamed aside first.

@@ -56,6 +56,25 @@ fn relative(root: &Path, path: &Path) -> PathBuf {
 
 /// Every problem of the dataset in `root`: tables, images, ground truth and the cloud.
 pub fn check_dataset(root: &Path) -> Vec<Problem> {
+    let (raw, mut problems) = read_and_check_tables(root);
+    if let Some(raw) = &raw {
+        problems.extend(image_problems(root, raw));
+    }
+    if let Err(e) = crate::PointCloud::read(&root.join(files::CLOUD)) {
+        problems.push(Problem::from_error(root, e));
+    }
+    problems
+}
+
+/// The problems of the dataset in `root` that its tables alone show (`dataset.toml`, the CSV
+/// tables and their rows), without reading an image: what a writer checks before it commits.
+pub fn check_tables(root: &Path) -> Vec<Problem> {
+    read_and_check_tables(root).1
+}
+
+/// The tables of `root` where they could be read, and the problems of reading and of checking
+/// them.
+fn read_and_check_tables(root: &Path) -> (Option<RawTables>, Vec<Problem>) {
     let (raw, errors) = RawTables::read_all(root);
     let mut problems: Vec<Problem> = errors
         .into_iter()
@@ -64,12 +83,8 @@ pub fn check_dataset(root: &Path) -> Vec<Problem> {
     if let Some(raw) = &raw {
         problems.extend(camera_problems(&raw.spec.camera));
         problems.extend(table_problems(raw));
-        problems.extend(image_problems(root, raw));
     }
-    if let Err(e) = crate::PointCloud::read(&root.join(files::CLOUD)) {
-        problems.push(Problem::from_error(root, e));
-    }
-    problems
+    (raw, problems)
 }
 
 /// Problems of `dataset.toml`'s `[camera]`: positive focal lengths, and a principal point inside

@@ -4,6 +4,7 @@
 use super::keyframes::Chosen;
 use cotnav_data::atomic::{Existing, StagedDir};
 use cotnav_data::camera::Camera;
+use cotnav_data::check::check_tables;
 use cotnav_data::cloud::PointCloud;
 use cotnav_data::dataset::{files, Dataset};
 use cotnav_data::error::{DataError, Result};
@@ -50,10 +51,25 @@ pub fn stage(out: &Path, replace: bool, chosen: &[Chosen]) -> Result<(StagedDir,
     Ok((staged, keyframes))
 }
 
-/// Writes `dataset`'s tables and `cloud` into the staged folder and commits it.
+/// Writes `dataset`'s tables and `cloud` into the staged folder and commits it, unless the
+/// tables have a problem `cotnav check` would report: then nothing is committed.
 pub fn commit_dataset(staged: StagedDir, dataset: &Dataset, cloud: &PointCloud) -> Result<()> {
     let root = staged.path().to_path_buf();
     dataset.write_tables(&root)?;
+    let problems = check_tables(&root);
+    if !problems.is_empty() {
+        let listed: Vec<String> = problems.iter().map(|p| p.to_string()).collect();
+        return Err(DataError::format(
+            staged.target(),
+            "the dataset it would write",
+            format!(
+                "tables that `cotnav check` accepts, found {} problem(s), so nothing was \
+                 written: {}",
+                problems.len(),
+                listed.join("; ")
+            ),
+        ));
+    }
     cloud.write(&root.join(files::CLOUD))?;
     staged.commit()?;
     Ok(())
