@@ -128,7 +128,8 @@ impl Camera {
     }
 
     /// The first intrinsic that no projection could use, as `dataset.toml` names it, with what
-    /// was found and expected: positive, finite focal lengths and a positive image size.
+    /// was found and expected: positive, finite focal lengths, a finite principal point and a
+    /// positive image size.
     pub fn first_invalid_intrinsic(&self) -> Option<(&'static str, String)> {
         for (field, value) in [("camera.fx", self.fx), ("camera.fy", self.fy)] {
             if !(value.is_finite() && value > 0.0) {
@@ -243,6 +244,40 @@ mod tests {
     fn points_behind_the_camera_do_not_project() {
         let cam = camera(Mounting::looking_forward([0.0, 0.0, 0.0], 0.0));
         assert_eq!(cam.project(&Point3::new(0.0, 0.0, -1.0)), None);
+    }
+
+    #[test]
+    fn intrinsics_and_depth_ranges_that_cannot_be_right_are_named_by_field() {
+        let good = camera(Mounting::looking_forward([0.0, 0.0, 0.0], 0.0));
+        assert_eq!(good.first_invalid_intrinsic(), None);
+        assert_eq!(good.first_invalid_depth_range(), None);
+        let intrinsic = |change: fn(&mut Camera)| {
+            let mut c = good.clone();
+            change(&mut c);
+            c.first_invalid_intrinsic().map(|(field, _)| field)
+        };
+        assert_eq!(intrinsic(|c| c.fx = 0.0), Some("camera.fx"));
+        assert_eq!(intrinsic(|c| c.fy = f64::NAN), Some("camera.fy"));
+        assert_eq!(intrinsic(|c| c.cy = f64::INFINITY), Some("camera.cy"));
+        assert_eq!(intrinsic(|c| c.height = 0), Some("camera.width"));
+        let range = |min_depth_m, max_depth_m| {
+            Camera {
+                min_depth_m,
+                max_depth_m,
+                ..good.clone()
+            }
+            .first_invalid_depth_range()
+        };
+        assert_eq!(
+            range(0.3, 0.0),
+            Some((
+                "camera.max_depth_m",
+                "found 0, expected a positive number".into()
+            ))
+        );
+        assert_eq!(range(12.0, 10.0).unwrap().0, "camera.min_depth_m");
+        assert_eq!(range(-0.1, 10.0).unwrap().0, "camera.min_depth_m");
+        assert_eq!(range(0.0, 10.0), None);
     }
 
     #[test]

@@ -363,9 +363,7 @@ pub fn ingest_bag(
             if topic == battery {
                 let msg = ros_msgs::battery_state(data, wire).map_err(fail)?;
                 scan.battery_messages.0 += 1;
-                if !(msg.voltage.is_finite() && msg.current.is_finite()) {
-                    scan.battery_messages.1 += 1;
-                } else {
+                if msg.voltage.is_finite() && msg.current.is_finite() {
                     scan.power.push(PowerSample {
                         timestamp: msg.stamp,
                         voltage_v: msg.voltage as f64,
@@ -373,6 +371,8 @@ pub fn ingest_bag(
                         speed_mps: None,
                         mode: None,
                     });
+                } else {
+                    scan.battery_messages.1 += 1;
                 }
             }
         }
