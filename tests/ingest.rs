@@ -566,6 +566,14 @@ fn a_tum_folder_ingests_back_to_the_dataset_it_came_from() {
          positive, finite voltage",
     );
     assert!(!other.exists());
+    // A battery log of its header alone is named as that.
+    std::fs::write(tum.join("power.csv"), format!("{}\n", lines[0])).unwrap();
+    let refused = ingest_tum(&other, &[]);
+    says(
+        &refused,
+        "power.csv: file: fewer than 2 rows; expected a battery log",
+    );
+    assert!(!other.exists());
     with_voltage("NaN");
     let refused = ingest_tum(&other, &[]);
     assert!(!refused.status.success());

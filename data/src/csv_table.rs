@@ -95,12 +95,25 @@ pub fn read_rows<T: DeserializeOwned>(
     Ok((rows, bad))
 }
 
-/// Writes `rows` as a CSV table with a header, atomically.
-pub fn write_table<T: Serialize>(path: &Path, rows: impl IntoIterator<Item = T>) -> Result<()> {
+/// Writes `rows` as a CSV table with a header, atomically; a table without rows is its header
+/// of `columns` alone.
+pub fn write_table<T: Serialize>(
+    path: &Path,
+    columns: &[&str],
+    rows: impl IntoIterator<Item = T>,
+) -> Result<()> {
     let mut writer = csv::Writer::from_writer(Vec::new());
+    let mut written = 0usize;
     for row in rows {
         writer
             .serialize(row)
+            .map_err(|e| DataError::format(path, "serialisation", e.to_string()))?;
+        written += 1;
+    }
+    if written == 0 {
+        // serde writes the header with the first row; a table without rows still has one.
+        writer
+            .write_record(columns)
             .map_err(|e| DataError::format(path, "serialisation", e.to_string()))?;
     }
     let bytes = writer

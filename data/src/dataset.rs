@@ -5,11 +5,11 @@ use crate::check::{self, Problem};
 use crate::csv_table::write_table;
 use crate::error::{DataError, Result};
 use crate::images::{self, Gray16Image, RgbImage};
-use crate::keyframe::{Keyframe, KeyframeRow};
-use crate::power::PowerSample;
+use crate::keyframe::{Keyframe, KeyframeRow, KEYFRAME_COLUMNS};
+use crate::power::{PowerSample, POWER_COLUMNS};
 use crate::spec::DatasetSpec;
 pub use crate::tables::{files, RawTables};
-use crate::trajectory::{TrajectoryRow, TrajectorySample};
+use crate::trajectory::{TrajectoryRow, TrajectorySample, TRAJECTORY_COLUMNS};
 use crate::PointCloud;
 use std::path::{Path, PathBuf};
 
@@ -56,13 +56,15 @@ impl Dataset {
         self.spec.write(&root.join(files::SPEC))?;
         write_table(
             &root.join(files::KEYFRAMES),
+            &KEYFRAME_COLUMNS,
             self.keyframes.iter().map(KeyframeRow::from_keyframe),
         )?;
         write_table(
             &root.join(files::TRAJECTORY),
+            &TRAJECTORY_COLUMNS,
             self.trajectory.iter().map(TrajectoryRow::from_sample),
         )?;
-        write_table(&root.join(files::POWER), &self.power)
+        write_table(&root.join(files::POWER), &POWER_COLUMNS, &self.power)
     }
 
     /// The image size of dataset.toml, (width, height).
@@ -213,6 +215,20 @@ mod tests {
             read_table(&path, &POWER_COLUMNS, &POWER_OPTIONAL_COLUMNS).unwrap();
         assert_eq!(rows[0].value.speed_mps, None);
         assert_eq!(rows[0].value.power_w(), 32.0);
+    }
+
+    #[test]
+    fn a_table_without_rows_keeps_its_header() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("power.csv");
+        write_table(&path, &POWER_COLUMNS, Vec::<PowerSample>::new()).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            "timestamp,voltage_v,current_a\n"
+        );
+        let rows: Vec<Line<PowerSample>> =
+            read_table(&path, &POWER_COLUMNS, &POWER_OPTIONAL_COLUMNS).unwrap();
+        assert!(rows.is_empty());
     }
 
     #[test]
