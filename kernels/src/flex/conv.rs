@@ -1,6 +1,8 @@
 //! 2-D convolution on flex's f32 buffers as im2col and GEMM (the `gemm` crate, which flex itself
 //! uses for matrix products): the forward pass, the input gradient (GEMM then col2im) and the
-//! weight gradient (the output gradient times the im2col of the input), batch items in parallel.
+//! weight gradient (the output gradient times the im2col of the input), batch items in parallel;
+//! a batch with fewer items than threads runs its items in turn, each GEMM and im2col on every
+//! thread.
 //!
 //! Layouts are NCHW, weights `[c_out, c_in / groups, k_h, k_w]`, all contiguous. Output pixels
 //! are processed in tiles of whole output rows so the im2col buffer stays a few MiB at any size.
