@@ -179,9 +179,9 @@ struct Scan {
     plain: BTreeMap<String, Vec<(f64, f64)>>,
     /// (record time, index into the modes) per mode message.
     mode_changes: Vec<(f64, usize)>,
-    /// BatteryState messages read, and of them those without a measured voltage or current
-    /// (NaN: what the battery does not measure, by ROS's convention).
-    battery_messages: (u64, u64),
+    /// BatteryState messages without a measured voltage or current (NaN: what the battery
+    /// does not measure, by ROS's convention), left out of `power`.
+    unmeasured_battery: u64,
 }
 
 /// Ingests the bag at `path` into a dataset folder `out` (replacing it only if `replace`).
@@ -362,7 +362,6 @@ pub fn ingest_bag(
         if let PowerSource::Battery(battery) = &options.power {
             if topic == battery {
                 let msg = ros_msgs::battery_state(data, wire).map_err(fail)?;
-                scan.battery_messages.0 += 1;
                 if msg.voltage.is_finite() && msg.current.is_finite() {
                     scan.power.push(PowerSample {
                         timestamp: msg.stamp,
@@ -372,7 +371,7 @@ pub fn ingest_bag(
                         mode: None,
                     });
                 } else {
-                    scan.battery_messages.1 += 1;
+                    scan.unmeasured_battery += 1;
                 }
             }
         }
@@ -409,7 +408,8 @@ pub fn ingest_bag(
             scan.power = plain_power(path, pairs, options.current_sign, &mut scan.plain)?;
         }
         PowerSource::Battery(topic) if scan.power.is_empty() => {
-            let (read, unmeasured) = scan.battery_messages;
+            let unmeasured = scan.unmeasured_battery;
+            let read = scan.power.len() as u64 + unmeasured;
             return Err(DataError::format(
                 path,
                 format!("topic {topic}"),
@@ -956,6 +956,25 @@ fn rgb_image(
     Ok(RgbImage::from_raw(msg.width, msg.height, raw).expect("image size"))
 }
 
+/// The pixels of a raw depth image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RawDepth {
+    /// 16UC1 or mono16: unsigned 16-bit millimetres.
+    Millimetres,
+    /// 32FC1: 32-bit float metres.
+    Metres,
+}
+
+impl RawDepth {
+    /// Bytes of one pixel.
+    fn bytes_per_pixel(self) -> usize {
+        match self {
+            RawDepth::Millimetres => 2,
+            RawDepth::Metres => 4,
+        }
+    }
+}
+
 /// A 16UC1 (millimetres) or 32FC1 (metres) depth image as cotnav's 16-bit millimetres.
 fn depth_image(
     path: &Path,
@@ -964,9 +983,9 @@ fn depth_image(
     camera: &Camera,
 ) -> Result<Gray16Image> {
     check_size(path, topic, Stream::Depth, (msg.width, msg.height), camera)?;
-    let bytes_per_pixel = match msg.encoding {
-        "16UC1" | "mono16" => 2,
-        "32FC1" => 4,
+    let encoding = match msg.encoding {
+        "16UC1" | "mono16" => RawDepth::Millimetres,
+        "32FC1" => RawDepth::Metres,
         other => {
             return Err(DataError::format(
                 path,
@@ -976,6 +995,7 @@ fn depth_image(
         }
     };
     let (w, h) = (msg.width as usize, msg.height as usize);
+    let bytes_per_pixel = encoding.bytes_per_pixel();
     let step = row_step(path, topic, msg, bytes_per_pixel)?;
     let mut raw = Vec::with_capacity(w * h);
     let read = |b: &[u8]| -> [u8; 4] {
@@ -987,18 +1007,24 @@ fn depth_image(
         a
     };
     for row in msg.data.chunks(step).take(h) {
-        for px in row[..w * bytes_per_pixel].chunks_exact(bytes_per_pixel) {
-            let a = read(px);
-            raw.push(if bytes_per_pixel == 2 {
-                u16::from_le_bytes([a[0], a[1]])
-            } else {
-                let metres = f32::from_le_bytes(a);
-                if metres.is_finite() {
-                    camera.depth_raw(metres as f64)
-                } else {
-                    0
-                }
-            });
+        let pixels = row[..w * bytes_per_pixel].chunks_exact(bytes_per_pixel);
+        match encoding {
+            RawDepth::Millimetres => {
+                raw.extend(pixels.map(|px| {
+                    let a = read(px);
+                    u16::from_le_bytes([a[0], a[1]])
+                }));
+            }
+            RawDepth::Metres => {
+                raw.extend(pixels.map(|px| {
+                    let metres = f32::from_le_bytes(read(px));
+                    if metres.is_finite() {
+                        camera.depth_raw(metres as f64)
+                    } else {
+                        0
+                    }
+                }));
+            }
         }
     }
     Ok(Gray16Image::from_raw(msg.width, msg.height, raw).expect("image size"))
