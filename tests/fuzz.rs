@@ -246,8 +246,25 @@ fn every_reader_survives_mutated_and_truncated_inputs() {
             "--compressed-rgb",
             "jpeg",
             "--compressed-depth",
+            "rvl",
         ],
     );
+    // A compressedDepth image read as ingest reads it: its declared size first, then only
+    // one of a camera's size decoded.
+    let compressed_depth = |msg: cotnav_ingest::ros_msgs::CompressedImageMsg<'_>| {
+        use cotnav_ingest::compressed_depth::{CompressedDepth, CompressedDepthFormat};
+        let Ok(Some(format)) = CompressedDepthFormat::parse(msg.format) else {
+            return;
+        };
+        if let Ok(depth) = CompressedDepth::new(format, msg.data) {
+            if depth
+                .size()
+                .is_ok_and(|(w, h)| u64::from(w) * u64::from(h) <= 1 << 20)
+            {
+                let _ = depth.decode(|m| (m * 1000.0) as u16);
+            }
+        }
+    };
     for (label, file) in [
         ("ROS1 bag and its messages", bag),
         (
@@ -287,7 +304,7 @@ fn every_reader_survives_mutated_and_truncated_inputs() {
                     let _ = match msgtype {
                         "sensor_msgs/Image" => ros_msgs::image(data, wire).map(drop),
                         "sensor_msgs/CompressedImage" => {
-                            ros_msgs::compressed_image(data, wire).map(drop)
+                            ros_msgs::compressed_image(data, wire).map(compressed_depth)
                         }
                         "sensor_msgs/CameraInfo" => ros_msgs::camera_info(data, wire).map(drop),
                         "nav_msgs/Odometry" => ros_msgs::odometry(data, wire)

@@ -912,6 +912,76 @@ fn compressed_colour_and_depth_images_ingest_like_raw_ones() {
     );
 }
 
+/// compressed_depth_image_transport's other codings: RVL of millimetres is lossless; 32FC1
+/// depth is quantised inverse depth (its defaults: v = a / d + b truncated, a = 10100, b = -1009,
+/// 0 from 10 m on), so each depth comes back at or beyond the recorded one by less than one
+/// quantisation step, d^2 / (a - d), plus the millimetre's rounding.
+#[test]
+fn rvl_and_inverse_depth_compressed_depth_ingest_within_their_quantisation() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "12", &["--frames", "6"]).status.success());
+    let original = cotnav_data::Dataset::open(&world).unwrap();
+    let topics = ["--depth", "/camera/depth/image_rect_raw/compressedDepth"];
+    let read = |name: &str, args: &[&str]| {
+        let bag = dir.path().join(name);
+        dataset_to_bag(&world, &bag, args);
+        let out = dir.path().join(format!("{name}-dataset"));
+        let done = ingest(&bag, &out, &world, &topics);
+        assert!(done.status.success(), "{name}: {}", text(&done));
+        cotnav_data::Dataset::open(&out).unwrap()
+    };
+    let back = read("rvl.bag", &["--compressed-depth", "rvl"]);
+    assert_same_recording("compressedDepth rvl", &original, &back);
+    let a = 100.0 * 101.0;
+    for (name, args) in [
+        (
+            "inverse-png.bag",
+            &["--depth-encoding", "32FC1", "--compressed-depth"][..],
+        ),
+        (
+            "inverse-rvl",
+            &[
+                "--format",
+                "ros2-sqlite3",
+                "--depth-encoding",
+                "32FC1",
+                "--compressed-depth",
+                "rvl",
+            ],
+        ),
+    ] {
+        let back = read(name, args);
+        assert_eq!(back.keyframes.len(), original.keyframes.len(), "{name}");
+        let (mut returns, mut worst) = (0, 0.0f64);
+        for (k, o) in back.keyframes.iter().zip(&original.keyframes) {
+            let (b, o) = (back.read_depth(k).unwrap(), original.read_depth(o).unwrap());
+            for (&b, &o) in b.as_raw().iter().zip(o.as_raw()) {
+                let d = o as f64 / 1000.0;
+                if o == 0 || d >= 10.0 {
+                    assert_eq!(b, 0, "{name}: no return at {d} m");
+                    continue;
+                }
+                let step_mm = d * d / (a - d) * 1000.0;
+                let error = b as f64 - o as f64;
+                // Beyond the camera's 10 m once quantised: no return.
+                if b == 0 {
+                    assert!(d + step_mm / 1000.0 > 9.9995, "{name}: {d} m read as none");
+                    continue;
+                }
+                assert!(
+                    (-1.0..=step_mm + 1.0).contains(&error),
+                    "{name}: {o} mm read as {b} mm (step {step_mm:.2} mm)"
+                );
+                returns += 1;
+                worst = worst.max(error / step_mm.max(1.0));
+            }
+        }
+        assert!(returns > 1000, "{name}: {returns} depths compared");
+        assert!(worst > 0.0, "{name}: quantisation must show");
+    }
+}
+
 #[test]
 fn power_from_plain_voltage_and_current_topics_of_two_drives_adds_up() {
     let dir = tempfile::tempdir().unwrap();

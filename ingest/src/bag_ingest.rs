@@ -6,6 +6,7 @@
 //! from a LiDAR, every scan, fused into the cloud). The folder is staged and renamed when
 //! complete.
 
+use super::compressed_depth::{CompressedDepth, CompressedDepthError, CompressedDepthFormat};
 use super::keyframes::{
     none_chosen, pose_at, pose_of, read_tum, select, sort_by_stamp, KeyframeRules,
 };
@@ -845,13 +846,9 @@ fn compressed_rgb(
     Ok(rgb)
 }
 
-/// Bytes before the PNG of compressed_depth_image_transport's `compressedDepth` format: the
-/// compression format (int32) and two float depth-quantisation parameters.
-const COMPRESSED_DEPTH_HEADER: usize = 12;
-
-/// A compressed depth image as cotnav's 16-bit millimetres: a 16-bit PNG of millimetres, plain
-/// (`png`) or after compressed_depth_image_transport's 12-byte header (`16UC1; compressedDepth
-/// png`).
+/// A compressed depth image as cotnav's 16-bit millimetres: compressed_depth_image_transport's
+/// `compressedDepth` (16UC1 millimetres or 32FC1 inverse depth, as PNG or RVL; see
+/// [`crate::compressed_depth`]), or a plain 16-bit PNG of millimetres (`png`).
 fn compressed_depth(
     path: &Path,
     topic: &str,
@@ -859,43 +856,40 @@ fn compressed_depth(
     camera: &Camera,
 ) -> Result<Gray16Image> {
     let bad = |why: String| DataError::format(path, format!("topic {topic}"), why);
-    let png = if msg.format.contains("compressedDepth") {
-        if !msg.format.starts_with("16UC1") {
-            return Err(bad(format!(
-                "16UC1 compressedDepth images (millimetres), found format `{}`",
+    let refused = |e: CompressedDepthError| bad(format!("{e} (format `{}`)", msg.format));
+    let Some(format) = CompressedDepthFormat::parse(msg.format).map_err(refused)? else {
+        let image = image::load_from_memory_with_format(msg.data, image::ImageFormat::Png)
+            .map_err(|e| {
+                bad(format!(
+                    "a 16-bit PNG depth image (format `{}`): {e}",
+                    msg.format
+                ))
+            })?;
+        check_size(
+            path,
+            topic,
+            Stream::Depth,
+            (image.width(), image.height()),
+            camera,
+        )?;
+        return match image {
+            image::DynamicImage::ImageLuma16(depth) => Ok(depth),
+            other => Err(bad(format!(
+                "16-bit depth in millimetres, found a {:?} PNG (format `{}`)",
+                other.color(),
                 msg.format
-            )));
-        }
-        msg.data.get(COMPRESSED_DEPTH_HEADER..).ok_or_else(|| {
-            bad(format!(
-                "a {COMPRESSED_DEPTH_HEADER}-byte compressedDepth header, found {} bytes",
-                msg.data.len()
-            ))
-        })?
-    } else {
-        msg.data
+            ))),
+        };
     };
-    let image = image::load_from_memory_with_format(png, image::ImageFormat::Png).map_err(|e| {
-        bad(format!(
-            "a 16-bit PNG depth image (format `{}`): {e}",
-            msg.format
-        ))
-    })?;
+    let depth = CompressedDepth::new(format, msg.data).map_err(refused)?;
     check_size(
         path,
         topic,
         Stream::Depth,
-        (image.width(), image.height()),
+        depth.size().map_err(refused)?,
         camera,
     )?;
-    match image {
-        image::DynamicImage::ImageLuma16(depth) => Ok(depth),
-        other => Err(bad(format!(
-            "16-bit depth in millimetres, found a {:?} PNG (format `{}`)",
-            other.color(),
-            msg.format
-        ))),
-    }
+    depth.decode(|m| camera.depth_raw(m)).map_err(refused)
 }
 
 /// The bytes per row of a raw image, refused where its `step` is shorter than its `width` pixels

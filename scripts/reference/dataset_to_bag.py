@@ -10,7 +10,7 @@ cloud.ply as one sensor_msgs/PointCloud2 on /cloud_map.
 Usage: dataset_to_bag.py DATASET OUT [--format ros1|ros2-sqlite3|ros2-mcap]
        [--compression none|lz4|bz2] [--rgb-encoding rgb8|bgr8]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--depth-delay S] [--odom-twist]
-       [--compressed-rgb jpeg|png] [--compressed-depth] [--plain-power N [--negate-current]]
+       [--compressed-rgb jpeg|png] [--compressed-depth [png|rvl]] [--plain-power N [--negate-current]]
        [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status] [--mode-topic string|uint8]
 
 --mode-topic string|uint8 announces power.csv's mode on /locomotion_mode (std_msgs/String with
@@ -20,9 +20,14 @@ std_msgs/Float64 on /drive{k}/battery_voltage and /drive{k}/battery_current (the
 evenly, negated with --negate-current), headerless, stamped by their record time.
 --compressed-rgb writes the colour images as sensor_msgs/CompressedImage (PIL's JPEG at quality
 95, or PNG) on /camera/color/image_raw/compressed instead; --compressed-depth the depth as
-compressed_depth_image_transport does, on /camera/depth/image_rect_raw/compressedDepth: format
-`16UC1; compressedDepth png`, a 12-byte header (int32 format 0 and two float32 0.0), then a
-16-bit PNG of millimetres. --depth-delay stamps each depth image S seconds after its colour image; --odom-twist fills the
+compressed_depth_image_transport does, on /camera/depth/image_rect_raw/compressedDepth: a
+12-byte header (int32 format 0, two float32 quantisation parameters), then the 16-bit values as
+a PNG (`--compressed-depth` or `--compressed-depth png`) or RVL (`--compressed-depth rvl`: the
+image's columns and rows as uint32, then Wilson's run-length and variable-length nibble code,
+written here from its description); format `<encoding>; compressedDepth <png|rvl>`. With
+--depth-encoding 16UC1 the values are millimetres (parameters 0.0); with 32FC1 they are inverse
+depth quantised with the transport's defaults (depth_max 10 m, depth_quantization 100):
+a = 100 * 101, b = 1 - a / 10, v = a / d + b truncated, 0 where there is no return or d >= 10 m. --depth-delay stamps each depth image S seconds after its colour image; --odom-twist fills the
 Odometry twist with power.csv's speed_mps, linearly interpolated at each pose stamp and split
 0.6 / 0.8 over x and y (zero twist otherwise).
 
@@ -134,6 +139,65 @@ def header(t: float, frame: str):
     return T["std_msgs/msg/Header"](seq=0, stamp=stamp(t), frame_id=frame)
 
 
+def rvl(values: np.ndarray) -> bytes:
+    """Wilson's RVL code of a sequence of uint16: for each run, the count of zeros, the count of
+    non-zero values that follow, then each of those as the zigzag code of its difference from the
+    previous non-zero value; every number in nibbles of 3 bits, least significant first, the
+    fourth bit set where more follow; nibbles packed 8 to a little-endian uint32 from its most
+    significant end, the last word padded with zero nibbles."""
+    nibbles = []
+
+    def number(n: int):
+        while True:
+            more = n >> 3
+            nibbles.append((n & 7) | (8 if more else 0))
+            n = more
+            if not n:
+                return
+
+    flat = [int(v) for v in values.reshape(-1)]
+    i, previous = 0, 0
+    while i < len(flat):
+        start = i
+        while i < len(flat) and flat[i] == 0:
+            i += 1
+        number(i - start)
+        start = i
+        while i < len(flat) and flat[i] != 0:
+            i += 1
+        number(i - start)
+        for v in flat[start:i]:
+            delta = v - previous
+            number(2 * delta if delta >= 0 else -2 * delta - 1)
+            previous = v
+    nibbles += [0] * (-len(nibbles) % 8)
+    words = [int("".join(f"{n:x}" for n in nibbles[k:k + 8]), 16) for k in range(0, len(nibbles), 8)]
+    return np.array(words, dtype="<u4").tobytes()
+
+
+def compressed_depth(raw: np.ndarray, depth_scale: np.float32, encoding: str, coding: str):
+    """The data of a compressedDepth CompressedImage of the 16-bit depth image `raw`."""
+    if encoding == "16UC1":
+        values, params = raw.astype(np.uint16), (0.0, 0.0)
+    else:
+        metres = raw.astype(np.float32) * depth_scale
+        a = np.float32(100.0 * 101.0)
+        b = np.float32(1.0) - a / np.float32(10.0)
+        with np.errstate(divide="ignore"):
+            inverse = a / metres + b
+        values = np.where((metres > 0) & (metres < 10.0), inverse, 0).astype(np.uint16)
+        params = (a, b)
+    header = np.array([0], dtype="<i4").tobytes() + np.array(params, dtype="<f4").tobytes()
+    if coding == "png":
+        encoded = io.BytesIO()
+        Image.fromarray(values).save(encoded, format="PNG")
+        coded = encoded.getvalue()
+    else:
+        h, w = values.shape
+        coded = np.array([w, h], dtype="<u4").tobytes() + rvl(values)
+    return np.frombuffer(header + coded, dtype=np.uint8)
+
+
 def read_ply(path: Path):
     """The vertices of a binary little-endian PLY (x, y, z float; optional red, green, blue uchar)."""
     data = path.read_bytes()
@@ -162,7 +226,7 @@ def main() -> None:
     parser.add_argument("--depth-delay", type=float, default=0.0)
     parser.add_argument("--odom-twist", action="store_true")
     parser.add_argument("--compressed-rgb", choices=["jpeg", "png"])
-    parser.add_argument("--compressed-depth", action="store_true")
+    parser.add_argument("--compressed-depth", nargs="?", const="png", choices=["png", "rvl"])
     parser.add_argument("--plain-power", type=int, default=0)
     parser.add_argument("--negate-current", action="store_true")
     parser.add_argument("--truncate", type=int, default=0)
@@ -189,7 +253,7 @@ def main() -> None:
         register_husky_status()
     rellis = args.layout == "rellis"
     if rellis:
-        args.plain_power, args.compressed_rgb, args.compressed_depth = 2, None, False
+        args.plain_power, args.compressed_rgb, args.compressed_depth = 2, None, None
     msgs = []
     with writer:
         if rellis:
@@ -253,12 +317,11 @@ def main() -> None:
                 data, step = metres.astype("<f4").view(np.uint8).reshape(-1), 4 * w
             td = t + args.depth_delay
             if args.compressed_depth:
-                encoded = io.BytesIO()
-                Image.fromarray(raw.astype(np.uint16)).save(encoded, format="PNG")
-                config = np.array([0], dtype="<i4").tobytes() + np.zeros(2, dtype="<f4").tobytes()
                 depth = T["sensor_msgs/msg/CompressedImage"](
-                    header=header(td, "camera_color_optical_frame"), format="16UC1; compressedDepth png",
-                    data=np.frombuffer(config + encoded.getvalue(), dtype=np.uint8))
+                    header=header(td, "camera_color_optical_frame"),
+                    format=f"{args.depth_encoding}; compressedDepth {args.compressed_depth}",
+                    data=compressed_depth(raw, np.float32(cam["depth_scale"]),
+                                          args.depth_encoding, args.compressed_depth))
             else:
                 depth = T["sensor_msgs/msg/Image"](
                     header=header(td, "camera_color_optical_frame"), height=h, width=w,
