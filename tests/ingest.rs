@@ -912,6 +912,81 @@ fn compressed_colour_and_depth_images_ingest_like_raw_ones() {
     );
 }
 
+/// Every colour encoding a camera driver publishes, written from the synthetic RGB by the
+/// rosbags script and decoded by OpenCV with cv_bridge's conversion as the reference: packed,
+/// alpha and mono images exactly; 4:2:2 Y'CbCr within 1 of OpenCV's fixed-point BT.601; Bayer
+/// mosaics exactly but on the one-pixel border, which OpenCV fills its own way (cotnav mirrors
+/// the missing neighbours); and each near the original.
+#[test]
+fn every_colour_encoding_ingests_as_opencv_decodes_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "13", &["--frames", "3"]).status.success());
+    let original = cotnav_data::Dataset::open(&world).unwrap();
+    let (w, h) = (original.spec.camera.width, original.spec.camera.height);
+    for (encoding, tolerance, ring, near) in [
+        ("rgba8", 0, 0, 0.0),
+        ("bgra8", 0, 0, 0.0),
+        ("mono8", 0, 0, 40.0),
+        ("yuv422", 1, 0, 6.0),
+        ("yuv422_yuy2", 1, 0, 6.0),
+        ("bayer_rggb8", 0, 1, 12.0),
+        ("bayer_bggr8", 0, 1, 12.0),
+        ("bayer_gbrg8", 0, 1, 12.0),
+        ("bayer_grbg8", 0, 1, 12.0),
+    ] {
+        let bag = dir.path().join(format!("{encoding}.bag"));
+        let opencv = dir.path().join(format!("{encoding}-opencv"));
+        dataset_to_bag(
+            &world,
+            &bag,
+            &[
+                "--rgb-encoding",
+                encoding,
+                "--opencv-rgb",
+                opencv.to_str().unwrap(),
+            ],
+        );
+        let out = dir.path().join(encoding);
+        let done = ingest(&bag, &out, &world, &[]);
+        assert!(done.status.success(), "{encoding}: {}", text(&done));
+        let back = cotnav_data::Dataset::open(&out).unwrap();
+        assert_eq!(back.keyframes.len(), original.keyframes.len(), "{encoding}");
+        for (k, o) in back.keyframes.iter().zip(&original.keyframes) {
+            let ours = back.read_rgb(k).unwrap();
+            let reference = image::open(opencv.join(format!("{}.png", o.id)))
+                .unwrap()
+                .into_rgb8();
+            let truth = original.read_rgb(o).unwrap();
+            let (mut worst, mut error) = (0, 0.0);
+            for y in 0..h {
+                for x in 0..w {
+                    let (a, b, t) = (
+                        ours.get_pixel(x, y),
+                        reference.get_pixel(x, y),
+                        truth.get_pixel(x, y),
+                    );
+                    error += (0..3).map(|c| a[c].abs_diff(t[c]) as f64).sum::<f64>();
+                    if x >= ring && y >= ring && x + ring < w && y + ring < h {
+                        worst = worst.max((0..3).map(|c| a[c].abs_diff(b[c])).max().unwrap());
+                    }
+                }
+            }
+            assert!(
+                worst <= tolerance,
+                "{encoding}, keyframe {}: {worst} from OpenCV's decoding",
+                k.id
+            );
+            let mean = error / (w * h * 3) as f64;
+            assert!(
+                mean <= near && (near == 0.0 || mean > 0.0),
+                "{encoding}, keyframe {}: mean |error| {mean} against the original",
+                k.id
+            );
+        }
+    }
+}
+
 /// compressed_depth_image_transport's other codings: RVL of millimetres is lossless; 32FC1
 /// depth is quantised inverse depth (its defaults: v = a / d + b truncated, a = 10100, b = -1009,
 /// 0 from 10 m on), so each depth comes back at or beyond the recorded one by less than one

@@ -6,6 +6,7 @@
 //! from a LiDAR, every scan, fused into the cloud). The folder is staged and renamed when
 //! complete.
 
+use super::colour::ColourEncoding;
 use super::compressed_depth::{CompressedDepth, CompressedDepthError, CompressedDepthFormat};
 use super::keyframes::{
     none_chosen, pose_at, pose_of, read_tum, select, sort_by_stamp, KeyframeRules,
@@ -90,7 +91,7 @@ pub enum PowerSource {
 /// What to read from the bag and how to make keyframes.
 #[derive(Debug, Clone)]
 pub struct BagOptions {
-    /// sensor_msgs/Image, rgb8 or bgr8.
+    /// The colour camera: sensor_msgs/Image of any [`crate::colour::ColourEncoding`], or CompressedImage.
     pub rgb: String,
     /// The depth: registered images, or a LiDAR's scans.
     pub depth: DepthInput,
@@ -916,7 +917,7 @@ fn row_step(
     }
 }
 
-/// An rgb8 or bgr8 image as RGB.
+/// A colour image of any encoding [`ColourEncoding`] reads, as RGB.
 fn rgb_image(
     path: &Path,
     topic: &str,
@@ -924,29 +925,23 @@ fn rgb_image(
     camera: &Camera,
 ) -> Result<RgbImage> {
     check_size(path, topic, Stream::Colour, (msg.width, msg.height), camera)?;
-    let swap = match msg.encoding {
-        "rgb8" => false,
-        "bgr8" => true,
-        other => {
-            return Err(DataError::format(
-                path,
-                format!("topic {topic}"),
-                format!("rgb8 or bgr8 images, found `{other}`"),
-            ))
-        }
-    };
-    let (w, h) = (msg.width as usize, msg.height as usize);
-    let step = row_step(path, topic, msg, 3)?;
-    let mut raw = Vec::with_capacity(w * h * 3);
-    for row in msg.data.chunks(step).take(h) {
-        for px in row[..w * 3].chunks_exact(3) {
-            if swap {
-                raw.extend([px[2], px[1], px[0]]);
-            } else {
-                raw.extend_from_slice(px);
-            }
-        }
+    let bad = |why: String| DataError::format(path, format!("topic {topic}"), why);
+    let encoding = ColourEncoding::parse(msg.encoding).ok_or_else(|| {
+        bad(format!(
+            "colour images of encoding {}, found `{}`",
+            ColourEncoding::NAMES,
+            msg.encoding
+        ))
+    })?;
+    if encoding.needs_even_width() && msg.width % 2 == 1 {
+        return Err(bad(format!(
+            "an even width for {} (pixels in pairs), found {}",
+            msg.encoding, msg.width
+        )));
     }
+    let step = row_step(path, topic, msg, encoding.bytes_per_pixel())?;
+    let (w, h) = (msg.width as usize, msg.height as usize);
+    let raw = encoding.to_rgb(w, h, msg.data, step);
     Ok(RgbImage::from_raw(msg.width, msg.height, raw).expect("image size"))
 }
 

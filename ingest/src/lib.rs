@@ -18,6 +18,7 @@
 pub mod bag;
 pub mod bag_ingest;
 pub mod bench;
+pub mod colour;
 pub mod compressed_depth;
 pub mod keyframes;
 pub mod lidar_depth;

@@ -1,17 +1,24 @@
 """Writes a cotnav dataset v1 folder as a ROS1 bag (noetic typestore) or a ROS2 bag (humble
 typestore; SQLite 3 or MCAP storage) with the `rosbags` library.
 
-The independent writer behind the `cotnav ingest bag` tests: every keyframe's RGB (rgb8 or bgr8)
+The independent writer behind the `cotnav ingest bag` tests: every keyframe's RGB (rgb8, or any encoding below)
 and depth (16UC1 millimetres or 32FC1 metres) as sensor_msgs/Image, a CameraInfo per frame,
 the trajectory as nav_msgs/Odometry (or geometry_msgs/PoseStamped), the battery log as
 sensor_msgs/BatteryState, its speed_mps as geometry_msgs/TwistStamped on /wheel_speed, and
 cloud.ply as one sensor_msgs/PointCloud2 on /cloud_map.
 
 Usage: dataset_to_bag.py DATASET OUT [--format ros1|ros2-sqlite3|ros2-mcap]
-       [--compression none|lz4|bz2] [--rgb-encoding rgb8|bgr8]
+       [--compression none|lz4|bz2] [--rgb-encoding ENCODING [--opencv-rgb DIR]]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--depth-delay S] [--odom-twist]
        [--compressed-rgb jpeg|png] [--compressed-depth [png|rvl]] [--plain-power N [--negate-current]]
        [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status] [--mode-topic string|uint8]
+
+--rgb-encoding writes the colour images as sensor_msgs/Image of rgb8 (the default), bgr8, rgba8,
+bgra8, mono8 (BT.601 luma), bayer_rggb8, bayer_bggr8, bayer_gbrg8, bayer_grbg8 (each pixel's
+colour of the pattern), yuv422 (UYVY) or yuv422_yuy2 (YUYV), both BT.601 video range with each
+pair's chroma their mean; --opencv-rgb DIR also writes DIR/<id>.png, the RGB that OpenCV
+(opencv-python-headless) decodes from the same bytes with the conversion cv_bridge uses, as the
+independent reference of the ingest tests.
 
 --mode-topic string|uint8 announces power.csv's mode on /locomotion_mode (std_msgs/String with
 the name, or std_msgs/UInt8 with its index in dataset.toml's [modes] names) whenever it changes.
@@ -139,6 +146,72 @@ def header(t: float, frame: str):
     return T["std_msgs/msg/Header"](seq=0, stamp=stamp(t), frame_id=frame)
 
 
+def bayer(pattern: str):
+    """The mosaic of an RGB image under a Bayer pattern (`rggb`: red at (0, 0), green at (1, 0)
+    and (0, 1), blue at (1, 1))."""
+    def mosaic(rgb: np.ndarray) -> np.ndarray:
+        out = np.empty(rgb.shape[:2], dtype=np.uint8)
+        for i, colour in enumerate(pattern):
+            dy, dx = divmod(i, 2)
+            out[dy::2, dx::2] = rgb[dy::2, dx::2, "rgb".index(colour)]
+        return out
+    return mosaic
+
+
+def ycbcr422(order: str):
+    """An RGB image as packed 4:2:2 Y'CbCr of ITU-R BT.601 in video range, each pair of pixels'
+    chroma their mean, the bytes of a pair in `order` (`uyvy` or `yuyv`)."""
+    def pack(rgb: np.ndarray) -> np.ndarray:
+        r, g, b = (rgb[..., c].astype(np.float64) for c in range(3))
+        y = 16 + (65.481 * r + 128.553 * g + 24.966 * b) / 255
+        cb = 128 + (-37.797 * r - 74.203 * g + 112.0 * b) / 255
+        cr = 128 + (112.0 * r - 93.786 * g - 18.214 * b) / 255
+        cb, cr = (0.5 * (c[:, 0::2] + c[:, 1::2]) for c in (cb, cr))
+        planes = {"y0": y[:, 0::2], "y1": y[:, 1::2], "u": cb, "v": cr}
+        names = ["u", "y0", "v", "y1"] if order == "uyvy" else ["y0", "u", "y1", "v"]
+        pairs = np.stack([planes[n] for n in names], axis=-1)
+        return np.clip(np.round(pairs), 0, 255).astype(np.uint8).reshape(rgb.shape[0], -1)
+    return pack
+
+
+# The colour encodings of sensor_msgs/Image this writer makes from an RGB image: each gives
+# the rows of pixel bytes (height x step).
+COLOUR_ENCODINGS = {
+    "rgb8": lambda rgb: rgb.reshape(rgb.shape[0], -1),
+    "bgr8": lambda rgb: rgb[:, :, ::-1].reshape(rgb.shape[0], -1),
+    "rgba8": lambda rgb: np.dstack([rgb, np.full(rgb.shape[:2], 255, np.uint8)]).reshape(rgb.shape[0], -1),
+    "bgra8": lambda rgb: np.dstack([rgb[:, :, ::-1], np.full(rgb.shape[:2], 255, np.uint8)]).reshape(rgb.shape[0], -1),
+    "mono8": lambda rgb: np.round(rgb @ np.array([0.299, 0.587, 0.114])).astype(np.uint8),
+    "bayer_rggb8": bayer("rggb"),
+    "bayer_bggr8": bayer("bggr"),
+    "bayer_gbrg8": bayer("gbrg"),
+    "bayer_grbg8": bayer("grbg"),
+    "yuv422": ycbcr422("uyvy"),
+    "yuv422_yuy2": ycbcr422("yuyv"),
+}
+
+
+def opencv_rgb(pixels: np.ndarray, encoding: str) -> np.ndarray:
+    """The RGB image OpenCV decodes from the rows `pixels` of `encoding`, with the conversion
+    cv_bridge picks for it (OpenCV names a Bayer pattern by its second row's first two pixels:
+    bayer_rggb8 is its BayerBG)."""
+    import cv2
+
+    h = pixels.shape[0]
+    code = {
+        "bgr8": (3, cv2.COLOR_BGR2RGB), "rgba8": (4, cv2.COLOR_RGBA2RGB),
+        "bgra8": (4, cv2.COLOR_BGRA2RGB), "mono8": (1, cv2.COLOR_GRAY2RGB),
+        "bayer_rggb8": (1, cv2.COLOR_BayerBG2RGB), "bayer_bggr8": (1, cv2.COLOR_BayerRG2RGB),
+        "bayer_gbrg8": (1, cv2.COLOR_BayerGR2RGB), "bayer_grbg8": (1, cv2.COLOR_BayerGB2RGB),
+        "yuv422": (2, cv2.COLOR_YUV2RGB_UYVY), "yuv422_yuy2": (2, cv2.COLOR_YUV2RGB_YUYV),
+    }
+    if encoding == "rgb8":
+        return pixels.reshape(h, -1, 3)
+    channels, conversion = code[encoding]
+    image = pixels.reshape(h, -1, channels) if channels > 1 else pixels
+    return cv2.cvtColor(np.ascontiguousarray(image), conversion)
+
+
 def rvl(values: np.ndarray) -> bytes:
     """Wilson's RVL code of a sequence of uint16: for each run, the count of zeros, the count of
     non-zero values that follow, then each of those as the zigzag code of its difference from the
@@ -220,7 +293,8 @@ def main() -> None:
     parser.add_argument("out", type=Path)
     parser.add_argument("--format", default="ros1", choices=["ros1", "ros2-sqlite3", "ros2-mcap"])
     parser.add_argument("--compression", default="none", choices=["none", "lz4", "bz2"])
-    parser.add_argument("--rgb-encoding", default="rgb8", choices=["rgb8", "bgr8"])
+    parser.add_argument("--rgb-encoding", default="rgb8", choices=list(COLOUR_ENCODINGS))
+    parser.add_argument("--opencv-rgb", type=Path)
     parser.add_argument("--depth-encoding", default="16UC1", choices=["16UC1", "32FC1"])
     parser.add_argument("--poses", default="odometry", choices=["odometry", "pose"])
     parser.add_argument("--depth-delay", type=float, default=0.0)
@@ -297,13 +371,15 @@ def main() -> None:
                     header=header(t, "camera_color_optical_frame"), format=args.compressed_rgb,
                     data=np.frombuffer(encoded.getvalue(), dtype=np.uint8))
                 msgs.append((t, c_rgb, image))
-            if args.rgb_encoding == "bgr8":
-                rgb = rgb[:, :, ::-1]
             h, w = rgb.shape[:2]
+            pixels = COLOUR_ENCODINGS[args.rgb_encoding](rgb)
+            if args.opencv_rgb:
+                args.opencv_rgb.mkdir(parents=True, exist_ok=True)
+                Image.fromarray(opencv_rgb(pixels, args.rgb_encoding)).save(args.opencv_rgb / f"{k['id']}.png")
             image = T["sensor_msgs/msg/Image"](
                 header=header(t, "camera_color_optical_frame"), height=h, width=w,
-                encoding=args.rgb_encoding, is_bigendian=0, step=3 * w,
-                data=np.ascontiguousarray(rgb).reshape(-1).astype(np.uint8))
+                encoding=args.rgb_encoding, is_bigendian=0, step=pixels[0].size,
+                data=np.ascontiguousarray(pixels).reshape(-1).astype(np.uint8))
             if not args.compressed_rgb:
                 msgs.append((t, c_rgb, image))
             if rellis:
