@@ -912,6 +912,13 @@ fn compressed_colour_and_depth_images_ingest_like_raw_ones() {
     );
 }
 
+/// The RGB image `<id><suffix>.png` that a reference writer put in `dir`.
+fn reference_rgb(dir: &Path, id: &impl std::fmt::Display, suffix: &str) -> image::RgbImage {
+    image::open(dir.join(format!("{id}{suffix}.png")))
+        .unwrap()
+        .into_rgb8()
+}
+
 /// Every colour encoding a camera driver publishes, written from the synthetic RGB by the
 /// rosbags script and decoded by OpenCV with cv_bridge's conversion as the reference: packed,
 /// alpha and mono images exactly; 4:2:2 Y'CbCr within 1 of OpenCV's fixed-point BT.601; Bayer
@@ -954,9 +961,7 @@ fn every_colour_encoding_ingests_as_opencv_decodes_it() {
         assert_eq!(back.keyframes.len(), original.keyframes.len(), "{encoding}");
         for (k, o) in back.keyframes.iter().zip(&original.keyframes) {
             let ours = back.read_rgb(k).unwrap();
-            let reference = image::open(opencv.join(format!("{}.png", o.id)))
-                .unwrap()
-                .into_rgb8();
+            let reference = reference_rgb(&opencv, &o.id, "");
             let truth = original.read_rgb(o).unwrap();
             let (mut worst, mut error) = (0, 0.0);
             for y in 0..h {
@@ -985,6 +990,195 @@ fn every_colour_encoding_ingests_as_opencv_decodes_it() {
             );
         }
     }
+}
+
+/// Checks that `back`, ingested from a recording of `original` through a distorting lens, is
+/// rectified as OpenCV rectifies it (`opencv`: the reference writer's `<id>.png`,
+/// `<id>-depth.png` and `<id>-raw.png`).
+fn assert_rectified_like_opencv(
+    name: &str,
+    back: &cotnav_data::Dataset,
+    original: &cotnav_data::Dataset,
+    opencv: &Path,
+) {
+    assert_eq!(back.spec.camera, original.spec.camera);
+    let (w, h) = (original.spec.camera.width, original.spec.camera.height);
+    for (k, o) in back.keyframes.iter().zip(&original.keyframes) {
+        let ours = back.read_rgb(k).unwrap();
+        let reference = reference_rgb(opencv, &o.id, "");
+        let truth = original.read_rgb(o).unwrap();
+        let raw = reference_rgb(opencv, &o.id, "-raw");
+        // Where both rectifications see the raw image (OpenCV's border pixels blend with black).
+        let (mut n, mut to_opencv, mut to_truth, mut worst) = (0, 0.0, 0.0, 0u8);
+        let (mut raw_to_truth, mut centre, mut centre_n) = (0.0, 0.0, 0);
+        for y in 1..h - 1 {
+            for x in 1..w - 1 {
+                let near = (-1i32..=1).all(|dy| {
+                    (-1i32..=1).all(|dx| {
+                        let p = reference.get_pixel((x as i32 + dx) as u32, (y as i32 + dy) as u32);
+                        p.0 != [0, 0, 0]
+                    })
+                });
+                if !near {
+                    continue;
+                }
+                let (a, b, t) = (
+                    ours.get_pixel(x, y),
+                    reference.get_pixel(x, y),
+                    truth.get_pixel(x, y),
+                );
+                n += 1;
+                let in_centre = x.abs_diff(w / 2) < w / 6 && y.abs_diff(h / 2) < h / 6;
+                centre_n += in_centre as usize;
+                for c in 0..3 {
+                    to_opencv += a[c].abs_diff(b[c]) as f64;
+                    to_truth += a[c].abs_diff(t[c]) as f64;
+                    raw_to_truth += raw.get_pixel(x, y)[c].abs_diff(t[c]) as f64;
+                    if in_centre {
+                        centre += a[c].abs_diff(t[c]) as f64;
+                    }
+                    worst = worst.max(a[c].abs_diff(b[c]));
+                }
+            }
+        }
+        let mean = |sum: f64, n: usize| sum / (3 * n) as f64;
+        let (to_opencv, to_truth) = (mean(to_opencv, n), mean(to_truth, n));
+        let (raw_to_truth, centre) = (mean(raw_to_truth, n), mean(centre, centre_n));
+        assert!(
+            n > (w * h) as usize * 3 / 4,
+            "{name}, keyframe {}: {n} pixels compared",
+            k.id
+        );
+        assert!(
+            to_opencv < 0.5 && worst <= 8,
+            "{name}, keyframe {}: mean |RGB - OpenCV| {to_opencv}, worst {worst}",
+            k.id
+        );
+        // The distortion undone: near the original where the lens shrinks the scene least (the
+        // periphery, squeezed by the barrel lens, comes back blurred), and far nearer to it than
+        // the raw image is.
+        assert!(
+            centre < 6.0 && to_truth < 0.5 * raw_to_truth,
+            "{name}, keyframe {}: mean |RGB - original| {centre} in the centre, {to_truth} in all \
+             (the raw image: {raw_to_truth})",
+            k.id
+        );
+        // Depth at the nearest raw pixel: OpenCV's choice on all but rounding ties.
+        let depth = back.read_depth(k).unwrap();
+        let reference = image::open(opencv.join(format!("{}-depth.png", o.id)))
+            .unwrap()
+            .into_luma16();
+        let same = depth
+            .as_raw()
+            .iter()
+            .zip(reference.as_raw())
+            .filter(|(a, b)| a == b)
+            .count();
+        assert!(
+            same as f64 > 0.99 * depth.as_raw().len() as f64,
+            "{name}, keyframe {}: {same} of {} depths as OpenCV's",
+            k.id,
+            depth.as_raw().len()
+        );
+    }
+}
+
+/// A camera with lens distortion: the rosbags script writes the images a plumb_bob lens in
+/// front of the synthetic camera takes (OpenCV's undistortPointsIter) and the distortion in
+/// the CameraInfo. cotnav refuses to guess whether they are raw or rectified; `--images raw`
+/// rectifies them as OpenCV's initUndistortRectifyMap and remap do, `--images rectified` takes
+/// them as they are.
+#[test]
+fn a_distorted_camera_is_rectified_as_opencv_does_or_taken_as_rectified() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "14", &["--frames", "4"]).status.success());
+    let original = cotnav_data::Dataset::open(&world).unwrap();
+    let bag = dir.path().join("distorted.bag");
+    let opencv = dir.path().join("opencv");
+    dataset_to_bag(
+        &world,
+        &bag,
+        &[
+            "--distort=-0.25,0.08,0.001,-0.002,0",
+            "--opencv-rect",
+            opencv.to_str().unwrap(),
+        ],
+    );
+    let refused = ingest(&bag, &dir.path().join("refused"), &world, &[]);
+    assert!(!refused.status.success());
+    says(&refused, "topic /camera/color/camera_info");
+    says(&refused, "distortion_model `plumb_bob`");
+    says(
+        &refused,
+        "pass --images raw if the images are as the camera took them",
+    );
+    assert!(!dir.path().join("refused").exists());
+
+    let out = dir.path().join("raw");
+    let done = ingest(&bag, &out, &world, &["--images", "raw"]);
+    assert!(done.status.success(), "{}", text(&done));
+    says(
+        &done,
+        "rectified the images into a pinhole camera (pixels moved by up to",
+    );
+    let back = cotnav_data::Dataset::open(&out).unwrap();
+    assert_rectified_like_opencv("bag", &back, &original, &opencv);
+
+    let out = dir.path().join("rectified");
+    let done = ingest(&bag, &out, &world, &["--images", "rectified"]);
+    assert!(done.status.success(), "{}", text(&done));
+    let back = cotnav_data::Dataset::open(&out).unwrap();
+    assert_eq!(back.spec.camera, original.spec.camera);
+    for k in &back.keyframes {
+        let raw = reference_rgb(&opencv, &k.id, "-raw");
+        assert_eq!(back.read_rgb(k).unwrap(), raw, "keyframe {}", k.id);
+    }
+}
+
+/// A TUM folder of a freiburg1-like camera, whose images are not rectified: `--distortion`
+/// rectifies them into the pinhole camera of `--intrinsics`, as OpenCV does.
+#[test]
+fn a_tum_folder_of_distorted_images_is_rectified_as_opencv_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "15", &["--frames", "4"]).status.success());
+    let original = cotnav_data::Dataset::open(&world).unwrap();
+    let (tum, opencv) = (dir.path().join("tum"), dir.path().join("opencv"));
+    let written = std::process::Command::new(python())
+        .arg(repo().join("scripts/reference/dataset_to_tum.py"))
+        .args([&world, &tum])
+        .arg("--distort=-0.25,0.08,0.001,-0.002,0")
+        .arg(&opencv)
+        .output()
+        .unwrap();
+    assert!(written.status.success(), "{}", text(&written));
+    let out = dir.path().join("back");
+    let keep_all = ["--keyframe-distance", "0", "--keyframe-angle", "0"];
+    let done = ingest_tum_folder(
+        &tum,
+        &tum,
+        &world,
+        &out,
+        &[&keep_all[..], &["--distortion=-0.25,0.08,0.001,-0.002,0"]].concat(),
+    );
+    assert!(done.status.success(), "{}", text(&done));
+    says(&done, "rectified the images into a pinhole camera");
+    let back = cotnav_data::Dataset::open(&out).unwrap();
+    assert_eq!(back.keyframes.len(), original.keyframes.len());
+    assert_rectified_like_opencv("TUM", &back, &original, &opencv);
+    let refused = ingest_tum_folder(
+        &tum,
+        &tum,
+        &world,
+        &dir.path().join("refused"),
+        &["--distortion", "0.1,0.2"],
+    );
+    assert!(!refused.status.success());
+    says(
+        &refused,
+        "--distortion `0.1,0.2`: expected five numbers k1,k2,p1,p2,k3 (plumb_bob)",
+    );
 }
 
 /// compressed_depth_image_transport's other codings: RVL of millimetres is lossless; 32FC1

@@ -15,6 +15,7 @@ use super::lidar_depth::{project_scan, world_points};
 use super::msg_def::{Definitions, FieldPath};
 use super::output::{check_camera, commit_dataset, stage};
 use super::recording::Recording;
+use super::rectify::{CalibratedCamera, Distortion, Intrinsics, Rectification};
 use super::ros_msgs::{self, DecodeError};
 use cotnav_data::camera::{Camera, Mounting};
 use cotnav_data::cloud::PointCloud;
@@ -26,6 +27,7 @@ use cotnav_data::pose::Pose;
 use cotnav_data::power::PowerSample;
 use cotnav_data::spec::{DatasetSpec, DepthInfo, Robot, FORMAT_VERSION};
 use cotnav_data::trajectory::TrajectorySample;
+use nalgebra::Matrix3;
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
@@ -121,7 +123,26 @@ pub struct BagOptions {
     pub cloud: Option<CloudSource>,
     /// The topic announcing the locomotion mode, read through the robot's modes.
     pub mode: Option<ModeTopic>,
+    /// What the images are where the camera info's calibration is not a pinhole camera's;
+    /// `None` is refused for such a calibration.
+    pub images: Option<CameraImages>,
 }
+
+/// What a recording's colour and depth images are, where its CameraInfo's calibration (lens
+/// distortion, or a rectified camera P other than K) moves pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CameraImages {
+    /// As the camera took them (`image_raw`): cotnav rectifies them into P's pinhole camera, as
+    /// image_proc does.
+    Raw,
+    /// Already rectified (`image_rect`, `image_rect_color`): taken as they are, with P's
+    /// intrinsics.
+    Rectified,
+}
+
+/// How far, in pixels, a calibration may move pixels before its images must be said raw or
+/// rectified: below it they are the pinhole camera's K as they are.
+pub const PINHOLE_SHIFT_PX: f64 = 0.5;
 
 /// Where a recording says which locomotion mode the robot is in: a std_msgs/String topic naming
 /// the mode, or a std_msgs/UInt8 topic giving its index in `names`; each battery sample takes
@@ -148,6 +169,8 @@ pub struct IngestSummary {
     pub repeated: BTreeMap<String, u64>,
     /// Bag size in bytes.
     pub bytes: u64,
+    /// The largest shift in pixels of the rectification applied to raw images, if any.
+    pub rectified_shift_px: Option<f64>,
 }
 
 const IMAGE: &str = "sensor_msgs/Image";
@@ -471,13 +494,43 @@ pub fn ingest_bag(
             "at least one CameraInfo message",
         )
     })?;
+    let info_field = format!("topic {}", options.camera_info);
+    let calibrated = calibrated_camera(path, &info_field, &info)?;
+    let shift = calibrated.largest_shift_px();
+    let (intrinsics, rectification) = match options.images {
+        // A K of zeros (uncalibrated) gives NaN, and is refused by check_camera below.
+        None if shift.is_nan() || shift <= PINHOLE_SHIFT_PX => (calibrated.k, None),
+        None => {
+            return Err(DataError::format(
+                path,
+                info_field,
+                format!(
+                    "a pinhole calibration, or --images raw|rectified: its calibration \
+                     (distortion_model `{}`, D = {:?}, P {}) moves pixels by up to {shift:.1} \
+                     px; pass --images raw if the images are as the camera took them \
+                     (image_raw: cotnav rectifies them into P's pinhole camera, as image_proc \
+                     does) or --images rectified if they are rectified already (image_rect, \
+                     image_rect_color: P's intrinsics)",
+                    info.distortion_model,
+                    info.d,
+                    if calibrated.p == calibrated.k {
+                        "= K"
+                    } else {
+                        "other than K"
+                    },
+                ),
+            ));
+        }
+        Some(CameraImages::Raw) => (calibrated.p, Some(Rectification::new(&calibrated))),
+        Some(CameraImages::Rectified) => (calibrated.p, None),
+    };
     let camera = Camera {
         width: info.width,
         height: info.height,
-        fx: info.k[0],
-        fy: info.k[4],
-        cx: info.k[2],
-        cy: info.k[5],
+        fx: intrinsics.fx,
+        fy: intrinsics.fy,
+        cx: intrinsics.cx,
+        cy: intrinsics.cy,
         depth_scale: 0.001,
         min_depth_m: options.min_depth_m,
         max_depth_m: options.max_depth_m,
@@ -499,6 +552,7 @@ pub fn ingest_bag(
         &options.rules,
     );
     summary.skipped = skipped;
+    summary.rectified_shift_px = rectification.is_some().then_some(shift);
     if chosen.is_empty() {
         return Err(none_chosen(
             path,
@@ -561,7 +615,10 @@ pub fn ingest_bag(
                     let msg = ros_msgs::image(data, wire).map_err(fail)?;
                     rgb_image(path, topic, &msg, &camera)?
                 };
-                rgb_images[n] = Some(image);
+                rgb_images[n] = Some(match &rectification {
+                    Some(map) => map.rgb(&image),
+                    None => image,
+                });
                 flush(n, &mut rgb_images, &mut depth_images)?;
             }
         } else if topic == depth_topic {
@@ -593,6 +650,10 @@ pub fn ingest_bag(
                 } else {
                     let msg = ros_msgs::image(data, wire).map_err(fail)?;
                     depth_image(path, topic, &msg, &camera)?
+                };
+                let image = match &rectification {
+                    Some(map) => map.depth(&image),
+                    None => image,
                 };
                 for &n in ns {
                     depth_images[n] = Some(image.clone());
@@ -845,6 +906,54 @@ fn compressed_rgb(
         }
     }
     Ok(rgb)
+}
+
+/// The calibration of a CameraInfo: K, its distortion, and R and P (a driver that leaves them
+/// all zeros, as uncalibrated and some monocular ones do, means the identity and K).
+fn calibrated_camera(
+    path: &Path,
+    field: &str,
+    info: &ros_msgs::CameraInfoMsg,
+) -> Result<CalibratedCamera> {
+    let bad = |why: String| DataError::format(path, field, why);
+    let distortion = Distortion::from_camera_info(&info.distortion_model, &info.d)
+        .map_err(|e| bad(e.to_string()))?;
+    let k = Intrinsics {
+        fx: info.k[0],
+        fy: info.k[4],
+        cx: info.k[2],
+        cy: info.k[5],
+    };
+    let r = if info.r.iter().all(|&v| v == 0.0) {
+        Matrix3::identity()
+    } else {
+        Matrix3::from_row_slice(&info.r)
+    };
+    let orthonormal = (r * r.transpose() - Matrix3::identity()).abs().max() < 1e-6;
+    if !(orthonormal && (r.determinant() - 1.0).abs() < 1e-6) {
+        return Err(bad(format!(
+            "R a rotation (orthonormal, determinant 1), found {:?}",
+            info.r
+        )));
+    }
+    let p = if info.p.iter().all(|&v| v == 0.0) {
+        k
+    } else {
+        Intrinsics {
+            fx: info.p[0],
+            fy: info.p[5],
+            cx: info.p[2],
+            cy: info.p[6],
+        }
+    };
+    Ok(CalibratedCamera {
+        width: info.width,
+        height: info.height,
+        k,
+        distortion,
+        r,
+        p,
+    })
 }
 
 /// A compressed depth image as cotnav's 16-bit millimetres: compressed_depth_image_transport's

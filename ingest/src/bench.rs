@@ -41,6 +41,7 @@ pub fn reference_bag_options(world: &Dataset) -> BagOptions {
         max_depth_m: world.spec.camera.max_depth_m,
         cloud: None,
         mode: None,
+        images: None,
     }
 }
 

@@ -26,6 +26,7 @@ pub mod modes;
 pub mod msg_def;
 pub mod output;
 pub mod recording;
+pub mod rectify;
 pub mod ros2_bag;
 pub mod ros_msgs;
 pub mod tum;

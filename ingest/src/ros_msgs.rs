@@ -150,6 +150,23 @@ impl<'a> Fields<'a> {
         self.bytes(bytes, field)
     }
 
+    /// A variable-length array of float64.
+    fn f64_seq(&mut self, field: &str) -> Result<Vec<f64>, DecodeError> {
+        let big_endian = self.big_endian;
+        Ok(self
+            .array(8, field)?
+            .chunks_exact(8)
+            .map(|b| {
+                let b: [u8; 8] = b.try_into().expect("8 bytes");
+                if big_endian {
+                    f64::from_be_bytes(b)
+                } else {
+                    f64::from_le_bytes(b)
+                }
+            })
+            .collect())
+    }
+
     fn f64s<const N: usize>(&mut self, field: &str) -> Result<[f64; N], DecodeError> {
         let mut out = [0.0; N];
         for v in &mut out {
@@ -254,8 +271,9 @@ pub fn compressed_image(data: &[u8], wire: Wire) -> Result<CompressedImageMsg<'_
     })
 }
 
-/// What cotnav takes of sensor_msgs/CameraInfo: size and the pinhole intrinsics of K.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// What cotnav takes of sensor_msgs/CameraInfo: size, the raw camera's intrinsics K and lens
+/// distortion, and the rectified camera's rotation R and projection P.
+#[derive(Debug, Clone, PartialEq)]
 pub struct CameraInfoMsg {
     /// header.stamp, seconds.
     pub stamp: f64,
@@ -263,24 +281,38 @@ pub struct CameraInfoMsg {
     pub height: u32,
     /// Columns.
     pub width: u32,
+    /// The distortion model's name (`plumb_bob`, `rational_polynomial`, `equidistant`).
+    pub distortion_model: String,
+    /// The distortion coefficients, in the model's order.
+    pub d: Vec<f64>,
     /// K = [fx 0 cx; 0 fy cy; 0 0 1], row-major.
     pub k: [f64; 9],
+    /// R: the rotation from the raw camera to the rectified one, row-major.
+    pub r: [f64; 9],
+    /// P = [fx' 0 cx' Tx; 0 fy' cy' Ty; 0 0 1 0], the rectified camera's projection, row-major.
+    pub p: [f64; 12],
 }
 
-/// Decodes sensor_msgs/CameraInfo (up to K).
+/// Decodes sensor_msgs/CameraInfo (up to P).
 pub fn camera_info(data: &[u8], wire: Wire) -> Result<CameraInfoMsg, DecodeError> {
     let mut f = Fields::new(data, "sensor_msgs/CameraInfo", wire)?;
     let stamp = f.header()?;
     let height = f.u32("height")?;
     let width = f.u32("width")?;
-    f.string("distortion_model")?;
-    f.array(8, "D")?;
+    let distortion_model = f.string("distortion_model")?.to_owned();
+    let d = f.f64_seq("D")?;
     let k = f.f64s::<9>("K")?;
+    let r = f.f64s::<9>("R")?;
+    let p = f.f64s::<12>("P")?;
     Ok(CameraInfoMsg {
         stamp,
         height,
         width,
+        distortion_model,
+        d,
         k,
+        r,
+        p,
     })
 }
 

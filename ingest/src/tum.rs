@@ -5,6 +5,7 @@
 use super::bag_ingest::{repeated_counts, IngestSummary};
 use super::keyframes::{none_chosen, read_tum, select, sort_by_stamp, KeyframeRules};
 use super::output::{check_camera, commit_dataset, stage};
+use super::rectify::{CalibratedCamera, Distortion, Intrinsics, Rectification};
 use cotnav_data::camera::{Camera, Mounting};
 use cotnav_data::csv_table::read_table;
 use cotnav_data::dataset::Dataset;
@@ -35,6 +36,10 @@ pub struct TumOptions {
     /// Pinhole intrinsics fx, fy, cx, cy of the (registered) images; `None` takes
     /// [`TUM_INTRINSICS`], which only 640x480 images may.
     pub intrinsics: Option<[f64; 4]>,
+    /// The lens distortion of the images (the freiburg1 and freiburg2 cameras' d0-d4 are
+    /// plumb_bob's): each image is rectified into the pinhole camera of `intrinsics`; `None`
+    /// takes the images as they are.
+    pub distortion: Option<Distortion>,
     /// Depth PNG units per metre (5000 in the benchmark).
     pub depth_factor: f64,
     /// The camera's optical frame on the base: groundtruth.txt's camera poses become base poses.
@@ -168,6 +173,16 @@ pub fn ingest_tum(
         "fx,fy,cx,cy of the camera, and the size of its first image",
         &camera,
     )?;
+    let calibrated = CalibratedCamera::monocular(
+        camera.width,
+        camera.height,
+        Intrinsics { fx, fy, cx, cy },
+        options.distortion,
+    );
+    let rectification = options
+        .distortion
+        .is_some()
+        .then(|| Rectification::new(&calibrated));
     let (staged, keyframes) = stage(out, replace, &chosen)?;
     let root = staged.path().to_path_buf();
     let size = (camera.width, camera.height);
@@ -185,8 +200,13 @@ pub fn ingest_tum(
                     .iter()
                     .map(|&v| camera.depth_raw(v as f64 * scale / 1000.0))
                     .collect();
-                let depth_mm =
+                let mut depth_mm =
                     Gray16Image::from_raw(size.0, size.1, millimetres).expect("image size");
+                let mut image = image;
+                if let Some(map) = &rectification {
+                    image = map.rgb(&image);
+                    depth_mm = map.depth(&depth_mm);
+                }
                 write_rgb(&root.join(&k.rgb), &image)?;
                 write_gray16(&root.join(&k.depth), &depth_mm)?;
                 Ok(keyframe_voxels(
@@ -232,5 +252,6 @@ pub fn ingest_tum(
         skipped,
         repeated: repeated_counts(repeated_poses, repeated_power),
         bytes: 0,
+        rectified_shift_px: rectification.map(|_| calibrated.largest_shift_px()),
     })
 }

@@ -11,7 +11,7 @@ Usage: dataset_to_bag.py DATASET OUT [--format ros1|ros2-sqlite3|ros2-mcap]
        [--compression none|lz4|bz2] [--rgb-encoding ENCODING [--opencv-rgb DIR]]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--depth-delay S] [--odom-twist]
        [--compressed-rgb jpeg|png] [--compressed-depth [png|rvl]] [--plain-power N [--negate-current]]
-       [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status] [--mode-topic string|uint8]
+       [--distort K1,K2,P1,P2,K3 [--opencv-rect DIR]] [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status] [--mode-topic string|uint8]
 
 --rgb-encoding writes the colour images as sensor_msgs/Image of rgb8 (the default), bgr8, rgba8,
 bgra8, mono8 (BT.601 luma), bayer_rggb8, bayer_bggr8, bayer_gbrg8, bayer_grbg8 (each pixel's
@@ -54,6 +54,12 @@ husky_msgs declares them), with the current split evenly over left_driver_curren
 right_driver_current, each driver's voltage the battery's, and the header stamped 50 ms before
 the message is recorded.
 
+--distort k1,k2,p1,p2,k3 writes the images a camera with the dataset's K and that plumb_bob
+distortion takes (colour bilinear, depth nearest, OpenCV's undistortPointsIter finding where each
+raw pixel looks) and the distortion in the CameraInfo's D; --opencv-rect DIR also writes, per
+keyframe, DIR/<id>-raw.png (the raw colour image) and OpenCV's rectification of the raw images
+(initUndistortRectifyMap with P = K, then remap) as DIR/<id>.png and DIR/<id>-depth.png.
+
 --uncalibrated writes the CameraInfo of a camera never calibrated (K and P all zeros, as ROS's
 camera drivers publish it then). --unset-orientation N writes the first N poses with an all-zero
 orientation quaternion, as a localisation that has no fix yet may publish them. --unmeasured-current
@@ -72,6 +78,7 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image
+from lens import Lens
 from rosbags.rosbag1 import Writer
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
@@ -295,6 +302,8 @@ def main() -> None:
     parser.add_argument("--compression", default="none", choices=["none", "lz4", "bz2"])
     parser.add_argument("--rgb-encoding", default="rgb8", choices=list(COLOUR_ENCODINGS))
     parser.add_argument("--opencv-rgb", type=Path)
+    parser.add_argument("--distort", type=lambda t: [float(v) for v in t.split(",")])
+    parser.add_argument("--opencv-rect", type=Path)
     parser.add_argument("--depth-encoding", default="16UC1", choices=["16UC1", "32FC1"])
     parser.add_argument("--poses", default="odometry", choices=["odometry", "pose"])
     parser.add_argument("--depth-delay", type=float, default=0.0)
@@ -361,9 +370,13 @@ def main() -> None:
              writer.add_connection(f"{prefix}/battery_current", "std_msgs/msg/Float64", typestore=TS))
             for prefix in prefixes
         ]
+        lens = None
         for k in rows(root / "keyframes.csv"):
             t = float(k["timestamp"])
             rgb = np.asarray(Image.open(root / k["rgb"]).convert("RGB"))
+            if args.distort:
+                lens = lens or Lens(cam, rgb.shape[:2], args.distort)
+                rgb = lens.distort(rgb, k["id"], args.opencv_rect, np.asarray(Image.open(root / k["depth"])))
             if args.compressed_rgb:
                 encoded = io.BytesIO()
                 Image.fromarray(rgb).save(encoded, format=args.compressed_rgb.upper(), **({"quality": 95} if args.compressed_rgb == "jpeg" else {}))
@@ -383,9 +396,11 @@ def main() -> None:
             if not args.compressed_rgb:
                 msgs.append((t, c_rgb, image))
             if rellis:
-                msgs.append((t, c_info, camera_info(t, h, w, cam, args.uncalibrated)))
+                msgs.append((t, c_info, camera_info(t, h, w, cam, args.uncalibrated, args.distort)))
                 continue
             raw = np.asarray(Image.open(root / k["depth"])).astype(np.uint16)
+            if args.distort:
+                raw = lens.raw_depth
             if args.depth_encoding == "16UC1":
                 data, step = raw.astype("<u2").view(np.uint8).reshape(-1), 2 * w
             else:
@@ -403,7 +418,7 @@ def main() -> None:
                     header=header(td, "camera_color_optical_frame"), height=h, width=w,
                     encoding=args.depth_encoding, is_bigendian=0, step=step, data=data)
             msgs.append((td, c_depth, depth))
-            msgs.append((t, c_info, camera_info(t, h, w, cam, args.uncalibrated)))
+            msgs.append((t, c_info, camera_info(t, h, w, cam, args.uncalibrated, args.distort)))
         power = rows(root / "power.csv")
         power_t = np.array([float(r["timestamp"]) for r in power])
         power_v = np.array([float(r["speed_mps"] or "nan") for r in power])
@@ -481,12 +496,13 @@ def main() -> None:
     args.out.write_bytes(bytes(data))
 
 
-def camera_info(t: float, h: int, w: int, cam: dict, uncalibrated: bool):
+def camera_info(t: float, h: int, w: int, cam: dict, uncalibrated: bool, distort=None):
     k_matrix = np.array([cam["fx"], 0, cam["cx"], 0, cam["fy"], cam["cy"], 0, 0, 1], dtype=np.float64)
     p_matrix = np.array([cam["fx"], 0, cam["cx"], 0, 0, cam["fy"], cam["cy"], 0, 0, 0, 1, 0], dtype=np.float64)
     if uncalibrated:
         k_matrix, p_matrix = np.zeros(9), np.zeros(12)
-    matrices = dict(d=np.zeros(5), k=k_matrix, r=np.eye(3).reshape(-1), p=p_matrix)
+    d = np.array(distort if distort else [0.0] * 5, dtype=np.float64)
+    matrices = dict(d=d, k=k_matrix, r=np.eye(3).reshape(-1), p=p_matrix)
     if not ROS2:
         matrices = {name.upper(): value for name, value in matrices.items()}
     return T["sensor_msgs/msg/CameraInfo"](

@@ -5,7 +5,11 @@ rgb/<stamp>.png and depth/<stamp>.png (16-bit, 5000 units per metre, or FACTOR),
 every trajectory sample, `timestamp tx ty tz qx qy qz qw`), and power.csv copied beside them: the
 independent writer behind the `cotnav ingest tum` test.
 
-Usage: dataset_to_tum.py DATASET OUT [FACTOR]
+Usage: dataset_to_tum.py DATASET OUT [FACTOR] [--distort=K1,K2,P1,P2,K3 OPENCV_DIR]
+
+--distort writes the images a camera with the dataset's K and that plumb_bob distortion takes,
+as a freiburg1 or freiburg2 camera's are (lens.py, OpenCV), and OpenCV's rectification of them
+in OPENCV_DIR as <id>.png and <id>-depth.png (millimetres), with the raw colour as <id>-raw.png.
 """
 
 import csv
@@ -16,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image
+
+from lens import Lens
 
 
 def quat_mul(a, b):
@@ -36,8 +42,13 @@ def rotate(q, v):
 
 
 def main() -> None:
-    root, out = Path(sys.argv[1]), Path(sys.argv[2])
-    factor = float(sys.argv[3]) if len(sys.argv) > 3 else 5000.0
+    args = [a for a in sys.argv[1:] if not a.startswith("--distort=")]
+    distort = [a.split("=", 1)[1] for a in sys.argv[1:] if a.startswith("--distort=")]
+    if distort:
+        distort, reference = [float(v) for v in distort[0].split(",")], Path(args.pop())
+    root, out = Path(args[0]), Path(args[1])
+    factor = float(args[2]) if len(args) > 2 else 5000.0
+    lens = None
     (out / "rgb").mkdir(parents=True)
     (out / "depth").mkdir()
     spec = tomllib.loads((root / "dataset.toml").read_text())
@@ -49,8 +60,14 @@ def main() -> None:
     rgb_lines, depth_lines = ["# color images"], ["# depth maps"]
     for k in keyframes:
         stamp = k["timestamp"]
-        Image.open(root / k["rgb"]).convert("RGB").save(out / "rgb" / f"{stamp}.png")
-        raw = np.asarray(Image.open(root / k["depth"])).astype(np.float64)
+        rgb = np.asarray(Image.open(root / k["rgb"]).convert("RGB"))
+        raw = np.asarray(Image.open(root / k["depth"]))
+        if distort:
+            lens = lens or Lens(spec["camera"], rgb.shape[:2], distort)
+            rgb = lens.distort(rgb, k["id"], reference, raw)
+            raw = lens.raw_depth
+        Image.fromarray(rgb).save(out / "rgb" / f"{stamp}.png")
+        raw = raw.astype(np.float64)
         tum = np.round(raw * scale * factor).clip(0, 65535).astype(np.uint16)
         Image.fromarray(tum).save(out / "depth" / f"{stamp}.png")
         rgb_lines.append(f"{stamp} rgb/{stamp}.png")

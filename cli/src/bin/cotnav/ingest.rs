@@ -4,9 +4,11 @@ use anyhow::{bail, Context, Result};
 use cotnav_data::camera::Mounting;
 use cotnav_data::spec::Robot;
 use cotnav_ingest::bag_ingest::{
-    ingest_bag, BagOptions, CloudSource, DepthInput, ModeTopic, PoseSource, PowerSource,
+    ingest_bag, BagOptions, CameraImages, CloudSource, DepthInput, ModeTopic, PoseSource,
+    PowerSource,
 };
 use cotnav_ingest::keyframes::KeyframeRules;
+use cotnav_ingest::rectify::Distortion;
 use cotnav_ingest::tum::{ingest_tum, TumOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -116,6 +118,11 @@ pub struct TumArgs {
     /// accepted for 640x480 images only).
     #[arg(long)]
     intrinsics: Option<String>,
+    /// The lens distortion k1,k2,p1,p2,k3 (plumb_bob; TUM's d0-d4: the freiburg1 and
+    /// freiburg2 images are not rectified): each image is rectified into the pinhole camera of
+    /// --intrinsics.
+    #[arg(long, allow_hyphen_values = true)]
+    distortion: Option<String>,
     /// Depth PNG units per metre.
     #[arg(long, default_value_t = cotnav_ingest::tum::TUM_DEPTH_FACTOR)]
     depth_factor: f64,
@@ -166,6 +173,12 @@ pub struct BagRecording {
     /// sensor_msgs/CameraInfo topic of the colour camera.
     #[arg(long)]
     camera_info: Option<String>,
+    /// What the images are where the camera info's calibration is not a pinhole camera's
+    /// (lens distortion, or P other than K): `raw` as the camera took them (image_raw; rectified
+    /// into P's pinhole camera as image_proc does), or `rectified` already (image_rect*; P's
+    /// intrinsics).
+    #[arg(long, value_enum)]
+    images: Option<Images>,
     /// nav_msgs/Odometry or geometry_msgs/PoseStamped topic of the base pose.
     #[arg(long, conflicts_with = "poses")]
     odom: Option<String>,
@@ -214,12 +227,7 @@ fn mode_names(list: &str) -> Result<Vec<cotnav_data::mode::Mode>> {
 
 /// The transform `x,y,z,qx,qy,qz,qw` given to `flag`.
 fn mounting(flag: &str, text: &str) -> Result<Mounting> {
-    let v: Vec<f64> = text
-        .split(',')
-        .map(|s| s.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .ok()
-        .filter(|v: &Vec<f64>| v.len() == 7 && v.iter().all(|x| x.is_finite()))
+    let v: [f64; 7] = numbers(text, f64::is_finite)
         .with_context(|| format!("{flag} `{text}`: expected x,y,z,qx,qy,qz,qw"))?;
     let norm = v[3..].iter().map(|q| q * q).sum::<f64>().sqrt();
     if (norm - 1.0).abs() > 1e-3 {
@@ -239,18 +247,40 @@ pub fn run(ingest: Ingest) -> Result<()> {
     }
 }
 
+/// `--images`: what a recording's images are.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum Images {
+    /// As the camera took them: rectified by cotnav.
+    Raw,
+    /// Already rectified: P's intrinsics.
+    Rectified,
+}
+
+/// The five numbers of `--distortion`.
+fn plumb_bob(text: &str) -> Result<Distortion> {
+    numbers(text, f64::is_finite)
+        .map(Distortion::PlumbBob)
+        .with_context(|| {
+            format!("--distortion `{text}`: expected five numbers k1,k2,p1,p2,k3 (plumb_bob)")
+        })
+}
+
 /// The four numbers of `--intrinsics`.
 fn intrinsics(text: &str) -> Result<[f64; 4]> {
-    let numbers: Vec<f64> = text
+    numbers(text, |x| x.is_finite() && x > 0.0).with_context(|| {
+        format!("--intrinsics `{text}`: expected four positive numbers fx,fy,cx,cy (pixels)")
+    })
+}
+
+/// The `N` comma-separated numbers of `text`, each passing `valid`.
+fn numbers<const N: usize>(text: &str, valid: fn(f64) -> bool) -> Option<[f64; N]> {
+    let v: Vec<f64> = text
         .split(',')
         .map(|s| s.trim().parse::<f64>())
         .collect::<Result<_, _>>()
-        .ok()
-        .filter(|v: &Vec<f64>| v.len() == 4 && v.iter().all(|x| x.is_finite() && *x > 0.0))
-        .with_context(|| {
-            format!("--intrinsics `{text}`: expected four positive numbers fx,fy,cx,cy (pixels)")
-        })?;
-    Ok([numbers[0], numbers[1], numbers[2], numbers[3]])
+        .ok()?;
+    let v: [f64; N] = v.try_into().ok()?;
+    v.iter().all(|&x| valid(x)).then_some(v)
 }
 
 fn tum(args: TumArgs) -> Result<()> {
@@ -263,6 +293,7 @@ fn tum(args: TumArgs) -> Result<()> {
     let options = TumOptions {
         power: args.power.clone(),
         intrinsics: args.intrinsics.as_deref().map(intrinsics).transpose()?,
+        distortion: args.distortion.as_deref().map(plumb_bob).transpose()?,
         depth_factor: args.depth_factor,
         base_t_camera: args.common.base_t_camera()?,
         robot: args.common.robot()?,
@@ -296,6 +327,9 @@ fn report(summary: &cotnav_ingest::bag_ingest::IngestSummary) {
     }
     for (what, n) in &summary.repeated {
         println!("  dropped {n} {what} repeating the stamp of the one before");
+    }
+    if let Some(shift) = summary.rectified_shift_px {
+        println!("  rectified the images into a pinhole camera (pixels moved by up to {shift:.1})");
     }
 }
 
@@ -408,6 +442,10 @@ impl BagRecording {
                 }
                 _ => None,
             },
+            images: self.images.map(|i| match i {
+                Images::Raw => CameraImages::Raw,
+                Images::Rectified => CameraImages::Rectified,
+            }),
         })
     }
 
@@ -418,6 +456,7 @@ impl BagRecording {
             || self.depth.is_some()
             || self.depth_from_cloud.is_some()
             || self.camera_info.is_some()
+            || self.images.is_some()
             || self.odom.is_some()
             || self.poses.is_some()
             || self.battery.is_some()
