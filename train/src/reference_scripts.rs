@@ -1,13 +1,13 @@
 //! The reference scripts `cotnav bench` measures against (scripts/reference/: the PyTorch twins
 //! of the networks and of a training step, the official implementations' loaders they import,
-//! and the rosbags writer of the ingest benchmark), built into the binary so that an installed
+//! and the rosbags writer of the ingest benchmark with its lens), built into the binary so that an installed
 //! `cotnav` finds them wherever its source tree is, or without one; unpacked into a temporary
 //! folder for each use.
 
 use std::path::PathBuf;
 
 /// Every script a benchmark runs or imports, by file name, with its text.
-const SCRIPTS: [(&str, &str); 6] = [
+const SCRIPTS: [(&str, &str); 7] = [
     (
         "bench_models.py",
         include_str!("../../scripts/reference/bench_models.py"),
@@ -32,6 +32,7 @@ const SCRIPTS: [(&str, &str); 6] = [
         "dataset_to_bag.py",
         include_str!("../../scripts/reference/dataset_to_bag.py"),
     ),
+    ("lens.py", include_str!("../../scripts/reference/lens.py")),
 ];
 
 /// The reference scripts written out side by side (so one imports another), removed when
