@@ -8,7 +8,18 @@ use std::process::Output;
 /// `cotnav ingest bag` with the script's topics (`extra`: flag, topic pairs replacing them) and
 /// `dataset`'s robot and camera mounting.
 fn ingest(bag: &Path, out: &Path, dataset: &Path, extra: &[&str]) -> Output {
-    let offset = base_frame_offset(&cotnav_data::Dataset::open(dataset).unwrap().spec.camera);
+    // The camera's mount of the dataset, unless `extra` gives `--base-frame-offset` (empty: none).
+    let offset = match extra.chunks(2).find(|p| p[0] == "--base-frame-offset") {
+        Some(pair) if pair[1].is_empty() => String::new(),
+        Some(pair) => format!("--base-frame-offset={}", pair[1]),
+        None => base_frame_offset(&cotnav_data::Dataset::open(dataset).unwrap().spec.camera),
+    };
+    let extra: Vec<&str> = extra
+        .chunks(2)
+        .filter(|p| p[0] != "--base-frame-offset")
+        .flatten()
+        .copied()
+        .collect();
     let robot = dataset.join("dataset.toml");
     let mut topics = [
         ("--rgb", "/camera/color/image_raw"),
@@ -39,12 +50,14 @@ fn ingest(bag: &Path, out: &Path, dataset: &Path, extra: &[&str]) -> Output {
     args.extend([
         "--robot",
         robot.to_str().unwrap(),
-        &offset,
         "--keyframe-distance",
         "0",
         "--keyframe-angle",
         "0",
     ]);
+    if !offset.is_empty() {
+        args.push(&offset);
+    }
     args.extend(passed);
     cotnav(&args)
 }
@@ -1179,6 +1192,107 @@ fn a_tum_folder_of_distorted_images_is_rectified_as_opencv_does() {
         &refused,
         "--distortion `0.1,0.2`: expected five numbers k1,k2,p1,p2,k3 (plumb_bob)",
     );
+}
+
+/// A robot whose URDF is published: the camera's mount comes from the bag's /tf_static (a
+/// chain of two transforms, beside a moving odom -> base_link on /tf), and a LiDAR's too, where
+/// no offset is given; the dataset is the one the offsets give. Without a frame tree, or without
+/// a chain from the base frame, the flag to give is named.
+#[test]
+fn mounts_come_from_the_bag_s_frame_tree_where_no_offset_is_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "16", &["--frames", "4"]).status.success());
+    for format in ["ros2-mcap", "ros1"] {
+        let bag = dir.path().join(format!("tf-{format}"));
+        dataset_to_bag(&world, &bag, &["--tf", "--format", format]);
+        let given = dir.path().join(format!("{format}-given"));
+        assert!(ingest(&bag, &given, &world, &[]).status.success());
+        let from_tf = dir.path().join(format!("{format}-from-tf"));
+        let done = ingest(&bag, &from_tf, &world, &["--base-frame-offset", ""]);
+        assert!(done.status.success(), "{format}: {}", text(&done));
+        says(
+            &done,
+            "mounted from the bag's frame tree: base_link -> camera_color_optical_frame",
+        );
+        let (a, b) = (
+            cotnav_data::Dataset::open(&given).unwrap(),
+            cotnav_data::Dataset::open(&from_tf).unwrap(),
+        );
+        let (ma, mb) = (
+            a.spec.camera.base_t_camera.pose(),
+            b.spec.camera.base_t_camera.pose(),
+        );
+        assert!(
+            (ma.translation() - mb.translation()).norm() < 1e-12,
+            "{format}"
+        );
+        assert!(ma.0.rotation.angle_to(&mb.0.rotation) < 1e-9, "{format}");
+        assert_same_recording(format, &a, &b);
+    }
+    let bag = dir.path().join("tf-ros1");
+
+    let bare = dir.path().join("bare.bag");
+    dataset_to_bag(&world, &bare, &[]);
+    let refused = ingest(
+        &bare,
+        &dir.path().join("r1"),
+        &world,
+        &["--base-frame-offset", ""],
+    );
+    assert!(!refused.status.success());
+    says(&refused, "--base-frame-offset: a tf2_msgs/TFMessage topic (/tf_static, /tf) in the bag to place the camera on the robot, found none: give --base-frame-offset");
+    let refused = ingest(
+        &bag,
+        &dir.path().join("r2"),
+        &world,
+        &["--base-frame-offset", "", "--base-frame", "chassis"],
+    );
+    assert!(!refused.status.success());
+    says(&refused, "a chain of /tf_static or /tf transforms from `chassis` to `camera_color_optical_frame` (the camera); the bag's frame tree has base_link, camera_color_optical_frame, camera_link, odom: give --base-frame FRAME");
+
+    // The LiDAR's mount too: RELLIS-3D's layout with its frame tree, neither offset given.
+    let rellis = dir.path().join("rellis");
+    let (world, bag) = rellis_world(&rellis, "4", &["--tf"]);
+    let original = cotnav_data::Dataset::open(&world).unwrap();
+    let offset = cloud_frame_offset(&original.spec.camera, &base_t_lidar(&world));
+    let topics: Vec<&str> = RELLIS_TOPICS
+        .iter()
+        .flat_map(|(f, t)| [*f, *t])
+        .chain(["--depth-from-cloud", "/os1_cloud_node/points"])
+        .collect();
+    let given = rellis.join("given");
+    let done = ingest(
+        &bag,
+        &given,
+        &world,
+        &[&topics[..], &[offset.as_str()][..]].concat(),
+    );
+    assert!(done.status.success(), "{}", text(&done));
+    let from_tf = rellis.join("from-tf");
+    let done = ingest(
+        &bag,
+        &from_tf,
+        &world,
+        &[&topics[..], &["--base-frame-offset", ""]].concat(),
+    );
+    assert!(done.status.success(), "{}", text(&done));
+    says(
+        &done,
+        "mounted from the bag's frame tree: camera_color_optical_frame -> os1_lidar",
+    );
+    let (a, b) = (
+        cotnav_data::Dataset::open(&given).unwrap(),
+        cotnav_data::Dataset::open(&from_tf).unwrap(),
+    );
+    for (k, o) in b.keyframes.iter().zip(&a.keyframes) {
+        assert_eq!(
+            b.read_depth(k).unwrap(),
+            a.read_depth(o).unwrap(),
+            "keyframe {}",
+            k.id
+        );
+    }
 }
 
 /// compressed_depth_image_transport's other codings: RVL of millimetres is lossless; 32FC1

@@ -37,6 +37,15 @@ impl Mounting {
         self.to_tum().to_pose()
     }
 
+    /// The mounting whose `base_T_camera` is `pose`.
+    pub fn from_pose(pose: &Pose) -> Self {
+        let t = pose.to_tum();
+        Mounting {
+            translation: [t.tx, t.ty, t.tz],
+            quaternion_xyzw: [t.qx, t.qy, t.qz, t.qw],
+        }
+    }
+
     /// The mounting for a camera at `translation` on the base, looking along the base's x axis
     /// and pitched down by `pitch_down_rad`.
     pub fn looking_forward(translation: [f64; 3], pitch_down_rad: f64) -> Self {

@@ -8,6 +8,7 @@
 
 use super::colour::ColourEncoding;
 use super::compressed_depth::{CompressedDepth, CompressedDepthError, CompressedDepthFormat};
+use super::frames::FrameTree;
 use super::keyframes::{
     none_chosen, pose_at, pose_of, read_tum, select, sort_by_stamp, KeyframeRules,
 };
@@ -61,8 +62,9 @@ pub enum DepthInput {
     Cloud {
         /// The scans' topic.
         topic: String,
-        /// camera_T_lidar: the LiDAR's frame in the camera's optical frame.
-        camera_t_lidar: Pose,
+        /// camera_T_lidar: the LiDAR's frame in the camera's optical frame; `None` takes it
+        /// from the recording's frame tree (the scans' frame_id to the camera's).
+        camera_t_lidar: Option<Pose>,
     },
 }
 
@@ -111,8 +113,13 @@ pub struct BagOptions {
     pub speed: Option<String>,
     /// Keyframe choice.
     pub rules: KeyframeRules,
-    /// The camera's optical frame on the base (base_T_camera).
-    pub base_t_camera: Mounting,
+    /// The camera's optical frame on the base (base_T_camera); `None` takes it from the
+    /// recording's frame tree (`/tf_static`, `/tf`): the chain from the base frame to the
+    /// CameraInfo's frame_id.
+    pub base_t_camera: Option<Mounting>,
+    /// The robot's base frame in the frame tree; `None` takes the odometry's child_frame_id, or
+    /// `base_link` (REP-105's name) for poses of another source.
+    pub base_frame: Option<String>,
     /// The robot's body for `dataset.toml`.
     pub robot: Robot,
     /// Valid depth range (m).
@@ -171,6 +178,9 @@ pub struct IngestSummary {
     pub bytes: u64,
     /// The largest shift in pixels of the rectification applied to raw images, if any.
     pub rectified_shift_px: Option<f64>,
+    /// The frame-tree chains the mounts were taken from (`base_link -> camera_optical_frame`),
+    /// where they were not given.
+    pub mounts_from_tf: Vec<String>,
 }
 
 const IMAGE: &str = "sensor_msgs/Image";
@@ -185,6 +195,8 @@ const TWIST_STAMPED: &str = "geometry_msgs/TwistStamped";
 const POINT_CLOUD2: &str = "sensor_msgs/PointCloud2";
 const STRING: &str = "std_msgs/String";
 const UINT8: &str = "std_msgs/UInt8";
+const TF_MESSAGE: &str = "tf2_msgs/TFMessage";
+const TF_MESSAGE_ROS1: &str = "tf/tfMessage";
 
 fn decode_error(path: &Path, topic: &str, e: DecodeError) -> DataError {
     DataError::format(path, format!("topic {topic}"), e.to_string())
@@ -207,6 +219,12 @@ struct Scan {
     /// BatteryState messages without a measured voltage or current (NaN: what the battery
     /// does not measure, by ROS's convention), left out of `power`.
     unmeasured_battery: u64,
+    /// The transforms of every TFMessage topic.
+    frames: FrameTree,
+    /// The odometry's child_frame_id (its first message's).
+    odometry_frame: Option<String>,
+    /// The LiDAR scans' frame_id (the first scan's).
+    lidar_frame: Option<String>,
 }
 
 /// Ingests the bag at `path` into a dataset folder `out` (replacing it only if `replace`).
@@ -226,15 +244,13 @@ pub fn ingest_bag(
     };
     // Each topic with the flag that named it, so a message points at the flag to change.
     let depth_topic = options.depth.topic().to_string();
-    let from_cloud = match &options.depth {
-        DepthInput::Image(_) => None,
-        DepthInput::Cloud { camera_t_lidar, .. } => Some(*camera_t_lidar),
-    };
+    let lidar_depth = matches!(options.depth, DepthInput::Cloud { .. });
     let mut wanted = vec![
         ("--rgb", &options.rgb, vec![IMAGE, COMPRESSED_IMAGE]),
-        match from_cloud {
-            None => ("--depth", &depth_topic, vec![IMAGE, COMPRESSED_IMAGE]),
-            Some(_) => ("--depth-from-cloud", &depth_topic, vec![POINT_CLOUD2]),
+        if lidar_depth {
+            ("--depth-from-cloud", &depth_topic, vec![POINT_CLOUD2])
+        } else {
+            ("--depth", &depth_topic, vec![IMAGE, COMPRESSED_IMAGE])
         },
         ("--camera-info", &options.camera_info, vec![CAMERA_INFO]),
     ];
@@ -327,14 +343,34 @@ pub fn ingest_bag(
         if topic == options.rgb {
             scan.rgb_stamps.push(stamp_of(data)?);
         } else if topic == depth_topic {
-            scan.depth_stamps.push(if from_cloud.is_some() {
+            scan.depth_stamps.push(if lidar_depth {
+                if scan.lidar_frame.is_none() {
+                    scan.lidar_frame =
+                        Some(ros_msgs::header_frame_id(data, POINT_CLOUD2, wire).map_err(fail)?);
+                }
                 ros_msgs::cloud_stamp(data, wire).map_err(fail)?
             } else {
                 stamp_of(data)?
             });
+        } else if msgtype == TF_MESSAGE || msgtype == TF_MESSAGE_ROS1 {
+            let fixed = topic.ends_with("tf_static");
+            for t in ros_msgs::tf_message(data, wire).map_err(fail)? {
+                let pose = pose_of(t.translation, t.rotation).map_err(|why| {
+                    DataError::format(
+                        path,
+                        format!("topic {topic}: transform {} -> {}", t.parent, t.child),
+                        why,
+                    )
+                })?;
+                scan.frames.add(&t.parent, &t.child, pose, fixed);
+            }
         } else if topic == options.camera_info && scan.info.is_none() {
             scan.info = Some(ros_msgs::camera_info(data, wire).map_err(fail)?);
         } else if Some(topic) == pose_topic.as_deref() {
+            if msgtype == ODOMETRY && scan.odometry_frame.is_none() {
+                scan.odometry_frame =
+                    Some(ros_msgs::odometry_child_frame(data, wire).map_err(fail)?);
+            }
             let msg = if msgtype == ODOMETRY {
                 ros_msgs::odometry(data, wire)
             } else {
@@ -487,7 +523,7 @@ pub fn ingest_bag(
         scan.mode_changes.sort_by(|a, b| a.0.total_cmp(&b.0));
         crate::modes::apply_mode_changes(&mut scan.power, &scan.mode_changes, &m.names);
     }
-    let info = scan.info.ok_or_else(|| {
+    let info = scan.info.take().ok_or_else(|| {
         DataError::format(
             path,
             format!("topic {}", options.camera_info),
@@ -524,6 +560,8 @@ pub fn ingest_bag(
         Some(CameraImages::Raw) => (calibrated.p, Some(Rectification::new(&calibrated))),
         Some(CameraImages::Rectified) => (calibrated.p, None),
     };
+    let mounts = mounts(path, options, &info, &scan)?;
+    summary.mounts_from_tf = mounts.from_tf.clone();
     let camera = Camera {
         width: info.width,
         height: info.height,
@@ -534,7 +572,7 @@ pub fn ingest_bag(
         depth_scale: 0.001,
         min_depth_m: options.min_depth_m,
         max_depth_m: options.max_depth_m,
-        base_t_camera: options.base_t_camera,
+        base_t_camera: mounts.base_t_camera,
     };
     check_camera(
         path,
@@ -576,7 +614,9 @@ pub fn ingest_bag(
     let mut fusion = CloudFusion::new();
     let mut lidar_fusion = CloudFusion::new();
     // camera_T_lidar and base_T_lidar of depth from a LiDAR.
-    let lidar = from_cloud.map(|camera_t_lidar| (camera_t_lidar, mount.compose(&camera_t_lidar)));
+    let lidar = mounts
+        .camera_t_lidar
+        .map(|camera_t_lidar| (camera_t_lidar, mount.compose(&camera_t_lidar)));
     let mut lidar_pixels = 0usize;
     let mut flush = |n: usize,
                      rgb: &mut Vec<Option<RgbImage>>,
@@ -586,7 +626,7 @@ pub fn ingest_bag(
             let k = &keyframes[n];
             write_rgb(&root.join(&k.rgb), c)?;
             write_gray16(&root.join(&k.depth), d)?;
-            if from_cloud.is_none() {
+            if !lidar_depth {
                 fusion.add(&keyframe_voxels(
                     &camera,
                     &k.world_t_camera,
@@ -663,7 +703,7 @@ pub fn ingest_bag(
         }
         Ok(())
     })?;
-    if from_cloud.is_some() && lidar_pixels == 0 {
+    if lidar_depth && lidar_pixels == 0 {
         return Err(DataError::format(
             path,
             format!("--depth-from-cloud {depth_topic}"),
@@ -676,7 +716,7 @@ pub fn ingest_bag(
             format_version: FORMAT_VERSION,
             robot: options.robot.clone(),
             camera: camera.clone(),
-            depth: if from_cloud.is_some() {
+            depth: if lidar_depth {
                 DepthInfo::lidar()
             } else {
                 DepthInfo::default()
@@ -690,7 +730,7 @@ pub fn ingest_bag(
     let cloud = match (&options.cloud, scan.cloud) {
         (Some(CloudSource::File(file)), _) => PointCloud::read(file)?,
         (Some(CloudSource::Topic(_)), Some(cloud)) => cloud,
-        _ if from_cloud.is_some() => lidar_fusion.into_cloud(),
+        _ if lidar_depth => lidar_fusion.into_cloud(),
         _ => fusion.into_cloud(),
     };
     commit_dataset(staged, &dataset, &cloud)?;
@@ -906,6 +946,96 @@ fn compressed_rgb(
         }
     }
     Ok(rgb)
+}
+
+/// The camera's mount on the base and a LiDAR's in the camera, as given or from the frame tree.
+struct Mounts {
+    /// base_T_camera.
+    base_t_camera: Mounting,
+    /// camera_T_lidar of depth from a LiDAR.
+    camera_t_lidar: Option<Pose>,
+    /// The frame-tree chains taken (`from -> to`).
+    from_tf: Vec<String>,
+}
+
+/// The mounts of `options`, those not given taken from the frame tree of `scan`: the camera's
+/// from the base frame to the CameraInfo's frame_id, the LiDAR's from the camera's frame (or the
+/// base's, where the camera's mount was given) to the scans' frame_id.
+fn mounts(
+    path: &Path,
+    options: &BagOptions,
+    info: &ros_msgs::CameraInfoMsg,
+    scan: &Scan,
+) -> Result<Mounts> {
+    let base_frame = options
+        .base_frame
+        .clone()
+        .or_else(|| scan.odometry_frame.clone().filter(|f| !f.is_empty()))
+        .unwrap_or_else(|| "base_link".into());
+    let chain = |flag: &str, from: &str, to: &str, what: &str| -> Result<Pose> {
+        let bad = |why: String| DataError::format(path, flag, why);
+        if scan.frames.is_empty() {
+            return Err(bad(format!(
+                "a tf2_msgs/TFMessage topic (/tf_static, /tf) in the bag to place {what} on the \
+                 robot, found none: give {flag}"
+            )));
+        }
+        if to.is_empty() {
+            return Err(bad(format!(
+                "{what}'s messages naming their frame (header.frame_id), found it empty: give \
+                 {flag}"
+            )));
+        }
+        scan.frames.between(from, to).ok_or_else(|| {
+            let frames: Vec<&str> = scan.frames.frames().into_iter().collect();
+            bad(format!(
+                "a chain of /tf_static or /tf transforms from `{from}` to `{to}` ({what}); the \
+                 bag's frame tree has {}: give --base-frame FRAME (the robot's base) or {flag}",
+                frames.join(", ")
+            ))
+        })
+    };
+    let mut from_tf = Vec::new();
+    let base_t_camera = match options.base_t_camera {
+        Some(given) => given,
+        None => {
+            let camera = &info.frame_id;
+            let pose = chain("--base-frame-offset", &base_frame, camera, "the camera")?;
+            from_tf.push(format!("{base_frame} -> {camera}"));
+            Mounting::from_pose(&pose)
+        }
+    };
+    let camera_t_lidar = match &options.depth {
+        DepthInput::Image(_) => None,
+        DepthInput::Cloud {
+            camera_t_lidar: Some(given),
+            ..
+        } => Some(*given),
+        DepthInput::Cloud { .. } => {
+            let lidar = scan.lidar_frame.clone().unwrap_or_default();
+            let flag = "--cloud-frame-offset";
+            let pose = match options.base_t_camera {
+                None => chain(flag, &info.frame_id, &lidar, "the LiDAR")?,
+                Some(given) => {
+                    given
+                        .pose()
+                        .inverse()
+                        .compose(&chain(flag, &base_frame, &lidar, "the LiDAR")?)
+                }
+            };
+            let from = match options.base_t_camera {
+                None => &info.frame_id,
+                Some(_) => &base_frame,
+            };
+            from_tf.push(format!("{from} -> {lidar}"));
+            Some(pose)
+        }
+    };
+    Ok(Mounts {
+        base_t_camera,
+        camera_t_lidar,
+        from_tf,
+    })
 }
 
 /// The calibration of a CameraInfo: K, its distortion, and R and P (a driver that leaves them

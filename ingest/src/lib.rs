@@ -20,6 +20,7 @@ pub mod bag_ingest;
 pub mod bench;
 pub mod colour;
 pub mod compressed_depth;
+pub mod frames;
 pub mod keyframes;
 pub mod lidar_depth;
 pub mod modes;

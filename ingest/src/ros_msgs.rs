@@ -178,17 +178,22 @@ impl<'a> Fields<'a> {
     /// std_msgs/Header: ROS1's seq, stamp (secs, nsecs), frame_id, or ROS2's stamp (sec,
     /// nanosec), frame_id; returns the stamp in seconds.
     fn header(&mut self) -> Result<f64, DecodeError> {
+        Ok(self.header_frame()?.0)
+    }
+
+    /// std_msgs/Header's stamp in seconds and its frame_id.
+    fn header_frame(&mut self) -> Result<(f64, &'a str), DecodeError> {
         if self.wire == Wire::Ros1 {
             self.u32("header.seq")?;
         }
         let sec = self.u32("header.stamp.sec")?;
         let nsec = self.u32("header.stamp.nanosec")?;
-        self.string("header.frame_id")?;
+        let frame = self.string("header.frame_id")?;
         let sec = match self.wire {
             Wire::Ros1 => sec as f64,
             Wire::Cdr => sec as i32 as f64,
         };
-        Ok(sec + nsec as f64 * 1e-9)
+        Ok((sec + nsec as f64 * 1e-9, frame))
     }
 
     /// geometry_msgs/Pose: position then orientation (x y z w).
@@ -277,6 +282,8 @@ pub fn compressed_image(data: &[u8], wire: Wire) -> Result<CompressedImageMsg<'_
 pub struct CameraInfoMsg {
     /// header.stamp, seconds.
     pub stamp: f64,
+    /// header.frame_id: the camera's optical frame.
+    pub frame_id: String,
     /// Rows.
     pub height: u32,
     /// Columns.
@@ -296,7 +303,8 @@ pub struct CameraInfoMsg {
 /// Decodes sensor_msgs/CameraInfo (up to P).
 pub fn camera_info(data: &[u8], wire: Wire) -> Result<CameraInfoMsg, DecodeError> {
     let mut f = Fields::new(data, "sensor_msgs/CameraInfo", wire)?;
-    let stamp = f.header()?;
+    let (stamp, frame_id) = f.header_frame()?;
+    let frame_id = frame_id.to_owned();
     let height = f.u32("height")?;
     let width = f.u32("width")?;
     let distortion_model = f.string("distortion_model")?.to_owned();
@@ -306,6 +314,7 @@ pub fn camera_info(data: &[u8], wire: Wire) -> Result<CameraInfoMsg, DecodeError
     let p = f.f64s::<12>("P")?;
     Ok(CameraInfoMsg {
         stamp,
+        frame_id,
         height,
         width,
         distortion_model,
@@ -366,6 +375,60 @@ pub struct CloudGrid {
     pub points: Vec<[f32; 3]>,
     /// The packed `rgb` field (float32 or uint32 0x00RRGGBB) per point, where the cloud has one.
     pub colors: Option<Vec<[u8; 3]>>,
+}
+
+/// The header's frame_id of a message of type `msgtype` that begins with a std_msgs/Header (a
+/// PointCloud2, an Image), without decoding the rest.
+pub fn header_frame_id(
+    data: &[u8],
+    msgtype: &'static str,
+    wire: Wire,
+) -> Result<String, DecodeError> {
+    Ok(Fields::new(data, msgtype, wire)?
+        .header_frame()?
+        .1
+        .to_owned())
+}
+
+/// nav_msgs/Odometry's child_frame_id: the frame whose pose it gives (the robot's base).
+pub fn odometry_child_frame(data: &[u8], wire: Wire) -> Result<String, DecodeError> {
+    let mut f = Fields::new(data, "nav_msgs/Odometry", wire)?;
+    f.header()?;
+    Ok(f.string("child_frame_id")?.to_owned())
+}
+
+/// One geometry_msgs/TransformStamped of a tf2_msgs/TFMessage: `parent_T_child`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TransformMsg {
+    /// header.frame_id.
+    pub parent: String,
+    /// child_frame_id.
+    pub child: String,
+    /// transform.translation x y z.
+    pub translation: [f64; 3],
+    /// transform.rotation x y z w.
+    pub rotation: [f64; 4],
+}
+
+/// Decodes tf2_msgs/TFMessage (ROS1's tf/tfMessage has the same layout): its transforms.
+pub fn tf_message(data: &[u8], wire: Wire) -> Result<Vec<TransformMsg>, DecodeError> {
+    let mut f = Fields::new(data, "tf2_msgs/TFMessage", wire)?;
+    let n = f.u32("transforms")? as usize;
+    // Each transform is at least a header and 7 float64: never reserve more than the data holds.
+    let mut out = Vec::with_capacity(n.min(data.len() / 64));
+    for _ in 0..n {
+        let parent = f.header_frame()?.1.to_owned();
+        let child = f.string("transforms.child_frame_id")?.to_owned();
+        let translation = f.f64s::<3>("transforms.transform.translation")?;
+        let rotation = f.f64s::<4>("transforms.transform.rotation")?;
+        out.push(TransformMsg {
+            parent,
+            child,
+            translation,
+            rotation,
+        });
+    }
+    Ok(out)
 }
 
 /// The header stamp of a sensor_msgs/PointCloud2, without decoding its points.

@@ -253,5 +253,6 @@ pub fn ingest_tum(
         repeated: repeated_counts(repeated_poses, repeated_power),
         bytes: 0,
         rectified_shift_px: rectification.map(|_| calibrated.largest_shift_px()),
+        mounts_from_tf: Vec::new(),
     })
 }

@@ -11,7 +11,7 @@ Usage: dataset_to_bag.py DATASET OUT [--format ros1|ros2-sqlite3|ros2-mcap]
        [--compression none|lz4|bz2] [--rgb-encoding ENCODING [--opencv-rgb DIR]]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--depth-delay S] [--odom-twist]
        [--compressed-rgb jpeg|png] [--compressed-depth [png|rvl]] [--plain-power N [--negate-current]]
-       [--distort K1,K2,P1,P2,K3 [--opencv-rect DIR]] [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status] [--mode-topic string|uint8]
+       [--distort K1,K2,P1,P2,K3 [--opencv-rect DIR]] [--tf] [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status] [--mode-topic string|uint8]
 
 --rgb-encoding writes the colour images as sensor_msgs/Image of rgb8 (the default), bgr8, rgba8,
 bgra8, mono8 (BT.601 luma), bayer_rggb8, bayer_bggr8, bayer_gbrg8, bayer_grbg8 (each pixel's
@@ -59,6 +59,10 @@ distortion takes (colour bilinear, depth nearest, OpenCV's undistortPointsIter f
 raw pixel looks) and the distortion in the CameraInfo's D; --opencv-rect DIR also writes, per
 keyframe, DIR/<id>-raw.png (the raw colour image) and OpenCV's rectification of the raw images
 (initUndistortRectifyMap with P = K, then remap) as DIR/<id>.png and DIR/<id>-depth.png.
+
+--tf also writes the frame tree: /tf_static with base_link -> camera_link -> camera_color_optical_frame
+(the mount split in its translation and its rotation) and, with --layout rellis, base_link ->
+os1_lidar; /tf with odom -> base_link at every trajectory sample.
 
 --uncalibrated writes the CameraInfo of a camera never calibrated (K and P all zeros, as ROS's
 camera drivers publish it then). --unset-orientation N writes the first N poses with an all-zero
@@ -151,6 +155,52 @@ def header(t: float, frame: str):
     if ROS2:
         return T["std_msgs/msg/Header"](stamp=stamp(t), frame_id=frame)
     return T["std_msgs/msg/Header"](seq=0, stamp=stamp(t), frame_id=frame)
+
+
+def register_tf_message():
+    """Adds tf2_msgs/msg/TFMessage to the typestore (its stores have geometry_msgs only)."""
+    global T
+    from rosbags.typesys import get_types_from_msg
+    if "tf2_msgs/msg/TFMessage" not in TS.types:
+        TS.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage"))
+        T = TS.types
+
+
+def transform(t: float, parent: str, child: str, translation, rotation):
+    """geometry_msgs/TransformStamped parent_T_child."""
+    return T["geometry_msgs/msg/TransformStamped"](
+        header=header(t, parent), child_frame_id=child,
+        transform=T["geometry_msgs/msg/Transform"](
+            translation=T["geometry_msgs/msg/Vector3"](x=float(translation[0]), y=float(translation[1]), z=float(translation[2])),
+            rotation=T["geometry_msgs/msg/Quaternion"](x=float(rotation[0]), y=float(rotation[1]), z=float(rotation[2]), w=float(rotation[3]))))
+
+
+def tf_messages(root: Path, spec: dict, rellis: bool, writer):
+    """The robot's frame tree as robot_state_publisher and a localisation publish it: on
+    /tf_static (one message at the start) base_link -> camera_link (the camera's position,
+    unturned) -> camera_color_optical_frame (the optical frame's rotation), and with --layout
+    rellis base_link -> os1_lidar (lidar.toml's base_T_lidar); on /tf, odom -> base_link at
+    every trajectory sample (a moving edge that no mount's chain crosses)."""
+    register_tf_message()
+    c_static = writer.add_connection("/tf_static", "tf2_msgs/msg/TFMessage", typestore=TS)
+    c_tf = writer.add_connection("/tf", "tf2_msgs/msg/TFMessage", typestore=TS)
+    mount = spec["camera"]["base_T_camera"]
+    trajectory = rows(root / "trajectory.csv")
+    t0 = float(trajectory[0]["timestamp"])
+    static = [
+        transform(t0, "base_link", "camera_link", mount["translation"], [0, 0, 0, 1]),
+        transform(t0, "camera_link", "camera_color_optical_frame", [0, 0, 0], mount["quaternion_xyzw"]),
+    ]
+    if rellis:
+        lidar = tomllib.loads((root / "lidar" / "lidar.toml").read_text())["lidar"]["base_T_lidar"]
+        static.append(transform(t0, "base_link", "os1_lidar", lidar["translation"], lidar["quaternion_xyzw"]))
+    out = [(t0, c_static, T["tf2_msgs/msg/TFMessage"](transforms=static))]
+    for r in trajectory:
+        t = float(r["timestamp"])
+        moving = transform(t, "odom", "base_link", [float(r[k]) for k in ("tx", "ty", "tz")],
+                           [float(r[k]) for k in ("qx", "qy", "qz", "qw")])
+        out.append((t, c_tf, T["tf2_msgs/msg/TFMessage"](transforms=[moving])))
+    return out
 
 
 def bayer(pattern: str):
@@ -304,6 +354,7 @@ def main() -> None:
     parser.add_argument("--opencv-rgb", type=Path)
     parser.add_argument("--distort", type=lambda t: [float(v) for v in t.split(",")])
     parser.add_argument("--opencv-rect", type=Path)
+    parser.add_argument("--tf", action="store_true")
     parser.add_argument("--depth-encoding", default="16UC1", choices=["16UC1", "32FC1"])
     parser.add_argument("--poses", default="odometry", choices=["odometry", "pose"])
     parser.add_argument("--depth-delay", type=float, default=0.0)
@@ -370,6 +421,8 @@ def main() -> None:
              writer.add_connection(f"{prefix}/battery_current", "std_msgs/msg/Float64", typestore=TS))
             for prefix in prefixes
         ]
+        if args.tf:
+            msgs += tf_messages(root, spec, rellis, writer)
         lens = None
         for k in rows(root / "keyframes.csv"):
             t = float(k["timestamp"])

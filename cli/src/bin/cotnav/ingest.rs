@@ -30,7 +30,8 @@ pub struct Common {
     /// height_m, base_height_m), as in dataset.toml.
     #[arg(long)]
     robot: Option<PathBuf>,
-    /// base_T_camera of the optical frame: x,y,z,qx,qy,qz,qw.
+    /// base_T_camera of the optical frame: x,y,z,qx,qy,qz,qw (for a bag, taken from its
+    /// /tf_static where not given).
     #[arg(long, allow_hyphen_values = true)]
     base_frame_offset: Option<String>,
     /// New keyframe after this much camera travel (m).
@@ -164,12 +165,17 @@ pub struct BagRecording {
     depth: Option<String>,
     /// sensor_msgs/PointCloud2 topic of a LiDAR instead of --depth: each keyframe's nearest
     /// scan is projected into the camera (sparse depth); the scans make the cloud.
-    #[arg(long, requires = "cloud_frame_offset")]
+    #[arg(long)]
     depth_from_cloud: Option<String>,
     /// camera_T_lidar of --depth-from-cloud, the LiDAR's frame in the camera's optical frame
-    /// (x right, y down, z forward): x,y,z,qx,qy,qz,qw.
+    /// (x right, y down, z forward): x,y,z,qx,qy,qz,qw (taken from the bag's /tf_static where
+    /// not given).
     #[arg(long, allow_hyphen_values = true, requires = "depth_from_cloud")]
     cloud_frame_offset: Option<String>,
+    /// The robot's base frame in the bag's frame tree, where a mount is taken from it (default:
+    /// the odometry's child_frame_id, or base_link).
+    #[arg(long)]
+    base_frame: Option<String>,
     /// sensor_msgs/CameraInfo topic of the colour camera.
     #[arg(long)]
     camera_info: Option<String>,
@@ -328,6 +334,9 @@ fn report(summary: &cotnav_ingest::bag_ingest::IngestSummary) {
     for (what, n) in &summary.repeated {
         println!("  dropped {n} {what} repeating the stamp of the one before");
     }
+    for chain in &summary.mounts_from_tf {
+        println!("  mounted from the bag's frame tree: {chain}");
+    }
     if let Some(shift) = summary.rectified_shift_px {
         println!("  rectified the images into a pinhole camera (pixels moved by up to {shift:.1})");
     }
@@ -365,11 +374,14 @@ fn depth_input(args: &BagRecording) -> Result<DepthInput> {
         &args.cloud_frame_offset,
     ) {
         (Some(topic), _, _) => Ok(DepthInput::Image(topic.clone())),
-        (None, Some(topic), Some(offset)) => Ok(DepthInput::Cloud {
+        (None, Some(topic), offset) => Ok(DepthInput::Cloud {
             topic: topic.clone(),
-            camera_t_lidar: mounting("--cloud-frame-offset", offset)?.pose(),
+            camera_t_lidar: offset
+                .as_deref()
+                .map(|o| mounting("--cloud-frame-offset", o).map(|m| m.pose()))
+                .transpose()?,
         }),
-        _ => bail!("give --depth TOPIC, or --depth-from-cloud TOPIC with --cloud-frame-offset"),
+        _ => bail!("give --depth TOPIC, or --depth-from-cloud TOPIC"),
     }
 }
 
@@ -392,10 +404,6 @@ impl BagRecording {
                 "--battery TOPIC or --voltage/--current TOPIC pairs",
             ),
             (self.common.robot.is_none(), "--robot FILE.toml"),
-            (
-                self.common.base_frame_offset.is_none(),
-                "--base-frame-offset x,y,z,qx,qy,qz,qw",
-            ),
         ]
         .into_iter()
         .filter_map(|(absent, flag)| absent.then_some(flag))
@@ -421,7 +429,13 @@ impl BagRecording {
             current_sign: self.current_sign,
             speed: self.speed.clone(),
             rules: self.common.rules(gap)?,
-            base_t_camera: self.common.base_t_camera()?,
+            base_t_camera: self
+                .common
+                .base_frame_offset
+                .as_deref()
+                .map(|o| mounting("--base-frame-offset", o))
+                .transpose()?,
+            base_frame: self.base_frame.clone(),
             robot: self.common.robot()?,
             min_depth_m: self.common.min_depth,
             max_depth_m: self.common.max_depth,
@@ -467,6 +481,7 @@ impl BagRecording {
             || self.mode_topic.is_some()
             || self.common.robot.is_some()
             || self.common.base_frame_offset.is_some()
+            || self.base_frame.is_some()
     }
 
     /// Ingests `bag` into the dataset folder `out` (replacing one cotnav wrote if `force`),
