@@ -97,6 +97,40 @@ fn bench_ingest_times_ros1_and_ros2_bags_written_by_rosbags() {
 }
 
 #[test]
+fn bench_camera_times_each_conversion_beside_opencv() {
+    // Seven conversions of one 640x480 keyframe, each beside OpenCV's time (the RVL reader
+    // beside OpenCV's PNG decoding of the same depth), the twin on the same 2 threads.
+    let printed = bench(&["camera", "--runs", "2"], 7, 2);
+    assert!(
+        printed.contains("camera images 640x480, 2 threads, against opencv 4.13.0, 2 threads"),
+        "{printed}"
+    );
+    for name in [
+        "bayer",
+        "yuv422",
+        "rectify-map",
+        "rectify-rgb",
+        "rectify-depth",
+        "depth-png",
+    ] {
+        let line = printed
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{name}: ")))
+            .unwrap_or_else(|| panic!("{name}: {printed}"));
+        let ratio: f64 = line
+            .rsplit_once(": ")
+            .and_then(|(_, r)| r.strip_suffix('x'))
+            .and_then(|r| r.parse().ok())
+            .unwrap_or_else(|| panic!("{line}"));
+        assert!(ratio > 0.0 && ratio.is_finite(), "{line}");
+    }
+    assert!(
+        printed.contains("OpenCV reads no RVL: ") && printed.contains("x its PNG decoding"),
+        "{printed}"
+    );
+}
+
+#[test]
 fn bench_model_prints_each_network_beside_its_pytorch_twin() {
     let printed = bench(
         &["model", "--size", "tiny", "--runs", "2", "--rounds", "3"],

@@ -1,10 +1,15 @@
-//! The figure of `cotnav bench ingest`: MB/s of ingesting a ROS1 bag that
-//! `scripts/reference/dataset_to_bag.py` wrote from a dataset (its topics below).
+//! The figures of `cotnav bench ingest`: MB/s of ingesting a ROS1 bag that
+//! `scripts/reference/dataset_to_bag.py` wrote from a dataset (its topics below); and of `cotnav
+//! bench camera`: the time of each camera-image conversion (demosaicing, 4:2:2 Y'CbCr,
+//! rectification, compressedDepth decoding) on the images its OpenCV twin wrote.
 
 use crate::bag_ingest::{
     ingest_bag, BagOptions, DepthInput, IngestSummary, PoseSource, PowerSource,
 };
+use crate::colour::{BayerPattern, ColourEncoding};
+use crate::compressed_depth::{CompressedDepth, CompressedDepthFormat};
 use crate::keyframes::KeyframeRules;
+use crate::rectify::{CalibratedCamera, Rectification};
 use cotnav_data::error::Result;
 use cotnav_data::timing::{repeat, Timing};
 use cotnav_data::Dataset;
@@ -62,4 +67,102 @@ pub fn time_ingest(bag: &Path, world: &Dataset, out: &Path, runs: usize) -> Resu
         )
     })?;
     Ok(IngestTimes { summary, timing })
+}
+
+/// The inputs of `cotnav bench camera`, as `scripts/reference/bench_camera.py` writes them.
+#[derive(Debug, Clone)]
+pub struct CameraImages {
+    /// The colour camera, with the lens the raw images were taken through.
+    pub camera: CalibratedCamera,
+    /// `bayer_rggb8.bin`: the keyframe's colour as a Bayer mosaic.
+    pub bayer: Vec<u8>,
+    /// `yuv422.bin`: the keyframe's colour as UYVY.
+    pub uyvy: Vec<u8>,
+    /// `raw.png`: the colour image through the lens.
+    pub raw: cotnav_data::images::RgbImage,
+    /// `raw-depth.png`: the depth image through the lens.
+    pub raw_depth: cotnav_data::images::Gray16Image,
+    /// `rvl.bin`: compressedDepth `16UC1; compressedDepth rvl` data.
+    pub rvl: Vec<u8>,
+    /// `png.bin`: compressedDepth `16UC1; compressedDepth png` data.
+    pub png: Vec<u8>,
+}
+
+impl CameraImages {
+    /// Reads the twin's files in `dir`, for `camera`.
+    pub fn read(dir: &Path, camera: CalibratedCamera) -> Result<Self> {
+        let read = |name: &str| {
+            let path = dir.join(name);
+            std::fs::read(&path).map_err(|e| cotnav_data::error::DataError::io(&path, e))
+        };
+        let size = Some((camera.width, camera.height));
+        Ok(CameraImages {
+            bayer: read("bayer_rggb8.bin")?,
+            uyvy: read("yuv422.bin")?,
+            raw: cotnav_data::images::read_rgb(&dir.join("raw.png"), size)?,
+            raw_depth: cotnav_data::images::read_gray16(&dir.join("raw-depth.png"), size)?,
+            rvl: read("rvl.bin")?,
+            png: read("png.bin")?,
+            camera,
+        })
+    }
+}
+
+/// A conversion's output, as a timed run's result.
+fn done<T>(value: T) -> Result<T> {
+    Ok(value)
+}
+
+/// Each conversion of `images` by name (the twin's names), timed over `runs` after a warm-up.
+pub fn time_camera(images: &CameraImages, runs: usize) -> Result<Vec<(&'static str, Timing)>> {
+    let (w, h) = (images.camera.width as usize, images.camera.height as usize);
+    let map = Rectification::new(&images.camera);
+    let depth = |format: &str, data: &[u8]| {
+        let format = CompressedDepthFormat::parse(format)
+            .ok()
+            .flatten()
+            .expect("a compressedDepth format");
+        let image = CompressedDepth::new(format, data).and_then(|d| d.decode(|m| m as u16));
+        image.map_err(|e| {
+            cotnav_data::error::DataError::format("bench", "compressedDepth", e.to_string())
+        })
+    };
+    let mut out = Vec::new();
+    let bayer = ColourEncoding::Bayer(BayerPattern::Rggb);
+    out.push((
+        "bayer",
+        repeat(1, runs, || done(bayer.to_rgb(w, h, &images.bayer, w)))?.0,
+    ));
+    let uyvy = ColourEncoding::Uyvy;
+    out.push((
+        "yuv422",
+        repeat(1, runs, || done(uyvy.to_rgb(w, h, &images.uyvy, 2 * w)))?.0,
+    ));
+    out.push((
+        "rectify-map",
+        repeat(1, runs, || done(Rectification::new(&images.camera)))?.0,
+    ));
+    out.push((
+        "rectify-rgb",
+        repeat(1, runs, || done(map.rgb(&images.raw)))?.0,
+    ));
+    out.push((
+        "rectify-depth",
+        repeat(1, runs, || done(map.depth(&images.raw_depth)))?.0,
+    ));
+    out.push((
+        "depth-png",
+        repeat(1, runs, || {
+            depth("16UC1; compressedDepth png", &images.png).map(drop)
+        })?
+        .0,
+    ));
+    out.push((
+        "depth-rvl",
+        repeat(1, runs, || {
+            depth("16UC1; compressedDepth rvl", &images.rvl).map(drop)
+        })?
+        .0,
+    ));
+    Ok(out)
 }

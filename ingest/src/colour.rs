@@ -15,6 +15,8 @@
 //! assert_eq!(rgb, [200, 100, 50].repeat(4));
 //! ```
 
+use rayon::prelude::*;
+
 /// Where a Bayer mosaic's colours lie: the colours of its top-left 2x2 cell, row by row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BayerPattern {
@@ -107,56 +109,96 @@ impl ColourEncoding {
 
     /// The `width` x `height` image of rows `step` bytes apart in `data` as interleaved RGB.
     /// `data` holds `height` rows of at least `width` pixels each (the caller checks this, and
-    /// an even width for 4:2:2).
+    /// an even width for 4:2:2). Rows are converted in parallel.
     pub fn to_rgb(self, width: usize, height: usize, data: &[u8], step: usize) -> Vec<u8> {
-        let rows =
-            || (0..height).map(|y| &data[y * step..y * step + width * self.bytes_per_pixel()]);
-        let mut rgb = Vec::with_capacity(width * height * 3);
-        match self {
-            Self::Rgb8 => rows().for_each(|row| rgb.extend_from_slice(row)),
-            Self::Bgr8 | Self::Rgba8 | Self::Bgra8 => {
-                let (n, order) = match self {
-                    Self::Bgr8 => (3, [2, 1, 0]),
-                    Self::Rgba8 => (4, [0, 1, 2]),
-                    _ => (4, [2, 1, 0]),
-                };
-                for row in rows() {
-                    for px in row.chunks_exact(n) {
-                        rgb.extend(order.map(|c| px[c]));
-                    }
-                }
-            }
-            Self::Mono8 => rows().for_each(|row| rgb.extend(row.iter().flat_map(|&g| [g; 3]))),
-            Self::Bayer(pattern) => demosaic(pattern, width, height, data, step, &mut rgb),
-            Self::Uyvy | Self::Yuyv => {
-                // Byte offsets of Y'0, Cb, Y'1, Cr in a pair.
-                let [y0, cb, y1, cr] = if self == Self::Uyvy {
-                    [1, 0, 3, 2]
-                } else {
-                    [0, 1, 2, 3]
-                };
-                for row in rows() {
-                    for pair in row.chunks_exact(4) {
-                        rgb.extend(bt601(pair[y0], pair[cb], pair[cr]));
-                        rgb.extend(bt601(pair[y1], pair[cb], pair[cr]));
-                    }
-                }
-            }
+        let mut rgb = vec![0u8; width * height * 3];
+        if width == 0 {
+            return rgb;
         }
+        let row_bytes = width * self.bytes_per_pixel();
+        let ycbcr = matches!(self, Self::Uyvy | Self::Yuyv).then(Bt601::new);
+        rgb.par_chunks_mut(width * 3)
+            .enumerate()
+            .for_each(|(y, out)| {
+                let row = &data[y * step..y * step + row_bytes];
+                match self {
+                    Self::Rgb8 => out.copy_from_slice(row),
+                    Self::Bgr8 => reorder(row, 3, [2, 1, 0], out),
+                    Self::Rgba8 => reorder(row, 4, [0, 1, 2], out),
+                    Self::Bgra8 => reorder(row, 4, [2, 1, 0], out),
+                    Self::Mono8 => {
+                        for (px, &g) in out.chunks_exact_mut(3).zip(row) {
+                            px.fill(g);
+                        }
+                    }
+                    Self::Bayer(pattern) => {
+                        demosaic_row(pattern, (width, height), data, step, y, out)
+                    }
+                    Self::Uyvy | Self::Yuyv => {
+                        // Byte offsets of Y'0, Cb, Y'1, Cr in a pair.
+                        let [y0, cb, y1, cr] = if self == Self::Uyvy {
+                            [1, 0, 3, 2]
+                        } else {
+                            [0, 1, 2, 3]
+                        };
+                        let table = ycbcr.as_ref().expect("the Y'CbCr tables");
+                        for (pixels, pair) in out.chunks_exact_mut(6).zip(row.chunks_exact(4)) {
+                            table.rgb(pair[y0], pair[cb], pair[cr], &mut pixels[..3]);
+                            table.rgb(pair[y1], pair[cb], pair[cr], &mut pixels[3..]);
+                        }
+                    }
+                }
+            });
         rgb
     }
 }
 
-/// Y'CbCr of ITU-R BT.601 in video range (Y' 16-235, Cb and Cr 16-240 around 128) as RGB.
-fn bt601(y: u8, cb: u8, cr: u8) -> [u8; 3] {
-    let luma = 1.164_383 * (f32::from(y) - 16.0).max(0.0);
-    let (cb, cr) = (f32::from(cb) - 128.0, f32::from(cr) - 128.0);
-    [
-        luma + 1.596_027 * cr,
-        luma - 0.391_762 * cb - 0.812_968 * cr,
-        luma + 2.017_232 * cb,
-    ]
-    .map(|v| v.round().clamp(0.0, 255.0) as u8)
+/// Copies the channels `order` of each `n`-byte pixel of `row` into `out` as RGB.
+fn reorder(row: &[u8], n: usize, order: [usize; 3], out: &mut [u8]) {
+    for (px, src) in out.chunks_exact_mut(3).zip(row.chunks_exact(n)) {
+        px.copy_from_slice(&order.map(|c| src[c]));
+    }
+}
+
+/// Fixed-point shift of the Y'CbCr tables.
+const BT601_SHIFT: u32 = 16;
+
+/// Y'CbCr of ITU-R BT.601 in video range (Y' 16-235, Cb and Cr 16-240 around 128) to RGB, as
+/// tables of each component's share in fixed point: R = 1.164383 (Y' - 16) + 1.596027 (Cr - 128),
+/// G = 1.164383 (Y' - 16) - 0.391762 (Cb - 128) - 0.812968 (Cr - 128),
+/// B = 1.164383 (Y' - 16) + 2.017232 (Cb - 128), rounded and clamped to 0-255.
+struct Bt601 {
+    luma: [i32; 256],
+    red_cr: [i32; 256],
+    green_cb: [i32; 256],
+    green_cr: [i32; 256],
+    blue_cb: [i32; 256],
+}
+
+impl Bt601 {
+    fn new() -> Self {
+        let table = |f: &dyn Fn(f64) -> f64| {
+            std::array::from_fn(|v| (f(v as f64) * f64::from(1u32 << BT601_SHIFT)).round() as i32)
+        };
+        Bt601 {
+            luma: table(&|y| 1.164_383 * (y - 16.0).max(0.0)),
+            red_cr: table(&|c| 1.596_027 * (c - 128.0)),
+            green_cb: table(&|c| -0.391_762 * (c - 128.0)),
+            green_cr: table(&|c| -0.812_968 * (c - 128.0)),
+            blue_cb: table(&|c| 2.017_232 * (c - 128.0)),
+        }
+    }
+
+    /// Writes the RGB of (Y', Cb, Cr) into `out`.
+    fn rgb(&self, y: u8, cb: u8, cr: u8, out: &mut [u8]) {
+        let (y, cb, cr) = (y as usize, cb as usize, cr as usize);
+        let half = 1 << (BT601_SHIFT - 1);
+        let channel = |v: i32| ((v + half) >> BT601_SHIFT).clamp(0, 255) as u8;
+        let luma = self.luma[y];
+        out[0] = channel(luma + self.red_cr[cr]);
+        out[1] = channel(luma + self.green_cb[cb] + self.green_cr[cr]);
+        out[2] = channel(luma + self.blue_cb[cb]);
+    }
 }
 
 /// The neighbour index `i` of a row or column of `n`, mirrored at the borders without repeating
@@ -173,49 +215,68 @@ fn mirror(i: isize, n: usize) -> usize {
     j.clamp(0, last.max(0)) as usize
 }
 
-/// Bilinear demosaicing: each missing colour of a pixel is the mean of the nearest pixels that
-/// sampled it (the four beside or the four diagonal for green and for red at blue and back; the
-/// two in its row or its column at green).
-fn demosaic(
+/// Bilinear demosaicing of row `y` into `out`: each missing colour of a pixel is the mean of
+/// the nearest pixels that sampled it (the four beside or the four diagonal for green and for
+/// red at blue and back; the two in its row or its column at green). Inside the image the
+/// neighbours are read directly from the three rows; on its border they are mirrored.
+fn demosaic_row(
     pattern: BayerPattern,
-    width: usize,
-    height: usize,
+    (width, height): (usize, usize),
     data: &[u8],
     step: usize,
-    rgb: &mut Vec<u8>,
+    y: usize,
+    out: &mut [u8],
 ) {
-    let at = |x: isize, y: isize| u16::from(data[mirror(y, height) * step + mirror(x, width)]);
-    let mean2 = |a: u16, b: u16| (a + b).div_ceil(2) as u8;
-    let mean4 = |a: u16, b: u16, c: u16, d: u16| ((a + b + c + d + 2) / 4) as u8;
-    for y in 0..height {
-        for x in 0..width {
-            let site = pattern.channel(x, y);
-            let (xi, yi) = (x as isize, y as isize);
-            let mut px = [0u8; 3];
-            px[site] = at(xi, yi) as u8;
-            if site == GREEN {
-                let beside = pattern.channel(mirror(xi + 1, width), y);
-                let above = pattern.channel(x, mirror(yi + 1, height));
-                px[beside] = mean2(at(xi - 1, yi), at(xi + 1, yi));
-                px[above] = mean2(at(xi, yi - 1), at(xi, yi + 1));
-            } else {
-                let other = RED + BLUE - site;
-                px[GREEN] = mean4(
-                    at(xi - 1, yi),
-                    at(xi + 1, yi),
-                    at(xi, yi - 1),
-                    at(xi, yi + 1),
-                );
-                px[other] = mean4(
-                    at(xi - 1, yi - 1),
-                    at(xi + 1, yi - 1),
-                    at(xi - 1, yi + 1),
-                    at(xi + 1, yi + 1),
-                );
-            }
-            rgb.extend(px);
+    let mean2 = |a: u8, b: u8| (u16::from(a) + u16::from(b)).div_ceil(2) as u8;
+    let mean4 = |a: u8, b: u8, c: u8, d: u8| {
+        ((u16::from(a) + u16::from(b) + u16::from(c) + u16::from(d) + 2) / 4) as u8
+    };
+    let border = |x: usize, px: &mut [u8]| {
+        let at = |dx: isize, dy: isize| {
+            data[mirror(y as isize + dy, height) * step + mirror(x as isize + dx, width)]
+        };
+        let site = pattern.channel(x, y);
+        let (up, down, left, right) = (at(0, -1), at(0, 1), at(-1, 0), at(1, 0));
+        if site == GREEN {
+            let beside = pattern.channel(mirror(x as isize + 1, width), y);
+            px[beside] = mean2(left, right);
+            px[RED + BLUE - beside] = mean2(up, down);
+        } else {
+            px[GREEN] = mean4(left, right, up, down);
+            px[RED + BLUE - site] = mean4(at(-1, -1), at(1, -1), at(-1, 1), at(1, 1));
+        }
+        px[site] = at(0, 0);
+    };
+    if !(y > 0 && y + 1 < height && width > 2) {
+        for (x, px) in out.chunks_exact_mut(3).enumerate() {
+            border(x, px);
+        }
+        return;
+    }
+    let row = |r: usize| &data[r * step..r * step + width];
+    let (above, here, below) = (row(y - 1), row(y), row(y + 1));
+    // The row's colour beside its greens, and the other rows'.
+    let own = if pattern.channel(0, y) == GREEN {
+        pattern.channel(1, y)
+    } else {
+        pattern.channel(0, y)
+    };
+    let other = RED + BLUE - own;
+    let green_parity = usize::from(pattern.channel(0, y) != GREEN);
+    for x in 1..width - 1 {
+        let px = &mut out[x * 3..x * 3 + 3];
+        if x % 2 == green_parity {
+            px[GREEN] = here[x];
+            px[own] = mean2(here[x - 1], here[x + 1]);
+            px[other] = mean2(above[x], below[x]);
+        } else {
+            px[own] = here[x];
+            px[GREEN] = mean4(here[x - 1], here[x + 1], above[x], below[x]);
+            px[other] = mean4(above[x - 1], above[x + 1], below[x - 1], below[x + 1]);
         }
     }
+    border(0, &mut out[..3]);
+    border(width - 1, &mut out[(width - 1) * 3..]);
 }
 
 #[cfg(test)]

@@ -218,14 +218,23 @@ impl CalibratedCamera {
     }
 }
 
-/// The rectification map of one camera: for every rectified pixel, the raw point it samples and
-/// the depth factor there; made once per recording.
+/// Fixed-point shift of the bilinear weights.
+const WEIGHT_SHIFT: u32 = 14;
+
+/// The rectification map of one camera: for every rectified pixel, the raw pixels it samples
+/// and their weights, its nearest raw pixel, and the depth factor there; made once per
+/// recording.
 #[derive(Debug, Clone)]
 pub struct Rectification {
     width: u32,
     height: u32,
-    /// Raw (u, v) per rectified pixel, row-major.
-    source: Vec<(f32, f32)>,
+    /// Per rectified pixel: the raw pixel indices of its bilinear neighbours (top left, top
+    /// right, bottom left, bottom right) and their weights summing to 2^WEIGHT_SHIFT; all
+    /// weights 0 where its ray leaves the raw image.
+    bilinear: Vec<([u32; 4], [u16; 4])>,
+    /// Per rectified pixel: the nearest raw pixel's index, `u32::MAX` where its ray leaves the
+    /// raw image.
+    nearest: Vec<u32>,
     /// The depth factor per rectified pixel, `None` where R is the identity (factor 1).
     depth_factor: Option<Vec<f32>>,
 }
@@ -234,69 +243,98 @@ impl Rectification {
     /// The map of `camera`.
     pub fn new(camera: &CalibratedCamera) -> Self {
         let (w, h) = (camera.width as usize, camera.height as usize);
-        let mut source = Vec::with_capacity(w * h);
-        let mut factor = Vec::with_capacity(w * h);
-        for v in 0..h {
-            for u in 0..w {
-                let ((ru, rv), f) = camera.raw_pixel(u as f64, v as f64);
-                source.push((ru as f32, rv as f32));
-                factor.push(f as f32);
-            }
-        }
+        let mut bilinear = vec![([0u32; 4], [0u16; 4]); w * h];
+        let mut nearest = vec![u32::MAX; w * h];
+        let mut factor = vec![1.0f32; w * h];
+        let inside =
+            |x: f32, y: f32| x >= 0.0 && y >= 0.0 && x <= (w - 1) as f32 && y <= (h - 1) as f32;
+        let one = 1u32 << WEIGHT_SHIFT;
+        bilinear
+            .par_chunks_mut(w.max(1))
+            .zip(nearest.par_chunks_mut(w.max(1)))
+            .zip(factor.par_chunks_mut(w.max(1)))
+            .enumerate()
+            .for_each(|(v, ((bilinear, nearest), factor))| {
+                for u in 0..w {
+                    let ((ru, rv), f) = camera.raw_pixel(u as f64, v as f64);
+                    let (ru, rv) = (ru as f32, rv as f32);
+                    factor[u] = f as f32;
+                    // Truncation rounds the non-negative values below (f32::round is a call into
+                    // libm on the baseline x86-64 target).
+                    let (nx, ny) = (ru + 0.5, rv + 0.5);
+                    if nx >= 0.0 && ny >= 0.0 && nx < w as f32 && ny < h as f32 {
+                        nearest[u] = (ny as usize * w + nx as usize) as u32;
+                    }
+                    if !inside(ru, rv) {
+                        continue;
+                    }
+                    let (x0, y0) = (ru as usize, rv as usize);
+                    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+                    let weight = |f: f32| (f * one as f32 + 0.5) as u32;
+                    let (right, bottom) = (weight(ru - x0 as f32), weight(rv - y0 as f32));
+                    let (left, top) = (one - right, one - bottom);
+                    let share = |p: u32, q: u32| ((p * q + (one >> 1)) >> WEIGHT_SHIFT) as u16;
+                    let (tl, tr, bl) = (share(left, top), share(right, top), share(left, bottom));
+                    let br = (one as u16).saturating_sub(tl + tr + bl);
+                    let at = |x: usize, y: usize| (y * w + x) as u32;
+                    bilinear[u] = (
+                        [at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1)],
+                        [tl, tr, bl, br],
+                    );
+                }
+            });
         Self {
             width: camera.width,
             height: camera.height,
-            source,
+            bilinear,
+            nearest,
             depth_factor: (camera.r != Matrix3::identity()).then_some(factor),
         }
     }
 
     /// The rectified colour image of a raw one (bilinear; black where the ray leaves the image).
     pub fn rgb(&self, raw: &RgbImage) -> RgbImage {
-        let (w, h) = (self.width as usize, self.height as usize);
+        let w = self.width as usize;
         let data = raw.as_raw();
-        let mut out = vec![0u8; w * h * 3];
-        out.par_chunks_mut(w * 3).enumerate().for_each(|(y, row)| {
-            for (x, px) in row.chunks_exact_mut(3).enumerate() {
-                let (u, v) = self.source[y * w + x];
-                if !(u >= 0.0 && v >= 0.0 && u <= (w - 1) as f32 && v <= (h - 1) as f32) {
-                    continue;
+        let mut out = vec![0u8; w * self.height as usize * 3];
+        let half = 1u32 << (WEIGHT_SHIFT - 1);
+        out.par_chunks_mut(w * 3)
+            .zip(self.bilinear.par_chunks(w))
+            .for_each(|(row, map)| {
+                for (px, (at, weight)) in row.chunks_exact_mut(3).zip(map) {
+                    for (c, value) in px.iter_mut().enumerate() {
+                        let sum: u32 = (0..4)
+                            .map(|i| u32::from(data[at[i] as usize * 3 + c]) * u32::from(weight[i]))
+                            .sum();
+                        *value = ((sum + half) >> WEIGHT_SHIFT) as u8;
+                    }
                 }
-                let (x0, y0) = (u.floor() as usize, v.floor() as usize);
-                let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-                let (a, b) = (u - x0 as f32, v - y0 as f32);
-                let at = |xx: usize, yy: usize, c: usize| f32::from(data[(yy * w + xx) * 3 + c]);
-                for (c, value) in px.iter_mut().enumerate() {
-                    let top = at(x0, y0, c) * (1.0 - a) + at(x1, y0, c) * a;
-                    let bottom = at(x0, y1, c) * (1.0 - a) + at(x1, y1, c) * a;
-                    *value = (top * (1.0 - b) + bottom * b).round() as u8;
-                }
-            }
-        });
+            });
         RgbImage::from_raw(self.width, self.height, out).expect("image size")
     }
 
     /// The rectified depth image of a raw one: the nearest raw pixel's depth, along the
     /// rectified camera's z (0, no return, where the ray leaves the image).
     pub fn depth(&self, raw: &Gray16Image) -> Gray16Image {
-        let (w, h) = (self.width as usize, self.height as usize);
         let data = raw.as_raw();
-        let out = self
-            .source
-            .iter()
+        let mut out = vec![0u16; self.nearest.len()];
+        out.par_chunks_mut(self.width as usize)
+            .zip(self.nearest.par_chunks(self.width as usize))
             .enumerate()
-            .map(|(i, &(u, v))| {
-                let (x, y) = (u.round(), v.round());
-                if !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f32 && y <= (h - 1) as f32) {
-                    return 0;
+            .for_each(|(y, (row, nearest))| {
+                for (x, (d, &at)) in row.iter_mut().zip(nearest).enumerate() {
+                    let Some(&raw) = data.get(at as usize) else {
+                        continue;
+                    };
+                    *d = match &self.depth_factor {
+                        Some(f) if raw != 0 => {
+                            let factor = f[y * self.width as usize + x];
+                            (f32::from(raw) * factor + 0.5).clamp(1.0, 65535.0) as u16
+                        }
+                        _ => raw,
+                    };
                 }
-                let d = data[y as usize * w + x as usize];
-                match &self.depth_factor {
-                    Some(f) if d != 0 => (f32::from(d) * f[i]).round().clamp(1.0, 65535.0) as u16,
-                    _ => d,
-                }
-            })
-            .collect();
+            });
         Gray16Image::from_raw(self.width, self.height, out).expect("image size")
     }
 }

@@ -165,6 +165,16 @@ pub enum Bench {
         #[arg(long, default_value_t = RUNS)]
         runs: usize,
     },
+    /// Time of each camera-image conversion of `cotnav ingest` on one 640x480 keyframe of a
+    /// synthetic paper world (Bayer demosaicing, 4:2:2 Y'CbCr, rectification through a plumb_bob
+    /// lens, compressedDepth PNG and RVL decoding) beside OpenCV's on the same bytes and thread
+    /// count (scripts/reference/bench_camera.py, opencv-python-headless).
+    Camera {
+        /// Timed runs, after one warm-up run: the figure is their median, printed with the
+        /// fastest and slowest.
+        #[arg(long, default_value_t = 20)]
+        runs: usize,
+    },
     /// Frames/s and ms per stage of `cotnav run` at 640x480 on a synthetic paper world of
     /// `--frames` keyframes, replanning every frame: with the world's gt/ images standing in for
     /// the network (the pipeline alone), then with the default network's inference (untrained
@@ -317,6 +327,7 @@ pub fn run(bench: Bench) -> Result<()> {
             format,
             runs,
         } => ingest(frames, &format, &compression, runs)?,
+        Bench::Camera { runs } => camera(runs)?,
         Bench::Model {
             runs,
             rounds,
@@ -412,6 +423,92 @@ pub fn run(bench: Bench) -> Result<()> {
                 t.setup.ms(1.0)
             );
         }
+    }
+    Ok(())
+}
+
+/// The plumb_bob lens of `cotnav bench camera`: a wide-angle camera's barrel distortion.
+const BENCH_LENS: [f64; 5] = [-0.28, 0.07, 0.0005, -0.0008, 0.0];
+
+/// `cotnav bench camera`: one keyframe of a paper world, its images written by the OpenCV twin
+/// (which times OpenCV on them), then converted by cotnav.
+fn camera(runs: usize) -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let world = dir.path().join("world");
+    let config = SynthConfig::preset_with(Preset::Paper, 1, Some(1));
+    SynthPlan::generate(&config, None, &world, false, &|| {})?;
+    let dataset = Dataset::open(&world)?;
+    let k = &dataset.keyframes[0];
+    let c = &dataset.spec.camera;
+    let scripts = cotnav_train::reference_scripts::ReferenceScripts::unpack()?;
+    let script = scripts
+        .script("bench_camera.py")
+        .context("bench_camera.py is not built into this binary")?;
+    let python = cotnav_export::verify::python();
+    let threads = rayon::current_num_threads();
+    let lens = BENCH_LENS.map(|v| v.to_string()).join(",");
+    let twin = std::process::Command::new(&python)
+        .arg(&script)
+        .arg(world.join(&k.rgb))
+        .arg(world.join(&k.depth))
+        .arg(dir.path())
+        .arg(format!("--intrinsics={},{},{},{}", c.fx, c.fy, c.cx, c.cy))
+        .arg(format!("--distortion={lens}"))
+        .args([
+            "--runs",
+            &runs.to_string(),
+            "--threads",
+            &threads.to_string(),
+        ])
+        .output()
+        .with_context(|| format!("{}: cannot run", python.display()))?;
+    if !twin.status.success() {
+        bail!(
+            "{} scripts/reference/bench_camera.py: {} (run scripts/setup-python.sh for OpenCV)",
+            python.display(),
+            String::from_utf8_lossy(&twin.stderr).trim()
+        );
+    }
+    let printed = String::from_utf8_lossy(&twin.stdout);
+    let opencv: std::collections::BTreeMap<&str, f64> = printed
+        .lines()
+        .filter_map(|l| {
+            let mut words = l.split_whitespace();
+            (words.next() == Some("ms")).then_some(())?;
+            Some((words.next()?, words.next()?.parse().ok()?))
+        })
+        .collect();
+    let camera = cotnav_ingest::rectify::CalibratedCamera::monocular(
+        c.width,
+        c.height,
+        cotnav_ingest::rectify::Intrinsics {
+            fx: c.fx,
+            fy: c.fy,
+            cx: c.cx,
+            cy: c.cy,
+        },
+        Some(cotnav_ingest::rectify::Distortion::PlumbBob(BENCH_LENS)),
+    );
+    let images = cotnav_ingest::bench::CameraImages::read(dir.path(), camera)?;
+    println!(
+        "camera images {}x{}, {threads} threads, against {}",
+        c.width,
+        c.height,
+        printed.lines().next().unwrap_or("OpenCV")
+    );
+    for (name, t) in cotnav_ingest::bench::time_camera(&images, runs)? {
+        let against = match (name, opencv.get(name)) {
+            ("depth-rvl", _) => match opencv.get("depth-png") {
+                Some(png) => format!(
+                    "; OpenCV reads no RVL: {:.2}x its PNG decoding of the same depth",
+                    t.median_s * 1e3 / png
+                ),
+                None => String::new(),
+            },
+            (_, Some(ms)) => format!("; OpenCV {ms:.2} ms: {:.2}x", t.median_s * 1e3 / ms),
+            (_, None) => "; OpenCV: not timed".into(),
+        };
+        println!("  {name}: {}{against}", t.ms(1.0));
     }
     Ok(())
 }
