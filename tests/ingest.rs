@@ -878,6 +878,22 @@ fn compressed_colour_and_depth_images_ingest_like_raw_ones() {
         &original,
         &cotnav_data::Dataset::open(&out).unwrap(),
     );
+    // A bgr8 camera's: `bgr8; png compressed bgr8` holds standard PNG colour, as every
+    // compressed_image_transport image does (no channel to swap back).
+    let bag = dir.path().join("bgr.bag");
+    dataset_to_bag(
+        &world,
+        &bag,
+        &["--rgb-encoding", "bgr8", "--compressed-rgb", "png"],
+    );
+    let out = dir.path().join("bgr");
+    let done = ingest(&bag, &out, &world, &topics[..2]);
+    assert!(done.status.success(), "{}", text(&done));
+    assert_same_recording(
+        "bgr8; png compressed bgr8",
+        &original,
+        &cotnav_data::Dataset::open(&out).unwrap(),
+    );
     // JPEG colour in a ROS2 MCAP bag: depth exact, colour within JPEG's loss.
     let bag = dir.path().join("jpeg");
     dataset_to_bag(

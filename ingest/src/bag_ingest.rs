@@ -916,7 +916,10 @@ fn check_size(
     ))
 }
 
-/// A JPEG or PNG sensor_msgs/CompressedImage as RGB.
+/// A JPEG or PNG sensor_msgs/CompressedImage as RGB. Its colours are standard whatever its
+/// format says (`bgr8; jpeg compressed bgr8`): compressed_image_transport converts every colour
+/// image to bgr8 for OpenCV's imencode, which writes standard JPEG and PNG colour, so the
+/// decoder's RGB is the camera's.
 fn compressed_rgb(
     path: &Path,
     topic: &str,
@@ -937,15 +940,7 @@ fn compressed_rgb(
         (image.width(), image.height()),
         camera,
     )?;
-    // image_transport's "bgr8; jpeg compressed bgr8" is encoded from BGR data: the decoder
-    // gives the channels back as they were stored, so swap them.
-    let mut rgb = image.into_rgb8();
-    if msg.format.starts_with("bgr8") {
-        for px in rgb.pixels_mut() {
-            px.0.swap(0, 2);
-        }
-    }
-    Ok(rgb)
+    Ok(image.into_rgb8())
 }
 
 /// The camera's mount on the base and a LiDAR's in the camera, as given or from the frame tree.

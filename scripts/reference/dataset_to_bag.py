@@ -25,8 +25,10 @@ the name, or std_msgs/UInt8 with its index in dataset.toml's [modes] names) when
 --plain-power N also writes the battery log as N motor drivers would (a Warthog has two):
 std_msgs/Float64 on /drive{k}/battery_voltage and /drive{k}/battery_current (the current split
 evenly, negated with --negate-current), headerless, stamped by their record time.
---compressed-rgb writes the colour images as sensor_msgs/CompressedImage (PIL's JPEG at quality
-95, or PNG) on /camera/color/image_raw/compressed instead; --compressed-depth the depth as
+--compressed-rgb writes the colour images as sensor_msgs/CompressedImage on
+/camera/color/image_raw/compressed instead, as compressed_image_transport does: the image
+converted to bgr8 and encoded by OpenCV's imencode (JPEG at quality 95, or PNG), format
+`<--rgb-encoding>; jpeg compressed bgr8` (or `png compressed bgr8`); --compressed-depth the depth as
 compressed_depth_image_transport does, on /camera/depth/image_rect_raw/compressedDepth: a
 12-byte header (int32 format 0, two float32 quantisation parameters), then the 16-bit values as
 a PNG (`--compressed-depth` or `--compressed-depth png`) or RVL (`--compressed-depth rvl`: the
@@ -431,11 +433,16 @@ def main() -> None:
                 lens = lens or Lens(cam, rgb.shape[:2], args.distort)
                 rgb = lens.distort(rgb, k["id"], args.opencv_rect, np.asarray(Image.open(root / k["depth"])))
             if args.compressed_rgb:
-                encoded = io.BytesIO()
-                Image.fromarray(rgb).save(encoded, format=args.compressed_rgb.upper(), **({"quality": 95} if args.compressed_rgb == "jpeg" else {}))
+                import cv2
+
+                quality = [cv2.IMWRITE_JPEG_QUALITY, 95] if args.compressed_rgb == "jpeg" else []
+                ok, encoded = cv2.imencode(".jpg" if args.compressed_rgb == "jpeg" else ".png",
+                                           np.ascontiguousarray(rgb[:, :, ::-1]), quality)
+                assert ok
                 image = T["sensor_msgs/msg/CompressedImage"](
-                    header=header(t, "camera_color_optical_frame"), format=args.compressed_rgb,
-                    data=np.frombuffer(encoded.getvalue(), dtype=np.uint8))
+                    header=header(t, "camera_color_optical_frame"),
+                    format=f"{args.rgb_encoding}; {args.compressed_rgb} compressed bgr8",
+                    data=encoded.reshape(-1))
                 msgs.append((t, c_rgb, image))
             h, w = rgb.shape[:2]
             pixels = COLOUR_ENCODINGS[args.rgb_encoding](rgb)
