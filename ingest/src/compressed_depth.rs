@@ -183,7 +183,9 @@ impl<'a> CompressedDepth<'a> {
     }
 
     /// The image as cotnav's 16-bit depth: millimetres as they are; inverse depth through
-    /// `metres_to_raw` (a camera's `depth_raw`), 0 where there is no return.
+    /// `metres_to_raw` (a camera's `depth_raw`), 0 where there is no return. Check [`Self::size`]
+    /// against the camera first: an RVL header may declare any size, and its values are
+    /// allocated for it.
     pub fn decode(
         &self,
         metres_to_raw: impl Fn(f64) -> u16,

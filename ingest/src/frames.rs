@@ -2,7 +2,8 @@
 //! `/tf` for mounts a robot publishes there): where the camera, or a LiDAR, sits on the base,
 //! so that `cotnav ingest bag` needs no `--base-frame-offset` for a robot whose URDF is
 //! published. A mount is taken as constant: a static transform wins over a dynamic one, and of
-//! a dynamic edge the first message is kept.
+//! a dynamic edge the first message is kept. Frame names are compared as tf2 compares them,
+//! without a leading `/` (ROS1's tf wrote `/base_link`, tf2 and ROS2 `base_link`).
 //!
 //! # Example
 //!
@@ -26,6 +27,11 @@
 use cotnav_data::pose::Pose;
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
+/// A frame's name as tf2 reads it: without a leading `/`.
+fn frame(name: &str) -> &str {
+    name.strip_prefix('/').unwrap_or(name)
+}
+
 /// The transforms between frames, `parent_T_child` per edge.
 #[derive(Debug, Clone, Default)]
 pub struct FrameTree {
@@ -37,7 +43,7 @@ impl FrameTree {
     /// Adds the transform `parent_T_child`; `fixed` for one of a static topic (`/tf_static`),
     /// which replaces a dynamic one; a dynamic one never replaces what is there.
     pub fn add(&mut self, parent: &str, child: &str, parent_t_child: Pose, fixed: bool) {
-        let key = (parent.to_owned(), child.to_owned());
+        let key = (frame(parent).to_owned(), frame(child).to_owned());
         match self.edges.get(&key) {
             Some((_, true)) => {}
             Some((_, false)) if !fixed => {}
@@ -63,6 +69,7 @@ impl FrameTree {
     /// `from_T_to`: the chain of transforms from frame `from` to frame `to`, walked either way
     /// along each edge (the shortest chain); `None` where no chain joins them.
     pub fn between(&self, from: &str, to: &str) -> Option<Pose> {
+        let (from, to) = (frame(from), frame(to));
         // Neighbours with the transform that moves from the neighbour's frame into this one's:
         // here_T_there.
         let mut near: BTreeMap<&str, Vec<(&str, Pose)>> = BTreeMap::new();
@@ -119,7 +126,14 @@ mod tests {
         let b_t_c = tree.between("b", "c").unwrap();
         assert!((b_t_c.compose(&c_t_b).translation()).norm() < 1e-12);
         assert_eq!(tree.between("b", "b"), Some(Pose::identity()));
-        assert_eq!(tree.frames(), BTreeSet::from(["a", "b", "base", "c"]));
+        // ROS1 tf's leading slash names the same frame.
+        tree.add("/c", "/lidar", pose(0.5, 0.0), true);
+        let base_t_lidar = tree.between("/base", "lidar").unwrap();
+        assert!((base_t_lidar.translation() - Vector3::new(-1.5, 0.0, 0.0)).norm() < 1e-12);
+        assert_eq!(
+            tree.frames(),
+            BTreeSet::from(["a", "b", "base", "c", "lidar"])
+        );
         assert!(tree.between("base", "elsewhere").is_none());
     }
 
