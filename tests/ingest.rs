@@ -1311,6 +1311,39 @@ fn mounts_come_from_the_bag_s_frame_tree_where_no_offset_is_given() {
     }
 }
 
+/// Depth in another camera's frame than the colour CameraInfo's (a RealSense's unaligned
+/// /camera/depth/image_rect_raw, as large as the colour images at some settings) is refused,
+/// not taken pixel for pixel as registered; `--registered-depth` takes it all the same.
+#[test]
+fn depth_in_another_camera_s_frame_is_refused_unless_said_registered() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "17", &["--frames", "3"]).status.success());
+    let bag = dir.path().join("unaligned.bag");
+    dataset_to_bag(
+        &world,
+        &bag,
+        &["--depth-frame", "/camera_depth_optical_frame"],
+    );
+    let out = dir.path().join("refused");
+    let refused = ingest(&bag, &out, &world, &[]);
+    assert!(!refused.status.success());
+    says(&refused, "--depth /camera/depth/image_rect_raw: depth registered to the colour camera (frame `camera_color_optical_frame` of /camera/color/camera_info), found images in frame `camera_depth_optical_frame`");
+    says(
+        &refused,
+        "pass --registered-depth if these are registered all the same",
+    );
+    assert!(!out.exists());
+    let out = dir.path().join("taken");
+    let done = ingest(&bag, &out, &world, &["--registered-depth"]);
+    assert!(done.status.success(), "{}", text(&done));
+    assert_same_recording(
+        "--registered-depth",
+        &cotnav_data::Dataset::open(&world).unwrap(),
+        &cotnav_data::Dataset::open(&out).unwrap(),
+    );
+}
+
 /// compressed_depth_image_transport's other codings: RVL of millimetres is lossless; 32FC1
 /// depth is quantised inverse depth (its defaults: v = a / d + b truncated, a = 10100, b = -1009,
 /// 0 from 10 m on), so each depth comes back at or beyond the recorded one by less than one

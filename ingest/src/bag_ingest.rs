@@ -133,6 +133,9 @@ pub struct BagOptions {
     /// What the images are where the camera info's calibration is not a pinhole camera's;
     /// `None` is refused for such a calibration.
     pub images: Option<CameraImages>,
+    /// Whether depth images in another frame than the colour camera's are registered to it all
+    /// the same (otherwise they are refused: the depth camera's own images).
+    pub registered_depth: bool,
 }
 
 /// What a recording's colour and depth images are, where its CameraInfo's calibration (lens
@@ -225,6 +228,8 @@ struct Scan {
     odometry_frame: Option<String>,
     /// The LiDAR scans' frame_id (the first scan's).
     lidar_frame: Option<String>,
+    /// The depth images' frame_id (the first image's).
+    depth_frame: Option<String>,
 }
 
 /// Ingests the bag at `path` into a dataset folder `out` (replacing it only if `replace`).
@@ -350,6 +355,15 @@ pub fn ingest_bag(
                 }
                 ros_msgs::cloud_stamp(data, wire).map_err(fail)?
             } else {
+                if scan.depth_frame.is_none() {
+                    let kind = if msgtype == COMPRESSED_IMAGE {
+                        COMPRESSED_IMAGE
+                    } else {
+                        IMAGE
+                    };
+                    scan.depth_frame =
+                        Some(ros_msgs::header_frame_id(data, kind, wire).map_err(fail)?);
+                }
                 stamp_of(data)?
             });
         } else if msgtype == TF_MESSAGE || msgtype == TF_MESSAGE_ROS1 {
@@ -560,6 +574,7 @@ pub fn ingest_bag(
         Some(CameraImages::Raw) => (calibrated.p, Some(Rectification::new(&calibrated))),
         Some(CameraImages::Rectified) => (calibrated.p, None),
     };
+    check_registered(path, options, &info, &scan)?;
     let mounts = mounts(path, options, &info, &scan)?;
     summary.mounts_from_tf = mounts.from_tf.clone();
     let camera = Camera {
@@ -941,6 +956,37 @@ fn compressed_rgb(
         camera,
     )?;
     Ok(image.into_rgb8())
+}
+
+/// Refuses depth images whose frame_id is another camera's than the colour CameraInfo's: a
+/// depth camera's own images (RealSense's /camera/depth/image_rect_raw, in
+/// camera_depth_optical_frame) are the size of the colour images at some settings and would be
+/// taken, pixel for pixel, as registered to them.
+fn check_registered(
+    path: &Path,
+    options: &BagOptions,
+    info: &ros_msgs::CameraInfoMsg,
+    scan: &Scan,
+) -> Result<()> {
+    let name = |f: &str| f.trim_start_matches('/').to_owned();
+    let (depth, colour) = match &scan.depth_frame {
+        Some(depth) => (name(depth), name(&info.frame_id)),
+        None => return Ok(()),
+    };
+    if options.registered_depth || depth.is_empty() || colour.is_empty() || depth == colour {
+        return Ok(());
+    }
+    Err(DataError::format(
+        path,
+        format!("--depth {}", options.depth.topic()),
+        format!(
+            "depth registered to the colour camera (frame `{colour}` of {}), found images in \
+             frame `{depth}`: a RealSense publishes registered depth on \
+             /camera/aligned_depth_to_color/image_raw; pass --registered-depth if these are \
+             registered all the same, or use --depth-from-cloud",
+            options.camera_info
+        ),
+    ))
 }
 
 /// The camera's mount on the base and a LiDAR's in the camera, as given or from the frame tree.

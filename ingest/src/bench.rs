@@ -48,6 +48,7 @@ pub fn reference_bag_options(world: &Dataset) -> BagOptions {
         cloud: None,
         mode: None,
         images: None,
+        registered_depth: false,
     }
 }
 

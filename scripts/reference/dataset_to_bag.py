@@ -11,7 +11,7 @@ Usage: dataset_to_bag.py DATASET OUT [--format ros1|ros2-sqlite3|ros2-mcap]
        [--compression none|lz4|bz2] [--rgb-encoding ENCODING [--opencv-rgb DIR]]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--depth-delay S] [--odom-twist]
        [--compressed-rgb jpeg|png] [--compressed-depth [png|rvl]] [--plain-power N [--negate-current]]
-       [--distort K1,K2,P1,P2,K3 [--opencv-rect DIR]] [--tf] [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status] [--mode-topic string|uint8]
+       [--distort K1,K2,P1,P2,K3 [--opencv-rect DIR]] [--tf] [--depth-frame NAME] [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status] [--mode-topic string|uint8]
 
 --rgb-encoding writes the colour images as sensor_msgs/Image of rgb8 (the default), bgr8, rgba8,
 bgra8, mono8 (BT.601 luma), bayer_rggb8, bayer_bggr8, bayer_gbrg8, bayer_grbg8 (each pixel's
@@ -65,6 +65,9 @@ keyframe, DIR/<id>-raw.png (the raw colour image) and OpenCV's rectification of 
 --tf also writes the frame tree: /tf_static with base_link -> camera_link -> camera_color_optical_frame
 (the mount split in its translation and its rotation) and, with --layout rellis, base_link ->
 os1_lidar; /tf with odom -> base_link at every trajectory sample.
+
+--depth-frame NAME stamps the depth images' header.frame_id NAME instead of the colour camera's
+camera_color_optical_frame (a depth camera's own frame, as unregistered depth has).
 
 --uncalibrated writes the CameraInfo of a camera never calibrated (K and P all zeros, as ROS's
 camera drivers publish it then). --unset-orientation N writes the first N poses with an all-zero
@@ -357,6 +360,7 @@ def main() -> None:
     parser.add_argument("--distort", type=lambda t: [float(v) for v in t.split(",")])
     parser.add_argument("--opencv-rect", type=Path)
     parser.add_argument("--tf", action="store_true")
+    parser.add_argument("--depth-frame", default="camera_color_optical_frame")
     parser.add_argument("--depth-encoding", default="16UC1", choices=["16UC1", "32FC1"])
     parser.add_argument("--poses", default="odometry", choices=["odometry", "pose"])
     parser.add_argument("--depth-delay", type=float, default=0.0)
@@ -469,13 +473,13 @@ def main() -> None:
             td = t + args.depth_delay
             if args.compressed_depth:
                 depth = T["sensor_msgs/msg/CompressedImage"](
-                    header=header(td, "camera_color_optical_frame"),
+                    header=header(td, args.depth_frame),
                     format=f"{args.depth_encoding}; compressedDepth {args.compressed_depth}",
                     data=compressed_depth(raw, np.float32(cam["depth_scale"]),
                                           args.depth_encoding, args.compressed_depth))
             else:
                 depth = T["sensor_msgs/msg/Image"](
-                    header=header(td, "camera_color_optical_frame"), height=h, width=w,
+                    header=header(td, args.depth_frame), height=h, width=w,
                     encoding=args.depth_encoding, is_bigendian=0, step=step, data=data)
             msgs.append((td, c_depth, depth))
             msgs.append((t, c_info, camera_info(t, h, w, cam, args.uncalibrated, args.distort)))

@@ -185,6 +185,10 @@ pub struct BagRecording {
     /// intrinsics).
     #[arg(long, value_enum)]
     images: Option<Images>,
+    /// Take --depth images whose frame_id is not the colour camera's as registered to it all
+    /// the same (otherwise refused as a depth camera's own images).
+    #[arg(long)]
+    registered_depth: bool,
     /// nav_msgs/Odometry or geometry_msgs/PoseStamped topic of the base pose.
     #[arg(long, conflicts_with = "poses")]
     odom: Option<String>,
@@ -456,6 +460,7 @@ impl BagRecording {
                 }
                 _ => None,
             },
+            registered_depth: self.registered_depth,
             images: self.images.map(|i| match i {
                 Images::Raw => CameraImages::Raw,
                 Images::Rectified => CameraImages::Rectified,
@@ -471,6 +476,7 @@ impl BagRecording {
             || self.depth_from_cloud.is_some()
             || self.camera_info.is_some()
             || self.images.is_some()
+            || self.registered_depth
             || self.odom.is_some()
             || self.poses.is_some()
             || self.battery.is_some()
