@@ -1344,6 +1344,32 @@ fn depth_in_another_camera_s_frame_is_refused_unless_said_registered() {
     );
 }
 
+/// A driver that does not stamp its images (header.stamp 0 on every one): refused with the flag
+/// that reads their record time instead, and with it the recording comes back whole.
+#[test]
+fn images_without_header_stamps_are_refused_or_stamped_by_record_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = dir.path().join("world");
+    assert!(synth(&world, "18", &["--frames", "4"]).status.success());
+    for format in ["ros1", "ros2-sqlite3"] {
+        let bag = dir.path().join(format!("unstamped-{format}"));
+        dataset_to_bag(&world, &bag, &["--unstamped-images", "--format", format]);
+        let out = dir.path().join(format!("{format}-refused"));
+        let refused = ingest(&bag, &out, &world, &[]);
+        assert!(!refused.status.success());
+        says(&refused, "--rgb /camera/color/image_raw: header stamps that tell its 4 messages apart, found every one 0 s (a driver that does not stamp them): pass --image-stamps record");
+        assert!(!out.exists());
+        let out = dir.path().join(format!("{format}-record"));
+        let done = ingest(&bag, &out, &world, &["--image-stamps", "record"]);
+        assert!(done.status.success(), "{format}: {}", text(&done));
+        assert_same_recording(
+            format,
+            &cotnav_data::Dataset::open(&world).unwrap(),
+            &cotnav_data::Dataset::open(&out).unwrap(),
+        );
+    }
+}
+
 /// compressed_depth_image_transport's other codings: RVL of millimetres is lossless; 32FC1
 /// depth is quantised inverse depth (its defaults: v = a / d + b truncated, a = 10100, b = -1009,
 /// 0 from 10 m on), so each depth comes back at or beyond the recorded one by less than one

@@ -136,6 +136,19 @@ pub struct BagOptions {
     /// Whether depth images in another frame than the colour camera's are registered to it all
     /// the same (otherwise they are refused: the depth camera's own images).
     pub registered_depth: bool,
+    /// Which clock stamps the images and scans.
+    pub image_stamps: ImageStamps,
+}
+
+/// Where an image's (or a scan's) time comes from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum ImageStamps {
+    /// Its header.stamp: when the sensor took it.
+    #[default]
+    Header,
+    /// Its record time in the bag, for drivers that do not stamp their images (every header
+    /// stamp 0, or one value).
+    Record,
 }
 
 /// What a recording's colour and depth images are, where its CameraInfo's calibration (lens
@@ -345,15 +358,20 @@ pub fn ingest_bag(
                 ros_msgs::image(data, wire).map_err(fail)?.stamp
             })
         };
+        let by_record = options.image_stamps == ImageStamps::Record;
         if topic == options.rgb {
-            scan.rgb_stamps.push(stamp_of(data)?);
+            scan.rgb_stamps.push(if by_record { time } else { stamp_of(data)? });
         } else if topic == depth_topic {
             scan.depth_stamps.push(if lidar_depth {
                 if scan.lidar_frame.is_none() {
                     scan.lidar_frame =
                         Some(ros_msgs::header_frame_id(data, POINT_CLOUD2, wire).map_err(fail)?);
                 }
-                ros_msgs::cloud_stamp(data, wire).map_err(fail)?
+                if by_record {
+                    time
+                } else {
+                    ros_msgs::cloud_stamp(data, wire).map_err(fail)?
+                }
             } else {
                 if scan.depth_frame.is_none() {
                     let kind = if msgtype == COMPRESSED_IMAGE {
@@ -364,7 +382,11 @@ pub fn ingest_bag(
                     scan.depth_frame =
                         Some(ros_msgs::header_frame_id(data, kind, wire).map_err(fail)?);
                 }
-                stamp_of(data)?
+                if by_record {
+                    time
+                } else {
+                    stamp_of(data)?
+                }
             });
         } else if msgtype == TF_MESSAGE || msgtype == TF_MESSAGE_ROS1 {
             let fixed = topic.ends_with("tf_static");
@@ -575,6 +597,34 @@ pub fn ingest_bag(
         Some(CameraImages::Rectified) => (calibrated.p, None),
     };
     check_registered(path, options, &info, &scan)?;
+    if options.image_stamps == ImageStamps::Header {
+        for (flag, topic, stamps) in [
+            ("--rgb", &options.rgb, &scan.rgb_stamps),
+            (
+                if lidar_depth {
+                    "--depth-from-cloud"
+                } else {
+                    "--depth"
+                },
+                &depth_topic,
+                &scan.depth_stamps,
+            ),
+        ] {
+            if stamps.len() > 1 && stamps.iter().all(|&t| t == stamps[0]) {
+                return Err(DataError::format(
+                    path,
+                    format!("{flag} {topic}"),
+                    format!(
+                        "header stamps that tell its {} messages apart, found every one {} s (a \
+                         driver that does not stamp them): pass --image-stamps record to stamp \
+                         them by their record time in the bag",
+                        stamps.len(),
+                        stamps[0]
+                    ),
+                ));
+            }
+        }
+    }
     let mounts = mounts(path, options, &info, &scan)?;
     summary.mounts_from_tf = mounts.from_tf.clone();
     let camera = Camera {

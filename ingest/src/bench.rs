@@ -49,6 +49,7 @@ pub fn reference_bag_options(world: &Dataset) -> BagOptions {
         mode: None,
         images: None,
         registered_depth: false,
+        image_stamps: Default::default(),
     }
 }
 

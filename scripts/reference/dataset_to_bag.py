@@ -11,7 +11,7 @@ Usage: dataset_to_bag.py DATASET OUT [--format ros1|ros2-sqlite3|ros2-mcap]
        [--compression none|lz4|bz2] [--rgb-encoding ENCODING [--opencv-rgb DIR]]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--depth-delay S] [--odom-twist]
        [--compressed-rgb jpeg|png] [--compressed-depth [png|rvl]] [--plain-power N [--negate-current]]
-       [--distort K1,K2,P1,P2,K3 [--opencv-rect DIR]] [--tf] [--depth-frame NAME] [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status] [--mode-topic string|uint8]
+       [--distort K1,K2,P1,P2,K3 [--opencv-rect DIR]] [--tf] [--depth-frame NAME] [--unstamped-images] [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status] [--mode-topic string|uint8]
 
 --rgb-encoding writes the colour images as sensor_msgs/Image of rgb8 (the default), bgr8, rgba8,
 bgra8, mono8 (BT.601 luma), bayer_rggb8, bayer_bggr8, bayer_gbrg8, bayer_grbg8 (each pixel's
@@ -68,6 +68,9 @@ os1_lidar; /tf with odom -> base_link at every trajectory sample.
 
 --depth-frame NAME stamps the depth images' header.frame_id NAME instead of the colour camera's
 camera_color_optical_frame (a depth camera's own frame, as unregistered depth has).
+
+--unstamped-images leaves the colour and depth images' header.stamp 0, as a driver that does not
+stamp its images does (their record time in the bag is still their instant).
 
 --uncalibrated writes the CameraInfo of a camera never calibrated (K and P all zeros, as ROS's
 camera drivers publish it then). --unset-orientation N writes the first N poses with an all-zero
@@ -361,6 +364,7 @@ def main() -> None:
     parser.add_argument("--opencv-rect", type=Path)
     parser.add_argument("--tf", action="store_true")
     parser.add_argument("--depth-frame", default="camera_color_optical_frame")
+    parser.add_argument("--unstamped-images", action="store_true")
     parser.add_argument("--depth-encoding", default="16UC1", choices=["16UC1", "32FC1"])
     parser.add_argument("--poses", default="odometry", choices=["odometry", "pose"])
     parser.add_argument("--depth-delay", type=float, default=0.0)
@@ -430,6 +434,10 @@ def main() -> None:
         if args.tf:
             msgs += tf_messages(root, spec, rellis, writer)
         lens = None
+
+        def image_stamp(t: float) -> float:
+            return 0.0 if args.unstamped_images else t
+
         for k in rows(root / "keyframes.csv"):
             t = float(k["timestamp"])
             rgb = np.asarray(Image.open(root / k["rgb"]).convert("RGB"))
@@ -444,7 +452,7 @@ def main() -> None:
                                            np.ascontiguousarray(rgb[:, :, ::-1]), quality)
                 assert ok
                 image = T["sensor_msgs/msg/CompressedImage"](
-                    header=header(t, "camera_color_optical_frame"),
+                    header=header(image_stamp(t), "camera_color_optical_frame"),
                     format=f"{args.rgb_encoding}; {args.compressed_rgb} compressed bgr8",
                     data=encoded.reshape(-1))
                 msgs.append((t, c_rgb, image))
@@ -454,7 +462,7 @@ def main() -> None:
                 args.opencv_rgb.mkdir(parents=True, exist_ok=True)
                 Image.fromarray(opencv_rgb(pixels, args.rgb_encoding)).save(args.opencv_rgb / f"{k['id']}.png")
             image = T["sensor_msgs/msg/Image"](
-                header=header(t, "camera_color_optical_frame"), height=h, width=w,
+                header=header(image_stamp(t), "camera_color_optical_frame"), height=h, width=w,
                 encoding=args.rgb_encoding, is_bigendian=0, step=pixels[0].size,
                 data=np.ascontiguousarray(pixels).reshape(-1).astype(np.uint8))
             if not args.compressed_rgb:
@@ -473,13 +481,13 @@ def main() -> None:
             td = t + args.depth_delay
             if args.compressed_depth:
                 depth = T["sensor_msgs/msg/CompressedImage"](
-                    header=header(td, args.depth_frame),
+                    header=header(image_stamp(td), args.depth_frame),
                     format=f"{args.depth_encoding}; compressedDepth {args.compressed_depth}",
                     data=compressed_depth(raw, np.float32(cam["depth_scale"]),
                                           args.depth_encoding, args.compressed_depth))
             else:
                 depth = T["sensor_msgs/msg/Image"](
-                    header=header(td, args.depth_frame), height=h, width=w,
+                    header=header(image_stamp(td), args.depth_frame), height=h, width=w,
                     encoding=args.depth_encoding, is_bigendian=0, step=step, data=data)
             msgs.append((td, c_depth, depth))
             msgs.append((t, c_info, camera_info(t, h, w, cam, args.uncalibrated, args.distort)))

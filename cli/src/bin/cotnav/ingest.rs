@@ -4,8 +4,8 @@ use anyhow::{bail, Context, Result};
 use cotnav_data::camera::Mounting;
 use cotnav_data::spec::Robot;
 use cotnav_ingest::bag_ingest::{
-    ingest_bag, BagOptions, CameraImages, CloudSource, DepthInput, ModeTopic, PoseSource,
-    PowerSource,
+    ingest_bag, BagOptions, CameraImages, CloudSource, DepthInput, ImageStamps, ModeTopic,
+    PoseSource, PowerSource,
 };
 use cotnav_ingest::keyframes::KeyframeRules;
 use cotnav_ingest::rectify::Distortion;
@@ -189,6 +189,10 @@ pub struct BagRecording {
     /// the same (otherwise refused as a depth camera's own images).
     #[arg(long)]
     registered_depth: bool,
+    /// The clock of the images and scans: `header` (header.stamp, when the sensor took them) or
+    /// `record` (their record time in the bag, for drivers that leave header.stamp 0).
+    #[arg(long, value_enum, default_value = "header")]
+    image_stamps: Stamps,
     /// nav_msgs/Odometry or geometry_msgs/PoseStamped topic of the base pose.
     #[arg(long, conflicts_with = "poses")]
     odom: Option<String>,
@@ -264,6 +268,15 @@ pub enum Images {
     Raw,
     /// Already rectified: P's intrinsics.
     Rectified,
+}
+
+/// `--image-stamps`: the clock of the images.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum Stamps {
+    /// header.stamp.
+    Header,
+    /// The record time in the bag.
+    Record,
 }
 
 /// The five numbers of `--distortion`.
@@ -461,6 +474,10 @@ impl BagRecording {
                 _ => None,
             },
             registered_depth: self.registered_depth,
+            image_stamps: match self.image_stamps {
+                Stamps::Header => ImageStamps::Header,
+                Stamps::Record => ImageStamps::Record,
+            },
             images: self.images.map(|i| match i {
                 Images::Raw => CameraImages::Raw,
                 Images::Rectified => CameraImages::Rectified,
@@ -477,6 +494,7 @@ impl BagRecording {
             || self.camera_info.is_some()
             || self.images.is_some()
             || self.registered_depth
+            || matches!(self.image_stamps, Stamps::Record)
             || self.odom.is_some()
             || self.poses.is_some()
             || self.battery.is_some()
