@@ -950,9 +950,10 @@ fn reference_rgb(dir: &Path, id: &impl std::fmt::Display, suffix: &str) -> image
 
 /// Every colour encoding a camera driver publishes, written from the synthetic RGB by the
 /// rosbags script and decoded by OpenCV with cv_bridge's conversion as the reference: packed,
-/// alpha and mono images exactly; 4:2:2 Y'CbCr within 1 of OpenCV's fixed-point BT.601; Bayer
-/// mosaics exactly but on the one-pixel border, which OpenCV fills its own way (cotnav mirrors
-/// the missing neighbours); and each near the original.
+/// alpha, mono and 16-bit images exactly (16-bit scaled by 255 / 65535 as cv_bridge does);
+/// 4:2:2 Y'CbCr within 1 of OpenCV's fixed-point BT.601; Bayer mosaics exactly but on the
+/// one-pixel border, which OpenCV fills its own way (cotnav mirrors the missing neighbours);
+/// and each near the original.
 #[test]
 fn every_colour_encoding_ingests_as_opencv_decodes_it() {
     let dir = tempfile::tempdir().unwrap();
@@ -970,6 +971,11 @@ fn every_colour_encoding_ingests_as_opencv_decodes_it() {
         ("bayer_bggr8", 0, 1, 12.0),
         ("bayer_gbrg8", 0, 1, 12.0),
         ("bayer_grbg8", 0, 1, 12.0),
+        ("rgb16", 0, 0, 0.0),
+        ("bgr16", 0, 0, 0.0),
+        ("rgba16", 0, 0, 0.0),
+        ("bgra16", 0, 0, 0.0),
+        ("mono16", 0, 0, 40.0),
     ] {
         let bag = dir.path().join(format!("{encoding}.bag"));
         let opencv = dir.path().join(format!("{encoding}-opencv"));

@@ -1271,7 +1271,7 @@ fn rgb_image(
     }
     let step = row_step(path, topic, msg, encoding.bytes_per_pixel())?;
     let (w, h) = (msg.width as usize, msg.height as usize);
-    let raw = encoding.to_rgb(w, h, msg.data, step);
+    let raw = encoding.to_rgb(w, h, msg.data, step, msg.big_endian);
     Ok(RgbImage::from_raw(msg.width, msg.height, raw).expect("image size"))
 }
 

@@ -133,12 +133,18 @@ pub fn time_camera(images: &CameraImages, runs: usize) -> Result<Vec<(&'static s
     let bayer = ColourEncoding::Bayer(BayerPattern::Rggb);
     out.push((
         "bayer",
-        repeat(1, runs, || done(bayer.to_rgb(w, h, &images.bayer, w)))?.0,
+        repeat(1, runs, || {
+            done(bayer.to_rgb(w, h, &images.bayer, w, false))
+        })?
+        .0,
     ));
     let uyvy = ColourEncoding::Uyvy;
     out.push((
         "yuv422",
-        repeat(1, runs, || done(uyvy.to_rgb(w, h, &images.uyvy, 2 * w)))?.0,
+        repeat(1, runs, || {
+            done(uyvy.to_rgb(w, h, &images.uyvy, 2 * w, false))
+        })?
+        .0,
     ));
     out.push((
         "rectify-map",

@@ -11,7 +11,7 @@
 //! ```
 //! use cotnav_ingest::colour::ColourEncoding;
 //! let bayer = ColourEncoding::parse("bayer_rggb8").unwrap();
-//! let rgb = bayer.to_rgb(2, 2, &[200, 100, 100, 50], 2);
+//! let rgb = bayer.to_rgb(2, 2, &[200, 100, 100, 50], 2, false);
 //! assert_eq!(rgb, [200, 100, 50].repeat(4));
 //! ```
 
@@ -67,12 +67,23 @@ pub enum ColourEncoding {
     Uyvy,
     /// `yuyv` or `yuv422_yuy2`: a pair of pixels as Y'0, Cb, Y'1, Cr.
     Yuyv,
+    /// `rgb16`: red, green, blue of 16 bits (scaled to 8 as cv_bridge does, by 255 / 65535).
+    Rgb16,
+    /// `bgr16`: blue, green, red of 16 bits.
+    Bgr16,
+    /// `rgba16`: red, green, blue, alpha (dropped) of 16 bits.
+    Rgba16,
+    /// `bgra16`: blue, green, red, alpha (dropped) of 16 bits.
+    Bgra16,
+    /// `mono16` as a colour camera's (a grey industrial camera): one 16-bit grey value.
+    Mono16,
 }
 
 impl ColourEncoding {
     /// The names [`ColourEncoding::parse`] reads, for messages.
     pub const NAMES: &'static str = "rgb8, bgr8, rgba8, bgra8, mono8, bayer_rggb8, bayer_bggr8, \
-                                     bayer_gbrg8, bayer_grbg8, uyvy (yuv422) or yuyv (yuv422_yuy2)";
+                                     bayer_gbrg8, bayer_grbg8, uyvy (yuv422), yuyv (yuv422_yuy2), \
+                                     rgb16, bgr16, rgba16, bgra16 or mono16";
 
     /// The encoding of an image_encodings name, `None` for any other.
     pub fn parse(name: &str) -> Option<Self> {
@@ -88,6 +99,11 @@ impl ColourEncoding {
             "bayer_grbg8" => Self::Bayer(BayerPattern::Grbg),
             "uyvy" | "yuv422" => Self::Uyvy,
             "yuyv" | "yuv422_yuy2" => Self::Yuyv,
+            "rgb16" => Self::Rgb16,
+            "bgr16" => Self::Bgr16,
+            "rgba16" => Self::Rgba16,
+            "bgra16" => Self::Bgra16,
+            "mono16" => Self::Mono16,
             _ => return None,
         })
     }
@@ -98,7 +114,9 @@ impl ColourEncoding {
             Self::Rgb8 | Self::Bgr8 => 3,
             Self::Rgba8 | Self::Bgra8 => 4,
             Self::Mono8 | Self::Bayer(_) => 1,
-            Self::Uyvy | Self::Yuyv => 2,
+            Self::Uyvy | Self::Yuyv | Self::Mono16 => 2,
+            Self::Rgb16 | Self::Bgr16 => 6,
+            Self::Rgba16 | Self::Bgra16 => 8,
         }
     }
 
@@ -107,10 +125,18 @@ impl ColourEncoding {
         matches!(self, Self::Uyvy | Self::Yuyv)
     }
 
-    /// The `width` x `height` image of rows `step` bytes apart in `data` as interleaved RGB.
-    /// `data` holds `height` rows of at least `width` pixels each (the caller checks this, and
-    /// an even width for 4:2:2). Rows are converted in parallel.
-    pub fn to_rgb(self, width: usize, height: usize, data: &[u8], step: usize) -> Vec<u8> {
+    /// The `width` x `height` image of rows `step` bytes apart in `data` as interleaved RGB,
+    /// 16-bit values read big-endian where `big_endian`. `data` holds `height` rows of at least
+    /// `width` pixels each (the caller checks this, and an even width for 4:2:2). Rows are
+    /// converted in parallel.
+    pub fn to_rgb(
+        self,
+        width: usize,
+        height: usize,
+        data: &[u8],
+        step: usize,
+        big_endian: bool,
+    ) -> Vec<u8> {
         let mut rgb = vec![0u8; width * height * 3];
         if width == 0 {
             return rgb;
@@ -134,6 +160,11 @@ impl ColourEncoding {
                     Self::Bayer(pattern) => {
                         demosaic_row(pattern, (width, height), data, step, y, out)
                     }
+                    Self::Rgb16 => reorder16(row, 3, [0, 1, 2], big_endian, out),
+                    Self::Bgr16 => reorder16(row, 3, [2, 1, 0], big_endian, out),
+                    Self::Rgba16 => reorder16(row, 4, [0, 1, 2], big_endian, out),
+                    Self::Bgra16 => reorder16(row, 4, [2, 1, 0], big_endian, out),
+                    Self::Mono16 => reorder16(row, 1, [0, 0, 0], big_endian, out),
                     Self::Uyvy | Self::Yuyv => {
                         // Byte offsets of Y'0, Cb, Y'1, Cr in a pair.
                         let [y0, cb, y1, cr] = if self == Self::Uyvy {
@@ -157,6 +188,23 @@ impl ColourEncoding {
 fn reorder(row: &[u8], n: usize, order: [usize; 3], out: &mut [u8]) {
     for (px, src) in out.chunks_exact_mut(3).zip(row.chunks_exact(n)) {
         px.copy_from_slice(&order.map(|c| src[c]));
+    }
+}
+
+/// Copies the channels `order` of each pixel of `n` 16-bit values of `row` into `out` as 8-bit
+/// RGB, scaled by 255 / 65535 and rounded as cv_bridge's conversion does.
+fn reorder16(row: &[u8], n: usize, order: [usize; 3], big_endian: bool, out: &mut [u8]) {
+    let value = |b: &[u8]| {
+        let v = if big_endian {
+            u16::from_be_bytes([b[0], b[1]])
+        } else {
+            u16::from_le_bytes([b[0], b[1]])
+        };
+        // round(v / 257) = floor((2 v + 257) / 514); v / 257 is never half-way.
+        ((2 * u32::from(v) + 257) / 514) as u8
+    };
+    for (px, src) in out.chunks_exact_mut(3).zip(row.chunks_exact(2 * n)) {
+        px.copy_from_slice(&order.map(|c| value(&src[2 * c..2 * c + 2])));
     }
 }
 
@@ -291,7 +339,7 @@ mod tests {
         {
             assert!(ColourEncoding::parse(name).is_some(), "{name}");
         }
-        for other in ["8UC3", "rgb16", "bayer_rggb16", "nv12", ""] {
+        for other in ["8UC3", "rgb32", "bayer_rggb16", "nv12", ""] {
             assert_eq!(ColourEncoding::parse(other), None, "{other}");
         }
     }
@@ -302,17 +350,49 @@ mod tests {
         let bgra = [3, 2, 1, 99, 6, 5, 4, 99, 0, 9, 8, 7, 99, 12, 11, 10, 99, 0];
         let rgb: Vec<u8> = (1..=12).collect();
         let enc = |n| ColourEncoding::parse(n).unwrap();
-        assert_eq!(enc("bgra8").to_rgb(2, 2, &bgra, 9), rgb);
+        assert_eq!(enc("bgra8").to_rgb(2, 2, &bgra, 9, false), rgb);
         let rgba: Vec<u8> = bgra
             .chunks(9)
             .flat_map(|r| [r[2], r[1], r[0], 99, r[6], r[5], r[4], 99, 0])
             .collect();
-        assert_eq!(enc("rgba8").to_rgb(2, 2, &rgba, 9), rgb);
+        assert_eq!(enc("rgba8").to_rgb(2, 2, &rgba, 9, false), rgb);
         let bgr = [3, 2, 1, 6, 5, 4, 0, 9, 8, 7, 12, 11, 10, 0];
-        assert_eq!(enc("bgr8").to_rgb(2, 2, &bgr, 7), rgb);
+        assert_eq!(enc("bgr8").to_rgb(2, 2, &bgr, 7, false), rgb);
         assert_eq!(
-            enc("mono8").to_rgb(2, 1, &[7, 250], 2),
+            enc("mono8").to_rgb(2, 1, &[7, 250], 2, false),
             [7, 7, 7, 250, 250, 250]
+        );
+    }
+
+    /// 16-bit colour scaled as cv_bridge does, v * 255 / 65535 rounded: 65535 is 255, 128 is
+    /// 0 (0.498), 129 is 1 (0.502), 32896 (128 * 257) is 128; big-endian reads the bytes the
+    /// other way.
+    #[test]
+    fn sixteen_bit_colour_is_scaled_to_eight_bits_in_either_byte_order() {
+        let le = |v: &[u16]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        let be = |v: &[u16]| v.iter().flat_map(|x| x.to_be_bytes()).collect::<Vec<u8>>();
+        let bgr = [65535, 128, 129, 32896, 0, 257];
+        let enc = |n| ColourEncoding::parse(n).unwrap();
+        assert_eq!(
+            enc("bgr16").to_rgb(2, 1, &le(&bgr), 12, false),
+            [1, 0, 255, 1, 0, 128]
+        );
+        assert_eq!(
+            enc("bgr16").to_rgb(2, 1, &be(&bgr), 12, true),
+            [1, 0, 255, 1, 0, 128]
+        );
+        assert_eq!(
+            enc("rgb16").to_rgb(2, 1, &le(&bgr), 12, false),
+            [255, 0, 1, 128, 0, 1]
+        );
+        let rgba = [65535, 128, 129, 7, 32896, 0, 257, 7];
+        assert_eq!(
+            enc("rgba16").to_rgb(2, 1, &le(&rgba), 16, false),
+            [255, 0, 1, 128, 0, 1]
+        );
+        assert_eq!(
+            enc("mono16").to_rgb(2, 1, &be(&[129, 65535]), 4, true),
+            [1, 1, 1, 255, 255, 255]
         );
     }
 
@@ -322,16 +402,16 @@ mod tests {
     fn four_two_two_pixels_share_their_pair_s_chroma() {
         let uyvy = ColourEncoding::parse("yuv422").unwrap();
         assert_eq!(
-            uyvy.to_rgb(2, 1, &[128, 16, 128, 235], 4),
+            uyvy.to_rgb(2, 1, &[128, 16, 128, 235], 4, false),
             [0, 0, 0, 255, 255, 255]
         );
         assert_eq!(
-            uyvy.to_rgb(2, 1, &[90, 81, 240, 81], 4),
+            uyvy.to_rgb(2, 1, &[90, 81, 240, 81], 4, false),
             [254, 0, 0, 254, 0, 0]
         );
         let yuyv = ColourEncoding::parse("yuyv").unwrap();
         assert_eq!(
-            yuyv.to_rgb(2, 1, &[81, 90, 81, 240], 4),
+            yuyv.to_rgb(2, 1, &[81, 90, 81, 240], 4, false),
             [254, 0, 0, 254, 0, 0]
         );
     }
@@ -348,7 +428,7 @@ mod tests {
             90, 100, 110, 120,
             130, 140, 150, 160,
         ];
-        let rgb = ColourEncoding::Bayer(BayerPattern::Grbg).to_rgb(4, 4, &mosaic, 4);
+        let rgb = ColourEncoding::Bayer(BayerPattern::Grbg).to_rgb(4, 4, &mosaic, 4, false);
         let px = |x: usize, y: usize| {
             [
                 rgb[(y * 4 + x) * 3],

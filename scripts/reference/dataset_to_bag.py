@@ -16,7 +16,8 @@ Usage: dataset_to_bag.py DATASET OUT [--format ros1|ros2-sqlite3|ros2-mcap]
 --rgb-encoding writes the colour images as sensor_msgs/Image of rgb8 (the default), bgr8, rgba8,
 bgra8, mono8 (BT.601 luma), bayer_rggb8, bayer_bggr8, bayer_gbrg8, bayer_grbg8 (each pixel's
 colour of the pattern), yuv422 (UYVY) or yuv422_yuy2 (YUYV), both BT.601 video range with each
-pair's chroma their mean; --opencv-rgb DIR also writes DIR/<id>.png, the RGB that OpenCV
+pair's chroma their mean, rgb16, bgr16, rgba16, bgra16 or mono16 (257 times the 8-bit value
+plus an offset within +-128); --opencv-rgb DIR also writes DIR/<id>.png, the RGB that OpenCV
 (opencv-python-headless) decodes from the same bytes with the conversion cv_bridge uses, as the
 independent reference of the ingest tests.
 
@@ -239,6 +240,24 @@ def ycbcr422(order: str):
     return pack
 
 
+def deep(channels):
+    """A 16-bit colour encoding of an RGB image: the channels `channels` (indices into RGB, 3 for
+    an opaque alpha, "grey" for mono16's BT.601 luma) of 8-bit value v as 257 v plus a
+    deterministic offset within +-128 (so that cv_bridge's scaling by 255 / 65535 gives v back),
+    little-endian."""
+    def pack(rgb: np.ndarray) -> np.ndarray:
+        h, w = rgb.shape[:2]
+        opaque = np.full((h, w, 1), 255, np.uint8)
+        grey = np.round(rgb @ np.array([0.299, 0.587, 0.114])).astype(np.uint8)[..., None]
+        planes = np.concatenate([rgb, opaque], axis=2)
+        picked = grey if channels == "grey" else planes[:, :, channels]
+        y, x = np.mgrid[0:h, 0:w]
+        offset = ((7 * x + 13 * y) % 257 - 128)[..., None]
+        values = np.clip(picked.astype(np.int64) * 257 + offset, 0, 65535).astype("<u2")
+        return values.reshape(h, -1).view(np.uint8)
+    return pack
+
+
 # The colour encodings of sensor_msgs/Image this writer makes from an RGB image: each gives
 # the rows of pixel bytes (height x step).
 COLOUR_ENCODINGS = {
@@ -253,6 +272,11 @@ COLOUR_ENCODINGS = {
     "bayer_grbg8": bayer("grbg"),
     "yuv422": ycbcr422("uyvy"),
     "yuv422_yuy2": ycbcr422("yuyv"),
+    "rgb16": deep([0, 1, 2]),
+    "bgr16": deep([2, 1, 0]),
+    "rgba16": deep([0, 1, 2, 3]),
+    "bgra16": deep([2, 1, 0, 3]),
+    "mono16": deep("grey"),
 }
 
 
@@ -272,6 +296,14 @@ def opencv_rgb(pixels: np.ndarray, encoding: str) -> np.ndarray:
     }
     if encoding == "rgb8":
         return pixels.reshape(h, -1, 3)
+    if encoding.endswith("16"):
+        # cv_bridge: the channel order by cvtColor, the depth by convertTo(CV_8U, 255 / 65535).
+        channels = {"rgb16": 3, "bgr16": 3, "rgba16": 4, "bgra16": 4, "mono16": 1}[encoding]
+        values = pixels.view("<u2").reshape(h, -1, channels)
+        eight = cv2.convertScaleAbs(np.ascontiguousarray(values), alpha=255.0 / 65535.0)
+        conversion = {"bgr16": cv2.COLOR_BGR2RGB, "rgba16": cv2.COLOR_RGBA2RGB,
+                      "bgra16": cv2.COLOR_BGRA2RGB, "mono16": cv2.COLOR_GRAY2RGB}.get(encoding)
+        return eight if conversion is None else cv2.cvtColor(eight, conversion)
     channels, conversion = code[encoding]
     image = pixels.reshape(h, -1, channels) if channels > 1 else pixels
     return cv2.cvtColor(np.ascontiguousarray(image), conversion)

@@ -156,7 +156,8 @@ pub struct BagArgs {
 #[derive(clap::Args)]
 pub struct BagRecording {
     /// sensor_msgs/Image topic of the colour camera (rgb8, bgr8, rgba8, bgra8, mono8,
-    /// bayer_*8, yuv422 or yuv422_yuy2), or its CompressedImage (JPEG or PNG).
+    /// bayer_*8, yuv422, yuv422_yuy2, or their 16-bit rgb16, bgr16, rgba16, bgra16, mono16), or
+    /// its CompressedImage (JPEG or PNG).
     #[arg(long)]
     rgb: Option<String>,
     /// sensor_msgs/Image topic of the depth registered to it (16UC1 mm or 32FC1 m), or a
