@@ -94,6 +94,13 @@ fn bench_ingest_times_ros1_and_ros2_bags_written_by_rosbags() {
         printed.contains("x the time of the first format"),
         "{printed}"
     );
+    // Each format beside the Python twin reading the same bag (rosbags) and writing its images
+    // (OpenCV).
+    assert_eq!(
+        printed.matches("x the rosbags + OpenCV twin's ").count(),
+        3,
+        "{printed}"
+    );
 }
 
 #[test]

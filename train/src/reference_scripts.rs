@@ -1,13 +1,13 @@
 //! The reference scripts `cotnav bench` measures against (scripts/reference/: the PyTorch twins
 //! of the networks and of a training step, the official implementations' loaders they import,
-//! the rosbags writer of the ingest benchmark with its lens, and the OpenCV twin of the camera
-//! benchmark), built into the binary so that an installed `cotnav` finds them wherever its source
-//! tree is, or without one; unpacked into a temporary folder for each use.
+//! the rosbags writer and Python twin of the ingest benchmark with its lens, and the OpenCV twin
+//! of the camera benchmark), built into the binary so that an installed `cotnav` finds them
+//! wherever its source tree is, or without one; unpacked into a temporary folder for each use.
 
 use std::path::PathBuf;
 
 /// Every script a benchmark runs or imports, by file name, with its text.
-const SCRIPTS: [(&str, &str); 8] = [
+const SCRIPTS: [(&str, &str); 9] = [
     (
         "bench_models.py",
         include_str!("../../scripts/reference/bench_models.py"),
@@ -36,6 +36,10 @@ const SCRIPTS: [(&str, &str); 8] = [
     (
         "bench_camera.py",
         include_str!("../../scripts/reference/bench_camera.py"),
+    ),
+    (
+        "bench_ingest.py",
+        include_str!("../../scripts/reference/bench_ingest.py"),
     ),
 ];
 

@@ -427,6 +427,17 @@ pub fn run(bench: Bench) -> Result<()> {
     Ok(())
 }
 
+/// The bytes of a dataset's rgb/ and depth/ PNGs.
+fn dataset_png_bytes(root: &std::path::Path) -> Result<u64> {
+    let mut bytes = 0;
+    for dir in ["rgb", "depth"] {
+        for entry in std::fs::read_dir(root.join(dir))? {
+            bytes += entry?.metadata()?.len();
+        }
+    }
+    Ok(bytes)
+}
+
 /// The plumb_bob lens of `cotnav bench camera`: a wide-angle camera's barrel distortion.
 const BENCH_LENS: [f64; 5] = [-0.28, 0.07, 0.0005, -0.0008, 0.0];
 
@@ -531,11 +542,18 @@ fn ingest(frames: usize, formats: &str, compression: &str, runs: usize) -> Resul
     let script = scripts
         .script("dataset_to_bag.py")
         .context("dataset_to_bag.py is not built into this binary")?;
+    let twin_script = scripts
+        .script("bench_ingest.py")
+        .context("bench_ingest.py is not built into this binary")?;
     let python = cotnav_export::verify::python();
     let dataset = Dataset::open(&world)?;
     let mut first: Option<f64> = None;
     for format in formats {
-        let bag = dir.path().join(format!("{format}.bag"));
+        // A ROS1 bag is a `.bag` file, a ROS2 bag a folder (named without it, as rosbags wants).
+        let bag = dir.path().join(match format {
+            "ros1" => "ros1.bag",
+            folder => folder,
+        });
         let made = std::process::Command::new(&python)
             .arg(&script)
             .arg(&world)
@@ -553,10 +571,50 @@ fn ingest(frames: usize, formats: &str, compression: &str, runs: usize) -> Resul
         let out = dir.path().join(format!("{format}-ingested"));
         let t = cotnav_ingest::bench::time_ingest(&bag, &dataset, &out, runs)?;
         let seconds = t.timing.median_s;
-        let against = first.map_or(String::new(), |s| {
+        let mut against = first.map_or(String::new(), |s| {
             format!(" ({:.2}x the time of the first format)", seconds / s)
         });
         first.get_or_insert(seconds);
+        // The last run's dataset: one warm-up run, then `runs` (time_ingest names them run1...).
+        let png_bytes = dataset_png_bytes(&out.join(format!("run{}", runs.max(1) + 1)))?;
+        let twin_dir = dir.path().join(format!("{format}-twin"));
+        std::fs::create_dir_all(&twin_dir)?;
+        let twin = std::process::Command::new(&python)
+            .arg(&twin_script)
+            .arg(&bag)
+            .arg(&twin_dir)
+            .args([
+                "--runs",
+                &runs.max(1).to_string(),
+                "--threads",
+                &rayon::current_num_threads().to_string(),
+            ])
+            .output()
+            .with_context(|| format!("{}: cannot run", python.display()))?;
+        if !twin.status.success() {
+            bail!(
+                "{} scripts/reference/bench_ingest.py: {} (run scripts/setup-python.sh)",
+                python.display(),
+                String::from_utf8_lossy(&twin.stderr).trim()
+            );
+        }
+        let printed = String::from_utf8_lossy(&twin.stdout);
+        let field = |key: &str| {
+            printed
+                .lines()
+                .find_map(|l| l.strip_prefix(key))
+                .and_then(|rest| rest.split_whitespace().next())
+                .and_then(|v| v.parse::<f64>().ok())
+                .with_context(|| format!("bench_ingest.py printed no `{key}`: {printed}"))
+        };
+        let (twin_ms, twin_bytes) = (field("ms ingest ")?, field("bytes ")?);
+        against.push_str(&format!(
+            "; {:.2}x the rosbags + OpenCV twin's {twin_ms:.1} ms (it reads and writes the images \
+             only; PNGs {:.1} MB here, {:.1} MB there)",
+            seconds * 1e3 / twin_ms,
+            png_bytes as f64 / 1e6,
+            twin_bytes / 1e6
+        ));
         let mb = t.summary.bytes as f64 / 1e6;
         println!(
             "ingest bag ({format}{}), {}x{}: {mb:.1} MB, {} keyframes (PNG encoding included, {} threads): {}; {}{against}",
