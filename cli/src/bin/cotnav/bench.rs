@@ -427,6 +427,29 @@ pub fn run(bench: Bench) -> Result<()> {
     Ok(())
 }
 
+/// Runs the reference script `script` (`name` in scripts/reference/: a writer or a twin) with
+/// `args` under `python`; its standard output.
+fn run_twin(
+    python: &std::path::Path,
+    script: &std::path::Path,
+    args: &[std::ffi::OsString],
+    name: &str,
+) -> Result<String> {
+    let twin = std::process::Command::new(python)
+        .arg(script)
+        .args(args)
+        .output()
+        .with_context(|| format!("{}: cannot run", python.display()))?;
+    if !twin.status.success() {
+        bail!(
+            "{} scripts/reference/{name}: {} (run scripts/setup-python.sh for rosbags and OpenCV)",
+            python.display(),
+            String::from_utf8_lossy(&twin.stderr).trim()
+        );
+    }
+    Ok(String::from_utf8_lossy(&twin.stdout).into_owned())
+}
+
 /// The bytes of a dataset's rgb/ and depth/ PNGs.
 fn dataset_png_bytes(root: &std::path::Path) -> Result<u64> {
     let mut bytes = 0;
@@ -458,29 +481,22 @@ fn camera(runs: usize) -> Result<()> {
     let python = cotnav_export::verify::python();
     let threads = rayon::current_num_threads();
     let lens = BENCH_LENS.map(|v| v.to_string()).join(",");
-    let twin = std::process::Command::new(&python)
-        .arg(&script)
-        .arg(world.join(&k.rgb))
-        .arg(world.join(&k.depth))
-        .arg(dir.path())
-        .arg(format!("--intrinsics={},{},{},{}", c.fx, c.fy, c.cx, c.cy))
-        .arg(format!("--distortion={lens}"))
-        .args([
-            "--runs",
-            &runs.to_string(),
-            "--threads",
-            &threads.to_string(),
-        ])
-        .output()
-        .with_context(|| format!("{}: cannot run", python.display()))?;
-    if !twin.status.success() {
-        bail!(
-            "{} scripts/reference/bench_camera.py: {} (run scripts/setup-python.sh for OpenCV)",
-            python.display(),
-            String::from_utf8_lossy(&twin.stderr).trim()
-        );
-    }
-    let printed = String::from_utf8_lossy(&twin.stdout);
+    let printed = run_twin(
+        &python,
+        &script,
+        &[
+            world.join(&k.rgb).into_os_string(),
+            world.join(&k.depth).into_os_string(),
+            dir.path().as_os_str().to_owned(),
+            format!("--intrinsics={},{},{},{}", c.fx, c.fy, c.cx, c.cy).into(),
+            format!("--distortion={lens}").into(),
+            "--runs".into(),
+            runs.to_string().into(),
+            "--threads".into(),
+            threads.to_string().into(),
+        ],
+        "bench_camera.py",
+    )?;
     let opencv: std::collections::BTreeMap<&str, f64> = printed
         .lines()
         .filter_map(|l| {
@@ -554,20 +570,19 @@ fn ingest(frames: usize, formats: &str, compression: &str, runs: usize) -> Resul
             "ros1" => "ros1.bag",
             folder => folder,
         });
-        let made = std::process::Command::new(&python)
-            .arg(&script)
-            .arg(&world)
-            .arg(&bag)
-            .args(["--format", format, "--compression", compression])
-            .output()
-            .with_context(|| format!("{}: cannot run", python.display()))?;
-        if !made.status.success() {
-            bail!(
-                "{} scripts/reference/dataset_to_bag.py: {} (run scripts/setup-python.sh for rosbags)",
-                python.display(),
-                String::from_utf8_lossy(&made.stderr).trim()
-            );
-        }
+        run_twin(
+            &python,
+            &script,
+            &[
+                world.clone().into_os_string(),
+                bag.clone().into_os_string(),
+                "--format".into(),
+                format.into(),
+                "--compression".into(),
+                compression.into(),
+            ],
+            "dataset_to_bag.py",
+        )?;
         let out = dir.path().join(format!("{format}-ingested"));
         let t = cotnav_ingest::bench::time_ingest(&bag, &dataset, &out, runs)?;
         let seconds = t.timing.median_s;
@@ -579,26 +594,19 @@ fn ingest(frames: usize, formats: &str, compression: &str, runs: usize) -> Resul
         let png_bytes = dataset_png_bytes(&out.join(format!("run{}", runs.max(1) + 1)))?;
         let twin_dir = dir.path().join(format!("{format}-twin"));
         std::fs::create_dir_all(&twin_dir)?;
-        let twin = std::process::Command::new(&python)
-            .arg(&twin_script)
-            .arg(&bag)
-            .arg(&twin_dir)
-            .args([
-                "--runs",
-                &runs.max(1).to_string(),
-                "--threads",
-                &rayon::current_num_threads().to_string(),
-            ])
-            .output()
-            .with_context(|| format!("{}: cannot run", python.display()))?;
-        if !twin.status.success() {
-            bail!(
-                "{} scripts/reference/bench_ingest.py: {} (run scripts/setup-python.sh)",
-                python.display(),
-                String::from_utf8_lossy(&twin.stderr).trim()
-            );
-        }
-        let printed = String::from_utf8_lossy(&twin.stdout);
+        let printed = run_twin(
+            &python,
+            &twin_script,
+            &[
+                bag.clone().into_os_string(),
+                twin_dir.clone().into_os_string(),
+                "--runs".into(),
+                runs.max(1).to_string().into(),
+                "--threads".into(),
+                rayon::current_num_threads().to_string().into(),
+            ],
+            "bench_ingest.py",
+        )?;
         let field = |key: &str| {
             printed
                 .lines()
