@@ -1315,6 +1315,31 @@ fn mounts_come_from_the_bag_s_frame_tree_where_no_offset_is_given() {
             k.id
         );
     }
+    // The same scans with float64 coordinates (some drivers' and SLAM maps'): the same depth
+    // (the scans are float32 values, exact in either).
+    let wide = rellis.join("float64.bag");
+    dataset_to_bag(
+        &world,
+        &wide,
+        &["--layout", "rellis", "--tf", "--float64-points"],
+    );
+    let from_wide = rellis.join("from-float64");
+    let done = ingest(
+        &wide,
+        &from_wide,
+        &world,
+        &[&topics[..], &["--base-frame-offset", ""]].concat(),
+    );
+    assert!(done.status.success(), "{}", text(&done));
+    let c = cotnav_data::Dataset::open(&from_wide).unwrap();
+    for (k, o) in c.keyframes.iter().zip(&b.keyframes) {
+        assert_eq!(
+            c.read_depth(k).unwrap(),
+            b.read_depth(o).unwrap(),
+            "keyframe {}",
+            k.id
+        );
+    }
 }
 
 /// Depth in another camera's frame than the colour CameraInfo's (a RealSense's unaligned

@@ -458,16 +458,19 @@ pub fn cloud_grid(data: &[u8], wire: Wire) -> Result<CloudGrid, DecodeError> {
     f.u32("row_step")?;
     let points = f.array(1, "data")?;
     const FLOAT32: u8 = 7;
+    const FLOAT64: u8 = 8;
     const UINT32: u8 = 6;
     let field = |name: &str| offsets.iter().find(|o| o.0 == name).map(|o| (o.1, o.2));
-    let mut xyz = [0usize; 3];
+    // Each coordinate's offset and whether it is a float64 (some drivers' and SLAM maps').
+    let mut xyz = [(0usize, false); 3];
     for (k, name) in ["x", "y", "z"].iter().enumerate() {
         match field(name) {
-            Some((offset, FLOAT32)) if offset + 4 <= point_step => xyz[k] = offset,
+            Some((offset, FLOAT32)) if offset + 4 <= point_step => xyz[k] = (offset, false),
+            Some((offset, FLOAT64)) if offset + 8 <= point_step => xyz[k] = (offset, true),
             _ => {
                 return Err(f.error(
                     "fields",
-                    format!("a float32 `{name}` field within point_step {point_step}"),
+                    format!("a float32 or float64 `{name}` field within point_step {point_step}"),
                 ))
             }
         }
@@ -499,8 +502,20 @@ pub fn cloud_grid(data: &[u8], wire: Wire) -> Result<CloudGrid, DecodeError> {
         points: Vec::with_capacity(n),
         colors: rgb.map(|_| Vec::with_capacity(n)),
     };
+    let coordinate = |p: &[u8], (o, wide): (usize, bool)| {
+        if wide {
+            let b: [u8; 8] = p[o..o + 8].try_into().expect("8 bytes");
+            (if big_endian {
+                f64::from_be_bytes(b)
+            } else {
+                f64::from_le_bytes(b)
+            }) as f32
+        } else {
+            f32::from_bits(word(p, o))
+        }
+    };
     for p in points.chunks_exact(point_step).take(n) {
-        let point = xyz.map(|o| f32::from_bits(word(p, o)));
+        let point = xyz.map(|axis| coordinate(p, axis));
         grid.points.push(if point.iter().all(|v| v.is_finite()) {
             point
         } else {

@@ -11,7 +11,7 @@ Usage: dataset_to_bag.py DATASET OUT [--format ros1|ros2-sqlite3|ros2-mcap]
        [--compression none|lz4|bz2] [--rgb-encoding ENCODING [--opencv-rgb DIR]]
        [--depth-encoding 16UC1|32FC1] [--poses odometry|pose] [--depth-delay S] [--odom-twist]
        [--compressed-rgb jpeg|png] [--compressed-depth [png|rvl]] [--plain-power N [--negate-current]]
-       [--distort K1,K2,P1,P2,K3 [--opencv-rect DIR]] [--tf] [--depth-frame NAME] [--unstamped-images] [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status] [--mode-topic string|uint8]
+       [--distort K1,K2,P1,P2,K3 [--opencv-rect DIR]] [--tf] [--depth-frame NAME] [--unstamped-images] [--float64-points] [--truncate BYTES] [--unindexed] [--layout rellis] [--husky-status] [--mode-topic string|uint8]
 
 --rgb-encoding writes the colour images as sensor_msgs/Image of rgb8 (the default), bgr8, rgba8,
 bgra8, mono8 (BT.601 luma), bayer_rggb8, bayer_bggr8, bayer_gbrg8, bayer_grbg8 (each pixel's
@@ -72,6 +72,8 @@ camera_color_optical_frame (a depth camera's own frame, as unregistered depth ha
 
 --unstamped-images leaves the colour and depth images' header.stamp 0, as a driver that does not
 stamp its images does (their record time in the bag is still their instant).
+
+--float64-points writes the LiDAR scans' x, y, z as float64 fields (--layout rellis).
 
 --uncalibrated writes the CameraInfo of a camera never calibrated (K and P all zeros, as ROS's
 camera drivers publish it then). --unset-orientation N writes the first N poses with an all-zero
@@ -397,6 +399,7 @@ def main() -> None:
     parser.add_argument("--tf", action="store_true")
     parser.add_argument("--depth-frame", default="camera_color_optical_frame")
     parser.add_argument("--unstamped-images", action="store_true")
+    parser.add_argument("--float64-points", action="store_true")
     parser.add_argument("--depth-encoding", default="16UC1", choices=["16UC1", "32FC1"])
     parser.add_argument("--poses", default="odometry", choices=["odometry", "pose"])
     parser.add_argument("--depth-delay", type=float, default=0.0)
@@ -582,7 +585,7 @@ def main() -> None:
             c_lidar = writer.add_connection("/os1_cloud_node/points", "sensor_msgs/msg/PointCloud2", typestore=TS)
             for r in rows(root / "lidar" / "scans.csv"):
                 t = float(r["timestamp"])
-                msgs.append((t, c_lidar, ouster_cloud(t, np.load(root / "lidar" / r["file"]))))
+                msgs.append((t, c_lidar, ouster_cloud(t, np.load(root / "lidar" / r["file"]), args.float64_points)))
         else:
             msgs.append(cloud_map(root, msgs, c_cloud))
         msgs.sort(key=lambda m: m[0])
@@ -623,20 +626,31 @@ OUSTER = np.dtype({
 })
 
 
-def ouster_cloud(t: float, scan: np.ndarray):
+# --float64-points: x, y, z as float64 (as some drivers and SLAM maps write them), the other
+# fields after them, the point still 48 bytes.
+OUSTER_FLOAT64 = np.dtype({
+    "names": ["x", "y", "z", "intensity", "t", "reflectivity", "ring", "ambient", "range"],
+    "formats": ["<f8", "<f8", "<f8", "<f4", "<u4", "<u2", "<u2", "<u2", "<u4"],
+    "offsets": [0, 8, 16, 24, 28, 32, 34, 36, 40],
+    "itemsize": 48,
+})
+
+
+def ouster_cloud(t: float, scan: np.ndarray, float64: bool = False):
     """A [beams, columns, 3] scan (beam 0 lowest, NaN for no return) as the Ouster driver's
-    organised PointCloud2."""
+    organised PointCloud2 (x, y, z float64 with `float64`)."""
+    layout = OUSTER_FLOAT64 if float64 else OUSTER
     scan = scan[::-1]
     beams, columns = scan.shape[:2]
-    points = np.zeros((beams, columns), dtype=OUSTER)
+    points = np.zeros((beams, columns), dtype=layout)
     returned = ~np.isnan(scan[..., 0])
     for k, axis in enumerate("xyz"):
         points[axis] = np.where(returned, scan[..., k], 0.0)
     points["ring"] = np.arange(beams, dtype=np.uint16)[:, None]
     points["range"] = np.where(returned, np.linalg.norm(np.nan_to_num(scan), axis=2) * 1000.0, 0).astype(np.uint32)
     field = T["sensor_msgs/msg/PointField"]
-    datatypes = {"<f4": 7, "<u4": 6, "<u2": 4}
-    fields = [field(name=n, offset=OUSTER.fields[n][1], datatype=datatypes[OUSTER.fields[n][0].str], count=1) for n in OUSTER.names]
+    datatypes = {"<f4": 7, "<f8": 8, "<u4": 6, "<u2": 4}
+    fields = [field(name=n, offset=layout.fields[n][1], datatype=datatypes[layout.fields[n][0].str], count=1) for n in layout.names]
     return T["sensor_msgs/msg/PointCloud2"](
         header=header(t, "os1_lidar"), height=beams, width=columns, fields=fields,
         is_bigendian=False, point_step=48, row_step=48 * columns,
