@@ -8,7 +8,7 @@
 
 use super::colour::ColourEncoding;
 use super::compressed_depth::{CompressedDepth, CompressedDepthError, CompressedDepthFormat};
-use super::frames::FrameTree;
+use super::frames::{frame, FrameTree};
 use super::keyframes::{
     none_chosen, pose_at, pose_of, read_tum, select, sort_by_stamp, KeyframeRules,
 };
@@ -24,6 +24,7 @@ use cotnav_data::dataset::Dataset;
 use cotnav_data::error::{DataError, Result};
 use cotnav_data::fusion::{keyframe_voxels, CloudFusion};
 use cotnav_data::images::{write_gray16, write_rgb, Gray16Image, RgbImage};
+use cotnav_data::names::UnknownName;
 use cotnav_data::pose::Pose;
 use cotnav_data::power::PowerSample;
 use cotnav_data::spec::{DatasetSpec, DepthInfo, Robot, FORMAT_VERSION};
@@ -140,7 +141,7 @@ pub struct BagOptions {
     pub image_stamps: ImageStamps,
 }
 
-/// Where an image's (or a scan's) time comes from.
+/// Where an image's (or a scan's) time comes from: `header` or `record`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum ImageStamps {
     /// Its header.stamp: when the sensor took it.
@@ -152,7 +153,7 @@ pub enum ImageStamps {
 }
 
 /// What a recording's colour and depth images are, where its CameraInfo's calibration (lens
-/// distortion, or a rectified camera P other than K) moves pixels.
+/// distortion, or a rectified camera P other than K) moves pixels: `raw` or `rectified`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CameraImages {
     /// As the camera took them (`image_raw`): cotnav rectifies them into P's pinhole camera, as
@@ -161,6 +162,38 @@ pub enum CameraImages {
     /// Already rectified (`image_rect`, `image_rect_color`): taken as they are, with P's
     /// intrinsics.
     Rectified,
+}
+
+impl std::str::FromStr for CameraImages {
+    type Err = UnknownName;
+
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        match s {
+            "raw" => Ok(CameraImages::Raw),
+            "rectified" => Ok(CameraImages::Rectified),
+            other => Err(UnknownName {
+                what: "kind of images",
+                given: other.into(),
+                expected: "raw or rectified",
+            }),
+        }
+    }
+}
+
+impl std::str::FromStr for ImageStamps {
+    type Err = UnknownName;
+
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        match s {
+            "header" => Ok(ImageStamps::Header),
+            "record" => Ok(ImageStamps::Record),
+            other => Err(UnknownName {
+                what: "image clock",
+                given: other.into(),
+                expected: "header or record",
+            }),
+        }
+    }
 }
 
 /// How far, in pixels, a calibration may move pixels before its images must be said raw or
@@ -1018,9 +1051,8 @@ fn check_registered(
     info: &ros_msgs::CameraInfoMsg,
     scan: &Scan,
 ) -> Result<()> {
-    let name = |f: &str| f.trim_start_matches('/').to_owned();
     let (depth, colour) = match &scan.depth_frame {
-        Some(depth) => (name(depth), name(&info.frame_id)),
+        Some(depth) => (frame(depth), frame(&info.frame_id)),
         None => return Ok(()),
     };
     if options.registered_depth || depth.is_empty() || colour.is_empty() || depth == colour {
@@ -1104,22 +1136,14 @@ fn mounts(
         } => Some(*given),
         DepthInput::Cloud { .. } => {
             let lidar = scan.lidar_frame.clone().unwrap_or_default();
-            let flag = "--cloud-frame-offset";
-            let pose = match options.base_t_camera {
-                None => chain(flag, &info.frame_id, &lidar, "the LiDAR")?,
-                Some(given) => {
-                    given
-                        .pose()
-                        .inverse()
-                        .compose(&chain(flag, &base_frame, &lidar, "the LiDAR")?)
-                }
+            // From the camera's frame, or from the base's where the camera's mount was given.
+            let (from, camera_t_from) = match options.base_t_camera {
+                None => (info.frame_id.as_str(), Pose::identity()),
+                Some(given) => (base_frame.as_str(), given.pose().inverse()),
             };
-            let from = match options.base_t_camera {
-                None => &info.frame_id,
-                Some(_) => &base_frame,
-            };
+            let from_t_lidar = chain("--cloud-frame-offset", from, &lidar, "the LiDAR")?;
             from_tf.push(format!("{from} -> {lidar}"));
-            Some(pose)
+            Some(camera_t_from.compose(&from_t_lidar))
         }
     };
     Ok(Mounts {
@@ -1379,6 +1403,24 @@ mod tests {
             step,
             data,
         }
+    }
+
+    #[test]
+    fn the_images_and_their_clock_are_read_by_name_and_other_names_refused() {
+        assert_eq!("raw".parse(), Ok(CameraImages::Raw));
+        assert_eq!("rectified".parse(), Ok(CameraImages::Rectified));
+        assert_eq!("header".parse(), Ok(ImageStamps::Header));
+        assert_eq!("record".parse(), Ok(ImageStamps::Record));
+        let err = "fisheye".parse::<CameraImages>().unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "unknown kind of images `fisheye`; expected raw or rectified"
+        );
+        let err = "wall".parse::<ImageStamps>().unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "unknown image clock `wall`; expected header or record"
+        );
     }
 
     #[test]

@@ -110,9 +110,9 @@ impl CameraImages {
     }
 }
 
-/// A conversion's output, as a timed run's result.
-fn done<T>(value: T) -> Result<T> {
-    Ok(value)
+/// The timing of `f`, over `runs` after a warm-up run.
+fn timed<T>(runs: usize, f: impl FnMut() -> Result<T>) -> Result<Timing> {
+    Ok(repeat(1, runs, f)?.0)
 }
 
 /// Each conversion of `images` by name (the twin's names), timed over `runs` after a warm-up.
@@ -129,48 +129,34 @@ pub fn time_camera(images: &CameraImages, runs: usize) -> Result<Vec<(&'static s
             cotnav_data::error::DataError::format("bench", "compressedDepth", e.to_string())
         })
     };
-    let mut out = Vec::new();
     let bayer = ColourEncoding::Bayer(BayerPattern::Rggb);
-    out.push((
-        "bayer",
-        repeat(1, runs, || {
-            done(bayer.to_rgb(w, h, &images.bayer, w, false))
-        })?
-        .0,
-    ));
-    let uyvy = ColourEncoding::Uyvy;
-    out.push((
-        "yuv422",
-        repeat(1, runs, || {
-            done(uyvy.to_rgb(w, h, &images.uyvy, 2 * w, false))
-        })?
-        .0,
-    ));
-    out.push((
-        "rectify-map",
-        repeat(1, runs, || done(Rectification::new(&images.camera)))?.0,
-    ));
-    out.push((
-        "rectify-rgb",
-        repeat(1, runs, || done(map.rgb(&images.raw)))?.0,
-    ));
-    out.push((
-        "rectify-depth",
-        repeat(1, runs, || done(map.depth(&images.raw_depth)))?.0,
-    ));
-    out.push((
-        "depth-png",
-        repeat(1, runs, || {
-            depth("16UC1; compressedDepth png", &images.png).map(drop)
-        })?
-        .0,
-    ));
-    out.push((
-        "depth-rvl",
-        repeat(1, runs, || {
-            depth("16UC1; compressedDepth rvl", &images.rvl).map(drop)
-        })?
-        .0,
-    ));
-    Ok(out)
+    Ok(vec![
+        (
+            "bayer",
+            timed(runs, || Ok(bayer.to_rgb(w, h, &images.bayer, w, false)))?,
+        ),
+        (
+            "yuv422",
+            timed(runs, || {
+                Ok(ColourEncoding::Uyvy.to_rgb(w, h, &images.uyvy, 2 * w, false))
+            })?,
+        ),
+        (
+            "rectify-map",
+            timed(runs, || Ok(Rectification::new(&images.camera)))?,
+        ),
+        ("rectify-rgb", timed(runs, || Ok(map.rgb(&images.raw)))?),
+        (
+            "rectify-depth",
+            timed(runs, || Ok(map.depth(&images.raw_depth)))?,
+        ),
+        (
+            "depth-png",
+            timed(runs, || depth("16UC1; compressedDepth png", &images.png))?,
+        ),
+        (
+            "depth-rvl",
+            timed(runs, || depth("16UC1; compressedDepth rvl", &images.rvl))?,
+        ),
+    ])
 }

@@ -28,7 +28,7 @@ use cotnav_data::pose::Pose;
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
 /// A frame's name as tf2 reads it: without a leading `/`.
-fn frame(name: &str) -> &str {
+pub fn frame(name: &str) -> &str {
     name.strip_prefix('/').unwrap_or(name)
 }
 

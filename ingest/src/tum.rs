@@ -200,13 +200,12 @@ pub fn ingest_tum(
                     .iter()
                     .map(|&v| camera.depth_raw(v as f64 * scale / 1000.0))
                     .collect();
-                let mut depth_mm =
+                let depth_mm =
                     Gray16Image::from_raw(size.0, size.1, millimetres).expect("image size");
-                let mut image = image;
-                if let Some(map) = &rectification {
-                    image = map.rgb(&image);
-                    depth_mm = map.depth(&depth_mm);
-                }
+                let (image, depth_mm) = match &rectification {
+                    Some(map) => (map.rgb(&image), map.depth(&depth_mm)),
+                    None => (image, depth_mm),
+                };
                 write_rgb(&root.join(&k.rgb), &image)?;
                 write_gray16(&root.join(&k.depth), &depth_mm)?;
                 Ok(keyframe_voxels(

@@ -184,16 +184,16 @@ pub struct BagRecording {
     /// (lens distortion, or P other than K): `raw` as the camera took them (image_raw; rectified
     /// into P's pinhole camera as image_proc does), or `rectified` already (image_rect*; P's
     /// intrinsics).
-    #[arg(long, value_enum)]
-    images: Option<Images>,
+    #[arg(long)]
+    images: Option<CameraImages>,
     /// Take --depth images whose frame_id is not the colour camera's as registered to it all
     /// the same (otherwise refused as a depth camera's own images).
     #[arg(long)]
     registered_depth: bool,
     /// The clock of the images and scans: `header` (header.stamp, when the sensor took them) or
     /// `record` (their record time in the bag, for drivers that leave header.stamp 0).
-    #[arg(long, value_enum, default_value = "header")]
-    image_stamps: Stamps,
+    #[arg(long, default_value = "header")]
+    image_stamps: ImageStamps,
     /// nav_msgs/Odometry or geometry_msgs/PoseStamped topic of the base pose.
     #[arg(long, conflicts_with = "poses")]
     odom: Option<String>,
@@ -260,24 +260,6 @@ pub fn run(ingest: Ingest) -> Result<()> {
         Ingest::Bag(args) => bag(*args),
         Ingest::Tum(args) => tum(*args),
     }
-}
-
-/// `--images`: what a recording's images are.
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum Images {
-    /// As the camera took them: rectified by cotnav.
-    Raw,
-    /// Already rectified: P's intrinsics.
-    Rectified,
-}
-
-/// `--image-stamps`: the clock of the images.
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum Stamps {
-    /// header.stamp.
-    Header,
-    /// The record time in the bag.
-    Record,
 }
 
 /// The five numbers of `--distortion`.
@@ -475,14 +457,8 @@ impl BagRecording {
                 _ => None,
             },
             registered_depth: self.registered_depth,
-            image_stamps: match self.image_stamps {
-                Stamps::Header => ImageStamps::Header,
-                Stamps::Record => ImageStamps::Record,
-            },
-            images: self.images.map(|i| match i {
-                Images::Raw => CameraImages::Raw,
-                Images::Rectified => CameraImages::Rectified,
-            }),
+            image_stamps: self.image_stamps,
+            images: self.images,
         })
     }
 
@@ -495,7 +471,7 @@ impl BagRecording {
             || self.camera_info.is_some()
             || self.images.is_some()
             || self.registered_depth
-            || matches!(self.image_stamps, Stamps::Record)
+            || self.image_stamps == ImageStamps::Record
             || self.odom.is_some()
             || self.poses.is_some()
             || self.battery.is_some()
